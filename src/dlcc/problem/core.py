@@ -1,0 +1,243 @@
+"""The :class:`Problem` object and the two ways in: a TOML file or nested dicts."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path
+from dlcc.problem.reader import (
+    _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_solver,
+    _read_trajectory,
+)
+from dlcc.problem.schema import (
+    _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, Robot, Solver,
+    Trajectory,
+)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A complete, validated DLCC problem.
+
+    Attributes
+    ----------
+    name : str
+    gravity : tuple of 3 float
+        Gravity in the base frame, m/s^2.
+    robot : Robot
+    payload : Payload
+    trajectory : Trajectory
+    constraints : Constraints
+    solver : Solver
+    controller : Controller or None
+    source : str or None
+        File the problem was loaded from.
+    data : dict
+        The raw TOML data (used by ``with_values``).
+    """
+
+    name: str = "problem"
+    gravity: tuple = (0.0, 0.0, -9.81)
+    robot: Robot = field(default_factory=Robot)
+    payload: Payload = field(default_factory=Payload)
+    trajectory: Trajectory = field(default_factory=Trajectory)
+    constraints: Constraints = field(default_factory=Constraints)
+    solver: Solver = field(default_factory=Solver)
+    controller: Controller | None = None
+    source: str | None = None
+    data: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.robot.n
+
+    def replace(self, **changes: Any) -> "Problem":
+        """Return a copy with some top-level fields replaced (no re-validation)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_values(self, values: Mapping[str, Any]) -> "Problem":
+        """Return a new, validated problem with some values changed.
+
+        Parameters
+        ----------
+        values : mapping of str to value
+            Key path to new value, for example
+            ``{"constraints.deflection": 0.02,
+            "robot.joints[1].drive.stiffness": 5e3, "trajectory.start[0]": 0.1}``.
+            Key paths follow the TOML file (``trajectory.from``; the field
+            name ``trajectory.from_`` is accepted too), list indices are
+            zero-based. ``None`` removes the key (for example, a stiffness of
+            ``None`` makes the joint rigid). NumPy scalars and arrays are
+            converted to Python numbers and lists.
+
+        Returns
+        -------
+        Problem
+            A new problem; ``self`` is unchanged.
+
+        Raises
+        ------
+        ProblemError
+            Malformed or unknown key path, index out of range, or a value
+            that fails validation.
+        """
+        label = self.source or _name_hint({"problem": {"name": self.name}}) or "<dict>"
+        data = copy.deepcopy(self.data)
+        for key_path, value in values.items():
+            _set_path(data, key_path, _plain(value), label)
+        return problem_from_dict(data, source=self.source, label=label)
+
+    def get_value(self, key_path: str) -> Any:
+        """Return the raw value at a key path of :meth:`with_values`.
+
+        Parameters
+        ----------
+        key_path : str
+            For example ``"robot.joints[0].drive.stiffness"``.
+
+        Returns
+        -------
+        value
+            The value as written in the problem data, or ``None`` when the
+            key is absent (a default applies).
+
+        Raises
+        ------
+        ProblemError
+            Malformed key path or index out of range.
+        """
+        label = self.source or self.name
+        node: Any = self.data
+        for token in _parse_path(key_path, label):
+            if isinstance(token, int):
+                if not isinstance(node, list) or token >= len(node):
+                    raise ProblemError(f"{label}: {key_path}: index out of range (got {token})")
+                node = node[token]
+            else:
+                if not isinstance(node, dict):
+                    raise ProblemError(f"{label}: {key_path}: {token} is not inside a table")
+                node = node.get(token)
+                if node is None:
+                    return None
+        return copy.deepcopy(node)
+
+
+
+def load_problem(path: str | os.PathLike) -> Problem:
+    """Read, validate and return a problem file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        TOML problem file (format: docs/problem-format.md).
+
+    Returns
+    -------
+    Problem
+        Frozen, validated problem; ``source`` is ``str(path)``, ``name``
+        defaults to the file stem, ``data`` holds the raw TOML tables.
+
+    Raises
+    ------
+    ProblemError
+        One line ``"<file>: <key.path>: <what is wrong> (got <value>)"``;
+        file-level problems (missing, unreadable, empty, not TOML) name the
+        file only.
+
+    Warns
+    -----
+    ProblemWarning
+        Accepted but suspicious values (an inertia that is positive
+        semidefinite but violates the triangle inequality).
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ProblemError(f"{path!r}: expected a file path")
+    label = os.fspath(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ProblemError(f"{label}: file not found") from None
+    except IsADirectoryError:
+        raise ProblemError(f"{label}: is a folder, not a problem file") from None
+    except OSError as exc:
+        raise ProblemError(f"{label}: cannot read the file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProblemError(f"{label}: not a UTF-8 text file") from None
+    if not text.strip():
+        raise ProblemError(f"{label}: the file is empty")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = " ".join(str(exc).split())
+        raise ProblemError(f"{label}: not a valid TOML file: {message}") from None
+    if not data:
+        raise ProblemError(f"{label}: the file holds no tables or keys (only comments?)")
+    return problem_from_dict(data, source=label)
+
+
+def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
+                      label: str | None = None) -> Problem:
+    """Validate a problem given as nested dicts (the TOML structure).
+
+    Parameters
+    ----------
+    data : mapping
+        The problem tables, as ``tomllib`` returns them. In a dict, a value of
+        ``None`` means the key is absent.
+    source : str, optional
+        File the data came from; it names errors and gives the default name.
+    label : str, optional
+        Name used in error messages; default ``source``, else the problem
+        name, else ``"<dict>"``.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ProblemError
+        Invalid data (see :func:`load_problem`).
+    """
+    if label is None:
+        label = source or _name_hint(data) or "<dict>"
+    reader = _Reader(label)
+    top = reader.table(data, "", _TOP_KEYS, required=("problem", "robot", "trajectory"))
+
+    meta = reader.table(top["problem"], "problem", _PROBLEM_KEYS)
+    default_name = Path(source).stem if source else "problem"
+    name = reader.string(meta, "problem", "name", default_name)
+    gravity = reader.vector(meta, "problem", "gravity", 3, (0.0, 0.0, -9.81))
+
+    robot = _read_robot(reader, top["robot"])
+    n = robot.n
+    payload = _read_payload(reader, top.get("payload"))
+    solver = _read_solver(reader, top.get("solver"))
+    trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
+    constraints = _read_constraints(reader, top.get("constraints"))
+    controller = _read_controller(reader, top.get("controller"), n)
+
+    return Problem(
+        name=name,
+        gravity=gravity,
+        robot=robot,
+        payload=payload,
+        trajectory=trajectory,
+        constraints=constraints,
+        solver=solver,
+        controller=controller,
+        source=source,
+        data=_clean(data),
+    )
+
+

@@ -1,0 +1,352 @@
+"""Reading and validating the sections of a problem (every failure is one line)."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+from dlcc.problem.keypaths import _join, _key_text, _show
+from dlcc.problem.schema import (
+    _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
+    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
+    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, Constraints, Controller, Drive, Joint, Link,
+    Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
+)
+
+_REQUIRED = object()
+
+
+def _read_robot(reader: "_Reader", value: Any) -> Robot:
+    table = reader.table(value, "robot", _ROBOT_KEYS, required=("joints",))
+    base_xyz = (0.0, 0.0, 0.0)
+    base_rpy = (0.0, 0.0, 0.0)
+    if table.get("base") is not None:
+        base = reader.table(table["base"], "robot.base", _BASE_KEYS)
+        base_xyz = reader.vector(base, "robot.base", "xyz", 3, base_xyz)
+        base_rpy = reader.vector(base, "robot.base", "rpy", 3, base_rpy)
+    joints = table["joints"]
+    if not isinstance(joints, (list, tuple)):
+        raise reader.error("robot.joints", "expected an array of tables [[robot.joints]]", joints)
+    if not joints:
+        raise reader.error("robot.joints", "at least one joint is required", joints)
+    parsed = tuple(_read_joint(reader, item, f"robot.joints[{i}]") for i, item in enumerate(joints))
+    return Robot(joints=parsed, base_xyz=base_xyz, base_rpy=base_rpy)
+
+
+def _read_joint(reader: "_Reader", value: Any, path: str) -> Joint:
+    table = reader.table(value, path, _JOINT_KEYS, required=("type", "link", "drive"))
+    kind = reader.choice(table, path, "type", ("revolute", "prismatic"))
+    if kind == "revolute" and table.get("theta") is not None:
+        raise reader.error(f"{path}.theta", "theta is the variable of a revolute joint; "
+                           "use offset for a constant shift", table["theta"])
+    limits = None
+    if table.get("limits") is not None:
+        limits = reader.vector(table, path, "limits", 2)
+        if not limits[0] < limits[1]:
+            raise reader.error(f"{path}.limits", "needs [lower, upper] with lower < upper",
+                               table["limits"])
+    return Joint(
+        type=kind,
+        a=reader.number(table, path, "a", 0.0),
+        alpha=reader.number(table, path, "alpha", 0.0),
+        d=reader.number(table, path, "d", 0.0),
+        theta=reader.number(table, path, "theta", 0.0),
+        offset=reader.number(table, path, "offset", 0.0),
+        limits=limits,
+        link=_read_link(reader, table["link"], f"{path}.link"),
+        drive=_read_drive(reader, table["drive"], f"{path}.drive"),
+    )
+
+
+def _read_link(reader: "_Reader", value: Any, path: str) -> Link:
+    table = reader.table(value, path, _LINK_KEYS, required=("mass",))
+    mass = reader.number(table, path, "mass", bound=">=0")
+    com = reader.vector(table, path, "com", 3, (0.0, 0.0, 0.0))
+    inertia = reader.vector(table, path, "inertia", 6, (0.0,) * 6)
+    _check_inertia(reader, f"{path}.inertia", inertia, table.get("inertia"))
+    return Link(mass=mass, com=com, inertia=inertia)
+
+
+def _check_inertia(reader: "_Reader", path: str, inertia: tuple, raw: Any) -> None:
+    import numpy as np
+
+    scale = max(abs(v) for v in inertia)
+    if scale == 0.0:
+        return
+    ixx, iyy, izz, ixy, ixz, iyz = (v / scale for v in inertia)
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    moments = np.linalg.eigvalsh(tensor)
+    tol = 1e-9
+    if moments[0] < -tol:
+        raise reader.error(path, "inertia is not positive semidefinite "
+                           f"(smallest principal moment {moments[0] * scale:.6g})", raw)
+    half_trace = 0.5 * float(np.sum(moments))
+    if moments[-1] > half_trace + tol:
+        reader.warn(path, "inertia violates the triangle inequality "
+                    "(a principal moment exceeds the sum of the other two); accepted", raw)
+
+
+def _read_drive(reader: "_Reader", value: Any, path: str) -> Drive:
+    table = reader.table(value, path, _DRIVE_KEYS)
+    stall = reader.number(table, path, "stall_torque", None, bound=">0")
+    speed = reader.number(table, path, "no_load_speed", None, bound=">0")
+    limit = reader.number(table, path, "torque_limit", None, bound=">0")
+    if stall is None and speed is None and limit is None:
+        raise reader.error(path, "a drive needs stall_torque and no_load_speed, "
+                           "or torque_limit, or all three", value)
+    if stall is not None and speed is None:
+        raise reader.error(f"{path}.no_load_speed",
+                           "missing required key (stall_torque is given)")
+    if speed is not None and stall is None:
+        raise reader.error(f"{path}.stall_torque",
+                           "missing required key (no_load_speed is given)")
+    return Drive(
+        stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
+        rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
+        damping=reader.number(table, path, "damping", 0.0, bound=">=0"),
+        friction=reader.number(table, path, "friction", 0.0, bound=">=0"),
+        stall_torque=stall,
+        no_load_speed=speed,
+        torque_limit=limit,
+    )
+
+
+def _read_payload(reader: "_Reader", value: Any) -> Payload:
+    if value is None:
+        return Payload()
+    path = "payload"
+    table = reader.table(value, path, _PAYLOAD_KEYS)
+    return Payload(
+        tool=reader.vector(table, path, "tool", 3, (0.0, 0.0, 0.0)),
+        experimental_mass=reader.number(table, path, "experimental_mass", 1.0, bound=">0"),
+        radius_of_gyration=reader.number(table, path, "radius_of_gyration", 0.0, bound=">=0"),
+    )
+
+
+def _read_solver(reader: "_Reader", value: Any) -> Solver:
+    if value is None:
+        return Solver()
+    path = "solver"
+    table = reader.table(value, path, _SOLVER_KEYS)
+    defaults = Solver()
+    values: dict[str, Any] = {}
+    for key, options in _SOLVER_CHOICES.items():
+        values[key] = reader.choice(table, path, key, options, getattr(defaults, key))
+    for key in _SOLVER_INTEGERS:
+        low, high = _SOLVER_LIMITS[key]
+        values[key] = reader.integer(table, path, key, getattr(defaults, key), low, high)
+    for key in _SOLVER_BOOLEANS:
+        values[key] = reader.boolean(table, path, key, getattr(defaults, key))
+    values["tolerance"] = reader.number(table, path, "tolerance", defaults.tolerance, bound=">0")
+    values["regularization"] = reader.number(table, path, "regularization",
+                                             defaults.regularization, bound=">=0")
+    return Solver(**values)
+
+
+def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver) -> Trajectory:
+    path = "trajectory"
+    n = robot.n
+    table = reader.table(value, path, _TRAJECTORY_KEYS, required=("duration",))
+    duration = reader.number(table, path, "duration", bound=">0")
+    space = reader.choice(table, path, "space", ("joint", "task"), "joint")
+    timing = reader.choice(table, path, "timing", ("quintic", "linear"), "quintic")
+    ik_seed = reader.vector(table, path, "ik_seed", n, None)
+    all_shape_keys = [key for keys in _SHAPE_KEYS.values() for key in keys]
+    fields: dict[str, Any] = {}
+
+    if space == "joint":
+        for key in ("shape", *all_shape_keys):
+            if table.get(key) is not None:
+                raise reader.error(f"{path}.{key}", 'only used with space = "task"', table[key])
+        start = reader.vector(table, path, "start", n)
+        goal = reader.vector(table, path, "goal", n)
+        for key, pose in (("start", start), ("goal", goal)):
+            for i, joint in enumerate(robot.joints):
+                if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
+                    raise reader.error(f"{path}.{key}[{i}]", f"outside robot.joints[{i}].limits "
+                                       f"{_show(list(joint.limits))}", pose[i])
+        return Trajectory(duration=duration, space=space, start=start, goal=goal,
+                          timing=timing, ik_seed=ik_seed)
+
+    start = reader.vector(table, path, "start", 3, None)
+    goal = reader.vector(table, path, "goal", 3, None)
+    shape = reader.choice(table, path, "shape", tuple(_SHAPE_KEYS), None)
+    if shape is None:
+        if solver.mode != "point-to-point" or start is None or goal is None:
+            raise reader.error(f"{path}.shape", 'missing required key for space = "task" '
+                               '(polynomial, line or circle)')
+    else:
+        for key in all_shape_keys:
+            if key not in _SHAPE_KEYS[shape] and table.get(key) is not None:
+                raise reader.error(f"{path}.{key}", f'not used by shape = "{shape}"', table[key])
+    if shape == "polynomial":
+        for key in ("x", "y", "z"):
+            fields[key] = reader.coefficients(table, path, key)
+    elif shape == "line":
+        fields["from_"] = reader.vector(table, path, "from", 3)
+        fields["to"] = reader.vector(table, path, "to", 3)
+    elif shape == "circle":
+        fields["center"] = reader.vector(table, path, "center", 3)
+        fields["radius"] = reader.number(table, path, "radius", bound=">0")
+        normal = reader.vector(table, path, "normal", 3)
+        if max(abs(v) for v in normal) == 0.0:
+            raise reader.error(f"{path}.normal", "must be a non-zero vector", table["normal"])
+        fields["normal"] = normal
+        fields["turns"] = reader.number(table, path, "turns", 1.0, bound=">0")
+        fields["start_angle"] = reader.number(table, path, "start_angle", 0.0)
+    return Trajectory(duration=duration, space=space, start=start, goal=goal, shape=shape,
+                      timing=timing, ik_seed=ik_seed, **fields)
+
+
+def _read_constraints(reader: "_Reader", value: Any) -> Constraints:
+    if value is None:
+        return Constraints()
+    path = "constraints"
+    table = reader.table(value, path, _CONSTRAINT_KEYS)
+    return Constraints(
+        deflection=reader.number(table, path, "deflection", 0.0, bound=">=0"),
+        settle=reader.boolean(table, path, "settle", False),
+    )
+
+
+def _read_controller(reader: "_Reader", value: Any, n: int) -> Controller | None:
+    if value is None:
+        return None
+    path = "controller"
+    table = reader.table(value, path, _CONTROLLER_KEYS)
+    zeros = (0.0,) * n
+    return Controller(
+        kp=reader.vector(table, path, "kp", n, zeros, bound=">=0"),
+        kd=reader.vector(table, path, "kd", n, zeros, bound=">=0"),
+    )
+
+
+class _Reader:
+    """Typed access to problem tables; every failure is a one-line ProblemError.
+
+    Parameters
+    ----------
+    label : str
+        File name (or problem name) that starts every message.
+    """
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def error(self, path: str, what: str, value: Any = _REQUIRED) -> ProblemError:
+        got = "nothing" if value is _REQUIRED else _show(value)
+        where = f"{path}: " if path else ""
+        return ProblemError(f"{self.label}: {where}{what} (got {got})")
+
+    def warn(self, path: str, what: str, value: Any) -> None:
+        warnings.warn(f"{self.label}: {path}: {what} (got {_show(value)})",
+                      ProblemWarning, stacklevel=5)
+
+    def table(self, value: Any, path: str, allowed: tuple, required: tuple = ()) -> Mapping:
+        if not isinstance(value, Mapping):
+            raise self.error(path, "expected a table", value)
+        for key in value:
+            if key not in allowed:
+                hint = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+                what = f"unknown key, did you mean '{hint[0]}'?" if hint else \
+                    "unknown key, valid keys: " + ", ".join(allowed)
+                raise self.error(_join(path, _key_text(key)), what, value[key])
+        for key in required:
+            if value.get(key) is None:
+                raise self.error(_join(path, key), "missing required key")
+        return value
+
+    def as_number(self, value: Any, path: str, bound: str | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(path, "expected a number", value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise self.error(path, "number out of range", value) from None
+        if not math.isfinite(number):
+            raise self.error(path, "must be a finite number", value)
+        if bound == ">0" and not number > 0.0:
+            raise self.error(path, "must be > 0", value)
+        if bound == ">=0" and number < 0.0:
+            raise self.error(path, "must be >= 0", value)
+        return number
+
+    def number(self, table: Mapping, path: str, key: str, default: Any = _REQUIRED,
+               bound: str | None = None) -> float | None:
+        value = table.get(key)
+        if value is None:
+            if default is _REQUIRED:
+                raise self.error(_join(path, key), "missing required key")
+            return default
+        return self.as_number(value, _join(path, key), bound)
+
+    def integer(self, table: Mapping, path: str, key: str, default: int,
+                low: int | None = None, high: int | None = None) -> int:
+        value = table.get(key)
+        if value is None:
+            return default
+        where = _join(path, key)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(where, "expected an integer", value)
+        if low is not None and value < low:
+            raise self.error(where, f"must be >= {low}", value)
+        if high is not None and value > high:
+            raise self.error(where, f"must be <= {high}", value)
+        return int(value)
+
+    def boolean(self, table: Mapping, path: str, key: str, default: bool) -> bool:
+        value = table.get(key)
+        if value is None:
+            return default
+        if not isinstance(value, bool):
+            raise self.error(_join(path, key), "expected true or false", value)
+        return value
+
+    def string(self, table: Mapping, path: str, key: str, default: str) -> str:
+        value = table.get(key)
+        if value is None:
+            return default
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(_join(path, key), "expected a non-empty string", value)
+        return value
+
+    def choice(self, table: Mapping, path: str, key: str, options: tuple,
+               default: Any = _REQUIRED) -> str | None:
+        value = table.get(key)
+        where = _join(path, key)
+        if value is None:
+            if default is _REQUIRED:
+                raise self.error(where, "missing required key")
+            return default
+        if not isinstance(value, str) or value not in options:
+            allowed = " or ".join(f'"{option}"' for option in options)
+            raise self.error(where, f"must be {allowed}", value)
+        return value
+
+    def vector(self, table: Mapping, path: str, key: str, length: int,
+               default: Any = _REQUIRED, bound: str | None = None) -> tuple | None:
+        value = table.get(key)
+        where = _join(path, key)
+        if value is None:
+            if default is _REQUIRED:
+                raise self.error(where, "missing required key")
+            return default
+        if not isinstance(value, (list, tuple)):
+            raise self.error(where, f"expected a list of {length} numbers", value)
+        if len(value) != length:
+            raise self.error(where, f"expected {length} numbers, found {len(value)}", value)
+        return tuple(self.as_number(v, f"{where}[{i}]", bound) for i, v in enumerate(value))
+
+    def coefficients(self, table: Mapping, path: str, key: str) -> tuple:
+        value = table.get(key)
+        where = _join(path, key)
+        if value is None:
+            raise self.error(where, "missing required key")
+        if not isinstance(value, (list, tuple)) or not value:
+            raise self.error(where, "expected a non-empty list of numbers", value)
+        return tuple(self.as_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+

@@ -1,0 +1,328 @@
+"""Problem schema: the validated, immutable sections of a problem file.
+
+The data classes below are the in-memory form of a problem file (DESIGN.md
+section 4, docs/problem-format.md). All quantities are SI: metres, radians,
+kilograms, seconds, newton metres (or newtons for prismatic joints).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+
+class ProblemError(ValueError):
+    """Invalid problem input: names the file, the key path and the bad value."""
+
+
+class ProblemWarning(UserWarning):
+    """Suspicious but accepted problem input (for example, an inertia that
+    violates the triangle inequality)."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """Inertial parameters of one link, expressed in its DH frame ``i``.
+
+    Attributes
+    ----------
+    mass : float
+        Link mass, kg (0 is allowed: a massless link).
+    com : tuple of 3 float
+        Centre of mass in frame ``i``, m.
+    inertia : tuple of 6 float
+        ``(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)`` about the centre of mass, axes of
+        frame ``i``, kg m^2.
+    """
+
+    mass: float = 0.0
+    com: tuple = (0.0, 0.0, 0.0)
+    inertia: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Motor and transmission of one joint (joint-side equivalent values).
+
+    Attributes
+    ----------
+    stiffness : float or None
+        Joint stiffness k, N m/rad (N/m for prismatic). ``None``: rigid joint.
+    rotor_inertia : float
+        Rotor inertia reflected to the joint side J_r, kg m^2 (kg, prismatic).
+    damping : float
+        Spring damping D, N m s/rad.
+    friction : float
+        Motor viscous friction B, N m s/rad.
+    stall_torque : float or None
+        Stall torque tau_s of the torque-speed line, N m (N).
+    no_load_speed : float or None
+        No-load speed w_0 of the torque-speed line, rad/s (m/s).
+    torque_limit : float or None
+        Optional symmetric cap ``|u| <= torque_limit``, N m (N).
+    """
+
+    stiffness: float | None = None
+    rotor_inertia: float = 0.0
+    damping: float = 0.0
+    friction: float = 0.0
+    stall_torque: float | None = None
+    no_load_speed: float | None = None
+    torque_limit: float | None = None
+
+    @property
+    def elastic(self) -> bool:
+        """True when the joint has a finite stiffness."""
+        return self.stiffness is not None
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint in standard DH form ``A = Rz(theta) Tz(d) Tx(a) Rx(alpha)``.
+
+    Attributes
+    ----------
+    type : str
+        ``"revolute"`` (theta is the variable) or ``"prismatic"`` (d is).
+    a : float
+        Link length, m.
+    alpha : float
+        Link twist, rad.
+    d : float
+        Link offset, m (constant for revolute joints).
+    theta : float
+        Joint angle, rad (constant for prismatic joints).
+    offset : float
+        Added to the joint variable, rad (revolute) or m (prismatic).
+    limits : tuple of 2 float or None
+        Joint range of the variable q, rad or m.
+    link : Link
+        The link this joint moves.
+    drive : Drive
+        Motor and transmission.
+    """
+
+    type: str = "revolute"
+    a: float = 0.0
+    alpha: float = 0.0
+    d: float = 0.0
+    theta: float = 0.0
+    offset: float = 0.0
+    limits: tuple | None = None
+    link: Link = field(default_factory=Link)
+    drive: Drive = field(default_factory=Drive)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """Serial chain, base to tip.
+
+    Attributes
+    ----------
+    joints : tuple of Joint
+    base_xyz : tuple of 3 float
+        Base frame position in the world frame, m.
+    base_rpy : tuple of 3 float
+        Base frame roll, pitch, yaw (``Rz(y) Ry(p) Rx(r)``), rad.
+    """
+
+    joints: tuple = ()
+    base_xyz: tuple = (0.0, 0.0, 0.0)
+    base_rpy: tuple = (0.0, 0.0, 0.0)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+
+@dataclass(frozen=True)
+class Payload:
+    """The payload: a point mass at ``tool`` (frame n).
+
+    Attributes
+    ----------
+    tool : tuple of 3 float
+        Tool point in frame n, m.
+    experimental_mass : float
+        m_e of the pointwise algorithm, kg (> 0).
+    radius_of_gyration : float
+        The payload's inertia is ``m * radius_of_gyration**2 * eye(3)``, m.
+    """
+
+    tool: tuple = (0.0, 0.0, 0.0)
+    experimental_mass: float = 1.0
+    radius_of_gyration: float = 0.0
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The desired motion.
+
+    Attributes
+    ----------
+    duration : float
+        Motion time T, s (> 0).
+    space : str
+        ``"joint"`` (quintic rest-to-rest from ``start`` to ``goal``) or
+        ``"task"`` (a tool path given by ``shape``).
+    start, goal : tuple of float or None
+        Joint-space start and goal, rad or m per joint (``space = "joint"``);
+        for ``mode = "point-to-point"`` with ``space = "task"`` they are tool
+        points, m.
+    shape : str or None
+        Task space: ``"polynomial"``, ``"line"`` or ``"circle"``.
+    x, y, z : tuple of float or None
+        ``shape = "polynomial"``: coefficients of the tool position in the
+        base frame, ascending powers of t (m, m/s, m/s^2, ...).
+    from_, to : tuple of 3 float or None
+        ``shape = "line"``: end points, m (TOML keys ``from`` and ``to``).
+    center : tuple of 3 float or None
+        ``shape = "circle"``: centre, m.
+    radius : float or None
+        ``shape = "circle"``: radius, m.
+    normal : tuple of 3 float or None
+        ``shape = "circle"``: plane normal (unit after normalisation), -.
+    turns : float
+        ``shape = "circle"``: number of turns, -.
+    start_angle : float
+        ``shape = "circle"``: angle of the first point in the circle plane, rad.
+    timing : str
+        Line and circle: ``"quintic"`` (rest-to-rest time law) or ``"linear"``.
+    ik_seed : tuple of float or None
+        Joint values that pick the inverse-kinematics branch, rad or m.
+    """
+
+    duration: float = 1.0
+    space: str = "joint"
+    start: tuple | None = None
+    goal: tuple | None = None
+    shape: str | None = None
+    x: tuple | None = None
+    y: tuple | None = None
+    z: tuple | None = None
+    from_: tuple | None = None
+    to: tuple | None = None
+    center: tuple | None = None
+    radius: float | None = None
+    normal: tuple | None = None
+    turns: float = 1.0
+    start_angle: float = 0.0
+    timing: str = "quintic"
+    ik_seed: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Accuracy and end conditions.
+
+    Attributes
+    ----------
+    deflection : float
+        R_p, half-edge of the accuracy cube around the desired tool point, m.
+        0: the tool follows the path exactly.
+    settle : bool
+        Require rest (zero velocities, static equilibrium) at the end.
+    """
+
+    deflection: float = 0.0
+    settle: bool = False
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Optional motor-side PD added to the rigid-model torques.
+
+    ``u = u_ff + kp (theta_d - theta) + kd (thetad_d - thetad)``.
+
+    Attributes
+    ----------
+    kp : tuple of float
+        Proportional gains per joint, N m/rad.
+    kd : tuple of float
+        Derivative gains per joint, N m s/rad.
+    """
+
+    kp: tuple = ()
+    kd: tuple = ()
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Solver settings (any of these may be overridden in ``dlcc.solve``).
+
+    Attributes
+    ----------
+    method : str
+        ``"collocation"`` or ``"pointwise"``.
+    mode : str
+        ``"tracking"`` or ``"point-to-point"``.
+    nodes : int
+        Collocation: number of intervals N; pointwise: number of samples.
+    inverse_model : str
+        Pointwise: ``"rigid"`` or ``"elastic"``.
+    scheme : str
+        Collocation: ``"hermite-simpson"`` or ``"radau"``.
+    degree : int
+        Legendre-Gauss-Radau degree.
+    iterate : bool
+        Pointwise: iterate ``m_e <- m_load`` to a fixed point.
+    refine : bool
+        Collocation: refine the mesh until the re-integrated solution meets
+        the verification targets.
+    nlp_solver : str
+        ``"ipopt"`` (IPOPT with MUMPS, the only NLP solver the transcription
+        is written for; FATROP needs a stage-wise NLP form).
+    max_iter : int
+        Iteration limit of the NLP solver.
+    tolerance : float
+        NLP tolerance.
+    regularization : float
+        Weight of the control-smoothness regularisation (relative).
+    """
+
+    method: str = "collocation"
+    mode: str = "tracking"
+    nodes: int = 100
+    inverse_model: str = "rigid"
+    scheme: str = "hermite-simpson"
+    degree: int = 3
+    iterate: bool = False
+    refine: bool = True
+    nlp_solver: str = "ipopt"
+    max_iter: int = 500
+    tolerance: float = 1e-6
+    regularization: float = 1e-7
+
+
+# Keys each table accepts (the reader rejects any other).
+_TOP_KEYS = ("problem", "robot", "payload", "trajectory", "constraints", "controller", "solver")
+_PROBLEM_KEYS = ("name", "gravity")
+_ROBOT_KEYS = ("base", "joints")
+_BASE_KEYS = ("xyz", "rpy")
+_JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "drive")
+_LINK_KEYS = ("mass", "com", "inertia")
+_DRIVE_KEYS = ("stiffness", "rotor_inertia", "damping", "friction",
+               "stall_torque", "no_load_speed", "torque_limit")
+_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration")
+_SHAPE_KEYS = {
+    "polynomial": ("x", "y", "z"),
+    "line": ("from", "to"),
+    "circle": ("center", "radius", "normal", "turns", "start_angle"),
+}
+_TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik_seed",
+                    "x", "y", "z", "from", "to", "center", "radius", "normal", "turns",
+                    "start_angle")
+_CONSTRAINT_KEYS = ("deflection", "settle")
+_CONTROLLER_KEYS = ("kp", "kd")
+_SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
+_SOLVER_INTEGERS = ("nodes", "degree", "max_iter")
+_SOLVER_BOOLEANS = ("iterate", "refine")
+_SOLVER_CHOICES = {
+    "method": ("collocation", "pointwise"),
+    "mode": ("tracking", "point-to-point"),
+    "inverse_model": ("rigid", "elastic"),
+    "scheme": ("hermite-simpson", "radau"),
+    "nlp_solver": ("ipopt",),
+}
+_SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None)}

@@ -32,7 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from dlcc.model import Model
+from dlcc.model import model_from_robot
 from dlcc.problem import Drive, Joint, Link, Payload, Robot
 from timing import best_time
 
@@ -154,14 +154,14 @@ def main(argv=None) -> None:
         for elastic in (False, True):
             robot = factory(elastic)
             label = f"{name}-{'elastic' if elastic else 'rigid'}"
-            build = best_time(lambda: Model(robot, GRAVITY, PAYLOAD), args.repeats)
+            build = best_time(lambda: model_from_robot(robot, GRAVITY, PAYLOAD), args.repeats)
 
             def build_f():
-                model = Model(robot, GRAVITY, PAYLOAD)
+                model = model_from_robot(robot, GRAVITY, PAYLOAD)
                 return model.f
 
             with_f = best_time(build_f, args.repeats)
-            model = Model(robot, GRAVITY, PAYLOAD)
+            model = model_from_robot(robot, GRAVITY, PAYLOAD)
             models[label] = model
             ok = "ok" if with_f <= TARGET_BUILD_S else "MISS"
             print(f"{label:<18}{build:>10.4f}{with_f:>10.4f}{model.f.n_instructions():>10d}{ok:>9}")

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dlcc.model import Model
+from dlcc.model import model_from_robot
 from dlcc.problem import Drive, Joint, Link, Payload, ProblemError, Robot
 
 G_STANDARD = (0.0, 0.0, -9.81)
@@ -90,7 +90,7 @@ def test_rigid_dynamics_match_pinocchio(rigid_case, gravity, mass, payload, pino
     """RNEA, CRBA, gravity and bias vs Pinocchio on random states (1e-9 relative)."""
     pin = pytest.importorskip("pinocchio")
     _, robot = rigid_case
-    model = Model(robot, gravity, payload)
+    model = model_from_robot(robot, gravity, payload)
     pm, pd, _ = pinocchio_model(robot, gravity, mass, payload)
     worst = 0.0
     for q, qd, qdd in random_states(robot, 12, seed=1):
@@ -118,7 +118,7 @@ def test_rigid_inverse_matches_pinocchio_with_armature(rigid_case, pinocchio_mod
                                                       rotor_inertia=jr[i], friction=b[i]))
                    for i, j in enumerate(robot.joints))
     robot = dataclasses.replace(robot, joints=joints)
-    model = Model(robot, G_OBLIQUE, LOADED)
+    model = model_from_robot(robot, G_OBLIQUE, LOADED)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, 1.5, LOADED)
     pm.armature = jr
     pd = pm.createData()
@@ -133,7 +133,7 @@ def test_kinematics_match_pinocchio(rigid_case, payload, pinocchio_model):
     """Tool point, its Jacobian (LOCAL_WORLD_ALIGNED) and every DH frame vs Pinocchio."""
     pin = pytest.importorskip("pinocchio")
     _, robot = rigid_case
-    model = Model(robot, G_STANDARD, payload)
+    model = model_from_robot(robot, G_STANDARD, payload)
     pm, pd, frames = pinocchio_model(robot, G_STANDARD, 0.0, payload)
     for q, _, _ in random_states(robot, 10, seed=3):
         pin.framesForwardKinematics(pm, pd, q)
@@ -155,7 +155,7 @@ def test_affine_in_payload_mass(case, puma560_robot, prismatic_robot):
         robot = puma560_robot(elastic=(True, True, True, False, False, False))
     else:
         robot = prismatic_robot(elastic=(False, True, True, False))
-    model = Model(robot, G_OBLIQUE, LOADED)
+    model = model_from_robot(robot, G_OBLIQUE, LOADED)
     rng = np.random.default_rng(11)
     n, nx = model.n, model.nx
     q, qd, qdd, q3, q4, u = rng.normal(size=(6, n))
@@ -190,7 +190,7 @@ def test_point_mass_pendulum(payload_mass):
     """Point mass on a massless rod: tau = m l^2 q'' + m g l cos q (q from horizontal)."""
     g, length, m_link = 9.81, 0.8, 2.0
     robot = one_link(m_link, (0.0, 0.0, 0.0), (0.0,) * 6, length)   # point mass at the tip
-    model = Model(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0)))
+    model = model_from_robot(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0)))
     mass = m_link + payload_mass
     for q, qd, qdd in random_states(robot, 10, seed=4):
         expected = mass * length ** 2 * qdd[0] + mass * g * length * math.cos(q[0])
@@ -202,7 +202,7 @@ def test_point_mass_pendulum_as_payload():
     """The payload alone (massless link) is the same pendulum; radius of gyration adds m rg^2."""
     g, length, m, rg = 9.81, 0.8, 2.0, 0.1
     robot = one_link(0.0, (0.0, 0.0, 0.0), (0.0,) * 6, length)
-    model = Model(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0), radius_of_gyration=rg))
+    model = model_from_robot(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0), radius_of_gyration=rg))
     for q, qd, qdd in random_states(robot, 10, seed=5):
         expected = m * (length ** 2 + rg ** 2) * qdd[0] + m * g * length * math.cos(q[0])
         assert vec(model.inverse_dynamics(q, qd, qdd, m))[0] == pytest.approx(expected, rel=1e-12)
@@ -213,7 +213,7 @@ def test_uniform_rod_pendulum():
     g, length, mass = 9.82, 1.3, 2.4
     i_rod = mass * length ** 2 / 12
     robot = one_link(mass, (-length / 2, 0.0, 0.0), (0.0, i_rod, i_rod, 0.0, 0.0, 0.0), length)
-    model = Model(robot, (0.0, -g, 0.0), NO_LOAD)
+    model = model_from_robot(robot, (0.0, -g, 0.0), NO_LOAD)
     for q, qd, qdd in random_states(robot, 10, seed=6):
         expected = mass * length ** 2 / 3 * qdd[0] + mass * g * length / 2 * math.cos(q[0])
         assert vec(model.inverse_dynamics(q, qd, qdd, 0.0))[0] == pytest.approx(expected, rel=1e-12)
@@ -227,7 +227,7 @@ def test_vertical_prismatic_lift(payload_mass):
     robot = Robot(joints=(Joint(type="prismatic", theta=0.4, a=0.2, alpha=0.3, offset=0.1,
                                 link=Link(m_link, (0.1, -0.05, 0.2),
                                           (0.1, 0.2, 0.15, 0.01, 0.0, -0.02))),))
-    model = Model(robot, (0.0, 0.0, -g), LOADED)
+    model = model_from_robot(robot, (0.0, 0.0, -g), LOADED)
     for q, qd, qdd in random_states(robot, 10, seed=8):
         expected = (m_link + payload_mass) * (qdd[0] + g)
         assert vec(model.inverse_dynamics(q, qd, qdd, payload_mass))[0] == pytest.approx(
@@ -240,7 +240,7 @@ def test_planar_2r_holding_torques(planar_robot, payload_mass):
     """Static holding torques of a planar 2R (uniform rods, payload at the tip)."""
     g, (l1, l2), (m1, m2) = 9.81, (0.7, 0.5), (2.0, 1.2)
     robot = planar_robot(2, lengths=(l1, l2), masses=(m1, m2))
-    model = Model(robot, (0.0, -g, 0.0), NO_LOAD)
+    model = model_from_robot(robot, (0.0, -g, 0.0), NO_LOAD)
     mp = payload_mass
     for q1, q2 in [(0.0, 0.0), (0.3, -1.1), (-2.0, 2.5), (math.pi / 2, 0.0)]:
         c1, c12 = math.cos(q1), math.cos(q1 + q2)
@@ -262,7 +262,7 @@ def test_energy_matches_pinocchio(rigid_case, mass, payload, pinocchio_model):
     jr = np.linspace(0.1, 0.3, robot.n)
     robot = dataclasses.replace(robot, joints=tuple(
         dataclasses.replace(j, drive=Drive(rotor_inertia=jr[i])) for i, j in enumerate(robot.joints)))
-    model = Model(robot, G_OBLIQUE, payload)
+    model = model_from_robot(robot, G_OBLIQUE, payload)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, mass, payload)
     for q, qd, _ in random_states(robot, 8, seed=9):
         kinetic = pin.computeKineticEnergy(pm, pd, q, qd)
@@ -281,7 +281,7 @@ def test_energy_elastic_terms(prismatic_robot, pinocchio_model):
     pin = pytest.importorskip("pinocchio")
     robot = prismatic_robot(elastic=(True, False, True, True), stiffness=(800.0, None, 5e3, 300.0),
                             rotor_inertia=(0.2, 0.07, 0.5, 0.03))
-    model = Model(robot, G_OBLIQUE, LOADED)
+    model = model_from_robot(robot, G_OBLIQUE, LOADED)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, 1.1, LOADED)
     rng = np.random.default_rng(10)
     e = model.elastic_index
@@ -310,7 +310,7 @@ def mixed_models(planar_robot, puma560_robot, prismatic_robot, damping=0.0, fric
     ]
     if damping:
         robots[1] = with_drives(robots[1], damping=damping)
-    return [Model(r, G_OBLIQUE, LOADED) for r in robots]
+    return [model_from_robot(r, G_OBLIQUE, LOADED) for r in robots]
 
 
 def test_f_solves_residual(planar_robot, puma560_robot, prismatic_robot):
@@ -352,7 +352,7 @@ def test_rigid_inverse_inverts_f(rigid_case):
     """All-rigid arm: f(x, rigid_inverse(q, q', q'', m), m) returns q''."""
     _, robot = rigid_case
     robot = with_drives(robot, rotor_inertia=0.2, friction=0.4)
-    model = Model(robot, G_OBLIQUE, LOADED)
+    model = model_from_robot(robot, G_OBLIQUE, LOADED)
     assert model.ne == 0
     for q, qd, qdd in random_states(robot, 6, seed=14):
         u = vec(model.rigid_inverse(q, qd, qdd, 1.3))
@@ -370,7 +370,7 @@ def test_slow_manifold_matches_rigid_dynamics(puma560_robot, k):
     """On the slow manifold theta = q + tau_link / k the elastic arm accelerates
     exactly like the rigid arm (link and motor sides), for any k up to 1e8."""
     robot = puma560_robot(elastic=True, stiffness=k, friction=True)
-    elastic, rigid = Model(robot, G_OBLIQUE, LOADED), Model(rigid_twin(robot), G_OBLIQUE, LOADED)
+    elastic, rigid = model_from_robot(robot, G_OBLIQUE, LOADED), model_from_robot(rigid_twin(robot), G_OBLIQUE, LOADED)
     rng = np.random.default_rng(15)
     for q, qd, _ in random_states(robot, 5, seed=15):
         u = rng.normal(size=6) * 30
@@ -391,7 +391,7 @@ def test_stiff_limit_trajectories_converge(planar_robot):
     q0 = np.array([-0.4, 0.6])
     duration = 0.6
     errors = []
-    rigid = Model(rigid_twin(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
+    rigid = model_from_robot(rigid_twin(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
                                           rotor_inertia=0.05)), (0.0, -9.81, 0.0), NO_LOAD)
     hold = vec(rigid.gravity_torque(q0, 0.0))
 
@@ -408,7 +408,7 @@ def test_stiff_limit_trajectories_converge(planar_robot):
 
     reference = integrate(rigid, rigid.state(q0))
     for k in (1e3, 1e4, 1e5):
-        model = Model(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
+        model = model_from_robot(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
                                    stiffness=k, rotor_inertia=0.05), (0.0, -9.81, 0.0), NO_LOAD)
         x0, _ = model.static_equilibrium(q0, 0.0)
         errors.append(np.max(np.abs(integrate(model, x0) - reference)))
@@ -433,7 +433,7 @@ def swing(model, x0, t_final, m=0.0):
 def test_passive_three_link_swing_conserves_energy(planar_robot):
     """The second seed's 3-link swing (1 m, 1 kg rods, g = 9.82, 30/-30/45 deg), 10 s."""
     robot = planar_robot(3)
-    model = Model(robot, (0.0, -9.82, 0.0), NO_LOAD)
+    model = model_from_robot(robot, (0.0, -9.82, 0.0), NO_LOAD)
     q0 = np.radians([30.0, -30.0, 45.0])
     sol, energy = swing(model, model.state(q0), 10.0)
     # initial energy: potential only, sum m g y_c
@@ -450,7 +450,7 @@ def test_passive_elastic_arm_conserves_energy(planar_robot):
     """Passive 3-link arm, one rigid joint with a rotor and two elastic joints (springs)."""
     robot = planar_robot(3, elastic=(False, True, True), stiffness=(None, 300.0, 150.0),
                          rotor_inertia=(0.02, 0.05, 0.03))
-    model = Model(robot, (0.0, -9.82, 0.0), LOADED)
+    model = model_from_robot(robot, (0.0, -9.82, 0.0), LOADED)
     q0 = np.radians([30.0, -30.0, 45.0])
     x0 = model.state(q0, q0[model.elastic_index] + np.array([0.05, -0.08]))
     sol, energy = swing(model, x0, 3.0, m=0.4)
@@ -483,7 +483,7 @@ def test_elastic_inverse_satisfies_residual(case, planar_robot, puma560_robot, p
         robot = puma560_robot(elastic=(True, True, True, False, True, False), friction=True)
     else:
         robot = prismatic_robot(elastic=(True, False, True, False), stiffness=(900.0, None, 4e3, None))
-    model = Model(robot, G_OBLIQUE, LOADED)
+    model = model_from_robot(robot, G_OBLIQUE, LOADED)
     n, e = model.n, model.elastic_index
     k = model.stiffness
     rng = np.random.default_rng(16)
@@ -518,7 +518,7 @@ def test_elastic_inverse_approaches_rigid_inverse(puma560_robot):
     q, q1, q2, q3, q4 = rng.normal(size=(5, 6))
     errors = []
     for k in (1e3, 1e5, 1e7):
-        model = Model(puma560_robot(elastic=True, stiffness=k, friction=True), G_STANDARD, LOADED)
+        model = model_from_robot(puma560_robot(elastic=True, stiffness=k, friction=True), G_STANDARD, LOADED)
         th, thd, u = (vec(v) for v in model.elastic_inverse(q, q1, q2, q3, q4, 0.7))
         u_rigid = vec(model.rigid_inverse(q, q1, q2, 0.7))
         errors.append(rel_err(u, u_rigid))
@@ -531,7 +531,7 @@ def test_elastic_inverse_approaches_rigid_inverse(puma560_robot):
 def test_elastic_inverse_on_rigid_arm_is_rigid_inverse(rigid_case):
     """No elastic joint: u of elastic_inverse equals rigid_inverse exactly."""
     _, robot = rigid_case
-    model = Model(with_drives(robot, rotor_inertia=0.1, friction=0.2), G_OBLIQUE, LOADED)
+    model = model_from_robot(with_drives(robot, rotor_inertia=0.1, friction=0.2), G_OBLIQUE, LOADED)
     rng = np.random.default_rng(18)
     q, q1, q2, q3, q4 = rng.normal(size=(5, model.n))
     out = model.elastic_inverse(q, q1, q2, q3, q4, 0.5)
@@ -541,7 +541,7 @@ def test_elastic_inverse_on_rigid_arm_is_rigid_inverse(rigid_case):
 # ----------------------------------------------------------- map and envelope
 def test_map_matches_pointwise(puma560_robot):
     """model.map: 2-D per-point rows, 1-D per-point scalars, constants broadcast."""
-    model = Model(puma560_robot(elastic=(True, False, True, False, False, False)),
+    model = model_from_robot(puma560_robot(elastic=(True, False, True, False, False, False)),
                   G_STANDARD, LOADED)
     rng = np.random.default_rng(19)
     count = 7
@@ -565,7 +565,7 @@ def test_map_matches_pointwise(puma560_robot):
 def test_envelope_line_and_cap(planar_robot):
     """DC-motor line intersected with the symmetric cap."""
     robot = planar_robot(2, stall_torque=20.0, no_load_speed=4.0, torque_limit=12.0)
-    model = Model(robot, G_STANDARD, NO_LOAD)
+    model = model_from_robot(robot, G_STANDARD, NO_LOAD)
     lower, upper = model.envelope(np.array([[0.0, 2.0], [-4.0, 6.0]]))
     np.testing.assert_allclose(upper, [[12.0, 10.0], [12.0, -10.0]], rtol=1e-15)
     np.testing.assert_allclose(lower, [[-12.0, -12.0], [0.0, -12.0]], rtol=1e-15)
@@ -579,7 +579,7 @@ def test_envelope_line_and_cap(planar_robot):
 def test_envelope_cases(planar_robot, stall, speed, cap, upper, lower):
     """Line only, cap only, and no limit at all (infinite bounds)."""
     robot = planar_robot(1, stall_torque=stall, no_load_speed=speed, torque_limit=cap)
-    model = Model(robot, G_STANDARD, NO_LOAD)
+    model = model_from_robot(robot, G_STANDARD, NO_LOAD)
     lo, up = model.envelope(np.array([[0.0], [2.0], [6.0]]))
     np.testing.assert_allclose(up.ravel(), upper, rtol=1e-15)
     np.testing.assert_allclose(lo.ravel(), lower, rtol=1e-15)
@@ -589,4 +589,4 @@ def test_elastic_joint_needs_rotor_inertia(planar_robot):
     """An elastic joint without rotor inertia is rejected, naming the key path."""
     robot = planar_robot(2, elastic=(False, True), rotor_inertia=(0.0, 0.0))
     with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.rotor_inertia"):
-        Model(robot, G_STANDARD, NO_LOAD)
+        model_from_robot(robot, G_STANDARD, NO_LOAD)

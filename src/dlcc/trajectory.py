@@ -66,7 +66,7 @@ from scipy.integrate import solve_ivp
 
 from dlcc.model import build_model
 from dlcc.model.chain import rpy_rotation
-from dlcc.model.dynamics import _time_derivative
+from dlcc.model.dynamics import time_derivative
 from dlcc.problem import ProblemError
 
 SINGULAR_TOLERANCE = 1e-4
@@ -322,9 +322,9 @@ def _forward_rates(model) -> ca.Function:
     q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
     p = model.tool_position(q)
     p1 = ca.jtimes(p, q, q1)
-    p2 = _time_derivative(p1, [q, q1], [q1, q2])
-    p3 = _time_derivative(p2, [q, q1, q2], [q1, q2, q3])
-    p4 = _time_derivative(p3, [q, q1, q2, q3], [q1, q2, q3, q4])
+    p2 = time_derivative(p1, [q, q1], [q1, q2])
+    p3 = time_derivative(p2, [q, q1, q2], [q1, q2, q3])
+    p4 = time_derivative(p3, [q, q1, q2, q3], [q1, q2, q3, q4])
     return ca.Function("forward_rates", [q, q1, q2, q3, q4], [p, p1, p2, p3, p4])
 
 
@@ -528,9 +528,9 @@ class TaskPath(Path):
             return ca.solve(jac.T @ jac, jac.T @ vector)
 
         v = pinv_times(basis.T @ p1)
-        v2 = _time_derivative(v, [q, p1], [v, p2])
-        v3 = _time_derivative(v2, [q, p1, p2], [v, p2, p3])
-        v4 = _time_derivative(v3, [q, p1, p2, p3], [v, p2, p3, p4])
+        v2 = time_derivative(v, [q, p1], [v, p2])
+        v3 = time_derivative(v2, [q, p1, p2], [v, p2, p3])
+        v4 = time_derivative(v3, [q, p1, p2, p3], [v, p2, p3, p4])
         self._rates = ca.Function("ik_rates", [q, p1, p2, p3, p4], [v, v2, v3, v4])
         self._newton = ca.Function("ik_newton", [q, p_target],
                                    [q + pinv_times(error), ca.norm_inf(error)])

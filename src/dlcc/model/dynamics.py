@@ -33,7 +33,7 @@ def _axis_rotation(axis: np.ndarray, angle):
     return ca.DM.eye(3) + ca.sin(angle) * kx + (1 - ca.cos(angle)) * (kx @ kx)
 
 
-def _time_derivative(expr, variables, derivatives):
+def time_derivative(expr, variables, derivatives):
     """d expr / dt where each ``variables[i]`` has time derivative ``derivatives[i]``."""
     out = 0
     for var, der in zip(variables, derivatives):
@@ -67,11 +67,22 @@ class Model:
 
     Parameters
     ----------
-    robot : dlcc.problem.Robot
+    chain : dlcc.model.Chain
+        Joints base to tip (fixed transform, axis, type, body) from a front
+        end: :func:`dlcc.model.chain_from_dh` (DH tables) or a URDF reader.
+    drives : sequence of dlcc.problem.Drive
+        One drive per chain joint, base to tip.
+    tool : sequence of 3 float
+        Payload point in frame n (the chain's tip frame), m.
     gravity : sequence of 3 float
         Gravity in the base (world) frame, m/s^2.
-    payload : dlcc.problem.Payload
-        Tool point (m, frame n) and radius of gyration (m) of the payload.
+    radius_of_gyration : float
+        The payload's inertia is ``m * radius_of_gyration**2 * eye(3)``, m.
+    source : str, optional
+        File name that starts error messages.
+    drive_keys : sequence of str, optional
+        Key path of each joint's drive table, for error messages (default
+        ``robot.joints[i].drive``).
 
     Attributes
     ----------
@@ -98,13 +109,17 @@ class Model:
     ``elastic_inverse(q, q1, q2, q3, q4, m) -> (theta, thetad, u)``.
     """
 
-    def __init__(self, robot, gravity, payload, source: str | None = None):
-        self.robot = robot
-        self.chain: Chain = chain_from_dh(robot)
+    def __init__(self, chain: Chain, drives, tool, gravity, radius_of_gyration: float = 0.0,
+                 source: str | None = None, drive_keys=None):
+        self.chain = chain
         self.gravity = np.asarray(gravity, dtype=float)
-        self.payload = payload
+        self.radius_of_gyration = float(radius_of_gyration)
         n = self.n = self.chain.n
-        drives = [j.drive for j in robot.joints]
+        drives = list(drives)
+        if len(drives) != n:
+            raise ValueError(f"Model: {len(drives)} drives for a chain of {n} joints")
+        self.drive_keys = list(drive_keys) if drive_keys is not None else \
+            [f"robot.joints[{i}].drive" for i in range(n)]
         self.elastic = np.array([d.elastic for d in drives], dtype=bool)
         self.elastic_index = np.flatnonzero(self.elastic)
         self.rigid_index = np.flatnonzero(~self.elastic)
@@ -125,10 +140,10 @@ class Model:
             if self.rotor_inertia[i] <= 0:
                 where = f"{source}: " if source else ""
                 raise ProblemError(
-                    f"{where}robot.joints[{i}].drive.rotor_inertia: an elastic joint needs a "
+                    f"{where}{self.drive_keys[i]}.rotor_inertia: an elastic joint needs a "
                     f"positive rotor inertia, kg m^2 (got {self.rotor_inertia[i]!r})")
-        tool = np.asarray(payload.tool, dtype=float)
-        self.tool_body = (self.chain.tip @ np.append(tool, 1.0))[:3]
+        self.tool = np.asarray(tool, dtype=float)
+        self.tool_body = (self.chain.tip @ np.append(self.tool, 1.0))[:3]
         self._build()
 
     # ------------------------------------------------------------------ build
@@ -170,7 +185,7 @@ class Model:
             b = joint.body
             bodies.append([ca.SX(b.mass), ca.SX(ca.DM(b.first_moment)), ca.SX(ca.DM(b.inertia_origin))])
         c = self.tool_body
-        rg = float(self.payload.radius_of_gyration)
+        rg = self.radius_of_gyration
         unit_inertia = (rg ** 2 + c @ c) * np.eye(3) - np.outer(c, c)
         last = bodies[-1]
         bodies[-1] = [last[0] + m, last[1] + m * ca.DM(c), last[2] + m * ca.DM(unit_inertia)]
@@ -310,8 +325,8 @@ class Model:
         q3 = ca.SX.sym("q3", n)
         q4 = ca.SX.sym("q4", n)
         tau_e = ca.DM(e_sel.T) @ tau
-        dtau_e = _time_derivative(tau_e, [q, qd, qdd], [qd, qdd, q3])
-        ddtau_e = _time_derivative(dtau_e, [q, qd, qdd, q3], [qd, qdd, q3, q4])
+        dtau_e = time_derivative(tau_e, [q, qd, qdd], [qd, qdd, q3])
+        ddtau_e = time_derivative(dtau_e, [q, qd, qdd, q3], [qd, qdd, q3, q4])
         th = qe + tau_e / k
         thd = qde + dtau_e / k
         thdd = ca.DM(e_sel.T) @ qdd + ddtau_e / k
@@ -431,12 +446,18 @@ class Model:
 _CACHE: dict = {}
 
 
+def model_from_robot(robot, gravity, payload, source: str | None = None) -> Model:
+    """The :class:`Model` of a DH :class:`dlcc.problem.Robot` carrying ``payload``."""
+    return Model(chain_from_dh(robot), [j.drive for j in robot.joints], payload.tool, gravity,
+                 payload.radius_of_gyration, source=source)
+
+
 def build_model(problem) -> Model:
     """The :class:`Model` of a problem (cached per robot, gravity and payload)."""
     key = (repr(problem.robot), tuple(problem.gravity), repr(problem.payload))
     model = _CACHE.get(key)
     if model is None:
-        model = Model(problem.robot, problem.gravity, problem.payload, source=problem.source)
+        model = model_from_robot(problem.robot, problem.gravity, problem.payload, problem.source)
         if len(_CACHE) > 64:
             _CACHE.clear()
         _CACHE[key] = model

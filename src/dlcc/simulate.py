@@ -10,6 +10,7 @@ from scipy.optimize import OptimizeResult
 
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
+from dlcc.trajectory import build_path
 
 
 class SimulationResult(OptimizeResult):
@@ -72,7 +73,6 @@ def initial_state(problem, model, payload: float, x0=None) -> np.ndarray:
     if "q" in x0:
         q = np.asarray(x0["q"], dtype=float)
     else:
-        from dlcc.trajectory import build_path
 
         q = np.asarray(build_path(problem, model).start_pose(), dtype=float)
     x_eq, _ = model.static_equilibrium(q, payload)
@@ -184,7 +184,6 @@ def _package(problem, model, t, xs, u, payload, method, success, message, nfev):
     energy = model.map(model.energy, xs, payload).ravel()
     tool_desired = None
     try:
-        from dlcc.trajectory import build_path
 
         tool_desired = build_path(problem, model).tool_desired(np.clip(t, 0, problem.trajectory.duration))
     except (ImportError, ProblemError):

@@ -28,6 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from dlcc.problem import ProblemError
+from dlcc.solvers import solve
 
 RESULT_COLUMNS = ("payload_kg", "success", "status", "binding_kind", "binding_joint",
                   "binding_time_s", "iterations", "time_s")
@@ -305,9 +306,7 @@ def _solve_chunk(problem, keys: list[str], points: list, options: dict,
     -------
     list of (int, dict)
     """
-    solve_fn = options["solve_fn"]
-    if solve_fn is None:
-        from dlcc.solvers import solve as solve_fn
+    solve_fn = options["solve_fn"] or solve
     guess = None
     rows = []
     for position, values in points:

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.model.chain import Chain, chain_from_dh
+from dlcc.model.envelope import envelope_bounds, envelope_rows
 from dlcc.problem import ProblemError
 
 
@@ -136,6 +137,7 @@ class Model:
         self.stall_torque = opt(d.stall_torque for d in drives)
         self.no_load_speed = opt(d.no_load_speed for d in drives)
         self.torque_limit = opt(d.torque_limit for d in drives)
+        self.envelope_rows = envelope_rows(self.stall_torque, self.no_load_speed, self.torque_limit)
         for i in self.elastic_index:
             if self.rotor_inertia[i] <= 0:
                 where = f"{source}: " if source else ""
@@ -427,16 +429,9 @@ class Model:
 
         Returns ``(lower, upper)`` in N m: the DC-motor line
         ``-tau_s - tau_s w / w_0 <= u <= tau_s - tau_s w / w_0`` intersected with
-        ``|u| <= torque_limit``.
+        ``|u| <= torque_limit`` (:mod:`dlcc.model.envelope`).
         """
-        w = np.asarray(w, dtype=float)
-        ts, w0, cap = self.stall_torque, self.no_load_speed, self.torque_limit
-        line = np.where(np.isnan(ts), 0.0, ts) * w / np.where(np.isnan(w0), 1.0, w0)
-        upper = np.where(np.isnan(ts), np.inf, ts - line)
-        lower = np.where(np.isnan(ts), -np.inf, -ts - line)
-        upper = np.where(np.isnan(cap), upper, np.minimum(upper, np.nan_to_num(cap, nan=np.inf)))
-        lower = np.where(np.isnan(cap), lower, np.maximum(lower, -np.nan_to_num(cap, nan=np.inf)))
-        return lower, upper
+        return envelope_bounds(self.envelope_rows, w)
 
     def natural_frequency(self) -> np.ndarray:
         """``sqrt(k / J_r)`` of the elastic joints, rad/s (ne,)."""

@@ -8,6 +8,8 @@ import warnings
 from collections.abc import Mapping
 from typing import Any
 
+import casadi as ca
+
 from dlcc.problem.keypaths import _join, _key_text, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
@@ -143,7 +145,31 @@ def _read_solver(reader: "_Reader", value: Any) -> Solver:
     values["tolerance"] = reader.number(table, path, "tolerance", defaults.tolerance, bound=">0")
     values["regularization"] = reader.number(table, path, "regularization",
                                              defaults.regularization, bound=">=0")
+    for key in ("cube_tolerance", "envelope_tolerance", "goal_tolerance"):
+        values[key] = reader.number(table, path, key, getattr(defaults, key), bound=">0")
+    values["ipopt"] = _read_ipopt(reader, table.get("ipopt"), "solver.ipopt")
     return Solver(**values)
+
+
+def _read_ipopt(reader: "_Reader", value: Any, path: str) -> tuple:
+    """IPOPT options as sorted (name, value) pairs, each checked by IPOPT itself."""
+    if value is None:
+        return ()
+    if not isinstance(value, Mapping):
+        raise reader.error(path, "expected a table of IPOPT options", value)
+    probe = ca.SX.sym("x")
+    for name, option in value.items():
+        if isinstance(option, bool) or not isinstance(option, (int, float, str)):
+            raise reader.error(f"{path}.{name}", "an IPOPT option is a number or a string", option)
+        try:
+            ca.nlpsol("check", "ipopt", {"x": probe, "f": probe ** 2},
+                      {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", name: option}})
+        except RuntimeError as exc:
+            reason = str(exc).strip().splitlines()[-1]
+            what = "no such IPOPT option" if "No such IPOPT option" in reason else \
+                "IPOPT rejects this value (" + reason.split(":")[-1].strip() + ")"
+            raise reader.error(f"{path}.{name}", what, option) from None
+    return tuple(sorted((str(k), v) for k, v in value.items()))
 
 
 def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver) -> Trajectory:

@@ -279,6 +279,20 @@ class Solver:
         NLP tolerance.
     regularization : float
         Weight of the control-smoothness regularisation (relative).
+    cube_tolerance : float
+        Verification: the re-integrated tool may leave the cube by this
+        fraction of R_p, -.
+    envelope_tolerance : float
+        Verification: the re-integrated torques may leave the envelope by this
+        fraction of each stall torque (or torque cap), -.
+    goal_tolerance : float
+        Point-to-point verification: largest re-integrated end-pose error,
+        rad or m.
+    max_refinements : int
+        Collocation: most mesh refinements after the first solve.
+    ipopt : tuple of (str, value)
+        Options passed to IPOPT as given (TOML table ``[solver.ipopt]``;
+        names checked against IPOPT's own), overriding dlcc's defaults.
     """
 
     method: str = "collocation"
@@ -293,6 +307,11 @@ class Solver:
     max_iter: int = 500
     tolerance: float = 1e-6
     regularization: float = 1e-7
+    cube_tolerance: float = 0.02
+    envelope_tolerance: float = 1e-3
+    goal_tolerance: float = 1e-3
+    max_refinements: int = 6
+    ipopt: tuple = ()
 
 
 # Keys each table accepts (the reader rejects any other).
@@ -316,7 +335,7 @@ _TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik
 _CONSTRAINT_KEYS = ("deflection", "settle")
 _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
-_SOLVER_INTEGERS = ("nodes", "degree", "max_iter")
+_SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")
 _SOLVER_BOOLEANS = ("iterate", "refine")
 _SOLVER_CHOICES = {
     "method": ("collocation", "pointwise"),
@@ -325,4 +344,4 @@ _SOLVER_CHOICES = {
     "scheme": ("hermite-simpson", "radau"),
     "nlp_solver": ("ipopt",),
 }
-_SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None)}
+_SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None), "max_refinements": (0, None)}

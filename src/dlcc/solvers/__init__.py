@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from dlcc.problem import ProblemError
+from dlcc.solvers.collocation import solve_collocation
+from dlcc.solvers.pointwise import solve_pointwise
 
 METHODS = ("collocation", "pointwise")
 
@@ -31,11 +33,7 @@ def solve(problem, method: str | None = None, **options):
         problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     if method == "pointwise":
-        from dlcc.solvers.pointwise import solve_pointwise
-
         return solve_pointwise(problem)
     if method == "collocation":
-        from dlcc.solvers.collocation import solve_collocation
-
         return solve_collocation(problem, initial_guess=initial_guess)
     raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")

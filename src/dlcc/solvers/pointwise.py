@@ -25,14 +25,15 @@ import time
 import numpy as np
 
 from dlcc.model import build_model
+from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.simulate import simulate
+from dlcc.trajectory import build_path
 
 INVERSE_MODELS = ("rigid", "elastic")
 FIXED_POINT_TOLERANCE = 1e-6
 MAX_ITERATIONS = 20
-CONSTRAINT_KINDS = ("torque-speed", "torque-speed", "torque-limit", "torque-limit")
 SIMULATION_RTOL = 1e-9
 SIMULATION_ATOL = 1e-9
 
@@ -85,8 +86,6 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
     inverse_model = problem.solver.inverse_model
     _check_problem(problem, model, inverse_model)
     if path is None:
-        from dlcc.trajectory import build_path
-
         path = build_path(problem, model)
     duration = float(path.duration)
     t = np.linspace(0.0, duration, int(problem.solver.nodes))
@@ -233,126 +232,7 @@ def _check_problem(problem, model, inverse_model) -> None:
         raise ProblemError(f"{where}solver.inverse_model: must be 'rigid' or 'elastic' "
                            f"(got {inverse_model!r})")
     if inverse_model == "elastic":
-        require_flat(problem, model, "the elastic inverse model")
-
-
-def require_flat(problem, model, what: str) -> None:
-    """Reject spring damping on elastic joints: with it the arm is not flat, so
-    ``theta_e = q_e + tau_e / k`` no longer holds (one-line ProblemError)."""
-    where = f"{problem.source}: " if problem.source else ""
-    for j, i in enumerate(model.elastic_index):
-        if model.damping[j] != 0:
-            raise ProblemError(
-                f"{where}robot.joints[{i}].drive.damping: {what} assumes zero spring damping "
-                f"(got {float(model.damping[j])!r})")
-
-
-def motor_motion(model, samples, masses, inverse_model: str = "rigid") -> dict:
-    """Motor torques, speeds and positions along the path for several payloads.
-
-    All payloads and samples are evaluated in one mapped CasADi call.
-
-    Parameters
-    ----------
-    model : dlcc.model.Model
-    samples : tuple of numpy.ndarray (K, n)
-        ``(q, q', q'', q''', q'''')`` of the path, rad and rad/s^k (m for
-        prismatic joints).
-    masses : sequence of float
-        Payloads, kg (P of them).
-    inverse_model : {"rigid", "elastic"}
-        ``"rigid"``: ``u = tau(q, q', q''; m) + J_r q'' + B q'`` and
-        ``theta = q``, ``w = theta' = q'``. ``"elastic"``: flatness inverse,
-        ``theta_e = q_e + tau_e / k``, ``u_e = J_r theta_e'' + B theta_e'``,
-        ``w_e = theta_e'`` on the elastic joints.
-
-    Returns
-    -------
-    dict of numpy.ndarray (P, K, n)
-        ``u`` (N m or N), ``w`` = ``thetad`` (rad/s or m/s), ``theta``
-        (rad or m).
-    """
-    q, q1, q2, q3, q4 = (np.asarray(s, dtype=float) for s in samples)
-    count, n = q.shape
-    p = len(masses)
-    stack = [np.tile(s, (p, 1)) for s in (q, q1, q2, q3, q4)]
-    mass = np.repeat(np.asarray(masses, dtype=float), count)
-    if inverse_model == "elastic":
-        theta_e, thetad_e, u = model.map(model.elastic_inverse, *stack, mass)
-        theta = model.full_motor(stack[0], theta_e)
-        thetad = model.full_motor(stack[1], thetad_e)
-    else:
-        u = model.map(model.rigid_inverse, stack[0], stack[1], stack[2], mass)
-        theta, thetad = stack[0], stack[1]
-    shape = (p, count, n)
-    return {"u": u.reshape(shape), "w": thetad.reshape(shape), "thetad": thetad.reshape(shape),
-            "theta": theta.reshape(shape)}
-
-
-def envelope_constraints(model):
-    """The envelope as rows ``a_u u + a_w w <= b`` per joint.
-
-    Rows: DC line upper ``u + (tau_s / w_0) w <= tau_s``, DC line lower
-    ``-u - (tau_s / w_0) w <= tau_s``, cap ``u <= u_max`` and ``-u <= u_max``.
-
-    Returns
-    -------
-    a_u, a_w, b : numpy.ndarray (4, n)
-        ``a_u`` (-), ``a_w`` (N m s/rad), ``b`` (N m); a row is ``nan`` where
-        the joint has no such constraint.
-    """
-    slope = model.stall_torque / model.no_load_speed
-    cap = model.torque_limit
-    zero = np.where(np.isnan(cap), np.nan, 0.0)
-    a_u = np.array([np.where(np.isnan(slope), np.nan, 1.0), np.where(np.isnan(slope), np.nan, -1.0),
-                    np.where(np.isnan(cap), np.nan, 1.0), np.where(np.isnan(cap), np.nan, -1.0)])
-    a_w = np.array([slope, -slope, zero, zero])
-    b = np.array([model.stall_torque, model.stall_torque, cap, cap])
-    return a_u, a_w, b
-
-
-def actuator_coefficients(model, u_n, u_e, w_n, w_e):
-    """Actuator load coefficients ``(c_a)_j`` (seed eq. 26), closed form.
-
-    With ``u(c) = u_n + c (u_e - u_n)`` and ``w(c) = w_n + c (w_e - w_n)``
-    each envelope row reads ``g(c) = g_0 + c g_1 <= 0`` with
-    ``g_0 = a_u u_n + a_w w_n - b`` and ``g_1 = a_u (u_e - u_n) + a_w (w_e - w_n)``.
-    Its largest admissible ``c >= 0`` is ``-g_0 / g_1`` if ``g_1 > 0``, ``inf``
-    if ``g_1 <= 0``, and 0 if ``g_0 > 0`` (violated with no load).
-
-    Parameters
-    ----------
-    model : dlcc.model.Model
-    u_n, u_e : numpy.ndarray (K, n)
-        Motor torques with no load and with m_e, N m.
-    w_n, w_e : numpy.ndarray (K, n)
-        Motor speeds with no load and with m_e, rad/s.
-
-    Returns
-    -------
-    c_a : numpy.ndarray (K,)
-        Largest load coefficient per sample (inf: unbounded).
-    kind : numpy.ndarray of int (K,)
-        Binding row (index into ``CONSTRAINT_KINDS``) per sample.
-    joint : numpy.ndarray of int (K,)
-        Binding joint (0-based) per sample.
-    violated : numpy.ndarray of bool (K,)
-        A constraint is violated with no load at the sample.
-    """
-    a_u, a_w, b = envelope_constraints(model)
-    g0 = a_u * u_n[:, None, :] + a_w * w_n[:, None, :] - b
-    g1 = a_u * (u_e - u_n)[:, None, :] + a_w * (w_e - w_n)[:, None, :]
-    violated = g0 > 1e-12 * b
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # a load effect below rounding (e.g. the payload's torque on a hanging arm) does not bind
-        limit = np.where(g1 > 1e-12 * np.abs(b), np.maximum(-g0, 0.0) / g1, np.inf)
-    limit = np.where(violated, 0.0, limit)
-    limit = np.where(np.isnan(b), np.inf, limit)
-    flat = limit.reshape(limit.shape[0], -1)
-    best = np.argmin(flat, axis=1)
-    kind, joint = np.unravel_index(best, limit.shape[1:])
-    c_a = flat[np.arange(flat.shape[0]), best]
-    return c_a, kind, joint, violated.reshape(violated.shape[0], -1).any(axis=1)
+        require_flat(model, "the elastic inverse model", problem.source)
 
 
 def accuracy_coefficients(r_p: float, delta_n, delta_e):

@@ -1,0 +1,189 @@
+"""The collocation driver: set up, solve, verify, refine the mesh, package the result."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from dlcc.model import build_model
+from dlcc.problem import ProblemError
+from dlcc.result import DLCCResult
+from dlcc.solvers.collocation.exact import solve_exact_tracking
+from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
+from dlcc.solvers.collocation.layout import TranscriptionKey
+from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
+from dlcc.solvers.collocation.nlp import binding, ipopt_options, sensitivities
+from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
+from dlcc.solvers.collocation.setup import (
+    PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
+    scales_of, settings_of,
+)
+from dlcc.solvers.collocation.transcription import Transcription
+from dlcc.solvers.collocation.verify import control_function, verification_ok, verify
+from dlcc.trajectory import build_path
+
+
+_SCHEMES = {HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+_SOLVER_CACHE: dict = {}
+
+
+def make_scheme(name: str, degree: int):
+    """The scheme object of ``solver.scheme`` (and ``solver.degree`` for Radau)."""
+    if name not in _SCHEMES:
+        raise ProblemError(f"solver.scheme: must be one of {', '.join(_SCHEMES)} (got {name!r})")
+    return _SCHEMES[name](degree)
+
+
+def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcription:
+    """The cached NLP of this structure (:class:`TranscriptionKey`), built on first use."""
+    s = problem.solver
+    limits = tuple(j.limits for j in problem.robot.joints)
+    line = line_joints(model)
+    ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
+    key = TranscriptionKey(
+        model_id=id(model), fractions=tuple(np.round(mesh.fractions, 14)), scheme=scheme.name,
+        degree=scheme.degree, mode=s.mode, settle=problem.constraints.settle, cube_axes=cube_axes,
+        line_joints=line, scales=tuple(np.concatenate([scales["x"], scales["u"], scales["a"]])),
+        payload_scale=scales["m"], limits=limits,
+        torque_limit=tuple(np.nan_to_num(model.torque_limit, nan=-1.0)),
+        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())))
+    tr = _SOLVER_CACHE.get(key)
+    if tr is None or tr.model is not model:
+        tr = Transcription(model, mesh, scheme, s.mode, problem.constraints.settle,
+                           cube_axes, line, scales, limits, model.torque_limit,
+                           s.regularization, ipopt)
+        if len(_SOLVER_CACHE) > 32:
+            _SOLVER_CACHE.clear()
+        _SOLVER_CACHE[key] = tr
+    return tr
+
+
+def solve_collocation(problem, initial_guess=None) -> DLCCResult:
+    """Maximum payload (kg) by direct collocation, verified by re-integration.
+
+    Parameters
+    ----------
+    problem : dlcc.Problem
+    initial_guess : DLCCResult, optional
+        A previous collocation result (e.g. a neighbouring sweep point) to
+        warm-start from.
+
+    Returns
+    -------
+    DLCCResult
+        ``success`` is true only if the NLP solver converged and the
+        re-integrated solution meets the verification targets (tool within
+        ``1.02 R_p``, envelope kept to ``1e-3`` of the stall torque) after at
+        most ``solver.max_refinements`` mesh refinements.
+    """
+    settings = settings_of(problem)
+    model = build_model(problem)
+    path = build_path(problem, model)
+    duration = float(problem.trajectory.duration)
+    rp = problem.constraints.deflection
+    scheme = make_scheme(settings.scheme, settings.degree)
+    local = scheme.local
+    mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
+    if settings.mode == "tracking" and rp == 0:
+        return solve_exact_tracking(problem, model, path, mesh)
+    cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
+    messages = []
+    t0 = time.perf_counter()
+
+    freq = model.natural_frequency() if model.ne else np.array([])
+    if freq.size:
+        needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d))
+        if mesh.N < needed:
+            joint = int(model.elastic_index[int(np.argmax(freq))])
+            messages.append(
+                f"joint {joint + 1}: natural frequency sqrt(k/J_r) = {freq.max():.4g} rad/s is not "
+                f"resolved by {mesh.N} intervals; about {needed} would resolve it"
+                + (" (the mesh is refined where the re-integration needs it)" if settings.refine
+                   else " (refine = false: the result may fail verification)"))
+
+    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
+    warm = None
+    if initial_guess is not None and initial_guess.get("_collocation") is not None:
+        warm = initial_guess["_collocation"]
+        if warm.get("nodes") == settings.nodes and warm.get("scheme") == settings.scheme:
+            mesh = Mesh(warm["fractions"], local)
+        z_guess = interpolate_guess(warm, mesh.points * duration)
+        m_guess = warm["m"]
+    # a warm start keeps its neighbour's scaling: its multipliers and its cached NLP fit
+    scales = warm["scales"] if warm is not None and "scales" in warm else \
+        scales_of(model, problem, path, (z_guess, m_guess))
+
+    iterations = 0
+    refinements = []
+    while True:
+        tr = transcription(model, problem, mesh, scheme, cube_axes, scales)
+        t_points = mesh.points * duration
+        params = tr.parameters(model, problem, path, duration, t_points)
+        w0 = tr.pack(z_guess, m_guess)
+        lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None and \
+            warm.get("lam_x") is not None and np.size(warm["lam_x"]) == w0.size and \
+            np.size(warm.get("lam_g")) == tr.lbg.size else (None, None)
+        nlp_start = time.perf_counter()
+        sol, stats = tr.solve(params, w0, *lam)
+        nlp_time = time.perf_counter() - nlp_start
+        iterations += int(stats.get("iter_count", 0))
+        status = str(stats.get("return_status", "unknown"))
+        converged = bool(stats.get("success", False))
+        z, m = tr.unpack(sol["x"])
+        ver, local_error, violation_ratio = verify(model, path, problem, mesh, z, m, duration, cube_axes)
+        refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
+                            "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
+                            "max_cube_violation_m": ver["max_cube_violation_m"],
+                            "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
+        ok = verification_ok(ver)
+        if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
+            break
+        coarse = {"t": t_points, "z": z}
+        mesh = Mesh(refine_fractions(mesh, local_error, violation_ratio), local)
+        z_guess, m_guess = interpolate_guess(coarse, mesh.points * duration), m
+        warm = None
+
+    solve_time = time.perf_counter() - t0
+    at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
+    success = converged and ok and not at_bound
+    if at_bound:
+        status = "unbounded"
+    elif converged and not ok:
+        status = "verification_failed"
+        messages.append("the re-integrated solution violates the constraints beyond tolerance "
+                        f"after {len(refinements) - 1} refinements")
+    t_points = mesh.points * duration
+    nx, n = model.nx, model.n
+    xq, theta_e, qd, thetad_e = model.split(z[:nx].T)
+    u = z[nx:nx + n].T
+    w = model.map(model.motor_speed, z[:nx].T)
+    lower, upper = model.envelope(w)
+    control, edges = control_function(mesh, t_points, u, duration)
+    result = DLCCResult(
+        payload=m if success else math.nan,
+        success=success,
+        status=status,
+        method="collocation",
+        mode=settings.mode,
+        problem=problem.name,
+        binding=binding(tr, sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None},
+        sensitivities=sensitivities(tr, sol, model, path, duration, t_points) if converged else {},
+        trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
+                    "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
+                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
+        verification=ver,
+        iterations=iterations,
+        solve_time_s=solve_time,
+        nodes=mesh.N,
+        warnings=messages,
+        extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact},
+        _control=control,
+        _breakpoints=edges,
+        _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],
+                      "fractions": mesh.fractions, "nodes": settings.nodes, "scheme": settings.scheme,
+                      "scales": scales},
+    )
+    return result

@@ -1,0 +1,107 @@
+"""Exact tracking: the DLCC with ``R_p = 0`` in closed form (no NLP)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
+from dlcc.result import DLCCResult
+from dlcc.simulate import simulate
+from dlcc.solvers.collocation.mesh import Mesh
+from dlcc.solvers.collocation.verify import tolerances
+
+
+def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
+    """DLCC with ``R_p = 0``: the tool follows the path exactly.
+
+    The path then fixes the whole motion: the links follow ``q(t)`` and the
+    motors the flat output ``theta_e = q_e + tau_e / k`` with its derivatives
+    (DESIGN section 3), all affine in the payload. So there is nothing left to
+    optimise and the NLP would only differentiate the path numerically (its
+    defects amplify the errors of a pinned trajectory); the payload is the
+    largest one whose torques stay in the envelope at the mesh's points,
+    found in closed form. The motion starts on the path's own state, which is
+    moving when the path's jerk is not zero at ``t = 0``, and ``settle`` is
+    implied by a rest-to-rest path. The torques are re-integrated from that
+    state to verify them.
+    """
+    start = time.perf_counter()
+    require_flat(model, "exact tracking (constraints.deflection = 0)", problem.source)
+
+    duration = float(problem.trajectory.duration)
+    _, env_tol = tolerances(problem, model)
+    refinements = []
+    while True:
+        t = mesh.points * duration
+        samples = path.evaluate(t)
+        motion = motor_motion(model, samples, (0.0, 1.0), "elastic" if model.ne else "rigid")
+        c_a, kind, joint, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
+                                                           motion["w"][0], motion["w"][1])
+        k = int(np.argmin(c_a))
+        m = float(c_a[k])
+        if violated.any():
+            status, success = "infeasible_without_payload", False
+            k = int(np.argmax(violated))
+        elif not np.isfinite(m):
+            status, success = "unbounded", False
+        else:
+            status, success = "exact_tracking", True
+        load = m if success else 0.0
+
+        def torque(times, load=load):
+            derivatives = path.evaluate(np.atleast_1d(times))
+            if model.ne:
+                return model.map(model.elastic_inverse, *derivatives, load)[2]
+            return model.map(model.rigid_inverse, *derivatives[:3], load)
+
+        q, q1 = samples[0], samples[1]
+        if model.ne:
+            theta_e, thetad_e, _ = model.map(model.elastic_inverse, *samples, load)
+        else:
+            theta_e, thetad_e = q[:, :0], q1[:, :0]
+        theta, thetad = model.full_motor(q, theta_e), model.full_motor(q1, thetad_e)
+        x0 = {"q": q[0], "theta": theta[0], "qd": q1[0], "thetad": thetad[0]}
+        sim = simulate(problem, payload=load, control=lambda time_s: torque(time_s)[0], x0=x0)
+        sim_lower, sim_upper = model.envelope(sim.thetad)
+        excess = np.maximum(0.0, np.maximum(sim.u - sim_upper, sim_lower - sim.u))
+        ratio = float(np.max(excess / env_tol))
+        refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
+                            "max_envelope_violation_nm": float(excess.max())})
+        # between the points the flat torque may leave the envelope: a finer grid catches it
+        if ratio <= 1.0 or not success or not problem.solver.refine or len(refinements) > problem.solver.max_refinements:
+            break
+        mesh = Mesh(np.linspace(0.0, 1.0, 2 * mesh.N + 1), mesh.local)
+    if success and ratio > 1.0:
+        status, success = "verification_failed", False
+
+    messages = ["constraints.deflection = 0: exact tracking; the path fixes the motion, so the payload "
+                "is the envelope limit of the flat motion at the mesh points (no NLP, no sensitivities)"]
+    moving = [label for label, row in (("start", 0), ("end", -1))
+              if (label == "start" or problem.constraints.settle) and np.max(np.abs(thetad[row])) > 1e-9]
+    if moving:
+        messages.append(
+            f"the path's jerk is not zero at its {' and '.join(moving)}: no motion from rest follows it "
+            f"exactly, so this is the limit R_p -> 0 of the tracking DLCC, on the path's own state "
+            f"(motor speeds {np.array2string(thetad[0], precision=4)} rad/s at t = 0)")
+    deviation = float(np.max(np.abs(sim.tool - sim.tool_desired))) if sim.tool_desired is not None else math.nan
+    lower, upper = model.envelope(thetad)
+    return DLCCResult(
+        payload=m if success else math.nan, success=success, status=status,
+        method="collocation", mode="tracking", problem=problem.name,
+        binding={"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])},
+        sensitivities={},
+        trajectory={"t": t, "q": q, "theta": theta, "qd": q1, "thetad": thetad, "u": torque(t),
+                    "upper": upper, "lower": lower, "tool": path.tool_desired(t),
+                    "tool_desired": path.tool_desired(t)},
+        verification={"max_cube_violation_m": deviation, "max_envelope_violation_nm": float(excess.max()),
+                      "max_deviation_m": deviation, "max_violation_ratio": ratio,
+                      "integrator": "DOP853 (rtol = atol = 1e-10)",
+                      "start": "the path's own state (exact tracking)"},
+        iterations=0, solve_time_s=time.perf_counter() - start, nodes=mesh.N,
+        warnings=messages,
+        extra={"scheme": problem.solver.scheme, "requested_nodes": problem.solver.nodes,
+               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m},
+        _control=torque, _breakpoints=np.array([]))

@@ -1,0 +1,78 @@
+"""Named layouts: the NLP parameter vector and the key of a cached transcription."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ParameterLayout:
+    """Slices of the NLP parameter vector ``p`` of a mesh with ``points`` points.
+
+    ``p = (R_p, tau_s (n), w_0 (n), k (ne), T, q_start (n), q_goal (n),
+    p_d (3 points), q_ref (n points))`` in m, N m, rad/s, N m/rad, s, rad,
+    rad, m and rad. These are parameters so that the multipliers give
+    ``dm*/dp`` and one NLP serves a whole sweep.
+    """
+
+    n: int
+    ne: int
+    points: int
+
+    def _sizes(self):
+        n, ne, P = self.n, self.ne, self.points
+        return (("deflection", 1), ("stall_torque", n), ("no_load_speed", n), ("stiffness", ne),
+                ("duration", 1), ("q_start", n), ("q_goal", n), ("tool_desired", 3 * P),
+                ("q_reference", n * P))
+
+    def slices(self) -> dict:
+        """Name -> ``slice`` into ``p``."""
+        out, start = {}, 0
+        for name, size in self._sizes():
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices()[name]
+
+    @property
+    def size(self) -> int:
+        """Length of ``p``."""
+        return sum(size for _, size in self._sizes())
+
+    def split(self, p) -> dict:
+        """Name -> part of a symbolic or numeric ``p`` (tool points (3, P), q_ref (n, P))."""
+        parts = {name: p[s] for name, s in self.slices().items()}
+        for name in ("deflection", "duration"):
+            parts[name] = parts[name][0]
+        return parts
+
+    def pack(self, **values) -> np.ndarray:
+        """``p`` from its named parts (arrays are flattened column-major, one point a column)."""
+        out = np.zeros(self.size)
+        for name, s in self.slices().items():
+            out[s] = np.asarray(values[name], dtype=float).ravel(order="F")
+        return out
+
+
+@dataclass(frozen=True)
+class TranscriptionKey:
+    """What fixes the structure of a collocation NLP (a cached NLP serves equal keys)."""
+
+    model_id: int
+    fractions: tuple
+    scheme: str
+    degree: int
+    mode: str
+    settle: bool
+    cube_axes: tuple
+    line_joints: tuple
+    scales: tuple
+    payload_scale: float
+    limits: tuple
+    torque_limit: tuple
+    regularization: float
+    ipopt: tuple

@@ -1,0 +1,153 @@
+"""The NLP solver (IPOPT with MUMPS), warm starts and fallback; binding and sensitivities.
+
+:class:`NlpSolver` wraps the IPOPT instances of one NLP: the cold start, the
+warm start from a neighbour's multipliers and the adaptive-barrier fallback.
+Its options are :func:`ipopt_options` (the tuned defaults, overridden by the
+problem's ``[solver.ipopt]`` table). :func:`binding` and :func:`sensitivities`
+read the multipliers of a solution through the transcription's row layout.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) -> dict:
+    """IPOPT options of a collocation NLP.
+
+    Tracking starts from a feasible exact-tracking guess, so a small fixed
+    barrier; point-to-point starts far from its optimum, so an adaptive one.
+    The problem's ``[solver.ipopt]`` table (``overrides``) is applied last.
+    """
+    options = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter),
+               "tol": tolerance, "compl_inf_tol": 1e-2 * tolerance,
+               "acceptable_tol": 1e-6, "acceptable_iter": 10,
+               **({"mu_strategy": "monotone", "mu_init": 1e-3} if mode == "tracking"
+                  else {"mu_strategy": "adaptive"}),
+               "nlp_scaling_method": "none", "mumps_pivot_order": 2,
+               "mumps_permuting_scaling": 0, "mumps_scaling": 0,
+               "linear_solver": "mumps"}
+    options.update(dict(overrides or {}))
+    return options
+
+
+class NlpSolver:
+    """IPOPT on one NLP ``{x, p, f, g}`` with assembled derivatives (``cache``).
+
+    Parameters
+    ----------
+    nlp : dict
+        CasADi NLP.
+    cache : dict
+        ``nlp_jac_g`` and ``nlp_hess_l`` functions handed to IPOPT.
+    ipopt : dict
+        IPOPT options (:func:`ipopt_options`).
+    """
+
+    def __init__(self, nlp: dict, cache: dict, ipopt: dict):
+        self._nlp = nlp
+        self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt)}
+        self.solver = ca.nlpsol("dlcc", "ipopt", nlp, self._opts)
+        self.warm_solver = None
+        self.fallback_solver = None
+
+    def solve(self, args: dict, lam_x0=None, lam_g0=None):
+        """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
+
+        With multipliers the warm-start instance runs. A failed run from the
+        small fixed barrier is retried once with the adaptive barrier (a
+        refined mesh or a far neighbour is a poorer guess).
+        """
+        args = dict(args)
+        solver = self.solver
+        if lam_x0 is not None and lam_g0 is not None:
+            if self.warm_solver is None:
+                opts = {**self._opts, "ipopt": {**self._opts["ipopt"], "warm_start_init_point": "yes",
+                                                "mu_init": 1e-5, "warm_start_bound_push": 1e-8,
+                                                "warm_start_mult_bound_push": 1e-8,
+                                                "warm_start_slack_bound_push": 1e-8}}
+                self.warm_solver = ca.nlpsol("dlcc_warm", "ipopt", self._nlp, opts)
+            solver = self.warm_solver
+            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        sol = solver(**args)
+        stats = solver.stats()
+        if not stats.get("success", False) and self._opts["ipopt"].get("mu_strategy") == "monotone":
+            if self.fallback_solver is None:
+                ipopt = {k: v for k, v in self._opts["ipopt"].items() if k != "mu_init"}
+                opts = {**self._opts, "ipopt": {**ipopt, "mu_strategy": "adaptive"}}
+                self.fallback_solver = ca.nlpsol("dlcc_adaptive", "ipopt", self._nlp, opts)
+            first = int(stats.get("iter_count", 0))
+            args.pop("lam_x0", None)
+            args.pop("lam_g0", None)
+            sol = self.fallback_solver(**args)
+            stats = dict(self.fallback_solver.stats())
+            stats["iter_count"] = first + int(stats.get("iter_count", 0))
+        return {k: np.asarray(v).ravel() for k, v in sol.items()}, stats
+
+
+def binding(tr, sol, t_points):
+    """The constraint with the largest multiplier: kind, joint, time.
+
+    Every candidate row is normalised (``u / tau_s + w / w_0``, ``dev / R_p``,
+    ``u / u_max``), so the multipliers compare as payload per relative
+    tightening: at the points, between them, and the torque caps (variable
+    bounds on ``u / u_scale``, converted to rows ``u / u_max``).
+    """
+    P, N = tr.mesh.P, tr.mesh.N
+    n_res, n_env, n_cube = tr.point_rows
+    rows = tr.n_point_rows
+    lam = np.abs(sol["lam_g"][:P * rows].reshape(P, rows))
+    candidates = [(0.0, None, None, None)]
+    if n_env:
+        k, j = np.unravel_index(np.argmax(lam[:, n_res + n_cube:]), (P, n_env))
+        candidates.append((lam[k, n_res + n_cube + j], "torque-speed", tr.line_joints[j], t_points[k]))
+    if n_cube:
+        k = int(np.argmax(lam[:, n_res:n_res + n_cube].max(axis=1)))
+        candidates.append((lam[k, n_res:n_res + n_cube].max(), "cube", None, t_points[k]))
+    if tr.between_layout:
+        start = P * rows
+        lam_i = np.abs(sol["lam_g"][start:start + N * tr.interval_rows].reshape(N, tr.interval_rows))
+        between = lam_i[:, tr.interval_equalities:]
+        k, r = np.unravel_index(np.argmax(between), between.shape)
+        s, kind, joint = tr.between_layout[r]
+        edges = tr.mesh.fractions * t_points[-1]
+        candidates.append((between[k, r], kind, joint, edges[k] + s * (edges[k + 1] - edges[k])))
+    nx = tr.sizes[0]
+    capped = np.flatnonzero(np.isfinite(tr.cap))
+    if capped.size:
+        lam_x = np.abs(sol["lam_x"].reshape(tr.nv, P, order="F")[1 + nx + capped])
+        lam_x = lam_x * (tr.cap[capped] / tr.v_scale[1 + nx + capped])[:, None]
+        j, k = np.unravel_index(np.argmax(lam_x), lam_x.shape)
+        candidates.append((lam_x[j, k], "torque-limit", int(capped[j]), t_points[k]))
+    _, kind, joint, time_s = max(candidates, key=lambda c: c[0])
+    return {"kind": kind, "joint": None if joint is None else int(joint),
+            "time_s": None if time_s is None else float(time_s)}
+
+
+def sensitivities(tr, sol, model, path, duration, t_points):
+    """dm*/dp (kg per unit of p) from ``lam_p`` (envelope theorem on ``f = -m / m_ref``)."""
+    lam_p = sol["lam_p"]
+    part = tr.layout.split(lam_p * tr.m_ref)
+    out = {}
+    if tr.mode == "tracking":
+        out["constraints.deflection"] = part["deflection"]
+    for j in tr.line_joints:
+        out[f"{model.drive_keys[j]}.stall_torque"] = part["stall_torque"][j]
+        out[f"{model.drive_keys[j]}.no_load_speed"] = part["no_load_speed"][j]
+    for e, j in enumerate(model.elastic_index):
+        out[f"{model.drive_keys[int(j)]}.stiffness"] = part["stiffness"][e]
+    d_t = part["duration"]
+    if tr.mode == "tracking":
+        dpd = _desired_duration_derivative(path, t_points, duration)
+        d_t += float(np.dot(part["tool_desired"], dpd.T.ravel(order="F")))
+    out["trajectory.duration"] = d_t
+    return {k: float(v) for k, v in out.items()}
+
+
+def _desired_duration_derivative(path, t_points, duration):
+    """d p_d(s T; T) / dT at fixed fractions s: zero for paths in normalised time."""
+    if path.normalized_time:
+        return np.zeros((t_points.size, 3))
+    derivs = path.tool_derivatives(t_points)
+    return (t_points / duration)[:, None] * derivs[1]

@@ -1,0 +1,275 @@
+"""The state transcription: states, controls and accelerations at every point.
+
+Every point of the mesh carries the state ``x = (q, theta_e, q', theta_e')``,
+the control ``u`` and the accelerations ``a = (q'', theta_e'')``; ``F = (q',
+theta_e', a)`` and the dynamics are imposed implicitly,
+``M(q; m) q'' + h + K (q_e - theta) + ... = 0`` (no inverse of ``M``). Also at
+every point: the torque-speed line ``|u / tau_s + w / w_0| <= 1`` on the motor
+speed ``w``, the torque cap as bounds on ``u``, the cube
+``|p_k(q) - p_dk(t)| <= R_p`` and the joint limits. The scheme (Hermite-Simpson
+or Radau, :mod:`.hermite_simpson`, :mod:`.radau`) supplies the interval
+conditions and the interpolants between the points. The start is the static
+equilibrium at the path's start (``theta_e = q_e + g_e(q; m) / k``, motors
+not accelerating, so they hold the payload) and ``settle`` (or point-to-point
+mode) adds rest at ``T``. The objective is ``-m / m_ref`` plus a tiny
+control-rate penalty that makes the optimal controls unique.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from dlcc.model.envelope import torque_speed_line
+from dlcc.solvers.collocation.layout import ParameterLayout
+from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
+from dlcc.solvers.collocation.nlp import NlpSolver
+from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND
+
+PATH_WEIGHT = 1e3            # path-spread term relative to the control-rate term
+
+
+class Transcription:
+    """The collocation NLP of one problem structure, built once and re-solved.
+
+    Every point ``p`` carries ``v_p = (m, x, u, a) / v_scale``; the payload is
+    copied to every point and tied by ``m_{p+1} = m_p``, which keeps the KKT
+    matrix banded (one shared ``m`` would couple every point). Parameter
+    vector ``p = (R_p, tau_s (n), w_0 (n), k (ne), T, q_start (n), q_goal (n),
+    p_d (3 P), q_ref (n P))``.
+
+    Only the point constraints (implicit dynamics, cube) are nonlinear: the
+    defects, the envelope and the boundary conditions are linear in the
+    variables. So the constraint Jacobian and the Hessian of the Lagrangian
+    are assembled from the derivatives of one point (and one interval),
+    computed symbolically once and mapped over the mesh: the build stays cheap
+    (no differentiation of the whole graph) and the evaluation is as fast as a
+    fully expanded SX graph.
+    """
+
+    def __init__(self, model, mesh: Mesh, scheme, mode: str, settle: bool,
+                 cube_axes: tuple, line_joints: tuple, scales: dict,
+                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict):
+        self.model = model
+        self.mesh = mesh
+        self.scheme = scheme
+        self.mode = mode
+        self.settle = settle
+        self.cube_axes = cube_axes
+        self.line_joints = line_joints
+        n, ne, nx = model.n, model.ne, model.nx
+        na = n + ne
+        self.nz = nx + n + na
+        self.nv = nv = 1 + self.nz
+        self.sizes = (nx, n, na)
+        P, N, d = mesh.P, mesh.N, mesh.d
+        self.m_ref = scales["m"]
+        self.z_scale = np.concatenate([scales["x"], scales["u"], scales["a"]])
+        self.v_scale = v_scale = np.concatenate([[self.m_ref], self.z_scale])
+        self.u_scale = scales["u"]
+        iu = 1 + nx
+        ia = 1 + nx + n
+
+        self.layout = ParameterLayout(n, ne, P)
+        p = ca.MX.sym("p", self.layout.size)
+        part = self.layout.split(p)
+        r_p, stall, speed, stiff = part["deflection"], part["stall_torque"], part["no_load_speed"], part["stiffness"]
+        duration, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
+        p_des = ca.reshape(part["tool_desired"], 3, P)
+        q_ref = ca.reshape(part["q_reference"], n, P)
+
+        w = ca.MX.sym("w", nv * P)
+        vs = ca.reshape(w, nv, P)
+
+        # ---- one point, in scaled variables
+        v = ca.SX.sym("v", nv)
+        ks = ca.SX.sym("k", ne)
+        ts = ca.SX.sym("ts", n)
+        w0 = ca.SX.sym("w0", n)
+        pd = ca.SX.sym("pd", 3)
+        rps = ca.SX.sym("rp")
+        v_phys = v * ca.DM(v_scale)
+        m_sx, xs, us, as_ = v_phys[0], v_phys[1:iu], v_phys[iu:ia], v_phys[ia:]
+        xdot = ca.vertcat(xs[n + ne:], as_)
+        residual = model.residual_stiffness(xs, xdot, us, m_sx, ks)
+        row_scale = np.concatenate([self.u_scale, self.u_scale[model.elastic_index]])
+        rows = [residual / ca.DM(row_scale)]
+        tool = model.tool_position(xs[:n])
+        rows += [(tool[axis] - pd[axis]) / rps for axis in cube_axes]
+        motor = model.motor_speed(xs)
+        rows += [torque_speed_line(us[j], motor[j], ts[j], w0[j]) for j in line_joints]
+        rows = ca.vertcat(*rows)
+        point_args = [v, ks, ts, w0, pd, rps]
+        lam = ca.SX.sym("lam", rows.numel())
+        point_fn = ca.Function("point", point_args, [rows])
+        point_jac = ca.Function("point_jac", point_args, [ca.jacobian(rows, v)])
+        point_hess = ca.Function("point_hess", point_args + [lam],
+                                 [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])])
+
+        n_res, n_env = na, len(line_joints)
+        n_cube = rows.numel() - n_res - n_env
+        self.point_rows = (n_res, n_env, n_cube)
+        self.n_point_rows = nr = rows.numel()
+        point_lb = np.concatenate([np.zeros(n_res), -np.ones(n_cube + n_env)])
+        point_ub = np.concatenate([np.zeros(n_res), np.ones(n_cube + n_env)])
+        point_in = [vs, stiff, stall, speed, p_des, r_p]
+        g_point = point_fn.map(P, "serial")(*point_in)
+
+        # ---- one interval (linear in its points' variables)
+        vk = ca.SX.sym("vk", nv, d + 1)
+        hk = ca.SX.sym("h")
+        zk = ca.diag(ca.DM(v_scale)) @ vk
+        xk, uk, ak = zk[1:iu, :], zk[iu:ia, :], zk[ia:, :]
+        big_f = ca.vertcat(xk[n + ne:, :], ak)
+        x_sc = ca.DM(scales["x"])
+        defects = scheme.defects(xk, big_f, uk, hk, scales["x"], self.u_scale)
+        payload_tie = vk[0, 1:] - vk[0, :-1]
+        between, self.between_layout = self._between_points(
+            model, scheme, xk[n + ne:, :], ak, uk, hk, ts, w0, line_joints, cap)
+        interval_rows = ca.vertcat(defects, payload_tie.T, between)
+        interval_args = [ca.vec(vk), hk, ts, w0]
+        interval_fn = ca.Function("interval", interval_args, [interval_rows])
+        interval_jac = ca.Function("interval_jac", interval_args,
+                                   [ca.jacobian(interval_rows, ca.vec(vk))])
+        idx = mesh.interval_indices()
+        columns = [int(i) for i in idx.ravel()]
+        v_blocks = ca.reshape(vs[:, columns], nv * (d + 1), N)
+        h_all = duration * ca.DM(mesh.widths).T
+        interval_in = [v_blocks, h_all, stall, speed]
+        g_interval = interval_fn.map(N, "serial")(*interval_in)
+        self.interval_rows = ni = interval_rows.numel()
+        self.interval_equalities = n_eq = defects.numel() + d
+        self.cap = np.asarray(cap, dtype=float)
+        interval_lb = np.concatenate([np.zeros(n_eq), -np.ones(between.numel())])
+        interval_ub = np.concatenate([np.zeros(n_eq), np.ones(between.numel())])
+
+        # ---- boundary conditions (linear)
+        first = vs[:, 0] * ca.DM(v_scale)
+        last = vs[:, P - 1] * ca.DM(v_scale)
+        x0 = first[1:iu]
+        g0 = model.gravity_torque(q_start, first[0])
+        e_idx = [int(i) for i in model.elastic_index]
+        theta_eq = q_start[e_idx] + g0[e_idx] / stiff if ne else ca.MX(0, 1)
+        # static equilibrium: at rest with the motors not accelerating, so they hold the
+        # payload (u = g); the elastic links' accelerations then vanish by themselves
+        held = [int(j) for j in model.rigid_index] + [n + e for e in range(ne)]
+        bounds = [ca.vertcat(x0[:n] - q_start, x0[n:n + ne] - theta_eq, x0[n + ne:]) / x_sc,
+                  first[ia:][held] / ca.DM(scales["a"][held])]
+        if settle or mode == "point-to-point":
+            bounds.append(last[1 + n + ne:iu] / ca.DM(scales["x"][n + ne:]))
+            bounds.append(last[ia:] / ca.DM(scales["a"]))
+        if mode == "point-to-point":
+            bounds.append((last[1:1 + n] - q_goal) / ca.DM(scales["x"][:n]))
+        g_bound = ca.vertcat(*bounds)
+
+        g = ca.vertcat(ca.vec(g_point), ca.vec(g_interval), g_bound)
+        self.lbg = np.concatenate([np.tile(point_lb, P), np.tile(interval_lb, N), np.zeros(g_bound.numel())])
+        self.ubg = np.concatenate([np.tile(point_ub, P), np.tile(interval_ub, N), np.zeros(g_bound.numel())])
+
+        # ---- objective: payload plus tiny control-rate and path-spread terms
+        dt = np.diff(mesh.points)
+        weights = np.zeros(P)
+        weights[:-1] += 0.5 * dt
+        weights[1:] += 0.5 * dt
+        vq = ca.SX.sym("vq", nv, P)
+        qr = ca.SX.sym("qr", n, P)
+        du = ca.diff(vq[iu:ia, :], 1, 1)
+        rate = ca.sum2(ca.sum1(du ** 2) / ca.DM(dt).T)
+        spread = ca.sum2(ca.sum1(((vq[1:1 + n, :] * ca.DM(v_scale[1:1 + n]) - qr)
+                                  / ca.DM(scales["x"][:n])) ** 2) * ca.DM(weights).T)
+        penalty = -vq[0, 0] + regularization * (rate + PATH_WEIGHT * spread)
+        objective_fn = ca.Function("objective", [ca.vec(vq), ca.vec(qr)], [penalty])
+        hess_objective = ca.evalf(ca.substitute(ca.hessian(penalty, ca.vec(vq))[0],
+                                                ca.vec(qr), ca.DM.zeros(n * P)))
+        objective = objective_fn(w, ca.vec(q_ref))
+
+        # ---- derivatives assembled from the per-point and per-interval blocks
+        jp = point_jac.map(P, "serial")(*point_in)
+        jac_point = ca.diagcat(*ca.horzsplit(jp, nv))
+        ji = interval_jac.map(N, "serial")(*interval_in)
+        ji_blocks = ca.horzsplit(ji, nv * (d + 1))
+        left = ca.diagcat(*[b[:, :nv * d] for b in ji_blocks])
+        right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d:]) for b in ji_blocks])
+        jac_interval = ca.horzcat(left, ca.MX(N * ni, nv)) + ca.horzcat(ca.MX(N * ni, nv), right)
+        jac_g = ca.vertcat(jac_point, jac_interval, ca.jacobian(g_bound, w))
+
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", g.numel())
+        hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
+        hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
+
+        nlp = {"x": w, "p": p, "f": objective, "g": g}
+        cache = {
+            "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+            "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
+                                      ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        }
+        self.nlp = nlp
+        self.derivatives = cache
+        self.nlp_solver = NlpSolver(nlp, cache, ipopt)
+
+        # variable bounds
+        lbv = np.full((nv, P), -np.inf)
+        ubv = np.full((nv, P), np.inf)
+        lbv[0, :] = 0.0
+        ubv[0, :] = PAYLOAD_UPPER_BOUND / self.m_ref
+        for i, lim in enumerate(limits):
+            if lim is not None:
+                lbv[1 + i, :] = lim[0] / v_scale[1 + i]
+                ubv[1 + i, :] = lim[1] / v_scale[1 + i]
+        for j in range(n):
+            if np.isfinite(cap[j]):
+                lbv[iu + j, :] = -cap[j] / v_scale[iu + j]
+                ubv[iu + j, :] = cap[j] / v_scale[iu + j]
+        self.lbx = lbv.ravel(order="F")
+        self.ubx = ubv.ravel(order="F")
+
+    @staticmethod
+    def _between_points(model, scheme, v, a, u, h, ts, w0, line_joints, cap):
+        """Envelope rows between the points, on the scheme's own interpolants.
+
+        The control is the Lagrange polynomial through the interval's points;
+        the velocities are the Hermite cubic (Hermite-Simpson) or the Lagrange
+        polynomial (Radau). Checked halfway between consecutive points.
+        Returns the rows and, per row, ``(local time, kind, joint)``.
+        """
+        n = model.n
+        local = scheme.local
+        rows, layout = [], []
+        for s in 0.5 * (local[:-1] + local[1:]):
+            u_s = u @ ca.DM(lagrange_basis(local, s)[0])
+            v_s = scheme.velocity(v, a, h, s)
+            w_s = model.motor_speed(ca.vertcat(ca.SX.zeros(model.nx - v_s.numel()), v_s))
+            for j in line_joints:
+                rows.append(torque_speed_line(u_s[j], w_s[j], ts[j], w0[j]))
+                layout.append((s, "torque-speed", j))
+            for j in range(n):
+                if np.isfinite(cap[j]):
+                    rows.append(u_s[j] / cap[j])
+                    layout.append((s, "torque-limit", j))
+        return (ca.vertcat(*rows) if rows else ca.SX(0, 1)), layout
+
+    def pack(self, z: np.ndarray, m: float) -> np.ndarray:
+        """Decision vector from physical ``z = (x, u, a)`` (nz, P) and ``m`` (kg)."""
+        values = np.vstack([np.full((1, z.shape[1]), m), z])
+        return (values / self.v_scale[:, None]).ravel(order="F")
+
+    def unpack(self, w: np.ndarray):
+        """Physical ``z`` (nz, P) and ``m`` (kg, at the first point) from the decision vector."""
+        values = np.asarray(w, dtype=float).reshape(self.nv, self.mesh.P, order="F") * self.v_scale[:, None]
+        return values[1:], float(values[0, 0])
+
+    def parameters(self, model, problem, path, duration: float, t_points: np.ndarray) -> np.ndarray:
+        """The parameter vector ``p`` of :class:`ParameterLayout` for this problem."""
+        return self.layout.pack(
+            deflection=problem.constraints.deflection,
+            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
+            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
+            stiffness=model.stiffness, duration=duration,
+            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
+            tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T)
+
+    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None):
+        """Run the NLP solver from ``w0``; returns (solution dict, stats dict)."""
+        args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0)

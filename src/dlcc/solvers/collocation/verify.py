@@ -1,0 +1,181 @@
+"""Verification: the optimal control re-integrated with CVODES, worst violations measured.
+
+The control is the piecewise Lagrange polynomial through each interval's
+points (linear for Hermite-Simpson, degree ``d`` for Radau), which is what
+``result.control(t)`` returns and what :func:`verify` re-integrates, interval
+by interval, from the start state.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
+
+
+def control_function(mesh: Mesh, t_points: np.ndarray, u_points: np.ndarray, duration: float):
+    """Piecewise Lagrange interpolant of the controls, vectorised over t (s)."""
+    idx = mesh.interval_indices()
+    edges = mesh.fractions * duration
+
+    def control(t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, duration)
+        k = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, mesh.N - 1)
+        sigma = (t - edges[k]) / (edges[k + 1] - edges[k])
+        basis = lagrange_basis(mesh.local, sigma)
+        values = u_points[idx[k]]
+        return np.einsum("kj,kjn->kn", basis, values)
+
+    return control, edges
+
+
+class _Verifier:
+    """CVODES re-integration of the piecewise-polynomial control, interval by interval."""
+
+    def __init__(self, model, local: np.ndarray, samples: int = 8):
+        self.model = model
+        n, nx = model.n, model.nx
+        d1 = local.size
+        x = ca.SX.sym("x", nx)
+        coeff = ca.SX.sym("c", n, d1)
+        h = ca.SX.sym("h")
+        m = ca.SX.sym("m")
+        sigma = ca.SX.sym("sigma")
+        basis = []
+        for j, pj in enumerate(local):
+            b = 1
+            for r, pr in enumerate(local):
+                if r != j:
+                    b = b * (sigma - pr) / (pj - pr)
+            basis.append(b)
+        u = coeff @ ca.vertcat(*basis)
+        ode = h * model.f(x, u, m)
+        dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": ode}
+        grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
+        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000}
+        integ = ca.integrator("verify", "cvodes", dae, 0.0, grid, opts)
+        xs = ca.MX.sym("x0", nx)
+        ps = ca.MX.sym("p", n * d1 + 2)
+        out = integ(x0=xs, p=ps)["xf"]
+        step = ca.Function("step", [xs, ps], [out[:, -1], out])
+        self.samples = samples
+        self.grid = np.array(grid)
+        self.step = step
+        self._accum = {}
+        self._map = {}
+
+    def run(self, x0, params):
+        """Chain the intervals from ``x0``: returns states (nx, N * samples)."""
+        count = params.shape[1]
+        if count not in self._accum:
+            self._accum[count] = self.step.mapaccum("chain", count)
+        _, xs = self._accum[count](x0, params)
+        return np.asarray(xs)
+
+    def local(self, x_starts, params):
+        """Integrate each interval from its own start state: ends (nx, N)."""
+        count = params.shape[1]
+        if count not in self._map:
+            self._map[count] = self.step.map(count, "serial")
+        x_end, _ = self._map[count](x_starts, params)
+        return np.asarray(x_end)
+
+
+_VERIFIERS: dict = {}
+
+
+def _verifier(model, local) -> _Verifier:
+    key = (id(model), tuple(np.round(local, 12)))
+    found = _VERIFIERS.get(key)
+    if found is None or found.model is not model:
+        if len(_VERIFIERS) > 16:
+            _VERIFIERS.clear()
+        found = _VERIFIERS[key] = _Verifier(model, local)
+    return found
+
+
+def verify(model, path, problem, mesh, z, m, duration, cube_axes):
+    """Re-integrate the optimal control and measure the worst violations.
+
+    Returns the verification dict and the per-interval local error (scaled).
+    """
+    n, nx = model.n, model.nx
+    ver = _verifier(model, mesh.local)
+    idx = mesh.interval_indices()
+    u = z[nx:nx + n]
+    params = np.vstack([np.concatenate([u[:, idx[k]].ravel(order="F"),
+                                        [duration * mesh.widths[k], m]]) for k in range(mesh.N)]).T
+    start = time.perf_counter()
+    try:
+        xs = ver.run(z[:nx, 0], params)
+        ends = ver.local(z[:nx, idx[:, 0]], params)
+    except RuntimeError as err:
+        return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
+                "max_violation_ratio": math.inf, "integrator": f"failed: {err}"}, np.full(mesh.N, np.inf), np.full(mesh.N, np.inf)
+    edges = mesh.fractions * duration
+    t = (edges[:-1, None] + np.diff(edges)[:, None] * ver.grid[None, :]).ravel()
+    t = np.concatenate([[0.0], t])
+    xs = np.concatenate([z[:nx, :1], xs], axis=1).T
+    q = xs[:, :n]
+    tool = model.map(model.tool_position, q)
+    desired = path.tool_desired(t)
+    control, _ = control_function(mesh, mesh.points * duration, z[nx:nx + n].T, duration)
+    u_t = control(t)
+    w = model.map(model.motor_speed, xs)
+    lower, upper = model.envelope(w)
+    env_tj = np.maximum(0.0, np.maximum(u_t - upper, lower - u_t))
+    env = float(env_tj.max())
+    rp = problem.constraints.deflection
+    dev = np.abs(tool - desired)[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
+    cube_tol, env_tol = tolerances(problem, model)
+    ratio_t = np.max(env_tj / env_tol, axis=1)
+    if problem.solver.mode == "tracking":
+        ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
+    violation_ratio = ratio_t[1:].reshape(mesh.N, ver.samples).max(axis=1)
+    deviation = float(dev.max())
+    if problem.solver.mode == "point-to-point":
+        cube = 0.0
+        goal = float(np.abs(xs[-1, :n] - path.evaluate(duration)[0]).max())
+        violation_ratio[-1] = max(violation_ratio[-1], goal / problem.solver.goal_tolerance)
+        ratio_t[-1] = max(ratio_t[-1], goal / problem.solver.goal_tolerance)
+    else:
+        cube = max(0.0, deviation - rp)
+        goal = None
+    x_sc = np.maximum(np.abs(z[:nx]).max(axis=1), 1e-3)
+    local_error = np.max(np.abs(ends - z[:nx, idx[:, -1]]) / x_sc[:, None], axis=0)
+    out = {
+        "max_cube_violation_m": cube,
+        "max_envelope_violation_nm": env,
+        "max_deviation_m": deviation,
+        "deviation_ratio": deviation / rp if rp > 0 else None,
+        "max_local_error": float(local_error.max()),
+        "max_violation_ratio": float(ratio_t.max()),
+        "integrator": "cvodes (abstol = reltol = 1e-10)",
+        "verify_time_s": time.perf_counter() - start,
+    }
+    if goal is not None:
+        out["goal_error"] = float(goal)
+    return out, local_error, violation_ratio
+
+
+def tolerances(problem, model):
+    """Verification targets: cube violation (m) and per-joint envelope violation (N m, (n,)).
+
+    ``solver.cube_tolerance`` (fraction of R_p) and ``solver.envelope_tolerance``
+    (fraction of each stall torque, or of the torque cap where no line is given).
+    """
+    rp = problem.constraints.deflection
+    ts = np.where(np.isnan(model.stall_torque), model.torque_limit, model.stall_torque)
+    env_tol = np.where(np.isnan(ts), np.inf, problem.solver.envelope_tolerance * ts)
+    cube_tol = problem.solver.cube_tolerance * rp if rp > 0 else 1e-4
+    if problem.solver.mode == "point-to-point":
+        cube_tol = np.inf
+    return cube_tol, env_tol
+
+
+def verification_ok(ver):
+    return ver["max_violation_ratio"] <= 1.0

@@ -9,10 +9,10 @@ its two entry points, :func:`load_problem` and :func:`problem_from_dict`.
 from dlcc.problem.core import Problem, load_problem, problem_from_dict
 from dlcc.problem.schema import (
     Constraints, Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot,
-    Solver, Trajectory,
+    Scenario, Solver, Trajectory,
 )
 
 __all__ = [
     "Constraints", "Controller", "Drive", "Joint", "Link", "Payload", "Problem", "ProblemError",
-    "ProblemWarning", "Robot", "Solver", "Trajectory", "load_problem", "problem_from_dict",
+    "ProblemWarning", "Robot", "Scenario", "Solver", "Trajectory", "load_problem", "problem_from_dict",
 ]

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path
+from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path, _show
 from dlcc.problem.reader import (
-    _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_solver,
-    _read_trajectory,
+    _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
+    _read_solver, _read_trajectory,
 )
 from dlcc.problem.schema import (
     _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, Robot, Solver,
@@ -41,6 +41,9 @@ class Problem:
         File the problem was loaded from.
     data : dict
         The raw TOML data (used by ``with_values``).
+    scenarios : tuple of Scenario
+        The ``[[scenarios]]`` tables (robust capacity): each is this problem with some
+        values changed; empty for an ordinary problem.
     """
 
     name: str = "problem"
@@ -53,6 +56,8 @@ class Problem:
     controller: Controller | None = None
     source: str | None = None
     data: dict = field(default_factory=dict, compare=False, repr=False)
+    scenarios: tuple = ()
+    variants: tuple = field(default=(), compare=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -94,6 +99,18 @@ class Problem:
         for key_path, value in values.items():
             _set_path(data, key_path, _plain(value), label)
         return problem_from_dict(data, source=self.source, label=label)
+
+    def scenario_problems(self) -> tuple:
+        """The problem of each scenario (validated, without scenarios of its own).
+
+        Returns
+        -------
+        tuple of Problem
+            One per ``[[scenarios]]`` table, in file order; empty when the problem has
+            no scenarios. The nominal problem is not among them unless a scenario
+            repeats it (an empty table does).
+        """
+        return self.variants
 
     def get_value(self, key_path: str) -> Any:
         """Return the raw value at a key path of :meth:`with_values`.
@@ -226,6 +243,9 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
+    scenarios = _read_scenarios(reader, top.get("scenarios"))
+    variants = tuple(_scenario_problem(data, i, scenario, robot, source, label)
+                     for i, scenario in enumerate(scenarios))
 
     return Problem(
         name=name,
@@ -238,6 +258,25 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
         controller=controller,
         source=source,
         data=_clean(data),
+        scenarios=scenarios,
+        variants=variants,
     )
+
+
+def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robot,
+                      source: str | None, label: str) -> Problem:
+    """The validated problem of one scenario: the nominal data with its values set."""
+    where = f"{label}: scenarios[{index}]"
+    variant = {key: copy.deepcopy(value) for key, value in data.items() if key != "scenarios"}
+    variant = _clean(variant)
+    for key_path, value in scenario.values:
+        _set_path(variant, key_path, _plain(value), where)
+    problem = problem_from_dict(variant, source=source, label=where)
+    for i, (nominal, joint) in enumerate(zip(robot.joints, problem.robot.joints)):
+        if nominal.drive.elastic != joint.drive.elastic:
+            raise ProblemError(
+                f"{where}: robot.joints[{i}].drive.stiffness: a scenario keeps each joint elastic "
+                f"or rigid as in the nominal problem (got {_show(joint.drive.stiffness)})")
+    return problem
 
 

@@ -10,12 +10,12 @@ from typing import Any
 
 import casadi as ca
 
-from dlcc.problem.keypaths import _join, _key_text, _show
+from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
-    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, Constraints, Controller, Drive, Joint, Link,
-    Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
+    _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
+    _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, Constraints, Controller, Drive,
+    Joint, Link, Payload, ProblemError, ProblemWarning, Robot, Scenario, Solver, Trajectory,
 )
 
 _REQUIRED = object()
@@ -248,6 +248,49 @@ def _read_controller(reader: "_Reader", value: Any, n: int) -> Controller | None
         kp=reader.vector(table, path, "kp", n, zeros, bound=">=0"),
         kd=reader.vector(table, path, "kd", n, zeros, bound=">=0"),
     )
+
+
+def _read_scenarios(reader: "_Reader", value: Any) -> tuple:
+    """The ``[[scenarios]]`` tables: key path = value, plus an optional ``name``.
+
+    Only the form is checked here (tables, key paths, the paths a scenario may not
+    change); the values are validated by building each scenario's problem.
+    """
+    if value is None:
+        return ()
+    if not isinstance(value, (list, tuple)):
+        raise reader.error("scenarios", "expected an array of tables [[scenarios]]", value)
+    scenarios = []
+    names = set()
+    for i, table in enumerate(value):
+        path = f"scenarios[{i}]"
+        if not isinstance(table, Mapping):
+            raise reader.error(path, "expected a table of key path = value", table)
+        name = path
+        values = []
+        for key, item in table.items():
+            if key == "name":
+                if not isinstance(item, str) or not item.strip():
+                    raise reader.error(f"{path}.name", "expected a non-empty string", item)
+                name = item
+                continue
+            try:
+                tokens = _parse_path(key, f"{reader.label}: {path}")
+            except ProblemError as exc:
+                raise ProblemError(f"{exc} (got {_show(item)})") from None
+            canonical = _format_path(tokens)
+            for fixed, why in _SCENARIO_FIXED.items():
+                if canonical == fixed or canonical.startswith(fixed + ".") or \
+                        canonical.startswith(fixed + "["):
+                    raise reader.error(f"{path}.{key}", f"a scenario cannot change {fixed}: {why}", item)
+            if item is None:
+                continue
+            values.append((str(key), item))
+        if name in names:
+            raise reader.error(f"{path}.name", "another scenario has this name", name)
+        names.add(name)
+        scenarios.append(Scenario(name=name, values=tuple(values)))
+    return tuple(scenarios)
 
 
 class _Reader:

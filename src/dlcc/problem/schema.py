@@ -314,8 +314,31 @@ class Solver:
     ipopt: tuple = ()
 
 
+@dataclass(frozen=True)
+class Scenario:
+    """One ``[[scenarios]]`` table: the problem with some values changed.
+
+    Attributes
+    ----------
+    name : str
+        The table's ``name`` (default ``"scenarios[i]"``, i from 0).
+    values : tuple of (str, value) pairs
+        Key path (as in :meth:`dlcc.Problem.with_values`) and the value it takes in
+        this scenario, in the units of that field.
+    """
+
+    name: str = ""
+    values: tuple = ()
+
+
 # Keys each table accepts (the reader rejects any other).
-_TOP_KEYS = ("problem", "robot", "payload", "trajectory", "constraints", "controller", "solver")
+_TOP_KEYS = ("problem", "robot", "payload", "trajectory", "constraints", "controller", "solver",
+             "scenarios")
+# Key paths a scenario may not change: one NLP with one horizon serves every scenario.
+_SCENARIO_FIXED = {"solver": "one solver serves every scenario",
+                   "scenarios": "scenarios do not nest",
+                   "trajectory.duration": "every scenario shares the one motor command's horizon",
+                   "problem.name": "the scenarios belong to one problem"}
 _PROBLEM_KEYS = ("name", "gravity")
 _ROBOT_KEYS = ("base", "joints")
 _BASE_KEYS = ("xyz", "rpy")

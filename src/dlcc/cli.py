@@ -1,4 +1,5 @@
-"""The ``dlcc`` command: solve, simulate, sweep, check and plot problem files.
+"""The ``dlcc`` command: solve, simulate, sweep, check and plot problem files,
+and the design studies ``fastest`` and ``size`` (DESIGN section 9).
 
 Exit codes: 0 solved / ok, 1 solver failed or infeasible, 2 bad input or
 usage, 3 internal error. Every error is one line on stderr starting with
@@ -18,6 +19,7 @@ import time
 import warnings
 from typing import Any, Callable
 
+from dlcc import plots, studies
 from dlcc.problem import Problem, ProblemError, load_problem
 
 EXIT_OK = 0
@@ -91,6 +93,25 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", metavar="FILE", help="write a figure of the result")
     solve.set_defaults(run=_run_solve)
 
+    fastest = commands.add_parser(
+        "fastest", help="the shortest duration that carries a payload",
+        description="The shortest duration T (s) whose motion still carries the payload: the "
+                    "path timed uniformly by T (tracking) or the time-optimal free motion "
+                    "(point-to-point).")
+    _study_arguments(fastest)
+    fastest.set_defaults(run=_run_fastest)
+
+    size = commands.add_parser(
+        "size", help="the smallest motors that carry a payload",
+        description="The smallest common factor s on some drive fields (stall torques, no-load "
+                    "speeds, torque limits) that carries the payload; s < 1: oversized motors.")
+    _study_arguments(size)
+    size.add_argument("--scale", nargs="+", action="extend", metavar="KEY",
+                      help="key paths of the drive fields to scale together, e.g. "
+                           "robot.joints[0].drive.stall_torque (default: every stall torque, "
+                           "no-load speed and torque limit the problem sets)")
+    size.set_defaults(run=_run_size)
+
     simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload",
                                    description="Forward-simulate the arm (zero motor torque).")
     simulate.add_argument("problem", metavar="PROBLEM.toml")
@@ -162,11 +183,59 @@ def _run_solve(args: argparse.Namespace) -> int:
         else:
             _atomic_write(args.json, lambda tmp: _write_text(tmp, text))
     if args.plot:
-        from dlcc import plots
-
-        _atomic_write(args.plot, lambda tmp: plots.plot_result(result, problem, tmp))
+        figure = plots.plot_scenarios if problem.scenarios and result.get("method") == "collocation" \
+            else plots.plot_result
+        _atomic_write(args.plot, lambda tmp: figure(result, problem, tmp))
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _study_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("problem", metavar="PROBLEM.toml")
+    parser.add_argument("--payload", type=_mass, required=True, metavar="KG", help="payload mass, kg")
+    parser.add_argument("--method", choices=("collocation", "pointwise"),
+                        help="default: [solver].method")
+    parser.add_argument("--nodes", type=_integer(2), metavar="N",
+                        help="collocation intervals or pointwise samples (>= 2)")
+    parser.add_argument("--mode", choices=("tracking", "point-to-point"))
+    parser.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
+    parser.add_argument("--plot", metavar="FILE",
+                        help="write the payload against the searched variable, the answer marked")
+
+
+def _run_fastest(args: argparse.Namespace) -> int:
+    return _run_study(args, lambda problem, options: studies.fastest(problem, args.payload, **options))
+
+
+def _run_size(args: argparse.Namespace) -> int:
+    return _run_study(args, lambda problem, options: studies.size_motors(
+        problem, args.payload, scale=args.scale, **options))
+
+
+def _run_study(args: argparse.Namespace, run: Callable) -> int:
+    problem = load_problem(args.problem)
+    _check_output(args.json, "--json")
+    _check_output(args.plot, "--plot")
+    options = {key: value for key, value in (("method", args.method), ("nodes", args.nodes),
+                                             ("mode", args.mode)) if value is not None}
+    if args.command == "size" and args.scale:
+        studies.check_motor_keys(problem, args.scale)
+    result = run(problem, options)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(result.summary(), file=out)
+    if args.json:
+        text = json.dumps(_jsonable(result.to_dict()), indent=2) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        else:
+            _atomic_write(args.json, lambda tmp: _write_text(tmp, text))
+    if args.plot:
+        _atomic_write(args.plot, lambda tmp: plots.plot_study(result, problem, tmp))
+    if not result.success:
+        _error(f"not solved: {result.status}")
         return EXIT_FAILED
     return EXIT_OK
 
@@ -194,8 +263,6 @@ def _run_simulate(args: argparse.Namespace) -> int:
         print(f"energy: {energy[0]:.6g} J at start, {energy[-1]:.6g} J at end, "
               f"max drift {drift:.3g} J")
     if args.plot:
-        from dlcc import plots
-
         _atomic_write(args.plot, lambda tmp: plots.plot_simulation(sim, problem, tmp))
     return EXIT_OK
 
@@ -253,8 +320,6 @@ def _run_plot(args: argparse.Namespace) -> int:
     if not os.path.isfile(args.result):
         raise UsageError(f"{args.result}: file not found")
     _check_output(args.out, "--out")
-    from dlcc import plots
-
     try:
         _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp))
     except (ValueError, KeyError) as exc:

@@ -18,6 +18,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from dlcc.model import build_model
+from dlcc.simulate import simulate
 from dlcc.sweep import RESULT_COLUMNS, read_csv
 
 _AXES = ("x", "y", "z")
@@ -226,6 +228,117 @@ def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None) 
     except (UnicodeDecodeError, ValueError) as exc:
         raise ValueError(f"{label}: not a JSON file: {exc}") from None
     return _save(_summary_bars(_solve_entries(data, label), label), out)
+
+
+def plot_study(result, problem, path: str | os.PathLike | None = None) -> Figure:
+    """Figure of a design study: the payload against the searched variable, the answer marked.
+
+    Parameters
+    ----------
+    result : dlcc.studies.StudyResult
+        Uses ``study``, ``evaluations`` (each ``duration_s`` or ``scale`` with
+        ``payload_kg``), ``requested_payload``, ``duration`` / ``scale``, ``success``
+        and ``extra["front"]`` (the exact pointwise actuator limit, when present).
+    problem : dlcc.Problem
+    path : str or path-like, optional
+        Where to save the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes: the evaluated points (m* in kg against T in s, or against the
+        factor s), the exact front as a line where known, the requested payload
+        as a horizontal line and the answer as a star with a vertical line.
+    """
+    study = _get(result, "study")
+    key = "duration_s" if study == "fastest" else "scale"
+    label = "duration T (s)" if study == "fastest" else "scale factor s (-)"
+    fig = _figure(7.0, 4.2)
+    ax = fig.add_subplot()
+    extra = _get(result, "extra") or {}
+    front = extra.get("front")
+    if front:
+        ax.plot(front[key], front["payload_kg"], color="C0", label=front.get("label", "front"))
+    points = [e for e in (_get(result, "evaluations") or []) if e.get("payload_kg") is not None]
+    if points:
+        points.sort(key=lambda e: e[key])
+        ax.plot([e[key] for e in points], [e["payload_kg"] for e in points], "o", color="C1",
+                label="evaluated solves")
+    requested = _get(result, "requested_payload")
+    if requested is not None:
+        ax.axhline(float(requested), color="C3", linestyle="--", label=f"payload {requested:.4g} kg")
+    answer = _get(result, "duration" if study == "fastest" else "scale")
+    if _get(result, "success") and answer is not None and math.isfinite(answer):
+        ax.plot([answer], [float(_get(result, "capacity"))], "*", color="C3", markersize=14,
+                label=f"{'fastest' if study == 'fastest' else 'smallest'}: {answer:.5g}")
+        ax.axvline(answer, color="C3", linewidth=0.8)
+    title = f"{problem.name}: {'fastest motion' if study == 'fastest' else 'motor sizing'}"
+    if not _get(result, "success"):
+        title += f" (no answer: {_get(result, 'status')})"
+    ax.set_title(title)
+    ax.set_xlabel(label)
+    ax.set_ylabel("payload capacity m* (kg)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return _save(fig, path)
+
+
+def plot_scenarios(result, problem, path: str | os.PathLike | None = None) -> Figure:
+    """Figure of a robust solve: the one command re-integrated in every scenario.
+
+    Parameters
+    ----------
+    result : dlcc.result.DLCCResult
+        A collocation result of a problem with ``[[scenarios]]``: its ``control``,
+        ``payload`` (``extra["candidate_payload_kg"]`` when not solved).
+    problem : dlcc.Problem
+        With ``scenarios``; each scenario's problem is simulated (adaptive, from its
+        own static equilibrium) under the command.
+    path : str or path-like, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three axes: the command ``u`` per joint (N m or N); each scenario's tool
+        deviation ``max_k |p_k - p_dk|`` (m) with its ``R_p``; each scenario's
+        envelope use ``max_j |u_j / tau_s,j + w_j / w_0,j|`` (-, 1 is the
+        torque-speed line).
+    """
+    extra = _get(result, "extra") or {}
+    payload = _get(result, "payload") if _get(result, "success") else extra.get("candidate_payload_kg")
+    fig = _figure(8.0, 8.0)
+    axes = fig.subplots(3, 1, sharex=True, squeeze=False)[:, 0]
+    fig.suptitle(_headline(result, problem) + f", {len(problem.scenarios)} scenarios")
+    if payload is None or not math.isfinite(float(payload)):
+        axes[0].text(0.5, 0.5, "(no command to re-integrate)", ha="center", va="center",
+                     transform=axes[0].transAxes)
+        return _save(fig, path)
+    duration = float(problem.trajectory.duration)
+    t = np.linspace(0.0, duration, 401)
+    u = np.asarray(result.control(t), dtype=float)
+    for j in range(problem.n):
+        axes[0].plot(t, u[:, j], color=f"C{j}", label=f"u{j + 1}")
+    axes[0].set_ylabel(f"command ({_force_units(problem)})")
+    axes[0].legend(loc="best", fontsize="small")
+    for i, (scenario, variant) in enumerate(zip(problem.scenarios, problem.scenario_problems())):
+        sim = simulate(variant, payload=float(payload), control=result, samples=t.size)
+        color = f"C{i}"
+        if sim.tool_desired is not None:
+            deviation = np.max(np.abs(np.asarray(sim.tool) - np.asarray(sim.tool_desired)), axis=1)
+            axes[1].plot(sim.t, deviation, color=color, label=scenario.name)
+            if variant.constraints.deflection > 0:
+                axes[1].axhline(variant.constraints.deflection, color=color, linestyle=":")
+        model = build_model(variant)
+        use = np.abs(np.asarray(sim.u) / model.stall_torque + np.asarray(sim.thetad) / model.no_load_speed)
+        if np.any(np.isfinite(use)):
+            axes[2].plot(sim.t, np.nanmax(use, axis=1), color=color, label=scenario.name)
+    axes[1].set_ylabel("tool deviation (m)")
+    axes[1].legend(loc="best", fontsize="small")
+    axes[2].axhline(1.0, color="k", linestyle="--", linewidth=0.8)
+    axes[2].set_ylabel("torque-speed use (-)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(loc="best", fontsize="small")
+    return _save(fig, path)
 
 
 # ---------------------------------------------------------------------------

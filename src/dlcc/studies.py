@@ -54,16 +54,16 @@ from __future__ import annotations
 import math
 import re
 import time
-import types
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dlcc.model import build_model
+from dlcc.model.envelope import envelope_rows
+from dlcc.model.flat import motor_motion
 from dlcc.problem import ProblemError, problem_from_dict
 from dlcc.result import DLCCResult
 from dlcc.solvers import solve
-from dlcc.solvers.pointwise import envelope_constraints, motor_motion
 from dlcc.trajectory import build_path
 
 MOTOR_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
@@ -78,6 +78,7 @@ POINTWISE_TOLERANCE = 1e-4   # search on full pointwise solves (accuracy part), 
 MAX_EVALUATIONS = 24
 MAX_DURATION_FACTOR = 16.0   # collocation: durations searched up to this factor of the problem's
 MAX_SCALE_FACTOR = 1024.0
+FRONT_POINTS = 41            # exact pointwise front drawn from half to twice the answer
 _DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.([a-z_]+)$")
 
 
@@ -276,11 +277,11 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
     if method == "pointwise":
         outcome = _fastest_pointwise(study, tolerance or POINTWISE_TOLERANCE)
     else:
-        bound = _holding_limit(problem, goal=mode == "point-to-point" or problem.constraints.settle)
+        bound = _holding_limit(problem, goal=mode == "point-to-point")
         if payload > bound * (1 + CARRY_TOLERANCE):
             study.warnings.append(
                 f"the payload exceeds the {bound:.6g} kg the motors can hold at rest at the "
-                f"start or end pose, which every "
+                f"{'start or goal' if mode == 'point-to-point' else 'start'} pose, which every "
                 f"motion must do: no duration carries it")
             outcome = _Outcome("no_duration_carries_payload")
         else:
@@ -497,11 +498,12 @@ def _check_payload(problem, payload) -> float:
 
 
 def _holding_limit(problem, goal: bool) -> float:
-    """Largest payload (kg) the motors hold at rest at the path's start (and goal).
+    """Largest payload (kg) the motors hold at rest at the path's start (and the goal).
 
     At rest the motor torque is the gravity torque ``g(q; m) = g_0 + m g_1`` (affine in
     ``m``) and must stay within ``tau_s`` and the torque cap; every motion starts from
-    this equilibrium, so this bounds m* for every duration.
+    this equilibrium (and a point-to-point motion ends in one at the goal), so this
+    bounds m* for every duration.
     """
     limits = []
     for variant in _scenario_list(problem):
@@ -688,8 +690,13 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
             f"m*(T) is not monotone: the actuators carry the payload on {len(windows)} separate "
             f"duration windows ({_show_windows(study.extra['windows'])}); the fastest is the start of "
             f"the first")
-    started = time.perf_counter()
     duration = t0 / (top * (1 - EXACT_MARGIN))
+    grid = np.geomspace(duration / 2, duration * 2, FRONT_POINTS)
+    blocks = [_duration_rows(variant, 1.0) for variant in _scenario_list(problem)]
+    study.extra["front"] = {"duration_s": grid.tolist(),
+                            "payload_kg": _RowPolynomials.capacity(blocks, t0 / grid).tolist(),
+                            "label": "actuator limit (exact, pointwise)"}
+    started = time.perf_counter()
     evaluation = study.record(duration, solve(study.variant(duration)), started, exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
@@ -726,8 +733,13 @@ def _size_pointwise(study: _Study) -> _Outcome:
         study.warnings.append(
             f"m*(s) is not monotone: the payload is carried on {len(windows)} separate windows of "
             f"the scale ({_show_windows(study.extra['windows'])}); the smallest is the start of the first")
-    started = time.perf_counter()
     factor = bottom * (1 + EXACT_MARGIN)
+    grid = np.geomspace(factor / 2, factor * 2, FRONT_POINTS)
+    blocks = [_scale_rows(variant, 1.0, study.keys) for variant in _scenario_list(study.problem)]
+    study.extra["front"] = {"scale": grid.tolist(),
+                            "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
+                            "label": "actuator limit (exact, pointwise)"}
+    started = time.perf_counter()
     evaluation = study.record(factor, solve(study.variant(factor)), started, exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
@@ -775,6 +787,32 @@ class _RowPolynomials:
         """Rows in ``r = T_0 / T`` (degree 4): the path's rates scale by ``r^k``."""
         blocks = [_duration_rows(variant, payload) for variant in _scenario_list(problem)]
         return cls._fit(blocks, degree=4, weight=lambda z: 1.0)
+
+    @staticmethod
+    def capacity(blocks, values) -> np.ndarray:
+        """The exact pointwise actuator capacity (kg) at each value, from rows at 0 and 1 kg.
+
+        Parameters
+        ----------
+        blocks : list of (rows_at, keep)
+            Rows at no load and at 1 kg (:func:`_duration_rows` / :func:`_scale_rows`).
+        values : sequence of float
+        """
+        out = []
+        for z in values:
+            limit = math.inf
+            for rows_at, keep in blocks:
+                rows = rows_at(z)[keep].reshape(2, -1)
+                g0, g1 = rows[0], rows[1] - rows[0]
+                scale = np.maximum(np.abs(rows).max(axis=0), 1e-300)
+                if np.any(g0 > 1e-10 * scale):
+                    limit = 0.0
+                    break
+                binding = g1 > 1e-12 * scale
+                if binding.any():
+                    limit = min(limit, float(np.min(-g0[binding] / g1[binding])))
+            out.append(limit)
+        return np.array(out)
 
     @classmethod
     def for_scales(cls, problem, payload: float, keys) -> "_RowPolynomials":
@@ -862,28 +900,33 @@ class _RowPolynomials:
         return [iv for iv in intervals if iv[1] > iv[0] or math.isinf(iv[1])]
 
 
-def _envelope_rows(model_like, u, w):
+def _row_values(stall_torque, no_load_speed, torque_limit, u, w):
     """Rows ``a_u u + a_w w - b`` (..., 4, n) of the envelope at torques ``u`` and speeds ``w``."""
-    a_u, a_w, b = envelope_constraints(model_like)
+    a_u, a_w, b = envelope_rows(stall_torque, no_load_speed, torque_limit)
     return a_u * u[..., None, :] + a_w * w[..., None, :] - b
 
 
+def _kept_rows(model, count: int) -> np.ndarray:
+    """Mask of the rows a joint has, for no load and the payload at ``count`` samples."""
+    _, _, b = envelope_rows(model.stall_torque, model.no_load_speed, model.torque_limit)
+    return np.broadcast_to(~np.isnan(b), (2, count) + b.shape).ravel()
+
+
 def _duration_rows(problem, payload: float):
-    """``rows_at(r)`` for the problem's path timed by ``T_0 / r``; rows at no load and at ``payload``."""
+    """``rows_at(r)`` for the problem's path timed by ``T_0 / r``; rows at no load and at ``payload`` (kg)."""
     model = build_model(problem)
     path = build_path(problem, model)
     t = np.linspace(0.0, float(path.duration), int(problem.solver.nodes))
     samples = path.evaluate(t)
     inverse = problem.solver.inverse_model
-    _, _, b = envelope_constraints(model)
-    keep = np.broadcast_to(~np.isnan(b), (2, t.size) + b.shape).ravel()
 
     def rows_at(r):
         scaled = tuple(s * r ** k for k, s in enumerate(samples))
         motion = motor_motion(model, scaled, (0.0, payload), inverse)
-        return _envelope_rows(model, motion["u"], motion["w"]).ravel()
+        return _row_values(model.stall_torque, model.no_load_speed, model.torque_limit,
+                           motion["u"], motion["w"]).ravel()
 
-    return rows_at, keep
+    return rows_at, _kept_rows(model, t.size)
 
 
 def _scale_rows(problem, payload: float, keys):
@@ -892,16 +935,13 @@ def _scale_rows(problem, payload: float, keys):
     path = build_path(problem, model)
     t = np.linspace(0.0, float(path.duration), int(problem.solver.nodes))
     motion = motor_motion(model, path.evaluate(t), (0.0, payload), problem.solver.inverse_model)
-    factors = {name: np.ones(model.n) for name in MOTOR_FIELDS}
+    scaled = {name: np.zeros(model.n, dtype=bool) for name in MOTOR_FIELDS}
     for key in keys:
         drive_key, name = key.rsplit(".", 1)
-        factors[name][model.drive_keys.index(drive_key)] = 0.0
-    _, _, b = envelope_constraints(model)
-    keep = np.broadcast_to(~np.isnan(b), (2, t.size) + b.shape).ravel()
+        scaled[name][model.drive_keys.index(drive_key)] = True
 
     def rows_at(s):
-        drives = types.SimpleNamespace(**{
-            name: getattr(model, name) * np.where(factors[name] == 0.0, s, 1.0) for name in MOTOR_FIELDS})
-        return _envelope_rows(drives, motion["u"], motion["w"]).ravel()
+        fields = [np.where(scaled[name], s, 1.0) * getattr(model, name) for name in MOTOR_FIELDS]
+        return _row_values(*fields, motion["u"], motion["w"]).ravel()
 
-    return rows_at, keep
+    return rows_at, _kept_rows(model, t.size)

@@ -1,9 +1,21 @@
-"""DLCC solvers: direct collocation (main) and the pointwise load-coefficient algorithm."""
+"""DLCC solvers: direct collocation (main) and the pointwise load-coefficient algorithm.
+
+A problem with ``[[scenarios]]`` has a robust capacity: by collocation the
+payload that ONE motor command carries in every scenario
+(:func:`dlcc.solvers.collocation.robust.solve_robust`); by the pointwise
+algorithm, which has no command to share (each scenario tracks the path with its
+own feed-forward torques), the minimum of the scenarios' own capacities, and the
+result says so.
+"""
 
 from __future__ import annotations
 
+import math
+
 from dlcc.problem import ProblemError
+from dlcc.result import DLCCResult
 from dlcc.solvers.collocation import solve_collocation
+from dlcc.solvers.collocation.robust import solve_robust
 from dlcc.solvers.pointwise import solve_pointwise
 
 METHODS = ("collocation", "pointwise")
@@ -25,6 +37,10 @@ def solve(problem, method: str | None = None, **options):
     Returns
     -------
     dlcc.result.DLCCResult
+        For a problem with ``[[scenarios]]``: the robust result (collocation: one
+        command for every scenario; pointwise: the minimum over the scenarios),
+        with ``extra["scenarios"]`` listing each scenario's payload or worst
+        violations.
     """
     initial_guess = options.pop("initial_guess", None)
     if method is not None:
@@ -32,8 +48,44 @@ def solve(problem, method: str | None = None, **options):
     if options:
         problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
+    if method not in METHODS:
+        raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+    if problem.scenarios:
+        if method == "pointwise":
+            return _pointwise_minimum(problem)
+        return solve_robust(problem, initial_guess=initial_guess)
     if method == "pointwise":
         return solve_pointwise(problem)
-    if method == "collocation":
-        return solve_collocation(problem, initial_guess=initial_guess)
-    raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+    return solve_collocation(problem, initial_guess=initial_guess)
+
+
+def _pointwise_minimum(problem) -> DLCCResult:
+    """The smallest pointwise capacity over the scenarios (each with its own torques)."""
+    results = [solve_pointwise(variant) for variant in problem.scenario_problems()]
+    table = []
+    for scenario, result in zip(problem.scenarios, results):
+        verification = result.get("verification") or {}
+        table.append({"name": scenario.name, "values": dict(scenario.values),
+                      "payload_kg": result["payload"] if result["success"] else None,
+                      "success": bool(result["success"]), "status": result["status"],
+                      "binding": result["binding"],
+                      "verification": {k: verification.get(k) for k in
+                                       ("max_cube_violation_m", "max_envelope_violation_nm")}})
+    failed = [i for i, r in enumerate(results) if not r["success"]]
+    pick = failed[0] if failed else min(range(len(results)), key=lambda i: results[i]["payload"])
+    chosen = results[pick]
+    names = [s.name for s in problem.scenarios]
+    note = (f"pointwise with [[scenarios]]: the payload is the MINIMUM of the {len(results)} scenarios' "
+            f"own pointwise capacities (each tracks the path with its own feed-forward torques, not "
+            f"one shared command; collocation gives the one-command capacity); "
+            + (f"scenario {names[pick]} failed ({chosen['status']})" if failed else
+               f"scenario {names[pick]} limits it"))
+    out = DLCCResult(chosen)
+    out["payload"] = chosen["payload"] if not failed else math.nan
+    out["success"] = not failed
+    out["binding"] = {**(chosen.get("binding") or {}), "scenario": pick}
+    out["warnings"] = [note] + list(chosen.get("warnings") or [])
+    out["extra"] = {**(chosen.get("extra") or {}), "robust": "minimum over scenarios (pointwise)",
+                    "scenarios": table}
+    out["solve_time_s"] = sum(float(r.get("solve_time_s") or 0.0) for r in results)
+    return out

@@ -71,13 +71,13 @@ def line_joints(model):
                  if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]))
 
 
-def exact_tracking_guess(model, path, t):
+def exact_tracking_guess(model, path, t, mass=None):
     """States, controls and accelerations of exact tracking at its largest payload.
 
     The payload is the pointwise actuator limit on these points (flatness
-    inverse; the rigid inverse where spring damping makes the arm not flat).
-    Returns ``(z (nz, K), m, m_limit)`` with ``m_limit = -inf`` when even the
-    unloaded arm leaves the envelope.
+    inverse; the rigid inverse where spring damping makes the arm not flat),
+    or ``mass`` (kg) when given. Returns ``(z (nz, K), m, m_limit)`` with
+    ``m_limit = -inf`` when even the unloaded arm leaves the envelope.
     """
     samples = path.evaluate(t)
     flat = is_flat(model)
@@ -86,6 +86,8 @@ def exact_tracking_guess(model, path, t):
                                                 motion["w"][0], motion["w"][1])
     m_limit = -np.inf if violated.any() else float(c_a.min())
     m = 1.0 if m_limit == np.inf else float(np.clip(m_limit, 0.0, PAYLOAD_UPPER_BOUND))
+    if mass is not None:
+        m = float(mass)
     q, q1, q2 = samples[:3]
     if flat:
         theta, thetad, thetadd, u = model.map(model.elastic_inverse_full, *samples, m)

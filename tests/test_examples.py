@@ -66,6 +66,23 @@ def test_stiffness_study(tmp_path):
         assert float(rows[2].split()[1]) > 0.0, rows[2]   # collocation payload, kg
 
 
+def test_design_studies(tmp_path):
+    stdout = run_example("design_studies.py", tmp_path)
+    for name in ("fastest_front.png", "motor_sizing.png", "robust_scenarios.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    asked = float(value_of(stdout, "fastest payload asked"))
+    # the fastest duration is the shortest: half a percent faster no longer carries the payload
+    assert float(value_of(stdout, "collocation m* at 0.995 T")) < asked
+    assert 0.0 < float(value_of(stdout, "fastest T, collocation")) < 1.0
+    assert float(value_of(stdout, "fastest T, pointwise (exact)")) > 0.0
+    # 1.5 x the capacity needs stronger motors
+    assert float(value_of(stdout, "motor factor s, collocation")) > 1.0
+    assert float(value_of(stdout, "motor factor s, pointwise (exact)")) > 1.0
+    alone = [float(line.split()[4]) for line in stdout.splitlines() if ", alone" in line]
+    assert len(alone) == 2
+    assert float(value_of(stdout, "robust, one command")) <= min(alone) * (1 + 1e-3)
+
+
 def test_no_figures_without_out(tmp_path):
     """Without --out a script writes no file (the cheap one is run for real)."""
     proc = subprocess.run([sys.executable, str(EXAMPLES / "validate_3r.py"), "--quick"],
@@ -73,7 +90,7 @@ def test_no_figures_without_out(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "figures:" not in proc.stdout
     assert not list(tmp_path.iterdir())
-    for script in ("validate_3r.py", "stiffness_study.py"):
+    for script in ("validate_3r.py", "stiffness_study.py", "design_studies.py"):
         proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--help"], cwd=tmp_path,
                               capture_output=True, text=True, timeout=60, check=False)
         assert proc.returncode == 0 and "--out" in proc.stdout and "--quick" in proc.stdout

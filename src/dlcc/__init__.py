@@ -4,6 +4,7 @@ from dlcc.problem import Problem, ProblemError, ProblemWarning, load_problem, pr
 from dlcc.result import DLCCResult
 from dlcc.simulate import SimulationResult, simulate
 from dlcc.solvers import solve
+from dlcc.studies import StudyResult, fastest, size_motors
 from dlcc.sweep import sweep
 
 __version__ = "0.1.0"
@@ -14,10 +15,13 @@ __all__ = [
     "ProblemError",
     "ProblemWarning",
     "SimulationResult",
+    "StudyResult",
     "__version__",
+    "fastest",
     "load_problem",
     "problem_from_dict",
     "simulate",
+    "size_motors",
     "solve",
     "sweep",
 ]

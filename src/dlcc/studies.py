@@ -643,29 +643,39 @@ def _solve_at_scale(study: _Study, factor: float, guess) -> _Evaluation:
 def _retimed_guess(guess, duration: float):
     """A collocation warm start re-timed to ``duration``: rates scale by ``T_old / T``.
 
-    The multipliers belong to the old timing and are dropped (the NLP then starts from
-    the primal guess alone, which measured as fast).
+    Works on a single solve's and a robust solve's stored motion. The multipliers
+    belong to the old timing and are dropped (the NLP then starts from the primal
+    guess alone, which measured as fast).
     """
-    if guess is None or guess.get("_collocation") is None:
-        return guess
-    warm = dict(guess["_collocation"])
+    if guess is None:
+        return None
+    q = (guess.get("trajectory") or {}).get("q")
+    name = "_collocation" if guess.get("_collocation") is not None else "_robust"
+    warm = guess.get(name)
+    if warm is None or q is None:
+        return None
+    warm = dict(warm)
     old = float(warm["t"][-1])
     if not old > 0 or abs(old / duration - 1) < 1e-12:
         return guess
-    z = np.array(warm["z"], dtype=float, copy=True)
-    q = (guess.get("trajectory") or {}).get("q")
-    if q is None:
-        return None
-    # z stacks x = (q, theta_e, q', theta_e'), u and a = (q'', theta_e''): 4 n + 3 ne rows
     n = np.shape(q)[1]
-    ne = (z.shape[0] - 4 * n) // 3
-    nx = 2 * (n + ne)
     ratio = old / duration
-    z[n + ne:nx] *= ratio
-    z[nx + n:] *= ratio ** 2
-    warm.update(z=z, t=np.asarray(warm["t"], dtype=float) * duration / old, lam_x=None, lam_g=None)
+
+    def retime(block, controls):
+        # rows: x = (q, theta_e, q', theta_e') (2 na), then ``controls`` rows of u, then a (na)
+        block = np.array(block, dtype=float, copy=True)
+        na = (block.shape[0] - controls) // 3
+        block[na:2 * na] *= ratio
+        block[2 * na + controls:] *= ratio ** 2
+        return block
+
+    if name == "_collocation":
+        warm["z"] = retime(warm["z"], n)
+    else:
+        warm["states"] = [retime(block, 0) for block in warm["states"]]
+    warm.update(t=np.asarray(warm["t"], dtype=float) * duration / old, lam_x=None, lam_g=None)
     out = DLCCResult(guess)
-    out["_collocation"] = warm
+    out[name] = warm
     return out
 
 

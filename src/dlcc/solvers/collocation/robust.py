@@ -16,7 +16,13 @@ once. Each scenario starts from its own static equilibrium at the path's start
 (at rest, ``theta_e = q_e + g_e,s(q; m) / k_s``); when every scenario needs the
 same holding torque there, the command starts holding it (``u(0) = g``, as a
 single solve does), otherwise ``u(0)`` is free and a warning says so. ``settle``
-and point-to-point put every scenario at rest at ``T``. The objective is
+and point-to-point put every scenario at rest at ``T`` (at the goal): the first
+state group exactly, the others to ``END_TOLERANCE`` (1e-3) of their velocity and
+acceleration scales. Exact end conditions for several alike groups nearly follow
+from each other (one command that stops one arm nearly stops a similar one), which
+makes the NLP degenerate: measured on the two-link problem with +-20 % stiffness,
+exact or 1e-4 bands took 3-10 times longer than 1e-3 and moved m* by 4e-5
+relative. The objective is
 ``-m / m_ref`` plus the control-rate and mean path-spread terms of the single
 transcription.
 
@@ -63,7 +69,7 @@ from dlcc.trajectory import build_path
 HOLD_TOLERANCE = 1e-9        # relative: scenarios' holding torques this close are the same
 SAME_DYNAMICS = 1e-12        # relative: scenarios whose dynamics agree this well share their states
 GUESS_TOLERANCE = 1e-8       # rtol = atol of the integration that starts the other scenarios
-END_TOLERANCE = 1e-6         # rest (and goal) at T of the scenarios after the first, of their scales
+END_TOLERANCE = 1e-3         # rest (and goal) at T of the groups after the first, of their scales
 _CACHE: dict = {}
 
 
@@ -479,7 +485,9 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         ``trajectory`` (the NLP motion of the binding scenario), ``sensitivities``
         (nominal key paths; summed over the scenarios that inherit the value) and
         ``extra["scenarios"]``: per scenario ``name``, ``values``,
-        ``verification`` (its worst violations), ``sensitivities``.
+        ``verification`` (its worst violations after re-integration),
+        ``end_speed`` (largest joint or motor speed of its NLP motion at ``T``, rad/s
+        or m/s) and ``sensitivities``.
 
     Raises
     ------
@@ -593,8 +601,10 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     worst["integrator"] = checks[0][0].get("integrator")
     table = []
     for s, (scenario, (ver, _, _)) in enumerate(zip(scenarios, checks)):
+        velocities = states[scenario.group][model.n + model.ne:model.nx, -1]
         entry = {"name": scenario.name, "values": dict(problem.scenarios[s].values),
                  "verification": {k: v for k, v in ver.items() if k != "verify_time_s"},
+                 "end_speed": float(np.max(np.abs(velocities))),
                  "sensitivities": per_scenario[s] if converged else {}}
         table.append(entry)
     return DLCCResult(

@@ -20,7 +20,8 @@ import pytest
 
 import dlcc
 from dlcc.cli import main
-from dlcc.studies import _RowPolynomials, fastest, size_motors
+from dlcc.studies import _RowPolynomials, fastest, retimed, size_motors
+from dlcc.trajectory import build_path
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LINK = ROOT / "problems" / "two_link_elastic.toml"
@@ -105,6 +106,27 @@ def test_fastest_round_trip_pointwise(two_link_exact, duration, inverse_model):
     assert data["payload_kg"] == pytest.approx(capacity) and data["scale"] == 1.0
 
 
+def test_fastest_point_to_point_is_bang_bang():
+    """Time-optimal rest-to-rest swing of an inertia J under |u| <= cap: T* = 2 sqrt(swing J / cap).
+
+    Collocation starts and ends holding the (zero) gravity torque, so the command ramps
+    over the first and last interval: m*(T) is short by about 1 / N, checked to 1 %;
+    the round trip through ``dlcc.solve`` is checked to 0.5 %.
+    """
+    problem = link_problem().with_values({"solver.method": "collocation", "solver.nodes": 400,
+                                          "solver.mode": "point-to-point"})
+    payload = 3.0
+    inertia = 2.0 * 0.8 ** 2 / 3 + 0.1 + payload * 0.8 ** 2
+    result = fastest(problem, payload)
+    assert result.success, result.status
+    assert result.duration == pytest.approx(2 * math.sqrt(1.2 * inertia / 20.0), rel=1e-2)
+    assert "non-decreasing" in result.extra["search"]
+    again = dlcc.solve(problem.with_values({"trajectory.duration": result.duration}))
+    assert again.payload == pytest.approx(payload, rel=5e-3)
+    with pytest.raises(dlcc.ProblemError, match="pointwise needs a prescribed path"):
+        fastest(problem, payload, method="pointwise")
+
+
 def test_fastest_no_duration_carries(two_link_exact):
     result = fastest(two_link_exact, 100.0)
     assert not result.success
@@ -176,6 +198,30 @@ def test_size_motors_default_keys_and_bad_keys(two_link_exact):
         size_motors(two_link_exact, 0.3, scale=STALL_KEYS[:1] * 2)
     with pytest.raises(dlcc.ProblemError, match="payload"):
         size_motors(two_link_exact, -1.0)
+
+
+def test_size_motors_cannot_fix_the_cube():
+    """Driven by the rigid-model torques the elastic arm lags by the spring's change of
+    deflection, about (14.7 N m / 2000 N m/rad) x 2 m = 15 mm, whatever the motors: a
+    0.4 mm cube is left with no load, so no factor carries any payload."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.method": "pointwise",
+                                                       "constraints.deflection": 0.0004})
+    result = size_motors(problem, 0.3)
+    assert not result.success and result.status == "no_scale_carries_payload"
+    assert any("whatever the motors" in w for w in result.warnings)
+
+
+def test_retimed_polynomial_follows_the_same_curve():
+    """A task polynomial in absolute time, retimed to 2 T: p_2T(2 t) = p_T(t)."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({
+        "trajectory.space": "task", "trajectory.start": None, "trajectory.goal": None,
+        "trajectory.shape": "polynomial", "trajectory.x": [1.2, 0.3, -0.2],
+        "trajectory.y": [0.5, 0.0, 0.4, -0.1], "trajectory.z": [0.0], "trajectory.ik_seed": [-0.5, 1.0]})
+    slower = retimed(problem, 2.0)
+    t = np.linspace(0.0, 1.0, 11)
+    original = build_path(problem).tool_desired(t)
+    assert build_path(slower).tool_desired(2 * t) == pytest.approx(original, abs=1e-12)
+    assert slower.trajectory.x == pytest.approx((1.2, 0.15, -0.05))
 
 
 # ----------------------------------------------------------------------------- exact sets
@@ -335,6 +381,13 @@ def test_cli_solve_with_scenarios(tmp_path, capsys):
     assert main(["solve", str(path), "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert [entry["name"] for entry in data["scenarios"]] == ["weak", "scenarios[1]"]
+    rigid = tmp_path / "rigid.toml"
+    rigid.write_text(TWO_LINK.read_text().replace("stiffness = 2000.0, ", "").replace("nodes = 100", "nodes = 40")
+                     + '\n[[scenarios]]\n"robot.joints[1].drive.stall_torque" = 27.0\n\n[[scenarios]]\n')
+    figure = tmp_path / "scenarios.png"
+    assert main(["solve", str(rigid), "--plot", str(figure), "--json", str(tmp_path / "r.json")]) == 0
+    assert figure.stat().st_size > 0
+    assert len(json.loads((tmp_path / "r.json").read_text())["scenarios"]) == 2
     bad = exact_file(tmp_path, '\n[[scenarios]]\n"robot.joints[0].drive.stall_torque" = -5.0\n')
     assert main(["check", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -76,7 +76,7 @@ SATURATION = 1e-3            # relative gain of m* per step below which it has s
 COLLOCATION_TOLERANCE = 1e-3
 POINTWISE_TOLERANCE = 1e-4   # search on full pointwise solves (accuracy part), relative
 MAX_EVALUATIONS = 24
-MAX_DURATION_FACTOR = 16.0   # collocation: durations searched up to this factor of the problem's
+MAX_DURATION_FACTOR = 16.0   # searches on solves go up to this factor of their first duration
 MAX_SCALE_FACTOR = 1024.0
 FRONT_POINTS = 41            # exact pointwise front drawn from half to twice the answer
 _DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.([a-z_]+)$")
@@ -275,6 +275,12 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
     mode = problem.solver.mode
     t0 = float(problem.trajectory.duration)
     if method == "pointwise":
+        if mode != "tracking":
+            raise ProblemError(f"{problem.source or problem.name}: solver.mode: pointwise needs a "
+                               f"prescribed path (got {mode!r})")
+        study.extra["search"] = ("exact set of the pointwise envelope rows, polynomials in 1 / T"
+                                 + ("; then a bracketed search on pointwise solves if the accuracy "
+                                    "coefficient binds" if _accuracy_applies(problem) else ""))
         outcome = _fastest_pointwise(study, tolerance or POINTWISE_TOLERANCE)
     else:
         bound = _holding_limit(problem, goal=mode == "point-to-point")
@@ -285,13 +291,14 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
                 f"motion must do: no duration carries it")
             outcome = _Outcome("no_duration_carries_payload")
         else:
+            study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "trajectory.duration")
+            if mode == "point-to-point":
+                study.extra["search"] += ("; point-to-point: m*(T) is non-decreasing in T (a longer "
+                                          "motion may wait at the start), so the bracket is exact")
             outcome = _search(study, lambda x, guess: _solve_at_duration(study, x, guess), t0,
                               tolerance or COLLOCATION_TOLERANCE, upper=MAX_DURATION_FACTOR * t0,
                               lower=t0 / 4096, initial_guess=initial_guess,
                               none_status="no_duration_carries_payload")
-            if mode == "point-to-point":
-                study.monotone_note = ("point-to-point: m*(T) is non-decreasing in T (a longer "
-                                       "motion may wait at the start), so the bracket is exact")
     return study.finish(outcome, start)
 
 
@@ -343,8 +350,10 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     study = _Study("size_motors", problem, payload, method)
     study.keys = keys
     if method == "pointwise":
+        study.extra["search"] = "exact set of the pointwise envelope rows, s times each a polynomial in s"
         outcome = _size_pointwise(study)
     else:
+        study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
         outcome = _search(study, lambda x, guess: _solve_at_scale(study, x, guess), 1.0,
                           tolerance or COLLOCATION_TOLERANCE, upper=MAX_SCALE_FACTOR,
                           lower=1.0 / MAX_SCALE_FACTOR, initial_guess=initial_guess,
@@ -379,7 +388,6 @@ class _Study:
     evaluations: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)
-    monotone_note: str | None = None
     _rows: list = field(default_factory=list)
 
     @property
@@ -430,8 +438,6 @@ class _Study:
             shown = ", ".join(f"{e.x:.6g}{self.unit} ({e.result.get('status')})" for e in failed[:4])
             self.warnings.append(f"{len(failed)} solve(s) failed and were taken as not carrying the "
                                  f"payload: {self.label} = {shown}")
-        if self.monotone_note:
-            self.warnings.append(self.monotone_note)
         best = outcome.best
         success = outcome.status == "found" and best is not None and best.carries
         if best is None:
@@ -471,6 +477,11 @@ class _Study:
 
 _NOT_CARRIED_STATUSES = ("infeasible_without_payload", "Infeasible_Problem_Detected",
                          "no_duration_carries_payload", "no_scale_carries_payload")
+
+
+def _search_note(tolerance: float, slope: str) -> str:
+    return (f"bracketed search on verified solves: Newton steps with dm*/d{'T' if 'duration' in slope else 's'} "
+            f"from the sensitivities of {slope}, else secant or halving, to a bracket of {tolerance:g}")
 
 
 def _finite(value):
@@ -568,9 +579,11 @@ def _search(study: _Study, evaluate, x0: float, tolerance: float, upper: float, 
                 x = upper
             current = evaluate(x, guess_near(x))
             if not current.carries and _saturated(study, current):
+                level = (f"{current.capacity:.6g} kg" if math.isfinite(current.capacity)
+                         else f"no payload ({current.result.get('status')})")
                 study.warnings.append(
-                    f"m*({study.label}) has stopped growing at {current.capacity:.6g} kg "
-                    f"({study.label} = {current.x:.6g}{study.unit}), below the payload")
+                    f"m*({study.label}) has stopped growing at {level} ({study.label} = "
+                    f"{current.x:.6g}{study.unit}), below the payload")
                 return _Outcome(none_status, None)
         if current.carries:
             hi = current if hi is None or current.x < hi.x else hi
@@ -611,13 +624,19 @@ def _newton(point: _Evaluation, payload: float, aim: float) -> float | None:
 
 
 def _saturated(study: _Study, current: _Evaluation) -> bool:
-    below = sorted((e for e in study.evaluations if e.x < current.x and math.isfinite(e.capacity)),
+    """Has m* stopped growing: no gain since the previous point, the search twice as far?
+
+    A solve infeasible even without payload counts as m* = 0 here.
+    """
+    def level(e):
+        return 0.0 if e.result.get("status") in _NOT_CARRIED_STATUSES else e.capacity
+
+    below = sorted((e for e in study.evaluations if e.x < current.x and math.isfinite(level(e))),
                    key=lambda e: e.x)
-    if len(below) < 2 or not math.isfinite(current.capacity):
+    if len(below) < 2 or not math.isfinite(level(current)):
         return False
-    previous = below[-1]
-    gain = current.capacity - previous.capacity
-    return gain <= SATURATION * max(abs(current.capacity), 1e-9) and current.x >= 2 * below[0].x
+    gain = level(current) - level(below[-1])
+    return gain <= SATURATION * max(abs(level(current)), 1e-9) and current.x >= 2 * below[0].x
 
 
 def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
@@ -722,7 +741,8 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     def evaluate_first(x, guess):
         return evaluation if x == duration else evaluate(x, guess)
 
-    return _search(study, evaluate_first, duration, tolerance, upper=_duration(t0, windows[0][0]),
+    return _search(study, evaluate_first, duration, tolerance,
+                   upper=min(_duration(t0, windows[0][0]), MAX_DURATION_FACTOR * duration),
                    lower=duration, none_status="no_duration_carries_payload")
 
 
@@ -753,12 +773,14 @@ def _size_pointwise(study: _Study) -> _Outcome:
     evaluation = study.record(factor, solve(study.variant(factor)), started, exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
-    if _accuracy_applies(study.problem) and evaluation.result.get("status") == "solved":
-        binding = evaluation.result.get("binding") or {}
-        if binding.get("kind") == "cube":
+    if _accuracy_applies(study.problem):
+        accuracy = np.asarray((evaluation.result.get("coefficients") or {}).get("accuracy", []), dtype=float)
+        limit = float(np.nanmin(accuracy)) * float(evaluation.result.get("experimental_mass_kg") or math.nan) \
+            if accuracy.size else math.nan
+        if limit < study.payload * (1 - CARRY_TOLERANCE):
             study.warnings.append(
-                f"the accuracy cube limits the payload to {evaluation.capacity:.6g} kg whatever the "
-                f"motors (the pointwise accuracy coefficient does not depend on them)")
+                f"the accuracy cube limits the payload to {max(limit, 0.0):.6g} kg whatever the motors "
+                f"(the pointwise accuracy coefficient does not depend on them)")
             return _Outcome("no_scale_carries_payload")
     study.warnings.append(f"the pointwise solve at the exact actuator limit s = {factor:.9g} does not "
                           f"carry the payload ({evaluation.result.get('status')})")

@@ -6,19 +6,20 @@ import copy
 import dataclasses
 import os
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path, _show
+from dlcc.problem.keypaths import _clean, _format_path, _name_hint, _parse_path, _plain, _set_path, _show
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
     _read_solver, _read_trajectory,
 )
 from dlcc.problem.schema import (
-    _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, Robot, Solver,
-    Trajectory,
+    _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, ProblemWarning, Robot,
+    Solver, Trajectory,
 )
 
 
@@ -271,7 +272,18 @@ def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robo
     variant = _clean(variant)
     for key_path, value in scenario.values:
         _set_path(variant, key_path, _plain(value), where)
-    problem = problem_from_dict(variant, source=source, label=where)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        problem = problem_from_dict(variant, source=source, label=where)
+    # the nominal problem has warned about its own values already: repeat only what a
+    # scenario's own values raise
+    changed = [_format_path(_parse_path(key, where)) for key, _ in scenario.values]
+    for item in caught:
+        text = str(item.message)
+        path = text[len(where) + 2:].split(":", 1)[0] if text.startswith(where + ": ") else ""
+        if not issubclass(item.category, ProblemWarning) or \
+                any(key.startswith(path) or path.startswith(key) for key in changed):
+            warnings.warn(text, item.category, stacklevel=4)
     for i, (nominal, joint) in enumerate(zip(robot.joints, problem.robot.joints)):
         if nominal.drive.elastic != joint.drive.elastic:
             raise ProblemError(

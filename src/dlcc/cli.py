@@ -1,8 +1,12 @@
 """The ``dlcc`` command: solve, simulate, sweep, check and plot problem files.
 
-Exit codes: 0 solved / ok, 1 solver failed or infeasible, 2 bad input or
-usage, 3 internal error. Every error is one line on stderr starting with
-``error:``; warnings are one line starting with ``warning:``.
+Exit codes: 0 solved / ok, 1 solver failed or infeasible (also past
+``--max-time``), 2 bad input or usage (also a size that does not fit in
+memory), 3 internal error, 130 interrupted (Ctrl-C). Every error is one line
+on stderr starting with ``error:``; warnings are one line starting with
+``warning:``. IPOPT, CVODES and CasADi print nothing unless ``--verbose``;
+a solve that takes more than a couple of seconds shows its progress on
+stderr when stderr is a terminal.
 """
 
 from __future__ import annotations
@@ -12,18 +16,27 @@ import contextlib
 import json
 import math
 import os
+import signal
+import socket
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from typing import Any, Callable
 
+from tqdm import tqdm
+
+from dlcc import budget
 from dlcc.problem import Problem, ProblemError, load_problem
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+INTERRUPT_GRACE_S = 1.0      # after Ctrl-C, the solvers' own checks get this long to stop
+PROGRESS_DELAY_S = 2.0       # progress shows for solves that run longer than this
 
 
 class UsageError(Exception):
@@ -52,10 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         usage, 3 internal error.
     """
     parser = build_parser()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), budget.catch_interrupt(), _Watchdog():
         warnings.showwarning = _show_warning
         try:
             args = parser.parse_args(argv)
+            budget.set_verbose(args.verbose)
             return args.run(args)
         except UsageError as exc:
             _error(str(exc))
@@ -65,10 +79,115 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_INPUT
         except KeyboardInterrupt:
             _error("interrupted")
-            return 130
+            return EXIT_INTERRUPTED
         except Exception as exc:  # noqa: BLE001 - the command must never print a traceback
             _error(f"internal: {type(exc).__name__}: {exc}")
             return EXIT_INTERNAL
+        finally:
+            budget.set_verbose(False)
+
+
+class _Watchdog:
+    """Ends the process (exit 130, one line) when Ctrl-C is not honoured in time.
+
+    The C-level signal handler writes to a wake-up socket even while a native
+    call runs; this thread then gives the solvers' own checks
+    :data:`INTERRUPT_GRACE_S` to raise ``KeyboardInterrupt`` before it exits.
+    Only in the main thread (Python delivers signals there).
+    """
+
+    def __init__(self):
+        self.done = threading.Event()
+        self.sockets = None
+        self.previous = -1
+        self.stderr = -1
+
+    def __enter__(self):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        try:
+            self.previous = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+        except ValueError:
+            reader.close()
+            writer.close()
+            return self
+        self.sockets = (reader, writer)
+        self.stderr = os.dup(2)
+        threading.Thread(target=self._watch, name="dlcc-interrupt-watchdog", daemon=True).start()
+        return self
+
+    def _watch(self) -> None:
+        reader = self.sockets[0]
+        while True:
+            try:
+                data = reader.recv(64)
+            except OSError:
+                return
+            if not data or self.done.is_set():
+                return
+            if signal.SIGINT in data and not self.done.wait(INTERRUPT_GRACE_S):
+                os.write(self.stderr, b"error: interrupted\n")
+                os._exit(EXIT_INTERRUPTED)
+
+    def __exit__(self, *exc) -> None:
+        self.done.set()
+        if self.sockets is not None:
+            signal.set_wakeup_fd(self.previous)
+            for sock in self.sockets:
+                sock.close()
+            os.close(self.stderr)
+
+
+class _Progress:
+    """Terminal progress of a solve (tqdm on a copy of stderr, so quiet native
+    calls do not hide it): IPOPT iterations on the bar, one line per refined
+    mesh. Nothing appears before :data:`PROGRESS_DELAY_S`."""
+
+    def __init__(self, label: str):
+        self.stream = os.fdopen(os.dup(2), "w", buffering=1)
+        self.bar = tqdm(desc=label, unit=" it", file=self.stream, delay=PROGRESS_DELAY_S,
+                        leave=False, dynamic_ncols=True,
+                        bar_format="{desc}: {n_fmt} IPOPT iterations [{elapsed}]{postfix}")
+        self.pending: list[str] = []
+
+    def __call__(self, event: dict) -> None:
+        stage = event.get("stage")
+        if stage == "iteration":
+            self.bar.set_postfix_str(f"iterate {event['payload_kg']:.6g} kg", refresh=False)
+            self.bar.update(1)
+        elif stage == "refinement":
+            ratio = event.get("max_violation_ratio")
+            self._line(f"mesh {event['intervals']} intervals: payload {event['payload_kg']:.6g} kg, "
+                       f"worst violation {ratio:.3g} x tolerance, {event['status']}"
+                       + (", verified" if event.get("verified") else ""), event["elapsed_s"])
+        elif stage == "simulation":
+            self._line(f"accuracy simulation with {event['payload_kg']:.6g} kg", event["elapsed_s"])
+
+    def _line(self, text: str, elapsed: float) -> None:
+        self.pending.append(text)
+        if elapsed >= PROGRESS_DELAY_S:
+            for line in self.pending:
+                self.bar.write(line, file=self.stream)
+            self.pending.clear()
+
+    def close(self) -> None:
+        self.bar.close()
+        self.stream.close()
+
+
+@contextlib.contextmanager
+def _progress(label: str):
+    """A :class:`_Progress` when stderr is a terminal, else ``None``."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    shown = _Progress(label)
+    try:
+        yield shown
+    finally:
+        shown.close()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,9 +196,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dlcc",
         description="Dynamic load carrying capacity of elastic-joint robot arms.",
     )
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.add_argument("--verbose", action="store_true",
+                        help="let IPOPT, CVODES and CasADi print their own messages")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="let IPOPT, CVODES and CasADi print their own messages")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=_Parser)
 
-    solve = commands.add_parser("solve", help="compute the DLCC of a problem file",
+    solve = commands.add_parser("solve", help="compute the DLCC of a problem file", parents=[common],
                                 description="Compute the dynamic load carrying capacity.")
     solve.add_argument("problem", metavar="PROBLEM.toml")
     solve.add_argument("--method", choices=("collocation", "pointwise", "both"),
@@ -89,9 +214,11 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
     solve.add_argument("--plot", metavar="FILE", help="write a figure of the result")
+    solve.add_argument("--max-time", type=_seconds, metavar="S",
+                       help="wall-clock budget, s (overrides solver.max_time)")
     solve.set_defaults(run=_run_solve)
 
-    simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload",
+    simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload", parents=[common],
                                    description="Forward-simulate the arm (zero motor torque).")
     simulate.add_argument("problem", metavar="PROBLEM.toml")
     simulate.add_argument("--payload", type=_mass, required=True, metavar="KG",
@@ -99,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--plot", metavar="FILE", help="write a figure of the simulation")
     simulate.set_defaults(run=_run_simulate)
 
-    sweep = commands.add_parser("sweep", help="vary problem values over a grid",
+    sweep = commands.add_parser("sweep", help="vary problem values over a grid", parents=[common],
                                 description="Solve a grid of problem variants; resumable.")
     sweep.add_argument("problem", metavar="PROBLEM.toml")
     sweep.add_argument("--vary", type=_vary, action="append", required=True,
@@ -110,14 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point")
     sweep.add_argument("--method", choices=("collocation", "pointwise"))
     sweep.add_argument("--nodes", type=_integer(2), metavar="N")
+    sweep.add_argument("--max-time", type=_seconds, metavar="S",
+                       help="wall-clock budget of the whole sweep, s; unsolved points resume later")
     sweep.set_defaults(run=_run_sweep)
 
-    check = commands.add_parser("check", help="validate a problem file and its model",
+    check = commands.add_parser("check", help="validate a problem file and its model", parents=[common],
                                 description="Validate the file and build the model.")
     check.add_argument("problem", metavar="PROBLEM.toml")
     check.set_defaults(run=_run_check)
 
-    plot = commands.add_parser("plot", help="plot a saved result",
+    plot = commands.add_parser("plot", help="plot a saved result", parents=[common],
                                description="Plot a RESULT.csv (sweep) or RESULT.json (solve).")
     plot.add_argument("result", metavar="RESULT.csv|RESULT.json")
     plot.add_argument("--out", metavar="FILE.png", required=True)
@@ -134,12 +263,19 @@ def _run_solve(args: argparse.Namespace) -> int:
     nodes = args.nodes or problem.solver.nodes
     mode = args.mode or problem.solver.mode
     method = args.method or problem.solver.method
+    if args.max_time is not None:
+        problem = problem.with_values({"solver.max_time": args.max_time})
     to_stdout = args.json == "-"
     out = sys.stderr if to_stdout else sys.stdout
 
+    def solve(method):
+        with _progress(method) as progress:
+            shown = {} if progress is None else {"progress": progress}
+            return dlcc.solve(problem, method=method, nodes=nodes, mode=mode, **shown)
+
     if method == "both":
-        cross = dlcc.solve(problem, method="pointwise", nodes=nodes, mode=mode)
-        result = dlcc.solve(problem, method="collocation", nodes=nodes, mode=mode)
+        cross = solve("pointwise")
+        result = solve("collocation")
         print("pointwise:", file=out)
         print(cross.summary(), file=out)
         print("collocation:", file=out)
@@ -149,7 +285,7 @@ def _run_solve(args: argparse.Namespace) -> int:
         failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result))
                   if not r.success]
     else:
-        result = dlcc.solve(problem, method=method, nodes=nodes, mode=mode)
+        result = solve(method)
         print(result.summary(), file=out)
         data = result.to_dict()
         failed = [] if result.success else [(method, result)]
@@ -161,10 +297,13 @@ def _run_solve(args: argparse.Namespace) -> int:
             sys.stdout.flush()
         else:
             _atomic_write(args.json, lambda tmp: _write_text(tmp, text))
-    if args.plot:
+    drawable = (getattr(result, "trajectory", None) or {}).get("t") is not None
+    if args.plot and drawable:
         from dlcc import plots
 
         _atomic_write(args.plot, lambda tmp: plots.plot_result(result, problem, tmp))
+    elif args.plot:
+        warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw")
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED
@@ -220,11 +359,15 @@ def _run_sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         out=args.out,
         progress=sys.stderr.isatty(),
+        **({} if args.max_time is None else {"max_time": args.max_time}),
     )
+    total = math.prod(len(values) for values in vary.values()) if args.max_time else len(rows)
     succeeded = sum(1 for row in rows if _truthy(row.get("success")))
     where = f", rows in {args.out}" if args.out else ""
-    print(f"sweep: {len(rows)} points, {succeeded} solved, {len(rows) - succeeded} failed{where}")
-    return EXIT_OK if succeeded == len(rows) else EXIT_FAILED
+    left = total - len(rows)
+    later = f", {left} not solved within --max-time (run again to resume)" if left else ""
+    print(f"sweep: {len(rows)} points, {succeeded} solved, {len(rows) - succeeded} failed{later}{where}")
+    return EXIT_OK if succeeded == total else EXIT_FAILED
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -300,6 +443,16 @@ def _integer(low: int) -> Callable[[str], int]:
 
     parse.__name__ = "integer"
     return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in s (got {text!r})") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite time > 0 s (got {text!r})")
+    return value
 
 
 def _mass(text: str) -> float:

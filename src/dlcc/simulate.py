@@ -8,6 +8,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult
 
+from dlcc.budget import UNLIMITED, memory_limit, require_fits
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.trajectory import build_path
@@ -89,9 +90,19 @@ def initial_state(problem, model, payload: float, x0=None) -> np.ndarray:
     return model.state(q, theta_e, qd, thetad_e)
 
 
+def sample_bytes(model) -> int:
+    """Estimated memory per output sample (or RK4 step) of a simulation, bytes.
+
+    Time, state, torques, the four joint/motor arrays, tool, desired tool and
+    energy, twice over for the temporaries of the mapped CasADi calls
+    (measured: 0.8 kB per RK4 step on the two-link arm).
+    """
+    return 8 * 4 * (1 + 2 * model.nx + 12 * model.n + 12)
+
+
 def simulate(problem, payload: float = 0.0, control=None, t_final: float | None = None,
              x0=None, method: str = "adaptive", step: float = 0.01, samples: int | None = None,
-             rtol: float = 1e-10, atol: float = 1e-10) -> SimulationResult:
+             rtol: float = 1e-10, atol: float = 1e-10, budget=UNLIMITED) -> SimulationResult:
     """Integrate the arm of ``problem`` carrying ``payload`` kg under ``control``.
 
     Parameters
@@ -114,10 +125,21 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
     samples : int, optional
         Output points for the adaptive method (default: one per millisecond,
         at least 201).
+    budget : dlcc.budget.Budget, optional
+        Checked at every right-hand-side evaluation (RK4: every step):
+        ``KeyboardInterrupt`` on Ctrl-C, :class:`dlcc.budget.TimeLimit` past
+        its deadline.
 
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ProblemError
+        Bad arguments, or more RK4 steps / output samples than fit in memory
+        (:func:`sample_bytes` each; ``solver.max_memory`` or what the machine
+        has).
     """
     if payload < 0 or not np.isfinite(payload):
         raise ProblemError(f"payload: must be a finite mass >= 0 kg (got {payload!r})")
@@ -130,14 +152,22 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
     x_start = initial_state(problem, model, payload, x0)
     f = model.f
 
+    check = budget.check
+
     def rhs(t, x):
+        check()
         return np.asarray(f(x, u_of(t, x), payload)).ravel()
+
+    where = f"{problem.source or problem.name}: simulate"
+    per_sample = sample_bytes(model)
 
     nfev = 0
     if method == "rk4":
         if not step > 0:
             raise ProblemError(f"step: must be > 0 s (got {step!r})")
         count = int(round(t_final / step))
+        require_fits(lambda k: per_sample * (k + 1), count, memory_limit(problem), where,
+                     f"RK4 steps of {step:g} s over {t_final:g} s")
         t = np.linspace(0.0, count * step, count + 1)
         xs = np.empty((count + 1, model.nx))
         xs[0] = x_start
@@ -151,7 +181,9 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
         nfev = 4 * count
         success, message = bool(np.all(np.isfinite(xs))), "fixed-step RK4"
     elif method == "adaptive":
-        samples = samples or max(201, int(round(t_final * 1000)) + 1)
+        samples = samples or max(201, int(min(round(t_final * 1000), 2 ** 62)) + 1)
+        require_fits(lambda k: per_sample * k, samples, memory_limit(problem), where,
+                     f"output samples over {t_final:g} s")
         t = np.linspace(0.0, t_final, samples)
         cuts = np.unique(np.concatenate([[0.0], breakpoints[(breakpoints > 0) & (breakpoints < t_final)],
                                          [t_final]]))

@@ -46,7 +46,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
           nodes: int | None = None, workers: int | None = 1, scheduler=None,
           out: str | os.PathLike | None = None, progress: bool = False,
           warm_start: bool = True, solve_fn: Callable | None = None,
-          **solver_options) -> list[dict]:
+          max_time: float | None = None, **solver_options) -> list[dict]:
     """Solve the DLCC at every point of a grid of problem values.
 
     Parameters
@@ -77,6 +77,12 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
     warm_start : bool
         Pass the last successful result of the same worker to the next
         solve as ``initial_guess``.
+    max_time : float, optional
+        Wall-clock budget of the whole sweep, s. Each point gets what is left
+        (``solver.max_time``, or its own if smaller); points not started
+        when it is spent are not solved, and rows with status
+        ``"time_limit"`` are returned but not written, so running the sweep
+        again resumes with them.
     solve_fn : callable, optional
         ``solve_fn(problem, method=..., initial_guess=..., **options)`` ->
         result with ``payload``, ``success``, ``status``, ``binding``,
@@ -93,7 +99,8 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
         unless ``success``), ``success``, ``status``, ``binding_kind``,
         ``binding_joint`` (0-based, ``None`` for the tool), ``binding_time_s``
         (s), ``iterations`` and ``time_s`` (wall-clock time of the point, s).
-        Rows read back from ``out`` are returned as well.
+        Rows read back from ``out`` are returned as well. With ``max_time``,
+        points left unsolved have no row.
 
     Raises
     ------
@@ -130,7 +137,8 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
     todo = [(position, grid[position]) for position in _snake_positions(shape)
             if position not in rows]
     options = {"method": method, "nodes": nodes, "warm_start": bool(warm_start),
-               "solve_fn": solve_fn, "solver_options": dict(solver_options)}
+               "solve_fn": solve_fn, "solver_options": dict(solver_options),
+               "deadline": time.time() + float(max_time) if max_time else None}
 
     bar = None
     if progress:
@@ -145,7 +153,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
             return
         line = _format_line(row, fieldnames)
         rows[position] = _parse_line(line, fieldnames)
-        if fd is not None and persist:
+        if fd is not None and persist and row.get("status") != "time_limit":
             _write_line(fd, line)
         if bar is not None:
             bar.update(1)
@@ -162,7 +170,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
             os.close(fd)
         if bar is not None:
             bar.close()
-    return [rows[position] for position in range(len(grid))]
+    return [rows[position] for position in range(len(grid)) if position in rows]
 
 
 def read_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
@@ -307,10 +315,18 @@ def _solve_chunk(problem, keys: list[str], points: list, options: dict,
     list of (int, dict)
     """
     solve_fn = options["solve_fn"] or solve
+    deadline = options.get("deadline")
     guess = None
     rows = []
     for position, values in points:
-        row, result = _solve_point(problem, keys, values, options, guess, solve_fn)
+        extra = {}
+        if deadline is not None:
+            left = deadline - time.time()
+            if left <= 0:
+                break
+            own = problem.solver.max_time
+            extra["max_time"] = min(left, own) if own else left
+        row, result = _solve_point(problem, keys, values, options, guess, solve_fn, extra)
         if options["warm_start"] and result is not None and row["success"]:
             guess = result
         rows.append((position, row))
@@ -319,13 +335,13 @@ def _solve_chunk(problem, keys: list[str], points: list, options: dict,
     return rows
 
 
-def _solve_point(problem, keys, values, options, guess, solve_fn) -> tuple[dict, Any]:
+def _solve_point(problem, keys, values, options, guess, solve_fn, extra=None) -> tuple[dict, Any]:
     row = dict(zip(keys, values))
     start = time.perf_counter()
     result = None
     try:
         point = problem.with_values(row)
-        kwargs = dict(options["solver_options"])
+        kwargs = {**options["solver_options"], **(extra or {})}
         if options["nodes"] is not None:
             kwargs["nodes"] = options["nodes"]
         result = solve_fn(point, method=options["method"], initial_guess=guess, **kwargs)

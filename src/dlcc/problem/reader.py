@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -19,6 +20,38 @@ from dlcc.problem.schema import (
 )
 
 _REQUIRED = object()
+_MEMORY_UNITS = {"": 1, "b": 1, "kb": 10 ** 3, "mb": 10 ** 6, "gb": 10 ** 9, "tb": 10 ** 12,
+                 "kib": 2 ** 10, "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+
+
+def parse_memory(value) -> int:
+    """Bytes from a number (bytes) or a string such as ``"2 GiB"``, ``"500 MB"``.
+
+    Units: B, kB, MB, GB, TB (powers of 1000) and KiB, MiB, GiB, TiB
+    (powers of 1024), case-insensitive.
+
+    Raises
+    ------
+    ValueError
+        Not a positive size.
+    """
+    if isinstance(value, bool):
+        raise ValueError("expected a size in bytes or a string such as \"2 GiB\"")
+    if isinstance(value, (int, float)):
+        number, unit = float(value), ""
+    elif isinstance(value, str):
+        match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z]*)\s*", value)
+        if match is None or match.group(2).lower() not in _MEMORY_UNITS:
+            raise ValueError("expected a size such as \"2 GiB\", \"500 MB\" or a number of bytes")
+        number, unit = float(match.group(1)), match.group(2).lower()
+    else:
+        raise ValueError("expected a size in bytes or a string such as \"2 GiB\"")
+    size = number * _MEMORY_UNITS[unit]
+    if not math.isfinite(size) or size < 1:
+        raise ValueError("must be a positive size")
+    return int(size)
+
+
 
 
 def _read_robot(reader: "_Reader", value: Any) -> Robot:
@@ -147,6 +180,12 @@ def _read_solver(reader: "_Reader", value: Any) -> Solver:
                                              defaults.regularization, bound=">=0")
     for key in ("cube_tolerance", "envelope_tolerance", "goal_tolerance"):
         values[key] = reader.number(table, path, key, getattr(defaults, key), bound=">0")
+    values["max_time"] = reader.number(table, path, "max_time", None, bound=">0")
+    if table.get("max_memory") is not None:
+        try:
+            values["max_memory"] = parse_memory(table["max_memory"])
+        except ValueError as exc:
+            raise reader.error(f"{path}.max_memory", str(exc), table["max_memory"]) from None
     values["ipopt"] = _read_ipopt(reader, table.get("ipopt"), "solver.ipopt")
     return Solver(**values)
 

@@ -290,6 +290,13 @@ class Solver:
         rad or m.
     max_refinements : int
         Collocation: most mesh refinements after the first solve.
+    max_time : float or None
+        Wall-clock budget of one solve, s (``None``: no limit). Past it the
+        solver stops at its next iteration with status ``"time_limit"``.
+    max_memory : int or None
+        Most memory a solve may allocate for its NLP, samples or steps,
+        bytes (TOML: a number of bytes or a string such as ``"2 GiB"``);
+        ``None``: what the machine has available.
     ipopt : tuple of (str, value)
         Options passed to IPOPT as given (TOML table ``[solver.ipopt]``;
         names checked against IPOPT's own), overriding dlcc's defaults.
@@ -311,6 +318,8 @@ class Solver:
     envelope_tolerance: float = 1e-3
     goal_tolerance: float = 1e-3
     max_refinements: int = 6
+    max_time: float | None = None
+    max_memory: int | None = None
     ipopt: tuple = ()
 
 

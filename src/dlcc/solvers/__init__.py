@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dlcc.budget import catch_interrupt
 from dlcc.problem import ProblemError
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.pointwise import solve_pointwise
@@ -19,21 +20,30 @@ def solve(problem, method: str | None = None, **options):
         Default: the problem's ``solver.method``.
     **options
         Any ``[solver]`` key (``nodes``, ``mode``, ``inverse_model``, ``scheme``,
-        ...), overriding the problem file; ``initial_guess`` (a previous
-        result) for collocation warm starts.
+        ``max_time``, ...), overriding the problem file; ``initial_guess`` (a
+        previous result) for collocation warm starts; ``progress`` (a callable
+        taking one dict per solver event, see
+        :func:`dlcc.solvers.collocation.solve_collocation`).
 
     Returns
     -------
     dlcc.result.DLCCResult
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C (IPOPT and CVODES stop at their next iteration or interval).
     """
     initial_guess = options.pop("initial_guess", None)
+    progress = options.pop("progress", None)
     if method is not None:
         options["method"] = method
     if options:
         problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
-    if method == "pointwise":
-        return solve_pointwise(problem)
-    if method == "collocation":
-        return solve_collocation(problem, initial_guess=initial_guess)
+    with catch_interrupt():
+        if method == "pointwise":
+            return solve_pointwise(problem, progress=progress)
+        if method == "collocation":
+            return solve_collocation(problem, initial_guess=initial_guess, progress=progress)
     raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")

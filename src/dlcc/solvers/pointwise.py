@@ -24,21 +24,37 @@ import time
 
 import numpy as np
 
+from dlcc.budget import (
+    MAX_SPRING_PERIODS, Budget, TimeLimit, memory_limit, require_fits, spring_periods,
+)
 from dlcc.model import build_model
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.simulate import simulate
+from dlcc.simulate import sample_bytes, simulate
 from dlcc.trajectory import build_path
 
 INVERSE_MODELS = ("rigid", "elastic")
+_SPENT = "stopped: solver.max_time = {:g} s spent in the accuracy simulations"
 FIXED_POINT_TOLERANCE = 1e-6
 MAX_ITERATIONS = 20
 SIMULATION_RTOL = 1e-9
 SIMULATION_ATOL = 1e-9
 
 
-def solve_pointwise(problem, *, path=None) -> DLCCResult:
+def pointwise_bytes(model, samples: int) -> int:
+    """Estimated peak memory of ``samples`` pointwise samples, bytes.
+
+    The path's five derivative arrays, the motor motion for two payloads,
+    the coefficient tables and three accuracy simulations of ``samples``
+    output points (:func:`dlcc.simulate.sample_bytes`).
+    """
+    n = model.n
+    per_sample = 8 * 2 * (5 * n + 2 * (5 * n + 3 * n + 1) + 6 * 3 * n) + 3 * sample_bytes(model)
+    return per_sample * samples
+
+
+def solve_pointwise(problem, *, path=None, progress=None) -> DLCCResult:
     """Dynamic load carrying capacity by the pointwise load-coefficient algorithm.
 
     Parameters
@@ -53,6 +69,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         The prescribed path (``evaluate(t) -> (q, q1, q2, q3, q4)``,
         ``tool_desired(t)``, ``duration``, ``start_pose()``); default
         ``dlcc.trajectory.build_path(problem, model)``.
+    progress : callable, optional
+        Called with one dict per accuracy simulation (``stage = "simulation"``).
 
     Returns
     -------
@@ -60,7 +78,10 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         ``payload = c m_e`` (kg, ``nan`` unless ``success``); ``status`` is
         ``"solved"``, ``"infeasible_without_payload"`` (a constraint is
         violated with no load, c = 0), ``"unbounded"`` (no constraint
-        tightens with the load, c = inf) or ``"simulation_failed"``;
+        tightens with the load, c = inf), ``"simulation_failed"``,
+        ``"time_limit"`` (``solver.max_time`` spent in the accuracy
+        simulations) or ``"unverifiable"`` (more than
+        :data:`dlcc.budget.MAX_SPRING_PERIODS` spring periods to simulate);
         ``coefficients`` holds ``actuator`` and ``accuracy`` (K,);
         ``deviations`` holds the tool deviations ``no_load`` and
         ``experimental`` (K,) in m; ``trajectory`` is the motion at the found
@@ -78,13 +99,17 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
     ------
     ProblemError
         ``solver.mode = "point-to-point"`` (pointwise needs a prescribed
-        path), an unknown ``solver.inverse_model``, or the elastic inverse
-        model with spring damping on an elastic joint.
+        path), an unknown ``solver.inverse_model``, the elastic inverse
+        model with spring damping on an elastic joint, or more samples than
+        fit in memory (:func:`pointwise_bytes`).
     """
     start_time = time.perf_counter()
+    budget = Budget(problem.solver.max_time, progress)
     model = build_model(problem)
     inverse_model = problem.solver.inverse_model
     _check_problem(problem, model, inverse_model)
+    require_fits(lambda k: pointwise_bytes(model, k), int(problem.solver.nodes), memory_limit(problem),
+                 f"{problem.source or problem.name}: solver.nodes", "pointwise samples")
     if path is None:
         path = build_path(problem, model)
     duration = float(path.duration)
@@ -100,6 +125,12 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         warnings.append("constraints.settle: not applied by the pointwise algorithm "
                         "(it has no end-of-motion condition)")
 
+    periods = spring_periods(model, duration)
+    if accuracy_applies and periods > MAX_SPRING_PERIODS:
+        return _stopped(problem, budget, inverse_model, "unverifiable",
+                        f"trajectory.duration = {duration:g} s spans {periods:.3g} periods of the "
+                        f"fastest spring mode; the accuracy simulation follows at most "
+                        f"{MAX_SPRING_PERIODS:.0e}, so the accuracy coefficient cannot be computed")
     tick = time.perf_counter()
     samples = path.evaluate(t)
     actuator_time = time.perf_counter() - tick
@@ -110,7 +141,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         nonlocal accuracy_time
         if mass not in deviations:
             tick = time.perf_counter()
-            deviations[mass] = tool_deviation(problem, model, path, t, mass)
+            budget.report(stage="simulation", payload_kg=mass)
+            deviations[mass] = tool_deviation(problem, model, path, t, mass, budget)
             accuracy_time += time.perf_counter() - tick
         return deviations[mass]
 
@@ -129,7 +161,10 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         violated_p = np.zeros(t.shape, dtype=bool)
         delta_n = delta_e = np.zeros(t.shape)
         if accuracy_applies:
-            (delta_n, sim_n), (delta_e, sim_e) = deviation(0.0), deviation(m_e)
+            try:
+                (delta_n, sim_n), (delta_e, sim_e) = deviation(0.0), deviation(m_e)
+            except TimeLimit:
+                return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
             failure = next((s.message for s in (sim_n, sim_e) if not s.success), None)
             if failure is None:
                 c_p, violated_p = accuracy_coefficients(r_p, delta_n, delta_e)
@@ -174,7 +209,11 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
     tick = time.perf_counter()
     if accuracy_applies and failure is None:
         cached = deviations.get(shown)
-        delta, sim = cached if cached is not None else tool_deviation(problem, model, path, t, shown)
+        try:
+            delta, sim = cached if cached is not None else \
+                tool_deviation(problem, model, path, t, shown, budget)
+        except TimeLimit:
+            return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
         tool = sim.tool
         max_cube = max(float(np.max(delta)) - r_p, 0.0) if sim.success else None
     else:
@@ -288,7 +327,19 @@ def tracking_control(model, path, mass: float, controller=None):
     return control
 
 
-def tool_deviation(problem, model, path, t, mass: float):
+def _stopped(problem, budget, inverse_model, status: str, message: str) -> DLCCResult:
+    """No payload: stopped by ``solver.max_time`` or an accuracy simulation too long to run."""
+    return DLCCResult(
+        payload=np.nan, success=False, status=status, method="pointwise", mode="tracking",
+        problem=problem.name, binding={"kind": None, "joint": None, "time_s": None},
+        sensitivities={}, trajectory={},
+        verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None},
+        iterations=0, solve_time_s=budget.elapsed(), nodes=int(problem.solver.nodes),
+        warnings=[message],
+        extra={"inverse_model": inverse_model}, _control=None, _breakpoints=[])
+
+
+def tool_deviation(problem, model, path, t, mass: float, budget=None):
     """Tool deviation of the elastic arm driven by the rigid-model torques.
 
     The arm carrying ``mass`` kg starts from static equilibrium at the path's
@@ -303,6 +354,8 @@ def tool_deviation(problem, model, path, t, mass: float):
         Uniform sample times from 0 to the duration, s.
     mass : float
         Payload, kg.
+    budget : dlcc.budget.Budget, optional
+        Wall-clock budget checked by the integration.
 
     Returns
     -------
@@ -313,7 +366,8 @@ def tool_deviation(problem, model, path, t, mass: float):
     x0, _ = model.static_equilibrium(np.asarray(path.start_pose(), dtype=float), mass)
     sim = simulate(problem, payload=mass, control=tracking_control(model, path, mass, problem.controller),
                    t_final=float(path.duration), x0=x0, method="adaptive", samples=t.size,
-                   rtol=SIMULATION_RTOL, atol=SIMULATION_ATOL)
+                   rtol=SIMULATION_RTOL, atol=SIMULATION_ATOL,
+                   **({} if budget is None else {"budget": budget}))
     desired = np.asarray(path.tool_desired(t), dtype=float).reshape(t.size, 3)
     delta = np.max(np.abs(sim.tool - desired), axis=1) if sim.success else np.full(t.size, np.nan)
     return delta, sim

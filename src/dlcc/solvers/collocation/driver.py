@@ -7,10 +7,15 @@ import time
 
 import numpy as np
 
+from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation.exact import solve_exact_tracking
+from dlcc.solvers.collocation.guards import (
+    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, unbounded_result,
+    unverifiable_result,
+)
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
@@ -21,11 +26,15 @@ from dlcc.solvers.collocation.setup import (
     scales_of, settings_of,
 )
 from dlcc.solvers.collocation.transcription import Transcription
-from dlcc.solvers.collocation.verify import control_function, verification_ok, verify
+from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
 from dlcc.trajectory import build_path
 
 
 _SCHEMES = {HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+_STOP_REASONS = {
+    "time_limit": lambda s: f"solver.max_time = {s.max_time:g} s spent",
+    "memory_limit": lambda s: "the refined mesh does not fit in memory",
+}
 _SOLVER_CACHE: dict = {}
 
 
@@ -60,7 +69,7 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
     return tr
 
 
-def solve_collocation(problem, initial_guess=None) -> DLCCResult:
+def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
     Parameters
@@ -69,6 +78,10 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     initial_guess : DLCCResult, optional
         A previous collocation result (e.g. a neighbouring sweep point) to
         warm-start from.
+    progress : callable, optional
+        Called with one dict per event: ``stage = "iteration"`` (IPOPT
+        iteration, iterate payload in kg) and ``stage = "refinement"``
+        (``intervals``, ``payload_kg``, ``max_violation_ratio``, ``status``).
 
     Returns
     -------
@@ -76,18 +89,39 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         ``success`` is true only if the NLP solver converged and the
         re-integrated solution meets the verification targets (tool within
         ``1.02 R_p``, envelope kept to ``1e-3`` of the stall torque) after at
-        most ``solver.max_refinements`` mesh refinements.
+        most ``solver.max_refinements`` mesh refinements. Past
+        ``solver.max_time`` the status is ``"time_limit"`` (and
+        ``best_verified_payload_kg`` in ``extra`` when a refinement's
+        re-integrated control already kept every constraint); a refined mesh
+        that does not fit in memory stops with ``"memory_limit"``; a horizon
+        of more than :data:`MAX_SPRING_PERIODS` spring periods is
+        ``"unverifiable"``; a cube larger than any reachable deviation gives
+        the static holding capacity at the start (``"static_hold"``, or
+        ``"unbounded"``).
+
+    Raises
+    ------
+    ProblemError
+        Bad settings, or ``solver.nodes`` intervals whose NLP does not fit in
+        memory (``solver.max_memory`` or what the machine has).
     """
     settings = settings_of(problem)
+    budget = Budget(settings.max_time, progress)
     model = build_model(problem)
     path = build_path(problem, model)
     duration = float(problem.trajectory.duration)
     rp = problem.constraints.deflection
     scheme = make_scheme(settings.scheme, settings.degree)
     local = scheme.local
+    require_nlp_fits(problem, model, local.size - 1, settings.nodes, "solver.nodes")
+    periods = spring_periods(model, duration)
+    if periods > MAX_SPRING_PERIODS:
+        return unverifiable_result(problem, model, periods, budget)
+    if settings.mode == "tracking" and rp > 0 and cube_never_binds(model, path, problem):
+        return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
-        return solve_exact_tracking(problem, model, path, mesh)
+        return solve_exact_tracking(problem, model, path, mesh, budget)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -104,6 +138,8 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
                    else " (refine = false: the result may fail verification)"))
 
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
+    if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
+        return unbounded_result(problem, model, path, budget)
     warm = None
     if initial_guess is not None and initial_guess.get("_collocation") is not None:
         warm = initial_guess["_collocation"]
@@ -117,6 +153,8 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
 
     iterations = 0
     refinements = []
+    best_verified = None
+    stopped = None
     while True:
         tr = transcription(model, problem, mesh, scheme, cube_axes, scales)
         t_points = mesh.points * duration
@@ -126,29 +164,64 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
             warm.get("lam_x") is not None and np.size(warm["lam_x"]) == w0.size and \
             np.size(warm.get("lam_g")) == tr.lbg.size else (None, None)
         nlp_start = time.perf_counter()
-        sol, stats = tr.solve(params, w0, *lam)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        raise_if_interrupted()
         nlp_time = time.perf_counter() - nlp_start
         iterations += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False))
+        converged = bool(stats.get("success", False)) and not stats["stopped"]
+        if stats.get("native_output"):
+            messages.append(stats["native_output"])
         z, m = tr.unpack(sol["x"])
-        ver, local_error, violation_ratio = verify(model, path, problem, mesh, z, m, duration, cube_axes)
+        try:
+            if stats["stopped"]:
+                raise TimeLimit
+            ver, local_error, violation_ratio = verify(model, path, problem, mesh, z, m, duration,
+                                                       cube_axes, budget)
+        except TimeLimit:
+            stopped, ok = "time_limit", False
+            ver = not_verified("stopped by the time limit")
+            break
+        ok = verification_ok(ver)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
                             "max_cube_violation_m": ver["max_cube_violation_m"],
                             "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
-        ok = verification_ok(ver)
+        budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
+                      max_violation_ratio=ver["max_violation_ratio"], verified=ok)
+        if ok and (best_verified is None or m > best_verified["payload_kg"]):
+            best_verified = {"payload_kg": m, "intervals": mesh.N, "nlp_status": status}
         if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
             break
         coarse = {"t": t_points, "z": z}
-        mesh = Mesh(refine_fractions(mesh, local_error, violation_ratio), local)
+        fractions = refine_fractions(mesh, local_error, violation_ratio)
+        try:
+            require_nlp_fits(problem, model, local.size - 1, fractions.size - 1, "the refined mesh")
+        except ProblemError as exc:
+            stopped = "memory_limit"
+            messages.append(str(exc))
+            break
+        if budget.expired():
+            stopped = "time_limit"
+            break
+        mesh = Mesh(fractions, local)
         z_guess, m_guess = interpolate_guess(coarse, mesh.points * duration), m
         warm = None
 
     solve_time = time.perf_counter() - t0
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
-    success = converged and ok and not at_bound
-    if at_bound:
+    success = converged and ok and not at_bound and stopped is None
+    extra = {}
+    if stopped is not None:
+        status = stopped
+        success = False
+        messages.append(f"stopped: {_STOP_REASONS[stopped](settings)} after {solve_time:.3g} s "
+                        f"and {len(refinements)} re-integrated meshes")
+        if best_verified is not None:
+            extra = {"best_verified_payload_kg": best_verified["payload_kg"],
+                     "best_verified_note": "the re-integrated control of an earlier mesh kept "
+                     "every constraint with this payload (a lower bound, not the converged DLCC)"}
+    elif at_bound:
         status = "unbounded"
     elif converged and not ok:
         status = "verification_failed"
@@ -179,7 +252,7 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         nodes=mesh.N,
         warnings=messages,
         extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact},
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **extra},
         _control=control,
         _breakpoints=edges,
         _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],

@@ -8,13 +8,15 @@ import time
 import numpy as np
 
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
+from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.result import DLCCResult
 from dlcc.simulate import simulate
+from dlcc.solvers.collocation.guards import time_limit_result
 from dlcc.solvers.collocation.mesh import Mesh
 from dlcc.solvers.collocation.verify import tolerances
 
 
-def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
+def solve_exact_tracking(problem, model, path, mesh, budget=UNLIMITED) -> DLCCResult:
     """DLCC with ``R_p = 0``: the tool follows the path exactly.
 
     The path then fixes the whole motion: the links follow ``q(t)`` and the
@@ -26,7 +28,7 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
     found in closed form. The motion starts on the path's own state, which is
     moving when the path's jerk is not zero at ``t = 0``, and ``settle`` is
     implied by a rest-to-rest path. The torques are re-integrated from that
-    state to verify them.
+    state to verify them, within ``budget`` (status ``"time_limit"`` past it).
     """
     start = time.perf_counter()
     require_flat(model, "exact tracking (constraints.deflection = 0)", problem.source)
@@ -64,7 +66,11 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
             theta_e, thetad_e = q[:, :0], q1[:, :0]
         theta, thetad = model.full_motor(q, theta_e), model.full_motor(q1, thetad_e)
         x0 = {"q": q[0], "theta": theta[0], "qd": q1[0], "thetad": thetad[0]}
-        sim = simulate(problem, payload=load, control=lambda time_s: torque(time_s)[0], x0=x0)
+        try:
+            sim = simulate(problem, payload=load, control=lambda time_s: torque(time_s)[0], x0=x0,
+                           budget=budget)
+        except TimeLimit:
+            return time_limit_result(problem, model, budget, refinements)
         sim_lower, sim_upper = model.envelope(sim.thetad)
         excess = np.maximum(0.0, np.maximum(sim.u - sim_upper, sim_lower - sim.u))
         ratio = float(np.max(excess / env_tol))

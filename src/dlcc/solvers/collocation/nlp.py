@@ -12,6 +12,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import UNLIMITED, native
+
 
 def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) -> dict:
     """IPOPT options of a collocation NLP.
@@ -32,6 +34,43 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) ->
     return options
 
 
+class _IterationHook(ca.Callback):
+    """IPOPT's intermediate callback: stops the solve on Ctrl-C or past the deadline
+    of the current :class:`dlcc.budget.Budget` and reports each iteration."""
+
+    def __init__(self, payload_scale: float):
+        ca.Callback.__init__(self)
+        self.payload_scale = payload_scale
+        self.budget = UNLIMITED
+        self.iteration = 0
+        self.stopped = False
+        self.construct("dlcc_iteration", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.scalar() if ca.nlpsol_out(i) == "f" else ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.iteration += 1
+        if self.budget.stop_requested():
+            self.stopped = True
+            return [1]
+        self.budget.report(stage="iteration", iteration=self.iteration,
+                           payload_kg=-float(arg[ca.nlpsol_out().index("f")]) * self.payload_scale)
+        return [0]
+
+
 class NlpSolver:
     """IPOPT on one NLP ``{x, p, f, g}`` with assembled derivatives (``cache``).
 
@@ -43,23 +82,40 @@ class NlpSolver:
         ``nlp_jac_g`` and ``nlp_hess_l`` functions handed to IPOPT.
     ipopt : dict
         IPOPT options (:func:`ipopt_options`).
+    payload_scale : float
+        kg per unit of ``-f`` (the objective is ``-m / m_ref``), for progress reports.
     """
 
-    def __init__(self, nlp: dict, cache: dict, ipopt: dict):
+    def __init__(self, nlp: dict, cache: dict, ipopt: dict, payload_scale: float = 1.0):
         self._nlp = nlp
-        self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt)}
+        self._hook = _IterationHook(payload_scale)
+        self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt),
+                      "iteration_callback": self._hook}
         self.solver = ca.nlpsol("dlcc", "ipopt", nlp, self._opts)
         self.warm_solver = None
         self.fallback_solver = None
 
-    def solve(self, args: dict, lam_x0=None, lam_g0=None):
+    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED):
         """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
 
         With multipliers the warm-start instance runs. A failed run from the
         small fixed barrier is retried once with the adaptive barrier (a
-        refined mesh or a far neighbour is a poorer guess).
+        refined mesh or a far neighbour is a poorer guess). IPOPT stops at
+        its next iteration on Ctrl-C or past ``budget``'s deadline
+        (``stats["stopped"]``); what it prints goes to ``stats["native_output"]``.
         """
         args = dict(args)
+        self._hook.budget = budget
+        self._hook.iteration = 0
+        self._hook.stopped = False
+        with native() as captured:
+            sol, stats = self._solve(args, lam_x0, lam_g0)
+        stats["stopped"] = self._hook.stopped
+        stats["native_output"] = captured.summary()
+        self._hook.budget = UNLIMITED
+        return sol, stats
+
+    def _solve(self, args, lam_x0, lam_g0):
         solver = self.solver
         if lam_x0 is not None and lam_g0 is not None:
             if self.warm_solver is None:
@@ -71,8 +127,9 @@ class NlpSolver:
             solver = self.warm_solver
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         sol = solver(**args)
-        stats = solver.stats()
-        if not stats.get("success", False) and self._opts["ipopt"].get("mu_strategy") == "monotone":
+        stats = dict(solver.stats())
+        if not stats.get("success", False) and not self._hook.stopped and \
+                self._opts["ipopt"].get("mu_strategy") == "monotone":
             if self.fallback_solver is None:
                 ipopt = {k: v for k, v in self._opts["ipopt"].items() if k != "mu_init"}
                 opts = {**self._opts, "ipopt": {**ipopt, "mu_strategy": "adaptive"}}

@@ -20,6 +20,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import UNLIMITED
+
 from dlcc.model.envelope import torque_speed_line
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
@@ -206,7 +208,7 @@ class Transcription:
         }
         self.nlp = nlp
         self.derivatives = cache
-        self.nlp_solver = NlpSolver(nlp, cache, ipopt)
+        self.nlp_solver = NlpSolver(nlp, cache, ipopt, payload_scale=self.m_ref)
 
         # variable bounds
         lbv = np.full((nv, P), -np.inf)
@@ -269,7 +271,7 @@ class Transcription:
             q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
             tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T)
 
-    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None):
-        """Run the NLP solver from ``w0``; returns (solution dict, stats dict)."""
+    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED):
+        """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget)

@@ -14,7 +14,10 @@ import time
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import UNLIMITED, native
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
+
+CHUNK = 64                   # intervals per CVODES call between Ctrl-C / deadline checks
 
 
 def control_function(mesh: Mesh, t_points: np.ndarray, u_points: np.ndarray, duration: float):
@@ -56,7 +59,8 @@ class _Verifier:
         ode = h * model.f(x, u, m)
         dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": ode}
         grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
-        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000}
+        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000,
+                "show_eval_warnings": False}
         integ = ca.integrator("verify", "cvodes", dae, 0.0, grid, opts)
         xs = ca.MX.sym("x0", nx)
         ps = ca.MX.sym("p", n * d1 + 2)
@@ -68,21 +72,45 @@ class _Verifier:
         self._accum = {}
         self._map = {}
 
-    def run(self, x0, params):
-        """Chain the intervals from ``x0``: returns states (nx, N * samples)."""
-        count = params.shape[1]
-        if count not in self._accum:
-            self._accum[count] = self.step.mapaccum("chain", count)
-        _, xs = self._accum[count](x0, params)
-        return np.asarray(xs)
+    def run(self, x0, params, budget=UNLIMITED):
+        """Chain the intervals from ``x0``: returns states (nx, N * samples).
 
-    def local(self, x_starts, params):
+        :data:`CHUNK` intervals per call; ``budget.check()`` between calls.
+        """
+        pieces = []
+        x_start = x0
+        for first in range(0, params.shape[1], CHUNK):
+            chunk = params[:, first:first + CHUNK]
+            count = chunk.shape[1]
+            if count not in self._accum:
+                self._accum[count] = self.step.mapaccum("chain", count)
+            ends, xs = self._call(self._accum[count], x_start, chunk, budget)
+            x_start = np.asarray(ends)[:, -1]
+            pieces.append(np.asarray(xs))
+        return np.concatenate(pieces, axis=1)
+
+    def local(self, x_starts, params, budget=UNLIMITED):
         """Integrate each interval from its own start state: ends (nx, N)."""
-        count = params.shape[1]
-        if count not in self._map:
-            self._map[count] = self.step.map(count, "serial")
-        x_end, _ = self._map[count](x_starts, params)
-        return np.asarray(x_end)
+        pieces = []
+        for first in range(0, params.shape[1], CHUNK):
+            chunk = params[:, first:first + CHUNK]
+            count = chunk.shape[1]
+            if count not in self._map:
+                self._map[count] = self.step.map(count, "serial")
+            x_end, _ = self._call(self._map[count], x_starts[:, first:first + CHUNK], chunk, budget)
+            pieces.append(np.asarray(x_end))
+        return np.concatenate(pieces, axis=1)
+
+    @staticmethod
+    def _call(function, x, params, budget):
+        budget.check()
+        with native() as captured:
+            try:
+                out = function(x, params)
+            except RuntimeError as err:
+                raise RuntimeError(captured.summary() or str(err).strip().splitlines()[-1]) from None
+        budget.check()
+        return out
 
 
 _VERIFIERS: dict = {}
@@ -98,10 +126,12 @@ def _verifier(model, local) -> _Verifier:
     return found
 
 
-def verify(model, path, problem, mesh, z, m, duration, cube_axes):
+def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMITED):
     """Re-integrate the optimal control and measure the worst violations.
 
     Returns the verification dict and the per-interval local error (scaled).
+    Raises :class:`dlcc.budget.TimeLimit` past ``budget``'s deadline and
+    ``KeyboardInterrupt`` on Ctrl-C (checked between CVODES calls).
     """
     n, nx = model.n, model.nx
     ver = _verifier(model, mesh.local)
@@ -111,8 +141,8 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes):
                                         [duration * mesh.widths[k], m]]) for k in range(mesh.N)]).T
     start = time.perf_counter()
     try:
-        xs = ver.run(z[:nx, 0], params)
-        ends = ver.local(z[:nx, idx[:, 0]], params)
+        xs = ver.run(z[:nx, 0], params, budget)
+        ends = ver.local(z[:nx, idx[:, 0]], params, budget)
     except RuntimeError as err:
         return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
                 "max_violation_ratio": math.inf, "integrator": f"failed: {err}"}, np.full(mesh.N, np.inf), np.full(mesh.N, np.inf)
@@ -175,6 +205,12 @@ def tolerances(problem, model):
     if problem.solver.mode == "point-to-point":
         cube_tol = np.inf
     return cube_tol, env_tol
+
+
+def not_verified(reason: str) -> dict:
+    """The verification dict of a solution that was not re-integrated (violations unknown)."""
+    return {"max_cube_violation_m": None, "max_envelope_violation_nm": None,
+            "max_violation_ratio": math.inf, "integrator": f"not run: {reason}"}
 
 
 def verification_ok(ver):

@@ -168,16 +168,24 @@ class Captured:
 
     def summary(self) -> str | None:
         """The captured output in one line of dlcc's words, or ``None`` if nothing was printed."""
-        text = self.text.strip()
-        if not text:
-            return None
-        if "mxstep" in text:
-            at = re.search(r"At t = ([-+0-9.eE]+)", text)
-            where = f" (local time {at.group(1)})" if at else ""
-            return ("CVODES took its maximum number of steps before the end of an interval"
-                    f"{where}: the motion is too long or too stiff for the re-integration")
-        first = next(line.strip() for line in text.splitlines() if line.strip())
-        return "the native solver said: " + " ".join(first.split())[:200]
+        return describe_native(self.text)
+
+
+def describe_native(text: str) -> str | None:
+    """One line of dlcc's words for what CasADi, IPOPT or CVODES printed or raised."""
+    text = text.strip()
+    if not text:
+        return None
+    if "mxstep" in text or "CV_TOO_MUCH_WORK" in text:
+        at = re.search(r"At t = ([-+0-9.eE]+)", text)
+        where = f" (at local time {at.group(1)})" if at else ""
+        return ("CVODES took its maximum number of steps before the end of an interval"
+                f"{where}: the motion is too long or too stiff to re-integrate")
+    warning = re.search(r'WARNING\("(.*?)"\)', text)
+    if warning:
+        return "CasADi warned: " + warning.group(1)
+    first = next(line.strip() for line in text.splitlines() if line.strip())
+    return "the native solver said: " + " ".join(first.split())[:200]
 
 
 @contextlib.contextmanager

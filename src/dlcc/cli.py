@@ -65,12 +65,13 @@ def main(argv: list[str] | None = None) -> int:
         usage, 3 internal error.
     """
     parser = build_parser()
-    with warnings.catch_warnings(), budget.catch_interrupt(), _Watchdog():
+    with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
-            args = parser.parse_args(argv)
-            budget.set_verbose(args.verbose)
-            return args.run(args)
+            with budget.catch_interrupt(), _Watchdog():
+                args = parser.parse_args(argv)
+                budget.set_verbose(args.verbose)
+                return args.run(args)
         except UsageError as exc:
             _error(str(exc))
             return EXIT_INPUT
@@ -148,7 +149,7 @@ class _Progress:
     def __init__(self, label: str):
         self.stream = os.fdopen(os.dup(2), "w", buffering=1)
         self.bar = tqdm(desc=label, unit=" it", file=self.stream, delay=PROGRESS_DELAY_S,
-                        leave=False, dynamic_ncols=True,
+                        leave=False,
                         bar_format="{desc}: {n_fmt} IPOPT iterations [{elapsed}]{postfix}")
         self.pending: list[str] = []
 

@@ -151,6 +151,8 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     scales = warm["scales"] if warm is not None and "scales" in warm else \
         scales_of(model, problem, path, (z_guess, m_guess))
 
+    if budget.expired():
+        return time_limit_result(problem, model, budget, [])
     iterations = 0
     refinements = []
     best_verified = None
@@ -223,6 +225,8 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
                      "every constraint with this payload (a lower bound, not the converged DLCC)"}
     elif at_bound:
         status = "unbounded"
+    if str(ver.get("integrator", "")).startswith("failed"):
+        messages.append("the re-integration " + ver["integrator"])
     elif converged and not ok:
         status = "verification_failed"
         messages.append("the re-integrated solution violates the constraints beyond tolerance "

@@ -110,6 +110,8 @@ class NlpSolver:
         self._hook.stopped = False
         with native() as captured:
             sol, stats = self._solve(args, lam_x0, lam_g0)
+        if not 0 <= int(stats.get("iter_count", 0)) <= 2 * int(self._opts["ipopt"]["max_iter"]):
+            stats["iter_count"] = 0      # IPOPT refused the problem before iterating
         stats["stopped"] = self._hook.stopped
         stats["native_output"] = captured.summary()
         self._hook.budget = UNLIMITED

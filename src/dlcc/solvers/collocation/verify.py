@@ -14,7 +14,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from dlcc.budget import UNLIMITED, native
+from dlcc.budget import UNLIMITED, describe_native, native
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 
 CHUNK = 64                   # intervals per CVODES call between Ctrl-C / deadline checks
@@ -108,7 +108,7 @@ class _Verifier:
             try:
                 out = function(x, params)
             except RuntimeError as err:
-                raise RuntimeError(captured.summary() or str(err).strip().splitlines()[-1]) from None
+                raise RuntimeError(describe_native(captured.text + str(err))) from None
         budget.check()
         return out
 

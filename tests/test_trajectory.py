@@ -266,7 +266,7 @@ def _reported(error):
 def test_unreachable_line_names_time_and_point(lengths, ik):
     problem = task(planar_robot(lengths), shape="line", from_=(1.0, 0.5, 0.0), to=(2.0, 1.0, 0.0),
                    timing="linear", ik_seed=(0.0, 1.0, 0.5)[:len(lengths)])
-    with pytest.raises(ProblemError, match=r"^test\.toml: trajectory: .* is out of reach$") as error:
+    with pytest.raises(ProblemError, match=r"^test\.toml: trajectory: .* is out of reach: ") as error:
         build_path(problem, ik=ik)
     point, time = _reported(error)
     reach = sum(lengths)

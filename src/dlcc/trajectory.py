@@ -68,6 +68,7 @@ from dlcc.model import build_model
 from dlcc.model.chain import rpy_rotation
 from dlcc.model.dynamics import time_derivative
 from dlcc.problem import ProblemError
+from dlcc.problem.plausibility import arm_reach
 
 SINGULAR_TOLERANCE = 1e-4
 """Smallest admissible ``sigma_min / sigma_max`` of the task Jacobian ``J_r``, -."""
@@ -192,6 +193,10 @@ def analytic_ik_3r(x, y, phi, l1: float, l2: float, l3: float, elbow: str = "dow
 
 
 # ---------------------------------------------------------------- error texts
+_REACH_SUSPECTS = ("the keys that usually cause this: robot.joints[i].alpha (rad, not degrees), "
+                   "robot.joints[i].d (m) and trajectory.ik_seed (the IK branch)")
+
+
 def _number(value: float) -> str:
     return repr(round(float(value), 6) + 0.0)
 
@@ -479,6 +484,7 @@ class TaskPath(Path):
         self.label = problem.source or problem.name
         self.model = model
         self.robot = problem.robot
+        self.reach = arm_reach(problem.robot, problem.payload, trajectory)
         self.normalized_time = trajectory.shape != "polynomial"
         self.singular_tolerance = float(singular_tolerance)
         self._desired = _desired_function(trajectory, self.label)
@@ -555,8 +561,19 @@ class TaskPath(Path):
 
     # ------------------------------------------------------------------ errors
     def _raise_reach(self, t, p):
-        raise ProblemError(f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s "
-                           f"is out of reach")
+        distance = float(np.linalg.norm(np.asarray(p, dtype=float) - np.asarray(self.robot.base_xyz)))
+        reach, unknown = self.reach
+        if unknown:
+            strokes = ", ".join(f"joints[{i}]" for i in unknown)
+            bound = (f"the arm reaches {reach:.4g} m (sum of |a|, |d| and |tool|) plus the "
+                     f"strokes of {strokes} (no limits)")
+        else:
+            where = "beyond" if distance > reach else "within"
+            bound = (f"{where} the arm's reach of {reach:.4g} m (sum of |a|, |d|, prismatic "
+                     f"strokes and |tool|)")
+        raise ProblemError(
+            f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s is out of reach: "
+            f"{distance:.4g} m from the base, {bound}; {_REACH_SUSPECTS}")
 
     def _raise_singular(self, t, p, ratio):
         raise ProblemError(
@@ -762,7 +779,8 @@ class TaskPath(Path):
                 raise ProblemError(
                     f"{self.label}: trajectory: point {_point(p_d[k])} m at t = {_time(t_check[k])} s "
                     f"needs q[{i}] = {_number(q[k, i])} {unit}, outside robot.joints[{i}].limits "
-                    f"[{_number(lower)}, {_number(upper)}]")
+                    f"[{_number(lower)}, {_number(upper)}]; if the limits are right, "
+                    f"{_REACH_SUSPECTS}")
 
     # ------------------------------------------------------------ evaluation
     def _positions(self, tc):

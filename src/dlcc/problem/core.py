@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path
+from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_solver,
     _read_trajectory,
@@ -155,8 +156,11 @@ def load_problem(path: str | os.PathLike) -> Problem:
     Warns
     -----
     ProblemWarning
-        Accepted but suspicious values (an inertia that is positive
-        semidefinite but violates the triangle inequality).
+        Accepted but suspicious values, one line each: an inertia that is
+        positive semidefinite but violates the triangle inequality, and the
+        unit slips of :mod:`dlcc.problem.plausibility` (angles beyond 2 pi,
+        R_p comparable to the arm's reach, a link mass or inertia far
+        outside what the link's size suggests).
     """
     if not isinstance(path, (str, os.PathLike)):
         raise ProblemError(f"{path!r}: expected a file path")
@@ -226,6 +230,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
+    check_units(reader, robot, payload, trajectory, constraints)
 
     return Problem(
         name=name,

@@ -1,0 +1,176 @@
+"""Unit slips: accepted values that are probably in the wrong unit (one warning each).
+
+Every check here is a :class:`~dlcc.problem.ProblemWarning` of one line naming
+the key path and the value, never an error: the value may be meant.
+
+* **Angles beyond 2 pi** (degrees suspected): ``alpha``, the constant
+  ``theta`` of a prismatic joint, the ``offset`` and the ``limits`` of a
+  revolute joint, ``robot.base.rpy``, and the revolute entries of a
+  joint-space ``trajectory.start`` / ``goal`` and of ``trajectory.ik_seed``.
+* **R_p comparable to the arm's reach**: ``constraints.deflection`` larger
+  than ``RP_REACH_FRACTION`` (a quarter) of :func:`arm_reach` (millimetres
+  suspected).
+* **A link's mass or inertia far outside what its size suggests.** The size
+  of link ``i`` is ``L_i = max(|a_i| + |d_i| + s_i, |com_i|, reach / 10)``
+  (``s_i`` the stroke of a prismatic joint, see :func:`arm_reach`; the floor
+  of a tenth of the reach covers wrist links whose frames coincide). Two
+  bounds follow from "the link's material lies within ``2 L_i`` of its
+  centre of mass" (twice its size, a factor 2 of margin): every principal
+  moment about the centre of mass is at most
+  ``mass (2 L_i)^2`` (a moment is a mass-weighted squared distance from an
+  axis through the centre of mass), and the mass is at most that of a solid
+  steel cube of edge ``2 L_i``, ``STEEL_DENSITY (2 L_i)^3``. An inertia
+  above the first bound suggests kg mm^2 or g m^2 for kg m^2; a mass above
+  the second, grams for kilograms. A massless link with an inertia is
+  accepted silently (tables such as Corke's PUMA 560 lump the rotating
+  parts' inertia into a massless first link).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dlcc.problem.schema import Constraints, Payload, Robot, Trajectory
+
+TWO_PI = 2.0 * math.pi
+RP_REACH_FRACTION = 0.25
+"""R_p above this fraction of the arm's reach is reported, -."""
+STEEL_DENSITY = 8000.0
+"""Density of the densest common structural material, kg/m^3."""
+LINK_SIZE_FLOOR = 0.1
+"""Smallest link size, as a fraction of the arm's reach, -."""
+
+
+def joint_strokes(robot: Robot, trajectory: Trajectory | None = None) -> list[float | None]:
+    """Largest ``|q_i + offset_i|`` of each prismatic joint, m (0 for revolute joints).
+
+    Parameters
+    ----------
+    robot : Robot
+    trajectory : Trajectory, optional
+        A joint-space ``start`` / ``goal`` bounds a stroke that has no limits.
+
+    Returns
+    -------
+    list of float or None
+        Per joint; ``None`` for a prismatic joint whose travel is unknown
+        (no limits and no joint-space start and goal).
+    """
+    strokes: list[float | None] = []
+    for i, joint in enumerate(robot.joints):
+        if joint.type != "prismatic":
+            strokes.append(0.0)
+            continue
+        values = list(joint.limits) if joint.limits is not None else []
+        if trajectory is not None and trajectory.space == "joint":
+            values += [pose[i] for pose in (trajectory.start, trajectory.goal) if pose is not None]
+        strokes.append(max(abs(v + joint.offset) for v in values) if values else None)
+    return strokes
+
+
+def arm_reach(robot: Robot, payload: Payload | None = None,
+              trajectory: Trajectory | None = None) -> tuple[float, list[int]]:
+    """Upper bound on the tool's distance from the base, m.
+
+    ``reach = sum_i (|a_i| + |d_i| + s_i) + |tool|`` with ``s_i`` the stroke
+    of a prismatic joint (:func:`joint_strokes`): each DH transform moves the
+    next frame by at most that much and rotations keep lengths.
+
+    Parameters
+    ----------
+    robot : Robot
+    payload : Payload, optional
+        Its ``tool`` point (m, frame n) is added.
+    trajectory : Trajectory, optional
+        Bounds the stroke of prismatic joints without limits.
+
+    Returns
+    -------
+    reach : float
+        m; a lower bound when ``unknown`` is not empty.
+    unknown : list of int
+        Prismatic joints whose stroke is unknown (counted as 0).
+    """
+    strokes = joint_strokes(robot, trajectory)
+    reach = sum(abs(j.a) + abs(j.d) + (s or 0.0) for j, s in zip(robot.joints, strokes))
+    if payload is not None:
+        reach += math.sqrt(sum(v * v for v in payload.tool))
+    return reach, [i for i, s in enumerate(strokes) if s is None]
+
+
+def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
+                constraints: Constraints) -> None:
+    """Warn (``reader.warn``, one line each) about values probably in the wrong unit.
+
+    Parameters
+    ----------
+    reader : dlcc.problem.reader._Reader
+        Names the file in each warning.
+    robot, payload, trajectory, constraints
+        The validated sections.
+    """
+    _check_angles(reader, robot, trajectory)
+    reach, unknown = arm_reach(robot, payload, trajectory)
+    r_p = constraints.deflection
+    if not unknown and reach > 0 and r_p > RP_REACH_FRACTION * reach:
+        reader.warn("constraints.deflection",
+                    f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m (sum of |a|, |d|, "
+                    f"prismatic strokes and |tool|); R_p is in m (millimetres meant?)", r_p)
+    _check_links(reader, robot, reach)
+
+
+def _check_angles(reader, robot: Robot, trajectory: Trajectory) -> None:
+    def beyond(value: float) -> bool:
+        return abs(value) > TWO_PI * (1.0 + 1e-9)
+
+    hint = "beyond 2 pi: angles are in rad (degrees meant?)"
+    for key, value in (("robot.base.rpy", robot.base_rpy),):
+        if any(beyond(v) for v in value):
+            reader.warn(key, hint, list(value))
+    for i, joint in enumerate(robot.joints):
+        path = f"robot.joints[{i}]"
+        angles = [("alpha", joint.alpha)]
+        if joint.type == "prismatic":
+            angles.append(("theta", joint.theta))
+        else:
+            angles.append(("offset", joint.offset))
+        for key, value in angles:
+            if beyond(value):
+                reader.warn(f"{path}.{key}", hint, value)
+        if joint.type == "revolute" and joint.limits is not None and any(map(beyond, joint.limits)):
+            reader.warn(f"{path}.limits", hint, list(joint.limits))
+    revolute = [i for i, joint in enumerate(robot.joints) if joint.type == "revolute"]
+    keys = ("start", "goal", "ik_seed") if trajectory.space == "joint" else ("ik_seed",)
+    for key in keys:
+        pose = getattr(trajectory, key)
+        if pose is not None and any(beyond(pose[i]) for i in revolute):
+            reader.warn(f"trajectory.{key}", hint + " (revolute entries)", list(pose))
+
+
+def _check_links(reader, robot: Robot, reach: float) -> None:
+    strokes = joint_strokes(robot)
+    for i, (joint, stroke) in enumerate(zip(robot.joints, strokes)):
+        link = joint.link
+        if link.mass <= 0:
+            continue
+        size = max(abs(joint.a) + abs(joint.d) + (stroke or 0.0),
+                   math.sqrt(sum(v * v for v in link.com)), LINK_SIZE_FLOOR * reach)
+        if size <= 0:
+            continue
+        span = 2.0 * size
+        ixx, iyy, izz, ixy, ixz, iyz = link.inertia
+        moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        bound = link.mass * span ** 2
+        if moments[-1] > bound:
+            reader.warn(f"robot.joints[{i}].link.inertia",
+                        f"a principal moment of {moments[-1]:.4g} kg m^2 exceeds mass * (2 L)^2 = "
+                        f"{bound:.4g} kg m^2 for a link of size L = {size:.4g} m (kg mm^2 or "
+                        "g m^2 meant?)", list(link.inertia))
+        heaviest = STEEL_DENSITY * span ** 3
+        if link.mass > heaviest:
+            reader.warn(f"robot.joints[{i}].link.mass",
+                        f"heavier than a solid steel cube of edge 2 L = {span:.4g} m "
+                        f"({heaviest:.4g} kg) for a link of size L = {size:.4g} m (grams meant?)",
+                        link.mass)

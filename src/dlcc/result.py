@@ -7,6 +7,8 @@ import math
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from dlcc.labels import binding_text, joint_unit, label_from
+
 
 class DLCCResult(OptimizeResult):
     """Dynamic load carrying capacity and everything that explains it.
@@ -31,8 +33,10 @@ class DLCCResult(OptimizeResult):
         ``t`` (K,) s; ``q, theta, qd, thetad`` (K, n) rad, rad/s;
         ``u, upper, lower`` (K, n) N m; ``tool, tool_desired`` (K, 3) m.
     verification : dict
-        ``max_cube_violation_m``, ``max_envelope_violation_nm`` and details
-        from re-integrating the optimal control.
+        ``max_cube_violation_m`` (m), ``max_envelope_violation_nm`` (N m, or
+        N for a prismatic joint: the key name is a contract),
+        ``max_envelope_violation_joint`` (0-based, None when nothing is
+        violated) and details from re-integrating the optimal control.
     iterations : int
     solve_time_s : float
     nodes : int
@@ -40,6 +44,10 @@ class DLCCResult(OptimizeResult):
         ``actuator`` and ``accuracy`` (K,) arrays of c_a and c_p.
     experimental_mass_kg : float, pointwise only
     warnings : list of str
+    joint_labels : list of str, set by :func:`dlcc.solve`
+        ``joints[i]`` (with the joint's name when it has one), base to tip.
+    joint_types : list of str, set by :func:`dlcc.solve`
+        ``"revolute"`` or ``"prismatic"`` per joint (units of the summary).
     """
 
     def __repr__(self) -> str:
@@ -101,38 +109,123 @@ class DLCCResult(OptimizeResult):
         return out
 
     def summary(self) -> str:
-        """A readable multi-line summary."""
-        binding = self.get("binding") or {}
-        lines = [f"problem   {self.get('problem')}",
-                 f"method    {self.get('method')} ({self.get('mode')}), nodes {self.get('nodes')}"]
+        """A readable multi-line summary, one fact per line (docs/reading-a-result.md).
+
+        Lines: ``problem``; ``method`` (and the final mesh); ``payload``;
+        ``exact``, the exact-tracking payload (R_p = 0) when it differs from
+        a collocation payload; ``status``; ``bound by`` (constraint, joint,
+        time); for pointwise ``min c_a`` and ``min c_p`` with what they mean;
+        ``verified`` (worst violations after re-integration, N m or N by the
+        joint); ``solver`` (iterations, time); one ``warning`` line each.
+        """
+        labels = self.get("joint_labels")
+        lines = [f"problem   {self.get('problem')}", self._method_line()]
         if self.get("success"):
-            lines.append(f"payload   {self['payload']:.6g} kg")
+            payload = f"payload   {self['payload']:.6g} kg"
+            m_e = self.get("experimental_mass_kg")
+            if self.get("method") == "pointwise" and m_e is not None:
+                payload += f" (= min(c_a, c_p) x m_e, m_e = {m_e:.6g} kg)"
+            lines.append(payload)
         else:
             lines.append("payload   not found (solver did not succeed)")
+        exact = self._exact_line()
+        if exact:
+            lines.append(exact)
         lines.append(f"status    {self.get('status')}")
+        binding = self.get("binding") or {}
         if binding.get("kind"):
-            joint = binding.get("joint")
-            where = f"joint {joint + 1}" if isinstance(joint, (int, np.integer)) else "tool"
             t = binding.get("time_s")
             at = f" at t = {t:.4g} s" if t is not None and np.isfinite(t) else ""
-            lines.append(f"binding   {binding['kind']} ({where}){at}")
-        coefficients = self.get("coefficients")
-        if coefficients:
-            for name, label in (("actuator", "c_a"), ("accuracy", "c_p")):
-                values = np.asarray(coefficients.get(name, []), dtype=float)
-                if values.size and np.any(np.isfinite(values)):
-                    lines.append(f"min {label}   {np.nanmin(values):.6g}")
-        verification = self.get("verification") or {}
-        if verification:
-            cube = verification.get("max_cube_violation_m")
-            env = verification.get("max_envelope_violation_nm")
-            if cube is not None:
-                lines.append(f"verified  cube violation {cube:.3g} m, envelope violation {env:.3g} N m")
-        if self.get("iterations"):
-            lines.append(f"solver    {self['iterations']} iterations, {self.get('solve_time_s', 0):.3g} s")
+            lines.append(f"bound by  {binding_text(binding['kind'], binding.get('joint'), labels)}{at}")
+        lines.extend(self._coefficient_lines())
+        verified = self._verification_line()
+        if verified:
+            lines.append(verified)
+        iterations = self.get("iterations")
+        if iterations:
+            noun = "fixed-point iteration" if self.get("method") == "pointwise" else "IPOPT iteration"
+            lines.append(f"solver    {_count(iterations, noun)}, "
+                         f"{self.get('solve_time_s', 0):.3g} s")
         for w in self.get("warnings") or []:
             lines.append(f"warning   {w}")
         return "\n".join(lines)
+
+    def _method_line(self) -> str:
+        text = f"method    {self.get('method')} ({self.get('mode')}), nodes {self.get('nodes')}"
+        requested = (self.get("extra") or {}).get("requested_nodes")
+        if requested is not None and requested != self.get("nodes"):
+            text += f" (refined from {requested})"
+        return text
+
+    def _exact_line(self) -> str | None:
+        """The exact-tracking payload beside a collocation payload that differs from it."""
+        exact = (self.get("extra") or {}).get("exact_tracking_payload_kg")
+        if self.get("method") != "collocation" or exact is None or not self.get("success"):
+            return None
+        exact = float(exact)
+        payload = float(self["payload"])
+        if math.isfinite(exact) and abs(exact - payload) <= 1e-6 * max(abs(payload), 1e-9):
+            return None
+        if self.get("mode") == "point-to-point":
+            why = "point-to-point may change the motion"
+        else:
+            why = "the R_p cube lets the arm leave the path"
+        if exact == -math.inf:
+            return (f"exact     none: the motors leave their envelope with no payload when the tool "
+                    f"follows the path exactly (R_p = 0); {why}")
+        if not math.isfinite(exact):
+            return f"exact     unbounded with the tool exactly on the path (R_p = 0); {why}"
+        return f"exact     {exact:.6g} kg with the tool exactly on the path (R_p = 0); {why}"
+
+    def _coefficient_lines(self) -> list[str]:
+        coefficients = self.get("coefficients")
+        if not coefficients:
+            return []
+        meaning = {
+            "actuator": ("c_a", "actuator coefficient: every motor stays in its envelope up to "
+                         "c_a x m_e (inf: no torque grows with the load)"),
+            "accuracy": ("c_p", "accuracy coefficient: the tool stays in the R_p cube up to "
+                         "c_p x m_e (inf: the load never pushes it out, or R_p = 0)"),
+        }
+        lines = []
+        for name in ("actuator", "accuracy"):
+            label, text = meaning[name]
+            values = np.asarray(coefficients.get(name, []), dtype=float)
+            if not values.size:
+                continue
+            if np.all(np.isnan(values)):
+                lines.append(f"min {label}   not computed (the accuracy simulation failed)")
+                continue
+            lines.append(f"min {label}   {np.nanmin(values):<10.6g} {text}")
+        return lines
+
+    def _verification_line(self) -> str | None:
+        verification = self.get("verification") or {}
+        if not verification:
+            return None
+        cube = verification.get("max_cube_violation_m")
+        env = verification.get("max_envelope_violation_nm")
+        if cube is None and env is None:
+            return None
+        cube_text = "not simulated" if cube is None else f"{cube:.3g} m"
+        parts = [f"cube violation {cube_text}"]
+        if env is not None:
+            joint = verification.get("max_envelope_violation_joint")
+            types = self.get("joint_types")
+            if joint is not None and types is not None and 0 <= joint < len(types):
+                unit = joint_unit(types[joint], "force")
+            elif types is not None and len(set(types)) == 1:
+                unit = joint_unit(types[0], "force")
+            else:
+                unit = joint_unit(None, "force")
+            where = "" if joint is None else f" ({label_from(self.get('joint_labels'), joint)})"
+            parts.append(f"envelope violation {env:.3g} {unit}{where}")
+        return "verified  " + ", ".join(parts)
+
+
+def _count(number: int, noun: str) -> str:
+    """``"1 iteration"``, ``"3 iterations"``."""
+    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
 
 
 def _num(value):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dlcc.labels import joint_labels
 from dlcc.problem import ProblemError
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.pointwise import solve_pointwise
@@ -25,6 +26,8 @@ def solve(problem, method: str | None = None, **options):
     Returns
     -------
     dlcc.result.DLCCResult
+        With ``joint_labels`` and ``joint_types`` of the problem (for the
+        summary's names and units).
     """
     initial_guess = options.pop("initial_guess", None)
     if method is not None:
@@ -33,7 +36,11 @@ def solve(problem, method: str | None = None, **options):
         problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     if method == "pointwise":
-        return solve_pointwise(problem)
-    if method == "collocation":
-        return solve_collocation(problem, initial_guess=initial_guess)
-    raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+        result = solve_pointwise(problem)
+    elif method == "collocation":
+        result = solve_collocation(problem, initial_guess=initial_guess)
+    else:
+        raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+    result["joint_labels"] = joint_labels(problem)
+    result["joint_types"] = [joint.type for joint in problem.robot.joints]
+    return result

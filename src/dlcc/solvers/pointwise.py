@@ -182,9 +182,12 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         max_cube = 0.0 if model.ne == 0 else None
     verification_time = time.perf_counter() - tick
     envelope_violation = np.maximum(u - upper, lower - u)
+    worst = max(float(np.max(envelope_violation)), 0.0)
     verification = {
         "max_cube_violation_m": max_cube,
-        "max_envelope_violation_nm": max(float(np.max(envelope_violation)), 0.0),
+        "max_envelope_violation_nm": worst,
+        "max_envelope_violation_joint":
+            int(np.argmax(envelope_violation.max(axis=0))) if worst > 0 else None,
         "tool": "simulated" if accuracy_applies and failure is None else "path",
     }
 

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
@@ -60,6 +61,44 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
     return tr
 
 
+def resolution_note(joint: str, frequency: float, needed: int, meshes: list, converged: bool,
+                    verified: bool, refine: bool) -> str | None:
+    """The warning that a mesh does not resolve a spring mode, or None when it did not matter.
+
+    Parameters
+    ----------
+    joint : str
+        Label of the joint with the fastest mode (``joints[i]``).
+    frequency : float
+        Its natural frequency sqrt(k / J_r), rad/s.
+    needed : int
+        Intervals that resolve it (6 points per period).
+    meshes : list of int
+        Intervals of each mesh solved, first to last.
+    converged, verified, refine : bool
+        Whether the last NLP converged, whether its re-integration met the
+        targets, and ``solver.refine``.
+
+    Returns
+    -------
+    str or None
+        None when the first mesh resolves the mode or verified anyway;
+        otherwise the warning, ending with what came of it.
+    """
+    if meshes[0] >= needed or (verified and len(meshes) == 1):
+        return None
+    if verified:
+        outcome = f"the refined mesh of {meshes[-1]} intervals verified"
+    elif not converged:
+        outcome = f"the NLP did not converge at {meshes[-1]} intervals"
+    else:
+        outcome = f"the result did not verify at {meshes[-1]} intervals"
+    if not verified and not refine:
+        outcome += " (refine = false)"
+    return (f"{joint}: natural frequency sqrt(k/J_r) = {frequency:.4g} rad/s is not resolved by "
+            f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
+
+
 def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
@@ -93,15 +132,7 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     t0 = time.perf_counter()
 
     freq = model.natural_frequency() if model.ne else np.array([])
-    if freq.size:
-        needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d))
-        if mesh.N < needed:
-            joint = int(model.elastic_index[int(np.argmax(freq))])
-            messages.append(
-                f"joint {joint + 1}: natural frequency sqrt(k/J_r) = {freq.max():.4g} rad/s is not "
-                f"resolved by {mesh.N} intervals; about {needed} would resolve it"
-                + (" (the mesh is refined where the re-integration needs it)" if settings.refine
-                   else " (refine = false: the result may fail verification)"))
+    needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d)) if freq.size else 0
 
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
     warm = None
@@ -146,6 +177,12 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         warm = None
 
     solve_time = time.perf_counter() - t0
+    if freq.size:
+        note = resolution_note(joint_label(problem, int(model.elastic_index[int(np.argmax(freq))])),
+                               float(freq.max()), needed, [r["intervals"] for r in refinements],
+                               converged, ok, settings.refine)
+        if note:
+            messages.insert(0, note)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = converged and ok and not at_bound
     if at_bound:

@@ -97,6 +97,8 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
                     "upper": upper, "lower": lower, "tool": path.tool_desired(t),
                     "tool_desired": path.tool_desired(t)},
         verification={"max_cube_violation_m": deviation, "max_envelope_violation_nm": float(excess.max()),
+                      "max_envelope_violation_joint":
+                          int(np.argmax(excess.max(axis=0))) if excess.max() > 0 else None,
                       "max_deviation_m": deviation, "max_violation_ratio": ratio,
                       "integrator": "DOP853 (rtol = atol = 1e-10)",
                       "start": "the path's own state (exact tracking)"},

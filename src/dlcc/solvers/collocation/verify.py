@@ -150,6 +150,7 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes):
     out = {
         "max_cube_violation_m": cube,
         "max_envelope_violation_nm": env,
+        "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env > 0 else None,
         "max_deviation_m": deviation,
         "deviation_ratio": deviation / rp if rp > 0 else None,
         "max_local_error": float(local_error.max()),

@@ -1,0 +1,214 @@
+"""How joints, constraints and key paths are named and which unit they carry.
+
+One naming everywhere (summaries, figures, warnings, CLI output): a joint is
+``joints[i]``, zero-based as in the key paths (``robot.joints[i].drive...``),
+followed by its name when the joint has one (URDF robots). The units of key
+paths live in one table, :data:`KEY_UNITS`.
+"""
+
+from __future__ import annotations
+
+import re
+
+REVOLUTE_UNITS = {"position": "rad", "speed": "rad/s", "force": "N m", "stiffness": "N m/rad",
+                  "damping": "N m s/rad", "inertia": "kg m^2"}
+"""Units of a revolute joint's quantities."""
+PRISMATIC_UNITS = {"position": "m", "speed": "m/s", "force": "N", "stiffness": "N/m",
+                   "damping": "N s/m", "inertia": "kg"}
+"""Units of a prismatic joint's quantities."""
+
+KEY_UNITS = {
+    "problem.gravity": "m/s^2",
+    "robot.base.xyz": "m",
+    "robot.base.rpy": "rad",
+    "a": "m",
+    "alpha": "rad",
+    "d": "m",
+    "theta": "rad",
+    "offset": "position",
+    "limits": "position",
+    "link.mass": "kg",
+    "link.com": "m",
+    "link.inertia": "kg m^2",
+    "drive.stiffness": "stiffness",
+    "drive.rotor_inertia": "inertia",
+    "drive.damping": "damping",
+    "drive.friction": "damping",
+    "drive.stall_torque": "force",
+    "drive.no_load_speed": "speed",
+    "drive.torque_limit": "force",
+    "payload.tool": "m",
+    "payload.experimental_mass": "kg",
+    "payload.radius_of_gyration": "m",
+    "trajectory.duration": "s",
+    "trajectory.start": "pose",
+    "trajectory.goal": "pose",
+    "trajectory.ik_seed": "position",
+    "trajectory.from": "m",
+    "trajectory.from_": "m",
+    "trajectory.to": "m",
+    "trajectory.center": "m",
+    "trajectory.radius": "m",
+    "trajectory.normal": "-",
+    "trajectory.turns": "-",
+    "trajectory.start_angle": "rad",
+    "constraints.deflection": "m",
+    "controller.kp": "stiffness",
+    "controller.kd": "damping",
+    "solver.nodes": "-",
+    "solver.degree": "-",
+    "solver.max_iter": "-",
+    "solver.tolerance": "-",
+    "solver.regularization": "-",
+}
+"""Key path (joint fields without their ``robot.joints[i].`` prefix) -> unit.
+
+A unit is a plain string, or one of the joint-type-dependent quantities of
+:data:`REVOLUTE_UNITS` / :data:`PRISMATIC_UNITS` (``"force"``: N m or N, ...),
+or ``"pose"`` (a joint value in joint space, a tool point in m otherwise)."""
+
+_JOINT_KEY = re.compile(r"^robot\.joints\[(\d+)\]\.(.+)$")
+_DRIVE_KEY = re.compile(r"^robot\.drives\.([^.]+)\.(.+)$")
+_PER_JOINT = ("trajectory.start", "trajectory.goal", "trajectory.ik_seed", "controller.kp",
+              "controller.kd")
+_INDEXED = re.compile(r"^(.*?)\[(\d+)\]$")
+
+
+def joint_label(problem, i: int) -> str:
+    """Name of joint ``i`` (zero-based): ``"joints[i]"``, plus its name if it has one.
+
+    Parameters
+    ----------
+    problem : dlcc.Problem or None
+        ``None`` (a sweep file, a JSON result) gives the bare ``joints[i]``.
+    i : int
+        Joint index, 0-based as in the key paths.
+
+    Returns
+    -------
+    str
+        ``"joints[2]"``, or ``"joints[2] (elbow_joint)"`` when the joint has
+        a ``name`` attribute.
+    """
+    i = int(i)
+    label = f"joints[{i}]"
+    joints = problem.robot.joints if problem is not None else ()
+    name = getattr(joints[i], "name", None) if 0 <= i < len(joints) else None
+    return f"{label} ({name})" if name else label
+
+
+def joint_labels(problem) -> list[str]:
+    """:func:`joint_label` of every joint of ``problem``, base to tip."""
+    return [joint_label(problem, i) for i in range(problem.n)]
+
+
+def joint_unit(joint_type: str | None, quantity: str) -> str:
+    """Unit of a joint quantity (``"position"``, ``"speed"``, ``"force"``, ...).
+
+    Parameters
+    ----------
+    joint_type : {"revolute", "prismatic"} or None
+        ``None`` (type unknown) gives both, ``"N m or N"``.
+    quantity : str
+        A key of :data:`REVOLUTE_UNITS`.
+    """
+    if joint_type == "revolute":
+        return REVOLUTE_UNITS[quantity]
+    if joint_type == "prismatic":
+        return PRISMATIC_UNITS[quantity]
+    return f"{REVOLUTE_UNITS[quantity]} or {PRISMATIC_UNITS[quantity]}"
+
+
+def force_unit(problem, i: int) -> str:
+    """``"N m"`` for a revolute joint ``i``, ``"N"`` for a prismatic one."""
+    return joint_unit(_joint_type(problem, i), "force")
+
+
+def key_unit(key_path: str, problem=None) -> str:
+    """Unit of the value at a key path, from :data:`KEY_UNITS`.
+
+    Parameters
+    ----------
+    key_path : str
+        As :meth:`dlcc.Problem.with_values` takes it, e.g.
+        ``"robot.joints[1].drive.stiffness"`` or ``"trajectory.start[0]"``.
+    problem : dlcc.Problem, optional
+        Resolves joint-type-dependent units (N m or N, ...); without it both
+        are given.
+
+    Returns
+    -------
+    str
+        The unit (``"-"`` for a dimensionless value), ``""`` when unknown.
+    """
+    joint = None
+    field = key_path
+    match = _JOINT_KEY.match(key_path)
+    if match:
+        joint, field = int(match.group(1)), match.group(2)
+    else:
+        match = _DRIVE_KEY.match(key_path)
+        if match:
+            joint, field = _joint_named(problem, match.group(1)), "drive." + match.group(2)
+    indexed = _INDEXED.match(field)
+    index = None
+    if indexed:
+        field, index = indexed.group(1), int(indexed.group(2))
+    unit = KEY_UNITS.get(field, "")
+    if joint is None and field in _PER_JOINT:
+        joint = index
+    if unit == "pose":
+        if problem is not None and problem.trajectory.space == "task":
+            return "m"
+        unit = "position"
+    if unit in REVOLUTE_UNITS:
+        return joint_unit(_joint_type(problem, joint), unit)
+    return unit
+
+
+def axis_label(key_path: str, problem=None) -> str:
+    """``"key.path (unit)"`` for a figure axis (the bare key when the unit is unknown)."""
+    unit = key_unit(key_path, problem)
+    return f"{key_path} ({unit})" if unit else key_path
+
+
+def binding_text(kind: str | None, joint, labels=None) -> str:
+    """What bound the payload, e.g. ``"torque-speed envelope of joints[1]"``.
+
+    Parameters
+    ----------
+    kind : str or None
+        ``"torque-speed"``, ``"torque-limit"``, ``"cube"``, ...
+    joint : int or None
+        0-based joint index (``None``: the tool).
+    labels : sequence of str, optional
+        Joint labels (:func:`joint_labels`); default ``joints[i]``.
+    """
+    if not kind:
+        return "unknown"
+    what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
+            "cube": "accuracy cube"}.get(kind, kind)
+    if joint is None:
+        return f"{what} (tool)" if kind == "cube" else what
+    return f"{what} of {label_from(labels, joint)}"
+
+
+def label_from(labels, joint: int) -> str:
+    """``labels[joint]`` when given (:func:`joint_labels`), else ``"joints[joint]"``."""
+    joint = int(joint)
+    return labels[joint] if labels is not None and 0 <= joint < len(labels) else f"joints[{joint}]"
+
+
+def _joint_type(problem, i) -> str | None:
+    if problem is None or i is None or not 0 <= int(i) < problem.n:
+        return None
+    return problem.robot.joints[int(i)].type
+
+
+def _joint_named(problem, name: str) -> int | None:
+    if problem is None:
+        return None
+    for i, joint in enumerate(problem.robot.joints):
+        if getattr(joint, "name", None) == name:
+            return i
+    return None

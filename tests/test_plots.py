@@ -73,10 +73,10 @@ def test_plot_result_draws_the_trajectory_envelope_and_cube(problem, trajectory,
     assert "1.25 kg" in fig._suptitle.get_text()
 
     positions = lines_by_label(axes[0])
-    assert set(positions) == {"q1", "theta1", "q2", "theta2"}
-    np.testing.assert_array_equal(positions["q2"].get_xdata(), trajectory["t"])
-    np.testing.assert_array_equal(positions["q2"].get_ydata(), trajectory["q"][:, 1])
-    np.testing.assert_array_equal(positions["theta1"].get_ydata(), trajectory["theta"][:, 0])
+    assert set(positions) == {"q joints[0]", "theta joints[0]", "q joints[1]", "theta joints[1]"}
+    np.testing.assert_array_equal(positions["q joints[1]"].get_xdata(), trajectory["t"])
+    np.testing.assert_array_equal(positions["q joints[1]"].get_ydata(), trajectory["q"][:, 1])
+    np.testing.assert_array_equal(positions["theta joints[0]"].get_ydata(), trajectory["theta"][:, 0])
 
     for i in range(problem.n):
         torques = lines_by_label(axes[1 + i])
@@ -104,7 +104,7 @@ def test_plot_result_rigid_joint_and_cube_binding(problem, trajectory):
                         binding={"kind": "cube", "joint": None, "time_s": 0.7},
                         trajectory=trajectory)
     fig = plot_result(result, rigid, None)
-    assert set(lines_by_label(fig.axes[0])) == {"q1", "q2", "theta2"}
+    assert set(lines_by_label(fig.axes[0])) == {"q joints[0]", "q joints[1]", "theta joints[1]"}
     assert "binding: cube" in legend_labels(fig.axes[-1])
 
 
@@ -124,10 +124,10 @@ def test_plot_simulation_draws_motion_torques_deviation_and_energy(problem, traj
     assert path.read_bytes()[:8] == PNG
     assert len(fig.axes) == 4
     positions = lines_by_label(fig.axes[0])
-    np.testing.assert_array_equal(positions["q1"].get_ydata(), trajectory["q"][:, 0])
+    np.testing.assert_array_equal(positions["q joints[0]"].get_ydata(), trajectory["q"][:, 0])
     torques = lines_by_label(fig.axes[1])
-    np.testing.assert_array_equal(torques["u1"].get_ydata(), trajectory["u"][:, 0])
-    np.testing.assert_array_equal(torques["u2"].get_ydata(), trajectory["u"][:, 1])
+    np.testing.assert_array_equal(torques["u joints[0]"].get_ydata(), trajectory["u"][:, 0])
+    np.testing.assert_array_equal(torques["u joints[1]"].get_ydata(), trajectory["u"][:, 1])
     deviation = lines_by_label(fig.axes[2])
     np.testing.assert_allclose(deviation["y"].get_ydata(),
                                trajectory["tool"][:, 1] - trajectory["tool_desired"][:, 1])
@@ -158,14 +158,14 @@ def test_plot_sweep_one_key_is_a_line_with_binding_markers(tmp_path):
     lines = lines_by_label(ax)
     np.testing.assert_array_equal(lines["payload"].get_xdata(), [0.005, 0.01, 0.015, 0.02])
     np.testing.assert_array_equal(lines["payload"].get_ydata(), [0.5, np.nan, 1.5, 2.0])
-    np.testing.assert_array_equal(lines["torque-speed, joint 1"].get_xdata(), [0.015, 0.02])
-    np.testing.assert_array_equal(lines["torque-speed, joint 1"].get_ydata(), [1.5, 2.0])
-    np.testing.assert_array_equal(lines["cube"].get_xdata(), [0.005])
+    np.testing.assert_array_equal(lines["torque-speed envelope of joints[0]"].get_xdata(), [0.015, 0.02])
+    np.testing.assert_array_equal(lines["torque-speed envelope of joints[0]"].get_ydata(), [1.5, 2.0])
+    np.testing.assert_array_equal(lines["accuracy cube (tool)"].get_xdata(), [0.005])
     np.testing.assert_array_equal(lines["failed"].get_xdata(), [0.01])
     assert lines["failed"].get_marker() == "x"
-    assert set(legend_labels(ax)) == {"payload", "cube", "torque-speed, joint 1", "failed"}
-    assert ax.get_xlabel() == RP and ax.get_ylabel() == "payload (kg)"
-    assert plot_sweep(sweep_rows_1d()).axes[0].get_xlabel() == RP
+    assert set(legend_labels(ax)) == {"payload", "accuracy cube (tool)", "torque-speed envelope of joints[0]", "failed"}
+    assert ax.get_xlabel() == f"{RP} (m)" and ax.get_ylabel() == "payload (kg)"
+    assert plot_sweep(sweep_rows_1d()).axes[0].get_xlabel() == f"{RP} (m)"
 
 
 def test_plot_sweep_two_keys_is_an_annotated_heatmap():
@@ -184,9 +184,9 @@ def test_plot_sweep_two_keys_is_an_annotated_heatmap():
     np.testing.assert_array_equal(grid, expected)
     texts = sorted(text.get_text() for text in ax.texts)
     assert texts.count("failed") == 1
-    assert "60\nts j2" in texts
+    assert "60\nts joints[1]" in texts
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.005", "0.01", "0.02"]
-    assert ax.get_xlabel() == RP and ax.get_ylabel() == K2
+    assert ax.get_xlabel() == f"{RP} (m)" and ax.get_ylabel() == f"{K2} (N m/rad or N/m)"
     assert fig.axes[1].get_ylabel() == "payload (kg)"
 
 
@@ -229,7 +229,7 @@ def test_plot_file_reads_a_solve_json_as_a_summary(tmp_path):
     assert [patch.get_height() for patch in ax.patches] == [1.5, 0.0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["collocation", "pointwise"]
     notes = [text.get_text() for text in ax.texts]
-    assert "torque-speed, joint 1" in notes[0] and "failed" in notes[1]
+    assert "torque-speed envelope of joints[0]" in notes[0] and "failed" in notes[1]
     assert ax.get_ylabel() == "payload (kg)"
     assert "two-link" in ax.get_title()
 

@@ -18,11 +18,16 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from dlcc.labels import (
+    axis_label, binding_text, force_unit, joint_label, joint_labels, joint_unit, label_from,
+)
 from dlcc.sweep import RESULT_COLUMNS, read_csv
 
 _AXES = ("x", "y", "z")
 _SHORT_KIND = {"torque-speed": "ts", "torque-limit": "tl", "cube": "cube"}
 _DPI = 120
+_OUTSIDE = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+"""Legend placement of the result and simulation panels: right of the axes, off the curves."""
 
 
 def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figure:
@@ -48,7 +53,9 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         with the motor torque ``u`` and the envelope ``upper``/``lower``,
         N m or N; the tool deviation ``p - p_d`` per axis with lines at
         ``+R_p`` and ``-R_p``, m. A vertical line marks the binding time.
-        A result without a trajectory gives one axes with a note.
+        Joints are named ``joints[i]`` as in the key paths; legends sit to
+        the right of their axes. A result without a trajectory gives one
+        axes with a note.
     """
     trajectory = _get(result, "trajectory") or {}
     n = problem.n
@@ -79,17 +86,17 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
             ax.plot(t, upper[:, i], color="C3", linestyle="--", label="upper limit")
         if lower is not None:
             ax.plot(t, lower[:, i], color="C3", linestyle=":", label="lower limit")
-        ax.set_ylabel(f"joint {i + 1} torque ({_force_unit(problem, i)})")
+        ax.set_ylabel(f"{joint_label(problem, i)} {_effort(problem, i)} ({force_unit(problem, i)})")
         if binding.get("joint") == i:
             _mark_binding(ax, binding)
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(fontsize="small", **_OUTSIDE)
 
     deviation_ax = axes[n + 1]
     _plot_deviation(deviation_ax, t, trajectory.get("tool"), trajectory.get("tool_desired"),
                     problem)
     if binding.get("kind") and binding.get("joint") is None:
         _mark_binding(deviation_ax, binding)
-        deviation_ax.legend(loc="best", fontsize="small")
+        deviation_ax.legend(fontsize="small", **_OUTSIDE)
     deviation_ax.set_xlabel("time (s)")
     return _save(fig, path)
 
@@ -128,8 +135,8 @@ def plot_simulation(sim, problem, path: str | os.PathLike | None = None) -> Figu
     u = _array(_get(sim, "u"))
     if u is not None:
         for i in range(problem.n):
-            axes[1].plot(t, u[:, i], color=f"C{i}", label=f"u{i + 1}")
-        axes[1].legend(loc="best", fontsize="small")
+            axes[1].plot(t, u[:, i], color=f"C{i}", label=f"u {joint_label(problem, i)}")
+        axes[1].legend(fontsize="small", **_OUTSIDE)
     axes[1].set_ylabel(f"motor torque ({_force_units(problem)})")
 
     _plot_deviation(axes[2], t, _get(sim, "tool"), _get(sim, "tool_desired"), problem)
@@ -137,13 +144,14 @@ def plot_simulation(sim, problem, path: str | os.PathLike | None = None) -> Figu
     energy = _array(_get(sim, "energy"))
     if energy is not None:
         axes[3].plot(t, energy, color="C0", label="energy")
+        axes[3].legend(fontsize="small", **_OUTSIDE)
     axes[3].set_ylabel("energy (J)")
     axes[3].set_xlabel("time (s)")
     return _save(fig, path)
 
 
 def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
-               path: str | os.PathLike | None = None) -> Figure:
+               path: str | os.PathLike | None = None, problem=None) -> Figure:
     """Figure of a sweep: payload against the varied parameter(s).
 
     Parameters
@@ -155,6 +163,9 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
         result column.
     path : str or path-like, optional
         Where to save the figure.
+    problem : dlcc.Problem, optional
+        Resolves joint-type-dependent units of the keys (N m or N, ...);
+        without it both are named.
 
     Returns
     -------
@@ -162,11 +173,15 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
         One key: a grey line of ``payload_kg`` (kg) against the values
         (sorted when numeric, gaps at failed points), then one marker
         series per binding (kind, joint) labelled like
-        ``"torque-speed, joint 1"``, and failed points as red crosses at 0
-        labelled ``"failed"``. Two keys: a heatmap of ``payload_kg`` (first
-        key across, second key up, NaN where failed), each cell annotated
-        with the payload and a short binding code (``ts``: torque-speed,
-        ``tl``: torque limit, ``cube``; ``j1``: joint 1), plus a colour bar.
+        ``"torque-speed envelope of joints[0]"``, and failed points as red
+        crosses at 0 labelled ``"failed"``; the title names the output and
+        the key (``"DLCC payload (kg) against constraints.deflection"``),
+        the x label the key and its unit (:func:`dlcc.labels.key_unit`).
+        Two keys: a heatmap of ``payload_kg`` (first key across, second key
+        up, NaN where failed), each cell annotated with the payload and a
+        short binding code (``ts``: torque-speed, ``tl``: torque limit,
+        ``cube``, then the joint, ``joints[0]``), plus a colour bar; axis
+        labels with units, the title names both keys.
 
     Raises
     ------
@@ -180,9 +195,9 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
         keys = [key for key in rows[0] if key not in RESULT_COLUMNS]
     keys = list(keys)
     if len(keys) == 1:
-        return _save(_sweep_line(rows, keys[0]), path)
+        return _save(_sweep_line(rows, keys[0], problem), path)
     if len(keys) == 2:
-        return _save(_sweep_heatmap(rows, keys), path)
+        return _save(_sweep_heatmap(rows, keys, problem), path)
     raise ValueError(f"a sweep figure shows one or two varied keys (got {len(keys)}: "
                      f"{', '.join(keys)})")
 
@@ -262,33 +277,31 @@ def _headline(result, problem) -> str:
         text = f"{problem.name}: {method}, not solved ({_get(result, 'status')})"
     binding = _get(result, "binding") or {}
     if binding.get("kind"):
-        text += f", binding {_binding_label(binding.get('kind'), binding.get('joint'))}"
+        text += f", bound by the {binding_text(binding.get('kind'), binding.get('joint'), joint_labels(problem))}"
     return text
 
 
 def _binding_label(kind, joint) -> str:
-    if not kind:
-        return "unknown"
-    return kind if joint is None else f"{kind}, joint {int(joint) + 1}"
+    return binding_text(kind, joint)
 
 
 def _short_binding(kind, joint) -> str:
     if not kind:
         return ""
     code = _SHORT_KIND.get(kind, kind)
-    return code if joint is None else f"{code} j{int(joint) + 1}"
+    return code if joint is None else f"{code} {label_from(None, joint)}"
 
 
 def _position_unit(problem, i: int) -> str:
-    return "m" if problem.robot.joints[i].type == "prismatic" else "rad"
+    return joint_unit(problem.robot.joints[i].type, "position")
 
 
-def _force_unit(problem, i: int) -> str:
-    return "N" if problem.robot.joints[i].type == "prismatic" else "N m"
+def _effort(problem, i: int) -> str:
+    return "force" if problem.robot.joints[i].type == "prismatic" else "torque"
 
 
 def _force_units(problem) -> str:
-    units = sorted({_force_unit(problem, i) for i in range(problem.n)}, reverse=True)
+    units = sorted({force_unit(problem, i) for i in range(problem.n)}, reverse=True)
     return ", ".join(units)
 
 
@@ -297,12 +310,13 @@ def _plot_positions(ax, t, trajectory: Mapping, problem) -> None:
     theta = _array(trajectory.get("theta"))
     for i in range(problem.n):
         if q is not None:
-            ax.plot(t, q[:, i], color=f"C{i}", label=f"q{i + 1}")
+            ax.plot(t, q[:, i], color=f"C{i}", label=f"q {joint_label(problem, i)}")
         if theta is not None and problem.robot.joints[i].drive.elastic:
-            ax.plot(t, theta[:, i], color=f"C{i}", linestyle="--", label=f"theta{i + 1}")
+            ax.plot(t, theta[:, i], color=f"C{i}", linestyle="--",
+                    label=f"theta {joint_label(problem, i)}")
     units = sorted({_position_unit(problem, i) for i in range(problem.n)}, reverse=True)
     ax.set_ylabel(f"position ({', '.join(units)})")
-    ax.legend(loc="best", fontsize="small", ncol=2)
+    ax.legend(fontsize="small", **_OUTSIDE)
 
 
 def _plot_deviation(ax, t, tool, tool_desired, problem) -> None:
@@ -313,7 +327,7 @@ def _plot_deviation(ax, t, tool, tool_desired, problem) -> None:
         for k, name in enumerate(_AXES):
             ax.plot(t, tool[:, k], color=f"C{k}", label=name)
         ax.set_ylabel("tool position (m)")
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(fontsize="small", **_OUTSIDE)
         return
     deviation = tool - _array(tool_desired)
     for k, name in enumerate(_AXES):
@@ -323,7 +337,7 @@ def _plot_deviation(ax, t, tool, tool_desired, problem) -> None:
         ax.axhline(r_p, color="k", linestyle="--", linewidth=1.0, label="+R_p")
         ax.axhline(-r_p, color="k", linestyle="--", linewidth=1.0, label="-R_p")
     ax.set_ylabel("tool deviation p - p_d (m)")
-    ax.legend(loc="best", fontsize="small", ncol=2)
+    ax.legend(fontsize="small", **_OUTSIDE)
 
 
 def _mark_binding(ax, binding: Mapping) -> None:
@@ -345,7 +359,7 @@ def _payload(row: Mapping) -> float:
     return float(value)
 
 
-def _sweep_line(rows: list, key: str) -> Figure:
+def _sweep_line(rows: list, key: str, problem=None) -> Figure:
     fig = _figure(7.0, 4.5)
     ax = fig.add_subplot()
     values = [row[key] for row in rows]
@@ -370,9 +384,9 @@ def _sweep_line(rows: list, key: str) -> Figure:
             ax.plot(xs, ys, linestyle="none", marker="x", color="red", markersize=8, label=label)
         else:
             ax.plot(xs, ys, linestyle="none", marker="o", color=f"C{index}", label=label)
-    ax.set_xlabel(key)
+    ax.set_xlabel(axis_label(key, problem))
     ax.set_ylabel("payload (kg)")
-    ax.set_title("DLCC sweep")
+    ax.set_title(f"DLCC payload (kg) against {key}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
     return fig
@@ -390,7 +404,7 @@ def _unique(values: list) -> list:
     return out
 
 
-def _sweep_heatmap(rows: list, keys: list) -> Figure:
+def _sweep_heatmap(rows: list, keys: list, problem=None) -> Figure:
     fig = _figure(8.0, 6.0)
     ax = fig.add_subplot()
     xs = _unique([row[keys[0]] for row in rows])
@@ -415,9 +429,9 @@ def _sweep_heatmap(rows: list, keys: list) -> Figure:
                       "linewidth": 0})
     ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], rotation=30, ha="right")
     ax.set_yticks(range(len(ys)), [_tick(v) for v in ys])
-    ax.set_xlabel(keys[0])
-    ax.set_ylabel(keys[1])
-    ax.set_title("DLCC sweep (cells: payload kg, binding)")
+    ax.set_xlabel(axis_label(keys[0], problem))
+    ax.set_ylabel(axis_label(keys[1], problem))
+    ax.set_title(f"DLCC payload (kg) over {keys[0]} and {keys[1]}\n(cells: payload kg, binding)")
     fig.colorbar(image, ax=ax, label="payload (kg)")
     return fig
 

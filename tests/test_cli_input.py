@@ -281,7 +281,7 @@ def test_sweep_passes_linspace_grid(good, tmp_path, capsys, monkeypatch):
     np.testing.assert_allclose(seen["vary"]["robot.joints[0].drive.stiffness"], [1e3, 1e4])
     assert seen["method"] == "collocation" and seen["nodes"] == 100 and seen["workers"] == 2
     assert seen["out"] == str(out)
-    assert "2 points, 1 solved" in capsys.readouterr().out
+    assert "2 points: 1 solved, 1 failed" in capsys.readouterr().out
 
 
 def test_sweep_duplicate_vary(good, capsys):

@@ -18,7 +18,9 @@ import time
 import warnings
 from typing import Any, Callable
 
+from dlcc.labels import joint_label, joint_unit
 from dlcc.problem import Problem, ProblemError, load_problem
+from dlcc.problem.plausibility import arm_reach
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -88,7 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="collocation intervals or pointwise samples (>= 2)")
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
-    solve.add_argument("--plot", metavar="FILE", help="write a figure of the result")
+    solve.add_argument("--plot", metavar="FILE",
+                       help="write a figure of the result; with --method both, FILE is the "
+                            "collocation figure and FILE with a '-pointwise' suffix before its "
+                            "extension the pointwise one (result.png, result-pointwise.png)")
     solve.set_defaults(run=_run_solve)
 
     simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload",
@@ -165,10 +170,23 @@ def _run_solve(args: argparse.Namespace) -> int:
         from dlcc import plots
 
         _atomic_write(args.plot, lambda tmp: plots.plot_result(result, problem, tmp))
+        if method == "both":
+            _atomic_write(pointwise_plot_path(args.plot),
+                          lambda tmp: plots.plot_result(cross, problem, tmp))
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED
     return EXIT_OK
+
+
+def pointwise_plot_path(path: str) -> str:
+    """Where ``dlcc solve --method both --plot PATH`` writes the pointwise figure.
+
+    ``PATH`` with ``-pointwise`` before its extension: ``out/result.png`` ->
+    ``out/result-pointwise.png``.
+    """
+    root, ext = os.path.splitext(path)
+    return f"{root}-pointwise{ext}"
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
@@ -221,10 +239,24 @@ def _run_sweep(args: argparse.Namespace) -> int:
         out=args.out,
         progress=sys.stderr.isatty(),
     )
+    print(_sweep_report(rows, args.out))
     succeeded = sum(1 for row in rows if _truthy(row.get("success")))
-    where = f", rows in {args.out}" if args.out else ""
-    print(f"sweep: {len(rows)} points, {succeeded} solved, {len(rows) - succeeded} failed{where}")
     return EXIT_OK if succeeded == len(rows) else EXIT_FAILED
+
+
+def _sweep_report(rows, out: str | None) -> str:
+    """``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from rp.csv (4 solved)``."""
+    kept = set(getattr(rows, "kept", ()))
+    new = [row for i, row in enumerate(rows) if i not in kept]
+    solved = sum(1 for row in new if _truthy(row.get("success")))
+    text = f"sweep: {len(rows)} points: {solved} solved, {len(new) - solved} failed"
+    if kept:
+        kept_solved = sum(1 for i in kept if _truthy(rows[i].get("success")))
+        text += (f" in this run, {len(kept)} kept from {out} ({kept_solved} solved, "
+                 f"{len(kept) - kept_solved} failed)")
+    elif out:
+        text += f"; rows in {out}"
+    return text
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -269,8 +301,8 @@ def _describe(problem: Problem) -> str:
     lines.append(f"joints: {problem.n}")
     for i, joint in enumerate(problem.robot.joints):
         drive = joint.drive
-        unit = "N m/rad" if joint.type == "revolute" else "N/m"
-        text = f"  [{i}] {joint.type:9s}"
+        unit = joint_unit(joint.type, "stiffness")
+        text = f"  {joint_label(problem, i)} {joint.type:9s}"
         if drive.elastic:
             text += f" elastic  k = {drive.stiffness:g} {unit}"
             if drive.rotor_inertia > 0:
@@ -279,6 +311,9 @@ def _describe(problem: Problem) -> str:
         else:
             text += " rigid"
         lines.append(text)
+    reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
+    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m "
+                 "(sum of |a|, |d|, prismatic strokes and |tool|)")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")

@@ -87,8 +87,10 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
 
     Returns
     -------
-    list of dict
-        One row per grid point in ``itertools.product`` order: the varied
+    SweepRows
+        A list with one dict per grid point in ``itertools.product`` order
+        (its ``kept`` attribute lists the positions read back from ``out``
+        rather than solved in this run): the varied
         values under their key paths, then ``payload_kg`` (kg, ``None``
         unless ``success``), ``success``, ``status``, ``binding_kind``,
         ``binding_joint`` (0-based, ``None`` for the tool), ``binding_time_s``
@@ -126,6 +128,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
             if position is not None and position not in rows:
                 rows[position] = row
 
+    kept = tuple(rows)
     shape = [len(axis) for axis in axes]
     todo = [(position, grid[position]) for position in _snake_positions(shape)
             if position not in rows]
@@ -162,7 +165,22 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
             os.close(fd)
         if bar is not None:
             bar.close()
-    return [rows[position] for position in range(len(grid))]
+    return SweepRows([rows[position] for position in range(len(grid))], kept)
+
+
+class SweepRows(list):
+    """The rows of a sweep (a list of dicts) and which of them were kept from ``out``.
+
+    Attributes
+    ----------
+    kept : tuple of int
+        Grid positions (indices into the list) whose rows were read back from
+        an existing ``out`` file instead of being solved in this run.
+    """
+
+    def __init__(self, rows=(), kept=()):
+        super().__init__(rows)
+        self.kept = tuple(sorted(kept))
 
 
 def read_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:

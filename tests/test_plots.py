@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -239,3 +241,85 @@ def test_plot_file_rejects_other_json(tmp_path):
     path.write_text(json.dumps({"hello": 1}))
     with pytest.raises(ValueError, match="dlcc solve --json"):
         plot_file(path, None)
+
+
+# ---------------------------------------------------------------- issue 15
+PRISMATIC = {**PROBLEM, "robot": {"joints": [
+    PROBLEM["robot"]["joints"][0],
+    {**PROBLEM["robot"]["joints"][1], "type": "prismatic", "limits": [0.0, 0.5]}]},
+    "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5, 0.1], "goal": [0.0, 0.4]}}
+
+
+def _documented_units():
+    """Units of docs/problem-format.md: {field: unit} and, for drives, {field: (revolute, prismatic)}."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "problem-format.md").read_text()
+    text = text.replace("²", "^2")
+    tables, section = {}, None
+    for line in text.splitlines():
+        if line.startswith("#"):
+            section = line.strip("# `").split("`")[0].strip("[]")
+        match = re.match(r"^\| `(\w+)` \| [^|]+ \| ([^|]+) \|", line)
+        if match and section:
+            tables.setdefault(section, {})[match.group(1)] = match.group(2).strip()
+    return tables
+
+
+@pytest.mark.parametrize("joint_type", ["revolute", "prismatic"])
+def test_sweep_axis_carries_the_documented_unit(joint_type):
+    problem = problem_from_dict(PROBLEM if joint_type == "revolute" else PRISMATIC)
+    tables = _documented_units()
+    keys = {f"robot.joints[1].drive.{field}": unit.split(" / ")[joint_type == "prismatic"]
+            for field, unit in tables["drive"].items()}
+    keys["constraints.deflection"] = tables["constraints"]["deflection"]
+    keys["trajectory.duration"] = tables["trajectory"]["duration"]
+    keys["robot.joints[1].link.mass"] = tables["link"]["mass"]
+    keys["payload.experimental_mass"] = tables["payload"]["experimental_mass"]
+    assert len(keys) == 11
+    for key, unit in keys.items():
+        rows = [{key: value, "payload_kg": value, "success": True, "binding_kind": None,
+                 "binding_joint": None} for value in (1.0, 2.0)]
+        ax = plot_sweep(rows, [key], problem=problem).axes[0]
+        assert ax.get_xlabel() == f"{key} ({unit})"
+        assert ax.get_title() == f"DLCC payload (kg) against {key}"
+    both = plot_sweep([{"robot.joints[1].drive.stall_torque": 1.0, "payload_kg": 1.0,
+                        "success": True}]).axes[0]
+    assert both.get_xlabel() == "robot.joints[1].drive.stall_torque (N m or N)"
+
+
+def test_sweep_legend_and_axis_name_a_joint_alike():
+    key = "robot.joints[1].drive.stall_torque"
+    rows = [{key: tau, "payload_kg": tau / 10, "success": True, "binding_kind": "torque-speed",
+             "binding_joint": 1} for tau in (10.0, 20.0)]
+    ax = plot_sweep(rows, [key]).axes[0]
+    named = re.findall(r"joints\[\d+\]", " ".join(legend_labels(ax)) + " " + ax.get_xlabel())
+    assert set(named) == {"joints[1]"} and len(named) == 2
+
+
+def test_result_legends_sit_beside_their_axes(problem, trajectory):
+    result = DLCCResult(payload=1.0, success=True, status="ok", method="collocation",
+                        binding={"kind": "cube", "joint": None, "time_s": 0.4},
+                        trajectory=trajectory)
+    fig = plot_result(result, problem, None)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = 0
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        if legend is None:
+            continue
+        legends += 1
+        box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.x0 >= frame.x1, ax.get_ylabel()          # right of the plotting area
+        assert box.x1 <= fig.bbox.x1 + 1.0                   # and still on the figure
+    assert legends == len(fig.axes)
+
+
+def test_prismatic_panel_is_a_force_in_newtons(trajectory):
+    problem = problem_from_dict(PRISMATIC)
+    result = DLCCResult(payload=1.0, success=True, status="ok", method="pointwise",
+                        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
+                        trajectory=trajectory)
+    fig = plot_result(result, problem, None)
+    assert fig.axes[1].get_ylabel() == "joints[0] torque (N m)"
+    assert fig.axes[2].get_ylabel() == "joints[1] force (N)"
+    assert fig._suptitle.get_text().endswith("bound by the torque-speed envelope of joints[1]")

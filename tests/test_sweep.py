@@ -210,11 +210,14 @@ def test_resume_after_interrupt_and_half_written_line(problem, tmp_path):
     assert sorted((float(a), float(b)) for a, b, *_ in lines[1:]) == \
         sorted(itertools.product(*vary.values()))
     assert all(row["success"] for row in rows)
+    grid = list(itertools.product(*vary.values()))
+    assert {grid[position] for position in rows.kept} == finished  # read back, not solved
 
     log3 = tmp_path / "log3.jsonl"
     again = sweep(problem, vary, out=out, solve_fn=fake_solve, log=str(log3))
     assert not log3.exists()
     assert again == rows
+    assert again.kept == tuple(range(len(grid)))
 
 
 def test_resume_after_process_killed_mid_sweep(problem, tmp_path):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import math
 import os
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
+        warnings.showwarning = functools.partial(_show_warning, set())
         try:
             args = parser.parse_args(argv)
             return args.run(args)
@@ -437,5 +438,9 @@ def _error(message: str) -> None:
     print("error: " + " ".join(str(message).split()), file=sys.stderr)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print("warning: " + " ".join(str(message).split()), file=sys.stderr)
+def _show_warning(shown: set, message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as one line, once per run (a problem is re-validated by each variant)."""
+    text = "warning: " + " ".join(str(message).split())
+    if text not in shown:
+        shown.add(text)
+        print(text, file=sys.stderr)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import warnings
+
 from dlcc.labels import joint_labels
-from dlcc.problem import ProblemError
+from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.pointwise import solve_pointwise
 
@@ -33,7 +35,10 @@ def solve(problem, method: str | None = None, **options):
     if method is not None:
         options["method"] = method
     if options:
-        problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
+        # solver settings cannot raise a unit-slip warning the loaded problem did not already raise
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ProblemWarning)
+            problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     if method == "pointwise":
         result = solve_pointwise(problem)

@@ -94,7 +94,7 @@ def main(argv=None) -> None:
     result = solve_pointwise(no_accuracy)
     seconds = best_time(lambda: solve_pointwise(no_accuracy), args.repeats)
     row("solve_pointwise, R_p = 0 (no simulation)", seconds, None,
-        f"payload {result.payload:.4f} kg, {result.binding['kind']} joint {result.binding['joint']}")
+        f"payload {result.payload:.4f} kg, {result.binding['kind']} joints[{result.binding['joint']}]")
     row("  its extra['actuator_time_s']", result.extra["actuator_time_s"], TARGET_ACTUATOR_S)
 
     if not args.skip_accuracy:

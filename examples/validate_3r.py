@@ -276,7 +276,7 @@ def run(quick=False):
     u_ni = model_ni.map(model_ni.rigid_inverse, q, q1, q2, 0.0)
     ni_max, ni_rms = metrics.torque_deviation(u_ff, u_ni)
     for j in range(model.n):
-        row("torque", f"no link inertia (eq. 2.26), joint {j + 1} max |dev|", float(ni_max[j]), "N m")
+        row("torque", f"no link inertia (eq. 2.26), joints[{j}] max |dev|", float(ni_max[j]), "N m")
     row("torque", "no link inertia (eq. 2.26), RMS (worst joint)", float(ni_rms.max()), "N m")
     row("torque", "peak |u| (limit 10 N m)", float(np.abs(u_ff).max()), "N m")
 
@@ -309,7 +309,7 @@ def run(quick=False):
     dlcc_result = dlcc.solve(problem, method="pointwise")
     row("dlcc", "payload (pointwise, exact for a rigid arm)", float(dlcc_result.payload), "kg")
     binding = dlcc_result.binding
-    row("dlcc", "binding joint / time", f"joint {binding['joint'] + 1} at t = {binding['time_s']:.2f} s", "")
+    row("dlcc", "binding joint / time", f"joints[{binding['joint']}] at t = {binding['time_s']:.2f} s", "")
     nodes = 10 if quick else 40
     for r_p, label in ((0.0, "R_p = 0, exact tracking"), (1e-3, "R_p = 1 mm")):
         result = dlcc.solve(problem.with_values({"constraints.deflection": r_p}),
@@ -424,7 +424,7 @@ def write_figures(data, out):
         ax.plot(t, data["u_ni"][:, j], "C3:", lw=2, label="no link inertia (eq. 2.26)")
         for sign in (1, -1):
             ax.axhline(sign * data["limit"], color="0.5", lw=0.8, ls="--")
-        ax.set(xlabel="t (s)", title=f"joint {j + 1}")
+        ax.set(xlabel="t (s)", title=f"joints[{j}]")
     axes[0].set_ylabel("torque (N m)")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
@@ -435,7 +435,7 @@ def write_figures(data, out):
     fig, (ax_p, ax_j) = plt.subplots(1, 2, figsize=(11, 3.8))
     power = data["u_ff"] * dyn["adaptive"].thetad
     for j in range(power.shape[1]):
-        ax_p.plot(t, power[:, j], label=f"joint {j + 1}")
+        ax_p.plot(t, power[:, j], label=f"joints[{j}]")
     ax_p.set(xlabel="t (s)", ylabel="u w (W)", title="Actuator power")
     ax_p.legend(fontsize=8)
     ax_j.plot(t, np.sum(data["q3"] ** 2, axis=1), "C0-")
@@ -466,7 +466,7 @@ def write_figures(data, out):
 
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for j in range(3):
-        ax.plot(swings["adaptive"].t, swings["adaptive"].q[:, j], f"C{j}-", label=f"joint {j + 1}")
+        ax.plot(swings["adaptive"].t, swings["adaptive"].q[:, j], f"C{j}-", label=f"joints[{j}]")
         ax.plot(swings["rk4"].t, swings["rk4"].q[:, j], f"C{j}:", lw=1)
     ax.set(xlabel="t (s)", ylabel="joint angle (rad)",
            title="Passive swing: adaptive (solid) vs RK4 0.01 s (dotted)")

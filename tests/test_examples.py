@@ -35,7 +35,7 @@ def test_validate_3r(tmp_path):
         assert (tmp_path / name).stat().st_size > 0, name
     for label in ("FK(q(t)) vs path, max error", "tool path MSE (adaptive)",
                   "tool path max error (RK4 h = 0.01 s)", "RNEA vs Lagrange formula, max |dev|",
-                  "no link inertia (eq. 2.26), joint 1 max |dev|", "actuator energy int |u w| dt",
+                  "no link inertia (eq. 2.26), joints[0] max |dev|", "actuator energy int |u w| dt",
                   "net work int u w dt", "int |q'''|^2 dt (path, analytic)",
                   "payload (pointwise, exact for a rigid arm)",
                   "relative energy drift (adaptive)", "relative energy drift (RK4 h = 0.01 s)",

@@ -189,8 +189,9 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         status = "unbounded"
     elif converged and not ok:
         status = "verification_failed"
+        refined = len(refinements) - 1
         messages.append("the re-integrated solution violates the constraints beyond tolerance "
-                        f"after {len(refinements) - 1} refinements")
+                        f"after {refined} refinement{'' if refined == 1 else 's'}")
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)

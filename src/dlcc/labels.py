@@ -60,6 +60,10 @@ KEY_UNITS = {
     "solver.max_iter": "-",
     "solver.tolerance": "-",
     "solver.regularization": "-",
+    "solver.cube_tolerance": "-",
+    "solver.envelope_tolerance": "-",
+    "solver.goal_tolerance": "rad or m",
+    "solver.max_refinements": "-",
 }
 """Key path (joint fields without their ``robot.joints[i].`` prefix) -> unit.
 

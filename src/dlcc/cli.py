@@ -246,7 +246,11 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 
 def _sweep_report(rows, out: str | None) -> str:
-    """``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from rp.csv (4 solved)``."""
+    """The last line of ``dlcc sweep``: points solved in this run apart from rows kept from ``out``.
+
+    For example ``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from
+    rp.csv (4 solved, 0 failed)``.
+    """
     kept = set(getattr(rows, "kept", ()))
     new = [row for i, row in enumerate(rows) if i not in kept]
     solved = sum(1 for row in new if _truthy(row.get("success")))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import math
 import os
@@ -28,7 +29,9 @@ from typing import Any, Callable
 from tqdm import tqdm
 
 from dlcc import budget
+from dlcc.labels import joint_label, joint_unit
 from dlcc.problem import Problem, ProblemError, load_problem
+from dlcc.problem.plausibility import arm_reach
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -66,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
+        warnings.showwarning = functools.partial(_show_warning, set())
         try:
             with budget.catch_interrupt(), _Watchdog():
                 args = parser.parse_args(argv)
@@ -214,7 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="collocation intervals or pointwise samples (>= 2)")
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
-    solve.add_argument("--plot", metavar="FILE", help="write a figure of the result")
+    solve.add_argument("--plot", metavar="FILE",
+                       help="write a figure of the result; with --method both, FILE is the "
+                            "collocation figure and FILE with a '-pointwise' suffix before its "
+                            "extension the pointwise one (result.png, result-pointwise.png)")
     solve.add_argument("--max-time", type=_seconds, metavar="S",
                        help="wall-clock budget, s (overrides solver.max_time)")
     solve.set_defaults(run=_run_solve)
@@ -303,12 +309,25 @@ def _run_solve(args: argparse.Namespace) -> int:
         from dlcc import plots
 
         _atomic_write(args.plot, lambda tmp: plots.plot_result(result, problem, tmp))
+        if method == "both" and (getattr(cross, "trajectory", None) or {}).get("t") is not None:
+            _atomic_write(pointwise_plot_path(args.plot),
+                          lambda tmp: plots.plot_result(cross, problem, tmp))
     elif args.plot:
         warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw")
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED
     return EXIT_OK
+
+
+def pointwise_plot_path(path: str) -> str:
+    """Where ``dlcc solve --method both --plot PATH`` writes the pointwise figure.
+
+    ``PATH`` with ``-pointwise`` before its extension: ``out/result.png`` ->
+    ``out/result-pointwise.png``.
+    """
+    root, ext = os.path.splitext(path)
+    return f"{root}-pointwise{ext}"
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
@@ -363,12 +382,30 @@ def _run_sweep(args: argparse.Namespace) -> int:
         **({} if args.max_time is None else {"max_time": args.max_time}),
     )
     total = math.prod(len(values) for values in vary.values()) if args.max_time else len(rows)
-    succeeded = sum(1 for row in rows if _truthy(row.get("success")))
-    where = f", rows in {args.out}" if args.out else ""
     left = total - len(rows)
-    later = f", {left} not solved within --max-time (run again to resume)" if left else ""
-    print(f"sweep: {len(rows)} points, {succeeded} solved, {len(rows) - succeeded} failed{later}{where}")
+    later = f"; {left} points not solved within --max-time (run again to resume)" if left else ""
+    print(_sweep_report(rows, args.out) + later)
+    succeeded = sum(1 for row in rows if _truthy(row.get("success")))
     return EXIT_OK if succeeded == total else EXIT_FAILED
+
+
+def _sweep_report(rows, out: str | None) -> str:
+    """The last line of ``dlcc sweep``: points solved in this run apart from rows kept from ``out``.
+
+    For example ``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from
+    rp.csv (4 solved, 0 failed)``.
+    """
+    kept = set(getattr(rows, "kept", ()))
+    new = [row for i, row in enumerate(rows) if i not in kept]
+    solved = sum(1 for row in new if _truthy(row.get("success")))
+    text = f"sweep: {len(rows)} points: {solved} solved, {len(new) - solved} failed"
+    if kept:
+        kept_solved = sum(1 for i in kept if _truthy(rows[i].get("success")))
+        text += (f" in this run, {len(kept)} kept from {out} ({kept_solved} solved, "
+                 f"{len(kept) - kept_solved} failed)")
+    elif out:
+        text += f"; rows in {out}"
+    return text
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -413,8 +450,8 @@ def _describe(problem: Problem) -> str:
     lines.append(f"joints: {problem.n}")
     for i, joint in enumerate(problem.robot.joints):
         drive = joint.drive
-        unit = "N m/rad" if joint.type == "revolute" else "N/m"
-        text = f"  [{i}] {joint.type:9s}"
+        unit = joint_unit(joint.type, "stiffness")
+        text = f"  {joint_label(problem, i)} {joint.type:9s}"
         if drive.elastic:
             text += f" elastic  k = {drive.stiffness:g} {unit}"
             if drive.rotor_inertia > 0:
@@ -423,6 +460,9 @@ def _describe(problem: Problem) -> str:
         else:
             text += " rigid"
         lines.append(text)
+    reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
+    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m "
+                 "(sum of |a|, |d|, prismatic strokes and |tool|)")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")
@@ -556,5 +596,9 @@ def _error(message: str) -> None:
     print("error: " + " ".join(str(message).split()), file=sys.stderr)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print("warning: " + " ".join(str(message).split()), file=sys.stderr)
+def _show_warning(shown: set, message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as one line, once per run (a problem is re-validated by each variant)."""
+    text = "warning: " + " ".join(str(message).split())
+    if text not in shown:
+        shown.add(text)
+        print(text, file=sys.stderr)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import warnings
+
 from dlcc.budget import catch_interrupt
-from dlcc.problem import ProblemError
+from dlcc.labels import joint_labels
+from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.pointwise import solve_pointwise
 
@@ -28,6 +31,8 @@ def solve(problem, method: str | None = None, **options):
     Returns
     -------
     dlcc.result.DLCCResult
+        With ``joint_labels`` and ``joint_types`` of the problem (for the
+        summary's names and units).
 
     Raises
     ------
@@ -39,11 +44,18 @@ def solve(problem, method: str | None = None, **options):
     if method is not None:
         options["method"] = method
     if options:
-        problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
+        # solver settings cannot raise a unit-slip warning the loaded problem did not already raise
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ProblemWarning)
+            problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     with catch_interrupt():
         if method == "pointwise":
-            return solve_pointwise(problem, progress=progress)
-        if method == "collocation":
-            return solve_collocation(problem, initial_guess=initial_guess, progress=progress)
-    raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+            result = solve_pointwise(problem, progress=progress)
+        elif method == "collocation":
+            result = solve_collocation(problem, initial_guess=initial_guess, progress=progress)
+        else:
+            raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+    result["joint_labels"] = joint_labels(problem)
+    result["joint_types"] = [joint.type for joint in problem.robot.joints]
+    return result

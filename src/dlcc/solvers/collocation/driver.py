@@ -8,13 +8,14 @@ import time
 import numpy as np
 
 from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
+from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.guards import (
-    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, unbounded_result,
-    unverifiable_result,
+    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, time_limit_result,
+    unbounded_result, unverifiable_result,
 )
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
@@ -67,6 +68,44 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
             _SOLVER_CACHE.clear()
         _SOLVER_CACHE[key] = tr
     return tr
+
+
+def resolution_note(joint: str, frequency: float, needed: int, meshes: list, converged: bool,
+                    verified: bool, refine: bool) -> str | None:
+    """The warning that a mesh does not resolve a spring mode, or None when it did not matter.
+
+    Parameters
+    ----------
+    joint : str
+        Label of the joint with the fastest mode (``joints[i]``).
+    frequency : float
+        Its natural frequency sqrt(k / J_r), rad/s.
+    needed : int
+        Intervals that resolve it (6 points per period).
+    meshes : list of int
+        Intervals of each mesh solved, first to last.
+    converged, verified, refine : bool
+        Whether the last NLP converged, whether its re-integration met the
+        targets, and ``solver.refine``.
+
+    Returns
+    -------
+    str or None
+        None when the first mesh resolves the mode or verified anyway;
+        otherwise the warning, ending with what came of it.
+    """
+    if meshes[0] >= needed or (verified and len(meshes) == 1):
+        return None
+    if verified:
+        outcome = f"the refined mesh of {meshes[-1]} intervals verified"
+    elif not converged:
+        outcome = f"the NLP did not converge at {meshes[-1]} intervals"
+    else:
+        outcome = f"the result did not verify at {meshes[-1]} intervals"
+    if not verified and not refine:
+        outcome += " (refine = false)"
+    return (f"{joint}: natural frequency sqrt(k/J_r) = {frequency:.4g} rad/s is not resolved by "
+            f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
 
 
 def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
@@ -127,15 +166,7 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     t0 = time.perf_counter()
 
     freq = model.natural_frequency() if model.ne else np.array([])
-    if freq.size:
-        needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d))
-        if mesh.N < needed:
-            joint = int(model.elastic_index[int(np.argmax(freq))])
-            messages.append(
-                f"joint {joint + 1}: natural frequency sqrt(k/J_r) = {freq.max():.4g} rad/s is not "
-                f"resolved by {mesh.N} intervals; about {needed} would resolve it"
-                + (" (the mesh is refined where the re-integration needs it)" if settings.refine
-                   else " (refine = false: the result may fail verification)"))
+    needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d)) if freq.size else 0
 
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
     if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
@@ -211,6 +242,12 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         warm = None
 
     solve_time = time.perf_counter() - t0
+    if freq.size and refinements:
+        note = resolution_note(joint_label(problem, int(model.elastic_index[int(np.argmax(freq))])),
+                               float(freq.max()), needed, [r["intervals"] for r in refinements],
+                               converged, ok, settings.refine)
+        if note:
+            messages.insert(0, note)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = converged and ok and not at_bound and stopped is None
     extra = {}
@@ -225,12 +262,13 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
                      "every constraint with this payload (a lower bound, not the converged DLCC)"}
     elif at_bound:
         status = "unbounded"
-    if str(ver.get("integrator", "")).startswith("failed"):
-        messages.append("the re-integration " + ver["integrator"])
     elif converged and not ok:
         status = "verification_failed"
+        refined = len(refinements) - 1
         messages.append("the re-integrated solution violates the constraints beyond tolerance "
-                        f"after {len(refinements) - 1} refinements")
+                        f"after {refined} refinement{'' if refined == 1 else 's'}")
+    if str(ver.get("integrator", "")).startswith("failed"):
+        messages.append("the re-integration " + ver["integrator"])
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)

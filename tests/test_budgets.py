@@ -27,7 +27,7 @@ import tomli_w
 
 import dlcc
 from dlcc.budget import TimeLimit, format_bytes
-from dlcc.problem import ProblemError
+from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.problem.reader import parse_memory
 from dlcc.solvers.collocation.guards import BYTES_PER_VARIABLE
 
@@ -72,7 +72,7 @@ def only_line(err: str) -> str:
     return lines[0]
 
 
-SUMMARY = re.compile(r"(problem|method|payload|status|binding|verified|solver|warning) {2,}\S")
+SUMMARY = re.compile(r"(problem|method|payload|status|bound by|verified|solver|warning) {2,}\S|warning: ")
 
 
 def error_line(err: str) -> str:
@@ -253,8 +253,9 @@ def test_cube_that_never_binds_hanging_start_is_unbounded(tmp_path):
 def test_cube_that_never_binds_is_the_static_holding_capacity(tmp_path):
     # start horizontal, q = (0, 0): unit rods, payload at 2 m. Holding torques
     # shoulder 9.81 (0.5 + 1.5 + 2 m), elbow 9.81 (0.5 + m): m* = min((60 - 19.62) / 19.62, (30 - 4.905) / 9.81)
-    problem = dlcc.load_problem(variant(tmp_path, "level", constraints__deflection=100.0,
-                                        trajectory__start=[0.0, 0.0]))
+    with pytest.warns(ProblemWarning, match="R_p is 50 of the arm's reach 2 m"):
+        problem = dlcc.load_problem(variant(tmp_path, "level", constraints__deflection=100.0,
+                                            trajectory__start=[0.0, 0.0]))
     result = dlcc.solve(problem)
     expected = min((60.0 - G * 2.0) / (2.0 * G), (30.0 - G * 0.5) / G)
     assert result.success and result.status == "static_hold"

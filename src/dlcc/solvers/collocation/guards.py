@@ -140,7 +140,7 @@ def _quick_result(problem, model, budget, *, payload, success, status, binding, 
         payload=payload if success else math.nan, success=success, status=status,
         method="collocation", mode=problem.solver.mode, problem=problem.name, binding=binding,
         sensitivities={}, trajectory=trajectory, verification=verification, iterations=0,
-        solve_time_s=budget.elapsed(), nodes=0, warnings=messages,
+        solve_time_s=budget.elapsed(), nodes=problem.solver.nodes, warnings=messages,
         extra={"scheme": problem.solver.scheme, "requested_nodes": problem.solver.nodes,
                "refinements": [], **(extra or {})},
         _control=None, _breakpoints=np.array([]))

@@ -185,6 +185,31 @@ def test_time_limit_in_pointwise_simulation():
     assert result.status == "time_limit" and not result.success
 
 
+def slow_solve(problem, method=None, initial_guess=None, max_time=None, **options):
+    """A stand-in solver that needs 0.4 s and honours ``max_time`` as the real ones do."""
+    if max_time is not None and max_time < 0.4:
+        time.sleep(max_time)
+        return {"success": False, "status": "time_limit", "payload": math.nan}
+    time.sleep(0.4)
+    return {"success": True, "status": "solved", "payload": problem.constraints.deflection}
+
+
+def test_sweep_budget_leaves_points_for_a_resume(tmp_path):
+    problem = dlcc.load_problem(TWO_LINK)
+    out = tmp_path / "rows.csv"
+    vary = {"constraints.deflection": [0.01, 0.02, 0.03, 0.04, 0.05, 0.06]}
+    start = time.monotonic()
+    rows = dlcc.sweep(problem, vary=vary, out=out, solve_fn=slow_solve, max_time=1.0)
+    assert time.monotonic() - start < 1.5
+    assert 1 <= len(rows) < 6 and rows[-1]["status"] in ("solved", "time_limit")
+    written = out.read_text().splitlines()[1:]
+    assert all("time_limit" not in line for line in written)
+    assert len(written) == sum(row["status"] == "solved" for row in rows)
+    again = dlcc.sweep(problem, vary=vary, out=out, solve_fn=slow_solve)
+    assert [row["payload_kg"] for row in again] == vary["constraints.deflection"]
+    assert len(again.kept) == len(written)
+
+
 # ------------------------------------------------------------------ Ctrl-C
 
 def test_ctrl_c_during_ipopt_exits_130_in_a_second(tmp_path):
@@ -294,7 +319,9 @@ def test_very_short_duration_answers_quickly(tmp_path):
     path = variant(tmp_path, "short", trajectory__duration=1e-6)
     code, out, err, seconds = run_dlcc("solve", str(path), "--json", "-")
     assert code == 1 and seconds < 30
-    assert json.loads(out)["payload_kg"] is None
+    data = json.loads(out)
+    assert data["payload_kg"] is None
+    assert any("too fast for the drives" in w for w in data["warnings"])
     assert error_line(err).startswith("error: not solved: collocation: ")
 
 

@@ -269,6 +269,9 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
                         f"after {refined} refinement{'' if refined == 1 else 's'}")
     if str(ver.get("integrator", "")).startswith("failed"):
         messages.append("the re-integration " + ver["integrator"])
+    if not success and m_exact == -np.inf and settings.mode == "tracking":
+        messages.append("even without payload, following the path exactly leaves the torque-speed "
+                        "envelope: the motion is probably too fast for the drives")
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)

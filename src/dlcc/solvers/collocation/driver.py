@@ -203,7 +203,7 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         iterations += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
         converged = bool(stats.get("success", False)) and not stats["stopped"]
-        if stats.get("native_output"):
+        if stats.get("native_output") and stats["native_output"] not in messages:
             messages.append(stats["native_output"])
         z, m = tr.unpack(sol["x"])
         try:

@@ -38,8 +38,10 @@ from dlcc.problem import ProblemError
 
 _INTERRUPT = threading.Event()
 _STATE = {"native_depth": 0, "verbose": False, "handler_depth": 0}
-_LIBC = ctypes.CDLL(None)
-
+try:
+    _LIBC = ctypes.CDLL(None)            # fflush(NULL): C stdio buffers before fds are swapped
+except OSError:
+    _LIBC = None
 
 
 class TimeLimit(Exception):
@@ -229,7 +231,8 @@ def _flush() -> None:
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
-    _LIBC.fflush(None)
+    if _LIBC is not None:
+        _LIBC.fflush(None)
 
 
 # ---------------------------------------------------------------------------

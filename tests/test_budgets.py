@@ -22,11 +22,13 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import tomli_w
 
 import dlcc
 from dlcc.budget import TimeLimit, format_bytes
+from dlcc.model import build_model
 from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.problem.reader import parse_memory
 from dlcc.solvers.collocation.guards import BYTES_PER_VARIABLE
@@ -155,16 +157,40 @@ def test_simulate_steps_refused(tmp_path):
 
 # ------------------------------------------------------------------ wall clock
 
+def assert_carried(problem, payload, result):
+    """``result.control`` carries ``payload`` kg: re-simulated with DOP853 (not the CVODES
+    verification), the tool stays within 1.02 R_p and the torques within the envelope."""
+    sim = dlcc.simulate(problem, payload=payload, control=result)
+    assert sim.success
+    deviation = np.max(np.abs(sim.tool - sim.tool_desired))
+    assert deviation <= 1.02 * problem.constraints.deflection
+    lower, upper = build_model(problem).envelope(sim.thetad)
+    stall = np.array([j.drive.stall_torque for j in problem.robot.joints])
+    assert np.all(sim.u <= upper + 1e-3 * stall) and np.all(sim.u >= lower - 1e-3 * stall)
+
+
 def test_time_limit_stops_the_solve(tmp_path):
     problem = dlcc.load_problem(variant(tmp_path, "big", solver__nodes=1500))
     start = time.monotonic()
     result = dlcc.solve(problem, max_time=2.0)
     elapsed = time.monotonic() - start
     assert result.status == "time_limit" and not result.success and math.isnan(result.payload)
-    assert elapsed < 4.0
+    assert elapsed < 2.0 + 2.0 * 0.5 + 1.5           # one iteration, the grace, the packaging
     data = result.to_dict()
     assert data["payload_kg"] is None
-    assert "best_verified_payload_kg" not in data or data.get("best_verified_note")
+    if "best_verified_payload_kg" in data:
+        assert "lower bound" in data["best_verified_note"]
+        assert_carried(problem, data["best_verified_payload_kg"], result)
+
+
+def test_unconverged_but_verified_iterate_is_a_marked_lower_bound():
+    problem = dlcc.load_problem(TWO_LINK)
+    result = dlcc.solve(problem, max_iter=2)
+    data = result.to_dict()
+    assert result.status == "Maximum_Iterations_Exceeded" and data["payload_kg"] is None
+    best = data["best_verified_payload_kg"]
+    assert best > 0 and "not the DLCC" in data["best_verified_note"]
+    assert_carried(problem, best, result)
 
 
 def test_max_time_flag_exit_one(tmp_path):

@@ -199,7 +199,8 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
             if sol.status != 0:
                 success, message = False, sol.message
                 break
-            xs[mask] = sol.y.T
+            if mask.any():           # a segment between close breakpoints may hold no sample
+                xs[mask] = sol.y.T
             x_now = sol.sol(b)
         else:
             message = "DOP853 converged on every segment"

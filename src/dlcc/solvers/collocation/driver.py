@@ -37,6 +37,8 @@ _STOP_REASONS = {
     "memory_limit": lambda s: "the refined mesh does not fit in memory",
 }
 _SOLVER_CACHE: dict = {}
+GRACE_FRACTION = 0.1         # of solver.max_time: re-integration of the iterate IPOPT stopped at
+GRACE_MIN_S = 0.5
 
 
 def make_scheme(name: str, degree: int):
@@ -129,9 +131,12 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         re-integrated solution meets the verification targets (tool within
         ``1.02 R_p``, envelope kept to ``1e-3`` of the stall torque) after at
         most ``solver.max_refinements`` mesh refinements. Past
-        ``solver.max_time`` the status is ``"time_limit"`` (and
-        ``best_verified_payload_kg`` in ``extra`` when a refinement's
-        re-integrated control already kept every constraint); a refined mesh
+        ``solver.max_time`` the status is ``"time_limit"``; the iterate IPOPT
+        stopped at is re-integrated within a grace of :data:`GRACE_FRACTION`
+        of the budget (at least :data:`GRACE_MIN_S`). Whenever the result
+        does not succeed but an iterate's re-integrated control kept every
+        constraint, ``extra`` has ``best_verified_payload_kg`` (a lower
+        bound, never ``payload``) and ``best_verified_note``; a refined mesh
         that does not fit in memory stops with ``"memory_limit"``; a horizon
         of more than :data:`MAX_SPRING_PERIODS` spring periods is
         ``"unverifiable"``; a cube larger than any reachable deviation gives
@@ -206,15 +211,16 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         if stats.get("native_output") and stats["native_output"] not in messages:
             messages.append(stats["native_output"])
         z, m = tr.unpack(sol["x"])
+        if stats["stopped"]:
+            stopped = "time_limit"
         try:
-            if stats["stopped"]:
-                raise TimeLimit
-            ver, local_error, violation_ratio = verify(model, path, problem, mesh, z, m, duration,
-                                                       cube_axes, budget)
+            # the iterate IPOPT stopped at is re-integrated within a short grace of its own
+            ver, local_error, violation_ratio = verify(
+                model, path, problem, mesh, z, m, duration, cube_axes,
+                Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget)
         except TimeLimit:
-            stopped, ok = "time_limit", False
+            stopped = "time_limit"
             ver = not_verified("stopped by the time limit")
-            break
         ok = verification_ok(ver)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
@@ -222,9 +228,11 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
                             "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
         budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
                       max_violation_ratio=ver["max_violation_ratio"], verified=ok)
-        if ok and (best_verified is None or m > best_verified["payload_kg"]):
+        better = best_verified is None or m > best_verified["payload_kg"]
+        if ok and better and m < 0.999 * PAYLOAD_UPPER_BOUND:
             best_verified = {"payload_kg": m, "intervals": mesh.N, "nlp_status": status}
-        if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
+        if stopped or ok or not converged or not settings.refine or \
+                len(refinements) > settings.max_refinements:
             break
         coarse = {"t": t_points, "z": z}
         fractions = refine_fractions(mesh, local_error, violation_ratio)
@@ -251,15 +259,15 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = converged and ok and not at_bound and stopped is None
     extra = {}
+    if not success and best_verified is not None:
+        extra = {"best_verified_payload_kg": best_verified["payload_kg"],
+                 "best_verified_note": f"not the DLCC: the NLP did not converge, but the control of its "
+                 f"iterate on {best_verified['intervals']} intervals, re-integrated, kept every "
+                 "constraint with this payload (a lower bound)"}
     if stopped is not None:
         status = stopped
         success = False
-        messages.append(f"stopped: {_STOP_REASONS[stopped](settings)} after {solve_time:.3g} s "
-                        f"and {len(refinements)} re-integrated meshes")
-        if best_verified is not None:
-            extra = {"best_verified_payload_kg": best_verified["payload_kg"],
-                     "best_verified_note": "the re-integrated control of an earlier mesh kept "
-                     "every constraint with this payload (a lower bound, not the converged DLCC)"}
+        messages.append(f"stopped: {_STOP_REASONS[stopped](settings)} after {solve_time:.3g} s")
     elif at_bound:
         status = "unbounded"
     elif converged and not ok:

@@ -114,12 +114,12 @@ def test_hundred_million_nodes_refused_in_a_second(tmp_path):
 
 def test_largest_mesh_that_fits_max_memory(tmp_path):
     # two-link, Hermite-Simpson: nv = 1 + 8 + 2 + 4 = 15 variables at each of 2 N + 1 points;
-    # 8000 B N_v (2 N + 1) <= 100 MB  <=>  N <= (1e8 / 8000 / 15 - 1) / 2 = 416.2
-    assert BYTES_PER_VARIABLE == 8000
+    # 10 kB N_v (2 N + 1) <= 100 MB  <=>  N <= (1e8 / 1e4 / 15 - 1) / 2 = 332.8
+    assert BYTES_PER_VARIABLE == 10000
     problem = dlcc.load_problem(variant(tmp_path, "capped", solver__max_memory="100 MB",
                                         solver__nodes=1000))
     with pytest.raises(ProblemError, match=r"more than solver\.max_memory \(95\.4 MiB\); "
-                                           r"at most 416 collocation intervals fit \(got 1000\)"):
+                                           r"at most 332 collocation intervals fit \(got 1000\)"):
         dlcc.solve(problem)
 
 

@@ -18,11 +18,11 @@ from dlcc.budget import MAX_SPRING_PERIODS, memory_limit, require_fits
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, is_flat, motor_motion
 from dlcc.result import DLCCResult
 
-BYTES_PER_VARIABLE = 8000
+BYTES_PER_VARIABLE = 10000
 """Peak memory per NLP variable, bytes: the CasADi graph of the assembled
-derivatives plus IPOPT and MUMPS, measured (``ru_maxrss``) on the two-link
-(Hermite-Simpson 100-3200 intervals: 7.0 kB, Radau: 5.4 kB) and PUMA problems
-(Hermite-Simpson 50-400 intervals: 6.6 kB)."""
+derivatives plus IPOPT and MUMPS, measured (growth of ``ru_maxrss``) on the
+two-link (Hermite-Simpson 100-3200 intervals: 7.0-7.3 kB, Radau: 5.4 kB) and
+PUMA problems (Hermite-Simpson 50-400 intervals: 6.6 kB), with a margin."""
 
 
 

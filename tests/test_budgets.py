@@ -303,7 +303,8 @@ def test_cube_that_never_binds_hanging_start_is_unbounded(tmp_path):
 
 def test_cube_that_never_binds_is_the_static_holding_capacity(tmp_path):
     # start horizontal, q = (0, 0): unit rods, payload at 2 m. Holding torques
-    # shoulder 9.81 (0.5 + 1.5 + 2 m), elbow 9.81 (0.5 + m): m* = min((60 - 19.62) / 19.62, (30 - 4.905) / 9.81)
+    # shoulder 9.81 (0.5 + 1.5 + 2 m), elbow 9.81 (0.5 + m):
+    # m* = min((60 - 19.62) / 19.62, (30 - 4.905) / 9.81)
     with pytest.warns(ProblemWarning, match="R_p is 50 of the arm's reach 2 m"):
         problem = dlcc.load_problem(variant(tmp_path, "level", constraints__deflection=100.0,
                                             trajectory__start=[0.0, 0.0]))

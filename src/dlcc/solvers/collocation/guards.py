@@ -84,15 +84,19 @@ def reach(model, problem) -> float:
     return total
 
 
+def path_distance(path, problem) -> float:
+    """Largest distance of the desired tool point from the world origin, m (201 samples)."""
+    t = np.linspace(0.0, float(problem.trajectory.duration), 201)
+    return float(np.max(np.linalg.norm(path.tool_desired(t), axis=1)))
+
+
 def cube_never_binds(model, path, problem) -> bool:
     """True when ``R_p`` exceeds every tool deviation the arm can reach.
 
     ``|p(q) - p_d(t)| <= |p(q)| + |p_d(t)|``: the cube rows cannot be active,
     so any motion from the start equilibrium is admissible.
     """
-    t = np.linspace(0.0, float(problem.trajectory.duration), 201)
-    farthest = float(np.max(np.linalg.norm(path.tool_desired(t), axis=1)))
-    return problem.constraints.deflection >= reach(model, problem) + farthest
+    return problem.constraints.deflection >= reach(model, problem) + path_distance(path, problem)
 
 
 def static_hold(model, q_start) -> dict:
@@ -185,7 +189,7 @@ def static_hold_result(problem, model, path, budget) -> DLCCResult:
     rp = problem.constraints.deflection
     note = (f"constraints.deflection = {rp:g} m exceeds every tool deviation the arm can reach "
             f"({reach(model, problem):.4g} m from the origin, the path within "
-            f"{float(np.max(np.linalg.norm(path.tool_desired(np.linspace(0, problem.trajectory.duration, 201)), axis=1))):.4g} m): "
+            f"{path_distance(path, problem):.4g} m): "
             "the cube never binds, the arm may stay at rest at the start, and the DLCC is the "
             "payload the motors hold there")
     if hold["violated"]:
@@ -201,12 +205,13 @@ def static_hold_result(problem, model, path, budget) -> DLCCResult:
     binding = {"kind": hold["kind"], "joint": hold["joint"], "time_s": 0.0} if success else \
         {"kind": None, "joint": None, "time_s": None}
     lower, upper = trajectory["lower"][0], trajectory["upper"][0]
+    excess = float(np.max(np.maximum(0.0, np.maximum(u - upper, lower - u))))
     return _quick_result(
         problem, model, budget, payload=payload, success=success, status=status, binding=binding,
         trajectory=trajectory,
-        verification={"max_cube_violation_m": 0.0,
-                      "max_envelope_violation_nm": float(np.max(np.maximum(0.0, np.maximum(u - upper, lower - u)))),
-                      "max_state_derivative": drift, "integrator": "none: the held state is an equilibrium"},
+        verification={"max_cube_violation_m": 0.0, "max_envelope_violation_nm": excess,
+                      "max_state_derivative": drift,
+                      "integrator": "none: the held state is an equilibrium"},
         messages=[note], extra={"static_hold_payload_kg": hold["payload_kg"]})
 
 

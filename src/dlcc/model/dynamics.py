@@ -24,7 +24,7 @@ import numpy as np
 
 from dlcc.model.chain import Chain, chain_from_dh
 from dlcc.model.envelope import envelope_bounds, envelope_rows
-from dlcc.problem import ProblemError
+from dlcc.problem.schema import ProblemError
 
 
 def _axis_rotation(axis: np.ndarray, angle):
@@ -442,9 +442,18 @@ _CACHE: dict = {}
 
 
 def model_from_robot(robot, gravity, payload, source: str | None = None) -> Model:
-    """The :class:`Model` of a DH :class:`dlcc.problem.Robot` carrying ``payload``."""
-    return Model(chain_from_dh(robot), [j.drive for j in robot.joints], payload.tool, gravity,
-                 payload.radius_of_gyration, source=source)
+    """The :class:`Model` of a :class:`dlcc.problem.Robot` carrying ``payload``.
+
+    The front end follows the robot: its URDF chain (``robot.urdf``, drives
+    named ``robot.drives.NAME`` in messages) or its DH table.
+    """
+    if robot.urdf is not None:
+        chain = robot.description.chain
+    else:
+        chain = chain_from_dh(robot)
+    return Model(chain, [j.drive for j in robot.joints], payload.tool, gravity,
+                 payload.radius_of_gyration, source=source,
+                 drive_keys=[robot.drive_key(i) for i in range(robot.n)])
 
 
 def build_model(problem) -> Model:

@@ -223,7 +223,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     name = reader.string(meta, "problem", "name", default_name)
     gravity = reader.vector(meta, "problem", "gravity", 3, (0.0, 0.0, -9.81))
 
-    robot = _read_robot(reader, top["robot"])
+    robot = _read_robot(reader, top["robot"], Path(source).parent if source else None)
     n = robot.n
     payload = _read_payload(reader, top.get("payload"))
     solver = _read_solver(reader, top.get("solver"))

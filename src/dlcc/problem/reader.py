@@ -6,14 +6,17 @@ import difflib
 import math
 import warnings
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 
+from dlcc.model.chain import homogeneous, rpy_rotation
+from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _join, _key_text, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
+    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _URDF_ONLY_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
     _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, Constraints, Controller, Drive, Joint, Link,
     Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
 )
@@ -21,21 +24,75 @@ from dlcc.problem.schema import (
 _REQUIRED = object()
 
 
-def _read_robot(reader: "_Reader", value: Any) -> Robot:
-    table = reader.table(value, "robot", _ROBOT_KEYS, required=("joints",))
+def _read_robot(reader: "_Reader", value: Any, folder: Path | None = None) -> Robot:
+    table = reader.table(value, "robot", _ROBOT_KEYS)
     base_xyz = (0.0, 0.0, 0.0)
     base_rpy = (0.0, 0.0, 0.0)
     if table.get("base") is not None:
         base = reader.table(table["base"], "robot.base", _BASE_KEYS)
         base_xyz = reader.vector(base, "robot.base", "xyz", 3, base_xyz)
         base_rpy = reader.vector(base, "robot.base", "rpy", 3, base_rpy)
-    joints = table["joints"]
+    joints = table.get("joints")
+    if table.get("urdf") is not None:
+        if joints is not None:
+            raise reader.error("robot.urdf", "a robot is either [[robot.joints]] (DH) or robot.urdf, "
+                               "not both", table["urdf"])
+        return _read_urdf_robot(reader, table, base_xyz, base_rpy, folder)
+    if joints is None:
+        raise reader.error("robot.joints", "missing required key ([[robot.joints]] or robot.urdf)")
+    for key in _URDF_ONLY_KEYS:
+        if table.get(key) is not None:
+            raise reader.error(f"robot.{key}", "only used with robot.urdf", table[key])
     if not isinstance(joints, (list, tuple)):
         raise reader.error("robot.joints", "expected an array of tables [[robot.joints]]", joints)
     if not joints:
         raise reader.error("robot.joints", "at least one joint is required", joints)
     parsed = tuple(_read_joint(reader, item, f"robot.joints[{i}]") for i, item in enumerate(joints))
     return Robot(joints=parsed, base_xyz=base_xyz, base_rpy=base_rpy)
+
+
+def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rpy: tuple,
+                     folder: Path | None) -> Robot:
+    """``robot.urdf`` + ``robot.tip`` (+ ``robot.hold``, ``[robot.drives.NAME]``)."""
+    urdf = reader.string(table, "robot", "urdf", None)
+    if table.get("tip") is None:
+        raise reader.error("robot.tip", "missing required key (the link where the chain ends)")
+    tip = reader.string(table, "robot", "tip", None)
+    hold = {}
+    if table.get("hold") is not None:
+        raw_hold = reader.mapping(table["hold"], "robot.hold")
+        hold = {str(name): reader.as_number(v, f"robot.hold.{_key_text(name)}")
+                for name, v in raw_hold.items()}
+    drives = {}
+    if table.get("drives") is not None:
+        drives = dict(reader.mapping(table["drives"], "robot.drives"))
+    path = resolve_urdf_path(urdf, folder, reader.label)
+    base = homogeneous(rpy_rotation(base_rpy), base_xyz)
+    description = read_urdf(path, tip, hold, base, label=reader.label)
+    names = description.names
+    for name, value in drives.items():
+        if name not in names:
+            where = f"robot.drives.{_key_text(name)}"
+            raise reader.error(where, f"not a joint of the chain from {description.root!r} to "
+                               f"{tip!r} in {path.name} (chain joints: {', '.join(names)})", value)
+    joints = []
+    for urdf_joint in description.joints:
+        where = f"robot.drives.{_key_text(urdf_joint.name)}"
+        effort = urdf_joint.effort if urdf_joint.effort else None
+        value = drives.get(urdf_joint.name)
+        if value is None:
+            if effort is None:
+                raise reader.error(where, f"missing required key: joint {urdf_joint.name} has no "
+                                   "<limit effort> in the URDF, so it needs a drive table "
+                                   "(torque_limit, or stall_torque and no_load_speed)")
+            drive = Drive(torque_limit=effort)
+        else:
+            drive = _read_drive(reader, value, where, default_torque_limit=effort)
+        joints.append(Joint(type=urdf_joint.kind, limits=urdf_joint.limits, drive=drive,
+                            name=urdf_joint.name))
+    return Robot(joints=tuple(joints), base_xyz=base_xyz, base_rpy=base_rpy, urdf=urdf,
+                 urdf_path=str(path), urdf_sha256=description.sha256, tip=tip,
+                 hold=description.hold, description=description)
 
 
 def _read_joint(reader: "_Reader", value: Any, path: str) -> Joint:
@@ -91,11 +148,12 @@ def _check_inertia(reader: "_Reader", path: str, inertia: tuple, raw: Any) -> No
                     "(a principal moment exceeds the sum of the other two); accepted", raw)
 
 
-def _read_drive(reader: "_Reader", value: Any, path: str) -> Drive:
+def _read_drive(reader: "_Reader", value: Any, path: str,
+                default_torque_limit: float | None = None) -> Drive:
     table = reader.table(value, path, _DRIVE_KEYS)
     stall = reader.number(table, path, "stall_torque", None, bound=">0")
     speed = reader.number(table, path, "no_load_speed", None, bound=">0")
-    limit = reader.number(table, path, "torque_limit", None, bound=">0")
+    limit = reader.number(table, path, "torque_limit", default_torque_limit, bound=">0")
     if stall is None and speed is None and limit is None:
         raise reader.error(path, "a drive needs stall_torque and no_load_speed, "
                            "or torque_limit, or all three", value)
@@ -192,7 +250,7 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
         for key, pose in (("start", start), ("goal", goal)):
             for i, joint in enumerate(robot.joints):
                 if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
-                    raise reader.error(f"{path}.{key}[{i}]", f"outside robot.joints[{i}].limits "
+                    raise reader.error(f"{path}.{key}[{i}]", f"outside {robot.limits_name(i)} "
                                        f"{_show(list(joint.limits))}", pose[i])
         return Trajectory(duration=duration, space=space, start=start, goal=goal,
                           timing=timing, ik_seed=ik_seed)
@@ -270,6 +328,12 @@ class _Reader:
     def warn(self, path: str, what: str, value: Any) -> None:
         warnings.warn(f"{self.label}: {path}: {what} (got {_show(value)})",
                       ProblemWarning, stacklevel=5)
+
+    def mapping(self, value: Any, path: str) -> Mapping:
+        """A table with names of the user's choosing as keys (``robot.hold``, ``robot.drives``)."""
+        if not isinstance(value, Mapping):
+            raise self.error(path, "expected a table", value)
+        return value
 
     def table(self, value: Any, path: str, allowed: tuple, required: tuple = ()) -> Mapping:
         if not isinstance(value, Mapping):

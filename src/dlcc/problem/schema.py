@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 
 class ProblemError(ValueError):
@@ -80,6 +81,10 @@ class Drive:
 class Joint:
     """One joint in standard DH form ``A = Rz(theta) Tz(d) Tx(a) Rx(alpha)``.
 
+    A joint of a URDF robot has the same ``type``, ``limits`` and ``drive``
+    and its URDF ``name``; its geometry and inertia are in the URDF (the DH
+    fields and ``link`` keep their defaults).
+
     Attributes
     ----------
     type : str
@@ -100,6 +105,8 @@ class Joint:
         The link this joint moves.
     drive : Drive
         Motor and transmission.
+    name : str or None
+        The URDF joint name (``None`` for DH joints).
     """
 
     type: str = "revolute"
@@ -111,29 +118,70 @@ class Joint:
     limits: tuple | None = None
     link: Link = field(default_factory=Link)
     drive: Drive = field(default_factory=Drive)
+    name: str | None = None
 
 
 @dataclass(frozen=True)
 class Robot:
-    """Serial chain, base to tip.
+    """Serial chain, base to tip: a DH table or a URDF file (DESIGN.md section 8).
 
     Attributes
     ----------
     joints : tuple of Joint
+        Base to tip; for a URDF robot, the chain joints with their names,
+        types, limits and drives.
     base_xyz : tuple of 3 float
-        Base frame position in the world frame, m.
+        Base frame (DH frame 0, or the URDF root link) position in the world
+        frame, m.
     base_rpy : tuple of 3 float
         Base frame roll, pitch, yaw (``Rz(y) Ry(p) Rx(r)``), rad.
+    urdf : str or None
+        ``robot.urdf`` as written (a path relative to the problem file, or
+        ``"example-robot-data:<path>"``); ``None`` for a DH robot.
+    urdf_path : str or None
+        The URDF file that was read.
+    urdf_sha256 : str or None
+        Digest of that file's bytes.
+    tip : str or None
+        The URDF link where the chain ends (the tool frame).
+    hold : tuple of (str, float)
+        Positions of the URDF joints off the chain, rad or m (every movable
+        one, defaults included).
+    description : dlcc.model.urdf.UrdfRobot or None
+        The chain read from the URDF file (not compared, not in ``repr``).
     """
 
     joints: tuple = ()
     base_xyz: tuple = (0.0, 0.0, 0.0)
     base_rpy: tuple = (0.0, 0.0, 0.0)
+    urdf: str | None = None
+    urdf_path: str | None = None
+    urdf_sha256: str | None = None
+    tip: str | None = None
+    hold: tuple = ()
+    description: Any = field(default=None, compare=False, repr=False)
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return len(self.joints)
+
+    @property
+    def names(self) -> tuple:
+        """Joint names, base to tip (``None`` entries for DH joints)."""
+        return tuple(j.name for j in self.joints)
+
+    def limits_name(self, i: int) -> str:
+        """Where joint ``i``'s limits come from, for messages."""
+        if self.urdf is None:
+            return f"robot.joints[{i}].limits"
+        return f"the URDF <limit> of {self.joints[i].name}"
+
+    def drive_key(self, i: int) -> str:
+        """Key path of joint ``i``'s drive table (``robot.drives.NAME`` for URDF robots)."""
+        if self.urdf is None:
+            return f"robot.joints[{i}].drive"
+        return f"robot.drives.{self.joints[i].name}"
 
 
 @dataclass(frozen=True)
@@ -317,7 +365,8 @@ class Solver:
 # Keys each table accepts (the reader rejects any other).
 _TOP_KEYS = ("problem", "robot", "payload", "trajectory", "constraints", "controller", "solver")
 _PROBLEM_KEYS = ("name", "gravity")
-_ROBOT_KEYS = ("base", "joints")
+_ROBOT_KEYS = ("base", "joints", "urdf", "tip", "hold", "drives")
+_URDF_ONLY_KEYS = ("tip", "hold", "drives")
 _BASE_KEYS = ("xyz", "rpy")
 _JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "drive")
 _LINK_KEYS = ("mass", "com", "inertia")

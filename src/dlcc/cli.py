@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 from dlcc.labels import joint_label, joint_unit
 from dlcc.problem import Problem, ProblemError, load_problem
-from dlcc.problem.plausibility import arm_reach
+from dlcc.problem.plausibility import arm_reach, reach_terms
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -303,22 +303,59 @@ def _run_plot(args: argparse.Namespace) -> int:
 def _describe(problem: Problem) -> str:
     """Readable multi-line summary of a problem (for ``dlcc check``)."""
     lines = [f"problem: {problem.name}" + (f" ({problem.source})" if problem.source else "")]
+    robot = problem.robot
+    description = robot.description
+    if description is not None:
+        lines.append(f"robot: {description.robot_name} from {robot.urdf_path}, chain "
+                     f"{description.root} -> {description.tip}")
+        lines.append(f"mass: {description.moving_mass:.6g} kg moving (held links included), "
+                     f"{description.total_mass:.6g} kg in the file")
+        if description.hold:
+            kinds = dict(description.joint_types)
+            lines.append("held: " + ", ".join(
+                f"{name} = {value:g} {'m' if kinds[name] == 'prismatic' else 'rad'}"
+                for name, value in description.hold))
+        types = [j.urdf_type for j in description.joints]
+    else:
+        mass = sum(joint.link.mass for joint in robot.joints)
+        lines.append(f"robot: DH table, mass {mass:.6g} kg (links)")
+        types = [joint.type for joint in robot.joints]
     lines.append(f"joints: {problem.n}")
-    for i, joint in enumerate(problem.robot.joints):
+    labels = [joint_label(problem, i) for i in range(problem.n)]
+    width = max(len(label) for label in labels)
+    for i, joint in enumerate(robot.joints):
         drive = joint.drive
-        unit = joint_unit(joint.type, "stiffness")
-        text = f"  {joint_label(problem, i)} {joint.type:9s}"
+        units = {quantity: joint_unit(joint.type, quantity)
+                 for quantity in ("position", "speed", "force", "stiffness", "damping", "inertia")}
+        text = f"  {labels[i]:{width}s} {types[i]:10s}"
+        if joint.limits is not None:
+            text += f" [{joint.limits[0]:.4g}, {joint.limits[1]:.4g}] {units['position']}"
+        else:
+            text += " unlimited"
         if drive.elastic:
-            text += f" elastic  k = {drive.stiffness:g} {unit}"
+            text += f", elastic k = {drive.stiffness:g} {units['stiffness']}"
             if drive.rotor_inertia > 0:
                 omega = math.sqrt(drive.stiffness / drive.rotor_inertia)
                 text += f", sqrt(k/J_r) = {omega:.4g} rad/s ({omega / (2 * math.pi):.4g} Hz)"
         else:
-            text += " rigid"
+            text += ", rigid"
+        fields = []
+        if drive.rotor_inertia:
+            fields.append(f"J_r = {drive.rotor_inertia:g} {units['inertia']}")
+        if drive.damping:
+            fields.append(f"D = {drive.damping:g} {units['damping']}")
+        if drive.friction:
+            fields.append(f"B = {drive.friction:g} {units['damping']}")
+        if drive.stall_torque is not None:
+            fields.append(f"tau_s = {drive.stall_torque:g} {units['force']}, "
+                          f"w_0 = {drive.no_load_speed:g} {units['speed']}")
+        if drive.torque_limit is not None:
+            fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}")
+        if fields:
+            text += "; " + ", ".join(fields)
         lines.append(text)
     reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
-    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m "
-                 "(sum of |a|, |d|, prismatic strokes and |tool|)")
+    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")

@@ -68,7 +68,7 @@ from dlcc.model import build_model
 from dlcc.model.chain import rpy_rotation
 from dlcc.model.dynamics import time_derivative
 from dlcc.problem import ProblemError
-from dlcc.problem.plausibility import arm_reach
+from dlcc.problem.plausibility import arm_reach, reach_terms
 
 SINGULAR_TOLERANCE = 1e-4
 """Smallest admissible ``sigma_min / sigma_max`` of the task Jacobian ``J_r``, -."""
@@ -195,6 +195,12 @@ def analytic_ik_3r(x, y, phi, l1: float, l2: float, l3: float, elbow: str = "dow
 # ---------------------------------------------------------------- error texts
 _REACH_SUSPECTS = ("the keys that usually cause this: robot.joints[i].alpha (rad, not degrees), "
                    "robot.joints[i].d (m) and trajectory.ik_seed (the IK branch)")
+_REACH_SUSPECTS_URDF = ("the keys that usually cause this: robot.tip, payload.tool (m, in the tip "
+                        "frame) and trajectory.ik_seed (the IK branch)")
+
+
+def _reach_suspects(robot) -> str:
+    return _REACH_SUSPECTS if robot.urdf is None else _REACH_SUSPECTS_URDF
 
 
 def _number(value: float) -> str:
@@ -569,11 +575,10 @@ class TaskPath(Path):
                      f"strokes of {strokes} (no limits)")
         else:
             where = "beyond" if distance > reach else "within"
-            bound = (f"{where} the arm's reach of {reach:.4g} m (sum of |a|, |d|, prismatic "
-                     f"strokes and |tool|)")
+            bound = f"{where} the arm's reach of {reach:.4g} m ({reach_terms(self.robot)})"
         raise ProblemError(
             f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s is out of reach: "
-            f"{distance:.4g} m from the base, {bound}; {_REACH_SUSPECTS}")
+            f"{distance:.4g} m from the base, {bound}; {_reach_suspects(self.robot)}")
 
     def _raise_singular(self, t, p, ratio):
         raise ProblemError(
@@ -780,7 +785,7 @@ class TaskPath(Path):
                     f"{self.label}: trajectory: point {_point(p_d[k])} m at t = {_time(t_check[k])} s "
                     f"needs q[{i}] = {_number(q[k, i])} {unit}, outside {self.robot.limits_name(i)} "
                     f"[{_number(lower)}, {_number(upper)}]; if the limits are right, "
-                    f"{_REACH_SUSPECTS}")
+                    f"{_reach_suspects(self.robot)}")
 
     # ------------------------------------------------------------ evaluation
     def _positions(self, tc):

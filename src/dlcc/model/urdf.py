@@ -99,6 +99,8 @@ class UrdfRobot:
     hold : tuple of (str, float)
         Positions used for every joint off the chain that can move (given or
         default), rad or m.
+    joint_types : tuple of (str, str)
+        Every joint of the file and its URDF type (for messages).
     moving_mass : float
         Mass carried by the chain bodies (held links included), kg.
     total_mass : float
@@ -113,6 +115,7 @@ class UrdfRobot:
     chain: Chain
     joints: tuple
     hold: tuple
+    joint_types: tuple
     moving_mass: float
     total_mass: float
 
@@ -136,6 +139,21 @@ def robot_data_dir(label: str, key: str = "robot.urdf") -> Path:
     ProblemError
         The package is not installed (the message names the ``robots`` extra).
     """
+    found = _DATA_DIR.get("robots")
+    if found is not None and found.is_dir():
+        return found
+    folder = _find_robot_data()
+    if folder is None:
+        raise ProblemError(f"{label}: {key}: the robot data example-robot-data are not installed; "
+                           f"{_INSTALL_HINT}")
+    _DATA_DIR["robots"] = folder
+    return folder
+
+
+_DATA_DIR: dict = {}
+
+
+def _find_robot_data() -> Path | None:
     try:
         distribution = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
@@ -155,8 +173,7 @@ def robot_data_dir(label: str, key: str = "robot.urdf") -> Path:
     folder = getattr(robots_loader, "EXAMPLE_ROBOT_DATA_MODEL_DIR", None)
     if folder is not None and Path(folder).is_dir():
         return Path(folder)
-    raise ProblemError(f"{label}: {key}: the robot data example-robot-data are not installed; "
-                       f"{_INSTALL_HINT}")
+    return None
 
 
 def resolve_urdf_path(value: str, folder: Path | None, label: str, key: str = "robot.urdf") -> Path:
@@ -399,7 +416,9 @@ class _Reader:
         chain, moving_mass, total_mass = self._assemble(root, tip, on_chain, held, base)
         return UrdfRobot(path=str(self.path), sha256=self.digest, robot_name=self.urdf.robot.name,
                          root=root, tip=tip, chain=chain, joints=joints,
-                         hold=tuple(sorted(held.items())), moving_mass=moving_mass,
+                         hold=tuple(sorted(held.items())),
+                         joint_types=tuple((j.name, j.type) for j in self.joints.values()),
+                         moving_mass=moving_mass,
                          total_mass=total_mass)
 
     def _held_positions(self, hold: dict, on_chain: set) -> dict:

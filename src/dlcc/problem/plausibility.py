@@ -5,7 +5,8 @@ the key path and the value, never an error: the value may be meant.
 
 * **Angles beyond 2 pi** (degrees suspected): ``alpha``, the constant
   ``theta`` of a prismatic joint, the ``offset`` and the ``limits`` of a
-  revolute joint, ``robot.base.rpy``, and the revolute entries of a
+  revolute joint (not the limits a URDF file gives, often +-2 pi written to
+  11 digits), ``robot.base.rpy``, and the revolute entries of a
   joint-space ``trajectory.start`` / ``goal`` and of ``trajectory.ik_seed``.
 * **R_p comparable to the arm's reach**: ``constraints.deflection`` larger
   than ``RP_REACH_FRACTION`` (a quarter) of :func:`arm_reach` (millimetres
@@ -76,7 +77,9 @@ def arm_reach(robot: Robot, payload: Payload | None = None,
 
     ``reach = sum_i (|a_i| + |d_i| + s_i) + |tool|`` with ``s_i`` the stroke
     of a prismatic joint (:func:`joint_strokes`): each DH transform moves the
-    next frame by at most that much and rotations keep lengths.
+    next frame by at most that much and rotations keep lengths. For a URDF
+    robot the DH lengths are the lengths of the joint placements (from the
+    root link, the fixed joints folded in) and of the tip's placement.
 
     Parameters
     ----------
@@ -94,10 +97,23 @@ def arm_reach(robot: Robot, payload: Payload | None = None,
         Prismatic joints whose stroke is unknown (counted as 0).
     """
     strokes = joint_strokes(robot, trajectory)
-    reach = sum(abs(j.a) + abs(j.d) + (s or 0.0) for j, s in zip(robot.joints, strokes))
+    if robot.description is not None:
+        chain = robot.description.chain
+        lengths = [float(np.linalg.norm(j.fixed[:3, 3])) for j in chain.joints]
+        lengths[0] = float(np.linalg.norm(chain.joints[0].fixed[:3, 3] - np.asarray(robot.base_xyz)))
+        reach = sum(lengths) + sum(s or 0.0 for s in strokes) + float(np.linalg.norm(chain.tip[:3, 3]))
+    else:
+        reach = sum(abs(j.a) + abs(j.d) + (s or 0.0) for j, s in zip(robot.joints, strokes))
     if payload is not None:
         reach += math.sqrt(sum(v * v for v in payload.tool))
     return reach, [i for i, s in enumerate(strokes) if s is None]
+
+
+def reach_terms(robot: Robot) -> str:
+    """What :func:`arm_reach` adds up, for messages."""
+    if robot.description is not None:
+        return "sum of the joint and tip placement lengths, prismatic strokes and |tool|"
+    return "sum of |a|, |d|, prismatic strokes and |tool|"
 
 
 def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
@@ -116,8 +132,8 @@ def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
     r_p = constraints.deflection
     if not unknown and reach > 0 and r_p > RP_REACH_FRACTION * reach:
         reader.warn("constraints.deflection",
-                    f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m (sum of |a|, |d|, "
-                    f"prismatic strokes and |tool|); R_p is in m (millimetres meant?)", r_p)
+                    f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m "
+                    f"({reach_terms(robot)}); R_p is in m (millimetres meant?)", r_p)
     _check_links(reader, robot, reach)
 
 
@@ -139,7 +155,8 @@ def _check_angles(reader, robot: Robot, trajectory: Trajectory) -> None:
         for key, value in angles:
             if beyond(value):
                 reader.warn(f"{path}.{key}", hint, value)
-        if joint.type == "revolute" and joint.limits is not None and any(map(beyond, joint.limits)):
+        if robot.urdf is None and joint.type == "revolute" and joint.limits is not None \
+                and any(map(beyond, joint.limits)):
             reader.warn(f"{path}.limits", hint, list(joint.limits))
     revolute = [i for i, joint in enumerate(robot.joints) if joint.type == "revolute"]
     keys = ("start", "goal", "ik_seed") if trajectory.space == "joint" else ("ik_seed",)

@@ -70,11 +70,19 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
     base = homogeneous(rpy_rotation(base_rpy), base_xyz)
     description = read_urdf(path, tip, hold, base, label=reader.label)
     names = description.names
+    types = dict(description.joint_types)
     for name, value in drives.items():
-        if name not in names:
-            where = f"robot.drives.{_key_text(name)}"
-            raise reader.error(where, f"not a joint of the chain from {description.root!r} to "
-                               f"{tip!r} in {path.name} (chain joints: {', '.join(names)})", value)
+        if name in names:
+            continue
+        where = f"robot.drives.{_key_text(name)}"
+        chain = f"the chain from {description.root!r} to {tip!r} (chain joints: {', '.join(names)})"
+        if name not in types:
+            close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
+            hint = f", did you mean '{close[0]}'?" if close else f" (chain joints: {', '.join(names)})"
+            raise reader.error(where, f"no joint of that name in {path.name}{hint}", value)
+        what = "a fixed joint has no drive" if types[name] == "fixed" else \
+            "held (robot.hold), not driven"
+        raise reader.error(where, f"not a joint of {chain}: {what}", value)
     joints = []
     for urdf_joint in description.joints:
         where = f"robot.drives.{_key_text(urdf_joint.name)}"

@@ -273,7 +273,7 @@ def read_urdf(path: str | os.PathLike, tip: str, hold=None, base=None, label: st
 def _motion(joint, position: float) -> np.ndarray:
     """Transform of a one-dof joint at ``position`` (rad or m) about / along its axis."""
     out = np.eye(4)
-    axis = _unit(joint.axis)
+    axis = _snap(_unit(joint.axis))
     if joint.type in ("revolute", "continuous"):
         kx = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
         out[:3, :3] = np.eye(3) + np.sin(position) * kx + (1 - np.cos(position)) * (kx @ kx)
@@ -285,6 +285,36 @@ def _motion(joint, position: float) -> np.ndarray:
 def _unit(axis) -> np.ndarray:
     axis = np.asarray(axis, dtype=float)
     return axis / np.linalg.norm(axis)
+
+
+SNAP_TOLERANCE = 1e-10
+"""Rotation entries (and axis components) this close to 0 or +-1 are taken as exact."""
+
+
+def _snap(array: np.ndarray) -> np.ndarray:
+    """Exact 0 and +-1 for entries within :data:`SNAP_TOLERANCE` of them.
+
+    URDF files write right angles as ``1.5707963267948966`` or ``1.57079632679``, so
+    their rotations hold ``cos = 6e-17`` or ``4.9e-12`` where 0 is meant; as exact
+    zeros they drop out of the symbolic model (a smaller expression graph, 20 % on
+    the Panda), and the frames turn by less than 1e-10 rad.
+    """
+    out = np.array(array, dtype=float)
+    for value in (0.0, 1.0, -1.0):
+        out[np.abs(out - value) < SNAP_TOLERANCE] = value
+    return out
+
+
+def _snap_rotation(transform: np.ndarray) -> np.ndarray:
+    """A 4x4 transform with its rotation block snapped (the translation as given)."""
+    out = np.array(transform, dtype=float)
+    out[:3, :3] = _snap(out[:3, :3])
+    return out
+
+
+def _origin(element) -> np.ndarray:
+    """The ``<origin>`` of a joint or inertial element (identity when absent), snapped."""
+    return np.eye(4) if element.origin is None else _snap_rotation(element.origin)
 
 
 class _Reader:
@@ -498,7 +528,7 @@ class _Reader:
         scale = max(float(np.max(np.abs(inertia))), 1e-300)
         if not np.all(np.isfinite(inertia)) or np.linalg.eigvalsh(inertia / scale)[0] < -1e-9:
             raise self.error("<inertia> is not positive semidefinite", where)
-        frame = placement @ (np.eye(4) if inertial.origin is None else inertial.origin)
+        frame = placement @ _origin(inertial)
         rotation = frame[:3, :3]
         return Body.from_com(mass, frame[:3, 3], rotation @ inertia @ rotation.T)
 
@@ -522,7 +552,7 @@ class _Reader:
                 if body is not None:
                     bodies[body_index].append(body)
             for joint in children.get(name, ()):
-                origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
+                origin = _origin(joint)
                 if joint.name in on_chain:
                     index[joint.name] = len(fixed)
                     fixed.append((joint, placement @ origin))
@@ -543,7 +573,8 @@ class _Reader:
             body = Body(float(mass), sum((b.first_moment for b in parts), np.zeros(3)),
                         sum((b.inertia_origin for b in parts), np.zeros((3, 3))))
             kind = "prismatic" if joint.type == "prismatic" else "revolute"
-            joints.append(ChainJoint(transform, _unit(joint.axis), kind, 0.0, body))
-        _, tip_frame = owner[tip]
+            joints.append(ChainJoint(_snap_rotation(transform), _snap(_unit(joint.axis)), kind,
+                                     0.0, body))
+        tip_frame = _snap_rotation(owner[tip][1])
         offsets = tuple(np.eye(4) for _ in joints[:-1]) + (tip_frame,)
         return Chain(tuple(joints), tip_frame, offsets), float(moving_mass), float(total_mass)

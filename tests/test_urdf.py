@@ -11,17 +11,19 @@ admissible mass in closed form.
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import dlcc
-from dlcc import cli
-from dlcc.model import build_model
+from dlcc import cli, plots
+from dlcc.model import Model, build_model, urdf
 from dlcc.model.urdf import read_urdf, robot_data_dir
-from dlcc.problem import ProblemError, load_problem
+from dlcc.problem import Drive, ProblemError, load_problem
 
 pin = pytest.importorskip("pinocchio")
 pytest.importorskip("yourdfpy")
@@ -47,7 +49,7 @@ ROBOTS = {
 def robot_file(name: str) -> Path:
     """The URDF of a test robot; skip when the robot data are not installed."""
     path = ROBOTS[name][0]
-    if isinstance(path, Path):
+    if isinstance(path, Path):  # the hand-written test file
         return path
     try:
         return robot_data_dir("tests") / path
@@ -101,10 +103,7 @@ def rel_err(actual, expected, floor: float = 1.0) -> float:
 
 def dlcc_model(name: str, payload_tool=(0.0, 0.0, 0.0), radius_of_gyration: float = 0.0):
     """dlcc's Model of a test robot, every joint rigid and capped at 1 N m."""
-    from dlcc.model import Model
-    from dlcc.problem import Drive
-
-    file, tip, hold, chain, _ = ROBOTS[name]
+    _, tip, hold, chain, _ = ROBOTS[name]
     robot = read_urdf(robot_file(name), tip, hold)
     assert robot.names == chain
     return Model(robot.chain, [Drive(torque_limit=1.0)] * len(chain), payload_tool, GRAVITY,
@@ -245,6 +244,9 @@ def test_drive_key_paths(tmp_path):
     assert problem.robot.joints[1].drive.stiffness == 5000.0
     with pytest.raises(ProblemError, match=r"robot\.drives\.j2\.stiffness.*> 0"):
         problem.with_values({"robot.drives.j2.stiffness": -1.0})
+    with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.stiffness: a URDF robot "
+                       r".*robot\.drives\.NAME \(chain joints: j1, j2, j3\)"):
+        problem.with_values({"robot.joints[1].drive.stiffness": 1.0})
 
 
 def test_sweep_over_a_drive_key_path(tmp_path):
@@ -264,8 +266,6 @@ def test_downstream_on_a_urdf_robot(tmp_path):
     the elastic flat-output envelope limit (DESIGN.md section 3: collocation with
     R_p -> 0 -> the pointwise elastic value).
     """
-    from dlcc import plots
-
     problem = load_problem(urdf_problem(tmp_path, ROBOT_OK, DRIVES_OK))
     elastic = dlcc.solve(problem, method="pointwise", inverse_model="elastic", nodes=201)
     assert elastic.success, elastic.status
@@ -277,6 +277,25 @@ def test_downstream_on_a_urdf_robot(tmp_path):
     assert np.all(np.isfinite(sim.q)) and np.ptp(energy) <= 1e-6 * np.max(np.abs(energy))
     plots.plot_result(exact, problem, str(tmp_path / "result.png"))
     assert (tmp_path / "result.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_shipped_ur5_collocation():
+    """The shipped UR5 problem solves verified; sensitivities name drives by joint, each a
+    key path with_values takes; m* at R_p = 2 mm >= m* on the exact path (R_p = 0)."""
+    robot_file("ur5")
+    problem = load_problem(ROOT / "problems" / "ur5.toml")
+    result = dlcc.solve(problem)
+    assert result.success, result.status
+    exact = dlcc.solve(problem.with_values({"constraints.deflection": 0.0}))
+    assert exact.success, exact.status
+    assert result.payload >= exact.payload
+    drives = {key.rsplit(".", 1)[0] for key in result.sensitivities if key.startswith("robot.")}
+    assert drives and drives <= {f"robot.drives.{name}" for name in problem.robot.names}
+    for key in result.sensitivities:
+        value = problem.get_value(key)
+        if value is not None:
+            problem.with_values({key: value})
 
 
 # --------------------------------------------- rigid payload vs Pinocchio
@@ -380,6 +399,10 @@ TWO_ROOTS = """<robot name="x"><link name="a"/>
 <joint name="k" type="revolute"><parent link="island"/><child link="c"/><axis xyz="0 0 1"/>
 <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
 <link name="c"/></robot>"""
+ZERO_AXIS = """<robot name="x"><link name="a"/>
+<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/>
+<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+<link name="b"/></robot>"""
 
 BAD_CASES = {
     "missing-file": ('urdf = "nowhere.urdf"\ntip = "tcp"', "", None,
@@ -388,6 +411,8 @@ BAD_CASES = {
                 ("robot.urdf", "broken.urdf", "well-formed")),
     "inertia-attribute": ('urdf = "noinertia.urdf"\ntip = "b"', "", "start = [0.0]\ngoal = [0.5]",
                           ("robot.urdf", "noinertia.urdf", '<link name="b">', "iyz")),
+    "zero-axis": ('urdf = "zeroaxis.urdf"\ntip = "b"', "", "start = [0.0]\ngoal = [0.5]",
+                  ("robot.urdf", '<joint name="j">', "<axis xyz>", "[0.0, 0.0, 0.0]")),
     "unknown-tip": ('urdf = "fold_lump.urdf"\ntip = "tcpp"', "", None,
                     ("robot.tip", "no link", "tcpp", "did you mean 'tcp'")),
     "no-movable-joint": ('urdf = "fold_lump.urdf"\ntip = "base_link"', "", None,
@@ -434,17 +459,13 @@ def test_bad_input_is_one_line(tmp_path, capsys, case):
     (tmp_path / "noinertia.urdf").write_text(NO_INERTIA_ATTRIBUTE)
     (tmp_path / "floating.urdf").write_text(FLOATING_ON_CHAIN)
     (tmp_path / "tworoots.urdf").write_text(TWO_ROOTS)
+    (tmp_path / "zeroaxis.urdf").write_text(ZERO_AXIS)
     path = urdf_problem(tmp_path, robot, extra, trajectory, name=f"{case}.toml")
     assert_bad_input(capsys, path, *fragments)
 
 
 def test_robot_data_not_installed(tmp_path, capsys, monkeypatch):
     """Without example-robot-data the line names the robots extra."""
-    import importlib.metadata
-    import sys
-
-    from dlcc.model import urdf
-
     def missing(name):
         raise importlib.metadata.PackageNotFoundError(name)
 
@@ -465,7 +486,7 @@ def test_check_prints_the_chain(capsys):
     assert "panda_link0 -> panda_hand_tcp" in out
     assert "[3] panda_joint4 revolute   [-3.072, -0.0698] rad, elastic k = 10000 N m/rad" in out
     assert "tau_s = 12 N m, w_0 = 2.61 rad/s" in out
-    assert "held: panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02" in out
+    assert "held: panda_finger_joint1 = 0.02 m, panda_finger_joint2 = 0.02 m" in out
     # the URDF's link masses: 0.629769 (link0, static) + the moving ones
     moving = (4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522
               + 0.73 + 0.015 + 0.015)

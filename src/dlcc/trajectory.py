@@ -813,7 +813,8 @@ def _planar_2r(robot, payload):
     ``(l_2 cos gamma, l_2 sin gamma) = (a_2 + t_x, cos(alpha_2) t_y - sin(alpha_2) t_z)``
     and ``theta_i = q_i + offset_i``.
     """
-    if robot.urdf is not None or robot.n != 2 or any(joint.type != "revolute" for joint in robot.joints):
+    if robot.urdf is not None or robot.n != 2 \
+            or any(joint.type != "revolute" for joint in robot.joints):
         return None
     first, second = robot.joints
     if abs(math.sin(first.alpha)) > 1e-12 or math.cos(first.alpha) < 0 or first.a <= 0:
@@ -854,7 +855,8 @@ def _joint_path(problem, model) -> JointPath:
                                f"(got {list(pose)})")
         for i, joint in enumerate(problem.robot.joints):
             if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
-                raise ProblemError(f"{label}: trajectory.{key}[{i}]: outside {problem.robot.limits_name(i)} "
+                raise ProblemError(f"{label}: trajectory.{key}[{i}]: outside "
+                                   f"{problem.robot.limits_name(i)} "
                                    f"[{_number(joint.limits[0])}, {_number(joint.limits[1])}] "
                                    f"(got {_number(pose[i])})")
         poses[key] = pose

@@ -435,6 +435,9 @@ class _Reader:
             if joint.type in MOVING_TYPES and joint.mimic is not None:
                 raise self.error(f"a mimic joint on the chain from {root!r} to {tip!r} is not "
                                  "supported", f'<joint name="{joint.name}">')
+        for joint in self.joints.values():
+            if joint.type in MOVING_TYPES:
+                self._check_axis(joint)
         chain_joints = [j for j in path if j.type in MOVING_TYPES]
         if not chain_joints:
             raise ProblemError(f"{self.label}: robot.tip: no chain from the root link {root!r} to "
@@ -492,11 +495,14 @@ class _Reader:
             held[joint.name] = value
         return held
 
-    def _chain_joint(self, joint) -> UrdfJoint:
-        where = f'<joint name="{joint.name}">'
+    def _check_axis(self, joint) -> None:
         axis = np.asarray(joint.axis, dtype=float)
         if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) == 0:
-            raise self.error(f"<axis xyz> must be a non-zero vector (got {axis.tolist()})", where)
+            raise self.error(f"<axis xyz> must be a non-zero vector (got {axis.tolist()})",
+                             f'<joint name="{joint.name}">')
+
+    def _chain_joint(self, joint) -> UrdfJoint:
+        where = f'<joint name="{joint.name}">'
         limit = joint.limit
         limits = effort = velocity = None
         if limit is not None:

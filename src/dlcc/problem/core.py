@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path
+from dlcc.problem.keypaths import _clean, _name_hint, _parse_path, _plain, _set_path, _show
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_solver,
@@ -93,6 +93,12 @@ class Problem:
         label = self.source or _name_hint({"problem": {"name": self.name}}) or "<dict>"
         data = copy.deepcopy(self.data)
         for key_path, value in values.items():
+            if self.robot.urdf is not None and isinstance(key_path, str) \
+                    and key_path.startswith("robot.joints"):
+                raise ProblemError(
+                    f"{label}: {key_path}: a URDF robot has no robot.joints table; its drives "
+                    f"are robot.drives.NAME (chain joints: {', '.join(self.robot.names)}) "
+                    f"(got {_show(_plain(value))})")
             _set_path(data, key_path, _plain(value), label)
         return problem_from_dict(data, source=self.source, label=label)
 

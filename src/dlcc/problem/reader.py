@@ -16,8 +16,8 @@ from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _join, _key_text, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _URDF_ONLY_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
-    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, Constraints, Controller, Drive, Joint, Link,
+    _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
+    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints, Controller, Drive, Joint, Link,
     Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
 )
 
@@ -35,8 +35,8 @@ def _read_robot(reader: "_Reader", value: Any, folder: Path | None = None) -> Ro
     joints = table.get("joints")
     if table.get("urdf") is not None:
         if joints is not None:
-            raise reader.error("robot.urdf", "a robot is either [[robot.joints]] (DH) or robot.urdf, "
-                               "not both", table["urdf"])
+            raise reader.error("robot.urdf", "a robot is either [[robot.joints]] (DH) or "
+                               "robot.urdf, not both", table["urdf"])
         return _read_urdf_robot(reader, table, base_xyz, base_rpy, folder)
     if joints is None:
         raise reader.error("robot.joints", "missing required key ([[robot.joints]] or robot.urdf)")
@@ -78,7 +78,8 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
         chain = f"the chain from {description.root!r} to {tip!r} (chain joints: {', '.join(names)})"
         if name not in types:
             close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
-            hint = f", did you mean '{close[0]}'?" if close else f" (chain joints: {', '.join(names)})"
+            hint = f", did you mean '{close[0]}'?" if close else \
+                f" (chain joints: {', '.join(names)})"
             raise reader.error(where, f"no joint of that name in {path.name}{hint}", value)
         what = "a fixed joint has no drive" if types[name] == "fixed" else \
             "held (robot.hold), not driven"

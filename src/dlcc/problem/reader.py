@@ -17,8 +17,8 @@ from dlcc.problem.keypaths import _join, _key_text, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
     _PAYLOAD_KEYS, _ROBOT_KEYS, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS,
-    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints, Controller, Drive, Joint, Link,
-    Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
+    _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints, Controller,
+    Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot, Solver, Trajectory,
 )
 
 _REQUIRED = object()

@@ -484,7 +484,9 @@ def test_check_prints_the_chain(capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "panda_link0 -> panda_hand_tcp" in out
-    assert "[3] panda_joint4 revolute   [-3.072, -0.0698] rad, elastic k = 10000 N m/rad" in out
+    assert ("joints[3] (panda_joint4) revolute   [-3.072, -0.0698] rad, "
+            "elastic k = 10000 N m/rad") in out
+    assert "reach: " in out
     assert "tau_s = 12 N m, w_0 = 2.61 rad/s" in out
     assert "held: panda_finger_joint1 = 0.02 m, panda_finger_joint2 = 0.02 m" in out
     # the URDF's link masses: 0.629769 (link0, static) + the moving ones

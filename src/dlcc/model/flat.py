@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from dlcc.model.envelope import CONSTRAINT_KINDS
-from dlcc.problem import ProblemError
+from dlcc.problem.schema import ProblemError
 
 __all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "is_flat", "motor_motion", "require_flat"]
 

@@ -28,6 +28,7 @@ from dlcc.model import build_model
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, describe, result_fields, undefined
 from dlcc.simulate import simulate
 from dlcc.trajectory import build_path
 
@@ -195,6 +196,13 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         times = np.clip(np.asarray(times, dtype=float).ravel(), 0.0, duration)
         return motor_motion(model, path.evaluate(times), (shown,), inverse_model)["u"][0]
 
+    report = None
+    if success:
+        report = complete(problem, model, m_load, *_sensitivities(
+            problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
+            delta_e - delta_n, m_e))
+    sens, elasticities, sens_extra = result_fields(report)
+
     return DLCCResult(
         payload=float(m_load) if success else np.nan,
         success=success,
@@ -203,7 +211,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         mode="tracking",
         problem=problem.name,
         binding=binding,
-        sensitivities={},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={
             "t": t, "q": samples[0], "theta": motion["theta"][0], "qd": samples[1],
             "thetad": motion["thetad"][0], "u": u, "upper": upper, "lower": lower,
@@ -219,10 +228,45 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         experimental_mass_kg=m_e,
         warnings=warnings,
         extra={"inverse_model": inverse_model, "actuator_time_s": actuator_time,
-               "accuracy_time_s": accuracy_time, "verification_time_s": verification_time},
+               "accuracy_time_s": accuracy_time, "verification_time_s": verification_time,
+               **sens_extra},
         _control=control,
         _breakpoints=[],
     )
+
+
+def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e):
+    """``(values, notes)``: dm*/dp from the binding sample (kg per unit).
+
+    The actuator limit is affine in the payload at every sample, so on its
+    binding row ``m* = N / D`` and the derivative follows from the inverse
+    dynamics at that sample (:func:`dlcc.sensitivity.affine_sensitivities`).
+    When the accuracy coefficient binds, only ``dm*/dR_p = m_e / (delta_e -
+    delta_n)`` at the binding sample is given (without ``solver.iterate``); the
+    deviations come from simulations, whose derivatives are not computed.
+    """
+    m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit)
+    cube = [p for p in pieces if p["row"] is None]
+    r_p = float(problem.constraints.deflection)
+    if cube and len(pieces) > 1:
+        where = " and ".join(describe(p) for p in pieces)
+        return undefined(problem, model, f"kink: {where} bind together")
+    if cube:
+        values, notes = undefined(problem, model, "the accuracy coefficient c_p binds: it comes from "
+                                  "simulations of the elastic arm, whose derivatives are not computed")
+        if not problem.solver.iterate:
+            values["constraints.deflection"] = m_e / float(spread[cube[0]["sample"]])
+            notes.pop("constraints.deflection")
+        return values, notes
+    values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m,
+                                         skip=("constraints.deflection",))
+    if r_p > 0:
+        values["constraints.deflection"] = 0.0
+    else:
+        values["constraints.deflection"] = None
+        notes["constraints.deflection"] = ("R_p = 0: the accuracy constraint is not applied, and any "
+                                           "R_p > 0 applies it, so m*(R_p) jumps at 0")
+    return values, notes
 
 
 def _check_problem(problem, model, inverse_model) -> None:

@@ -11,6 +11,7 @@ from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
@@ -199,6 +200,15 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     w = model.map(model.motor_speed, z[:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u, duration)
+    report = None
+    if converged:
+        notes = {}
+        raw = sensitivities(tr, sol, model, path, duration, t_points, problem, notes)
+        if m <= 1e-9 * tr.m_ref:
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
+                                   "only one-sided derivatives exist")
+        report = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(report)
     result = DLCCResult(
         payload=m if success else math.nan,
         success=success,
@@ -207,7 +217,8 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         mode=settings.mode,
         problem=problem.name,
         binding=binding(tr, sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None},
-        sensitivities=sensitivities(tr, sol, model, path, duration, t_points) if converged else {},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
                     "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
@@ -217,7 +228,7 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         nodes=mesh.N,
         warnings=messages,
         extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact},
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra},
         _control=control,
         _breakpoints=edges,
         _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],

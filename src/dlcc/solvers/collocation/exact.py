@@ -9,6 +9,7 @@ import numpy as np
 
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, result_fields
 from dlcc.simulate import simulate
 from dlcc.solvers.collocation.mesh import Mesh
 from dlcc.solvers.collocation.verify import tolerances
@@ -77,8 +78,20 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
     if success and ratio > 1.0:
         status, success = "verification_failed", False
 
+    report = None
+    if success:
+        inverse_model = "elastic" if model.ne else "rigid"
+        m_piece, pieces = affine_binding(model, path, t, inverse_model)
+        values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m_piece,
+                                             skip=("constraints.deflection",))
+        values["constraints.deflection"] = None
+        notes["constraints.deflection"] = ("R_p = 0 (exact tracking): R_p >= 0, so only the one-sided "
+                                           "derivative exists; a solve with R_p > 0 gives dm*/dR_p")
+        report = complete(problem, model, m, values, notes)
+    sens, elasticities, sens_extra = result_fields(report)
     messages = ["constraints.deflection = 0: exact tracking; the path fixes the motion, so the payload "
-                "is the envelope limit of the flat motion at the mesh points (no NLP, no sensitivities)"]
+                "is the envelope limit of the flat motion at the mesh points (no NLP; sensitivities "
+                "from the binding point)"]
     moving = [label for label, row in (("start", 0), ("end", -1))
               if (label == "start" or problem.constraints.settle) and np.max(np.abs(thetad[row])) > 1e-9]
     if moving:
@@ -92,7 +105,8 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
         payload=m if success else math.nan, success=success, status=status,
         method="collocation", mode="tracking", problem=problem.name,
         binding={"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])},
-        sensitivities={},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={"t": t, "q": q, "theta": theta, "qd": q1, "thetad": thetad, "u": torque(t),
                     "upper": upper, "lower": lower, "tool": path.tool_desired(t),
                     "tool_desired": path.tool_desired(t)},
@@ -105,5 +119,6 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
         iterations=0, solve_time_s=time.perf_counter() - start, nodes=mesh.N,
         warnings=messages,
         extra={"scheme": problem.solver.scheme, "requested_nodes": problem.solver.nodes,
-               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m},
+               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m,
+               **sens_extra},
         _control=torque, _breakpoints=np.array([]))

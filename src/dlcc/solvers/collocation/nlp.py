@@ -12,6 +12,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.solvers.collocation.sensitivity import model_sensitivities
+
 
 def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) -> dict:
     """IPOPT options of a collocation NLP.
@@ -125,8 +127,15 @@ def binding(tr, sol, t_points):
             "time_s": None if time_s is None else float(time_s)}
 
 
-def sensitivities(tr, sol, model, path, duration, t_points):
-    """dm*/dp (kg per unit of p) from ``lam_p`` (envelope theorem on ``f = -m / m_ref``)."""
+def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=None):
+    """dm*/dp (kg per unit of p) by the envelope theorem on ``f = -m / m_ref``.
+
+    From ``lam_p`` for the NLP parameters (R_p, tau_s, w_0, k, T); with
+    ``problem`` also the model's constants (rotor inertia, friction, damping,
+    link masses, tool point) and the torque caps
+    (:mod:`dlcc.solvers.collocation.sensitivity`). ``notes`` (a dict), when
+    given, receives key -> reason for the values that are None.
+    """
     lam_p = sol["lam_p"]
     part = tr.layout.split(lam_p * tr.m_ref)
     out = {}
@@ -142,7 +151,13 @@ def sensitivities(tr, sol, model, path, duration, t_points):
         dpd = _desired_duration_derivative(path, t_points, duration)
         d_t += float(np.dot(part["tool_desired"], dpd.T.ravel(order="F")))
     out["trajectory.duration"] = d_t
-    return {k: float(v) for k, v in out.items()}
+    out = {k: float(v) for k, v in out.items()}
+    if problem is not None:
+        more, why = model_sensitivities(tr, sol, problem, model, path, duration, t_points)
+        out.update(more)
+        if notes is not None:
+            notes.update(why)
+    return out
 
 
 def _desired_duration_derivative(path, t_points, duration):

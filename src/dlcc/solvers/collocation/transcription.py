@@ -93,6 +93,8 @@ class Transcription:
         xdot = ca.vertcat(xs[n + ne:], as_)
         residual = model.residual_stiffness(xs, xdot, us, m_sx, ks)
         row_scale = np.concatenate([self.u_scale, self.u_scale[model.elastic_index]])
+        self.row_scale = row_scale
+        self.x_scale = scales["x"]
         rows = [residual / ca.DM(row_scale)]
         tool = model.tool_position(xs[:n])
         rows += [(tool[axis] - pd[axis]) / rps for axis in cube_axes]
@@ -248,6 +250,41 @@ class Transcription:
                     rows.append(u_s[j] / cap[j])
                     layout.append((s, "torque-limit", j))
         return (ca.vertcat(*rows) if rows else ca.SX(0, 1)), layout
+
+    def model_rows(self, model, w: np.ndarray, p: np.ndarray):
+        """The constraint rows that hold the model's constants, evaluated with ``model``.
+
+        At the decision vector ``w`` and NLP parameters ``p``, with ``model``
+        (this structure with other inertias, drives or tool, e.g. one
+        parameter moved): the implicit dynamics and the cube rows at every
+        point and the initial equilibrium ``theta_e = q_e + g_e(q; m) / k``.
+        The other rows hold no model constant (the torque caps are handled by
+        the sensitivities on their own). Returns ``(index into g (R,), values
+        (R,))``.
+        """
+        n, ne = model.n, model.ne
+        nx = self.sizes[0]
+        P, N = self.mesh.P, self.mesh.N
+        values = np.asarray(w, dtype=float).reshape(self.nv, P, order="F") * self.v_scale[:, None]
+        m, x, u, a = values[0], values[1:1 + nx], values[1 + nx:1 + nx + n], values[1 + nx + n:]
+        part = self.layout.split(np.asarray(p, dtype=float))
+        k = np.asarray(part["stiffness"], dtype=float)
+        xdot = np.vstack([x[n + ne:], a])
+        residual = model.map(model.residual_stiffness, x.T, xdot.T, u.T, m,
+                             np.tile(k, (P, 1))) / self.row_scale
+        desired = np.asarray(part["tool_desired"]).reshape(3, P, order="F").T
+        tool = model.map(model.tool_position, x[:n].T)
+        cube = (tool[:, list(self.cube_axes)] - desired[:, list(self.cube_axes)]) / part["deflection"]
+        rows = np.hstack([residual, cube])
+        index = (np.arange(P)[:, None] * self.n_point_rows + np.arange(rows.shape[1])[None, :]).ravel()
+        values_out = [rows.ravel()]
+        if ne:
+            e = model.elastic_index
+            g0 = np.asarray(model.gravity_torque(part["q_start"], m[0])).ravel()[e]
+            theta_eq = np.asarray(part["q_start"])[e] + g0 / k
+            index = np.concatenate([index, P * self.n_point_rows + N * self.interval_rows + n + np.arange(ne)])
+            values_out.append((x[n:n + ne, 0] - theta_eq) / self.x_scale[n:n + ne])
+        return index, np.concatenate(values_out)
 
     def pack(self, z: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from physical ``z = (x, u, a)`` (nz, P) and ``m`` (kg)."""

@@ -1,0 +1,451 @@
+"""The sensitivity report: dm*/dp for every design parameter, elasticities, ranking.
+
+A solver reports ``result.sensitivities`` (key path of
+:meth:`dlcc.Problem.with_values` -> dm*/dp, kg per unit of the parameter) for
+
+* ``constraints.deflection`` (R_p, m; tracking),
+* every drive field of the model: ``stall_torque``, ``no_load_speed``,
+  ``torque_limit`` (where given), ``stiffness`` and ``damping`` (elastic
+  joints), ``rotor_inertia`` and ``friction``, under the key of
+  ``model.drive_keys`` (``robot.joints[i].drive`` for DH robots),
+* every link mass ``robot.joints[i].link.mass`` (DH robots),
+* the tool point ``payload.tool[0..2]`` and ``trajectory.duration``,
+
+and ``result.elasticities`` (the same keys -> ``(p / m*) dm*/dp``,
+dimensionless: per cent of payload per per cent of parameter). A value that is
+not defined is ``None`` and ``result.extra["sensitivity_notes"]`` (key path ->
+reason) says why; a parameter in no active constraint has a true 0.
+
+This module holds what every method shares: the parameter list with values
+and units, problem variants with one parameter moved (models cached apart from
+:func:`dlcc.model.build_model`, so a report never evicts the solver's model),
+the derivative of an affine binding constraint (pointwise algorithm and exact
+tracking, where torque and motor speed are affine in the payload), the
+elasticities and the ranked table.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import OrderedDict
+
+import numpy as np
+
+from dlcc.model import model_from_robot
+from dlcc.model.envelope import CONSTRAINT_KINDS
+from dlcc.model.flat import motor_motion
+from dlcc.problem import ProblemWarning
+from dlcc.trajectory import build_path
+
+TIE_TOLERANCE = 1e-6        # relative: two binding pieces closer than this are a kink
+CENTRAL_STEP = 1e-5         # relative step of the central differences (smooth parameters)
+AFFINE_STEP = 1e-3          # relative step (floor: 1e-3 units) for the affine parameters
+# the dynamics (residual, inverse models, holding torques) are affine in these
+AFFINE_FIELDS = ("rotor_inertia", "friction", "damping", "mass")
+# these change the path (forward or inverse kinematics, timing), the others only the dynamics
+KINEMATIC_PREFIXES = ("payload.tool", "trajectory.")
+
+# field -> (revolute unit, prismatic unit)
+UNITS = {
+    "deflection": ("m", "m"),
+    "stall_torque": ("N m", "N"),
+    "no_load_speed": ("rad/s", "m/s"),
+    "stiffness": ("N m/rad", "N/m"),
+    "damping": ("N m s/rad", "N s/m"),
+    "rotor_inertia": ("kg m^2", "kg"),
+    "friction": ("N m s/rad", "N s/m"),
+    "torque_limit": ("N m", "N"),
+    "mass": ("kg", "kg"),
+    "tool": ("m", "m"),
+    "duration": ("s", "s"),
+}
+
+_MODEL_CACHE: OrderedDict = OrderedDict()
+_MODEL_CACHE_SIZE = 256
+
+
+def field_of(key: str) -> str:
+    """The parameter's field name: ``"stall_torque"``, ``"mass"``, ``"tool"``, ..."""
+    last = key.rsplit(".", 1)[-1]
+    return last.split("[", 1)[0]
+
+
+def unit_of(key: str, prismatic: bool = False) -> str:
+    """Unit of the parameter at ``key`` (``UNITS``), e.g. ``"N m"`` or ``"N"``."""
+    return UNITS[field_of(key)][1 if prismatic else 0]
+
+
+def sensitivity_unit(unit: str) -> str:
+    """Unit of dm*/dp for a parameter in ``unit``: ``"kg/(N m)"``, ``"kg/m"``, ``"-"`` (kg/kg)."""
+    if unit == "kg":
+        return "kg/kg"
+    return f"kg/({unit})" if " " in unit or "/" in unit else f"kg/{unit}"
+
+
+def parameters(problem, model) -> "OrderedDict[str, tuple]":
+    """Every parameter of the report: key path -> (value, unit).
+
+    Parameters
+    ----------
+    problem : dlcc.Problem
+    model : dlcc.model.Model
+
+    Returns
+    -------
+    OrderedDict
+        ``constraints.deflection`` (tracking), per joint the drive fields
+        that apply (under ``model.drive_keys``), the DH link masses, the
+        three tool components and the duration, each with its value in SI
+        units and the unit's name.
+    """
+    out: OrderedDict = OrderedDict()
+    if problem.solver.mode == "tracking":
+        out["constraints.deflection"] = (float(problem.constraints.deflection), "m")
+    elastic = {int(i): e for e, i in enumerate(model.elastic_index)}
+    for j in range(model.n):
+        prismatic = model.chain.joints[j].kind == "prismatic"
+        key = model.drive_keys[j]
+        fields = []
+        if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]):
+            fields += [("stall_torque", model.stall_torque[j]), ("no_load_speed", model.no_load_speed[j])]
+        if np.isfinite(model.torque_limit[j]):
+            fields.append(("torque_limit", model.torque_limit[j]))
+        if j in elastic:
+            fields += [("stiffness", model.stiffness[elastic[j]]), ("damping", model.damping[elastic[j]])]
+        fields += [("rotor_inertia", model.rotor_inertia[j]), ("friction", model.friction[j])]
+        for name, value in fields:
+            out[f"{key}.{name}"] = (float(value), UNITS[name][1 if prismatic else 0])
+    if isinstance((problem.data.get("robot") or {}).get("joints"), list):
+        for i, joint in enumerate(problem.robot.joints):
+            out[f"robot.joints[{i}].link.mass"] = (float(joint.link.mass), "kg")
+    for k in range(3):
+        out[f"payload.tool[{k}]"] = (float(model.tool[k]), "m")
+    out["trajectory.duration"] = (float(problem.trajectory.duration), "s")
+    return out
+
+
+def step_of(key: str, value: float) -> tuple:
+    """``(h, central)``: the difference step of a parameter and whether it is central.
+
+    The dynamics are affine in the rotor inertias, frictions, dampings and link
+    masses, so a forward difference is exact (and works at a value of 0);
+    the others are smooth and take a central difference.
+    """
+    if field_of(key) in AFFINE_FIELDS:
+        return AFFINE_STEP * max(abs(value), 1.0), False
+    scale = abs(value) if value != 0 else 1.0
+    return CENTRAL_STEP * scale, True
+
+
+def variant(problem, key: str, value: float):
+    """``(problem, model, path)`` with ``key`` set to ``value``; ``path`` is None when
+    ``key`` changes only the dynamics (the path is then the original one).
+
+    Models are cached here (not in :func:`dlcc.model.build_model`'s cache, so
+    the solver's own model and its cached NLP stay). Warnings of the problem
+    reader (already shown for the original problem) are not repeated.
+    """
+    if key.startswith("payload.tool["):
+        tool = list(problem.payload.tool)
+        tool[int(key[len("payload.tool["):-1])] = value
+        changes = {"payload.tool": tool}
+    else:
+        changes = {key: value}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ProblemWarning)
+        other = problem.with_values(changes)
+    model_key = (repr(other.robot), tuple(other.gravity), repr(other.payload))
+    model = _MODEL_CACHE.get(model_key)
+    if model is None:
+        model = model_from_robot(other.robot, other.gravity, other.payload, other.source)
+        _MODEL_CACHE[model_key] = model
+        while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.popitem(last=False)
+    else:
+        _MODEL_CACHE.move_to_end(model_key)
+    path = build_path(other, model) if key.startswith(KINEMATIC_PREFIXES) else None
+    return other, model, path
+
+
+# --------------------------------------------------------------- affine binding
+def envelope_pieces(model, u_n, u_1, w_n, w_1):
+    """Every envelope row's payload limit ``m = N / D`` at every sample.
+
+    With ``u(m) = u_n + m u_1`` and ``w(m) = w_n + m w_1`` (``u_1``, ``w_1``
+    per kg), row ``a_u u + a_w w <= b`` holds up to ``m = N / D`` with
+    ``N = b - a_u u_n - a_w w_n`` (N m) and ``D = a_u u_1 + a_w w_1`` (N m/kg).
+
+    Returns
+    -------
+    numer, denom : numpy.ndarray (K, 4, n)
+        ``N`` and ``D``; a row that does not tighten with the load
+        (``D <= 1e-12 |b|``, as :func:`dlcc.model.flat.actuator_coefficients`)
+        or does not exist has ``D = nan``.
+    """
+    a_u, a_w, b = model.envelope_rows
+    numer = b - a_u * u_n[:, None, :] - a_w * w_n[:, None, :]
+    denom = a_u * u_1[:, None, :] + a_w * w_1[:, None, :]
+    denom = np.where((denom > 1e-12 * np.abs(b)) & ~np.isnan(b), denom, np.nan)
+    return numer, denom
+
+
+def _motion_per_kg(model, samples, inverse_model):
+    motion = motor_motion(model, samples, (0.0, 1.0), inverse_model)
+    u_n, w_n = motion["u"][0], motion["w"][0]
+    return u_n, motion["u"][1] - u_n, w_n, motion["w"][1] - w_n
+
+
+def affine_binding(model, path, times, inverse_model, extra=None):
+    """The binding pieces of an affine payload limit (pointwise actuator limit, exact tracking).
+
+    Parameters
+    ----------
+    model : dlcc.model.Model
+    path : the prescribed path
+    times : numpy.ndarray (K,)
+        Sample times, s.
+    inverse_model : {"rigid", "elastic"}
+    extra : numpy.ndarray (K,), optional
+        Another limit per sample, kg (the pointwise accuracy limit
+        ``c_p m_e``); ties with it are reported as kind ``"cube"``.
+
+    Returns
+    -------
+    m : float
+        The smallest limit, kg.
+    pieces : list of dict
+        The pieces within ``TIE_TOLERANCE`` of it, one per distinct
+        constraint (a tie of the same row at neighbouring samples is one
+        sampled minimum): ``sample``, ``row`` (index into
+        ``CONSTRAINT_KINDS``, or None for ``extra``), ``joint``, ``kind``,
+        ``time_s``.
+    """
+    samples = path.evaluate(times)
+    u_n, u_1, w_n, w_1 = _motion_per_kg(model, samples, inverse_model)
+    numer, denom = envelope_pieces(model, u_n, u_1, w_n, w_1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        limit = np.where(np.isnan(denom), np.inf, np.maximum(numer, 0.0) / denom)
+    best = float(np.min(limit)) if limit.size else math.inf
+    if extra is not None:
+        best = min(best, float(np.min(extra)))
+    if not math.isfinite(best):
+        return best, []
+    tied = np.argwhere(limit <= best * (1 + TIE_TOLERANCE) + 1e-300)
+    pieces = []
+    for j, r, i in sorted(tied.tolist(), key=lambda c: limit[tuple(c)]):
+        if any(p["row"] == r and p["joint"] == i and abs(p["sample"] - j) <= 1 for p in pieces):
+            continue
+        pieces.append({"sample": int(j), "row": int(r), "joint": int(i), "kind": CONSTRAINT_KINDS[r],
+                       "time_s": float(times[j])})
+    if extra is not None:
+        for j in np.flatnonzero(extra <= best * (1 + TIE_TOLERANCE) + 1e-300):
+            if not any(p["row"] is None and abs(p["sample"] - j) <= 1 for p in pieces):
+                pieces.append({"sample": int(j), "row": None, "joint": None, "kind": "cube",
+                               "time_s": float(times[j])})
+    return best, pieces
+
+
+def _piece_value(model, path, times, inverse_model, piece):
+    """``(N, D)`` of one envelope piece (N m, N m/kg) on a (perturbed) model and path."""
+    j = piece["sample"]
+    samples = path.evaluate(times[j:j + 1])
+    u_n, u_1, w_n, w_1 = _motion_per_kg(model, samples, inverse_model)
+    a_u, a_w, b = model.envelope_rows
+    r, i = piece["row"], piece["joint"]
+    numer = b[r, i] - a_u[r, i] * u_n[0, i] - a_w[r, i] * w_n[0, i]
+    denom = a_u[r, i] * u_1[0, i] + a_w[r, i] * w_1[0, i]
+    return float(numer), float(denom)
+
+
+def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, skip=()):
+    """dm*/dp of an affine payload limit from its binding piece(s), kg per unit.
+
+    ``m* = N / D`` on the binding piece, so ``dm*/dp = (dN/dp - m* dD/dp) / D``,
+    with ``dN/dp`` and ``dD/dp`` from the inverse dynamics at the binding sample
+    of a problem with ``p`` moved (:func:`variant`, :func:`step_of`): a
+    derivative of that one sample, not a re-solve. Where several pieces tie
+    (a kink) the derivative is defined only if all pieces agree.
+
+    Parameters
+    ----------
+    problem, model, path
+        The solved problem, its model and path.
+    times : numpy.ndarray (K,)
+        The sample times, s (they scale with the duration).
+    inverse_model : {"rigid", "elastic"}
+    pieces : list of dict
+        From :func:`affine_binding` (envelope pieces only).
+    m : float
+        m*, kg.
+    skip : sequence of str
+        Keys the caller handles itself.
+
+    Returns
+    -------
+    values : dict
+        key -> dm*/dp or None.
+    notes : dict
+        key -> reason, for the None values.
+    """
+    values, notes = {}, {}
+    duration = float(problem.trajectory.duration)
+    fractions = np.asarray(times, dtype=float) / duration
+    base = [_piece_value(model, path, times, inverse_model, p) for p in pieces]
+    flat = inverse_model == "elastic"
+    for key, (value, _) in parameters(problem, model).items():
+        if key in skip:
+            continue
+        if flat and field_of(key) == "damping":
+            values[key] = None
+            notes[key] = "the flat (elastic) inverse assumes zero spring damping: not defined"
+            continue
+        h, central = step_of(key, value)
+        slopes = []
+        for piece, (numer, denom) in zip(pieces, base):
+            ends = []
+            for point in ((value + h, value - h) if central else (value + h,)):
+                other, other_model, other_path = variant(problem, key, point)
+                other_times = fractions * float(other.trajectory.duration)
+                ends.append(_piece_value(other_model, other_path or path, other_times,
+                                         inverse_model, piece))
+            if central:
+                d_numer = (ends[0][0] - ends[1][0]) / (2 * h)
+                d_denom = (ends[0][1] - ends[1][1]) / (2 * h)
+            else:
+                d_numer = (ends[0][0] - numer) / h
+                d_denom = (ends[0][1] - denom) / h
+            slopes.append((d_numer - m * d_denom) / denom)
+        values[key], note = agree(slopes, pieces)
+        if note:
+            notes[key] = note
+    return values, notes
+
+
+def agree(slopes, pieces):
+    """One derivative from the tied pieces' derivatives: ``(value, None)`` when they
+    agree (to 1e-6 relative, or all below 1e-12), else ``(None, reason)``."""
+    if not slopes:
+        return 0.0, None
+    scale = max(abs(s) for s in slopes)
+    if scale <= 1e-12 or (max(slopes) - min(slopes)) <= 1e-6 * scale:
+        return float(np.mean(slopes)), None
+    where = " and ".join(describe(p) for p in pieces)
+    return None, f"kink: {where} bind together, with different derivatives"
+
+
+def describe(piece) -> str:
+    """``"torque-speed (joint 2) at t = 0.42 s"``."""
+    joint = piece.get("joint")
+    where = "tool" if joint is None else f"joint {int(joint) + 1}"
+    return f"{piece['kind']} ({where}) at t = {piece['time_s']:.4g} s"
+
+
+# ------------------------------------------------------------------ the report
+def complete(problem, model, payload, sensitivities, notes):
+    """Elasticities, values and units for a solver's sensitivities.
+
+    Parameters
+    ----------
+    problem, model
+    payload : float
+        m*, kg (the candidate payload when the verification failed).
+    sensitivities : dict
+        key -> dm*/dp (kg per unit) or None.
+    notes : dict
+        key -> reason for the None values (completed here).
+
+    Returns
+    -------
+    dict
+        ``sensitivities`` and ``elasticities`` (key -> float or None, in the
+        order of :func:`parameters`), ``notes`` (key -> reason),
+        ``values`` (key -> value) and ``units`` (key -> unit of the value).
+    """
+    params = parameters(problem, model)
+    ordered = OrderedDict()
+    for key in list(params) + [k for k in sensitivities if k not in params]:
+        if key in sensitivities:
+            value = sensitivities[key]
+            ordered[key] = None if value is None or not math.isfinite(value) else float(value)
+    elasticities = OrderedDict()
+    notes = dict(notes)
+    for key, slope in ordered.items():
+        value = params[key][0] if key in params else problem.get_value(key)
+        if slope is None:
+            elasticities[key] = None
+            notes.setdefault(key, "not defined")
+        elif not (payload > 0 and math.isfinite(payload)):
+            elasticities[key] = None
+            notes.setdefault(key, "elasticity (p / m*) dm*/dp: not defined for m* = 0")
+        else:
+            elasticities[key] = float(value) / payload * slope
+    return {"sensitivities": dict(ordered), "elasticities": dict(elasticities),
+            "notes": {k: v for k, v in notes.items() if k in ordered},
+            "values": {k: params[k][0] for k in ordered if k in params},
+            "units": {k: params[k][1] for k in ordered if k in params}}
+
+
+def undefined(problem, model, reason: str) -> tuple:
+    """``(sensitivities, notes)``: every parameter None with the same reason."""
+    keys = parameters(problem, model)
+    return {k: None for k in keys}, {k: reason for k in keys}
+
+
+def ranked(result, top: int | None = None) -> list:
+    """Rows ``(key, value, unit, dm*/dp, elasticity, note)``, largest |elasticity| first.
+
+    Undefined elasticities come last (with their reason); ``top`` keeps the
+    first ``top`` rows.
+    """
+    sens = result.get("sensitivities") or {}
+    elast = result.get("elasticities") or {}
+    extra = result.get("extra") or result
+    values = extra.get("parameter_values") or {}
+    units = extra.get("parameter_units") or {}
+    notes = extra.get("sensitivity_notes") or {}
+    rows = [(key, values.get(key), units.get(key, ""), sens.get(key), elast.get(key), notes.get(key))
+            for key in sens]
+    rows.sort(key=lambda r: (r[4] is None, -abs(r[4]) if r[4] is not None else 0.0))
+    return rows[:top] if top is not None else rows
+
+
+def table(result, top: int | None = 8) -> str:
+    """The ranked sensitivity table of ``dlcc solve`` (``top=None``: every parameter).
+
+    Columns: parameter (key path), value with unit, dm*/dp with unit
+    (kg per unit of the parameter), elasticity ``(p / m*) dm*/dp``.
+    """
+    rows = ranked(result, top)
+    if not rows:
+        return "sensitivities: none"
+    total = len(result.get("sensitivities") or {})
+    head = f"sensitivities ({'all ' + str(total) if top is None or top >= total else f'top {len(rows)} of {total}'}" \
+           ", largest |elasticity| first; elasticity = (p / m*) dm*/dp)"
+
+    def num(x):
+        return "-" if x is None else f"{x:.4g}"
+
+    cells = [("parameter", "value", "dm*/dp", "elasticity")]
+    for key, value, unit, slope, elasticity, note in rows:
+        slope_text = "null" if slope is None else f"{slope:.4g} {sensitivity_unit(unit)}"
+        elast_text = "null" if elasticity is None else f"{elasticity:+.4f}"
+        cells.append((key, f"{num(value)} {unit}".strip(), slope_text, elast_text))
+    widths = [max(len(c[k]) for c in cells) for k in range(4)]
+    lines = [head]
+    for c in cells:
+        lines.append("  " + "  ".join(text.ljust(w) for text, w in zip(c, widths)).rstrip())
+    reasons = sorted({note for *_, note in rows if note})
+    lines += [f"  null: {reason}" for reason in reasons]
+    return "\n".join(lines)
+
+
+def result_fields(report=None) -> tuple:
+    """``(sensitivities, elasticities, extra)`` of a result from a :func:`complete` report
+    (empty without one); ``extra`` holds ``sensitivity_notes``, ``parameter_values``
+    and ``parameter_units``."""
+    if report is None:
+        return {}, {}, {"sensitivity_notes": {}, "parameter_values": {}, "parameter_units": {}}
+    return (report["sensitivities"], report["elasticities"],
+            {"sensitivity_notes": report["notes"], "parameter_values": report["values"],
+             "parameter_units": report["units"]})

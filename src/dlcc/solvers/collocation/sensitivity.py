@@ -1,0 +1,90 @@
+"""dm*/dp of a collocation NLP for the parameters baked into the model.
+
+By the envelope theorem, at a KKT point of ``min f = -m / m_ref`` subject to
+``g(w; p, model)`` and bounds on ``w``,
+
+    dm*/dtheta = m_ref (lam_p . dp/dtheta  -  lam_g . dg/dtheta  +  bound terms)
+
+(CasADi's signs: ``lam_p = -dL/dp``). The NLP parameters ``p`` (R_p, tau_s,
+w_0, k, T, desired tool points, start and goal poses) already carry their
+multipliers ``lam_p``; for a constant of the model (rotor inertia, friction,
+damping, link mass, tool point) the rows that hold it
+(``transcription.model_rows``) are evaluated at the fixed optimal primal point
+with the parameter moved (:func:`dlcc.sensitivity.variant`): a difference of
+constraint residuals, not a re-solve. The rows are affine in the inertias,
+frictions and dampings, so their forward difference is exact; the tool point
+takes a central difference (it also moves the desired path, through ``p``).
+The torque caps ``|u| <= u_max`` are variable bounds (and rows ``u / u_max``
+between the points): their multipliers give ``dm*/du_max`` directly.
+
+A transcription serves this module when it has ``layout`` (a
+:class:`ParameterLayout`), ``parameters(model, problem, path, T, t)``,
+``model_rows(model, w, p)``, ``m_ref``, and for torque caps ``cap``,
+``v_scale``, ``sizes``, ``nv``, ``between_layout``, ``interval_rows``,
+``interval_equalities``, ``n_point_rows``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dlcc.sensitivity import field_of, parameters, step_of, variant
+
+NLP_PARAMETER_FIELDS = ("deflection", "stall_torque", "no_load_speed", "stiffness", "duration")
+
+
+def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
+    """dm*/dp (kg per unit) of the model constants and torque caps; ``(values, notes)``."""
+    values, notes = {}, {}
+    params = parameters(problem, model)
+    m_ref = tr.m_ref
+    w = sol["x"]
+    p0 = tr.parameters(model, problem, path, duration, t_points)
+    lam_g, lam_p = sol["lam_g"], sol["lam_p"]
+    has_rows = hasattr(tr, "model_rows")
+    base = tr.model_rows(model, w, p0) if has_rows else None
+    for key, (value, _) in params.items():
+        name = field_of(key)
+        if name in NLP_PARAMETER_FIELDS:
+            continue
+        if name == "torque_limit":
+            values[key] = torque_limit_sensitivity(tr, sol, model.drive_keys.index(key.rsplit(".", 1)[0]))
+            continue
+        if not has_rows:
+            values[key] = None
+            notes[key] = "this transcription does not expose its model rows"
+            continue
+        h, central = step_of(key, value)
+        points = (value + h, value - h) if central else (value + h,)
+        rows, p_nlp = [], []
+        for point in points:
+            other, other_model, other_path = variant(problem, key, point)
+            rows.append(tr.model_rows(other_model, w, p0)[1])
+            p_nlp.append(p0 if other_path is None else
+                         tr.parameters(other_model, other, other_path, duration, t_points))
+        if central:
+            d_rows = (rows[0] - rows[1]) / (2 * h)
+            d_p = (p_nlp[0] - p_nlp[1]) / (2 * h)
+        else:
+            d_rows = (rows[0] - base[1]) / h
+            d_p = (p_nlp[0] - p0) / h
+        values[key] = float(m_ref * (np.dot(lam_p, d_p) - np.dot(lam_g[base[0]], d_rows)))
+    return values, notes
+
+
+def torque_limit_sensitivity(tr, sol, joint: int) -> float:
+    """dm*/du_max of one joint's cap (kg per N m): the bounds ``|u| <= u_max`` on the
+    (scaled) controls and the rows ``u / u_max`` between the points."""
+    cap = float(tr.cap[joint])
+    nx = tr.sizes[0]
+    P = tr.mesh.P
+    row = 1 + nx + joint
+    lam_x = np.asarray(sol["lam_x"]).reshape(tr.nv, P, order="F")[row]
+    total = np.sum(np.abs(lam_x)) / tr.v_scale[row]
+    start = P * tr.n_point_rows
+    for r, (_, kind, j) in enumerate(tr.between_layout):
+        if kind != "torque-limit" or j != joint:
+            continue
+        index = start + np.arange(tr.mesh.N) * tr.interval_rows + tr.interval_equalities + r
+        total += np.dot(sol["lam_g"][index], sol["g"][index]) / cap
+    return float(tr.m_ref * total)

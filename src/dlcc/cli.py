@@ -94,7 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", metavar="FILE",
                        help="write a figure of the result; with --method both, FILE is the "
                             "collocation figure and FILE with a '-pointwise' suffix before its "
-                            "extension the pointwise one (result.png, result-pointwise.png)")
+                            "extension the pointwise one (result.png, result-pointwise.png); a "
+                            "solved result's tornado chart of the elasticities goes to "
+                            "FILE-sensitivities.EXT")
+    solve.add_argument("--sensitivities", nargs="+", default=["top", "8"], metavar="all|top N|none",
+                       help="ranked sensitivity table: every parameter, the N with the largest "
+                            "|elasticity| (default top 8), or none")
     solve.set_defaults(run=_run_solve)
 
     simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload",
@@ -127,15 +132,20 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Plot a RESULT.csv (sweep) or RESULT.json (solve).")
     plot.add_argument("result", metavar="RESULT.csv|RESULT.json")
     plot.add_argument("--out", metavar="FILE.png", required=True)
+    plot.add_argument("--kind", choices=("summary", "sensitivities"), default="summary",
+                      help="for a RESULT.json: the payload bars (default) or the tornado chart "
+                           "of the elasticities")
     plot.set_defaults(run=_run_plot)
     return parser
 
 
 def _run_solve(args: argparse.Namespace) -> int:
+    top = _sensitivity_rows(args.sensitivities)
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     import dlcc
+    from dlcc.sensitivity import table
 
     nodes = args.nodes or problem.solver.nodes
     mode = args.mode or problem.solver.mode
@@ -148,8 +158,12 @@ def _run_solve(args: argparse.Namespace) -> int:
         result = dlcc.solve(problem, method="collocation", nodes=nodes, mode=mode)
         print("pointwise:", file=out)
         print(cross.summary(), file=out)
+        if top != 0 and cross.success:
+            print(table(cross, top), file=out)
         print("collocation:", file=out)
         print(result.summary(), file=out)
+        if top != 0 and result.success:
+            print(table(result, top), file=out)
         data = result.to_dict()
         data["cross_check"] = cross.to_dict()
         failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result))
@@ -157,6 +171,8 @@ def _run_solve(args: argparse.Namespace) -> int:
     else:
         result = dlcc.solve(problem, method=method, nodes=nodes, mode=mode)
         print(result.summary(), file=out)
+        if top != 0 and result.success:
+            print(table(result, top), file=out)
         data = result.to_dict()
         failed = [] if result.success else [(method, result)]
 
@@ -174,6 +190,10 @@ def _run_solve(args: argparse.Namespace) -> int:
         if method == "both":
             _atomic_write(pointwise_plot_path(args.plot),
                           lambda tmp: plots.plot_result(cross, problem, tmp))
+        if result.success and result.get("sensitivities"):
+            tornado = plots.sensitivity_path(args.plot)
+            _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
+            print(f"wrote {args.plot} and {tornado}", file=out)
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED
@@ -293,7 +313,7 @@ def _run_plot(args: argparse.Namespace) -> int:
     from dlcc import plots
 
     try:
-        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp))
+        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp, kind=args.kind))
     except (ValueError, KeyError) as exc:
         raise UsageError(f"{args.result}: cannot plot: {exc}") from None
     print(f"wrote {args.out}")
@@ -363,6 +383,24 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
+
+
+def _sensitivity_rows(words: list) -> int | None:
+    """``--sensitivities``: None for ``all``, 0 for ``none``, N for ``top N``."""
+    text = " ".join(words)
+    if words == ["all"]:
+        return None
+    if words == ["none"]:
+        return 0
+    if len(words) == 2 and words[0] == "top":
+        try:
+            count = int(words[1])
+        except ValueError:
+            count = -1
+        if count >= 1:
+            return count
+    raise UsageError(f"argument --sensitivities: expected all, none or top N with N >= 1 "
+                     f"(got {text!r})")
 
 
 def _integer(low: int) -> Callable[[str], int]:

@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from dlcc.labels import (
     axis_label, binding_text, force_unit, joint_label, joint_labels, joint_unit, label_from,
 )
+from dlcc.sensitivity import describe, ranked
 from dlcc.sweep import RESULT_COLUMNS, read_csv
 
 _AXES = ("x", "y", "z")
@@ -202,7 +203,80 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
                      f"{', '.join(keys)})")
 
 
-def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None) -> Figure:
+def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int | None = None) -> Figure:
+    """Tornado chart of the elasticities ``(p / m*) dm*/dp`` of one solve.
+
+    Parameters
+    ----------
+    result : dlcc.result.DLCCResult or dict
+        A result, or the object of ``dlcc solve --json``: uses
+        ``elasticities``, ``binding``, ``problem``, ``method`` and the
+        payload.
+    path : str or path-like, optional
+        Where to save the figure.
+    top : int, optional
+        Draw only the ``top`` largest |elasticity| (default: every defined one).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes: a horizontal bar per parameter (key path on the y axis),
+        largest |elasticity| at the top, positive bars blue, negative red,
+        each labelled with its value; the title names the problem, the
+        payload and the binding constraint; undefined (null) elasticities are
+        counted in the x label. No defined elasticity gives one axes with a
+        note.
+    """
+    rows = [r for r in ranked(result) if r[4] is not None]
+    undefined = len(ranked(result)) - len(rows)
+    if top is not None:
+        rows = rows[:top]
+    fig = _figure(8.0, max(2.5, 1.2 + 0.32 * len(rows)))
+    ax = fig.add_subplot()
+    binding = _get(result, "binding") or {}
+    payload = _get(result, "payload")
+    if payload is None or (isinstance(payload, float) and math.isnan(payload)):
+        payload = _get(result, "payload_kg")
+    if payload is None:
+        payload = (_get(result, "extra") or result).get("candidate_payload_kg")
+    title = f"{_get(result, 'problem') or 'result'}: {_get(result, 'method') or 'solve'}"
+    if payload is not None:
+        title += f", m* = {float(payload):.4g} kg"
+    if binding.get("kind"):
+        title += "\nbinding " + describe({"kind": binding["kind"], "joint": binding.get("joint"),
+                                          "time_s": float(binding.get("time_s") or math.nan)})
+    ax.set_title(title, fontsize="medium")
+    if not rows:
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no defined elasticities", ha="center", va="center", transform=ax.transAxes)
+        return _save(fig, path)
+    values = np.array([r[4] for r in rows], dtype=float)
+    y = np.arange(len(rows))[::-1]
+    ax.barh(y, values, color=["C0" if v >= 0 else "C3" for v in values], height=0.6)
+    ax.set_yticks(y, [r[0] for r in rows], fontsize="small")
+    ax.axvline(0.0, color="k", linewidth=0.8)
+    for yi, v in zip(y, values):
+        ax.annotate(f"{v:+.3g}", (v, yi), xytext=(4 if v >= 0 else -4, 0), textcoords="offset points",
+                    ha="left" if v >= 0 else "right", va="center", fontsize="x-small")
+    span = max(float(np.max(np.abs(values))), 1e-12)
+    ax.set_xlim(-1.25 * span if np.any(values < 0) else -0.05 * span,
+                1.25 * span if np.any(values > 0) else 0.05 * span)
+    label = "elasticity (p / m*) dm*/dp (% payload per % parameter)"
+    if undefined:
+        label += f"; {undefined} undefined (null) not drawn"
+    ax.set_xlabel(label)
+    ax.grid(True, axis="x", alpha=0.3)
+    return _save(fig, path)
+
+
+def sensitivity_path(path: str | os.PathLike) -> str:
+    """``result-sensitivities.png`` next to ``result.png``: where ``--plot`` puts the tornado chart."""
+    root, ext = os.path.splitext(os.fspath(path))
+    return f"{root}-sensitivities{ext or '.png'}"
+
+
+def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None,
+              kind: str = "summary") -> Figure:
     """Draw a saved result: a sweep CSV or a ``dlcc solve --json`` file.
 
     Parameters
@@ -213,6 +287,9 @@ def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None) 
         recognised by their first character (``{`` or ``[`` for JSON).
     out : str or path-like, optional
         Where to save the figure.
+    kind : {"summary", "sensitivities"}
+        For a JSON file: the payload bars, or the tornado chart of its
+        ``elasticities`` (:func:`plot_sensitivities`).
 
     Returns
     -------
@@ -234,12 +311,19 @@ def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None) 
     extension = os.path.splitext(label)[1].lower()
     is_json = extension == ".json" or (extension != ".csv" and raw.lstrip()[:1] in (b"{", b"["))
     if not is_json:
+        if kind == "sensitivities":
+            raise ValueError(f"{label}: a sensitivity chart needs a 'dlcc solve --json' file")
         keys, rows = read_csv(path_in)
         return plot_sweep(rows, keys, out)
     try:
         data = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
         raise ValueError(f"{label}: not a JSON file: {exc}") from None
+    if kind == "sensitivities":
+        entry = _solve_entries(data, label)[0]
+        if not entry.get("elasticities"):
+            raise ValueError(f"{label}: the result has no elasticities (not solved?)")
+        return plot_sensitivities(entry, out)
     return _save(_summary_bars(_solve_entries(data, label), label), out)
 
 

@@ -28,7 +28,11 @@ class DLCCResult(OptimizeResult):
         ``kind`` (``"torque-speed"``, ``"torque-limit"``, ``"cube"``, ...),
         ``joint`` (0-based index or None), ``time_s``.
     sensitivities : dict
-        key path -> dm*/dp (kg per unit of the parameter).
+        key path -> dm*/dp (kg per unit of the parameter), or None where
+        not defined (:mod:`dlcc.sensitivity`; the reason is in
+        ``extra["sensitivity_notes"]``).
+    elasticities : dict
+        key path -> ``(p / m*) dm*/dp`` (dimensionless) or None.
     trajectory : dict of numpy arrays
         ``t`` (K,) s; ``q, theta, qd, thetad`` (K, n) rad, rad/s;
         ``u, upper, lower`` (K, n) N m; ``tool, tool_desired`` (K, 3) m.
@@ -98,6 +102,7 @@ class DLCCResult(OptimizeResult):
                    if k not in ("max_cube_violation_m", "max_envelope_violation_nm")},
             },
             "sensitivities": {k: _num(v) for k, v in (self.get("sensitivities") or {}).items()},
+            "elasticities": {k: _num(v) for k, v in (self.get("elasticities") or {}).items()},
             "warnings": list(self.get("warnings") or []),
         }
         if self.get("method") == "pointwise":

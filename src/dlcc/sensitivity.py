@@ -33,7 +33,7 @@ from collections import OrderedDict
 import numpy as np
 
 from dlcc.model import model_from_robot
-from dlcc.model.envelope import CONSTRAINT_KINDS
+from dlcc.model.envelope import CONSTRAINT_KINDS, envelope_rows
 from dlcc.model.flat import motor_motion
 from dlcc.problem import ProblemWarning
 from dlcc.trajectory import build_path
@@ -43,6 +43,8 @@ CENTRAL_STEP = 1e-5         # relative step of the central differences (smooth p
 AFFINE_STEP = 1e-3          # relative step (floor: 1e-3 units) for the affine parameters
 # the dynamics (residual, inverse models, holding torques) are affine in these
 AFFINE_FIELDS = ("rotor_inertia", "friction", "damping", "mass")
+# these change only the envelope rows, not the motion
+ENVELOPE_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
 # these change the path (forward or inverse kinematics, timing), the others only the dynamics
 KINEMATIC_PREFIXES = ("payload.tool", "trajectory.")
 
@@ -246,12 +248,14 @@ def affine_binding(model, path, times, inverse_model, extra=None):
     return best, pieces
 
 
-def _piece_value(model, path, times, inverse_model, piece):
-    """``(N, D)`` of one envelope piece (N m, N m/kg) on a (perturbed) model and path."""
+def _piece_value(model, path, times, inverse_model, piece, rows=None, motion=None):
+    """``(N, D)`` of one envelope piece (N m, N m/kg) on a (perturbed) model and path,
+    or on other envelope ``rows`` with a known ``motion`` (u_n, u_1, w_n, w_1)."""
     j = piece["sample"]
-    samples = path.evaluate(times[j:j + 1])
-    u_n, u_1, w_n, w_1 = _motion_per_kg(model, samples, inverse_model)
-    a_u, a_w, b = model.envelope_rows
+    if motion is None:
+        motion = _motion_per_kg(model, path.evaluate(times[j:j + 1]), inverse_model)
+    u_n, u_1, w_n, w_1 = motion
+    a_u, a_w, b = model.envelope_rows if rows is None else rows
     r, i = piece["row"], piece["joint"]
     numer = b[r, i] - a_u[r, i] * u_n[0, i] - a_w[r, i] * w_n[0, i]
     denom = a_u[r, i] * u_1[0, i] + a_w[r, i] * w_1[0, i]
@@ -291,8 +295,11 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
     values, notes = {}, {}
     duration = float(problem.trajectory.duration)
     fractions = np.asarray(times, dtype=float) / duration
-    base = [_piece_value(model, path, times, inverse_model, p) for p in pieces]
+    motions = [_motion_per_kg(model, path.evaluate(times[p["sample"]:p["sample"] + 1]), inverse_model)
+               for p in pieces]
+    base = [_piece_value(model, path, times, inverse_model, p, motion=mo) for p, mo in zip(pieces, motions)]
     flat = inverse_model == "elastic"
+    drive_of = {key: j for j, key in enumerate(model.drive_keys)}
     for key, (value, _) in parameters(problem, model).items():
         if key in skip:
             continue
@@ -301,10 +308,18 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
             notes[key] = "the flat (elastic) inverse assumes zero spring damping: not defined"
             continue
         h, central = step_of(key, value)
+        name = field_of(key)
         slopes = []
-        for piece, (numer, denom) in zip(pieces, base):
+        for piece, motion, (numer, denom) in zip(pieces, motions, base):
             ends = []
             for point in ((value + h, value - h) if central else (value + h,)):
+                if name in ENVELOPE_FIELDS:
+                    drive = {f: getattr(model, f).copy() for f in ENVELOPE_FIELDS}
+                    drive[name][drive_of[key.rsplit(".", 1)[0]]] = point
+                    rows = envelope_rows(drive["stall_torque"], drive["no_load_speed"],
+                                         drive["torque_limit"])
+                    ends.append(_piece_value(model, path, times, inverse_model, piece, rows, motion))
+                    continue
                 other, other_model, other_path = variant(problem, key, point)
                 other_times = fractions * float(other.trajectory.duration)
                 ends.append(_piece_value(other_model, other_path or path, other_times,
@@ -379,7 +394,7 @@ def complete(problem, model, payload, sensitivities, notes):
             elasticities[key] = None
             notes.setdefault(key, "elasticity (p / m*) dm*/dp: not defined for m* = 0")
         else:
-            elasticities[key] = float(value) / payload * slope
+            elasticities[key] = float(value) / payload * slope + 0.0
     return {"sensitivities": dict(ordered), "elasticities": dict(elasticities),
             "notes": {k: v for k, v in notes.items() if k in ordered},
             "values": {k: params[k][0] for k in ordered if k in params},

@@ -23,7 +23,10 @@ def solve(problem, method: str | None = None, **options):
     **options
         Any ``[solver]`` key (``nodes``, ``mode``, ``inverse_model``, ``scheme``,
         ...), overriding the problem file; ``initial_guess`` (a previous
-        result) for collocation warm starts.
+        result) for collocation warm starts; ``sensitivities=False`` skips the
+        sensitivity report (:mod:`dlcc.sensitivity`; each parameter builds a
+        model variant), keeping only what the multipliers give for free
+        (collocation: R_p, tau_s, w_0, k, T).
 
     Returns
     -------
@@ -32,6 +35,7 @@ def solve(problem, method: str | None = None, **options):
         summary's names and units).
     """
     initial_guess = options.pop("initial_guess", None)
+    report = bool(options.pop("sensitivities", True))
     if method is not None:
         options["method"] = method
     if options:
@@ -41,9 +45,9 @@ def solve(problem, method: str | None = None, **options):
             problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     if method == "pointwise":
-        result = solve_pointwise(problem)
+        result = solve_pointwise(problem, sensitivities=report)
     elif method == "collocation":
-        result = solve_collocation(problem, initial_guess=initial_guess)
+        result = solve_collocation(problem, initial_guess=initial_guess, sensitivities=report)
     else:
         raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
     result["joint_labels"] = joint_labels(problem)

@@ -39,7 +39,7 @@ SIMULATION_RTOL = 1e-9
 SIMULATION_ATOL = 1e-9
 
 
-def solve_pointwise(problem, *, path=None) -> DLCCResult:
+def solve_pointwise(problem, *, path=None, sensitivities: bool = True) -> DLCCResult:
     """Dynamic load carrying capacity by the pointwise load-coefficient algorithm.
 
     Parameters
@@ -54,6 +54,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         The prescribed path (``evaluate(t) -> (q, q1, q2, q3, q4)``,
         ``tool_desired(t)``, ``duration``, ``start_pose()``); default
         ``dlcc.trajectory.build_path(problem, model)``.
+    sensitivities : bool
+        Compute the sensitivity report (dm*/dp from the binding sample).
 
     Returns
     -------
@@ -197,7 +199,7 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         return motor_motion(model, path.evaluate(times), (shown,), inverse_model)["u"][0]
 
     report = None
-    if success:
+    if success and sensitivities:
         report = complete(problem, model, m_load, *_sensitivities(
             problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
             delta_e - delta_n, m_e))

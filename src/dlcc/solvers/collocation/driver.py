@@ -16,7 +16,8 @@ from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
-from dlcc.solvers.collocation.nlp import binding, ipopt_options, sensitivities
+from dlcc.solvers.collocation.nlp import binding, ipopt_options
+from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
@@ -100,7 +101,7 @@ def resolution_note(joint: str, frequency: float, needed: int, meshes: list, con
             f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
 
 
-def solve_collocation(problem, initial_guess=None) -> DLCCResult:
+def solve_collocation(problem, initial_guess=None, sensitivities: bool = True) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
     Parameters
@@ -109,6 +110,9 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     initial_guess : DLCCResult, optional
         A previous collocation result (e.g. a neighbouring sweep point) to
         warm-start from.
+    sensitivities : bool
+        The full sensitivity report; False keeps the NLP parameters' (R_p,
+        tau_s, w_0, k, T), which the multipliers give for free.
 
     Returns
     -------
@@ -127,7 +131,7 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     local = scheme.local
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
-        return solve_exact_tracking(problem, model, path, mesh)
+        return solve_exact_tracking(problem, model, path, mesh, sensitivities)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -203,7 +207,8 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     report = None
     if converged:
         notes = {}
-        raw = sensitivities(tr, sol, model, path, duration, t_points, problem, notes)
+        raw = nlp_sensitivities(tr, sol, model, path, duration, t_points,
+                                problem if sensitivities else None, notes)
         if m <= 1e-9 * tr.m_ref:
             raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
                                    "only one-sided derivatives exist")

@@ -15,7 +15,7 @@ from dlcc.solvers.collocation.mesh import Mesh
 from dlcc.solvers.collocation.verify import tolerances
 
 
-def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
+def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True) -> DLCCResult:
     """DLCC with ``R_p = 0``: the tool follows the path exactly.
 
     The path then fixes the whole motion: the links follow ``q(t)`` and the
@@ -27,7 +27,8 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
     found in closed form. The motion starts on the path's own state, which is
     moving when the path's jerk is not zero at ``t = 0``, and ``settle`` is
     implied by a rest-to-rest path. The torques are re-integrated from that
-    state to verify them.
+    state to verify them. With ``sensitivities`` the report is computed from
+    the binding point (:func:`dlcc.sensitivity.affine_sensitivities`).
     """
     start = time.perf_counter()
     require_flat(model, "exact tracking (constraints.deflection = 0)", problem.source)
@@ -79,7 +80,7 @@ def solve_exact_tracking(problem, model, path, mesh) -> DLCCResult:
         status, success = "verification_failed", False
 
     report = None
-    if success:
+    if success and sensitivities:
         inverse_model = "elastic" if model.ne else "rigid"
         m_piece, pieces = affine_binding(model, path, t, inverse_model)
         values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m_piece,

@@ -7,6 +7,8 @@ The package is split by topic:
   interpolants) of the state transcription :mod:`.transcription`;
 * :mod:`.layout` -- the NLP parameter vector and the cache key, by name;
 * :mod:`.nlp` -- IPOPT (options, warm start, fallback), binding and sensitivities;
+* :mod:`.sensitivity` -- dm*/dp of the model's constants and the torque caps at the
+  fixed optimum (the envelope theorem), for every transcription;
 * :mod:`.verify` -- CVODES re-integration of the optimal control;
 * :mod:`.exact` -- ``R_p = 0``, exact tracking in closed form;
 * :mod:`.setup` -- settings, cube axes, scales and first guesses;
@@ -14,7 +16,9 @@ The package is split by topic:
 
 ``R_p``, the stall torques, no-load speeds, stiffnesses, ``T`` and the desired
 tool points are NLP parameters, so the multipliers give ``dm*/dp`` (the
-envelope theorem) and a solver built once serves a whole sweep.
+envelope theorem) and a solver built once serves a whole sweep; the model's
+constants (inertias, frictions, link masses, tool) get theirs from the constraint
+rows that hold them, evaluated at the fixed optimum with the constant moved.
 """
 
 from dlcc.solvers.collocation.driver import make_scheme, solve_collocation, transcription

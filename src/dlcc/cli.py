@@ -158,11 +158,11 @@ def _run_solve(args: argparse.Namespace) -> int:
         result = dlcc.solve(problem, method="collocation", nodes=nodes, mode=mode)
         print("pointwise:", file=out)
         print(cross.summary(), file=out)
-        if top != 0 and cross.success:
+        if top != 0 and _has_report(cross):
             print(table(cross, top), file=out)
         print("collocation:", file=out)
         print(result.summary(), file=out)
-        if top != 0 and result.success:
+        if top != 0 and _has_report(result):
             print(table(result, top), file=out)
         data = result.to_dict()
         data["cross_check"] = cross.to_dict()
@@ -171,7 +171,7 @@ def _run_solve(args: argparse.Namespace) -> int:
     else:
         result = dlcc.solve(problem, method=method, nodes=nodes, mode=mode)
         print(result.summary(), file=out)
-        if top != 0 and result.success:
+        if top != 0 and _has_report(result):
             print(table(result, top), file=out)
         data = result.to_dict()
         failed = [] if result.success else [(method, result)]
@@ -190,7 +190,7 @@ def _run_solve(args: argparse.Namespace) -> int:
         if method == "both":
             _atomic_write(pointwise_plot_path(args.plot),
                           lambda tmp: plots.plot_result(cross, problem, tmp))
-        if result.success and result.get("sensitivities"):
+        if _has_report(result):
             tornado = plots.sensitivity_path(args.plot)
             _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
             print(f"wrote {args.plot} and {tornado}", file=out)
@@ -383,6 +383,11 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
+
+
+def _has_report(result) -> bool:
+    """A solved result with a sensitivity report (table and tornado chart)."""
+    return bool(getattr(result, "success", False) and getattr(result, "sensitivities", None))
 
 
 def _sensitivity_rows(words: list) -> int | None:

@@ -346,6 +346,8 @@ def _solve_point(problem, keys, values, options, guess, solve_fn) -> tuple[dict,
         kwargs = dict(options["solver_options"])
         if options["nodes"] is not None:
             kwargs["nodes"] = options["nodes"]
+        if solve_fn is solve:
+            kwargs.setdefault("sensitivities", False)    # a row holds no sensitivities
         result = solve_fn(point, method=options["method"], initial_guess=guess, **kwargs)
         row.update(_result_columns(result))
     except Exception as exc:  # noqa: BLE001 - a failing point is a row, never an abort

@@ -28,7 +28,10 @@ from dlcc.model import build_model
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, describe, result_fields, undefined
+from dlcc.sensitivity import (
+    KINEMATIC_PREFIXES, affine_binding, affine_sensitivities, complete, describe, parameters,
+    result_fields, undefined,
+)
 from dlcc.simulate import simulate
 from dlcc.trajectory import build_path
 
@@ -88,6 +91,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True) -> DLCCRe
     model = build_model(problem)
     inverse_model = problem.solver.inverse_model
     _check_problem(problem, model, inverse_model)
+    own_path = path is not None
     if path is None:
         path = build_path(problem, model)
     duration = float(path.duration)
@@ -202,7 +206,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True) -> DLCCRe
     if success and sensitivities:
         report = complete(problem, model, m_load, *_sensitivities(
             problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
-            delta_e - delta_n, m_e))
+            delta_e - delta_n, m_e, own_path))
     sens, elasticities, sens_extra = result_fields(report)
 
     return DLCCResult(
@@ -237,7 +241,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True) -> DLCCRe
     )
 
 
-def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e):
+def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e, own_path):
     """``(values, notes)``: dm*/dp from the binding sample (kg per unit).
 
     The actuator limit is affine in the payload at every sample, so on its
@@ -245,7 +249,9 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
     dynamics at that sample (:func:`dlcc.sensitivity.affine_sensitivities`).
     When the accuracy coefficient binds, only ``dm*/dR_p = m_e / (delta_e -
     delta_n)`` at the binding sample is given (without ``solver.iterate``); the
-    deviations come from simulations, whose derivatives are not computed.
+    deviations come from simulations, whose derivatives are not computed. A
+    path handed to the solver (``own_path``) is not rebuilt, so the tool and
+    the duration then have no sensitivity.
     """
     m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit)
     cube = [p for p in pieces if p["row"] is None]
@@ -260,8 +266,13 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
             values["constraints.deflection"] = m_e / float(spread[cube[0]["sample"]])
             notes.pop("constraints.deflection")
         return values, notes
+    kinematic = [k for k in parameters(problem, model) if k.startswith(KINEMATIC_PREFIXES)] \
+        if own_path else []
     values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m,
-                                         skip=("constraints.deflection",))
+                                         skip=["constraints.deflection"] + kinematic)
+    for key in kinematic:
+        values[key] = None
+        notes[key] = "the path was handed to the solver, not built from the problem"
     if r_p > 0:
         values["constraints.deflection"] = 0.0
     else:

@@ -117,8 +117,9 @@ def finite_difference(problem, key, value, step, **options):
     return (plus - minus) / (2 * h)
 
 
-def check_against_resolves(problem, keys=None, step=1e-4, tolerance=0.02, **options):
-    """Every (or the listed) defined sensitivity within ``tolerance`` of the finite difference."""
+def check_against_resolves(problem, keys=None, step=1e-4, within=0.02, **options):
+    """Every (or the listed) defined sensitivity within ``within`` (relative) of the finite
+    difference, or both below 1e-6 kg per unit."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         _, result = payload_of(problem, report=True, **options)
@@ -130,7 +131,7 @@ def check_against_resolves(problem, keys=None, step=1e-4, tolerance=0.02, **opti
         sensitivity = result.sensitivities[key]
         assert sensitivity is not None, (key, result.extra["sensitivity_notes"].get(key))
         fd = finite_difference(problem, key, values[key], step, **options)
-        if not (abs(sensitivity - fd) <= tolerance * abs(fd) or max(abs(sensitivity), abs(fd)) < 1e-6):
+        if not (abs(sensitivity - fd) <= within * abs(fd) or max(abs(sensitivity), abs(fd)) < 1e-6):
             failures.append((key, sensitivity, fd))
     assert not failures, failures
     return result
@@ -278,16 +279,18 @@ def test_exact_tracking_sensitivities_match_resolves_two_link():
 
 
 PUMA_KEYS = ["robot.joints[1].drive.stall_torque", "robot.joints[1].drive.rotor_inertia",
-             "robot.joints[1].drive.friction", "robot.joints[1].link.mass",
+             "robot.joints[1].drive.friction", "robot.joints[3].drive.rotor_inertia",
+             "robot.joints[4].drive.friction", "robot.joints[1].link.mass",
              "robot.joints[2].link.mass", "payload.tool[2]", "trajectory.duration"]
 
 
 @pytest.mark.slow
 def test_collocation_sensitivities_match_resolves_puma560():
     """problems/puma560.toml on a coarse uniform mesh (N = 30, refine = false, the NLP's own
-    payload): the parameters that move the payload, against re-solves."""
+    payload, IPOPT tolerance 1e-10 so that the differences resolve 1e-3 kg per unit): the
+    parameters that move the payload, against re-solves."""
     problem = dlcc.load_problem(PUMA)
-    check_against_resolves(problem, PUMA_KEYS, nodes=30, refine=False)
+    check_against_resolves(problem, PUMA_KEYS, nodes=30, refine=False, tolerance=1e-10)
 
 
 @pytest.mark.slow

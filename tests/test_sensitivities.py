@@ -107,7 +107,8 @@ def variant(problem, key, value):
 
 def finite_difference(problem, key, value, step, **options):
     """Central (forward at 0) difference of re-solved payloads, kg per unit."""
-    h = step * max(abs(value), 1.0 if not key.startswith("payload.tool") else 0.1)
+    floor = {"constraints.deflection": 0.0}.get(key, 0.1 if key.startswith("payload.tool") else 1.0)
+    h = step * max(abs(value), floor)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         plus = payload_of(variant(problem, key, value + h), **options)[0]
@@ -258,9 +259,9 @@ def test_pointwise_sensitivities_match_resolves_two_link():
 
 @pytest.mark.slow
 def test_pointwise_accuracy_binding_gives_only_the_deflection():
-    """Two-link with R_p = 2 mm: the accuracy coefficient binds; dm*/dR_p = m_e / (delta_e -
+    """Two-link with R_p = 1 mm: the accuracy coefficient binds; dm*/dR_p = m_e / (delta_e -
     delta_n) matches re-solves, the others are null with a reason."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.002})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.001})
     result = dlcc.solve(problem, method="pointwise")
     assert result.success and result.binding["kind"] == "cube", result.binding
     check_against_resolves(problem, ["constraints.deflection"], method="pointwise")

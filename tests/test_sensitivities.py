@@ -29,7 +29,7 @@ import pytest
 import dlcc
 from dlcc import cli
 from dlcc.plots import plot_file, plot_sensitivities
-from dlcc.sensitivity import parameters, sensitivity_unit, unit_of
+from dlcc.sensitivity import parameters, sensitivity_unit
 from dlcc.model import build_model
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
@@ -210,14 +210,32 @@ def test_a_kink_is_null_with_a_reason():
 
 
 def test_units_follow_the_joint_type():
-    """One table: N m or N, rad/s or m/s, and kg per that unit for dm*/dp."""
-    assert unit_of("robot.joints[0].drive.stall_torque") == "N m"
-    assert unit_of("robot.joints[0].drive.stall_torque", prismatic=True) == "N"
-    assert unit_of("robot.drives.shoulder.no_load_speed", prismatic=True) == "m/s"
-    assert unit_of("robot.joints[2].drive.rotor_inertia", prismatic=True) == "kg"
-    assert unit_of("robot.joints[2].drive.friction") == "N m s/rad"
-    assert unit_of("payload.tool[1]") == "m"
-    assert unit_of("trajectory.duration") == "s"
+    """The report's units come from the one unit table: N, m/s, kg, N s/m on a prismatic
+    joint, N m, rad/s, kg m^2 on a revolute one; dm*/dp is in kg per that unit."""
+    lift = dlcc.problem_from_dict({
+        "problem": {"name": "lift", "gravity": [0.0, 0.0, -9.81]},
+        "robot": {"joints": [
+            {"type": "revolute", "a": 0.2, "link": {"mass": 1.0},
+             "drive": {"rotor_inertia": 0.1, "stall_torque": 50.0, "no_load_speed": 5.0}},
+            {"type": "prismatic", "link": {"mass": 1.0},
+             "drive": {"rotor_inertia": 0.5, "friction": 1.0, "stall_torque": 100.0,
+                       "no_load_speed": 2.0}}]},
+        "payload": {"experimental_mass": 1.0},
+        "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0, 0.0], "goal": [0.5, 0.3]},
+        "solver": {"method": "pointwise", "nodes": 50},
+    })
+    result = dlcc.solve(lift)
+    assert result.success, result.status
+    units = result.extra["parameter_units"]
+    assert units["robot.joints[1].drive.stall_torque"] == "N"
+    assert units["robot.joints[1].drive.no_load_speed"] == "m/s"
+    assert units["robot.joints[1].drive.rotor_inertia"] == "kg"
+    assert units["robot.joints[1].drive.friction"] == "N s/m"
+    assert units["robot.joints[0].drive.stall_torque"] == "N m"
+    assert units["robot.joints[0].drive.no_load_speed"] == "rad/s"
+    assert units["robot.joints[0].drive.rotor_inertia"] == "kg m^2"
+    assert units["robot.joints[0].link.mass"] == "kg"
+    assert units["payload.tool[1]"] == "m" and units["trajectory.duration"] == "s"
     assert sensitivity_unit("N m/rad") == "kg/(N m/rad)"
     assert sensitivity_unit("s") == "kg/s"
 
@@ -359,5 +377,5 @@ def test_tornado_chart_draws_the_elasticities(tmp_path, capsys):
     for bar in top_down:
         key = ticks[round(bar.get_y() + bar.get_height() / 2)]
         assert bar.get_width() == pytest.approx(defined[key], rel=1e-12, abs=1e-15), key
-    assert "torque-speed (joint 1)" in ax.get_title()
+    assert "torque-speed envelope of joints[0]" in ax.get_title()
     assert cli.main(["plot", str(TWO_LINK), "--kind", "sensitivities", "--out", str(png)]) == 2

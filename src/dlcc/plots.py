@@ -243,8 +243,9 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
     if payload is not None:
         title += f", m* = {float(payload):.4g} kg"
     if binding.get("kind"):
-        title += "\nbinding " + describe({"kind": binding["kind"], "joint": binding.get("joint"),
-                                          "time_s": float(binding.get("time_s") or math.nan)})
+        title += "\nbound by the " + describe(
+            {"kind": binding["kind"], "joint": binding.get("joint"),
+             "time_s": binding.get("time_s")}, _get(result, "joint_labels"))
     ax.set_title(title, fontsize="medium")
     if not rows:
         ax.set_axis_off()

@@ -32,6 +32,7 @@ from collections import OrderedDict
 
 import numpy as np
 
+from dlcc.labels import binding_text, key_unit
 from dlcc.model import model_from_robot
 from dlcc.model.envelope import CONSTRAINT_KINDS, envelope_rows
 from dlcc.model.flat import motor_motion
@@ -48,21 +49,6 @@ ENVELOPE_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
 # these change the path (forward or inverse kinematics, timing), the others only the dynamics
 KINEMATIC_PREFIXES = ("payload.tool", "trajectory.")
 
-# field -> (revolute unit, prismatic unit)
-UNITS = {
-    "deflection": ("m", "m"),
-    "stall_torque": ("N m", "N"),
-    "no_load_speed": ("rad/s", "m/s"),
-    "stiffness": ("N m/rad", "N/m"),
-    "damping": ("N m s/rad", "N s/m"),
-    "rotor_inertia": ("kg m^2", "kg"),
-    "friction": ("N m s/rad", "N s/m"),
-    "torque_limit": ("N m", "N"),
-    "mass": ("kg", "kg"),
-    "tool": ("m", "m"),
-    "duration": ("s", "s"),
-}
-
 _MODEL_CACHE: OrderedDict = OrderedDict()
 _MODEL_CACHE_SIZE = 256
 
@@ -71,11 +57,6 @@ def field_of(key: str) -> str:
     """The parameter's field name: ``"stall_torque"``, ``"mass"``, ``"tool"``, ..."""
     last = key.rsplit(".", 1)[-1]
     return last.split("[", 1)[0]
-
-
-def unit_of(key: str, prismatic: bool = False) -> str:
-    """Unit of the parameter at ``key`` (``UNITS``), e.g. ``"N m"`` or ``"N"``."""
-    return UNITS[field_of(key)][1 if prismatic else 0]
 
 
 def sensitivity_unit(unit: str) -> str:
@@ -99,14 +80,14 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
         ``constraints.deflection`` (tracking), per joint the drive fields
         that apply (under ``model.drive_keys``), the DH link masses, the
         three tool components and the duration, each with its value in SI
-        units and the unit's name.
+        units and the unit's name (:func:`dlcc.labels.key_unit`, the one
+        unit table: N m or N, rad/s or m/s, ... by the joint's type).
     """
-    out: OrderedDict = OrderedDict()
+    values: OrderedDict = OrderedDict()
     if problem.solver.mode == "tracking":
-        out["constraints.deflection"] = (float(problem.constraints.deflection), "m")
+        values["constraints.deflection"] = float(problem.constraints.deflection)
     elastic = {int(i): e for e, i in enumerate(model.elastic_index)}
     for j in range(model.n):
-        prismatic = model.chain.joints[j].kind == "prismatic"
         key = model.drive_keys[j]
         fields = []
         if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]):
@@ -117,14 +98,14 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
             fields += [("stiffness", model.stiffness[elastic[j]]), ("damping", model.damping[elastic[j]])]
         fields += [("rotor_inertia", model.rotor_inertia[j]), ("friction", model.friction[j])]
         for name, value in fields:
-            out[f"{key}.{name}"] = (float(value), UNITS[name][1 if prismatic else 0])
+            values[f"{key}.{name}"] = float(value)
     if isinstance((problem.data.get("robot") or {}).get("joints"), list):
         for i, joint in enumerate(problem.robot.joints):
-            out[f"robot.joints[{i}].link.mass"] = (float(joint.link.mass), "kg")
+            values[f"robot.joints[{i}].link.mass"] = float(joint.link.mass)
     for k in range(3):
-        out[f"payload.tool[{k}]"] = (float(model.tool[k]), "m")
-    out["trajectory.duration"] = (float(problem.trajectory.duration), "s")
-    return out
+        values[f"payload.tool[{k}]"] = float(model.tool[k])
+    values["trajectory.duration"] = float(problem.trajectory.duration)
+    return OrderedDict((key, (value, key_unit(key, problem))) for key, value in values.items())
 
 
 def step_of(key: str, value: float) -> tuple:
@@ -349,11 +330,14 @@ def agree(slopes, pieces):
     return None, f"kink: {where} bind together, with different derivatives"
 
 
-def describe(piece) -> str:
-    """``"torque-speed (joint 2) at t = 0.42 s"``."""
-    joint = piece.get("joint")
-    where = "tool" if joint is None else f"joint {int(joint) + 1}"
-    return f"{piece['kind']} ({where}) at t = {piece['time_s']:.4g} s"
+def describe(piece, labels=None) -> str:
+    """``"torque-speed envelope of joints[1] at t = 0.42 s"`` (:func:`dlcc.labels.binding_text`;
+    ``labels``: joint labels, default ``joints[i]``)."""
+    text = binding_text(piece["kind"], piece.get("joint"), labels)
+    time_s = piece.get("time_s")
+    if time_s is not None and math.isfinite(float(time_s)):
+        text += f" at t = {float(time_s):.4g} s"
+    return text
 
 
 # ------------------------------------------------------------------ the report

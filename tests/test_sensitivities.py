@@ -356,12 +356,14 @@ def test_cli_ranks_the_table_and_writes_elasticities(tmp_path, capsys):
 
 
 def test_tornado_chart_draws_the_elasticities(tmp_path, capsys):
-    """``dlcc plot r.json --kind sensitivities``: one bar per defined elasticity, its width the
-    value, largest at the top, the binding constraint in the title."""
+    """``dlcc solve --plot r.png`` writes r-sensitivities.png beside it; ``dlcc plot r.json
+    --kind sensitivities``: one bar per defined elasticity, its width the value, largest at
+    the top, the binding constraint in the title; a non-JSON file exits 2."""
     problem = write_problem(tmp_path)
     out = tmp_path / "r.json"
     assert cli.main(["solve", str(problem), "--method", "pointwise", "--json", str(out),
-                     "--sensitivities", "none"]) == 0
+                     "--sensitivities", "none", "--plot", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r-sensitivities.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     png = tmp_path / "t.png"
     assert cli.main(["plot", str(out), "--kind", "sensitivities", "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

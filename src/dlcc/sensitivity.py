@@ -36,7 +36,7 @@ from dlcc.labels import binding_text, key_unit
 from dlcc.model import model_from_robot
 from dlcc.model.envelope import CONSTRAINT_KINDS, envelope_rows
 from dlcc.model.flat import motor_motion
-from dlcc.problem import ProblemWarning
+from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.trajectory import build_path
 
 TIE_TOLERANCE = 1e-6        # relative: two binding pieces closer than this are a kink
@@ -290,32 +290,50 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
             continue
         h, central = step_of(key, value)
         name = field_of(key)
-        slopes = []
-        for piece, motion, (numer, denom) in zip(pieces, motions, base):
-            ends = []
-            for point in ((value + h, value - h) if central else (value + h,)):
-                if name in ENVELOPE_FIELDS:
-                    drive = {f: getattr(model, f).copy() for f in ENVELOPE_FIELDS}
-                    drive[name][drive_of[key.rsplit(".", 1)[0]]] = point
-                    rows = envelope_rows(drive["stall_torque"], drive["no_load_speed"],
-                                         drive["torque_limit"])
-                    ends.append(_piece_value(model, path, times, inverse_model, piece, rows, motion))
-                    continue
-                other, other_model, other_path = variant(problem, key, point)
-                other_times = fractions * float(other.trajectory.duration)
-                ends.append(_piece_value(other_model, other_path or path, other_times,
-                                         inverse_model, piece))
-            if central:
-                d_numer = (ends[0][0] - ends[1][0]) / (2 * h)
-                d_denom = (ends[0][1] - ends[1][1]) / (2 * h)
-            else:
-                d_numer = (ends[0][0] - numer) / h
-                d_denom = (ends[0][1] - denom) / h
-            slopes.append((d_numer - m * d_denom) / denom)
+        try:
+            slopes = _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces,
+                                   motions, base, key, name, value, h, central, drive_of, m)
+        except ProblemError as exc:
+            values[key], notes[key] = None, invalid_variant(key, exc)
+            continue
         values[key], note = agree(slopes, pieces)
         if note:
             notes[key] = note
     return values, notes
+
+
+def invalid_variant(key: str, exc: Exception) -> str:
+    """The note of a parameter whose moved value makes the problem invalid (e.g. a tool
+    offset that puts a task-space path out of reach)."""
+    return f"{key} moved by a step is not a valid problem: {' '.join(str(exc).split())}"
+
+
+def _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces, motions, base,
+                  key, name, value, h, central, drive_of, m):
+    """dm/dp of every tied piece for one parameter (differences of N and D)."""
+    slopes = []
+    for piece, motion, (numer, denom) in zip(pieces, motions, base):
+        ends = []
+        for point in ((value + h, value - h) if central else (value + h,)):
+            if name in ENVELOPE_FIELDS:
+                drive = {f: getattr(model, f).copy() for f in ENVELOPE_FIELDS}
+                drive[name][drive_of[key.rsplit(".", 1)[0]]] = point
+                rows = envelope_rows(drive["stall_torque"], drive["no_load_speed"],
+                                     drive["torque_limit"])
+                ends.append(_piece_value(model, path, times, inverse_model, piece, rows, motion))
+                continue
+            other, other_model, other_path = variant(problem, key, point)
+            other_times = fractions * float(other.trajectory.duration)
+            ends.append(_piece_value(other_model, other_path or path, other_times,
+                                     inverse_model, piece))
+        if central:
+            d_numer = (ends[0][0] - ends[1][0]) / (2 * h)
+            d_denom = (ends[0][1] - ends[1][1]) / (2 * h)
+        else:
+            d_numer = (ends[0][0] - numer) / h
+            d_denom = (ends[0][1] - denom) / h
+        slopes.append((d_numer - m * d_denom) / denom)
+    return slopes
 
 
 def agree(slopes, pieces):

@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dlcc.sensitivity import field_of, parameters, step_of, variant
+from dlcc.problem import ProblemError
+from dlcc.sensitivity import field_of, invalid_variant, parameters, step_of, variant
 
 NLP_PARAMETER_FIELDS = ("deflection", "stall_torque", "no_load_speed", "stiffness", "duration")
 
@@ -57,11 +58,15 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
         h, central = step_of(key, value)
         points = (value + h, value - h) if central else (value + h,)
         rows, p_nlp = [], []
-        for point in points:
-            other, other_model, other_path = variant(problem, key, point)
-            rows.append(tr.model_rows(other_model, w, p0)[1])
-            p_nlp.append(p0 if other_path is None else
-                         tr.parameters(other_model, other, other_path, duration, t_points))
+        try:
+            for point in points:
+                other, other_model, other_path = variant(problem, key, point)
+                rows.append(tr.model_rows(other_model, w, p0)[1])
+                p_nlp.append(p0 if other_path is None else
+                             tr.parameters(other_model, other, other_path, duration, t_points))
+        except ProblemError as exc:
+            values[key], notes[key] = None, invalid_variant(key, exc)
+            continue
         if central:
             d_rows = (rows[0] - rows[1]) / (2 * h)
             d_p = (p_nlp[0] - p_nlp[1]) / (2 * h)

@@ -32,6 +32,8 @@ from dlcc.problem import ProblemError
 from dlcc.sensitivity import field_of, invalid_variant, parameters, step_of, variant
 
 NLP_PARAMETER_FIELDS = ("deflection", "stall_torque", "no_load_speed", "stiffness", "duration")
+CAP_ATTRIBUTES = ("cap", "v_scale", "sizes", "nv", "between_layout", "interval_rows",
+                  "interval_equalities", "n_point_rows")
 
 
 def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
@@ -49,7 +51,11 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
         if name in NLP_PARAMETER_FIELDS:
             continue
         if name == "torque_limit":
-            values[key] = torque_limit_sensitivity(tr, sol, model.drive_keys.index(key.rsplit(".", 1)[0]))
+            if all(hasattr(tr, a) for a in CAP_ATTRIBUTES):
+                values[key] = torque_limit_sensitivity(tr, sol, model.drive_keys.index(key.rsplit(".", 1)[0]))
+            else:
+                values[key] = None
+                notes[key] = "this transcription does not expose its torque-cap rows"
             continue
         if not has_rows:
             values[key] = None

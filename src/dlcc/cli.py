@@ -31,7 +31,7 @@ from tqdm import tqdm
 from dlcc import budget
 from dlcc.labels import joint_label, joint_unit
 from dlcc.problem import Problem, ProblemError, load_problem
-from dlcc.problem.plausibility import arm_reach
+from dlcc.problem.plausibility import arm_reach, reach_terms
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -220,7 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", metavar="FILE",
                        help="write a figure of the result; with --method both, FILE is the "
                             "collocation figure and FILE with a '-pointwise' suffix before its "
-                            "extension the pointwise one (result.png, result-pointwise.png)")
+                            "extension the pointwise one (result.png, result-pointwise.png); a "
+                            "solved result's tornado chart of the elasticities goes to "
+                            "FILE-sensitivities.EXT")
+    solve.add_argument("--sensitivities", nargs="+", default=["top", "8"], metavar="all|top N|none",
+                       help="ranked sensitivity table: every parameter, the N with the largest "
+                            "|elasticity| (default top 8), or none")
     solve.add_argument("--max-time", type=_seconds, metavar="S",
                        help="wall-clock budget, s (overrides solver.max_time)")
     solve.set_defaults(run=_run_solve)
@@ -257,15 +262,20 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Plot a RESULT.csv (sweep) or RESULT.json (solve).")
     plot.add_argument("result", metavar="RESULT.csv|RESULT.json")
     plot.add_argument("--out", metavar="FILE.png", required=True)
+    plot.add_argument("--kind", choices=("summary", "sensitivities"), default="summary",
+                      help="for a RESULT.json: the payload bars (default) or the tornado chart "
+                           "of the elasticities")
     plot.set_defaults(run=_run_plot)
     return parser
 
 
 def _run_solve(args: argparse.Namespace) -> int:
+    top = _sensitivity_rows(args.sensitivities)
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     import dlcc
+    from dlcc.sensitivity import table
 
     nodes = args.nodes or problem.solver.nodes
     mode = args.mode or problem.solver.mode
@@ -285,8 +295,12 @@ def _run_solve(args: argparse.Namespace) -> int:
         result = solve("collocation")
         print("pointwise:", file=out)
         print(cross.summary(), file=out)
+        if top != 0 and _has_report(cross):
+            print(table(cross, top), file=out)
         print("collocation:", file=out)
         print(result.summary(), file=out)
+        if top != 0 and _has_report(result):
+            print(table(result, top), file=out)
         data = result.to_dict()
         data["cross_check"] = cross.to_dict()
         failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result))
@@ -294,6 +308,8 @@ def _run_solve(args: argparse.Namespace) -> int:
     else:
         result = solve(method)
         print(result.summary(), file=out)
+        if top != 0 and _has_report(result):
+            print(table(result, top), file=out)
         data = result.to_dict()
         failed = [] if result.success else [(method, result)]
 
@@ -312,6 +328,10 @@ def _run_solve(args: argparse.Namespace) -> int:
         if method == "both" and (getattr(cross, "trajectory", None) or {}).get("t") is not None:
             _atomic_write(pointwise_plot_path(args.plot),
                           lambda tmp: plots.plot_result(cross, problem, tmp))
+        if _has_report(result):
+            tornado = plots.sensitivity_path(args.plot)
+            _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
+            print(f"wrote {args.plot} and {tornado}", file=out)
     elif args.plot:
         warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw")
     if failed:
@@ -437,7 +457,7 @@ def _run_plot(args: argparse.Namespace) -> int:
     from dlcc import plots
 
     try:
-        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp))
+        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp, kind=args.kind))
     except (ValueError, KeyError) as exc:
         raise UsageError(f"{args.result}: cannot plot: {exc}") from None
     print(f"wrote {args.out}")
@@ -447,22 +467,59 @@ def _run_plot(args: argparse.Namespace) -> int:
 def _describe(problem: Problem) -> str:
     """Readable multi-line summary of a problem (for ``dlcc check``)."""
     lines = [f"problem: {problem.name}" + (f" ({problem.source})" if problem.source else "")]
+    robot = problem.robot
+    description = robot.description
+    if description is not None:
+        lines.append(f"robot: {description.robot_name} from {robot.urdf_path}, chain "
+                     f"{description.root} -> {description.tip}")
+        lines.append(f"mass: {description.moving_mass:.6g} kg moving (held links included), "
+                     f"{description.total_mass:.6g} kg in the file")
+        if description.hold:
+            kinds = dict(description.joint_types)
+            lines.append("held: " + ", ".join(
+                f"{name} = {value:g} {'m' if kinds[name] == 'prismatic' else 'rad'}"
+                for name, value in description.hold))
+        types = [j.urdf_type for j in description.joints]
+    else:
+        mass = sum(joint.link.mass for joint in robot.joints)
+        lines.append(f"robot: DH table, mass {mass:.6g} kg (links)")
+        types = [joint.type for joint in robot.joints]
     lines.append(f"joints: {problem.n}")
-    for i, joint in enumerate(problem.robot.joints):
+    labels = [joint_label(problem, i) for i in range(problem.n)]
+    width = max(len(label) for label in labels)
+    for i, joint in enumerate(robot.joints):
         drive = joint.drive
-        unit = joint_unit(joint.type, "stiffness")
-        text = f"  {joint_label(problem, i)} {joint.type:9s}"
+        units = {quantity: joint_unit(joint.type, quantity)
+                 for quantity in ("position", "speed", "force", "stiffness", "damping", "inertia")}
+        text = f"  {labels[i]:{width}s} {types[i]:10s}"
+        if joint.limits is not None:
+            text += f" [{joint.limits[0]:.4g}, {joint.limits[1]:.4g}] {units['position']}"
+        else:
+            text += " unlimited"
         if drive.elastic:
-            text += f" elastic  k = {drive.stiffness:g} {unit}"
+            text += f", elastic k = {drive.stiffness:g} {units['stiffness']}"
             if drive.rotor_inertia > 0:
                 omega = math.sqrt(drive.stiffness / drive.rotor_inertia)
                 text += f", sqrt(k/J_r) = {omega:.4g} rad/s ({omega / (2 * math.pi):.4g} Hz)"
         else:
-            text += " rigid"
+            text += ", rigid"
+        fields = []
+        if drive.rotor_inertia:
+            fields.append(f"J_r = {drive.rotor_inertia:g} {units['inertia']}")
+        if drive.damping:
+            fields.append(f"D = {drive.damping:g} {units['damping']}")
+        if drive.friction:
+            fields.append(f"B = {drive.friction:g} {units['damping']}")
+        if drive.stall_torque is not None:
+            fields.append(f"tau_s = {drive.stall_torque:g} {units['force']}, "
+                          f"w_0 = {drive.no_load_speed:g} {units['speed']}")
+        if drive.torque_limit is not None:
+            fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}")
+        if fields:
+            text += "; " + ", ".join(fields)
         lines.append(text)
     reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
-    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m "
-                 "(sum of |a|, |d|, prismatic strokes and |tool|)")
+    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")
@@ -470,6 +527,29 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
+
+
+def _has_report(result) -> bool:
+    """A solved result with a sensitivity report (table and tornado chart)."""
+    return bool(getattr(result, "success", False) and getattr(result, "sensitivities", None))
+
+
+def _sensitivity_rows(words: list) -> int | None:
+    """``--sensitivities``: None for ``all``, 0 for ``none``, N for ``top N``."""
+    text = " ".join(words)
+    if words == ["all"]:
+        return None
+    if words == ["none"]:
+        return 0
+    if len(words) == 2 and words[0] == "top":
+        try:
+            count = int(words[1])
+        except ValueError:
+            count = -1
+        if count >= 1:
+            return count
+    raise UsageError(f"argument --sensitivities: expected all, none or top N with N >= 1 "
+                     f"(got {text!r})")
 
 
 def _integer(low: int) -> Callable[[str], int]:

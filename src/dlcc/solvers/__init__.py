@@ -24,7 +24,10 @@ def solve(problem, method: str | None = None, **options):
     **options
         Any ``[solver]`` key (``nodes``, ``mode``, ``inverse_model``, ``scheme``,
         ``max_time``, ...), overriding the problem file; ``initial_guess`` (a
-        previous result) for collocation warm starts; ``progress`` (a callable
+        previous result) for collocation warm starts; ``sensitivities=False``
+        skips the sensitivity report (:mod:`dlcc.sensitivity`; each parameter
+        builds a model variant), keeping only what the multipliers give for
+        free (collocation: R_p, tau_s, w_0, k, T); ``progress`` (a callable
         taking one dict per solver event, see
         :func:`dlcc.solvers.collocation.solve_collocation`).
 
@@ -41,6 +44,7 @@ def solve(problem, method: str | None = None, **options):
     """
     initial_guess = options.pop("initial_guess", None)
     progress = options.pop("progress", None)
+    report = bool(options.pop("sensitivities", True))
     if method is not None:
         options["method"] = method
     if options:
@@ -51,9 +55,10 @@ def solve(problem, method: str | None = None, **options):
     method = problem.solver.method
     with catch_interrupt():
         if method == "pointwise":
-            result = solve_pointwise(problem, progress=progress)
+            result = solve_pointwise(problem, sensitivities=report, progress=progress)
         elif method == "collocation":
-            result = solve_collocation(problem, initial_guess=initial_guess, progress=progress)
+            result = solve_collocation(problem, initial_guess=initial_guess, sensitivities=report,
+                                       progress=progress)
         else:
             raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
     result["joint_labels"] = joint_labels(problem)

@@ -12,6 +12,7 @@ from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.guards import (
     carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, time_limit_result,
@@ -20,7 +21,8 @@ from dlcc.solvers.collocation.guards import (
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
-from dlcc.solvers.collocation.nlp import binding, ipopt_options, sensitivities
+from dlcc.solvers.collocation.nlp import binding, ipopt_options
+from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
@@ -110,7 +112,8 @@ def resolution_note(joint: str, frequency: float, needed: int, meshes: list, con
             f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
 
 
-def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
+def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
+                      progress=None) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
     Parameters
@@ -119,6 +122,9 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     initial_guess : DLCCResult, optional
         A previous collocation result (e.g. a neighbouring sweep point) to
         warm-start from.
+    sensitivities : bool
+        The full sensitivity report; False keeps the NLP parameters' (R_p,
+        tau_s, w_0, k, T), which the multipliers give for free.
     progress : callable, optional
         Called with one dict per event: ``stage = "iteration"`` (IPOPT
         iteration, iterate payload in kg) and ``stage = "refinement"``
@@ -165,7 +171,7 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
-        return solve_exact_tracking(problem, model, path, mesh, budget)
+        return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -287,6 +293,16 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
     w = model.map(model.motor_speed, z[:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u, duration)
+    report = None
+    if converged:
+        notes = {}
+        raw = nlp_sensitivities(tr, sol, model, path, duration, t_points,
+                                problem if sensitivities else None, notes)
+        if m <= 1e-9 * tr.m_ref:
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
+                                   "only one-sided derivatives exist")
+        report = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(report)
     result = DLCCResult(
         payload=m if success else math.nan,
         success=success,
@@ -295,7 +311,8 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         mode=settings.mode,
         problem=problem.name,
         binding=binding(tr, sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None},
-        sensitivities=sensitivities(tr, sol, model, path, duration, t_points) if converged else {},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
                     "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
@@ -305,7 +322,7 @@ def solve_collocation(problem, initial_guess=None, progress=None) -> DLCCResult:
         nodes=mesh.N,
         warnings=messages,
         extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **extra},
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra, **extra},
         _control=control,
         _breakpoints=edges,
         _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],

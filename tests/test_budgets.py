@@ -123,17 +123,22 @@ def test_largest_mesh_that_fits_max_memory(tmp_path):
         dlcc.solve(problem)
 
 
-def test_memory_estimate_bounds_the_measured_peak():
-    script = (
-        "import resource, dlcc\n"
-        "p = dlcc.load_problem(%r)\n"
-        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "dlcc.solve(p, nodes=600, refine=False, max_iter=3)\n"
-        "print(base, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n" % str(TWO_LINK))
+def peak_rss(nodes: int) -> int:
+    """Peak resident memory (bytes) of a fresh process that solves the two-link NLP on
+    ``nodes`` intervals (3 IPOPT iterations, no refinement)."""
+    script = ("import resource, dlcc\n"
+              f"dlcc.solve(dlcc.load_problem({str(TWO_LINK)!r}), nodes={nodes}, refine=False, "
+              "max_iter=3, sensitivities=False)\n"
+              "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
-                         check=True, timeout=120).stdout.split()
-    grown = (int(out[1]) - int(out[0])) * 1024
+                         check=True, timeout=120).stdout
+    return int(out.split()[-1]) * 1024
+
+
+def test_memory_estimate_bounds_the_measured_peak():
+    # two-link, Hermite-Simpson: 15 variables at each of 2 N + 1 points
+    grown = peak_rss(600) - peak_rss(2)
     estimate = BYTES_PER_VARIABLE * 15 * (2 * 600 + 1)
     assert 0.3 * estimate < grown < estimate, (format_bytes(grown), format_bytes(estimate))
 

@@ -125,15 +125,21 @@ def test_largest_mesh_that_fits_max_memory(tmp_path):
 
 def peak_rss(nodes: int) -> int:
     """Peak resident memory (bytes) of a fresh process that solves the two-link NLP on
-    ``nodes`` intervals (3 IPOPT iterations, no refinement)."""
-    script = ("import resource, dlcc\n"
+    ``nodes`` intervals (3 IPOPT iterations, no refinement).
+
+    The peak is Linux's VmHWM, reset after the imports (``/proc/self/clear_refs``): the
+    kernel's ``ru_maxrss`` of a child keeps the size of the forked parent (pytest itself).
+    """
+    script = ("import dlcc\n"
+              "open('/proc/self/clear_refs', 'w').write('5')\n"
               f"dlcc.solve(dlcc.load_problem({str(TWO_LINK)!r}), nodes={nodes}, refine=False, "
               "max_iter=3, sensitivities=False)\n"
-              "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+              "status = open('/proc/self/status').read().split('VmHWM:')[1].split()\n"
+              "print(int(status[0]) * 1024)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
                          check=True, timeout=120).stdout
-    return int(out.split()[-1]) * 1024
+    return int(out.split()[-1])
 
 
 def test_memory_estimate_bounds_the_measured_peak():

@@ -310,7 +310,10 @@ class Solver:
     inverse_model : str
         Pointwise: ``"rigid"`` or ``"elastic"``.
     scheme : str
-        Collocation: ``"hermite-simpson"`` or ``"radau"``.
+        Collocation: ``"flat"`` (a quintic B-spline of ``q``, the dynamics
+        exact; the default, falling back to ``"hermite-simpson"`` with a
+        warning when an elastic joint has spring damping),
+        ``"hermite-simpson"`` or ``"radau"``.
     degree : int
         Legendre-Gauss-Radau degree.
     iterate : bool
@@ -354,7 +357,7 @@ class Solver:
     mode: str = "tracking"
     nodes: int = 100
     inverse_model: str = "rigid"
-    scheme: str = "hermite-simpson"
+    scheme: str = "flat"
     degree: int = 3
     iterate: bool = False
     refine: bool = True
@@ -399,7 +402,7 @@ _SOLVER_CHOICES = {
     "method": ("collocation", "pointwise"),
     "mode": ("tracking", "point-to-point"),
     "inverse_model": ("rigid", "elastic"),
-    "scheme": ("hermite-simpson", "radau"),
+    "scheme": ("flat", "hermite-simpson", "radau"),
     "nlp_solver": ("ipopt",),
 }
 _SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None), "max_refinements": (0, None)}

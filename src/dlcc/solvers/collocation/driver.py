@@ -10,6 +10,7 @@ import numpy as np
 from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
 from dlcc.labels import joint_label
 from dlcc.model import build_model
+from dlcc.model.flat import is_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
@@ -18,6 +19,7 @@ from dlcc.solvers.collocation.guards import (
     carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, time_limit_result,
     unbounded_result, unverifiable_result,
 )
+from dlcc.solvers.collocation.flat import NAME as FLAT, Flat, solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
@@ -33,7 +35,7 @@ from dlcc.solvers.collocation.verify import control_function, not_verified, veri
 from dlcc.trajectory import build_path
 
 
-_SCHEMES = {HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+_SCHEMES = {FLAT: Flat, HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
 _STOP_REASONS = {
     "time_limit": lambda s: f"solver.max_time = {s.max_time:g} s spent",
     "memory_limit": lambda s: "the refined mesh does not fit in memory",
@@ -161,19 +163,28 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     path = build_path(problem, model)
     duration = float(problem.trajectory.duration)
     rp = problem.constraints.deflection
+    fallback = None
+    if settings.scheme == FLAT and not is_flat(model):
+        damped = int(model.elastic_index[int(np.argmax(model.damping > 0))])
+        fallback = (f"{model.drive_keys[damped]}.damping: spring damping makes the arm not flat in q, "
+                    f"so the flat scheme does not apply; solved with {HERMITE_SIMPSON}")
+        problem = problem.with_values({"solver.scheme": HERMITE_SIMPSON})
+        settings = problem.solver
     scheme = make_scheme(settings.scheme, settings.degree)
     local = scheme.local
     require_nlp_fits(problem, model, local.size - 1, settings.nodes, "solver.nodes")
     periods = spring_periods(model, duration)
-    if periods > MAX_SPRING_PERIODS:
+    if periods > MAX_SPRING_PERIODS and scheme.name != FLAT:
         return unverifiable_result(problem, model, periods, budget)
     if settings.mode == "tracking" and rp > 0 and cube_never_binds(model, path, problem):
         return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
         return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
+    if scheme.name == FLAT:
+        return solve_flat(problem, model, path, initial_guess)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
-    messages = []
+    messages = [fallback] if fallback else []
     t0 = time.perf_counter()
 
     freq = model.natural_frequency() if model.ne else np.array([])

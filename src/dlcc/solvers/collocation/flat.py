@@ -1,0 +1,810 @@
+"""The flat transcription (DESIGN section 7): a B-spline of ``q(t)`` and ``m``, nothing else.
+
+Spong's model without spring damping is flat in the link coordinates: given
+``q`` and its derivatives up to ``q''''`` the motors follow
+``theta_e = q_e + tau_e(q, q', q''; m) / k`` and need
+``u = tau + J_r theta'' + B theta'`` (rigid joints: ``theta = q``). So the NLP
+is written over the control points of a clamped B-spline of ``q`` on the
+knot intervals of ``solver.nodes`` and the payload ``m``; ``theta``, the motor
+speed ``w = theta'`` and ``u`` are algebraic. No ODE is discretised: every
+spline is a motion the elastic arm performs exactly under its own ``u(t)``.
+
+The spline has degree 5 (:data:`DEGREE`): ``u`` contains ``q''''`` (through
+``theta''``), and degree 5 with simple knots is the lowest whose ``q''''`` is
+continuous, so ``u`` is continuous (piecewise quintic ``q``, piecewise linear
+``q''''``). A higher degree would smooth ``u`` further but is not needed by
+the envelope, which only has to hold pointwise.
+
+Constraints at check points (:data:`CHECKS` per knot interval plus the
+knots, and any point the dense check adds): the torque-speed line in
+``[-1, 1]``, the torque caps, the cube ``|p(q) - p_d| <= R_p``. Joint
+limits bound the control points (the spline stays in their convex hull).
+Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
+``q'..q''''(0) = 0``, i.e. the first five control points equal ``q_start``;
+``settle`` and point-to-point: the last five equal (and ``q_goal`` in
+point-to-point). Objective: ``-m / m_ref``, no regulariser.
+
+The Jacobian and the Hessian of the Lagrangian are assembled from one check
+point's symbolic derivatives in its inputs ``y = (q, q', .., q'''', m)``
+(normalised time), mapped over the check points and multiplied by the
+constant sparse basis matrix ``S`` (``y = S w``): ``J = blkdiag(J_j) S``,
+``H = S^T blkdiag(H_j) S``.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from dlcc.model.flat import require_flat
+from dlcc.model.dynamics import time_derivative
+from dlcc.result import DLCCResult
+from dlcc.solvers.collocation import bspline
+from dlcc.solvers.collocation.layout import ParameterLayout
+from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options, sensitivities
+from dlcc.solvers.collocation.setup import (
+    PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, line_joints, scales_of,
+)
+from dlcc.solvers.collocation.verify import tolerances
+
+NAME = "flat"
+DEGREE = 5
+CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
+DENSE = 24                                    # dense-check samples per knot interval
+VERIFY_SAMPLES = 8                            # re-integration output samples per knot interval
+MAX_DENSE_ROUNDS = 8
+AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
+
+
+class Flat:
+    """The flat scheme (``solver.scheme = "flat"``); ``local`` are its check points with the end."""
+
+    name = NAME
+
+    def __init__(self, degree: int | None = None):
+        self.degree = DEGREE
+        self.local = np.append(CHECKS, 1.0)
+
+
+# ------------------------------------------------------------------ the flatness inverse
+
+_INVERSES: dict = {}
+
+
+def flat_inverse(model) -> ca.Function:
+    """``(q, q1, q2, q3, q4, m, k) -> (theta_e, w, u)`` with the stiffness ``k`` symbolic.
+
+    The pointwise elastic inverse of :class:`dlcc.model.Model` with ``k``
+    (N m/rad, (ne,)) an input, so that ``dm*/dk`` comes from the multipliers.
+    ``w`` is the motor speed of every joint (rad/s; ``q'`` on rigid joints),
+    ``u`` the motor torques (N m). Assumes zero spring damping.
+    """
+    found = _INVERSES.get(id(model))
+    if found is not None and found[0] is model:
+        return found[1]
+    n, ne = model.n, model.ne
+    q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
+    m = ca.SX.sym("m")
+    k = ca.SX.sym("k", ne)
+    tau = model.inverse_dynamics(q, q1, q2, m)
+    e_sel = np.zeros((n, ne))
+    e_sel[model.elastic_index, np.arange(ne)] = 1.0
+    sel = ca.DM(e_sel.T)
+    tau_e = sel @ tau
+    dtau_e = time_derivative(tau_e, [q, q1, q2], [q1, q2, q3])
+    ddtau_e = time_derivative(dtau_e, [q, q1, q2, q3], [q1, q2, q3, q4])
+    theta_e = sel @ q + tau_e / k
+    thetad_e = sel @ q1 + dtau_e / k
+    thetadd_e = sel @ q2 + ddtau_e / k
+    rigid = ca.DM((~model.elastic).astype(float))
+    jr, b = ca.DM(model.rotor_inertia), ca.DM(model.friction)
+    e = model.elastic_index
+    u = tau + rigid * (jr * q2 + b * q1) + ca.DM(e_sel) @ (
+        ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
+    w = q1 + ca.DM(e_sel) @ (thetad_e - sel @ q1)
+    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u],
+                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u"])
+    if len(_INVERSES) > 16:
+        _INVERSES.clear()
+    _INVERSES[id(model)] = (model, fn)
+    return fn
+
+
+class Spline:
+    """A clamped quintic B-spline of ``q`` on ``[0, T]``: breakpoints (fractions of T) and control points.
+
+    Parameters
+    ----------
+    breakpoints : numpy.ndarray (N + 1,)
+        Knot fractions ``0 = s_0 < ... < s_N = 1``.
+    control : numpy.ndarray (N + 5, n)
+        Control points, rad (m for prismatic joints).
+    duration : float
+        T, s.
+    """
+
+    def __init__(self, breakpoints, control, duration: float):
+        self.breakpoints = np.asarray(breakpoints, dtype=float)
+        self.knots = bspline.clamped_knots(self.breakpoints, DEGREE)
+        self.control = np.asarray(control, dtype=float)
+        self.duration = float(duration)
+
+    def derivatives(self, t):
+        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
+        s = np.atleast_1d(np.asarray(t, dtype=float)) / self.duration
+        return tuple(bspline.evaluate(self.knots, DEGREE, self.control, s, r) / self.duration ** r
+                     for r in range(5))
+
+    def motion(self, model, t, m: float) -> dict:
+        """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
+        theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
+        motors, rad/s^2) and u (N m); arrays (K, n)."""
+        d = self.derivatives(t)
+        theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
+        return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
+                "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
+                "thetadd_e": thetadd_e, "u": u}
+
+    def refined(self, breakpoints) -> "Spline":
+        """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""
+        knots = bspline.clamped_knots(breakpoints, DEGREE)
+        s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
+                                      zip(breakpoints[:-1], breakpoints[1:])]))
+        values = bspline.evaluate(self.knots, DEGREE, self.control, s, 0)
+        return Spline(breakpoints, bspline.fit(knots, DEGREE, s, values), self.duration)
+
+
+# ------------------------------------------------------------------ the NLP
+
+_POINTS: dict = {}
+
+
+def point_functions(model, mode, cube_axes, line_joints, cap):
+    """One check point's rows, their Jacobian and their Lagrangian Hessian in ``y``.
+
+    Inputs ``(y, T, k, tau_s, w_0, p_d, R_p)`` with ``y = (q, q', .., q'''', m)``
+    (derivatives in the normalised time ``s = t / T``, rad / unit s^r, and kg);
+    rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
+    caps ``u / u_max``. Compiled (CasADi JIT with the C compiler) when one is
+    available; cached per model and row structure. Returns the three functions
+    and the row layout ``(kind, joint)``.
+    """
+    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)))
+    found = _POINTS.get(key)
+    if found is not None and found[0] is model:
+        return found[1]
+    n, ne = model.n, model.ne
+    y = ca.SX.sym("y", 5 * n + 1)
+    duration = ca.SX.sym("T")
+    ks = ca.SX.sym("k", ne)
+    tss = ca.SX.sym("ts", n)
+    w0s = ca.SX.sym("w0", n)
+    pd = ca.SX.sym("pd", 3)
+    rps = ca.SX.sym("rp")
+    d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
+    _, w_sx, u_sx = flat_inverse(model)(*d, y[5 * n], ks)
+    rows, layout = [], []
+    if mode == "tracking":
+        tool = model.tool_position(d[0])
+        for axis in cube_axes:
+            rows.append((tool[axis] - pd[axis]) / rps)
+            layout.append(("cube", None))
+    for j in line_joints:
+        rows.append(u_sx[j] / tss[j] + w_sx[j] / w0s[j])
+        layout.append(("torque-speed", j))
+    for j in range(n):
+        if np.isfinite(cap[j]):
+            rows.append(u_sx[j] / cap[j])
+            layout.append(("torque-limit", j))
+    rows = ca.vertcat(*rows)
+    args = [y, duration, ks, tss, w0s, pd, rps]
+    lam = ca.SX.sym("lam", rows.numel())
+    outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
+               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0]))
+    functions = tuple(_compiled(name, inputs, out) for name, inputs, out in outputs)
+    if len(_POINTS) > 16:
+        _POINTS.clear()
+    _POINTS[key] = (model, (*functions, layout))
+    return _POINTS[key][1]
+
+
+def _compiled(name, inputs, output):
+    """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path."""
+    if shutil.which("gcc") is not None:
+        try:
+            return ca.Function(name, inputs, [output], {"jit": True, "compiler": "shell",
+                                                         "jit_options": {"flags": ["-O1"], "verbose": False}})
+        except RuntimeError:
+            pass
+    return ca.Function(name, inputs, [output])
+
+
+class FlatTranscription:
+    """The flat NLP of one structure (breakpoints, check points), built once and re-solved.
+
+    Decision vector ``w = (m_0, .., m_{N-1}) / m_ref, c_0 / c_scale, ..., c_{N+4} / c_scale)``:
+    the payload is copied to every knot interval and tied by ``m_{k+1} = m_k``,
+    which keeps the KKT matrix banded (one shared ``m`` would couple every row).
+    Parameter vector: :class:`ParameterLayout` with one "point" per check point
+    (``p_d`` and ``q_ref`` there).
+
+    Parameters
+    ----------
+    model : dlcc.model.Model
+    breakpoints : numpy.ndarray (N + 1,)
+        Knot fractions of T.
+    checks : numpy.ndarray (P,)
+        Check-point fractions of T (sorted, in [0, 1]).
+    mode : str
+    settle : bool
+    cube_axes, line_joints : tuple of int
+    scales : dict
+        ``x`` (positions first, rad) and ``m`` (kg) of :func:`scales_of`.
+    limits : tuple
+        Joint limits per joint or None, rad.
+    cap : numpy.ndarray (n,)
+        Torque caps, N m (nan where none).
+    ipopt : dict
+    """
+
+    def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
+                 limits, cap, ipopt):
+        require_flat(model, 'solver.scheme = "flat"', None)
+        self.model = model
+        self.breakpoints = np.asarray(breakpoints, dtype=float)
+        self.checks = np.asarray(checks, dtype=float)
+        self.mode, self.settle = mode, settle
+        self.cube_axes, self.line_joints = cube_axes, line_joints
+        self.cap = np.asarray(cap, dtype=float)
+        n, ne = model.n, model.ne
+        self.knots = knots = bspline.clamped_knots(self.breakpoints, DEGREE)
+        self.ncp = ncp = bspline.control_count(knots, DEGREE)
+        P = self.P = self.checks.size
+        self.m_ref = float(scales["m"])
+        self.c_scale = c_scale = np.asarray(scales["x"][:n], dtype=float)
+        self.N = N = self.breakpoints.size - 1
+        self.interval_of = np.clip(np.searchsorted(self.breakpoints, self.checks, side="right") - 1, 0, N - 1)
+        self.v_scale = np.concatenate([np.full(N, self.m_ref), np.tile(c_scale, ncp)])
+        nw = self.v_scale.size
+        ny = 5 * n + 1
+
+        self.layout = ParameterLayout(n, ne, P)
+        p = ca.MX.sym("p", self.layout.size)
+        part = self.layout.split(p)
+        r_p, stall, speed, stiff = part["deflection"], part["stall_torque"], part["no_load_speed"], part["stiffness"]
+        duration, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
+        p_des = ca.reshape(part["tool_desired"], 3, P)
+
+        # ---- one check point
+        point_fn, point_jac, point_hess, self.row_layout = point_functions(
+            model, mode, cube_axes, line_joints, self.cap)
+        self.n_point_rows = nr = point_fn.size1_out(0)
+
+        # ---- y = S w at every check point (constant, sparse)
+        s_mat = self._basis_matrix()
+        self.basis = s_mat
+        S = ca.DM(ca.Sparsity(s_mat.shape[0], s_mat.shape[1], s_mat.indptr.tolist(), s_mat.indices.tolist()),
+                  s_mat.data)
+        w = ca.MX.sym("w", nw)
+        Y = ca.reshape(ca.mtimes(S, w), ny, P)
+        inputs = [Y, duration, stiff, stall, speed, p_des, r_p]
+        g_point = point_fn.map(P, "serial")(*inputs)
+
+        # ---- boundary rows (linear): rest at the start (and end), goal
+        cp = ca.reshape(w[N:], n, ncp)
+        bounds = [w[1:N] - w[:N - 1], cp[:, 0] - q_start / ca.DM(c_scale)]
+        bounds += [cp[:, i] - cp[:, 0] for i in range(1, 5)]
+        if settle or mode == "point-to-point":
+            bounds += [cp[:, ncp - 1 - i] - cp[:, ncp - 1] for i in range(1, 5)]
+        if mode == "point-to-point":
+            bounds.append(cp[:, ncp - 1] - q_goal / ca.DM(c_scale))
+        g_bound = ca.vertcat(*bounds)
+
+        g = ca.vertcat(ca.vec(g_point), g_bound)
+        self.lbg = np.concatenate([-np.ones(P * nr), np.zeros(g_bound.numel())])
+        self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
+        objective = -w[0]
+
+        # ---- derivatives: one point's, mapped, times S (as one constant sparse map of nonzeros)
+        jp = point_jac.map(P, "serial")(*inputs)
+        jac_point = _assembled(point_jac.sparsity_out(0), P, s_mat, None, jp.nz[:])
+        jac_g = ca.vertcat(jac_point, ca.jacobian(g_bound, w))
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", g.numel())
+        hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
+        hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:])
+
+        self.nlp = {"x": w, "p": p, "f": objective, "g": g}
+        self.derivatives = {
+            "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+            "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
+                                      ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        }
+        self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt)
+
+        lbv = np.full((n, ncp), -np.inf)
+        ubv = np.full((n, ncp), np.inf)
+        for i, lim in enumerate(limits):
+            if lim is not None:
+                lbv[i], ubv[i] = lim[0] / c_scale[i], lim[1] / c_scale[i]
+        self.lbx = np.concatenate([np.zeros(N), lbv.ravel(order="F")])
+        self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), ubv.ravel(order="F")])
+
+    def _basis_matrix(self) -> sp.csc_matrix:
+        """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point."""
+        n, ncp, P = self.model.n, self.ncp, self.P
+        ny = 5 * n + 1
+        rows, cols, vals = [], [], []
+        for r in range(5):
+            basis = sp.coo_matrix(bspline.basis_rows(self.knots, DEGREE, self.checks, r))
+            keep = basis.data != 0.0
+            for a in range(n):
+                rows.append(basis.row[keep] * ny + r * n + a)
+                cols.append(self.N + basis.col[keep] * n + a)
+                vals.append(basis.data[keep] * self.c_scale[a])
+        rows.append(np.arange(P) * ny + 5 * n)
+        cols.append(self.interval_of)
+        vals.append(np.full(P, self.m_ref))
+        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(P * ny, self.v_scale.size))
+
+    def pack(self, control: np.ndarray, m: float) -> np.ndarray:
+        """Decision vector from control points (N + 5, n) and ``m`` (kg)."""
+        return np.concatenate([np.full(self.N, m), np.asarray(control, dtype=float).ravel()]) / self.v_scale
+
+    def unpack(self, w: np.ndarray):
+        """Control points (N + 5, n) and ``m`` (kg) from the decision vector."""
+        values = np.asarray(w, dtype=float) * self.v_scale
+        return values[self.N:].reshape(self.ncp, self.model.n), float(values[0])
+
+    def parameters(self, model, problem, path, duration: float) -> np.ndarray:
+        """The parameter vector ``p`` of :class:`ParameterLayout` at the check points."""
+        t = self.checks * duration
+        return self.layout.pack(
+            deflection=problem.constraints.deflection,
+            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
+            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
+            stiffness=model.stiffness, duration=duration,
+            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
+            tool_desired=path.tool_desired(t).T, q_reference=path.evaluate(t)[0].T)
+
+    def solve(self, params, w0, lam_x0=None, lam_g0=None):
+        """Run IPOPT from ``w0``; returns (solution dict, stats dict)."""
+        args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0)
+
+
+def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros):
+    """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` as a sparse MX.
+
+    ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
+    block, are ``nonzeros`` (a mapped function's output). The product's
+    nonzeros are a constant sparse matrix times ``nonzeros``, built here once.
+    """
+    rows_b, cols_b = (np.asarray(v) for v in block.get_triplet())
+    nb = rows_b.size
+    nr, nc = block.size1(), block.size2()
+    k = np.arange(count * nb)
+    p = k // nb
+    r = rows_b[k % nb]
+    c = p * nc + cols_b[k % nb]
+    s_rows = sp.csr_matrix(right)
+
+    def row_entries(index):
+        starts, ends = s_rows.indptr[index], s_rows.indptr[index + 1]
+        lengths = ends - starts
+        owner = np.repeat(np.arange(index.size), lengths)
+        pos = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)]) if index.size else np.array([], int)
+        return owner, s_rows.indices[pos], s_rows.data[pos]
+
+    if left is None:
+        owner, col, val = row_entries(c)
+        out_rows, out_cols, source, coeff = p[owner] * nr + r[owner], col, k[owner], val
+        shape = (count * nr, right.shape[1])
+    else:
+        o1, c1, v1 = row_entries(p * nc + r)
+        o2, c2, v2 = row_entries(c)
+        # pair every entry of row (p nc + r) of S with every entry of row c, per nonzero
+        n1 = np.bincount(o1, minlength=k.size)
+        n2 = np.bincount(o2, minlength=k.size)
+        start1 = np.concatenate([[0], np.cumsum(n1)[:-1]])
+        start2 = np.concatenate([[0], np.cumsum(n2)[:-1]])
+        pairs = n1 * n2
+        owner = np.repeat(np.arange(k.size), pairs)
+        offset = np.arange(owner.size) - np.repeat(np.concatenate([[0], np.cumsum(pairs)[:-1]]), pairs)
+        i1 = start1[owner] + offset // n2[owner]
+        i2 = start2[owner] + offset % n2[owner]
+        out_rows, out_cols, source, coeff = c1[i1], c2[i2], owner, v1[i1] * v2[i2]
+        upper = out_rows <= out_cols
+        out_rows, out_cols, source, coeff = out_rows[upper], out_cols[upper], source[upper], coeff[upper]
+        shape = (right.shape[1], right.shape[1])
+    linear = out_cols.astype(np.int64) * shape[0] + out_rows
+    entries, index = np.unique(linear, return_inverse=True)
+    mapping = sp.csc_matrix((coeff, (index, source)), shape=(entries.size, count * nb))
+    mapping.sum_duplicates()
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], (entries % shape[0]).tolist(), (entries // shape[0]).tolist())
+    dm = ca.DM(ca.Sparsity(mapping.shape[0], mapping.shape[1], mapping.indptr.tolist(), mapping.indices.tolist()),
+               mapping.data)
+    return ca.MX(pattern, ca.mtimes(dm, nonzeros))
+
+
+def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
+    """The check-point row with the largest multiplier (rows are normalised): kind, joint, time."""
+    nr = tr.n_point_rows
+    if nr == 0:
+        return {"kind": None, "joint": None, "time_s": None}
+    lam = np.abs(sol["lam_g"][:tr.P * nr].reshape(tr.P, nr))
+    k, r = np.unravel_index(int(np.argmax(lam)), lam.shape)
+    kind, joint = tr.row_layout[r]
+    return {"kind": kind, "joint": None if joint is None else int(joint),
+            "time_s": float(tr.checks[k] * duration)}
+
+
+# ------------------------------------------------------------------ checks on the exact motion
+
+def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
+    """Envelope and cube on the exact motion, densely: ratios to the tolerances.
+
+    Returns
+    -------
+    s : numpy.ndarray (K,)
+        Fractions of T sampled (``DENSE`` per knot interval).
+    ratio : numpy.ndarray (K,)
+        Worst excess over the constraint divided by its tolerance (``<= 1``: within).
+    worst : dict
+        ``envelope_nm`` and ``cube_m``: the largest excesses.
+    """
+    duration = spline.duration
+    s = np.unique(np.concatenate([np.linspace(a, b, DENSE + 1) for a, b in
+                                  zip(breakpoints[:-1], breakpoints[1:])]))
+    motion = spline.motion(model, s * duration, m)
+    lower, upper = model.envelope(motion["thetad"])
+    env = np.maximum(0.0, np.maximum(motion["u"] - upper, lower - motion["u"]))
+    cube_tol, env_tol = tolerances(problem, model)
+    ratio = np.max(env / env_tol, axis=1)
+    cube = np.zeros(s.size)
+    if problem.solver.mode == "tracking" and cube_axes:
+        tool = model.map(model.tool_position, motion["q"])
+        dev = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)].max(axis=1)
+        cube = np.maximum(dev - problem.constraints.deflection, 0.0)
+        ratio = np.maximum(ratio, cube / cube_tol)
+    return s, ratio, {"envelope_nm": float(env.max()), "cube_m": float(cube.max())}
+
+
+def added_checks(s, ratio, breakpoints):
+    """Per knot interval, the dense sample with the largest ratio where it exceeds 1."""
+    out = []
+    k = np.clip(np.searchsorted(breakpoints, s, side="right") - 1, 0, breakpoints.size - 2)
+    for interval in np.unique(k[ratio > 1.0]):
+        inside = np.flatnonzero(k == interval)
+        out.append(s[inside[np.argmax(ratio[inside])]])
+    return np.array(out)
+
+
+class _FlatVerifier:
+    """CVODES re-integration under the spline's own ``u(t)``, one knot interval at a time.
+
+    On interval ``k`` the parameters are its polynomial coefficients (n, 6)
+    in local time ``sigma``, its length ``h`` (s) and ``m`` (kg); ``u(sigma)``
+    is the flatness inverse of that polynomial.
+    """
+
+    def __init__(self, model, samples: int = VERIFY_SAMPLES):
+        self.model = model
+        n, nx = model.n, model.nx
+        x = ca.SX.sym("x", nx)
+        coeff = ca.SX.sym("a", n, DEGREE + 1)
+        h = ca.SX.sym("h")
+        m = ca.SX.sym("m")
+        sigma = ca.SX.sym("sigma")
+        poly = coeff @ ca.vertcat(*[sigma ** r for r in range(DEGREE + 1)])
+        d = [poly]
+        for r in range(1, 5):
+            d.append(ca.jacobian(d[-1], sigma))
+        d = [d[r] / h ** r for r in range(5)]
+        u = model.elastic_inverse_full(*d, m)[3]
+        dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
+        grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
+        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000}
+        integ = ca.integrator("verify_flat", "cvodes", dae, 0.0, grid, opts)
+        xs = ca.MX.sym("x0", nx)
+        ps = ca.MX.sym("p", n * (DEGREE + 1) + 2)
+        out = integ(x0=xs, p=ps)["xf"]
+        self.step = ca.Function("step", [xs, ps], [out[:, -1], out])
+        self.grid = np.array(grid)
+        self.samples = samples
+        self._accum = {}
+
+    def run(self, x0, params):
+        count = params.shape[1]
+        if count not in self._accum:
+            self._accum[count] = self.step.mapaccum("chain", count)
+        return np.asarray(self._accum[count](x0, params)[1])
+
+
+_VERIFIERS: dict = {}
+
+
+def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> dict:
+    """Re-integrate the exact control from the static equilibrium; worst violations.
+
+    Returns the verification dict (the keys of :func:`dlcc.solvers.collocation.verify`).
+    """
+    found = _VERIFIERS.get(id(model))
+    if found is None or found.model is not model:
+        if len(_VERIFIERS) > 16:
+            _VERIFIERS.clear()
+        found = _VERIFIERS[id(model)] = _FlatVerifier(model)
+    ver = found
+    n = model.n
+    start = time.perf_counter()
+    duration = spline.duration
+    breaks = spline.breakpoints
+    coeff = bspline.interval_coefficients(spline.knots, DEGREE, spline.control, breaks)
+    widths = np.diff(breaks) * duration
+    # the coefficients are in the normalised local time of each piece already
+    params = np.vstack([np.concatenate([coeff[k].T.ravel(order="F"), [widths[k], m]])
+                        for k in range(breaks.size - 1)]).T
+    x0, _ = model.static_equilibrium(spline.control[0], m)
+    try:
+        xs = ver.run(x0, params)
+    except RuntimeError as err:
+        return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
+                "max_violation_ratio": math.inf, "integrator": f"failed: {err}"}
+    edges = breaks * duration
+    t = np.concatenate([[0.0], (edges[:-1, None] + np.diff(edges)[:, None] * ver.grid[None, :]).ravel()])
+    xs = np.concatenate([x0[:, None], xs], axis=1).T
+    q = xs[:, :n]
+    w = model.map(model.motor_speed, xs)
+    u = spline.motion(model, t, m)["u"]
+    lower, upper = model.envelope(w)
+    env_tj = np.maximum(0.0, np.maximum(u - upper, lower - u))
+    cube_tol, env_tol = tolerances(problem, model)
+    ratio_t = np.max(env_tj / env_tol, axis=1)
+    rp = problem.constraints.deflection
+    tool = model.map(model.tool_position, q)
+    dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
+    deviation = float(dev.max())
+    planned = spline.derivatives(t)[0]
+    out = {"max_envelope_violation_nm": float(env_tj.max()), "max_deviation_m": deviation,
+           "deviation_ratio": deviation / rp if rp > 0 else None,
+           "max_tracking_error_rad": float(np.abs(q - planned).max()),
+           "integrator": "cvodes (abstol = reltol = 1e-10), exact spline control",
+           "verify_time_s": time.perf_counter() - start}
+    if problem.solver.mode == "point-to-point":
+        goal = float(np.abs(q[-1] - path.evaluate(duration)[0]).max())
+        ratio_t[-1] = max(ratio_t[-1], goal / problem.solver.goal_tolerance)
+        out.update(max_cube_violation_m=0.0, goal_error=goal)
+    else:
+        out["max_cube_violation_m"] = max(0.0, deviation - rp)
+        ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
+    out["max_violation_ratio"] = float(ratio_t.max())
+    return out
+
+
+# ------------------------------------------------------------------ the solve
+
+_CACHE: dict = {}
+
+
+def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales) -> FlatTranscription:
+    """The cached flat NLP of this structure, built on first use."""
+    s = problem.solver
+    limits = tuple(j.limits for j in problem.robot.joints)
+    line = line_joints(model)
+    ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
+    key = (id(model), tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
+           problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
+           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())))
+    tr = _CACHE.get(key)
+    if tr is None or tr.model is not model:
+        tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
+                               line, scales, limits, model.torque_limit, ipopt)
+        if len(_CACHE) > 32:
+            _CACHE.clear()
+        _CACHE[key] = tr
+    return tr
+
+
+def uniform_checks(breakpoints) -> np.ndarray:
+    """The regular check points: :data:`CHECKS` of every knot interval and ``s = 1``."""
+    b = np.asarray(breakpoints, dtype=float)
+    inner = b[:-1, None] + np.diff(b)[:, None] * CHECKS[None, :]
+    return np.concatenate([inner.ravel(), [1.0]])
+
+
+def first_spline(model, problem, path, breakpoints, duration):
+    """The path fitted by a spline at rest at its start (and end when required)."""
+    knots = bspline.clamped_knots(breakpoints, DEGREE)
+    s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
+                                  zip(breakpoints[:-1], breakpoints[1:])]))
+    q = path.evaluate(s * duration)[0]
+    control = bspline.fit(knots, DEGREE, s, q)
+    control[:5] = path.start_pose()
+    if problem.constraints.settle or problem.solver.mode == "point-to-point":
+        control[-5:] = path.evaluate(duration)[0]
+    return Spline(breakpoints, control, duration)
+
+
+def split_breakpoints(spline: Spline, scale) -> np.ndarray:
+    """Finer breakpoints: halve the knot intervals where the spline is least resolved.
+
+    The fifth derivative of a quintic spline is constant on each knot
+    interval; its jumps at the knots estimate the local error, ``h^6`` times
+    the jump over ``h`` for ``q``. Intervals whose estimate is at least a tenth
+    of the largest and in the upper 40 % are halved (as
+    :func:`dlcc.solvers.collocation.mesh.refine_fractions` does).
+    """
+    b = spline.breakpoints
+    mid = 0.5 * (b[:-1] + b[1:])
+    fifth = bspline.evaluate(spline.knots, DEGREE, spline.control, mid, 5) / np.asarray(scale)[None, :]
+    jump = np.abs(np.diff(fifth, axis=0)).max(axis=1)
+    near = np.zeros(b.size - 1)
+    near[:-1] = jump
+    near[1:] = np.maximum(near[1:], jump)
+    error = near * np.diff(b) ** 5
+    threshold = max(0.1 * error.max(), np.quantile(error, 0.6))
+    split = error >= threshold
+    return np.unique(np.concatenate([b, mid[split]]))
+
+
+def _merge_checks(regular, extra):
+    return np.unique(np.concatenate([regular, extra]))
+
+
+def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
+    """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
+
+    After each NLP the exact motion is checked densely (envelope, cube);
+    where it exceeds the tolerances the worst samples become check points and
+    the NLP is re-solved from its solution. The knot intervals are then
+    doubled until two successive payloads agree to :data:`AGREEMENT`
+    (relative), and the last spline is re-integrated with CVODES under its own
+    ``u(t)`` from the static equilibrium.
+    """
+    settings = problem.solver
+    require_flat(model, 'solver.scheme = "flat"', problem.source)
+    start = time.perf_counter()
+    duration = float(problem.trajectory.duration)
+    mode = settings.mode
+    cube_axes = cube_axes_of(model, path, problem) if mode == "tracking" else ()
+    messages = []
+
+    breakpoints = np.linspace(0.0, 1.0, settings.nodes + 1)
+    t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
+    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
+    warm = initial_guess.get("_collocation") if initial_guess is not None else None
+    lam = (None, None)
+    extra = np.array([])
+    if warm is not None and warm.get("scheme") == NAME:
+        breakpoints = np.asarray(warm["breakpoints"], dtype=float)
+        spline = Spline(breakpoints, warm["control"], duration)
+        m_guess = warm["m"]
+        extra = np.asarray(warm.get("extra_checks", []), dtype=float)
+    else:
+        spline = first_spline(model, problem, path, breakpoints, duration)
+        if warm is not None:
+            m_guess = warm["m"]
+    scales = warm["scales"] if warm is not None and "scales" in warm else \
+        scales_of(model, problem, path, (z_guess, m_guess))
+
+    iterations = 0
+    refinements = []
+    previous_m = None
+    converged_mesh = False
+    doublings = 0
+    while True:
+        dense_rounds = 0
+        while True:
+            checks = _merge_checks(uniform_checks(breakpoints), extra)
+            tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
+            params = tr.parameters(model, problem, path, duration)
+            w0 = tr.pack(spline.control, m_guess)
+            if warm is not None and warm.get("scheme") == NAME and \
+                    np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
+                lam = (warm["lam_x"], warm["lam_g"])
+            else:
+                lam = (None, None)
+            warm = None
+            nlp_start = time.perf_counter()
+            sol, stats = tr.solve(params, w0, *lam)
+            nlp_time = time.perf_counter() - nlp_start
+            iterations += int(stats.get("iter_count", 0))
+            status = str(stats.get("return_status", "unknown"))
+            converged = bool(stats.get("success", False))
+            control, m = tr.unpack(sol["x"])
+            spline = Spline(breakpoints, control, duration)
+            s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
+            refinements.append({"intervals": breakpoints.size - 1, "check_points": checks.size,
+                                "payload_kg": m, "status": status,
+                                "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
+                                "dense_envelope_excess_nm": worst["envelope_nm"],
+                                "dense_cube_excess_m": worst["cube_m"]})
+            m_guess = m
+            if not converged or ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
+                break
+            extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+            dense_rounds += 1
+        dense_ok = ratio.max() <= 1.0
+        if not converged or not dense_ok or not settings.refine:
+            break
+        if previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12):
+            converged_mesh = True
+            break
+        if doublings >= settings.max_refinements:
+            break
+        previous_m = m
+        doublings += 1
+        breakpoints = split_breakpoints(spline, scales["x"][:model.n])
+        spline = spline.refined(breakpoints)
+        extra = np.array([])
+
+    ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
+        {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
+    ok = converged and ver["max_violation_ratio"] <= 1.0
+    at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
+    success = ok and not at_bound
+    if at_bound:
+        status, success = "unbounded", False
+    elif converged and not dense_ok:
+        status = "dense_check_failed"
+        messages.append(f"the exact motion leaves the envelope or the cube between the check points "
+                        f"after {MAX_DENSE_ROUNDS} rounds of added check points")
+    elif converged and not ok:
+        status = "verification_failed"
+        messages.append("the re-integrated exact control violates the constraints beyond tolerance")
+    if success and settings.refine and not converged_mesh:
+        messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
+                        f"successive payloads agreed to {AGREEMENT:g}")
+    solve_time = time.perf_counter() - start
+    return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
+                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged)
+
+
+def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
+            messages, refinements, m_exact, scales, extra, converged):
+    duration = spline.duration
+    breaks = spline.breakpoints
+    t = np.unique(np.concatenate([np.linspace(a, b, 9) for a, b in zip(breaks[:-1], breaks[1:])])) * duration
+    load = m if np.isfinite(m) else 0.0
+    motion = spline.motion(model, t, load)
+    lower, upper = model.envelope(motion["thetad"])
+    z = np.concatenate([motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"], motion["u"],
+                        motion["qdd"], motion["thetadd_e"]], axis=1).T
+
+    def control(times, spline=spline, load=load):
+        return spline.motion(model, times, load)["u"]
+
+    return DLCCResult(
+        payload=m if success else math.nan,
+        success=success,
+        status=status,
+        method="collocation",
+        mode=problem.solver.mode,
+        problem=problem.name,
+        binding=flat_binding(tr, sol, duration) if sol is not None else {"kind": None, "joint": None, "time_s": None},
+        sensitivities=sensitivities(tr, sol, model, path, duration, tr.checks * duration) if sol is not None else {},
+        trajectory={"t": t, "q": motion["q"], "theta": motion["theta"], "qd": motion["qd"],
+                    "thetad": motion["thetad"], "u": motion["u"], "upper": upper, "lower": lower,
+                    "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t)},
+        verification=ver,
+        iterations=iterations,
+        solve_time_s=solve_time,
+        nodes=breaks.size - 1,
+        warnings=messages,
+        extra={"scheme": NAME, "degree": DEGREE, "requested_nodes": problem.solver.nodes,
+               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact,
+               "check_points": int(tr.P)},
+        _control=control,
+        _breakpoints=breaks * duration,
+        _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
+                      "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
+                      "scales": scales,
+                      "lam_x": sol["lam_x"] if sol is not None else None,
+                      "lam_g": sol["lam_g"] if sol is not None else None},
+    )

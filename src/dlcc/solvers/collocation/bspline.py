@@ -44,6 +44,12 @@ def evaluate(knots: np.ndarray, degree: int, control: np.ndarray, s: np.ndarray,
     return np.nan_to_num(spline(s, nu=order))
 
 
+def derivative_splines(knots: np.ndarray, degree: int, control: np.ndarray, order: int) -> list:
+    """The spline and its derivatives up to ``order`` (in s) as callables of ``s`` in [0, 1]."""
+    spline = BSpline(knots, np.asarray(control, dtype=float), degree)
+    return [spline] + [spline.derivative(r) for r in range(1, order + 1)]
+
+
 def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray,
                           breakpoints: np.ndarray) -> np.ndarray:
     """Taylor coefficients of each polynomial piece in its local time ``sigma`` in [0, 1].

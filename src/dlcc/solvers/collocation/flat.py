@@ -59,6 +59,7 @@ DENSE = 24                                    # dense-check samples per knot int
 VERIFY_SAMPLES = 8                            # re-integration output samples per knot interval
 MAX_DENSE_ROUNDS = 8
 AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
+JIT = shutil.which("gcc") is not None         # compile the check-point functions (CasADi JIT)
 
 
 class Flat:
@@ -133,19 +134,25 @@ class Spline:
         self.knots = bspline.clamped_knots(self.breakpoints, DEGREE)
         self.control = np.asarray(control, dtype=float)
         self.duration = float(duration)
+        self._pieces = None
 
     def derivatives(self, t):
         """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
-        s = np.atleast_1d(np.asarray(t, dtype=float)) / self.duration
-        return tuple(bspline.evaluate(self.knots, DEGREE, self.control, s, r) / self.duration ** r
-                     for r in range(5))
+        if self._pieces is None:
+            self._pieces = bspline.derivative_splines(self.knots, DEGREE, self.control, 4)
+        s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
+        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._pieces))
 
     def motion(self, model, t, m: float) -> dict:
         """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
         theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
         motors, rad/s^2) and u (N m); arrays (K, n)."""
         d = self.derivatives(t)
-        theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
+        if d[0].shape[0] == 1:
+            theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in
+                                               model.elastic_inverse_full(*(x[0] for x in d), m))
+        else:
+            theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
         return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
                 "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
                 "thetadd_e": thetadd_e, "u": u}
@@ -174,7 +181,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap):
     available; cached per model and row structure. Returns the three functions
     and the row layout ``(kind, joint)``.
     """
-    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)))
+    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
         return found[1]
@@ -215,7 +222,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap):
 
 def _compiled(name, inputs, output):
     """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path."""
-    if shutil.which("gcc") is not None:
+    if JIT:
         try:
             return ca.Function(name, inputs, [output], {"jit": True, "compiler": "shell",
                                                          "jit_options": {"flags": ["-O1"], "verbose": False}})
@@ -598,7 +605,7 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales) -
     limits = tuple(j.limits for j in problem.robot.joints)
     line = line_joints(model)
     ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
-    key = (id(model), tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
+    key = (id(model), JIT, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
            problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
            limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())))
     tr = _CACHE.get(key)
@@ -631,26 +638,16 @@ def first_spline(model, problem, path, breakpoints, duration):
     return Spline(breakpoints, control, duration)
 
 
-def split_breakpoints(spline: Spline, scale) -> np.ndarray:
-    """Finer breakpoints: halve the knot intervals where the spline is least resolved.
+def halved(breakpoints) -> np.ndarray:
+    """Every knot interval halved.
 
-    The fifth derivative of a quintic spline is constant on each knot
-    interval; its jumps at the knots estimate the local error, ``h^6`` times
-    the jump over ``h`` for ``q``. Intervals whose estimate is at least a tenth
-    of the largest and in the upper 40 % are halved (as
-    :func:`dlcc.solvers.collocation.mesh.refine_fractions` does).
+    Local splitting (where the fifth derivative jumps, or where the
+    multipliers are) made successive payloads agree long before they were
+    converged on the two-link arm (0.4276 and 0.4268 kg against 0.4295 kg), so
+    the agreement test compares uniform doublings.
     """
-    b = spline.breakpoints
-    mid = 0.5 * (b[:-1] + b[1:])
-    fifth = bspline.evaluate(spline.knots, DEGREE, spline.control, mid, 5) / np.asarray(scale)[None, :]
-    jump = np.abs(np.diff(fifth, axis=0)).max(axis=1)
-    near = np.zeros(b.size - 1)
-    near[:-1] = jump
-    near[1:] = np.maximum(near[1:], jump)
-    error = near * np.diff(b) ** 5
-    threshold = max(0.1 * error.max(), np.quantile(error, 0.6))
-    split = error >= threshold
-    return np.unique(np.concatenate([b, mid[split]]))
+    b = np.asarray(breakpoints, dtype=float)
+    return np.unique(np.concatenate([b, 0.5 * (b[:-1] + b[1:])]))
 
 
 def _merge_checks(regular, extra):
@@ -697,56 +694,64 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
     refinements = []
     previous_m = None
     converged_mesh = False
-    doublings = 0
+    knot_refinements = 0
+    dense_rounds = 0
+    final = not settings.refine
     while True:
-        dense_rounds = 0
-        while True:
-            checks = _merge_checks(uniform_checks(breakpoints), extra)
-            tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
-            params = tr.parameters(model, problem, path, duration)
-            w0 = tr.pack(spline.control, m_guess)
-            if warm is not None and warm.get("scheme") == NAME and \
-                    np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
-                lam = (warm["lam_x"], warm["lam_g"])
-            else:
-                lam = (None, None)
-            warm = None
-            nlp_start = time.perf_counter()
-            sol, stats = tr.solve(params, w0, *lam)
-            nlp_time = time.perf_counter() - nlp_start
-            iterations += int(stats.get("iter_count", 0))
-            status = str(stats.get("return_status", "unknown"))
-            converged = bool(stats.get("success", False))
-            control, m = tr.unpack(sol["x"])
-            spline = Spline(breakpoints, control, duration)
-            s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
-            refinements.append({"intervals": breakpoints.size - 1, "check_points": checks.size,
-                                "payload_kg": m, "status": status,
-                                "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
-                                "dense_envelope_excess_nm": worst["envelope_nm"],
-                                "dense_cube_excess_m": worst["cube_m"]})
-            m_guess = m
-            if not converged or ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
+        checks = _merge_checks(uniform_checks(breakpoints), extra)
+        tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
+        params = tr.parameters(model, problem, path, duration)
+        w0 = tr.pack(spline.control, m_guess)
+        if warm is not None and warm.get("scheme") == NAME and \
+                np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
+            lam = (warm["lam_x"], warm["lam_g"])
+        else:
+            lam = (None, None)
+        warm = None
+        nlp_start = time.perf_counter()
+        sol, stats = tr.solve(params, w0, *lam)
+        nlp_time = time.perf_counter() - nlp_start
+        iterations += int(stats.get("iter_count", 0))
+        status = str(stats.get("return_status", "unknown"))
+        converged = bool(stats.get("success", False))
+        control, m = tr.unpack(sol["x"])
+        record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
+                  "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
+        refinements.append(record)
+        if not converged:
+            if final or knot_refinements >= settings.max_refinements or "Infeasible" not in status:
                 break
-            extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
-            dense_rounds += 1
-        dense_ok = ratio.max() <= 1.0
-        if not converged or not dense_ok or not settings.refine:
+            # a coarse spline may not reach the cube: try again on halved intervals
+            knot_refinements += 1
+            breakpoints = halved(breakpoints)
+            spline = spline.refined(breakpoints)
+            extra = np.array([])
+            continue
+        spline = Spline(breakpoints, control, duration)
+        m_guess = m
+        if not final:
+            agree = previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12)
+            if agree or knot_refinements >= settings.max_refinements:
+                converged_mesh = agree
+                final = True
+            else:
+                previous_m = m
+                knot_refinements += 1
+                breakpoints = halved(breakpoints)
+                spline = spline.refined(breakpoints)
+                extra = np.array([])
+                continue
+        # on the last knots: the constraints between the check points, on the exact motion
+        s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
+        record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
+        if ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
             break
-        if previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12):
-            converged_mesh = True
-            break
-        if doublings >= settings.max_refinements:
-            break
-        previous_m = m
-        doublings += 1
-        breakpoints = split_breakpoints(spline, scales["x"][:model.n])
-        spline = spline.refined(breakpoints)
-        extra = np.array([])
-
+        extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+        dense_rounds += 1
+    dense_ok = converged and ratio.max() <= 1.0
     ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
         {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
-    ok = converged and ver["max_violation_ratio"] <= 1.0
+    ok = dense_ok and ver["max_violation_ratio"] <= 1.0
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = ok and not at_bound
     if at_bound:

@@ -1,0 +1,100 @@
+"""Benchmark of the flat transcription (``solver.scheme = "flat"``) against Hermite-Simpson.
+
+Run ``python benchmarks/bench_flat.py`` (``--quick`` skips the long Korayem rows). Prints
+one table, every row measured in the same run; times are wall-clock, the first flat
+solve of a model includes compiling its check-point functions (CasADi JIT) and is
+listed separately ("cold") where it matters:
+
+* ``two_link_elastic`` R_p = 1 cm: the verified flat solve (cold and cached) and the
+  verified Hermite-Simpson solve (targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
+  >= 10x faster than Hermite-Simpson);
+* elastic PUMA 560: the verified flat solve against one Hermite-Simpson NLP at N = 100;
+* ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
+  ``korayem2009_mobile`` with R_p = 0.05 and 0.02 m;
+* two-link payload against R_p from 2 mm to 1 m (non-decreasing) and R_p = 100 m
+  (an answer within 60 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+import warnings
+from pathlib import Path
+
+import dlcc
+from dlcc.problem import ProblemWarning
+
+ROOT = Path(__file__).resolve().parent.parent
+PROBLEMS = ROOT / "problems"
+
+
+def timed(problem, **options):
+    start = time.perf_counter()
+    result = dlcc.solve(problem, method="collocation", **options)
+    return result, time.perf_counter() - start
+
+
+def row(rows, case, result, seconds, note=""):
+    payload = result.payload if result.success else math.nan
+    ver = result.verification or {}
+    rows.append((case, result.extra.get("scheme", "-"), result.nodes, f"{payload:.4f}",
+                 str(result.success), result.status, f"{seconds:.2f}",
+                 f"{ver.get('max_cube_violation_m', math.nan):.2e}",
+                 f"{ver.get('max_envelope_violation_nm', math.nan):.2e}", note))
+    print(" | ".join(str(c) for c in rows[-1]), flush=True)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="skip the Korayem rows")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore", ProblemWarning)
+    rows = []
+    header = ("case", "scheme", "intervals", "m* (kg)", "success", "status", "time (s)",
+              "cube viol. (m)", "env. viol. (N m)", "note")
+    print(" | ".join(header))
+
+    two_link = dlcc.load_problem(PROBLEMS / "two_link_elastic.toml")
+    flat, t_cold = timed(two_link, scheme="flat")
+    row(rows, "two-link R_p=1cm", flat, t_cold, "flat, cold (JIT compile included)")
+    flat, t_flat = timed(two_link, scheme="flat")
+    row(rows, "two-link R_p=1cm", flat, t_flat, "flat, cached")
+    hs, t_hs = timed(two_link, scheme="hermite-simpson")
+    row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified")
+    if flat.success:
+        print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
+              f"speed-up vs HS {t_hs / t_flat:.1f}x (cached), {t_hs / t_cold:.1f}x (cold)")
+
+    puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
+    flat, t_cold = timed(puma, scheme="flat", nodes=20)
+    row(rows, "PUMA 560 elastic", flat, t_cold, "flat from 20 intervals, cold")
+    flat, t_flat = timed(puma, scheme="flat", nodes=20)
+    row(rows, "PUMA 560 elastic", flat, t_flat, "flat from 20 intervals, cached")
+    hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
+    row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
+
+    for rp in (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 100.0):
+        problem = two_link.with_values({"constraints.deflection": rp})
+        result, seconds = timed(problem, scheme="flat")
+        row(rows, f"two-link R_p={rp:g} m", result, seconds, "flat")
+
+    if not args.quick:
+        korayem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile.toml")
+        for rp in (0.05, 0.02):
+            result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40)
+            row(rows, f"Korayem R_p={rp:g} m", result, seconds, "flat from 40 intervals")
+        circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
+        result, seconds = timed(circle, scheme="flat", nodes=100)
+        row(rows, "Korayem circle", result, seconds, "flat from 100 intervals")
+
+    print()
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for r in rows:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,181 @@
+"""The flat transcription (``solver.scheme = "flat"``, DESIGN section 7).
+
+Checked against: the model's own flatness inverse (fixed stiffness) and the
+closed-form exact-tracking payload of the elastic lift; Hermite-Simpson (an
+independent transcription of the ODE); re-integration with ``dlcc.simulate``
+(SciPy DOP853, independent of the CVODES verifier); monotonicity in ``R_p``
+(a relaxation); an infeasible cube, which must fail honestly.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import dlcc
+from dlcc.model import build_model
+from dlcc.problem import ProblemError
+from dlcc.solvers.collocation.flat import FlatTranscription, flat_inverse, uniform_checks
+from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
+from dlcc.trajectory import build_path
+from test_collocation import LIFT, lift_exact_payload, lift_problem
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+TWO_LINK = PROBLEMS / "two_link_elastic.toml"
+
+
+def rod(mass=1.0, length=1.0):
+    """A uniform slender rod along x of its frame (the frame sits at its far end)."""
+    inertia = mass * length ** 2 / 12
+    return {"mass": mass, "com": [-length / 2, 0.0, 0.0], "inertia": [0.0, inertia, inertia, 0.0, 0.0, 0.0]}
+
+
+def three_link_problem(**solver):
+    """Planar 3R elastic arm in the vertical plane (links 0.6 m, 0.5 m, 0.4 m)."""
+    joints = []
+    for a, mass, stall, speed in ((0.6, 1.0, 60.0, 8.0), (0.5, 0.8, 30.0, 10.0), (0.4, 0.5, 15.0, 12.0)):
+        joints.append({"type": "revolute", "a": a, "link": rod(mass, a),
+                       "drive": {"stiffness": 3000.0, "rotor_inertia": 0.03, "stall_torque": stall,
+                                 "no_load_speed": speed}})
+    return dlcc.problem_from_dict({
+        "problem": {"name": "three-link-elastic", "gravity": [0.0, -9.81, 0.0]},
+        "robot": {"joints": joints},
+        "payload": {"experimental_mass": 1.0},
+        "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.2, 0.3, 0.2], "goal": [0.2, 1.0, -0.4]},
+        "constraints": {"deflection": 0.01, "settle": True},
+        "solver": {"method": "collocation", **solver},
+    })
+
+
+def test_flat_inverse_with_symbolic_stiffness_matches_the_model():
+    """The NLP's inverse (stiffness an input) equals the model's (stiffness built in)."""
+    model = build_model(dlcc.load_problem(TWO_LINK))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        d = [rng.standard_normal(model.n) for _ in range(5)]
+        m = float(rng.uniform(0.0, 2.0))
+        theta_e, w, u = flat_inverse(model)(*d, m, model.stiffness)
+        ref_theta, ref_thetad, _, ref_u = model.elastic_inverse_full(*d, m)
+        assert np.allclose(np.asarray(theta_e).ravel(), np.asarray(ref_theta).ravel(), rtol=1e-12, atol=1e-12)
+        assert np.allclose(np.asarray(w).ravel(), np.asarray(ref_thetad).ravel(), rtol=1e-12, atol=1e-12)
+        assert np.allclose(np.asarray(u).ravel(), np.asarray(ref_u).ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope():
+    """The spline's own u(t), integrated by dlcc.simulate (DOP853) from the static
+    equilibrium, keeps the tool within 1.02 R_p and the torques within the envelope."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 40})
+    result = dlcc.solve(problem, scheme="flat")
+    assert result.success, result.status
+    assert result.extra["scheme"] == "flat"
+    sim = dlcc.simulate(problem, payload=result.payload, control=result)
+    rp = problem.constraints.deflection
+    deviation = np.max(np.abs(sim.tool - sim.tool_desired))
+    assert deviation <= 1.02 * rp, deviation
+    model = build_model(problem)
+    lower, upper = model.envelope(sim.thetad)
+    u = result.control(sim.t)
+    excess = np.maximum(0.0, np.maximum(u - upper, lower - u))
+    assert np.all(excess <= 1e-3 * model.stall_torque[None, :] + 1e-9), excess.max()
+    # and the re-integrated links follow the planned spline
+    planned = result.trajectory
+    assert np.max(np.abs(np.interp(planned["t"], sim.t, sim.q[:, 0]) - planned["q"][:, 0])) < 1e-5
+
+
+def test_deflection_to_zero_approaches_exact_tracking():
+    """Elastic lift on the nonic (derivatives to the fourth zero at both ends): as R_p -> 0
+    the flat payload decreases towards the closed-form exact-tracking payload, never below."""
+    k = 2.0e4
+    exact = lift_exact_payload(stiffness=k, path="nonic")
+    payloads = []
+    for rp in (1e-3, 1e-4, 1e-5):
+        result = dlcc.solve(lift_problem(stiffness=k, path="nonic", nodes=30, deflection=rp), scheme="flat")
+        assert result.success, (rp, result.status)
+        payloads.append(result.payload)
+    gaps = np.array(payloads) - exact
+    assert np.all(gaps > -1e-4 * exact), (payloads, exact)
+    assert gaps[2] < 0.5 * gaps[1] and gaps[1] < 0.5 * gaps[0], gaps
+
+
+def test_payload_non_decreasing_in_deflection():
+    """A larger cube is a relaxation: the flat payload never decreases in R_p."""
+    base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 30, "solver.refine": False})
+    payloads = []
+    for rp in (0.002, 0.005, 0.01, 0.02):
+        result = dlcc.solve(base.with_values({"constraints.deflection": rp}), scheme="flat")
+        assert result.extra["refinements"][0]["status"] == "Solve_Succeeded", rp
+        payloads.append(result.extra["candidate_payload_kg"])
+    assert np.all(np.diff(payloads) >= -1e-6 * max(payloads)), payloads
+    assert payloads[-1] > payloads[0]
+
+
+def test_a_cube_the_spline_cannot_reach_fails_honestly():
+    """The quintic path starts with jerk; the motion must start at rest with zero jerk.
+    Within a 1 micrometre cube on four knot intervals (no refinement) no such spline
+    exists: the solve must fail with no payload and a solver status."""
+    problem = dlcc.load_problem(TWO_LINK).with_values(
+        {"constraints.deflection": 1e-6, "solver.nodes": 4, "solver.refine": False})
+    result = dlcc.solve(problem, scheme="flat")
+    assert not result.success
+    assert np.isnan(result.payload)
+    assert result.status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert result.to_dict()["payload_kg"] is None
+
+
+def test_spring_damping_falls_back_to_hermite_simpson_or_is_rejected():
+    """Spring damping makes the arm not flat: the default scheme falls back to
+    Hermite-Simpson with a warning naming the key; the flat NLP itself refuses it."""
+    problem = dlcc.load_problem(TWO_LINK).with_values(
+        {"robot.joints[1].drive.damping": 0.5, "solver.nodes": 20, "solver.refine": False})
+    result = dlcc.solve(problem)
+    assert result.extra["scheme"] == "hermite-simpson"
+    assert any("robot.joints[1].drive.damping" in w for w in result.warnings), result.warnings
+    model = build_model(problem)
+    path = build_path(problem, model)
+    breakpoints = np.linspace(0.0, 1.0, 5)
+    z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
+    with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.damping"):
+        FlatTranscription(model, breakpoints, uniform_checks(breakpoints), "tracking", True, (0, 1), (0, 1),
+                          scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit, {})
+
+
+def test_flat_is_the_default_scheme():
+    assert dlcc.load_problem(TWO_LINK).solver.scheme == "flat"
+
+
+@pytest.mark.slow
+def test_flat_agrees_with_hermite_simpson_on_the_two_link_arm():
+    """Verified flat and verified Hermite-Simpson payloads within 1 %."""
+    problem = dlcc.load_problem(TWO_LINK)
+    flat = dlcc.solve(problem, scheme="flat", nodes=40)
+    hs = dlcc.solve(problem, scheme="hermite-simpson")
+    assert flat.success, flat.status
+    assert hs.success, hs.status
+    assert abs(flat.payload - hs.payload) <= 0.01 * hs.payload, (flat.payload, hs.payload)
+
+
+@pytest.mark.slow
+def test_flat_agrees_with_hermite_simpson_on_a_three_link_arm():
+    """Verified flat and verified Hermite-Simpson payloads within 1 % (elastic 3R)."""
+    problem = three_link_problem(nodes=100)
+    flat = dlcc.solve(problem, scheme="flat", nodes=40)
+    hs = dlcc.solve(problem, scheme="hermite-simpson")
+    assert flat.success, flat.status
+    assert hs.success, hs.status
+    assert abs(flat.payload - hs.payload) <= 0.01 * hs.payload, (flat.payload, hs.payload)
+
+
+def test_point_to_point_reaches_the_goal_at_rest_and_carries_at_least_tracking():
+    """Point-to-point (free path, rest at both ends) verified, ends on the goal, and carries
+    at least the tracking payload of the same arm between the same poses."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20})
+    free = dlcc.solve(problem, scheme="flat", mode="point-to-point")
+    tracking = dlcc.solve(problem, scheme="flat")
+    assert free.success, free.status
+    assert tracking.success, tracking.status
+    assert free.payload >= tracking.payload
+    assert np.allclose(free.trajectory["q"][-1], problem.trajectory.goal, atol=1e-6)
+    assert free.verification["goal_error"] <= problem.solver.goal_tolerance

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import tempfile
 import time
 
 import casadi as ca
@@ -60,6 +61,8 @@ VERIFY_SAMPLES = 8                            # re-integration output samples pe
 MAX_DENSE_ROUNDS = 8
 AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
 JIT = shutil.which("gcc") is not None         # compile the check-point functions (CasADi JIT)
+JIT_INSTRUCTIONS = 20000                      # larger functions take gcc minutes: not compiled
+_JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
 
 
 class Flat:
@@ -222,13 +225,18 @@ def point_functions(model, mode, cube_axes, line_joints, cap):
 
 def _compiled(name, inputs, output):
     """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path."""
-    if JIT:
+    global _JIT_DIRECTORY
+    plain = ca.Function(name, inputs, [output])
+    if JIT and plain.n_instructions() <= JIT_INSTRUCTIONS:
+        if _JIT_DIRECTORY is None:
+            _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
         try:
-            return ca.Function(name, inputs, [output], {"jit": True, "compiler": "shell",
-                                                         "jit_options": {"flags": ["-O1"], "verbose": False}})
+            return ca.Function(name, inputs, [output], {
+                "jit": True, "compiler": "shell",
+                "jit_options": {"flags": ["-O1"], "verbose": False, "directory": _JIT_DIRECTORY}})
         except RuntimeError:
             pass
-    return ca.Function(name, inputs, [output])
+    return plain
 
 
 class FlatTranscription:

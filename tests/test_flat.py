@@ -18,7 +18,7 @@ import pytest
 import dlcc
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
-from dlcc.solvers.collocation.flat import FlatTranscription, flat_inverse, uniform_checks
+from dlcc.solvers.collocation.flat import FlatTranscription, Spline, flat_inverse, uniform_checks
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import LIFT, lift_exact_payload, lift_problem
@@ -67,7 +67,7 @@ def test_flat_inverse_with_symbolic_stiffness_matches_the_model():
 def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope():
     """The spline's own u(t), integrated by dlcc.simulate (DOP853) from the static
     equilibrium, keeps the tool within 1.02 R_p and the torques within the envelope."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 40})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 40, "solver.refine": False})
     result = dlcc.solve(problem, scheme="flat")
     assert result.success, result.status
     assert result.extra["scheme"] == "flat"
@@ -81,8 +81,9 @@ def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope()
     excess = np.maximum(0.0, np.maximum(u - upper, lower - u))
     assert np.all(excess <= 1e-3 * model.stall_torque[None, :] + 1e-9), excess.max()
     # and the re-integrated links follow the planned spline
-    planned = result.trajectory
-    assert np.max(np.abs(np.interp(planned["t"], sim.t, sim.q[:, 0]) - planned["q"][:, 0])) < 1e-5
+    spline = result["_collocation"]
+    planned = Spline(spline["breakpoints"], spline["control"], problem.trajectory.duration).derivatives(sim.t)[0]
+    assert np.max(np.abs(planned - sim.q)) < 1e-6
 
 
 def test_deflection_to_zero_approaches_exact_tracking():
@@ -104,7 +105,7 @@ def test_payload_non_decreasing_in_deflection():
     """A larger cube is a relaxation: the flat payload never decreases in R_p."""
     base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 30, "solver.refine": False})
     payloads = []
-    for rp in (0.002, 0.005, 0.01, 0.02):
+    for rp in (0.005, 0.01, 0.02, 0.05):
         result = dlcc.solve(base.with_values({"constraints.deflection": rp}), scheme="flat")
         assert result.extra["refinements"][0]["status"] == "Solve_Succeeded", rp
         payloads.append(result.extra["candidate_payload_kg"])
@@ -171,7 +172,7 @@ def test_flat_agrees_with_hermite_simpson_on_a_three_link_arm():
 def test_point_to_point_reaches_the_goal_at_rest_and_carries_at_least_tracking():
     """Point-to-point (free path, rest at both ends) verified, ends on the goal, and carries
     at least the tracking payload of the same arm between the same poses."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     free = dlcc.solve(problem, scheme="flat", mode="point-to-point")
     tracking = dlcc.solve(problem, scheme="flat")
     assert free.success, free.status

@@ -50,9 +50,10 @@ def test_cli_rejects_a_bad_ipopt_option_with_exit_2(tmp_path):
 
 
 def test_max_refinements_bounds_the_refinement():
-    """The two-link problem needs ~285 intervals to verify: with no refinement allowed,
-    100 intervals end unverified after one solve."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_refinements": 0})
+    """Hermite-Simpson on the two-link problem needs ~285 intervals to verify: with no
+    refinement allowed, 100 intervals end unverified after one solve."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_refinements": 0,
+                                                      "solver.scheme": "hermite-simpson"})
     result = dlcc.solve(problem)
     assert len(result.extra["refinements"]) == 1
     assert result.status == "verification_failed" and not result.success
@@ -60,11 +61,13 @@ def test_max_refinements_bounds_the_refinement():
 
 def test_looser_envelope_tolerance_is_used_by_the_verification():
     """Loosening the tolerance past the unrefined mesh's worst violation lets it verify."""
-    strict = dlcc.solve(dlcc.load_problem(TWO_LINK).with_values({"solver.refine": False}))
+    strict = dlcc.solve(dlcc.load_problem(TWO_LINK).with_values(
+        {"solver.refine": False, "solver.scheme": "hermite-simpson"}))
     worst = strict.verification["max_envelope_violation_nm"] / 30.0   # smallest stall torque
     cube = strict.verification["max_cube_violation_m"] / 0.01
     loose = dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.refine": False, "solver.envelope_tolerance": 2 * worst + 1e-6,
+        {"solver.refine": False, "solver.scheme": "hermite-simpson",
+         "solver.envelope_tolerance": 2 * worst + 1e-6,
          "solver.cube_tolerance": 2 * cube + 1e-6})
     result = dlcc.solve(loose)
     assert not strict.success and result.success

@@ -45,6 +45,7 @@ import scipy.sparse as sp
 from dlcc.model.flat import require_flat
 from dlcc.model.dynamics import time_derivative
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options, sensitivities
@@ -790,6 +791,16 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
     z = np.concatenate([motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"], motion["u"],
                         motion["qdd"], motion["thetadd_e"]], axis=1).T
 
+    report = None
+    if sol is not None:
+        raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration)
+        notes = {}
+        if m <= 1e-9 * tr.m_ref:
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
+                                   "only one-sided derivatives exist")
+        report = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(report)
+
     def control(times, spline=spline, load=load):
         return spline.motion(model, times, load)["u"]
 
@@ -801,7 +812,8 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         mode=problem.solver.mode,
         problem=problem.name,
         binding=flat_binding(tr, sol, duration) if sol is not None else {"kind": None, "joint": None, "time_s": None},
-        sensitivities=sensitivities(tr, sol, model, path, duration, tr.checks * duration) if sol is not None else {},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={"t": t, "q": motion["q"], "theta": motion["theta"], "qd": motion["qd"],
                     "thetad": motion["thetad"], "u": motion["u"], "upper": upper, "lower": lower,
                     "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t)},
@@ -812,7 +824,7 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         warnings=messages,
         extra={"scheme": NAME, "degree": DEGREE, "requested_nodes": problem.solver.nodes,
                "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact,
-               "check_points": int(tr.P)},
+               "check_points": int(tr.P), **sens_extra},
         _control=control,
         _breakpoints=breaks * duration,
         _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,

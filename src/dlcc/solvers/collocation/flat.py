@@ -692,6 +692,11 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
         spline = Spline(breakpoints, warm["control"], duration)
         m_guess = warm["m"]
         extra = np.asarray(warm.get("extra_checks", []), dtype=float)
+        if settings.refine and warm.get("coarse_breakpoints") is not None:
+            # the neighbour's last two meshes: solve the coarser, double to the finer
+            breakpoints = np.asarray(warm["coarse_breakpoints"], dtype=float)
+            spline = spline.refined(breakpoints)
+            extra = np.array([])
     else:
         spline = first_spline(model, problem, path, breakpoints, duration)
         if warm is not None:
@@ -704,6 +709,7 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
     previous_m = None
     converged_mesh = False
     knot_refinements = 0
+    coarse = None
     dense_rounds = 0
     final = not settings.refine
     while True:
@@ -745,6 +751,7 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
                 final = True
             else:
                 previous_m = m
+                coarse = breakpoints
                 knot_refinements += 1
                 breakpoints = halved(breakpoints)
                 spline = spline.refined(breakpoints)
@@ -777,11 +784,11 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
                         f"successive payloads agreed to {AGREEMENT:g}")
     solve_time = time.perf_counter() - start
     return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
-                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged)
+                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse)
 
 
 def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
-            messages, refinements, m_exact, scales, extra, converged):
+            messages, refinements, m_exact, scales, extra, converged, coarse):
     duration = spline.duration
     breaks = spline.breakpoints
     t = np.unique(np.concatenate([np.linspace(a, b, 9) for a, b in zip(breaks[:-1], breaks[1:])])) * duration
@@ -829,6 +836,7 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         _breakpoints=breaks * duration,
         _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
                       "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
+                      "coarse_breakpoints": coarse,
                       "scales": scales,
                       "lam_x": sol["lam_x"] if sol is not None else None,
                       "lam_g": sol["lam_g"] if sol is not None else None},

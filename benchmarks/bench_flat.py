@@ -1,6 +1,6 @@
 """Benchmark of the flat transcription (``solver.scheme = "flat"``) against Hermite-Simpson.
 
-Run ``python benchmarks/bench_flat.py`` (``--quick`` skips the long Korayem rows). Prints
+Run ``python benchmarks/bench_flat.py`` (``--parts two-link,puma,sweep,korayem`` picks parts). Prints
 one table, every row measured in the same run; times are wall-clock, the first flat
 solve of a model includes compiling its check-point functions (CasADi JIT) and is
 listed separately ("cold") where it matters:
@@ -48,8 +48,10 @@ def row(rows, case, result, seconds, note=""):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="skip the Korayem rows")
+    parser.add_argument("--parts", default="two-link,puma,sweep,korayem",
+                        help="comma-separated parts to run (default: all)")
     args = parser.parse_args()
+    parts = set(args.parts.split(","))
     warnings.simplefilter("ignore", ProblemWarning)
     rows = []
     header = ("case", "scheme", "intervals", "m* (kg)", "success", "status", "time (s)",
@@ -57,6 +59,22 @@ def main():
     print(" | ".join(header))
 
     two_link = dlcc.load_problem(PROBLEMS / "two_link_elastic.toml")
+    if "two-link" in parts:
+        two_link_rows(rows, two_link)
+    if "puma" in parts:
+        puma_rows(rows)
+    if "sweep" in parts:
+        sweep_rows(rows, two_link)
+    if "korayem" in parts:
+        korayem_rows(rows)
+    print()
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for r in rows:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+
+
+def two_link_rows(rows, two_link):
     flat, t_cold = timed(two_link, scheme="flat")
     row(rows, "two-link R_p=1cm", flat, t_cold, "flat, cold (JIT compile included)")
     flat, t_flat = timed(two_link, scheme="flat")
@@ -67,6 +85,8 @@ def main():
         print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
               f"speed-up vs HS {t_hs / t_flat:.1f}x (cached), {t_hs / t_cold:.1f}x (cold)")
 
+
+def puma_rows(rows):
     puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
     flat, t_cold = timed(puma, scheme="flat", nodes=20)
     row(rows, "PUMA 560 elastic", flat, t_cold, "flat from 20 intervals, cold")
@@ -75,25 +95,22 @@ def main():
     hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
 
+
+def sweep_rows(rows, two_link):
     for rp in (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 100.0):
         problem = two_link.with_values({"constraints.deflection": rp})
         result, seconds = timed(problem, scheme="flat")
         row(rows, f"two-link R_p={rp:g} m", result, seconds, "flat")
 
-    if not args.quick:
-        korayem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile.toml")
-        for rp in (0.05, 0.02):
-            result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40)
-            row(rows, f"Korayem R_p={rp:g} m", result, seconds, "flat from 40 intervals")
-        circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
-        result, seconds = timed(circle, scheme="flat", nodes=100)
-        row(rows, "Korayem circle", result, seconds, "flat from 100 intervals")
 
-    print()
-    print("| " + " | ".join(header) + " |")
-    print("|" + "---|" * len(header))
-    for r in rows:
-        print("| " + " | ".join(str(c) for c in r) + " |")
+def korayem_rows(rows):
+    korayem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile.toml")
+    for rp in (0.05, 0.02):
+        result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40)
+        row(rows, f"Korayem R_p={rp:g} m", result, seconds, "flat from 40 intervals")
+    circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
+    result, seconds = timed(circle, scheme="flat", nodes=100)
+    row(rows, "Korayem circle", result, seconds, "flat from 100 intervals")
 
 
 if __name__ == "__main__":

@@ -126,14 +126,14 @@ def test_a_cube_the_spline_cannot_reach_fails_honestly():
     assert result.to_dict()["payload_kg"] is None
 
 
-def test_spring_damping_falls_back_to_hermite_simpson_or_is_rejected():
-    """Spring damping makes the arm not flat: the default scheme falls back to
-    Hermite-Simpson with a warning naming the key; the flat NLP itself refuses it."""
+def test_spring_damping_is_rejected_in_one_line_naming_the_key():
+    """Spring damping makes the arm not flat: the flat scheme refuses it, naming the key
+    (from dlcc.solve and from the NLP itself)."""
     problem = dlcc.load_problem(TWO_LINK).with_values(
         {"robot.joints[1].drive.damping": 0.5, "solver.nodes": 20, "solver.refine": False})
-    result = dlcc.solve(problem)
-    assert result.extra["scheme"] == "hermite-simpson"
-    assert any("robot.joints[1].drive.damping" in w for w in result.warnings), result.warnings
+    with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.damping") as info:
+        dlcc.solve(problem, scheme="flat")
+    assert "\n" not in str(info.value)
     model = build_model(problem)
     path = build_path(problem, model)
     breakpoints = np.linspace(0.0, 1.0, 5)
@@ -141,10 +141,6 @@ def test_spring_damping_falls_back_to_hermite_simpson_or_is_rejected():
     with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.damping"):
         FlatTranscription(model, breakpoints, uniform_checks(breakpoints), "tracking", True, (0, 1), (0, 1),
                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit, {})
-
-
-def test_flat_is_the_default_scheme():
-    assert dlcc.load_problem(TWO_LINK).solver.scheme == "flat"
 
 
 @pytest.mark.slow

@@ -310,10 +310,9 @@ class Solver:
     inverse_model : str
         Pointwise: ``"rigid"`` or ``"elastic"``.
     scheme : str
-        Collocation: ``"flat"`` (a quintic B-spline of ``q``, the dynamics
-        exact; the default, falling back to ``"hermite-simpson"`` with a
-        warning when an elastic joint has spring damping),
-        ``"hermite-simpson"`` or ``"radau"``.
+        Collocation: ``"hermite-simpson"`` (the default), ``"radau"`` or
+        ``"flat"`` (a quintic B-spline of ``q``, the dynamics exact; needs
+        zero spring damping).
     degree : int
         Legendre-Gauss-Radau degree.
     iterate : bool
@@ -357,7 +356,7 @@ class Solver:
     mode: str = "tracking"
     nodes: int = 100
     inverse_model: str = "rigid"
-    scheme: str = "flat"
+    scheme: str = "hermite-simpson"
     degree: int = 3
     iterate: bool = False
     refine: bool = True

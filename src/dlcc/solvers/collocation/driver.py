@@ -10,7 +10,6 @@ import numpy as np
 from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
 from dlcc.labels import joint_label
 from dlcc.model import build_model
-from dlcc.model.flat import is_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
@@ -163,13 +162,6 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     path = build_path(problem, model)
     duration = float(problem.trajectory.duration)
     rp = problem.constraints.deflection
-    fallback = None
-    if settings.scheme == FLAT and not is_flat(model):
-        damped = int(model.elastic_index[int(np.argmax(model.damping > 0))])
-        fallback = (f"{model.drive_keys[damped]}.damping: spring damping makes the arm not flat in q, "
-                    f"so the flat scheme does not apply; solved with {HERMITE_SIMPSON}")
-        problem = problem.with_values({"solver.scheme": HERMITE_SIMPSON})
-        settings = problem.solver
     scheme = make_scheme(settings.scheme, settings.degree)
     local = scheme.local
     require_nlp_fits(problem, model, local.size - 1, settings.nodes, "solver.nodes")
@@ -184,7 +176,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if scheme.name == FLAT:
         return solve_flat(problem, model, path, initial_guess)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
-    messages = [fallback] if fallback else []
+    messages = []
     t0 = time.perf_counter()
 
     freq = model.natural_frequency() if model.ne else np.array([])

@@ -415,7 +415,8 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
         starts, ends = s_rows.indptr[index], s_rows.indptr[index + 1]
         lengths = ends - starts
         owner = np.repeat(np.arange(index.size), lengths)
-        pos = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)]) if index.size else np.array([], int)
+        first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        pos = np.repeat(starts - first, lengths) + np.arange(int(lengths.sum()))
         return owner, s_rows.indices[pos], s_rows.data[pos]
 
     if left is None:

@@ -18,7 +18,9 @@ import pytest
 import dlcc
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
-from dlcc.solvers.collocation.flat import FlatTranscription, Spline, flat_inverse, uniform_checks
+from dlcc.model.flat import flat_inverse
+from dlcc.solvers.collocation.bspline import Spline
+from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import LIFT, lift_exact_payload, lift_problem

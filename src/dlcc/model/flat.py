@@ -13,12 +13,15 @@ these functions, and the closed-form payload limit of an affine motion
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
+from dlcc.model.dynamics import time_derivative
 from dlcc.model.envelope import CONSTRAINT_KINDS
 from dlcc.problem.schema import ProblemError
 
-__all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "is_flat", "motor_motion", "require_flat"]
+__all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "flat_inverse", "is_flat", "motor_motion",
+           "require_flat"]
 
 
 def is_flat(model) -> bool:
@@ -131,3 +134,45 @@ def actuator_coefficients(model, u_n, u_e, w_n, w_e):
     kind, joint = np.unravel_index(best, limit.shape[1:])
     c_a = flat[np.arange(flat.shape[0]), best]
     return c_a, kind, joint, violated.reshape(violated.shape[0], -1).any(axis=1)
+
+
+_INVERSES: dict = {}
+
+
+def flat_inverse(model) -> ca.Function:
+    """``(q, q1, q2, q3, q4, m, k) -> (theta_e, w, u)`` with the stiffness ``k`` symbolic.
+
+    The pointwise elastic inverse of :class:`dlcc.model.Model` with ``k``
+    (N m/rad, (ne,)) an input, so that ``dm*/dk`` comes from the multipliers.
+    ``w`` is the motor speed of every joint (rad/s; ``q'`` on rigid joints),
+    ``u`` the motor torques (N m). Assumes zero spring damping.
+    """
+    found = _INVERSES.get(id(model))
+    if found is not None and found[0] is model:
+        return found[1]
+    n, ne = model.n, model.ne
+    q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
+    m = ca.SX.sym("m")
+    k = ca.SX.sym("k", ne)
+    tau = model.inverse_dynamics(q, q1, q2, m)
+    e_sel = np.zeros((n, ne))
+    e_sel[model.elastic_index, np.arange(ne)] = 1.0
+    sel = ca.DM(e_sel.T)
+    tau_e = sel @ tau
+    dtau_e = time_derivative(tau_e, [q, q1, q2], [q1, q2, q3])
+    ddtau_e = time_derivative(dtau_e, [q, q1, q2, q3], [q1, q2, q3, q4])
+    theta_e = sel @ q + tau_e / k
+    thetad_e = sel @ q1 + dtau_e / k
+    thetadd_e = sel @ q2 + ddtau_e / k
+    rigid = ca.DM((~model.elastic).astype(float))
+    jr, b = ca.DM(model.rotor_inertia), ca.DM(model.friction)
+    e = model.elastic_index
+    u = tau + rigid * (jr * q2 + b * q1) + ca.DM(e_sel) @ (
+        ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
+    w = q1 + ca.DM(e_sel) @ (thetad_e - sel @ q1)
+    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u],
+                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u"])
+    if len(_INVERSES) > 16:
+        _INVERSES.clear()
+    _INVERSES[id(model)] = (model, fn)
+    return fn

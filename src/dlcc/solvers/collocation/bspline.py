@@ -78,3 +78,56 @@ def fit(knots: np.ndarray, degree: int, s: np.ndarray, values: np.ndarray) -> np
     rows = basis_rows(knots, degree, s, 0)
     control, *_ = np.linalg.lstsq(rows, np.asarray(values, dtype=float), rcond=None)
     return control
+
+
+DEGREE = 5                   # quintic: q'''' (and so u) continuous at simple knots
+
+
+class Spline:
+    """A clamped quintic B-spline of ``q`` on ``[0, T]``: breakpoints (fractions of T) and control points.
+
+    Parameters
+    ----------
+    breakpoints : numpy.ndarray (N + 1,)
+        Knot fractions ``0 = s_0 < ... < s_N = 1``.
+    control : numpy.ndarray (N + 5, n)
+        Control points, rad (m for prismatic joints).
+    duration : float
+        T, s.
+    """
+
+    def __init__(self, breakpoints, control, duration: float):
+        self.breakpoints = np.asarray(breakpoints, dtype=float)
+        self.knots = clamped_knots(self.breakpoints, DEGREE)
+        self.control = np.asarray(control, dtype=float)
+        self.duration = float(duration)
+        self._pieces = None
+
+    def derivatives(self, t):
+        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
+        if self._pieces is None:
+            self._pieces = derivative_splines(self.knots, DEGREE, self.control, 4)
+        s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
+        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._pieces))
+
+    def motion(self, model, t, m: float) -> dict:
+        """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
+        theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
+        motors, rad/s^2) and u (N m); arrays (K, n)."""
+        d = self.derivatives(t)
+        if d[0].shape[0] == 1:
+            theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in
+                                               model.elastic_inverse_full(*(x[0] for x in d), m))
+        else:
+            theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
+        return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
+                "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
+                "thetadd_e": thetadd_e, "u": u}
+
+    def refined(self, breakpoints) -> "Spline":
+        """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""
+        knots = clamped_knots(breakpoints, DEGREE)
+        s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
+                                      zip(breakpoints[:-1], breakpoints[1:])]))
+        values = evaluate(self.knots, DEGREE, self.control, s, 0)
+        return Spline(breakpoints, fit(knots, DEGREE, s, values), self.duration)

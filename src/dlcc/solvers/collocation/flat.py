@@ -42,8 +42,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from dlcc.model.flat import require_flat
-from dlcc.model.dynamics import time_derivative
+from dlcc.model.flat import flat_inverse, require_flat
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation import bspline
@@ -52,13 +51,11 @@ from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options, sensitivities
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, line_joints, scales_of,
 )
-from dlcc.solvers.collocation.verify import tolerances
+from dlcc.solvers.collocation.bspline import DEGREE, Spline
+from dlcc.solvers.collocation.flat_verify import added_checks, dense_excess, verify_flat
 
 NAME = "flat"
-DEGREE = 5
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
-DENSE = 24                                    # dense-check samples per knot interval
-VERIFY_SAMPLES = 8                            # re-integration output samples per knot interval
 MAX_DENSE_ROUNDS = 8
 AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
 JIT = shutil.which("gcc") is not None         # compile the check-point functions (CasADi JIT)
@@ -74,100 +71,6 @@ class Flat:
     def __init__(self, degree: int | None = None):
         self.degree = DEGREE
         self.local = np.append(CHECKS, 1.0)
-
-
-# ------------------------------------------------------------------ the flatness inverse
-
-_INVERSES: dict = {}
-
-
-def flat_inverse(model) -> ca.Function:
-    """``(q, q1, q2, q3, q4, m, k) -> (theta_e, w, u)`` with the stiffness ``k`` symbolic.
-
-    The pointwise elastic inverse of :class:`dlcc.model.Model` with ``k``
-    (N m/rad, (ne,)) an input, so that ``dm*/dk`` comes from the multipliers.
-    ``w`` is the motor speed of every joint (rad/s; ``q'`` on rigid joints),
-    ``u`` the motor torques (N m). Assumes zero spring damping.
-    """
-    found = _INVERSES.get(id(model))
-    if found is not None and found[0] is model:
-        return found[1]
-    n, ne = model.n, model.ne
-    q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
-    m = ca.SX.sym("m")
-    k = ca.SX.sym("k", ne)
-    tau = model.inverse_dynamics(q, q1, q2, m)
-    e_sel = np.zeros((n, ne))
-    e_sel[model.elastic_index, np.arange(ne)] = 1.0
-    sel = ca.DM(e_sel.T)
-    tau_e = sel @ tau
-    dtau_e = time_derivative(tau_e, [q, q1, q2], [q1, q2, q3])
-    ddtau_e = time_derivative(dtau_e, [q, q1, q2, q3], [q1, q2, q3, q4])
-    theta_e = sel @ q + tau_e / k
-    thetad_e = sel @ q1 + dtau_e / k
-    thetadd_e = sel @ q2 + ddtau_e / k
-    rigid = ca.DM((~model.elastic).astype(float))
-    jr, b = ca.DM(model.rotor_inertia), ca.DM(model.friction)
-    e = model.elastic_index
-    u = tau + rigid * (jr * q2 + b * q1) + ca.DM(e_sel) @ (
-        ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
-    w = q1 + ca.DM(e_sel) @ (thetad_e - sel @ q1)
-    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u],
-                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u"])
-    if len(_INVERSES) > 16:
-        _INVERSES.clear()
-    _INVERSES[id(model)] = (model, fn)
-    return fn
-
-
-class Spline:
-    """A clamped quintic B-spline of ``q`` on ``[0, T]``: breakpoints (fractions of T) and control points.
-
-    Parameters
-    ----------
-    breakpoints : numpy.ndarray (N + 1,)
-        Knot fractions ``0 = s_0 < ... < s_N = 1``.
-    control : numpy.ndarray (N + 5, n)
-        Control points, rad (m for prismatic joints).
-    duration : float
-        T, s.
-    """
-
-    def __init__(self, breakpoints, control, duration: float):
-        self.breakpoints = np.asarray(breakpoints, dtype=float)
-        self.knots = bspline.clamped_knots(self.breakpoints, DEGREE)
-        self.control = np.asarray(control, dtype=float)
-        self.duration = float(duration)
-        self._pieces = None
-
-    def derivatives(self, t):
-        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
-        if self._pieces is None:
-            self._pieces = bspline.derivative_splines(self.knots, DEGREE, self.control, 4)
-        s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
-        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._pieces))
-
-    def motion(self, model, t, m: float) -> dict:
-        """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
-        theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
-        motors, rad/s^2) and u (N m); arrays (K, n)."""
-        d = self.derivatives(t)
-        if d[0].shape[0] == 1:
-            theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in
-                                               model.elastic_inverse_full(*(x[0] for x in d), m))
-        else:
-            theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
-        return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
-                "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
-                "thetadd_e": thetadd_e, "u": u}
-
-    def refined(self, breakpoints) -> "Spline":
-        """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""
-        knots = bspline.clamped_knots(breakpoints, DEGREE)
-        s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
-                                      zip(breakpoints[:-1], breakpoints[1:])]))
-        values = bspline.evaluate(self.knots, DEGREE, self.control, s, 0)
-        return Spline(breakpoints, bspline.fit(knots, DEGREE, s, values), self.duration)
 
 
 # ------------------------------------------------------------------ the NLP
@@ -353,7 +256,7 @@ class FlatTranscription:
 
     def _basis_matrix(self) -> sp.csc_matrix:
         """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point."""
-        n, ncp, P = self.model.n, self.ncp, self.P
+        n, P = self.model.n, self.P
         ny = 5 * n + 1
         rows, cols, vals = [], [], []
         for r in range(5):
@@ -460,148 +363,6 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
     kind, joint = tr.row_layout[r]
     return {"kind": kind, "joint": None if joint is None else int(joint),
             "time_s": float(tr.checks[k] * duration)}
-
-
-# ------------------------------------------------------------------ checks on the exact motion
-
-def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
-    """Envelope and cube on the exact motion, densely: ratios to the tolerances.
-
-    Returns
-    -------
-    s : numpy.ndarray (K,)
-        Fractions of T sampled (``DENSE`` per knot interval).
-    ratio : numpy.ndarray (K,)
-        Worst excess over the constraint divided by its tolerance (``<= 1``: within).
-    worst : dict
-        ``envelope_nm`` and ``cube_m``: the largest excesses.
-    """
-    duration = spline.duration
-    s = np.unique(np.concatenate([np.linspace(a, b, DENSE + 1) for a, b in
-                                  zip(breakpoints[:-1], breakpoints[1:])]))
-    motion = spline.motion(model, s * duration, m)
-    lower, upper = model.envelope(motion["thetad"])
-    env = np.maximum(0.0, np.maximum(motion["u"] - upper, lower - motion["u"]))
-    cube_tol, env_tol = tolerances(problem, model)
-    ratio = np.max(env / env_tol, axis=1)
-    cube = np.zeros(s.size)
-    if problem.solver.mode == "tracking" and cube_axes:
-        tool = model.map(model.tool_position, motion["q"])
-        dev = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)].max(axis=1)
-        cube = np.maximum(dev - problem.constraints.deflection, 0.0)
-        ratio = np.maximum(ratio, cube / cube_tol)
-    return s, ratio, {"envelope_nm": float(env.max()), "cube_m": float(cube.max())}
-
-
-def added_checks(s, ratio, breakpoints):
-    """Per knot interval, the dense sample with the largest ratio where it exceeds 1."""
-    out = []
-    k = np.clip(np.searchsorted(breakpoints, s, side="right") - 1, 0, breakpoints.size - 2)
-    for interval in np.unique(k[ratio > 1.0]):
-        inside = np.flatnonzero(k == interval)
-        out.append(s[inside[np.argmax(ratio[inside])]])
-    return np.array(out)
-
-
-class _FlatVerifier:
-    """CVODES re-integration under the spline's own ``u(t)``, one knot interval at a time.
-
-    On interval ``k`` the parameters are its polynomial coefficients (n, 6)
-    in local time ``sigma``, its length ``h`` (s) and ``m`` (kg); ``u(sigma)``
-    is the flatness inverse of that polynomial.
-    """
-
-    def __init__(self, model, samples: int = VERIFY_SAMPLES):
-        self.model = model
-        n, nx = model.n, model.nx
-        x = ca.SX.sym("x", nx)
-        coeff = ca.SX.sym("a", n, DEGREE + 1)
-        h = ca.SX.sym("h")
-        m = ca.SX.sym("m")
-        sigma = ca.SX.sym("sigma")
-        poly = coeff @ ca.vertcat(*[sigma ** r for r in range(DEGREE + 1)])
-        d = [poly]
-        for r in range(1, 5):
-            d.append(ca.jacobian(d[-1], sigma))
-        d = [d[r] / h ** r for r in range(5)]
-        u = model.elastic_inverse_full(*d, m)[3]
-        dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
-        grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
-        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000}
-        integ = ca.integrator("verify_flat", "cvodes", dae, 0.0, grid, opts)
-        xs = ca.MX.sym("x0", nx)
-        ps = ca.MX.sym("p", n * (DEGREE + 1) + 2)
-        out = integ(x0=xs, p=ps)["xf"]
-        self.step = ca.Function("step", [xs, ps], [out[:, -1], out])
-        self.grid = np.array(grid)
-        self.samples = samples
-        self._accum = {}
-
-    def run(self, x0, params):
-        count = params.shape[1]
-        if count not in self._accum:
-            self._accum[count] = self.step.mapaccum("chain", count)
-        return np.asarray(self._accum[count](x0, params)[1])
-
-
-_VERIFIERS: dict = {}
-
-
-def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> dict:
-    """Re-integrate the exact control from the static equilibrium; worst violations.
-
-    Returns the verification dict (the keys of :func:`dlcc.solvers.collocation.verify`).
-    """
-    found = _VERIFIERS.get(id(model))
-    if found is None or found.model is not model:
-        if len(_VERIFIERS) > 16:
-            _VERIFIERS.clear()
-        found = _VERIFIERS[id(model)] = _FlatVerifier(model)
-    ver = found
-    n = model.n
-    start = time.perf_counter()
-    duration = spline.duration
-    breaks = spline.breakpoints
-    coeff = bspline.interval_coefficients(spline.knots, DEGREE, spline.control, breaks)
-    widths = np.diff(breaks) * duration
-    # the coefficients are in the normalised local time of each piece already
-    params = np.vstack([np.concatenate([coeff[k].T.ravel(order="F"), [widths[k], m]])
-                        for k in range(breaks.size - 1)]).T
-    x0, _ = model.static_equilibrium(spline.control[0], m)
-    try:
-        xs = ver.run(x0, params)
-    except RuntimeError as err:
-        return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
-                "max_violation_ratio": math.inf, "integrator": f"failed: {err}"}
-    edges = breaks * duration
-    t = np.concatenate([[0.0], (edges[:-1, None] + np.diff(edges)[:, None] * ver.grid[None, :]).ravel()])
-    xs = np.concatenate([x0[:, None], xs], axis=1).T
-    q = xs[:, :n]
-    w = model.map(model.motor_speed, xs)
-    u = spline.motion(model, t, m)["u"]
-    lower, upper = model.envelope(w)
-    env_tj = np.maximum(0.0, np.maximum(u - upper, lower - u))
-    cube_tol, env_tol = tolerances(problem, model)
-    ratio_t = np.max(env_tj / env_tol, axis=1)
-    rp = problem.constraints.deflection
-    tool = model.map(model.tool_position, q)
-    dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
-    deviation = float(dev.max())
-    planned = spline.derivatives(t)[0]
-    out = {"max_envelope_violation_nm": float(env_tj.max()), "max_deviation_m": deviation,
-           "deviation_ratio": deviation / rp if rp > 0 else None,
-           "max_tracking_error_rad": float(np.abs(q - planned).max()),
-           "integrator": "cvodes (abstol = reltol = 1e-10), exact spline control",
-           "verify_time_s": time.perf_counter() - start}
-    if problem.solver.mode == "point-to-point":
-        goal = float(np.abs(q[-1] - path.evaluate(duration)[0]).max())
-        ratio_t[-1] = max(ratio_t[-1], goal / problem.solver.goal_tolerance)
-        out.update(max_cube_violation_m=0.0, goal_error=goal)
-    else:
-        out["max_cube_violation_m"] = max(0.0, deviation - rp)
-        ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
-    out["max_violation_ratio"] = float(ratio_t.max())
-    return out
 
 
 # ------------------------------------------------------------------ the solve

@@ -284,13 +284,7 @@ class FlatTranscription:
     def parameters(self, model, problem, path, duration: float) -> np.ndarray:
         """The parameter vector ``p`` of :class:`ParameterLayout` at the check points."""
         t = self.checks * duration
-        return self.layout.pack(
-            deflection=problem.constraints.deflection,
-            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
-            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
-            stiffness=model.stiffness, duration=duration,
-            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-            tool_desired=path.tool_desired(t).T, q_reference=path.evaluate(t)[0].T)
+        return self.layout.of_problem(model, problem, path, duration, t)
 
     def solve(self, params, w0, lam_x0=None, lam_g0=None):
         """Run IPOPT from ``w0``; returns (solution dict, stats dict)."""

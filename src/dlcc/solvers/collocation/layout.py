@@ -50,6 +50,16 @@ class ParameterLayout:
             parts[name] = parts[name][0]
         return parts
 
+    def of_problem(self, model, problem, path, duration: float, t) -> np.ndarray:
+        """``p`` of a problem: its drives and R_p, its path sampled at ``t`` (s, ``points`` of them)."""
+        return self.pack(
+            deflection=problem.constraints.deflection,
+            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
+            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
+            stiffness=model.stiffness, duration=duration,
+            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
+            tool_desired=path.tool_desired(t).T, q_reference=path.evaluate(t)[0].T)
+
     def pack(self, **values) -> np.ndarray:
         """``p`` from its named parts (arrays are flattened column-major, one point a column)."""
         out = np.zeros(self.size)

@@ -300,13 +300,7 @@ class Transcription:
 
     def parameters(self, model, problem, path, duration: float, t_points: np.ndarray) -> np.ndarray:
         """The parameter vector ``p`` of :class:`ParameterLayout` for this problem."""
-        return self.layout.pack(
-            deflection=problem.constraints.deflection,
-            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
-            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
-            stiffness=model.stiffness, duration=duration,
-            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-            tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T)
+        return self.layout.of_problem(model, problem, path, duration, t_points)
 
     def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED):
         """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict)."""

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,10 +75,10 @@ def test_plot_result_draws_the_trajectory_envelope_and_cube(problem, trajectory,
     assert "1.25 kg" in fig._suptitle.get_text()
 
     positions = lines_by_label(axes[0])
-    assert set(positions) == {"q1", "theta1", "q2", "theta2"}
-    np.testing.assert_array_equal(positions["q2"].get_xdata(), trajectory["t"])
-    np.testing.assert_array_equal(positions["q2"].get_ydata(), trajectory["q"][:, 1])
-    np.testing.assert_array_equal(positions["theta1"].get_ydata(), trajectory["theta"][:, 0])
+    assert set(positions) == {"q joints[0]", "theta joints[0]", "q joints[1]", "theta joints[1]"}
+    np.testing.assert_array_equal(positions["q joints[1]"].get_xdata(), trajectory["t"])
+    np.testing.assert_array_equal(positions["q joints[1]"].get_ydata(), trajectory["q"][:, 1])
+    np.testing.assert_array_equal(positions["theta joints[0]"].get_ydata(), trajectory["theta"][:, 0])
 
     for i in range(problem.n):
         torques = lines_by_label(axes[1 + i])
@@ -104,7 +106,7 @@ def test_plot_result_rigid_joint_and_cube_binding(problem, trajectory):
                         binding={"kind": "cube", "joint": None, "time_s": 0.7},
                         trajectory=trajectory)
     fig = plot_result(result, rigid, None)
-    assert set(lines_by_label(fig.axes[0])) == {"q1", "q2", "theta2"}
+    assert set(lines_by_label(fig.axes[0])) == {"q joints[0]", "q joints[1]", "theta joints[1]"}
     assert "binding: cube" in legend_labels(fig.axes[-1])
 
 
@@ -124,10 +126,10 @@ def test_plot_simulation_draws_motion_torques_deviation_and_energy(problem, traj
     assert path.read_bytes()[:8] == PNG
     assert len(fig.axes) == 4
     positions = lines_by_label(fig.axes[0])
-    np.testing.assert_array_equal(positions["q1"].get_ydata(), trajectory["q"][:, 0])
+    np.testing.assert_array_equal(positions["q joints[0]"].get_ydata(), trajectory["q"][:, 0])
     torques = lines_by_label(fig.axes[1])
-    np.testing.assert_array_equal(torques["u1"].get_ydata(), trajectory["u"][:, 0])
-    np.testing.assert_array_equal(torques["u2"].get_ydata(), trajectory["u"][:, 1])
+    np.testing.assert_array_equal(torques["u joints[0]"].get_ydata(), trajectory["u"][:, 0])
+    np.testing.assert_array_equal(torques["u joints[1]"].get_ydata(), trajectory["u"][:, 1])
     deviation = lines_by_label(fig.axes[2])
     np.testing.assert_allclose(deviation["y"].get_ydata(),
                                trajectory["tool"][:, 1] - trajectory["tool_desired"][:, 1])
@@ -158,14 +160,14 @@ def test_plot_sweep_one_key_is_a_line_with_binding_markers(tmp_path):
     lines = lines_by_label(ax)
     np.testing.assert_array_equal(lines["payload"].get_xdata(), [0.005, 0.01, 0.015, 0.02])
     np.testing.assert_array_equal(lines["payload"].get_ydata(), [0.5, np.nan, 1.5, 2.0])
-    np.testing.assert_array_equal(lines["torque-speed, joint 1"].get_xdata(), [0.015, 0.02])
-    np.testing.assert_array_equal(lines["torque-speed, joint 1"].get_ydata(), [1.5, 2.0])
-    np.testing.assert_array_equal(lines["cube"].get_xdata(), [0.005])
+    np.testing.assert_array_equal(lines["torque-speed envelope of joints[0]"].get_xdata(), [0.015, 0.02])
+    np.testing.assert_array_equal(lines["torque-speed envelope of joints[0]"].get_ydata(), [1.5, 2.0])
+    np.testing.assert_array_equal(lines["accuracy cube (tool)"].get_xdata(), [0.005])
     np.testing.assert_array_equal(lines["failed"].get_xdata(), [0.01])
     assert lines["failed"].get_marker() == "x"
-    assert set(legend_labels(ax)) == {"payload", "cube", "torque-speed, joint 1", "failed"}
-    assert ax.get_xlabel() == RP and ax.get_ylabel() == "payload (kg)"
-    assert plot_sweep(sweep_rows_1d()).axes[0].get_xlabel() == RP
+    assert set(legend_labels(ax)) == {"payload", "accuracy cube (tool)", "torque-speed envelope of joints[0]", "failed"}
+    assert ax.get_xlabel() == f"{RP} (m)" and ax.get_ylabel() == "payload (kg)"
+    assert plot_sweep(sweep_rows_1d()).axes[0].get_xlabel() == f"{RP} (m)"
 
 
 def test_plot_sweep_two_keys_is_an_annotated_heatmap():
@@ -184,9 +186,9 @@ def test_plot_sweep_two_keys_is_an_annotated_heatmap():
     np.testing.assert_array_equal(grid, expected)
     texts = sorted(text.get_text() for text in ax.texts)
     assert texts.count("failed") == 1
-    assert "60\nts j2" in texts
+    assert "60\nts joints[1]" in texts
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.005", "0.01", "0.02"]
-    assert ax.get_xlabel() == RP and ax.get_ylabel() == K2
+    assert ax.get_xlabel() == f"{RP} (m)" and ax.get_ylabel() == f"{K2} (N m/rad or N/m)"
     assert fig.axes[1].get_ylabel() == "payload (kg)"
 
 
@@ -229,7 +231,7 @@ def test_plot_file_reads_a_solve_json_as_a_summary(tmp_path):
     assert [patch.get_height() for patch in ax.patches] == [1.5, 0.0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["collocation", "pointwise"]
     notes = [text.get_text() for text in ax.texts]
-    assert "torque-speed, joint 1" in notes[0] and "failed" in notes[1]
+    assert "torque-speed envelope of joints[0]" in notes[0] and "failed" in notes[1]
     assert ax.get_ylabel() == "payload (kg)"
     assert "two-link" in ax.get_title()
 
@@ -239,3 +241,85 @@ def test_plot_file_rejects_other_json(tmp_path):
     path.write_text(json.dumps({"hello": 1}))
     with pytest.raises(ValueError, match="dlcc solve --json"):
         plot_file(path, None)
+
+
+# ---------------------------------------------------------------- issue 15
+PRISMATIC = {**PROBLEM, "robot": {"joints": [
+    PROBLEM["robot"]["joints"][0],
+    {**PROBLEM["robot"]["joints"][1], "type": "prismatic", "limits": [0.0, 0.5]}]},
+    "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5, 0.1], "goal": [0.0, 0.4]}}
+
+
+def _documented_units():
+    """Units of docs/problem-format.md: {field: unit} and, for drives, {field: (revolute, prismatic)}."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "problem-format.md").read_text()
+    text = text.replace("²", "^2")
+    tables, section = {}, None
+    for line in text.splitlines():
+        if line.startswith("#"):
+            section = line.strip("# `").split("`")[0].strip("[]")
+        match = re.match(r"^\| `(\w+)` \| [^|]+ \| ([^|]+) \|", line)
+        if match and section:
+            tables.setdefault(section, {})[match.group(1)] = match.group(2).strip()
+    return tables
+
+
+@pytest.mark.parametrize("joint_type", ["revolute", "prismatic"])
+def test_sweep_axis_carries_the_documented_unit(joint_type):
+    problem = problem_from_dict(PROBLEM if joint_type == "revolute" else PRISMATIC)
+    tables = _documented_units()
+    keys = {f"robot.joints[1].drive.{field}": unit.split(" / ")[joint_type == "prismatic"]
+            for field, unit in tables["drive"].items()}
+    keys["constraints.deflection"] = tables["constraints"]["deflection"]
+    keys["trajectory.duration"] = tables["trajectory"]["duration"]
+    keys["robot.joints[1].link.mass"] = tables["link"]["mass"]
+    keys["payload.experimental_mass"] = tables["payload"]["experimental_mass"]
+    assert len(keys) == 11
+    for key, unit in keys.items():
+        rows = [{key: value, "payload_kg": value, "success": True, "binding_kind": None,
+                 "binding_joint": None} for value in (1.0, 2.0)]
+        ax = plot_sweep(rows, [key], problem=problem).axes[0]
+        assert ax.get_xlabel() == f"{key} ({unit})"
+        assert ax.get_title() == f"DLCC payload (kg) against {key}"
+    both = plot_sweep([{"robot.joints[1].drive.stall_torque": 1.0, "payload_kg": 1.0,
+                        "success": True}]).axes[0]
+    assert both.get_xlabel() == "robot.joints[1].drive.stall_torque (N m or N)"
+
+
+def test_sweep_legend_and_axis_name_a_joint_alike():
+    key = "robot.joints[1].drive.stall_torque"
+    rows = [{key: tau, "payload_kg": tau / 10, "success": True, "binding_kind": "torque-speed",
+             "binding_joint": 1} for tau in (10.0, 20.0)]
+    ax = plot_sweep(rows, [key]).axes[0]
+    named = re.findall(r"joints\[\d+\]", " ".join(legend_labels(ax)) + " " + ax.get_xlabel())
+    assert set(named) == {"joints[1]"} and len(named) == 2
+
+
+def test_result_legends_sit_beside_their_axes(problem, trajectory):
+    result = DLCCResult(payload=1.0, success=True, status="ok", method="collocation",
+                        binding={"kind": "cube", "joint": None, "time_s": 0.4},
+                        trajectory=trajectory)
+    fig = plot_result(result, problem, None)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = 0
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        if legend is None:
+            continue
+        legends += 1
+        box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.x0 >= frame.x1, ax.get_ylabel()          # right of the plotting area
+        assert box.x1 <= fig.bbox.x1 + 1.0                   # and still on the figure
+    assert legends == len(fig.axes)
+
+
+def test_prismatic_panel_is_a_force_in_newtons(trajectory):
+    problem = problem_from_dict(PRISMATIC)
+    result = DLCCResult(payload=1.0, success=True, status="ok", method="pointwise",
+                        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
+                        trajectory=trajectory)
+    fig = plot_result(result, problem, None)
+    assert fig.axes[1].get_ylabel() == "joints[0] torque (N m)"
+    assert fig.axes[2].get_ylabel() == "joints[1] force (N)"
+    assert fig._suptitle.get_text().endswith("bound by the torque-speed envelope of joints[1]")

@@ -1,31 +1,46 @@
 """The ``dlcc`` command: solve, simulate, sweep, check and plot problem files,
 and the design studies ``fastest`` and ``size`` (DESIGN section 9).
 
-Exit codes: 0 solved / ok, 1 solver failed or infeasible, 2 bad input or
-usage, 3 internal error. Every error is one line on stderr starting with
-``error:``; warnings are one line starting with ``warning:``.
+Exit codes: 0 solved / ok, 1 solver failed or infeasible (also past
+``--max-time``), 2 bad input or usage (also a size that does not fit in
+memory), 3 internal error, 130 interrupted (Ctrl-C). Every error is one line
+on stderr starting with ``error:``; warnings are one line starting with
+``warning:``. IPOPT, CVODES and CasADi print nothing unless ``--verbose``;
+a solve that takes more than a couple of seconds shows its progress on
+stderr when stderr is a terminal.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import math
 import os
+import signal
+import socket
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from typing import Any, Callable
 
-from dlcc import plots, studies
+from tqdm import tqdm
+
+from dlcc import budget, plots, studies
+from dlcc.labels import joint_label, joint_unit
 from dlcc.problem import Problem, ProblemError, load_problem
+from dlcc.problem.plausibility import arm_reach, reach_terms
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+INTERRUPT_GRACE_S = 1.0      # after Ctrl-C, the solvers' own checks get this long to stop
+PROGRESS_DELAY_S = 2.0       # progress shows for solves that run longer than this
 
 
 class UsageError(Exception):
@@ -55,10 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
+        warnings.showwarning = functools.partial(_show_warning, set())
         try:
-            args = parser.parse_args(argv)
-            return args.run(args)
+            with budget.catch_interrupt(), _Watchdog():
+                args = parser.parse_args(argv)
+                budget.set_verbose(args.verbose)
+                return args.run(args)
         except UsageError as exc:
             _error(str(exc))
             return EXIT_INPUT
@@ -67,10 +84,115 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_INPUT
         except KeyboardInterrupt:
             _error("interrupted")
-            return 130
+            return EXIT_INTERRUPTED
         except Exception as exc:  # noqa: BLE001 - the command must never print a traceback
             _error(f"internal: {type(exc).__name__}: {exc}")
             return EXIT_INTERNAL
+        finally:
+            budget.set_verbose(False)
+
+
+class _Watchdog:
+    """Ends the process (exit 130, one line) when Ctrl-C is not honoured in time.
+
+    The C-level signal handler writes to a wake-up socket even while a native
+    call runs; this thread then gives the solvers' own checks
+    :data:`INTERRUPT_GRACE_S` to raise ``KeyboardInterrupt`` before it exits.
+    Only in the main thread (Python delivers signals there).
+    """
+
+    def __init__(self):
+        self.done = threading.Event()
+        self.sockets = None
+        self.previous = -1
+        self.stderr = -1
+
+    def __enter__(self):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        try:
+            self.previous = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+        except ValueError:
+            reader.close()
+            writer.close()
+            return self
+        self.sockets = (reader, writer)
+        self.stderr = os.dup(2)
+        threading.Thread(target=self._watch, name="dlcc-interrupt-watchdog", daemon=True).start()
+        return self
+
+    def _watch(self) -> None:
+        reader = self.sockets[0]
+        while True:
+            try:
+                data = reader.recv(64)
+            except OSError:
+                return
+            if not data or self.done.is_set():
+                return
+            if signal.SIGINT in data and not self.done.wait(INTERRUPT_GRACE_S):
+                os.write(self.stderr, b"error: interrupted\n")
+                os._exit(EXIT_INTERRUPTED)
+
+    def __exit__(self, *exc) -> None:
+        self.done.set()
+        if self.sockets is not None:
+            signal.set_wakeup_fd(self.previous)
+            for sock in self.sockets:
+                sock.close()
+            os.close(self.stderr)
+
+
+class _Progress:
+    """Terminal progress of a solve (tqdm on a copy of stderr, so quiet native
+    calls do not hide it): IPOPT iterations on the bar, one line per refined
+    mesh. Nothing appears before :data:`PROGRESS_DELAY_S`."""
+
+    def __init__(self, label: str):
+        self.stream = os.fdopen(os.dup(2), "w", buffering=1)
+        self.bar = tqdm(desc=label, unit=" it", file=self.stream, delay=PROGRESS_DELAY_S,
+                        leave=False,
+                        bar_format="{desc}: {n_fmt} IPOPT iterations [{elapsed}]{postfix}")
+        self.pending: list[str] = []
+
+    def __call__(self, event: dict) -> None:
+        stage = event.get("stage")
+        if stage == "iteration":
+            self.bar.set_postfix_str(f"iterate {event['payload_kg']:.6g} kg", refresh=False)
+            self.bar.update(1)
+        elif stage == "refinement":
+            ratio = event.get("max_violation_ratio")
+            self._line(f"mesh {event['intervals']} intervals: payload {event['payload_kg']:.6g} kg, "
+                       f"worst violation {ratio:.3g} x tolerance, {event['status']}"
+                       + (", verified" if event.get("verified") else ""), event["elapsed_s"])
+        elif stage == "simulation":
+            self._line(f"accuracy simulation with {event['payload_kg']:.6g} kg", event["elapsed_s"])
+
+    def _line(self, text: str, elapsed: float) -> None:
+        self.pending.append(text)
+        if elapsed >= PROGRESS_DELAY_S:
+            for line in self.pending:
+                self.bar.write(line, file=self.stream)
+            self.pending.clear()
+
+    def close(self) -> None:
+        self.bar.close()
+        self.stream.close()
+
+
+@contextlib.contextmanager
+def _progress(label: str):
+    """A :class:`_Progress` when stderr is a terminal, else ``None``."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    shown = _Progress(label)
+    try:
+        yield shown
+    finally:
+        shown.close()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,9 +201,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dlcc",
         description="Dynamic load carrying capacity of elastic-joint robot arms.",
     )
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.add_argument("--verbose", action="store_true",
+                        help="let IPOPT, CVODES and CasADi print their own messages")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="let IPOPT, CVODES and CasADi print their own messages")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=_Parser)
 
-    solve = commands.add_parser("solve", help="compute the DLCC of a problem file",
+    solve = commands.add_parser("solve", help="compute the DLCC of a problem file", parents=[common],
                                 description="Compute the dynamic load carrying capacity.")
     solve.add_argument("problem", metavar="PROBLEM.toml")
     solve.add_argument("--method", choices=("collocation", "pointwise", "both"),
@@ -90,11 +218,21 @@ def build_parser() -> argparse.ArgumentParser:
                        help="collocation intervals or pointwise samples (>= 2)")
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
-    solve.add_argument("--plot", metavar="FILE", help="write a figure of the result")
+    solve.add_argument("--plot", metavar="FILE",
+                       help="write a figure of the result; with --method both, FILE is the "
+                            "collocation figure and FILE with a '-pointwise' suffix before its "
+                            "extension the pointwise one (result.png, result-pointwise.png); a "
+                            "solved result's tornado chart of the elasticities goes to "
+                            "FILE-sensitivities.EXT")
+    solve.add_argument("--sensitivities", nargs="+", default=["top", "8"], metavar="all|top N|none",
+                       help="ranked sensitivity table: every parameter, the N with the largest "
+                            "|elasticity| (default top 8), or none")
+    solve.add_argument("--max-time", type=_seconds, metavar="S",
+                       help="wall-clock budget, s (overrides solver.max_time)")
     solve.set_defaults(run=_run_solve)
 
     fastest = commands.add_parser(
-        "fastest", help="the shortest duration that carries a payload",
+        "fastest", parents=[common], help="the shortest duration that carries a payload",
         description="The shortest duration T (s) whose motion still carries the payload: the "
                     "path timed uniformly by T (tracking) or the time-optimal free motion "
                     "(point-to-point).")
@@ -102,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     fastest.set_defaults(run=_run_fastest)
 
     size = commands.add_parser(
-        "size", help="the smallest motors that carry a payload",
+        "size", parents=[common], help="the smallest motors that carry a payload",
         description="The smallest common factor s on some drive fields (stall torques, no-load "
                     "speeds, torque limits) that carries the payload; s < 1: oversized motors.")
     _study_arguments(size)
@@ -112,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "no-load speed and torque limit the problem sets)")
     size.set_defaults(run=_run_size)
 
-    simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload",
+    simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload", parents=[common],
                                    description="Forward-simulate the arm (zero motor torque).")
     simulate.add_argument("problem", metavar="PROBLEM.toml")
     simulate.add_argument("--payload", type=_mass, required=True, metavar="KG",
@@ -120,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--plot", metavar="FILE", help="write a figure of the simulation")
     simulate.set_defaults(run=_run_simulate)
 
-    sweep = commands.add_parser("sweep", help="vary problem values over a grid",
+    sweep = commands.add_parser("sweep", help="vary problem values over a grid", parents=[common],
                                 description="Solve a grid of problem variants; resumable.")
     sweep.add_argument("problem", metavar="PROBLEM.toml")
     sweep.add_argument("--vary", type=_vary, action="append", required=True,
@@ -131,47 +269,67 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point")
     sweep.add_argument("--method", choices=("collocation", "pointwise"))
     sweep.add_argument("--nodes", type=_integer(2), metavar="N")
+    sweep.add_argument("--max-time", type=_seconds, metavar="S",
+                       help="wall-clock budget of the whole sweep, s; unsolved points resume later")
     sweep.set_defaults(run=_run_sweep)
 
-    check = commands.add_parser("check", help="validate a problem file and its model",
+    check = commands.add_parser("check", help="validate a problem file and its model", parents=[common],
                                 description="Validate the file and build the model.")
     check.add_argument("problem", metavar="PROBLEM.toml")
     check.set_defaults(run=_run_check)
 
-    plot = commands.add_parser("plot", help="plot a saved result",
+    plot = commands.add_parser("plot", help="plot a saved result", parents=[common],
                                description="Plot a RESULT.csv (sweep) or RESULT.json (solve).")
     plot.add_argument("result", metavar="RESULT.csv|RESULT.json")
     plot.add_argument("--out", metavar="FILE.png", required=True)
+    plot.add_argument("--kind", choices=("summary", "sensitivities"), default="summary",
+                      help="for a RESULT.json: the payload bars (default) or the tornado chart "
+                           "of the elasticities")
     plot.set_defaults(run=_run_plot)
     return parser
 
 
 def _run_solve(args: argparse.Namespace) -> int:
+    top = _sensitivity_rows(args.sensitivities)
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     import dlcc
+    from dlcc.sensitivity import table
 
     nodes = args.nodes or problem.solver.nodes
     mode = args.mode or problem.solver.mode
     method = args.method or problem.solver.method
+    if args.max_time is not None:
+        problem = problem.with_values({"solver.max_time": args.max_time})
     to_stdout = args.json == "-"
     out = sys.stderr if to_stdout else sys.stdout
 
+    def solve(method):
+        with _progress(method) as progress:
+            shown = {} if progress is None else {"progress": progress}
+            return dlcc.solve(problem, method=method, nodes=nodes, mode=mode, **shown)
+
     if method == "both":
-        cross = dlcc.solve(problem, method="pointwise", nodes=nodes, mode=mode)
-        result = dlcc.solve(problem, method="collocation", nodes=nodes, mode=mode)
+        cross = solve("pointwise")
+        result = solve("collocation")
         print("pointwise:", file=out)
         print(cross.summary(), file=out)
+        if top != 0 and _has_report(cross):
+            print(table(cross, top), file=out)
         print("collocation:", file=out)
         print(result.summary(), file=out)
+        if top != 0 and _has_report(result):
+            print(table(result, top), file=out)
         data = result.to_dict()
         data["cross_check"] = cross.to_dict()
         failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result))
                   if not r.success]
     else:
-        result = dlcc.solve(problem, method=method, nodes=nodes, mode=mode)
+        result = solve(method)
         print(result.summary(), file=out)
+        if top != 0 and _has_report(result):
+            print(table(result, top), file=out)
         data = result.to_dict()
         failed = [] if result.success else [(method, result)]
 
@@ -182,14 +340,34 @@ def _run_solve(args: argparse.Namespace) -> int:
             sys.stdout.flush()
         else:
             _atomic_write(args.json, lambda tmp: _write_text(tmp, text))
-    if args.plot:
+    drawable = (getattr(result, "trajectory", None) or {}).get("t") is not None
+    if args.plot and drawable:
         figure = plots.plot_scenarios if problem.scenarios and result.get("method") == "collocation" \
             else plots.plot_result
         _atomic_write(args.plot, lambda tmp: figure(result, problem, tmp))
+        if method == "both" and (getattr(cross, "trajectory", None) or {}).get("t") is not None:
+            _atomic_write(pointwise_plot_path(args.plot),
+                          lambda tmp: plots.plot_result(cross, problem, tmp))
+        if _has_report(result):
+            tornado = plots.sensitivity_path(args.plot)
+            _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
+            print(f"wrote {args.plot} and {tornado}", file=out)
+    elif args.plot:
+        warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw")
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED
     return EXIT_OK
+
+
+def pointwise_plot_path(path: str) -> str:
+    """Where ``dlcc solve --method both --plot PATH`` writes the pointwise figure.
+
+    ``PATH`` with ``-pointwise`` before its extension: ``out/result.png`` ->
+    ``out/result-pointwise.png``.
+    """
+    root, ext = os.path.splitext(path)
+    return f"{root}-pointwise{ext}"
 
 
 def _study_arguments(parser: argparse.ArgumentParser) -> None:
@@ -287,11 +465,33 @@ def _run_sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         out=args.out,
         progress=sys.stderr.isatty(),
+        **({} if args.max_time is None else {"max_time": args.max_time}),
     )
+    total = math.prod(len(values) for values in vary.values()) if args.max_time else len(rows)
+    left = total - len(rows)
+    later = f"; {left} points not solved within --max-time (run again to resume)" if left else ""
+    print(_sweep_report(rows, args.out) + later)
     succeeded = sum(1 for row in rows if _truthy(row.get("success")))
-    where = f", rows in {args.out}" if args.out else ""
-    print(f"sweep: {len(rows)} points, {succeeded} solved, {len(rows) - succeeded} failed{where}")
-    return EXIT_OK if succeeded == len(rows) else EXIT_FAILED
+    return EXIT_OK if succeeded == total else EXIT_FAILED
+
+
+def _sweep_report(rows, out: str | None) -> str:
+    """The last line of ``dlcc sweep``: points solved in this run apart from rows kept from ``out``.
+
+    For example ``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from
+    rp.csv (4 solved, 0 failed)``.
+    """
+    kept = set(getattr(rows, "kept", ()))
+    new = [row for i, row in enumerate(rows) if i not in kept]
+    solved = sum(1 for row in new if _truthy(row.get("success")))
+    text = f"sweep: {len(rows)} points: {solved} solved, {len(new) - solved} failed"
+    if kept:
+        kept_solved = sum(1 for i in kept if _truthy(rows[i].get("success")))
+        text += (f" in this run, {len(kept)} kept from {out} ({kept_solved} solved, "
+                 f"{len(kept) - kept_solved} failed)")
+    elif out:
+        text += f"; rows in {out}"
+    return text
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -321,7 +521,7 @@ def _run_plot(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.result}: file not found")
     _check_output(args.out, "--out")
     try:
-        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp))
+        _atomic_write(args.out, lambda tmp: plots.plot_file(args.result, tmp, kind=args.kind))
     except (ValueError, KeyError) as exc:
         raise UsageError(f"{args.result}: cannot plot: {exc}") from None
     print(f"wrote {args.out}")
@@ -331,19 +531,59 @@ def _run_plot(args: argparse.Namespace) -> int:
 def _describe(problem: Problem) -> str:
     """Readable multi-line summary of a problem (for ``dlcc check``)."""
     lines = [f"problem: {problem.name}" + (f" ({problem.source})" if problem.source else "")]
+    robot = problem.robot
+    description = robot.description
+    if description is not None:
+        lines.append(f"robot: {description.robot_name} from {robot.urdf_path}, chain "
+                     f"{description.root} -> {description.tip}")
+        lines.append(f"mass: {description.moving_mass:.6g} kg moving (held links included), "
+                     f"{description.total_mass:.6g} kg in the file")
+        if description.hold:
+            kinds = dict(description.joint_types)
+            lines.append("held: " + ", ".join(
+                f"{name} = {value:g} {'m' if kinds[name] == 'prismatic' else 'rad'}"
+                for name, value in description.hold))
+        types = [j.urdf_type for j in description.joints]
+    else:
+        mass = sum(joint.link.mass for joint in robot.joints)
+        lines.append(f"robot: DH table, mass {mass:.6g} kg (links)")
+        types = [joint.type for joint in robot.joints]
     lines.append(f"joints: {problem.n}")
-    for i, joint in enumerate(problem.robot.joints):
+    labels = [joint_label(problem, i) for i in range(problem.n)]
+    width = max(len(label) for label in labels)
+    for i, joint in enumerate(robot.joints):
         drive = joint.drive
-        unit = "N m/rad" if joint.type == "revolute" else "N/m"
-        text = f"  [{i}] {joint.type:9s}"
+        units = {quantity: joint_unit(joint.type, quantity)
+                 for quantity in ("position", "speed", "force", "stiffness", "damping", "inertia")}
+        text = f"  {labels[i]:{width}s} {types[i]:10s}"
+        if joint.limits is not None:
+            text += f" [{joint.limits[0]:.4g}, {joint.limits[1]:.4g}] {units['position']}"
+        else:
+            text += " unlimited"
         if drive.elastic:
-            text += f" elastic  k = {drive.stiffness:g} {unit}"
+            text += f", elastic k = {drive.stiffness:g} {units['stiffness']}"
             if drive.rotor_inertia > 0:
                 omega = math.sqrt(drive.stiffness / drive.rotor_inertia)
                 text += f", sqrt(k/J_r) = {omega:.4g} rad/s ({omega / (2 * math.pi):.4g} Hz)"
         else:
-            text += " rigid"
+            text += ", rigid"
+        fields = []
+        if drive.rotor_inertia:
+            fields.append(f"J_r = {drive.rotor_inertia:g} {units['inertia']}")
+        if drive.damping:
+            fields.append(f"D = {drive.damping:g} {units['damping']}")
+        if drive.friction:
+            fields.append(f"B = {drive.friction:g} {units['damping']}")
+        if drive.stall_torque is not None:
+            fields.append(f"tau_s = {drive.stall_torque:g} {units['force']}, "
+                          f"w_0 = {drive.no_load_speed:g} {units['speed']}")
+        if drive.torque_limit is not None:
+            fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}")
+        if fields:
+            text += "; " + ", ".join(fields)
         lines.append(text)
+    reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
+    lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")
@@ -351,6 +591,29 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
+
+
+def _has_report(result) -> bool:
+    """A solved result with a sensitivity report (table and tornado chart)."""
+    return bool(getattr(result, "success", False) and getattr(result, "sensitivities", None))
+
+
+def _sensitivity_rows(words: list) -> int | None:
+    """``--sensitivities``: None for ``all``, 0 for ``none``, N for ``top N``."""
+    text = " ".join(words)
+    if words == ["all"]:
+        return None
+    if words == ["none"]:
+        return 0
+    if len(words) == 2 and words[0] == "top":
+        try:
+            count = int(words[1])
+        except ValueError:
+            count = -1
+        if count >= 1:
+            return count
+    raise UsageError(f"argument --sensitivities: expected all, none or top N with N >= 1 "
+                     f"(got {text!r})")
 
 
 def _integer(low: int) -> Callable[[str], int]:
@@ -365,6 +628,16 @@ def _integer(low: int) -> Callable[[str], int]:
 
     parse.__name__ = "integer"
     return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in s (got {text!r})") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite time > 0 s (got {text!r})")
+    return value
 
 
 def _mass(text: str) -> float:
@@ -467,5 +740,9 @@ def _error(message: str) -> None:
     print("error: " + " ".join(str(message).split()), file=sys.stderr)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print("warning: " + " ".join(str(message).split()), file=sys.stderr)
+def _show_warning(shown: set, message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as one line, once per run (a problem is re-validated by each variant)."""
+    text = "warning: " + " ".join(str(message).split())
+    if text not in shown:
+        shown.add(text)
+        print(text, file=sys.stderr)

@@ -642,7 +642,7 @@ def _saturated(study: _Study, current: _Evaluation) -> bool:
 def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(duration)
-    result = solve(variant, initial_guess=_retimed_guess(guess, duration))
+    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False)
     slope = (result.get("sensitivities") or {}).get("trajectory.duration")
     return study.record(duration, result, started, slope=slope)
 
@@ -650,7 +650,7 @@ def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
 def _solve_at_scale(study: _Study, factor: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(factor)
-    result = solve(variant, initial_guess=guess)
+    result = solve(variant, initial_guess=guess, sensitivities=False)
     sens = result.get("sensitivities") or {}
     slope = None
     if all(key in sens for key in study.keys):
@@ -726,7 +726,8 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
                             "payload_kg": _RowPolynomials.capacity(blocks, t0 / grid).tolist(),
                             "label": "actuator limit (exact, pointwise)"}
     started = time.perf_counter()
-    evaluation = study.record(duration, solve(study.variant(duration)), started, exact=True)
+    evaluation = study.record(duration, solve(study.variant(duration), sensitivities=False), started,
+                              exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
     if evaluation.result.get("status") == "simulation_failed" or not _accuracy_applies(problem):
@@ -736,7 +737,7 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     # the accuracy coefficient binds: search upwards from the actuator limit on full solves
     def evaluate(x, guess):
         begun = time.perf_counter()
-        return study.record(x, solve(study.variant(x)), begun)
+        return study.record(x, solve(study.variant(x), sensitivities=False), begun)
 
     def evaluate_first(x, guess):
         return evaluation if x == duration else evaluate(x, guess)
@@ -770,7 +771,8 @@ def _size_pointwise(study: _Study) -> _Outcome:
                             "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
                             "label": "actuator limit (exact, pointwise)"}
     started = time.perf_counter()
-    evaluation = study.record(factor, solve(study.variant(factor)), started, exact=True)
+    evaluation = study.record(factor, solve(study.variant(factor), sensitivities=False), started,
+                              exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
     if _accuracy_applies(study.problem):

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from dlcc.problem.keypaths import _clean, _format_path, _name_hint, _parse_path, _plain, _set_path, _show
+from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
     _read_solver, _read_trajectory,
@@ -98,6 +99,12 @@ class Problem:
         label = self.source or _name_hint({"problem": {"name": self.name}}) or "<dict>"
         data = copy.deepcopy(self.data)
         for key_path, value in values.items():
+            if self.robot.urdf is not None and isinstance(key_path, str) \
+                    and key_path.startswith("robot.joints"):
+                raise ProblemError(
+                    f"{label}: {key_path}: a URDF robot has no robot.joints table; its drives "
+                    f"are robot.drives.NAME (chain joints: {', '.join(self.robot.names)}) "
+                    f"(got {_show(_plain(value))})")
             _set_path(data, key_path, _plain(value), label)
         return problem_from_dict(data, source=self.source, label=label)
 
@@ -173,8 +180,11 @@ def load_problem(path: str | os.PathLike) -> Problem:
     Warns
     -----
     ProblemWarning
-        Accepted but suspicious values (an inertia that is positive
-        semidefinite but violates the triangle inequality).
+        Accepted but suspicious values, one line each: an inertia that is
+        positive semidefinite but violates the triangle inequality, and the
+        unit slips of :mod:`dlcc.problem.plausibility` (angles beyond 2 pi,
+        R_p comparable to the arm's reach, a link mass or inertia far
+        outside what the link's size suggests).
     """
     if not isinstance(path, (str, os.PathLike)):
         raise ProblemError(f"{path!r}: expected a file path")
@@ -237,13 +247,14 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     name = reader.string(meta, "problem", "name", default_name)
     gravity = reader.vector(meta, "problem", "gravity", 3, (0.0, 0.0, -9.81))
 
-    robot = _read_robot(reader, top["robot"])
+    robot = _read_robot(reader, top["robot"], Path(source).parent if source else None)
     n = robot.n
     payload = _read_payload(reader, top.get("payload"))
     solver = _read_solver(reader, top.get("solver"))
     trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
+    check_units(reader, robot, payload, trajectory, constraints)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
     variants = tuple(_scenario_problem(data, i, scenario, robot, source, label)
                      for i, scenario in enumerate(scenarios))

@@ -11,8 +11,11 @@ result says so.
 from __future__ import annotations
 
 import math
+import warnings
 
-from dlcc.problem import ProblemError
+from dlcc.budget import catch_interrupt
+from dlcc.labels import joint_labels
+from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.collocation.robust import solve_robust
@@ -31,37 +34,59 @@ def solve(problem, method: str | None = None, **options):
         Default: the problem's ``solver.method``.
     **options
         Any ``[solver]`` key (``nodes``, ``mode``, ``inverse_model``, ``scheme``,
-        ...), overriding the problem file; ``initial_guess`` (a previous
-        result) for collocation warm starts.
+        ``max_time``, ...), overriding the problem file; ``initial_guess`` (a
+        previous result) for collocation warm starts; ``sensitivities=False``
+        skips the sensitivity report (:mod:`dlcc.sensitivity`; each parameter
+        builds a model variant), keeping only what the multipliers give for
+        free (collocation: R_p, tau_s, w_0, k, T); ``progress`` (a callable
+        taking one dict per solver event, see
+        :func:`dlcc.solvers.collocation.solve_collocation`).
 
     Returns
     -------
     dlcc.result.DLCCResult
-        For a problem with ``[[scenarios]]``: the robust result (collocation: one
-        command for every scenario; pointwise: the minimum over the scenarios),
-        with ``extra["scenarios"]`` listing each scenario's payload or worst
-        violations.
+        With ``joint_labels`` and ``joint_types`` of the problem (for the
+        summary's names and units). For a problem with ``[[scenarios]]``: the
+        robust result (collocation: one command for every scenario; pointwise:
+        the minimum over the scenarios), with ``extra["scenarios"]`` listing each
+        scenario's payload or worst violations.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C (IPOPT and CVODES stop at their next iteration or interval).
     """
     initial_guess = options.pop("initial_guess", None)
+    progress = options.pop("progress", None)
+    report = bool(options.pop("sensitivities", True))
     if method is not None:
         options["method"] = method
     if options:
-        problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
+        # solver settings cannot raise a unit-slip warning the loaded problem did not already raise
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ProblemWarning)
+            problem = problem.with_values({f"solver.{key}": value for key, value in options.items()})
     method = problem.solver.method
     if method not in METHODS:
         raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
-    if problem.scenarios:
-        if method == "pointwise":
-            return _pointwise_minimum(problem)
-        return solve_robust(problem, initial_guess=initial_guess)
-    if method == "pointwise":
-        return solve_pointwise(problem)
-    return solve_collocation(problem, initial_guess=initial_guess)
+    with catch_interrupt():
+        if problem.scenarios:
+            result = _pointwise_minimum(problem, report, progress) if method == "pointwise" else \
+                solve_robust(problem, initial_guess=initial_guess)
+        elif method == "pointwise":
+            result = solve_pointwise(problem, sensitivities=report, progress=progress)
+        else:
+            result = solve_collocation(problem, initial_guess=initial_guess, sensitivities=report,
+                                       progress=progress)
+    result["joint_labels"] = joint_labels(problem)
+    result["joint_types"] = [joint.type for joint in problem.robot.joints]
+    return result
 
 
-def _pointwise_minimum(problem) -> DLCCResult:
+def _pointwise_minimum(problem, sensitivities: bool, progress) -> DLCCResult:
     """The smallest pointwise capacity over the scenarios (each with its own torques)."""
-    results = [solve_pointwise(variant) for variant in problem.scenario_problems()]
+    results = [solve_pointwise(variant, sensitivities=sensitivities, progress=progress)
+               for variant in problem.scenario_problems()]
     table = []
     for scenario, result in zip(problem.scenarios, results):
         verification = result.get("verification") or {}

@@ -24,21 +24,41 @@ import time
 
 import numpy as np
 
+from dlcc.budget import (
+    MAX_SPRING_PERIODS, Budget, TimeLimit, memory_limit, require_fits, spring_periods,
+)
 from dlcc.model import build_model
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.simulate import simulate
+from dlcc.sensitivity import (
+    KINEMATIC_PREFIXES, affine_binding, affine_sensitivities, complete, describe, parameters,
+    result_fields, undefined,
+)
+from dlcc.simulate import sample_bytes, simulate
 from dlcc.trajectory import build_path
 
 INVERSE_MODELS = ("rigid", "elastic")
+_SPENT = "stopped: solver.max_time = {:g} s spent in the accuracy simulations"
 FIXED_POINT_TOLERANCE = 1e-6
 MAX_ITERATIONS = 20
 SIMULATION_RTOL = 1e-9
 SIMULATION_ATOL = 1e-9
 
 
-def solve_pointwise(problem, *, path=None) -> DLCCResult:
+def pointwise_bytes(model, samples: int) -> int:
+    """Estimated peak memory of ``samples`` pointwise samples, bytes.
+
+    The path's five derivative arrays, the motor motion for two payloads,
+    the coefficient tables and three accuracy simulations of ``samples``
+    output points (:func:`dlcc.simulate.sample_bytes`).
+    """
+    n = model.n
+    per_sample = 8 * 2 * (5 * n + 2 * (5 * n + 3 * n + 1) + 6 * 3 * n) + 3 * sample_bytes(model)
+    return per_sample * samples
+
+
+def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=None) -> DLCCResult:
     """Dynamic load carrying capacity by the pointwise load-coefficient algorithm.
 
     Parameters
@@ -53,6 +73,10 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         The prescribed path (``evaluate(t) -> (q, q1, q2, q3, q4)``,
         ``tool_desired(t)``, ``duration``, ``start_pose()``); default
         ``dlcc.trajectory.build_path(problem, model)``.
+    sensitivities : bool
+        Compute the sensitivity report (dm*/dp from the binding sample).
+    progress : callable, optional
+        Called with one dict per accuracy simulation (``stage = "simulation"``).
 
     Returns
     -------
@@ -60,7 +84,10 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         ``payload = c m_e`` (kg, ``nan`` unless ``success``); ``status`` is
         ``"solved"``, ``"infeasible_without_payload"`` (a constraint is
         violated with no load, c = 0), ``"unbounded"`` (no constraint
-        tightens with the load, c = inf) or ``"simulation_failed"``;
+        tightens with the load, c = inf), ``"simulation_failed"``,
+        ``"time_limit"`` (``solver.max_time`` spent in the accuracy
+        simulations) or ``"unverifiable"`` (more than
+        :data:`dlcc.budget.MAX_SPRING_PERIODS` spring periods to simulate);
         ``coefficients`` holds ``actuator`` and ``accuracy`` (K,);
         ``deviations`` holds the tool deviations ``no_load`` and
         ``experimental`` (K,) in m; ``trajectory`` is the motion at the found
@@ -78,13 +105,18 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
     ------
     ProblemError
         ``solver.mode = "point-to-point"`` (pointwise needs a prescribed
-        path), an unknown ``solver.inverse_model``, or the elastic inverse
-        model with spring damping on an elastic joint.
+        path), an unknown ``solver.inverse_model``, the elastic inverse
+        model with spring damping on an elastic joint, or more samples than
+        fit in memory (:func:`pointwise_bytes`).
     """
     start_time = time.perf_counter()
+    budget = Budget(problem.solver.max_time, progress)
     model = build_model(problem)
     inverse_model = problem.solver.inverse_model
     _check_problem(problem, model, inverse_model)
+    require_fits(lambda k: pointwise_bytes(model, k), int(problem.solver.nodes), memory_limit(problem),
+                 f"{problem.source or problem.name}: solver.nodes", "pointwise samples")
+    own_path = path is not None
     if path is None:
         path = build_path(problem, model)
     duration = float(path.duration)
@@ -100,6 +132,12 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         warnings.append("constraints.settle: not applied by the pointwise algorithm "
                         "(it has no end-of-motion condition)")
 
+    periods = spring_periods(model, duration)
+    if accuracy_applies and periods > MAX_SPRING_PERIODS:
+        return _stopped(problem, budget, inverse_model, "unverifiable",
+                        f"trajectory.duration = {duration:g} s spans {periods:.3g} periods of the "
+                        f"fastest spring mode; the accuracy simulation follows at most "
+                        f"{MAX_SPRING_PERIODS:.0e}, so the accuracy coefficient cannot be computed")
     tick = time.perf_counter()
     samples = path.evaluate(t)
     actuator_time = time.perf_counter() - tick
@@ -110,7 +148,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         nonlocal accuracy_time
         if mass not in deviations:
             tick = time.perf_counter()
-            deviations[mass] = tool_deviation(problem, model, path, t, mass)
+            budget.report(stage="simulation", payload_kg=mass)
+            deviations[mass] = tool_deviation(problem, model, path, t, mass, budget)
             accuracy_time += time.perf_counter() - tick
         return deviations[mass]
 
@@ -129,7 +168,10 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         violated_p = np.zeros(t.shape, dtype=bool)
         delta_n = delta_e = np.zeros(t.shape)
         if accuracy_applies:
-            (delta_n, sim_n), (delta_e, sim_e) = deviation(0.0), deviation(m_e)
+            try:
+                (delta_n, sim_n), (delta_e, sim_e) = deviation(0.0), deviation(m_e)
+            except TimeLimit:
+                return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
             failure = next((s.message for s in (sim_n, sim_e) if not s.success), None)
             if failure is None:
                 c_p, violated_p = accuracy_coefficients(r_p, delta_n, delta_e)
@@ -174,7 +216,11 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
     tick = time.perf_counter()
     if accuracy_applies and failure is None:
         cached = deviations.get(shown)
-        delta, sim = cached if cached is not None else tool_deviation(problem, model, path, t, shown)
+        try:
+            delta, sim = cached if cached is not None else \
+                tool_deviation(problem, model, path, t, shown, budget)
+        except TimeLimit:
+            return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
         tool = sim.tool
         max_cube = max(float(np.max(delta)) - r_p, 0.0) if sim.success else None
     else:
@@ -182,15 +228,25 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         max_cube = 0.0 if model.ne == 0 else None
     verification_time = time.perf_counter() - tick
     envelope_violation = np.maximum(u - upper, lower - u)
+    worst = max(float(np.max(envelope_violation)), 0.0)
     verification = {
         "max_cube_violation_m": max_cube,
-        "max_envelope_violation_nm": max(float(np.max(envelope_violation)), 0.0),
+        "max_envelope_violation_nm": worst,
+        "max_envelope_violation_joint":
+            int(np.argmax(envelope_violation.max(axis=0))) if worst > 0 else None,
         "tool": "simulated" if accuracy_applies and failure is None else "path",
     }
 
     def control(times):
         times = np.clip(np.asarray(times, dtype=float).ravel(), 0.0, duration)
         return motor_motion(model, path.evaluate(times), (shown,), inverse_model)["u"][0]
+
+    report = None
+    if success and sensitivities:
+        report = complete(problem, model, m_load, *_sensitivities(
+            problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
+            delta_e - delta_n, m_e, own_path))
+    sens, elasticities, sens_extra = result_fields(report)
 
     return DLCCResult(
         payload=float(m_load) if success else np.nan,
@@ -200,7 +256,8 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         mode="tracking",
         problem=problem.name,
         binding=binding,
-        sensitivities={},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={
             "t": t, "q": samples[0], "theta": motion["theta"][0], "qd": samples[1],
             "thetad": motion["thetad"][0], "u": u, "upper": upper, "lower": lower,
@@ -216,10 +273,52 @@ def solve_pointwise(problem, *, path=None) -> DLCCResult:
         experimental_mass_kg=m_e,
         warnings=warnings,
         extra={"inverse_model": inverse_model, "actuator_time_s": actuator_time,
-               "accuracy_time_s": accuracy_time, "verification_time_s": verification_time},
+               "accuracy_time_s": accuracy_time, "verification_time_s": verification_time,
+               **sens_extra},
         _control=control,
         _breakpoints=[],
     )
+
+
+def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e, own_path):
+    """``(values, notes)``: dm*/dp from the binding sample (kg per unit).
+
+    The actuator limit is affine in the payload at every sample, so on its
+    binding row ``m* = N / D`` and the derivative follows from the inverse
+    dynamics at that sample (:func:`dlcc.sensitivity.affine_sensitivities`).
+    When the accuracy coefficient binds, only ``dm*/dR_p = m_e / (delta_e -
+    delta_n)`` at the binding sample is given (without ``solver.iterate``); the
+    deviations come from simulations, whose derivatives are not computed. A
+    path handed to the solver (``own_path``) is not rebuilt, so the tool and
+    the duration then have no sensitivity.
+    """
+    m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit)
+    cube = [p for p in pieces if p["row"] is None]
+    r_p = float(problem.constraints.deflection)
+    if cube and len(pieces) > 1:
+        where = " and ".join(describe(p) for p in pieces)
+        return undefined(problem, model, f"kink: {where} bind together")
+    if cube:
+        values, notes = undefined(problem, model, "the accuracy coefficient c_p binds: it comes from "
+                                  "simulations of the elastic arm, whose derivatives are not computed")
+        if not problem.solver.iterate:
+            values["constraints.deflection"] = m_e / float(spread[cube[0]["sample"]])
+            notes.pop("constraints.deflection")
+        return values, notes
+    kinematic = [k for k in parameters(problem, model) if k.startswith(KINEMATIC_PREFIXES)] \
+        if own_path else []
+    values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m,
+                                         skip=["constraints.deflection"] + kinematic)
+    for key in kinematic:
+        values[key] = None
+        notes[key] = "the path was handed to the solver, not built from the problem"
+    if r_p > 0:
+        values["constraints.deflection"] = 0.0
+    else:
+        values["constraints.deflection"] = None
+        notes["constraints.deflection"] = ("R_p = 0: the accuracy constraint is not applied, and any "
+                                           "R_p > 0 applies it, so m*(R_p) jumps at 0")
+    return values, notes
 
 
 def _check_problem(problem, model, inverse_model) -> None:
@@ -288,7 +387,19 @@ def tracking_control(model, path, mass: float, controller=None):
     return control
 
 
-def tool_deviation(problem, model, path, t, mass: float):
+def _stopped(problem, budget, inverse_model, status: str, message: str) -> DLCCResult:
+    """No payload: stopped by ``solver.max_time`` or an accuracy simulation too long to run."""
+    return DLCCResult(
+        payload=np.nan, success=False, status=status, method="pointwise", mode="tracking",
+        problem=problem.name, binding={"kind": None, "joint": None, "time_s": None},
+        sensitivities={}, trajectory={},
+        verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None},
+        iterations=0, solve_time_s=budget.elapsed(), nodes=int(problem.solver.nodes),
+        warnings=[message],
+        extra={"inverse_model": inverse_model}, _control=None, _breakpoints=[])
+
+
+def tool_deviation(problem, model, path, t, mass: float, budget=None):
     """Tool deviation of the elastic arm driven by the rigid-model torques.
 
     The arm carrying ``mass`` kg starts from static equilibrium at the path's
@@ -303,6 +414,8 @@ def tool_deviation(problem, model, path, t, mass: float):
         Uniform sample times from 0 to the duration, s.
     mass : float
         Payload, kg.
+    budget : dlcc.budget.Budget, optional
+        Wall-clock budget checked by the integration.
 
     Returns
     -------
@@ -313,7 +426,8 @@ def tool_deviation(problem, model, path, t, mass: float):
     x0, _ = model.static_equilibrium(np.asarray(path.start_pose(), dtype=float), mass)
     sim = simulate(problem, payload=mass, control=tracking_control(model, path, mass, problem.controller),
                    t_final=float(path.duration), x0=x0, method="adaptive", samples=t.size,
-                   rtol=SIMULATION_RTOL, atol=SIMULATION_ATOL)
+                   rtol=SIMULATION_RTOL, atol=SIMULATION_ATOL,
+                   **({} if budget is None else {"budget": budget}))
     desired = np.asarray(path.tool_desired(t), dtype=float).reshape(t.size, 3)
     delta = np.max(np.abs(sim.tool - desired), axis=1) if sim.success else np.full(t.size, np.nan)
     return delta, sim

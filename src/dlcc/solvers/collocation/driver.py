@@ -7,26 +7,41 @@ import time
 
 import numpy as np
 
+from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
+from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
+from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation.exact import solve_exact_tracking
+from dlcc.solvers.collocation.guards import (
+    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, time_limit_result,
+    unbounded_result, unverifiable_result,
+)
+from dlcc.solvers.collocation.flat import NAME as FLAT, Flat, solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
-from dlcc.solvers.collocation.nlp import binding, ipopt_options, sensitivities
+from dlcc.solvers.collocation.nlp import binding, ipopt_options
+from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
     scales_of, settings_of,
 )
 from dlcc.solvers.collocation.transcription import Transcription
-from dlcc.solvers.collocation.verify import control_function, verification_ok, verify
+from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
 from dlcc.trajectory import build_path
 
 
-_SCHEMES = {HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+_SCHEMES = {FLAT: Flat, HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+_STOP_REASONS = {
+    "time_limit": lambda s: f"solver.max_time = {s.max_time:g} s spent",
+    "memory_limit": lambda s: "the refined mesh does not fit in memory",
+}
 _SOLVER_CACHE: dict = {}
+GRACE_FRACTION = 0.1         # of solver.max_time: re-integration of the iterate IPOPT stopped at
+GRACE_MIN_S = 0.5
 
 
 def make_scheme(name: str, degree: int):
@@ -60,7 +75,46 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
     return tr
 
 
-def solve_collocation(problem, initial_guess=None) -> DLCCResult:
+def resolution_note(joint: str, frequency: float, needed: int, meshes: list, converged: bool,
+                    verified: bool, refine: bool) -> str | None:
+    """The warning that a mesh does not resolve a spring mode, or None when it did not matter.
+
+    Parameters
+    ----------
+    joint : str
+        Label of the joint with the fastest mode (``joints[i]``).
+    frequency : float
+        Its natural frequency sqrt(k / J_r), rad/s.
+    needed : int
+        Intervals that resolve it (6 points per period).
+    meshes : list of int
+        Intervals of each mesh solved, first to last.
+    converged, verified, refine : bool
+        Whether the last NLP converged, whether its re-integration met the
+        targets, and ``solver.refine``.
+
+    Returns
+    -------
+    str or None
+        None when the first mesh resolves the mode or verified anyway;
+        otherwise the warning, ending with what came of it.
+    """
+    if meshes[0] >= needed or (verified and len(meshes) == 1):
+        return None
+    if verified:
+        outcome = f"the refined mesh of {meshes[-1]} intervals verified"
+    elif not converged:
+        outcome = f"the NLP did not converge at {meshes[-1]} intervals"
+    else:
+        outcome = f"the result did not verify at {meshes[-1]} intervals"
+    if not verified and not refine:
+        outcome += " (refine = false)"
+    return (f"{joint}: natural frequency sqrt(k/J_r) = {frequency:.4g} rad/s is not resolved by "
+            f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
+
+
+def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
+                      progress=None) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
     Parameters
@@ -69,6 +123,13 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     initial_guess : DLCCResult, optional
         A previous collocation result (e.g. a neighbouring sweep point) to
         warm-start from.
+    sensitivities : bool
+        The full sensitivity report; False keeps the NLP parameters' (R_p,
+        tau_s, w_0, k, T), which the multipliers give for free.
+    progress : callable, optional
+        Called with one dict per event: ``stage = "iteration"`` (IPOPT
+        iteration, iterate payload in kg) and ``stage = "refinement"``
+        (``intervals``, ``payload_kg``, ``max_violation_ratio``, ``status``).
 
     Returns
     -------
@@ -76,34 +137,54 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         ``success`` is true only if the NLP solver converged and the
         re-integrated solution meets the verification targets (tool within
         ``1.02 R_p``, envelope kept to ``1e-3`` of the stall torque) after at
-        most ``solver.max_refinements`` mesh refinements.
+        most ``solver.max_refinements`` mesh refinements. Past
+        ``solver.max_time`` the status is ``"time_limit"``; the iterate IPOPT
+        stopped at is re-integrated within a grace of :data:`GRACE_FRACTION`
+        of the budget (at least :data:`GRACE_MIN_S`). Whenever the result
+        does not succeed but an iterate's re-integrated control kept every
+        constraint, ``extra`` has ``best_verified_payload_kg`` (a lower
+        bound, never ``payload``) and ``best_verified_note``; a refined mesh
+        that does not fit in memory stops with ``"memory_limit"``; a horizon
+        of more than :data:`MAX_SPRING_PERIODS` spring periods is
+        ``"unverifiable"``; a cube larger than any reachable deviation gives
+        the static holding capacity at the start (``"static_hold"``, or
+        ``"unbounded"``).
+
+    Raises
+    ------
+    ProblemError
+        Bad settings, or ``solver.nodes`` intervals whose NLP does not fit in
+        memory (``solver.max_memory`` or what the machine has).
     """
     settings = settings_of(problem)
+    budget = Budget(settings.max_time, progress)
     model = build_model(problem)
     path = build_path(problem, model)
     duration = float(problem.trajectory.duration)
     rp = problem.constraints.deflection
     scheme = make_scheme(settings.scheme, settings.degree)
     local = scheme.local
+    require_nlp_fits(problem, model, local.size - 1, settings.nodes, "solver.nodes")
+    periods = spring_periods(model, duration)
+    if periods > MAX_SPRING_PERIODS and scheme.name != FLAT:
+        return unverifiable_result(problem, model, periods, budget)
+    if settings.mode == "tracking" and rp > 0 and cube_never_binds(model, path, problem):
+        return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
-        return solve_exact_tracking(problem, model, path, mesh)
+        return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
+    if scheme.name == FLAT:
+        return solve_flat(problem, model, path, initial_guess)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
 
     freq = model.natural_frequency() if model.ne else np.array([])
-    if freq.size:
-        needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d))
-        if mesh.N < needed:
-            joint = int(model.elastic_index[int(np.argmax(freq))])
-            messages.append(
-                f"joint {joint + 1}: natural frequency sqrt(k/J_r) = {freq.max():.4g} rad/s is not "
-                f"resolved by {mesh.N} intervals; about {needed} would resolve it"
-                + (" (the mesh is refined where the re-integration needs it)" if settings.refine
-                   else " (refine = false: the result may fail verification)"))
+    needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d)) if freq.size else 0
 
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
+    if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
+        return unbounded_result(problem, model, path, budget)
     warm = None
     if initial_guess is not None and initial_guess.get("_collocation") is not None:
         warm = initial_guess["_collocation"]
@@ -115,8 +196,12 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     scales = warm["scales"] if warm is not None and "scales" in warm else \
         scales_of(model, problem, path, (z_guess, m_guess))
 
+    if budget.expired():
+        return time_limit_result(problem, model, budget, [])
     iterations = 0
     refinements = []
+    best_verified = None
+    stopped = None
     while True:
         tr = transcription(model, problem, mesh, scheme, cube_axes, scales)
         t_points = mesh.points * duration
@@ -126,34 +211,84 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
             warm.get("lam_x") is not None and np.size(warm["lam_x"]) == w0.size and \
             np.size(warm.get("lam_g")) == tr.lbg.size else (None, None)
         nlp_start = time.perf_counter()
-        sol, stats = tr.solve(params, w0, *lam)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        raise_if_interrupted()
         nlp_time = time.perf_counter() - nlp_start
         iterations += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False))
+        converged = bool(stats.get("success", False)) and not stats["stopped"]
+        if stats.get("native_output") and stats["native_output"] not in messages:
+            messages.append(stats["native_output"])
         z, m = tr.unpack(sol["x"])
-        ver, local_error, violation_ratio = verify(model, path, problem, mesh, z, m, duration, cube_axes)
+        if stats["stopped"]:
+            stopped = "time_limit"
+        try:
+            # the iterate IPOPT stopped at is re-integrated within a short grace of its own
+            ver, local_error, violation_ratio = verify(
+                model, path, problem, mesh, z, m, duration, cube_axes,
+                Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget)
+        except TimeLimit:
+            stopped = "time_limit"
+            ver = not_verified("stopped by the time limit")
+        ok = verification_ok(ver)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
                             "max_cube_violation_m": ver["max_cube_violation_m"],
                             "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
-        ok = verification_ok(ver)
-        if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
+        budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
+                      max_violation_ratio=ver["max_violation_ratio"], verified=ok)
+        better = best_verified is None or m > best_verified["payload_kg"]
+        if ok and better and m < 0.999 * PAYLOAD_UPPER_BOUND:
+            best_verified = {"payload_kg": m, "intervals": mesh.N, "nlp_status": status}
+        if stopped or ok or not converged or not settings.refine or \
+                len(refinements) > settings.max_refinements:
             break
         coarse = {"t": t_points, "z": z}
-        mesh = Mesh(refine_fractions(mesh, local_error, violation_ratio), local)
+        fractions = refine_fractions(mesh, local_error, violation_ratio)
+        try:
+            require_nlp_fits(problem, model, local.size - 1, fractions.size - 1, "the refined mesh")
+        except ProblemError as exc:
+            stopped = "memory_limit"
+            messages.append(str(exc))
+            break
+        if budget.expired():
+            stopped = "time_limit"
+            break
+        mesh = Mesh(fractions, local)
         z_guess, m_guess = interpolate_guess(coarse, mesh.points * duration), m
         warm = None
 
     solve_time = time.perf_counter() - t0
+    if freq.size and refinements:
+        note = resolution_note(joint_label(problem, int(model.elastic_index[int(np.argmax(freq))])),
+                               float(freq.max()), needed, [r["intervals"] for r in refinements],
+                               converged, ok, settings.refine)
+        if note:
+            messages.insert(0, note)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
-    success = converged and ok and not at_bound
-    if at_bound:
+    success = converged and ok and not at_bound and stopped is None
+    extra = {}
+    if not success and best_verified is not None:
+        extra = {"best_verified_payload_kg": best_verified["payload_kg"],
+                 "best_verified_note": f"not the DLCC: the NLP did not converge, but the control of its "
+                 f"iterate on {best_verified['intervals']} intervals, re-integrated, kept every "
+                 "constraint with this payload (a lower bound)"}
+    if stopped is not None:
+        status = stopped
+        success = False
+        messages.append(f"stopped: {_STOP_REASONS[stopped](settings)} after {solve_time:.3g} s")
+    elif at_bound:
         status = "unbounded"
     elif converged and not ok:
         status = "verification_failed"
+        refined = len(refinements) - 1
         messages.append("the re-integrated solution violates the constraints beyond tolerance "
-                        f"after {len(refinements) - 1} refinements")
+                        f"after {refined} refinement{'' if refined == 1 else 's'}")
+    if str(ver.get("integrator", "")).startswith("failed"):
+        messages.append("the re-integration " + ver["integrator"])
+    if not success and m_exact == -np.inf and settings.mode == "tracking":
+        messages.append("even without payload, following the path exactly leaves the torque-speed "
+                        "envelope: the motion is probably too fast for the drives")
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)
@@ -161,6 +296,16 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
     w = model.map(model.motor_speed, z[:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u, duration)
+    report = None
+    if converged:
+        notes = {}
+        raw = nlp_sensitivities(tr, sol, model, path, duration, t_points,
+                                problem if sensitivities else None, notes)
+        if m <= 1e-9 * tr.m_ref:
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
+                                   "only one-sided derivatives exist")
+        report = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(report)
     result = DLCCResult(
         payload=m if success else math.nan,
         success=success,
@@ -169,7 +314,8 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         mode=settings.mode,
         problem=problem.name,
         binding=binding(tr, sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None},
-        sensitivities=sensitivities(tr, sol, model, path, duration, t_points) if converged else {},
+        sensitivities=sens,
+        elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
                     "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
@@ -179,7 +325,7 @@ def solve_collocation(problem, initial_guess=None) -> DLCCResult:
         nodes=mesh.N,
         warnings=messages,
         extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact},
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra, **extra},
         _control=control,
         _breakpoints=edges,
         _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],

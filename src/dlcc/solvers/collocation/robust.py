@@ -55,6 +55,8 @@ from dlcc.model.envelope import torque_speed_line
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation.driver import make_scheme
+from dlcc.solvers.collocation.flat import NAME as FLAT
+from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis, refine_fractions
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
@@ -512,11 +514,17 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
                     f"them) (got {sc.problem.constraints.deflection!r})")
     start = time.perf_counter()
     duration = float(problem.trajectory.duration)
-    scheme = make_scheme(settings.scheme, settings.degree)
-    local = scheme.local
-    mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     messages = [f"robust capacity over {len(scenarios)} scenarios: one motor command, each scenario "
                 f"with its own dynamics, cube and envelope"]
+    name = settings.scheme
+    if name == FLAT:
+        # the flat output q(t) of one scenario is not that of another under the same command
+        name = HERMITE_SIMPSON
+        messages.append("solver.scheme = flat: the robust transcription has a state block per "
+                        "scenario, so it uses hermite-simpson")
+    scheme = make_scheme(name, settings.degree)
+    local = scheme.local
+    mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     groups = _assign_groups(scenarios)
     if len(groups) < len(scenarios):
         messages.append(f"{len(scenarios)} scenarios, {len(groups)} distinct dynamics: scenarios that "
@@ -528,7 +536,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
 
     warm = initial_guess.get("_robust") if initial_guess is not None else None
     if warm is not None and (warm.get("count") != len(scenarios) or warm.get("groups") != len(groups)
-                             or warm.get("scheme") != settings.scheme):
+                             or warm.get("scheme") != name):
         warm = None
     if warm is not None and warm.get("nodes") == settings.nodes:
         mesh = Mesh(warm["fractions"], local)
@@ -616,13 +624,13 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
                     "tool": model.map(model.tool_position, xq), "tool_desired": sc.path.tool_desired(t_points)},
         verification=worst, iterations=iterations, solve_time_s=time.perf_counter() - start,
         nodes=mesh.N, warnings=messages,
-        extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
+        extra={"scheme": name, "requested_nodes": settings.nodes, "refinements": refinements,
                "candidate_payload_kg": m, "robust": "one command, every scenario",
                "trajectory_scenario": shown, "scenarios": table},
         _control=control, _breakpoints=edges,
         _robust={"t": t_points, "u": u, "states": states, "m": m, "lam_x": sol["lam_x"],
                  "lam_g": sol["lam_g"], "fractions": mesh.fractions, "nodes": settings.nodes,
-                 "scheme": settings.scheme, "scales": scales, "count": len(scenarios),
+                 "scheme": name, "scales": scales, "count": len(scenarios),
                  "groups": len(groups)},
     )
 

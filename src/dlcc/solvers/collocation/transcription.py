@@ -20,6 +20,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import UNLIMITED
+
 from dlcc.model.envelope import torque_speed_line
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
@@ -93,6 +95,8 @@ class Transcription:
         xdot = ca.vertcat(xs[n + ne:], as_)
         residual = model.residual_stiffness(xs, xdot, us, m_sx, ks)
         row_scale = np.concatenate([self.u_scale, self.u_scale[model.elastic_index]])
+        self.row_scale = row_scale
+        self.x_scale = scales["x"]
         rows = [residual / ca.DM(row_scale)]
         tool = model.tool_position(xs[:n])
         rows += [(tool[axis] - pd[axis]) / rps for axis in cube_axes]
@@ -206,7 +210,7 @@ class Transcription:
         }
         self.nlp = nlp
         self.derivatives = cache
-        self.nlp_solver = NlpSolver(nlp, cache, ipopt)
+        self.nlp_solver = NlpSolver(nlp, cache, ipopt, payload_scale=self.m_ref)
 
         # variable bounds
         lbv = np.full((nv, P), -np.inf)
@@ -249,6 +253,41 @@ class Transcription:
                     layout.append((s, "torque-limit", j))
         return (ca.vertcat(*rows) if rows else ca.SX(0, 1)), layout
 
+    def model_rows(self, model, w: np.ndarray, p: np.ndarray):
+        """The constraint rows that hold the model's constants, evaluated with ``model``.
+
+        At the decision vector ``w`` and NLP parameters ``p``, with ``model``
+        (this structure with other inertias, drives or tool, e.g. one
+        parameter moved): the implicit dynamics and the cube rows at every
+        point and the initial equilibrium ``theta_e = q_e + g_e(q; m) / k``.
+        The other rows hold no model constant (the torque caps are handled by
+        the sensitivities on their own). Returns ``(index into g (R,), values
+        (R,))``.
+        """
+        n, ne = model.n, model.ne
+        nx = self.sizes[0]
+        P, N = self.mesh.P, self.mesh.N
+        values = np.asarray(w, dtype=float).reshape(self.nv, P, order="F") * self.v_scale[:, None]
+        m, x, u, a = values[0], values[1:1 + nx], values[1 + nx:1 + nx + n], values[1 + nx + n:]
+        part = self.layout.split(np.asarray(p, dtype=float))
+        k = np.asarray(part["stiffness"], dtype=float)
+        xdot = np.vstack([x[n + ne:], a])
+        residual = model.map(model.residual_stiffness, x.T, xdot.T, u.T, m,
+                             np.tile(k, (P, 1))) / self.row_scale
+        desired = np.asarray(part["tool_desired"]).reshape(3, P, order="F").T
+        tool = model.map(model.tool_position, x[:n].T)
+        cube = (tool[:, list(self.cube_axes)] - desired[:, list(self.cube_axes)]) / part["deflection"]
+        rows = np.hstack([residual, cube])
+        index = (np.arange(P)[:, None] * self.n_point_rows + np.arange(rows.shape[1])[None, :]).ravel()
+        values_out = [rows.ravel()]
+        if ne:
+            e = model.elastic_index
+            g0 = np.asarray(model.gravity_torque(part["q_start"], m[0])).ravel()[e]
+            theta_eq = np.asarray(part["q_start"])[e] + g0 / k
+            index = np.concatenate([index, P * self.n_point_rows + N * self.interval_rows + n + np.arange(ne)])
+            values_out.append((x[n:n + ne, 0] - theta_eq) / self.x_scale[n:n + ne])
+        return index, np.concatenate(values_out)
+
     def pack(self, z: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from physical ``z = (x, u, a)`` (nz, P) and ``m`` (kg)."""
         values = np.vstack([np.full((1, z.shape[1]), m), z])
@@ -261,15 +300,9 @@ class Transcription:
 
     def parameters(self, model, problem, path, duration: float, t_points: np.ndarray) -> np.ndarray:
         """The parameter vector ``p`` of :class:`ParameterLayout` for this problem."""
-        return self.layout.pack(
-            deflection=problem.constraints.deflection,
-            stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
-            no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
-            stiffness=model.stiffness, duration=duration,
-            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-            tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T)
+        return self.layout.of_problem(model, problem, path, duration, t_points)
 
-    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None):
-        """Run the NLP solver from ``w0``; returns (solution dict, stats dict)."""
+    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED):
+        """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget)

@@ -1,60 +1,4 @@
-"""Desired motions and inverse kinematics.
-
-A :class:`Path` gives the joint positions ``q(t)`` (rad, or m for prismatic
-joints) and their first four time derivatives, and the desired tool point
-``p_d(t)`` (m, world frame of :attr:`dlcc.model.Model.tool_position`) and its
-first four derivatives. Every derivative is exact: closed form, or symbolic
-differentiation (CasADi) of the law that defines the path; nothing is
-approximated by finite differences.
-
-Joint space (``space = "joint"``)
-    Quintic rest-to-rest ``q(t) = q_s + (q_g - q_s) s(t / T)`` with
-    ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero velocity and acceleration
-    at both ends). ``p_d(t)`` is the forward kinematics of ``q(t)``.
-
-Task space (``space = "task"``)
-    ``shape = "polynomial"``: ``p_d = (sum x_k t^k, sum y_k t^k, sum z_k t^k)``;
-    ``"line"``: ``p_d = from + (to - from) s(t)``; ``"circle"``:
-    ``p_d = c + R (cos phi e_1 + sin phi e_2)``, ``phi = start_angle + 2 pi turns s(t)``,
-    where ``e_1`` is world x projected onto the circle plane (world y when the
-    normal is along x) and ``e_2 = n x e_1``, so the motion turns
-    counter-clockwise about the normal. The time law ``s`` is the quintic above
-    (``timing = "quintic"``) or ``s = t / T`` (``"linear"``). With no shape
-    (point-to-point mode) the path is the line from ``start`` to ``goal``.
-
-Inverse kinematics
-    Task directions the arm cannot move in at all (directions orthogonal to
-    the range of ``J(q)`` for every ``q``, found from the Jacobian at sampled
-    poses; e.g. z for a planar arm in the xy-plane) are dropped: ``P`` is an
-    orthonormal basis of the remaining ``r`` directions and ``J_r = P^T J``.
-    The desired path must be constant along the dropped directions, at the
-    arm's value, or it is out of reach.
-
-    A planar 2R arm (two revolute joints, ``alpha_1 = 0``) uses the closed
-    form :func:`analytic_ik_2r`, elbow branch from the sign of the elbow angle
-    of ``ik_seed``. Any other chain (including the redundant planar 3R, whose
-    schema has no tool-orientation field) follows the minimum-norm
-    resolved-rate law (the first seed's eq. 2)::
-
-        q' = J_r^+(q) P^T p_d'(t),    J_r^+ = J_r^T (J_r J_r^T)^-1
-
-    integrated (DOP853, rtol = atol = 1e-12, with a small closed-loop term that
-    vanishes on the path) from the pose reached by damped least squares from
-    ``ik_seed``; every evaluation is then projected onto ``p(q) = p_d`` by
-    minimum-norm Newton steps. In both cases ``q'`` is the law above and
-    ``q''``, ``q'''``, ``q''''`` are its exact symbolic time derivatives, e.g.
-    ``q'' = d/dt [J_r^+(q) P^T p_d'] = (d J_r^+ P^T p_d' / dq) q' + J_r^+ P^T p_d''``.
-    :func:`analytic_ik_3r` gives the planar 3R closed form for a given tool
-    orientation.
-
-Errors (:class:`dlcc.problem.ProblemError`): a point out of reach, a
-singular pose on the path (``sigma_min / sigma_max`` of ``J_r`` below
-:data:`SINGULAR_TOLERANCE`) and a joint-limit violation name the time (s) and
-the tool point (m).
-
-Outside ``[0, T]`` a path holds its nearest end point at rest (all
-derivatives zero).
-"""
+"""Task-space paths: the tool path given, joint motion by inverse kinematics."""
 
 from __future__ import annotations
 
@@ -64,298 +8,18 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from dlcc.model import build_model
 from dlcc.model.chain import rpy_rotation
 from dlcc.model.dynamics import time_derivative
 from dlcc.problem import ProblemError
+from dlcc.problem.plausibility import arm_reach, reach_terms
 
-SINGULAR_TOLERANCE = 1e-4
-"""Smallest admissible ``sigma_min / sigma_max`` of the task Jacobian ``J_r``, -."""
-
-REACH_TOLERANCE = 1e-9
-"""Largest admissible distance between ``p(q)`` and ``p_d``, m."""
-
-_NEWTON_TOLERANCE = 1e-13
-_NEWTON_ITERATIONS = 12
-_CHECK_SAMPLES = 2001
-_UNWRAP_SAMPLES = 2001
+from dlcc.trajectory.ik import analytic_ik_2r
+from dlcc.trajectory.paths import (
+    Path, REACH_TOLERANCE, SINGULAR_TOLERANCE, _CHECK_SAMPLES, _NEWTON_ITERATIONS, _NEWTON_TOLERANCE,
+    _UNWRAP_SAMPLES, _number, _point, _reach_suspects, _time,
+)
 
 
-# --------------------------------------------------------------------- time law
-def quintic(tau):
-    """Rest-to-rest quintic ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` and its derivatives.
-
-    Parameters
-    ----------
-    tau : array_like
-        Normalised time ``t / T``, -.
-
-    Returns
-    -------
-    tuple of 5 numpy.ndarray
-        ``s, ds/dtau, ..., d^4 s/dtau^4``; ``s(0) = 0``, ``s(1) = 1``, first
-        and second derivatives zero at both ends.
-    """
-    tau = np.asarray(tau, dtype=float)
-    s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
-    s1 = 30.0 * tau ** 2 * (1.0 - tau) ** 2
-    s2 = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
-    s3 = 60.0 * (1.0 - 6.0 * tau + 6.0 * tau ** 2)
-    s4 = 360.0 * (2.0 * tau - 1.0)
-    return s, s1, s2, s3, s4
-
-
-# ----------------------------------------------------------------- analytic IK
-def _elbow_sign(elbow) -> float:
-    if elbow == "down":
-        return 1.0
-    if elbow == "up":
-        return -1.0
-    raise ValueError(f"elbow must be 'up' or 'down' (got {elbow!r})")
-
-
-def analytic_ik_2r(x, y, l1: float, l2: float, elbow: str = "down"):
-    """Closed-form inverse kinematics of the planar 2R arm.
-
-    Tool point ``(x, y) = l1 e(theta_1) + l2 e(theta_1 + theta_2)`` with
-    ``e(a) = (cos a, sin a)``. With ``r^2 = x^2 + y^2`` (the second seed's
-    eqs. 2.17-2.22, written with ``atan2``)::
-
-        cos theta_2 = (r^2 - l1^2 - l2^2) / (2 l1 l2)
-        theta_2 = +-acos(cos theta_2)
-        theta_1 = atan2(y, x) - atan2(l2 sin theta_2, l1 + l2 cos theta_2)
-
-    Parameters
-    ----------
-    x, y : array_like
-        Tool point in the arm's plane, m.
-    l1, l2 : float
-        Link lengths (> 0), m.
-    elbow : {"down", "up"}
-        ``"down"``: ``theta_2 >= 0`` (``theta_1 = beta - alpha``, eq. 2.20);
-        ``"up"``: ``theta_2 <= 0``.
-
-    Returns
-    -------
-    theta_1, theta_2 : numpy.ndarray
-        Joint angles, rad, ``theta_1`` in ``(-2 pi, 2 pi)``, ``theta_2`` in ``[-pi, pi]``.
-
-    Raises
-    ------
-    ValueError
-        A point outside the annulus ``|l1 - l2| <= r <= l1 + l2``.
-    """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    cos2 = (x ** 2 + y ** 2 - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
-    if np.any(np.abs(cos2) > 1.0 + 1e-12):
-        raise ValueError("point out of reach of the planar 2R arm")
-    theta2 = _elbow_sign(elbow) * np.arccos(np.clip(cos2, -1.0, 1.0))
-    theta1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(theta2), l1 + l2 * np.cos(theta2))
-    return theta1, theta2
-
-
-def analytic_ik_3r(x, y, phi, l1: float, l2: float, l3: float, elbow: str = "down"):
-    """Closed-form inverse kinematics of the planar 3R arm for a tool orientation ``phi``.
-
-    The wrist point (end of link 2) is ``x_w = x - l3 cos phi``,
-    ``y_w = y - l3 sin phi`` (the second seed's eqs. 2.15-2.16); the first two
-    joints solve the 2R problem for it (:func:`analytic_ik_2r`) and
-    ``theta_3 = phi - theta_1 - theta_2`` (eq. 2.23).
-
-    Parameters
-    ----------
-    x, y : array_like
-        Tool point, m.
-    phi : array_like
-        Tool orientation ``theta_1 + theta_2 + theta_3``, rad.
-    l1, l2, l3 : float
-        Link lengths, m.
-    elbow : {"down", "up"}
-        Sign of ``theta_2`` (see :func:`analytic_ik_2r`).
-
-    Returns
-    -------
-    theta_1, theta_2, theta_3 : numpy.ndarray
-        Joint angles, rad.
-
-    Raises
-    ------
-    ValueError
-        A wrist point out of reach of the first two links.
-    """
-    phi = np.asarray(phi, dtype=float)
-    x_w = np.asarray(x, dtype=float) - l3 * np.cos(phi)
-    y_w = np.asarray(y, dtype=float) - l3 * np.sin(phi)
-    theta1, theta2 = analytic_ik_2r(x_w, y_w, l1, l2, elbow)
-    return theta1, theta2, phi - theta1 - theta2
-
-
-# ---------------------------------------------------------------- error texts
-def _number(value: float) -> str:
-    return repr(round(float(value), 6) + 0.0)
-
-
-def _point(p) -> str:
-    return "(" + ", ".join(_number(v) for v in p) + ")"
-
-
-def _time(t: float) -> str:
-    return repr(round(float(t), 6) + 0.0)
-
-
-# ------------------------------------------------------------------- the path
-class Path:
-    """A desired motion on ``[0, T]``; arrays have time along axis 0.
-
-    Attributes
-    ----------
-    duration : float
-        Motion time T, s.
-    n : int
-        Number of joints.
-    space : str
-        ``"joint"`` or ``"task"``.
-    ik : str
-        How ``q(t)`` is obtained: ``"quintic"`` (joint space),
-        ``"analytic-2r"`` or ``"numerical"``.
-    normalized_time : bool
-        The path is a function of ``t / T`` (quintic, line, circle): changing
-        ``T`` re-times it. False for a polynomial in absolute time ``t``.
-    """
-
-    normalized_time = True
-
-    def __init__(self, duration: float, n: int, space: str, ik: str):
-        self.duration = float(duration)
-        self.n = n
-        self.space = space
-        self.ik = ik
-
-    def _times(self, t):
-        t = np.asarray(t, dtype=float)
-        scalar = t.ndim == 0
-        t = np.atleast_1d(t).ravel()
-        inside = (t >= 0.0) & (t <= self.duration)
-        return np.clip(t, 0.0, self.duration), inside, scalar
-
-    @staticmethod
-    def _finish(values, inside, scalar):
-        values = [np.array(v, dtype=float) for v in values]
-        for v in values[1:]:
-            v[~inside] = 0.0
-        if scalar:
-            values = [v[0] for v in values]
-        return tuple(values)
-
-    def evaluate(self, t):
-        """Joint positions and their first four time derivatives.
-
-        Parameters
-        ----------
-        t : array_like (K,) or float
-            Times, s.
-
-        Returns
-        -------
-        q, q1, q2, q3, q4 : numpy.ndarray (K, n), or (n,) for a scalar ``t``
-            ``q`` in rad (m for prismatic joints), ``q1`` in rad/s, ...,
-            ``q4`` in rad/s^4.
-        """
-        tc, inside, scalar = self._times(t)
-        return self._finish(self._joint(tc), inside, scalar)
-
-    def tool_derivatives(self, t):
-        """Desired tool point and its first four time derivatives.
-
-        Parameters
-        ----------
-        t : array_like (K,) or float
-            Times, s.
-
-        Returns
-        -------
-        p, p1, p2, p3, p4 : numpy.ndarray (K, 3), or (3,) for a scalar ``t``
-            m, m/s, m/s^2, m/s^3, m/s^4 (world frame).
-        """
-        tc, inside, scalar = self._times(t)
-        return self._finish(self._tool(tc), inside, scalar)
-
-    def tool_desired(self, t):
-        """Desired tool point ``p_d(t)``, m: (K, 3), or (3,) for a scalar ``t``."""
-        return self.tool_derivatives(t)[0]
-
-    def q_samples(self, nodes: int):
-        """Joint positions on a uniform grid that includes both ends.
-
-        Parameters
-        ----------
-        nodes : int
-            Number of grid points (>= 2).
-
-        Returns
-        -------
-        t : numpy.ndarray (nodes,)
-            ``linspace(0, T, nodes)``, s.
-        q : numpy.ndarray (nodes, n)
-            rad or m.
-        """
-        if nodes < 2:
-            raise ValueError(f"nodes must be at least 2 (got {nodes})")
-        t = np.linspace(0.0, self.duration, int(nodes))
-        return t, self.evaluate(t)[0]
-
-    def start_pose(self) -> np.ndarray:
-        """``q(0)``, rad or m (n,)."""
-        return self.evaluate(0.0)[0]
-
-    def _joint(self, tc):
-        raise NotImplementedError
-
-    def _tool(self, tc):
-        raise NotImplementedError
-
-
-def _forward_rates(model) -> ca.Function:
-    """``(q, q1, q2, q3, q4) -> (p, p1, p2, p3, p4)``: tool point derivatives by the chain rule."""
-    n = model.n
-    q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
-    p = model.tool_position(q)
-    p1 = ca.jtimes(p, q, q1)
-    p2 = time_derivative(p1, [q, q1], [q1, q2])
-    p3 = time_derivative(p2, [q, q1, q2], [q1, q2, q3])
-    p4 = time_derivative(p3, [q, q1, q2, q3], [q1, q2, q3, q4])
-    return ca.Function("forward_rates", [q, q1, q2, q3, q4], [p, p1, p2, p3, p4])
-
-
-class JointPath(Path):
-    """Quintic rest-to-rest joint motion ``q = q_s + (q_g - q_s) s(t / T)``."""
-
-    def __init__(self, model, duration: float, start, goal):
-        super().__init__(duration, model.n, "joint", "quintic")
-        self.model = model
-        self.start = np.asarray(start, dtype=float)
-        self.goal = np.asarray(goal, dtype=float)
-        self._rates = _forward_rates(model)
-
-    def _joint(self, tc):
-        T = self.duration
-        s = quintic(tc / T)
-        step = self.goal - self.start
-        q = self.start + np.outer(s[0], step)
-        return (q,) + tuple(np.outer(s[k] / T ** k, step) for k in range(1, 5))
-
-    def _tool(self, tc):
-        return self.model.map(self._rates, *self._joint(tc))
-
-    def tool_desired(self, t):
-        """Desired tool point ``p_d(t) = p(q(t))``, m: (K, 3), or (3,) for a scalar ``t``."""
-        tc, _, scalar = self._times(t)
-        p = self.model.map(self.model.tool_position, self._joint(tc)[0])
-        return p[0] if scalar else p
-
-
-# ------------------------------------------------------------ desired tool path
 def _circle_basis(normal):
     n_hat = np.asarray(normal, dtype=float)
     n_hat = n_hat / np.linalg.norm(n_hat)
@@ -479,6 +143,7 @@ class TaskPath(Path):
         self.label = problem.source or problem.name
         self.model = model
         self.robot = problem.robot
+        self.reach = arm_reach(problem.robot, problem.payload, trajectory)
         self.normalized_time = trajectory.shape != "polynomial"
         self.singular_tolerance = float(singular_tolerance)
         self._desired = _desired_function(trajectory, self.label)
@@ -555,8 +220,18 @@ class TaskPath(Path):
 
     # ------------------------------------------------------------------ errors
     def _raise_reach(self, t, p):
-        raise ProblemError(f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s "
-                           f"is out of reach")
+        distance = float(np.linalg.norm(np.asarray(p, dtype=float) - np.asarray(self.robot.base_xyz)))
+        reach, unknown = self.reach
+        if unknown:
+            strokes = ", ".join(f"joints[{i}]" for i in unknown)
+            bound = (f"the arm reaches {reach:.4g} m (sum of |a|, |d| and |tool|) plus the "
+                     f"strokes of {strokes} (no limits)")
+        else:
+            where = "beyond" if distance > reach else "within"
+            bound = f"{where} the arm's reach of {reach:.4g} m ({reach_terms(self.robot)})"
+        raise ProblemError(
+            f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s is out of reach: "
+            f"{distance:.4g} m from the base, {bound}; {_reach_suspects(self.robot)}")
 
     def _raise_singular(self, t, p, ratio):
         raise ProblemError(
@@ -761,8 +436,9 @@ class TaskPath(Path):
                 unit = "rad" if joint.type == "revolute" else "m"
                 raise ProblemError(
                     f"{self.label}: trajectory: point {_point(p_d[k])} m at t = {_time(t_check[k])} s "
-                    f"needs q[{i}] = {_number(q[k, i])} {unit}, outside robot.joints[{i}].limits "
-                    f"[{_number(lower)}, {_number(upper)}]")
+                    f"needs q[{i}] = {_number(q[k, i])} {unit}, outside {self.robot.limits_name(i)} "
+                    f"[{_number(lower)}, {_number(upper)}]; if the limits are right, "
+                    f"{_reach_suspects(self.robot)}")
 
     # ------------------------------------------------------------ evaluation
     def _positions(self, tc):
@@ -790,7 +466,8 @@ def _planar_2r(robot, payload):
     ``(l_2 cos gamma, l_2 sin gamma) = (a_2 + t_x, cos(alpha_2) t_y - sin(alpha_2) t_z)``
     and ``theta_i = q_i + offset_i``.
     """
-    if robot.n != 2 or any(joint.type != "revolute" for joint in robot.joints):
+    if robot.urdf is not None or robot.n != 2 \
+            or any(joint.type != "revolute" for joint in robot.joints):
         return None
     first, second = robot.joints
     if abs(math.sin(first.alpha)) > 1e-12 or math.cos(first.alpha) < 0 or first.a <= 0:
@@ -813,78 +490,4 @@ def _planar_2r(robot, payload):
 
 
 # -------------------------------------------------------------------- builder
-_CACHE: dict = {}
 
-
-def _joint_path(problem, model) -> JointPath:
-    trajectory = problem.trajectory
-    label = problem.source or problem.name
-    n = model.n
-    poses = {}
-    for key in ("start", "goal"):
-        value = getattr(trajectory, key)
-        if value is None:
-            raise ProblemError(f"{label}: trajectory.{key}: missing for space = 'joint'")
-        pose = np.asarray(value, dtype=float).ravel()
-        if pose.shape != (n,):
-            raise ProblemError(f"{label}: trajectory.{key}: must have {n} entries, rad or m "
-                               f"(got {list(pose)})")
-        for i, joint in enumerate(problem.robot.joints):
-            if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
-                raise ProblemError(f"{label}: trajectory.{key}[{i}]: outside robot.joints[{i}].limits "
-                                   f"[{_number(joint.limits[0])}, {_number(joint.limits[1])}] "
-                                   f"(got {_number(pose[i])})")
-        poses[key] = pose
-    return JointPath(model, trajectory.duration, poses["start"], poses["goal"])
-
-
-def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLERANCE,
-               ik: str = "auto") -> Path:
-    """The desired motion of a problem (see the module docstring for the math).
-
-    Parameters
-    ----------
-    problem : dlcc.problem.Problem
-    model : dlcc.model.Model, optional
-        Default: ``build_model(problem)``.
-    singular_tolerance : float
-        Smallest admissible ``sigma_min / sigma_max`` of the task Jacobian
-        along a task-space path, -.
-    ik : {"auto", "analytic", "numerical"}
-        Task space: ``"auto"`` uses the closed form for a planar 2R arm and
-        the resolved-rate law otherwise; the other two force one of them.
-
-    Returns
-    -------
-    Path
-        ``JointPath`` or ``TaskPath``; results are cached per robot, tool
-        point and trajectory.
-
-    Raises
-    ------
-    ProblemError
-        Missing or malformed trajectory data, a point out of reach, a singular
-        pose or a joint-limit violation on the path (naming time, s, and point, m).
-    """
-    if model is None:
-        model = build_model(problem)
-    trajectory = problem.trajectory
-    if trajectory.duration is None or not trajectory.duration > 0:
-        raise ProblemError(f"{problem.source or problem.name}: trajectory.duration: must be > 0, s "
-                           f"(got {trajectory.duration!r})")
-    key = (id(model), repr(problem.robot), repr(problem.payload.tool), repr(trajectory),
-           problem.source or problem.name, float(singular_tolerance), ik)
-    path = _CACHE.get(key)
-    if path is not None and path.model is model:
-        return path
-    if trajectory.space == "joint":
-        path = _joint_path(problem, model)
-    elif trajectory.space == "task":
-        path = TaskPath(problem, model, singular_tolerance=singular_tolerance, ik=ik)
-    else:
-        raise ProblemError(f"{problem.source or problem.name}: trajectory.space: must be 'joint' "
-                           f"or 'task' (got {trajectory.space!r})")
-    if len(_CACHE) > 32:
-        _CACHE.clear()
-    _CACHE[key] = path
-    return path

@@ -1,0 +1,133 @@
+"""Clamped B-splines on ``[0, 1]``: knots, basis rows and their derivatives.
+
+A spline of degree ``p`` on the breakpoints ``0 = s_0 < ... < s_N = 1`` has
+the clamped knot vector ``(0 x p, s_0, ..., s_N, 1 x p)`` and ``N + p``
+control points; with simple interior knots it is ``C^(p-1)``. Derivatives
+are with respect to the normalised time ``s = t / T``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+
+def clamped_knots(breakpoints: np.ndarray, degree: int) -> np.ndarray:
+    """Knot vector of the clamped spline on ``breakpoints`` (fractions of T, from 0 to 1)."""
+    breakpoints = np.asarray(breakpoints, dtype=float)
+    return np.concatenate([np.full(degree, breakpoints[0]), breakpoints, np.full(degree, breakpoints[-1])])
+
+
+def control_count(knots: np.ndarray, degree: int) -> int:
+    """Number of control points of a spline with these knots."""
+    return knots.size - degree - 1
+
+
+def basis_rows(knots: np.ndarray, degree: int, s: np.ndarray, order: int) -> np.ndarray:
+    """Values of the ``order``-th derivative of every basis function at ``s``.
+
+    Returns
+    -------
+    numpy.ndarray (len(s), control points)
+        ``d^r B_i / ds^r (s_j)``; row ``j`` has at most ``degree + 1`` non-zeros.
+    """
+    count = control_count(knots, degree)
+    spline = BSpline(knots, np.eye(count), degree, extrapolate=False)
+    s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), knots[0], knots[-1])
+    return np.nan_to_num(spline(s, nu=order))
+
+
+def evaluate(knots: np.ndarray, degree: int, control: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:
+    """``d^r q / ds^r`` at ``s`` of the spline with control points ``control`` (points, n)."""
+    spline = BSpline(knots, np.asarray(control, dtype=float), degree, extrapolate=False)
+    s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), knots[0], knots[-1])
+    return np.nan_to_num(spline(s, nu=order))
+
+
+def derivative_splines(knots: np.ndarray, degree: int, control: np.ndarray, order: int) -> list:
+    """The spline and its derivatives up to ``order`` (in s) as callables of ``s`` in [0, 1]."""
+    spline = BSpline(knots, np.asarray(control, dtype=float), degree)
+    return [spline] + [spline.derivative(r) for r in range(1, order + 1)]
+
+
+def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray,
+                          breakpoints: np.ndarray) -> np.ndarray:
+    """Taylor coefficients of each polynomial piece in its local time ``sigma`` in [0, 1].
+
+    Piece ``k`` on ``[s_k, s_{k+1}]`` is ``sum_r a_kr sigma^r`` with
+    ``a_kr = q^(r)(s_k+) h_k^r / r!`` (``h_k = s_{k+1} - s_k``).
+
+    Returns
+    -------
+    numpy.ndarray (pieces, degree + 1, n)
+    """
+    left = np.asarray(breakpoints[:-1], dtype=float)
+    widths = np.diff(breakpoints)
+    spline = BSpline(knots, np.asarray(control, dtype=float), degree)
+    out = []
+    factorial = 1.0
+    for r in range(degree + 1):
+        if r:
+            factorial *= r
+        out.append(spline(left, nu=r) * (widths ** r / factorial)[:, None])
+    return np.stack(out, axis=1)
+
+
+def fit(knots: np.ndarray, degree: int, s: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Least-squares control points (points, n) of the spline through ``values`` (K, n) at ``s``."""
+    rows = basis_rows(knots, degree, s, 0)
+    control, *_ = np.linalg.lstsq(rows, np.asarray(values, dtype=float), rcond=None)
+    return control
+
+
+DEGREE = 5                   # quintic: q'''' (and so u) continuous at simple knots
+
+
+class Spline:
+    """A clamped quintic B-spline of ``q`` on ``[0, T]``: breakpoints (fractions of T) and control points.
+
+    Parameters
+    ----------
+    breakpoints : numpy.ndarray (N + 1,)
+        Knot fractions ``0 = s_0 < ... < s_N = 1``.
+    control : numpy.ndarray (N + 5, n)
+        Control points, rad (m for prismatic joints).
+    duration : float
+        T, s.
+    """
+
+    def __init__(self, breakpoints, control, duration: float):
+        self.breakpoints = np.asarray(breakpoints, dtype=float)
+        self.knots = clamped_knots(self.breakpoints, DEGREE)
+        self.control = np.asarray(control, dtype=float)
+        self.duration = float(duration)
+        self._pieces = None
+
+    def derivatives(self, t):
+        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
+        if self._pieces is None:
+            self._pieces = derivative_splines(self.knots, DEGREE, self.control, 4)
+        s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
+        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._pieces))
+
+    def motion(self, model, t, m: float) -> dict:
+        """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
+        theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
+        motors, rad/s^2) and u (N m); arrays (K, n)."""
+        d = self.derivatives(t)
+        if d[0].shape[0] == 1:
+            theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in
+                                               model.elastic_inverse_full(*(x[0] for x in d), m))
+        else:
+            theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
+        return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
+                "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
+                "thetadd_e": thetadd_e, "u": u}
+
+    def refined(self, breakpoints) -> "Spline":
+        """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""
+        knots = clamped_knots(breakpoints, DEGREE)
+        s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
+                                      zip(breakpoints[:-1], breakpoints[1:])]))
+        values = evaluate(self.knots, DEGREE, self.control, s, 0)
+        return Spline(breakpoints, fit(knots, DEGREE, s, values), self.duration)

@@ -127,6 +127,32 @@ def test_fastest_point_to_point_is_bang_bang():
         fastest(problem, payload, method="pointwise")
 
 
+@pytest.mark.parametrize("name", ["puma560", "ur5"])
+@pytest.mark.parametrize("factor", [0.8, 1.25])
+def test_fastest_round_trip_pointwise_six_joints(name, factor):
+    """PUMA 560 (DH, elastic) and UR5 (URDF, rigid): m* at T = factor T_0, back to T."""
+    problem = dlcc.load_problem(ROOT / "problems" / f"{name}.toml").with_values(
+        {"constraints.deflection": 0.0, "solver.method": "pointwise"})
+    duration = factor * problem.trajectory.duration
+    capacity = dlcc.solve(retimed(problem, duration)).payload
+    result = fastest(problem, capacity)
+    assert result.success, (result.status, result.warnings)
+    assert result.duration == pytest.approx(duration, rel=1e-5)
+    assert dlcc.solve(retimed(problem, duration * (1 - 1e-3))).payload < capacity
+
+
+def test_fastest_light_payload_far_from_the_fitted_range():
+    """UR5 with 3 kg (a third of its capacity): the answer lies far from the durations the
+    row polynomials are interpolated on, where rounding in their high powers must not count."""
+    problem = dlcc.load_problem(ROOT / "problems" / "ur5.toml").with_values(
+        {"constraints.deflection": 0.0, "solver.method": "pointwise"})
+    result = fastest(problem, 3.0)
+    assert result.success, (result.status, result.warnings)
+    assert result.duration < problem.trajectory.duration
+    assert dlcc.solve(retimed(problem, result.duration)).payload >= 3.0
+    assert dlcc.solve(retimed(problem, result.duration * (1 - 1e-3))).payload < 3.0
+
+
 def test_fastest_no_duration_carries(two_link_exact):
     result = fastest(two_link_exact, 100.0)
     assert not result.success

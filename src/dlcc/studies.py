@@ -79,6 +79,7 @@ MAX_EVALUATIONS = 24
 MAX_DURATION_FACTOR = 16.0   # searches on solves go up to this factor of their first duration
 MAX_SCALE_FACTOR = 1024.0
 FRONT_POINTS = 41            # exact pointwise front drawn from half to twice the answer
+NOISE = 1e-9                 # polynomial coefficients below this fraction of a row's largest are zero
 _DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.([a-z_]+)$")
 
 
@@ -875,15 +876,18 @@ class _RowPolynomials:
 
     def carrying_set(self) -> list:
         """Intervals ``[a, b]`` of ``z > 0`` where every row is <= 0 (``b`` may be inf)."""
-        c = self.coefficients
+        c = np.array(self.coefficients, dtype=float, copy=True)
         count, width = c.shape
         tol = 1e-10 * self.scale
         roots = np.full((count, width - 1), np.nan)
+        # coefficients at rounding level of the fit are zero (a rigid inverse has no r^3, r^4):
+        # kept, they would dominate far from the fitted range and invent roots there
         top = np.abs(c).max(axis=1)
+        c[np.abs(c) <= NOISE * top[:, None]] = 0.0
         degree = np.zeros(count, dtype=int)
         for k in range(width - 1, 0, -1):
             unset = degree == 0
-            degree[unset & (np.abs(c[:, k]) > 1e-13 * top)] = k
+            degree[unset & (c[:, k] != 0.0)] = k
         for k in range(1, width):
             idx = np.flatnonzero(degree == k)
             if idx.size == 0:

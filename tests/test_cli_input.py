@@ -4,7 +4,6 @@ import json
 import os
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -270,8 +269,7 @@ def test_sweep_passes_linspace_grid(good, tmp_path, capsys, monkeypatch):
         seen.update(vary=vary, method=method, nodes=nodes, workers=workers, out=out)
         return [{"success": True}, {"success": False}]
 
-    monkeypatch.setitem(sys.modules, "dlcc.sweep", types.SimpleNamespace(sweep=sweep))
-    monkeypatch.setattr(dlcc, "sweep", sys.modules["dlcc.sweep"], raising=False)
+    monkeypatch.setattr(cli, "sweep", sweep)
     out = tmp_path / "sweep.csv"
     code = cli.main(["sweep", str(good), "--vary", "constraints.deflection=0:0.02:3",
                      "--vary", "robot.joints[0].drive.stiffness=1e3:1e4:2",

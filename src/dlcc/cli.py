@@ -27,12 +27,18 @@ import time
 import warnings
 from typing import Any, Callable
 
+import numpy as np
 from tqdm import tqdm
 
+import dlcc
 from dlcc import budget, plots, studies
 from dlcc.labels import joint_label, joint_unit
+from dlcc.model import build_model
 from dlcc.problem import Problem, ProblemError, load_problem
 from dlcc.problem.plausibility import arm_reach, reach_terms
+from dlcc.sensitivity import table
+from dlcc.sweep import sweep
+from dlcc.trajectory import build_path
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -294,9 +300,6 @@ def _run_solve(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
-    import dlcc
-    from dlcc.sensitivity import table
-
     nodes = args.nodes or problem.solver.nodes
     mode = args.mode or problem.solver.mode
     method = args.method or problem.solver.method
@@ -421,10 +424,6 @@ def _run_study(args: argparse.Namespace, run: Callable) -> int:
 def _run_simulate(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     _check_output(args.plot, "--plot")
-    import numpy as np
-
-    import dlcc
-
     sim = dlcc.simulate(problem, payload=args.payload)
     t = np.asarray(sim.t, dtype=float)
     print(f"problem: {problem.name}")
@@ -454,8 +453,6 @@ def _run_sweep(args: argparse.Namespace) -> int:
             raise UsageError(f"argument --vary: {key} is given twice")
         problem.with_values({key: float(values[0])})
         vary[key] = values
-    from dlcc.sweep import sweep
-
     rows = sweep(
         problem,
         vary=vary,
@@ -497,19 +494,9 @@ def _sweep_report(rows, out: str | None) -> str:
 def _run_check(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     print(_describe(problem))
-    try:
-        from dlcc.model import build_model
-    except ImportError as exc:
-        print(f"model: not checked (dlcc.model is not available: {exc})")
-        return EXIT_OK
     start = time.perf_counter()
     model = build_model(problem)
     print(f"model: ok (built in {time.perf_counter() - start:.2f} s)")
-    try:
-        from dlcc.trajectory import build_path
-    except ImportError as exc:
-        print(f"path: not checked (dlcc.trajectory is not available: {exc})")
-        return EXIT_OK
     start = time.perf_counter()
     build_path(problem, model)
     print(f"path: ok (reachable, checked in {time.perf_counter() - start:.2f} s)")
@@ -666,8 +653,6 @@ def _vary(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"START and STOP must be finite (got {text!r})")
     if count < 1:
         raise argparse.ArgumentTypeError(f"COUNT must be >= 1 (got {text!r})")
-    import numpy as np
-
     return key.strip(), np.linspace(start, stop, count)
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from dlcc.model.chain import homogeneous, rpy_rotation
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
@@ -173,8 +174,6 @@ def _read_link(reader: "_Reader", value: Any, path: str) -> Link:
 
 
 def _check_inertia(reader: "_Reader", path: str, inertia: tuple, raw: Any) -> None:
-    import numpy as np
-
     scale = max(abs(v) for v in inertia)
     if scale == 0.0:
         return

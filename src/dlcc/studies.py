@@ -138,7 +138,7 @@ class StudyResult(DLCCResult):
                          f"{'duration' if study == 'fastest' else 'scale'}")
         else:
             lines.append(f"answer    none ({self.get('status')})")
-        lines.append(f"searched  {len(self.get('evaluations') or [])} evaluations, "
+        lines.append(f"searched  {len(self.get('evaluations') or [])} solve(s), "
                      f"{self.get('study_time_s', 0.0):.3g} s")
         return "\n".join(lines) + "\n" + super().summary()
 

@@ -597,7 +597,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
     sc = scenarios[shown]
     model = sc.model
-    nx, n = model.nx, model.n
+    nx = model.nx
     xq, theta_e, qd, thetad_e = model.split(states[sc.group][:nx].T)
     w = model.map(model.motor_speed, states[sc.group][:nx].T)
     lower, upper = model.envelope(w)

@@ -384,6 +384,8 @@ def _study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
     parser.add_argument("--plot", metavar="FILE",
                         help="write the payload against the searched variable, the answer marked")
+    parser.add_argument("--max-time", type=_seconds, metavar="S",
+                        help="wall-clock budget of the whole search, s (overrides solver.max_time)")
 
 
 def _run_fastest(args: argparse.Namespace) -> int:
@@ -400,7 +402,8 @@ def _run_study(args: argparse.Namespace, run: Callable) -> int:
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     options = {key: value for key, value in (("method", args.method), ("nodes", args.nodes),
-                                             ("mode", args.mode)) if value is not None}
+                                             ("mode", args.mode), ("max_time", args.max_time))
+               if value is not None}
     if args.command == "size" and args.scale:
         studies.check_motor_keys(problem, args.scale)
     result = run(problem, options)

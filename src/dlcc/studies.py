@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dlcc.budget import TimeLimit
 from dlcc.model import build_model
 from dlcc.model.envelope import envelope_rows
 from dlcc.model.flat import motor_motion
@@ -272,7 +273,16 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
     start = time.perf_counter()
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
-    study = _Study("fastest", problem, payload, method)
+    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start))
+    try:
+        outcome = _fastest(study, tolerance, initial_guess)
+    except TimeLimit:
+        outcome = _Outcome("time_limit")
+    return study.finish(outcome, start)
+
+
+def _fastest(study, tolerance, initial_guess) -> "_Outcome":
+    problem, payload, method = study.problem, study.payload, study.method
     mode = problem.solver.mode
     t0 = float(problem.trajectory.duration)
     if method == "pointwise":
@@ -300,7 +310,7 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
                               tolerance or COLLOCATION_TOLERANCE, upper=MAX_DURATION_FACTOR * t0,
                               lower=t0 / 4096, initial_guess=initial_guess,
                               none_status="no_duration_carries_payload")
-    return study.finish(outcome, start)
+    return outcome
 
 
 def size_motors(problem, payload: float, scale=None, method: str | None = None, *,
@@ -348,18 +358,27 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
     keys = check_motor_keys(problem, motor_fields(problem) if scale is None else scale)
-    study = _Study("size_motors", problem, payload, method)
+    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start))
     study.keys = keys
-    if method == "pointwise":
-        study.extra["search"] = "exact set of the pointwise envelope rows, s times each a polynomial in s"
-        outcome = _size_pointwise(study)
-    else:
-        study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
-        outcome = _search(study, lambda x, guess: _solve_at_scale(study, x, guess), 1.0,
-                          tolerance or COLLOCATION_TOLERANCE, upper=MAX_SCALE_FACTOR,
-                          lower=1.0 / MAX_SCALE_FACTOR, initial_guess=initial_guess,
-                          none_status="no_scale_carries_payload")
+    try:
+        if method == "pointwise":
+            study.extra["search"] = "exact set of the pointwise envelope rows, s times each a polynomial in s"
+            outcome = _size_pointwise(study)
+        else:
+            study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
+            outcome = _search(study, lambda x, guess: _solve_at_scale(study, x, guess), 1.0,
+                              tolerance or COLLOCATION_TOLERANCE, upper=MAX_SCALE_FACTOR,
+                              lower=1.0 / MAX_SCALE_FACTOR, initial_guess=initial_guess,
+                              none_status="no_scale_carries_payload")
+    except TimeLimit:
+        outcome = _Outcome("time_limit")
     return study.finish(outcome, start)
+
+
+def _deadline(problem, start: float) -> float | None:
+    """End of the study's wall-clock budget (``solver.max_time`` covers the whole search), s."""
+    limit = problem.solver.max_time
+    return None if limit is None else start + float(limit)
 
 
 # --------------------------------------------------------------------------- bookkeeping
@@ -390,6 +409,7 @@ class _Study:
     warnings: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)
     _rows: list = field(default_factory=list)
+    deadline: float | None = None
 
     @property
     def label(self) -> str:
@@ -400,12 +420,25 @@ class _Study:
         return " s" if self.kind == "fastest" else ""
 
     def variant(self, x: float):
-        """The problem at duration or scale ``x``."""
-        if self.kind == "fastest":
-            return retimed(self.problem, x)
-        return scaled_motors(self.problem, self.keys, x)
+        """The problem at duration or scale ``x``, its solve given what is left of the budget.
+
+        Raises
+        ------
+        TimeLimit
+            The study's budget is spent.
+        """
+        variant = retimed(self.problem, x) if self.kind == "fastest" else \
+            scaled_motors(self.problem, self.keys, x)
+        if self.deadline is None:
+            return variant
+        left = self.deadline - time.perf_counter()
+        if left <= 0:
+            raise TimeLimit()
+        return variant.with_values({"solver.max_time": left})
 
     def record(self, x, result, started, exact=False, slope=None) -> _Evaluation:
+        if result.get("status") == "time_limit":
+            raise TimeLimit()
         ok = bool(result.get("success"))
         capacity = float(result["payload"]) if ok else math.nan
         carries = ok and capacity >= self.payload * (1 - CARRY_TOLERANCE)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -20,10 +19,11 @@ from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.model.flat import flat_inverse
 from dlcc.solvers.collocation.bspline import Spline
+from dlcc.solvers.collocation import flat as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
-from test_collocation import LIFT, lift_exact_payload, lift_problem
+from test_collocation import lift_exact_payload, lift_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 TWO_LINK = PROBLEMS / "two_link_elastic.toml"
@@ -147,9 +147,10 @@ def test_spring_damping_is_rejected_in_one_line_naming_the_key():
 
 @pytest.mark.slow
 def test_flat_agrees_with_hermite_simpson_on_the_two_link_arm():
-    """Verified flat and verified Hermite-Simpson payloads within 1 %."""
+    """A verified flat spline of 80 knot intervals (one NLP) and the verified, refined
+    Hermite-Simpson payload within 1 %."""
     problem = dlcc.load_problem(TWO_LINK)
-    flat = dlcc.solve(problem, scheme="flat", nodes=40)
+    flat = dlcc.solve(problem, scheme="flat", nodes=80, refine=False)
     hs = dlcc.solve(problem, scheme="hermite-simpson")
     assert flat.success, flat.status
     assert hs.success, hs.status
@@ -157,10 +158,13 @@ def test_flat_agrees_with_hermite_simpson_on_the_two_link_arm():
 
 
 @pytest.mark.slow
-def test_flat_agrees_with_hermite_simpson_on_a_three_link_arm():
-    """Verified flat and verified Hermite-Simpson payloads within 1 % (elastic 3R)."""
+def test_flat_agrees_with_hermite_simpson_on_a_three_link_arm(monkeypatch):
+    """The verified flat payload, knots doubled from 80 until two successive payloads agree
+    to 0.5 % (not the default 0.1 %, to keep the test short), and the verified, refined
+    Hermite-Simpson payload within 1 % (elastic 3R)."""
+    monkeypatch.setattr(flat_module, "AGREEMENT", 5e-3)
     problem = three_link_problem(nodes=100)
-    flat = dlcc.solve(problem, scheme="flat", nodes=40)
+    flat = dlcc.solve(problem, scheme="flat", nodes=80)
     hs = dlcc.solve(problem, scheme="hermite-simpson")
     assert flat.success, flat.status
     assert hs.success, hs.status

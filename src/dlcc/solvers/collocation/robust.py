@@ -64,7 +64,7 @@ from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
     scales_of, settings_of,
 )
-from dlcc.solvers.collocation.transcription import PATH_WEIGHT
+from dlcc.solvers.collocation.transcription import PATH_WEIGHT, assembled_derivatives
 from dlcc.solvers.collocation.verify import control_function, verification_ok, verify
 from dlcc.trajectory import build_path
 
@@ -325,26 +325,9 @@ class RobustTranscription:
         q_refs = ca.vertcat(*[ca.reshape(parts[i]["q_reference"], n, P) for i in rep])
         objective = objective_fn(w, ca.vec(q_refs))
 
-        # ---- derivatives from the per-point and per-interval blocks (as the single NLP)
-        jp = point_jac.map(P, "serial")(*point_in)
-        jac_point = ca.diagcat(*ca.horzsplit(jp, nv))
-        ji = interval_jac.map(N, "serial")(*interval_in)
-        ji_blocks = ca.horzsplit(ji, nv * (d + 1))
-        left = ca.diagcat(*[b[:, :nv * d] for b in ji_blocks])
-        right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d:]) for b in ji_blocks])
-        jac_interval = ca.horzcat(left, ca.MX(N * ni, nv)) + ca.horzcat(ca.MX(N * ni, nv), right)
-        jac_g = ca.vertcat(jac_point, jac_interval, ca.jacobian(g_bound, w))
-        lam_f = ca.MX.sym("lam_f")
-        lam_g = ca.MX.sym("lam_g", constraints.numel())
-        hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
         nlp = {"x": w, "p": p, "f": objective, "g": constraints}
-        cache = {
-            "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [constraints, jac_g], ["x", "p"],
-                                     ["g", "jac_g_x"]),
-            "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
-                                      ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
-        }
+        cache = assembled_derivatives(w, p, constraints, g_bound, point_jac, point_hess, point_in,
+                                      interval_jac, interval_in, hess_objective, (nv, d, P, N, nr, ni))
         self.nlp = nlp
         self.derivatives = cache
         self.nlp_solver = NlpSolver(nlp, cache, ipopt)

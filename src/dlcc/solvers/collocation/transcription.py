@@ -187,27 +187,9 @@ class Transcription:
                                                 ca.vec(qr), ca.DM.zeros(n * P)))
         objective = objective_fn(w, ca.vec(q_ref))
 
-        # ---- derivatives assembled from the per-point and per-interval blocks
-        jp = point_jac.map(P, "serial")(*point_in)
-        jac_point = ca.diagcat(*ca.horzsplit(jp, nv))
-        ji = interval_jac.map(N, "serial")(*interval_in)
-        ji_blocks = ca.horzsplit(ji, nv * (d + 1))
-        left = ca.diagcat(*[b[:, :nv * d] for b in ji_blocks])
-        right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d:]) for b in ji_blocks])
-        jac_interval = ca.horzcat(left, ca.MX(N * ni, nv)) + ca.horzcat(ca.MX(N * ni, nv), right)
-        jac_g = ca.vertcat(jac_point, jac_interval, ca.jacobian(g_bound, w))
-
-        lam_f = ca.MX.sym("lam_f")
-        lam_g = ca.MX.sym("lam_g", g.numel())
-        hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
-
         nlp = {"x": w, "p": p, "f": objective, "g": g}
-        cache = {
-            "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
-            "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
-                                      ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
-        }
+        cache = assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
+                                      interval_in, hess_objective, (nv, d, P, N, nr, ni))
         self.nlp = nlp
         self.derivatives = cache
         self.nlp_solver = NlpSolver(nlp, cache, ipopt, payload_scale=self.m_ref)
@@ -306,3 +288,45 @@ class Transcription:
         """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         return self.nlp_solver.solve(args, lam_x0, lam_g0, budget)
+
+
+def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
+                          interval_in, hess_objective, sizes):
+    """IPOPT's ``cache`` of a state transcription: the constraint Jacobian and the
+    Lagrangian Hessian assembled from one point's and one interval's derivatives.
+
+    Parameters
+    ----------
+    w, p : casadi.MX
+        Decision and parameter vectors.
+    g, g_bound : casadi.MX
+        All constraints (point rows, interval rows, boundary rows in that order) and
+        the boundary rows alone (linear, differentiated whole).
+    point_jac, point_hess, interval_jac : casadi.Function
+        One point's Jacobian and upper-triangular Lagrangian Hessian, one interval's
+        Jacobian, each in that block's scaled variables.
+    point_in, interval_in : list
+        Their mapped inputs over the ``P`` points and ``N`` intervals.
+    hess_objective : casadi.DM
+        The objective's constant Hessian.
+    sizes : tuple of int
+        ``(nv, d, P, N, n_point_rows, n_interval_rows)``.
+    """
+    nv, d, P, N, nr, ni = sizes
+    jp = point_jac.map(P, "serial")(*point_in)
+    jac_point = ca.diagcat(*ca.horzsplit(jp, nv))
+    ji = interval_jac.map(N, "serial")(*interval_in)
+    ji_blocks = ca.horzsplit(ji, nv * (d + 1))
+    left = ca.diagcat(*[b[:, :nv * d] for b in ji_blocks])
+    right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d:]) for b in ji_blocks])
+    jac_interval = ca.horzcat(left, ca.MX(N * ni, nv)) + ca.horzcat(ca.MX(N * ni, nv), right)
+    jac_g = ca.vertcat(jac_point, jac_interval, ca.jacobian(g_bound, w))
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", g.numel())
+    hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
+    hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
+    return {
+        "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+        "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
+                                  ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+    }

@@ -28,6 +28,7 @@ from dlcc.problem import ProblemWarning
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
+MAX_TIME = 300.0             # s: the budget of each long row (the five-minute target)
 
 
 def timed(problem, **options):
@@ -79,19 +80,23 @@ def two_link_rows(rows, two_link):
     row(rows, "two-link R_p=1cm", flat, t_cold, "flat, cold (JIT compile included)")
     flat, t_flat = timed(two_link, scheme="flat")
     row(rows, "two-link R_p=1cm", flat, t_flat, "flat, cached")
+    single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
+    single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
+    row(rows, "two-link R_p=1cm", single, t_single, "flat, one NLP on 40 (+4 graded) intervals, cached")
     hs, t_hs = timed(two_link, scheme="hermite-simpson")
     row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified")
     if flat.success:
         print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
               f"speed-up vs HS {t_hs / t_flat:.1f}x (cached), {t_hs / t_cold:.1f}x (cold)")
+    if single.success:
+        print(f"# two-link, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / 0.4294 - 1):+.2f} %) "
+              f"in {t_single:.2f} s, {t_hs / t_single:.1f}x faster than HS")
 
 
 def puma_rows(rows):
     puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
-    flat, t_cold = timed(puma, scheme="flat", nodes=20)
-    row(rows, "PUMA 560 elastic", flat, t_cold, "flat from 20 intervals, cold")
-    flat, t_flat = timed(puma, scheme="flat", nodes=20)
-    row(rows, "PUMA 560 elastic", flat, t_flat, "flat from 20 intervals, cached")
+    flat, t_cold = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
+    row(rows, "PUMA 560 elastic", flat, t_cold, f"flat from 20 intervals, cold, max_time {MAX_TIME:g} s")
     hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
 
@@ -99,17 +104,18 @@ def puma_rows(rows):
 def sweep_rows(rows, two_link):
     for rp in (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 100.0):
         problem = two_link.with_values({"constraints.deflection": rp})
-        result, seconds = timed(problem, scheme="flat")
+        result, seconds = timed(problem, scheme="flat", max_time=60.0 if rp > 1 else MAX_TIME)
         row(rows, f"two-link R_p={rp:g} m", result, seconds, "flat")
 
 
 def korayem_rows(rows):
     korayem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile.toml")
     for rp in (0.05, 0.02):
-        result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40)
+        result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40,
+                                max_time=MAX_TIME)
         row(rows, f"Korayem R_p={rp:g} m", result, seconds, "flat from 40 intervals")
     circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
-    result, seconds = timed(circle, scheme="flat", nodes=100)
+    result, seconds = timed(circle, scheme="flat", nodes=100, max_time=MAX_TIME)
     row(rows, "Korayem circle", result, seconds, "flat from 100 intervals")
 
 

@@ -145,16 +145,62 @@ def test_spring_damping_is_rejected_in_one_line_naming_the_key():
                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit, {})
 
 
+def test_the_first_interval_is_graded_and_halving_keeps_the_old_knots():
+    """Rest at the start (and at the end when required) gets geometrically graded knots;
+    refinement only adds knots, so the refined spline space contains the old one
+    (knot insertion reproduces the old curve exactly)."""
+    b = flat_module.initial_breakpoints(10, end_at_rest=False)
+    h = 0.1
+    expected_start = h * 0.5 ** np.arange(flat_module.GRADING, 0, -1)
+    assert np.allclose(b[1:1 + flat_module.GRADING], expected_start)
+    assert np.allclose(b[1 + flat_module.GRADING:], np.linspace(h, 1.0, 10))
+    both = flat_module.initial_breakpoints(10, end_at_rest=True)
+    assert np.allclose(1.0 - both[::-1], both)
+    marked = np.zeros(b.size - 1, dtype=bool)
+    marked[[0, 5]] = True
+    finer = flat_module.halved(b, marked)
+    assert finer.size == b.size + 2 and set(b) <= set(finer)
+    rng = np.random.default_rng(0)
+    coarse = Spline(b, rng.standard_normal((b.size - 1 + 5, 2)), 2.0)
+    t = np.linspace(0.0, 2.0, 301)
+    for got, want in zip(coarse.refined(finer).derivatives(t), coarse.derivatives(t)):
+        assert np.allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
+
+
+def test_flat_time_limit_stops_without_a_payload():
+    """Past solver.max_time the flat solve stops with status time_limit and no payload."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_time": 1e-3})
+    result = dlcc.solve(problem, scheme="flat")
+    assert not result.success
+    assert result.status == "time_limit"
+    assert np.isnan(result.payload) and result.to_dict()["payload_kg"] is None
+
+
+def test_refinement_splits_only_where_check_points_are_active():
+    """Knot refinement halves the intervals whose check points carry multipliers (the
+    constraints that hold the payload down) and their neighbours, and leaves the rest:
+    on the two-link arm nothing binds between ~0.6 s and the end, so knots stay as they were there."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20})
+    result = dlcc.solve(problem, scheme="flat")
+    assert result.success, result.status
+    sizes = [r["intervals"] for r in result.extra["refinements"]]
+    assert len(sizes) >= 2 and sizes[1] < 2 * sizes[0], sizes
+    breaks = result["_collocation"]["breakpoints"]
+    widths = np.diff(breaks)
+    assert np.isclose(widths, 1.0 / 20).sum() >= 3, widths
+    assert widths[breaks[:-1] < 0.3].max() < 1.0 / 20
+
+
 @pytest.mark.slow
 def test_flat_agrees_with_hermite_simpson_on_the_two_link_arm():
-    """A verified flat spline of 80 knot intervals (one NLP) and the verified, refined
-    Hermite-Simpson payload within 1 %."""
+    """The verified flat payload, knots refined until two successive payloads agree to
+    0.1 %, and the verified, refined Hermite-Simpson payload within 0.5 %."""
     problem = dlcc.load_problem(TWO_LINK)
-    flat = dlcc.solve(problem, scheme="flat", nodes=80, refine=False)
+    flat = dlcc.solve(problem, scheme="flat", nodes=40)
     hs = dlcc.solve(problem, scheme="hermite-simpson")
     assert flat.success, flat.status
     assert hs.success, hs.status
-    assert abs(flat.payload - hs.payload) <= 0.01 * hs.payload, (flat.payload, hs.payload)
+    assert abs(flat.payload - hs.payload) <= 0.005 * hs.payload, (flat.payload, hs.payload)
 
 
 @pytest.mark.slow

@@ -174,7 +174,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if settings.mode == "tracking" and rp == 0:
         return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
     if scheme.name == FLAT:
-        return solve_flat(problem, model, path, initial_guess)
+        return solve_flat(problem, model, path, initial_guess, budget)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()

@@ -42,7 +42,9 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from dlcc.budget import UNLIMITED, raise_if_interrupted
 from dlcc.model.flat import flat_inverse, require_flat
+from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation import bspline
@@ -53,6 +55,7 @@ from dlcc.solvers.collocation.setup import (
 )
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.flat_verify import added_checks, dense_excess, verify_flat
+from dlcc.solvers.collocation.guards import require_nlp_fits
 
 NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
@@ -286,10 +289,10 @@ class FlatTranscription:
         t = self.checks * duration
         return self.layout.of_problem(model, problem, path, duration, t)
 
-    def solve(self, params, w0, lam_x0=None, lam_g0=None):
-        """Run IPOPT from ``w0``; returns (solution dict, stats dict)."""
+    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED):
+        """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget)
 
 
 def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros):
@@ -403,31 +406,99 @@ def first_spline(model, problem, path, breakpoints, duration):
     return Spline(breakpoints, control, duration)
 
 
-def halved(breakpoints) -> np.ndarray:
-    """Every knot interval halved.
+GRADING = 4          # the first knot interval (and the last, at rest) split geometrically this often
+ACTIVE = 1e-3        # a check point is active when its multiplier exceeds this fraction of the largest
 
-    Local splitting (where the fifth derivative jumps, or where the
-    multipliers are) made successive payloads agree long before they were
-    converged on the two-link arm (0.4276 and 0.4268 kg against 0.4295 kg), so
-    the agreement test compares uniform doublings.
+
+def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
+    """``nodes`` uniform knot intervals with the first one graded towards ``s = 0``.
+
+    The start is at rest with ``q''''(0) = 0``, so ``u(0)`` is the holding
+    torque, and the optimal torque leaves it at once (it swings to the
+    torque-speed line within a spring period). On a uniform spline that step
+    is spread over the first interval, which cost 1.2 % of the two-link
+    payload at 40 intervals (0.4226 kg against 0.4278 kg graded). The first
+    interval is therefore split at ``h/2, h/4, .., h/2^GRADING``; with
+    ``end_at_rest`` (``settle`` or point-to-point) the last one likewise.
     """
+    b = np.linspace(0.0, 1.0, int(nodes) + 1)
+    fractions = 0.5 ** np.arange(1, GRADING + 1) / nodes
+    extra = [fractions] + ([1.0 - fractions] if end_at_rest else [])
+    return np.unique(np.concatenate([b, *extra]))
+
+
+def halved(breakpoints, marked=None) -> np.ndarray:
+    """Knot intervals halved: all of them, or those where ``marked`` (bool per interval) is set."""
     b = np.asarray(breakpoints, dtype=float)
-    return np.unique(np.concatenate([b, 0.5 * (b[:-1] + b[1:])]))
+    mid = 0.5 * (b[:-1] + b[1:])
+    if marked is not None:
+        mid = mid[np.asarray(marked, dtype=bool)]
+    return np.unique(np.concatenate([b, mid]))
+
+
+def active_intervals(tr: "FlatTranscription", sol, narrowest: float) -> np.ndarray:
+    """Knot intervals with an active check point (at either end), and their neighbours,
+    unless already as narrow as ``narrowest`` (a fraction of T).
+
+    Where no check-point row carries a multiplier (nothing binds but the
+    payload bound) every interval is marked. The width floor keeps the NLP
+    conditioned: a control point moves ``q''''`` by ``1/h^4`` and the
+    Hessian by ``1/h^8``; halving the graded start twice more (h = T/6400
+    on 100 intervals) drove IPOPT's inertia regularisation to 1e16 and one
+    NLP to 46 s, nearly all of it in MUMPS.
+    """
+    nr, N = tr.n_point_rows, tr.N
+    if nr == 0:
+        return np.ones(N, dtype=bool)
+    lam = np.abs(np.asarray(sol["lam_g"]).ravel()[:tr.P * nr]).reshape(tr.P, nr).max(axis=1)
+    if not np.any(lam > 0.0):
+        return np.ones(N, dtype=bool)
+    hot = lam > ACTIVE * lam.max()
+    marked = np.zeros(N, dtype=bool)
+    right = tr.interval_of[hot]
+    marked[right] = True
+    at_knot = np.isclose(tr.checks[hot], tr.breakpoints[right]) & (right > 0)
+    marked[right[at_knot] - 1] = True
+    grown = marked.copy()
+    grown[1:] |= marked[:-1]
+    grown[:-1] |= marked[1:]
+    return grown & (np.diff(tr.breakpoints) > 1.5 * narrowest)
+
+
+def _fits(problem, model, breakpoints, messages) -> bool:
+    """Whether the NLP on ``breakpoints`` fits in memory (else its one-line reason goes to ``messages``)."""
+    try:
+        require_nlp_fits(problem, model, CHECKS.size, breakpoints.size - 1, "the refined spline")
+    except ProblemError as exc:
+        messages.append(str(exc))
+        return False
+    return True
+
+
+def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndarray:
+    """``lam_g`` of ``tr`` on the (super)set of check points ``checks``: zero on the new ones."""
+    nr = tr.n_point_rows
+    rows = np.zeros((checks.size, nr))
+    rows[np.searchsorted(checks, tr.checks)] = lam_g[:tr.P * nr].reshape(tr.P, nr)
+    return np.concatenate([rows.ravel(), lam_g[tr.P * nr:]])
 
 
 def _merge_checks(regular, extra):
     return np.unique(np.concatenate([regular, extra]))
 
 
-def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
+def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DLCCResult:
     """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
 
     After each NLP the exact motion is checked densely (envelope, cube);
     where it exceeds the tolerances the worst samples become check points and
     the NLP is re-solved from its solution. The knot intervals are then
-    doubled until two successive payloads agree to :data:`AGREEMENT`
-    (relative), and the last spline is re-integrated with CVODES under its own
-    ``u(t)`` from the static equilibrium.
+    halved where check points are active (:func:`active_intervals`) until
+    two successive payloads agree to :data:`AGREEMENT` (relative), and the
+    last spline is re-integrated with CVODES under its own ``u(t)`` from the
+    static equilibrium. Past ``budget`` (``solver.max_time``) the status is
+    ``"time_limit"``; a refined spline whose NLP does not fit in memory stops
+    with ``"memory_limit"``; neither reports a payload.
     """
     settings = problem.solver
     require_flat(model, 'solver.scheme = "flat"', problem.source)
@@ -437,7 +508,9 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
     cube_axes = cube_axes_of(model, path, problem) if mode == "tracking" else ()
     messages = []
 
-    breakpoints = np.linspace(0.0, 1.0, settings.nodes + 1)
+    end_at_rest = problem.constraints.settle or mode == "point-to-point"
+    breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
+    narrowest = float(np.diff(breakpoints).min())
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
@@ -449,7 +522,7 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
         m_guess = warm["m"]
         extra = np.asarray(warm.get("extra_checks", []), dtype=float)
         if settings.refine and warm.get("coarse_breakpoints") is not None:
-            # the neighbour's last two meshes: solve the coarser, double to the finer
+            # the neighbour's last two meshes: solve the coarser, then refine
             breakpoints = np.asarray(warm["coarse_breakpoints"], dtype=float)
             spline = spline.refined(breakpoints)
             extra = np.array([])
@@ -468,6 +541,9 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
     coarse = None
     dense_rounds = 0
     final = not settings.refine
+    stopped = None
+    ratio = np.array([np.inf])
+    dense_lam = None
     while True:
         checks = _merge_checks(uniform_checks(breakpoints), extra)
         tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
@@ -476,25 +552,37 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
         if warm is not None and warm.get("scheme") == NAME and \
                 np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
             lam = (warm["lam_x"], warm["lam_g"])
+        elif dense_lam is not None:
+            lam = dense_lam
         else:
             lam = (None, None)
         warm = None
+        dense_lam = None
         nlp_start = time.perf_counter()
-        sol, stats = tr.solve(params, w0, *lam)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        raise_if_interrupted()
         nlp_time = time.perf_counter() - nlp_start
         iterations += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False))
+        converged = bool(stats.get("success", False)) and not stats["stopped"]
         control, m = tr.unpack(sol["x"])
         record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
                   "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
         refinements.append(record)
+        budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
+                      max_violation_ratio=math.nan, verified=False)
+        if stats["stopped"] or budget.expired():
+            stopped = "time_limit"
+            break
         if not converged:
             if final or knot_refinements >= settings.max_refinements or "Infeasible" not in status:
                 break
             # a coarse spline may not reach the cube: try again on halved intervals
             knot_refinements += 1
             breakpoints = halved(breakpoints)
+            if not _fits(problem, model, breakpoints, messages):
+                stopped = "memory_limit"
+                break
             spline = spline.refined(breakpoints)
             extra = np.array([])
             continue
@@ -509,7 +597,10 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
                 previous_m = m
                 coarse = breakpoints
                 knot_refinements += 1
-                breakpoints = halved(breakpoints)
+                breakpoints = halved(breakpoints, active_intervals(tr, sol, narrowest))
+                if not _fits(problem, model, breakpoints, messages):
+                    stopped = "memory_limit"
+                    break
                 spline = spline.refined(breakpoints)
                 extra = np.array([])
                 continue
@@ -520,13 +611,23 @@ def solve_flat(problem, model, path, initial_guess=None) -> DLCCResult:
             break
         extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
         dense_rounds += 1
+        dense_lam = (sol["lam_x"], _expanded_row_multipliers(
+            tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
+    converged = converged and stopped is None
     dense_ok = converged and ratio.max() <= 1.0
     ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
         {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
     ok = dense_ok and ver["max_violation_ratio"] <= 1.0
+    budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
+                  max_violation_ratio=ver["max_violation_ratio"], verified=ok)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = ok and not at_bound
-    if at_bound:
+    if stopped is not None:
+        status, success = stopped, False
+        reason = (f"solver.max_time = {settings.max_time:g} s spent" if stopped == "time_limit"
+                  else "the refined spline does not fit in memory")
+        messages.append(f"stopped: {reason} after {time.perf_counter() - start:.3g} s")
+    elif at_bound:
         status, success = "unbounded", False
     elif converged and not dense_ok:
         status = "dense_check_failed"

@@ -41,6 +41,7 @@ import time
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+from scipy.interpolate import make_lsq_spline
 
 from dlcc.budget import UNLIMITED, raise_if_interrupted
 from dlcc.model.flat import flat_inverse, require_flat
@@ -81,17 +82,19 @@ class Flat:
 _POINTS: dict = {}
 
 
-def point_functions(model, mode, cube_axes, line_joints, cap):
+def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
     """One check point's rows, their Jacobian and their Lagrangian Hessian in ``y``.
 
     Inputs ``(y, T, k, tau_s, w_0, p_d, R_p)`` with ``y = (q, q', .., q'''', m)``
     (derivatives in the normalised time ``s = t / T``, rad / unit s^r, and kg);
     rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
-    caps ``u / u_max``. Compiled (CasADi JIT with the C compiler) when one is
+    caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
+    rad or m per joint, None where there is none); every row within ``[-1, 1]``. Compiled (CasADi JIT with the C compiler) when one is
     available; cached per model and row structure. Returns the three functions
     and the row layout ``(kind, joint)``.
     """
-    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
+    limits = tuple(limits) if limits is not None else (None,) * model.n
+    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), limits, JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
         return found[1]
@@ -118,6 +121,10 @@ def point_functions(model, mode, cube_axes, line_joints, cap):
         if np.isfinite(cap[j]):
             rows.append(u_sx[j] / cap[j])
             layout.append(("torque-limit", j))
+    for j, lim in enumerate(limits):
+        if lim is not None:
+            rows.append((d[0][j] - 0.5 * (lim[0] + lim[1])) / (0.5 * (lim[1] - lim[0])))
+            layout.append(("joint-limit", j))
     rows = ca.vertcat(*rows)
     args = [y, duration, ks, tss, w0s, pd, rps]
     lam = ca.SX.sym("lam", rows.numel())
@@ -149,9 +156,19 @@ def _compiled(name, inputs, output):
 class FlatTranscription:
     """The flat NLP of one structure (breakpoints, check points), built once and re-solved.
 
-    Decision vector ``w = (m_0, .., m_{N-1}) / m_ref, c_0 / c_scale, ..., c_{N+4} / c_scale)``:
-    the payload is copied to every knot interval and tied by ``m_{k+1} = m_k``,
-    which keeps the KKT matrix banded (one shared ``m`` would couple every row).
+    The spline is carried as its pieces: on knot interval ``k`` (width
+    ``h_k``, a fraction of T) the decision variables are the derivatives
+    ``D_ki = d^i q / ds^i (s_k+)``, ``i = 0..5`` (normalised time), so
+    ``d^r q / ds^r (s_k + sigma h_k) = sum_{i >= r} D_ki (sigma h_k)^(i-r) / (i-r)!``
+    and linear rows make ``q..q''''`` continuous at every knot (a quintic
+    B-spline with simple knots, exactly). Unlike B-spline control points,
+    whose differences move ``q''''`` by ``1/h^4``, these variables have a
+    physical scale that does not depend on the knot width (:func:`derivative_scales`),
+    which keeps the KKT matrix of fine splines conditioned.
+
+    Decision vector ``w = (m_0, .., m_{N-1}) / m_ref, D_0 / D_scale, ..)``
+    (``D_k`` ordered ``(i, joint)``): the payload is copied to every knot
+    interval and tied by ``m_{k+1} = m_k``, which keeps the KKT matrix banded.
     Parameter vector: :class:`ParameterLayout` with one "point" per check point
     (``p_d`` and ``q_ref`` there).
 
@@ -168,14 +185,16 @@ class FlatTranscription:
     scales : dict
         ``x`` (positions first, rad) and ``m`` (kg) of :func:`scales_of`.
     limits : tuple
-        Joint limits per joint or None, rad.
+        Joint limits per joint or None, rad (rows at the check points).
     cap : numpy.ndarray (n,)
         Torque caps, N m (nan where none).
     ipopt : dict
+    duration : float
+        T, s (sets the derivative scales with the spring frequencies).
     """
 
     def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
-                 limits, cap, ipopt):
+                 limits, cap, ipopt, duration: float = 1.0):
         require_flat(model, 'solver.scheme = "flat"', None)
         self.model = model
         self.breakpoints = np.asarray(breakpoints, dtype=float)
@@ -184,14 +203,14 @@ class FlatTranscription:
         self.cube_axes, self.line_joints = cube_axes, line_joints
         self.cap = np.asarray(cap, dtype=float)
         n, ne = model.n, model.ne
-        self.knots = knots = bspline.clamped_knots(self.breakpoints, DEGREE)
-        self.ncp = ncp = bspline.control_count(knots, DEGREE)
         P = self.P = self.checks.size
         self.m_ref = float(scales["m"])
-        self.c_scale = c_scale = np.asarray(scales["x"][:n], dtype=float)
+        c_scale = np.asarray(scales["x"][:n], dtype=float)
         self.N = N = self.breakpoints.size - 1
+        self.widths = widths = np.diff(self.breakpoints)
         self.interval_of = np.clip(np.searchsorted(self.breakpoints, self.checks, side="right") - 1, 0, N - 1)
-        self.v_scale = np.concatenate([np.full(N, self.m_ref), np.tile(c_scale, ncp)])
+        self.d_scale = derivative_scales(model, c_scale, widths, duration)      # (N, 6, n)
+        self.v_scale = np.concatenate([np.full(N, self.m_ref), self.d_scale.ravel()])
         nw = self.v_scale.size
         ny = 5 * n + 1
 
@@ -199,37 +218,36 @@ class FlatTranscription:
         p = ca.MX.sym("p", self.layout.size)
         part = self.layout.split(p)
         r_p, stall, speed, stiff = part["deflection"], part["stall_torque"], part["no_load_speed"], part["stiffness"]
-        duration, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
+        duration_p, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
         p_des = ca.reshape(part["tool_desired"], 3, P)
 
         # ---- one check point
         point_fn, point_jac, point_hess, self.row_layout = point_functions(
-            model, mode, cube_axes, line_joints, self.cap)
+            model, mode, cube_axes, line_joints, self.cap, limits)
         self.n_point_rows = nr = point_fn.size1_out(0)
 
         # ---- y = S w at every check point (constant, sparse)
         s_mat = self._basis_matrix()
         self.basis = s_mat
-        S = ca.DM(ca.Sparsity(s_mat.shape[0], s_mat.shape[1], s_mat.indptr.tolist(), s_mat.indices.tolist()),
-                  s_mat.data)
         w = ca.MX.sym("w", nw)
-        Y = ca.reshape(ca.mtimes(S, w), ny, P)
-        inputs = [Y, duration, stiff, stall, speed, p_des, r_p]
+        Y = ca.reshape(ca.mtimes(_dm(s_mat), w), ny, P)
+        inputs = [Y, duration_p, stiff, stall, speed, p_des, r_p]
         g_point = point_fn.map(P, "serial")(*inputs)
 
-        # ---- boundary rows (linear): rest at the start (and end), goal
-        cp = ca.reshape(w[N:], n, ncp)
-        bounds = [w[1:N] - w[:N - 1], cp[:, 0] - q_start / ca.DM(c_scale)]
-        bounds += [cp[:, i] - cp[:, 0] for i in range(1, 5)]
-        if settle or mode == "point-to-point":
-            bounds += [cp[:, ncp - 1 - i] - cp[:, ncp - 1] for i in range(1, 5)]
+        # ---- linear rows: continuity at the knots, rest at the start (and end), goal
+        linear, rhs = self._linear_rows()
+        g_lin = ca.mtimes(_dm(linear), w)
+        start_scale = ca.DM(self.d_scale[0, 0])
+        g_lin_rows = [g_lin, w[1:N] - w[:N - 1], w[N:N + n] - q_start / start_scale]
         if mode == "point-to-point":
-            bounds.append(cp[:, ncp - 1] - q_goal / ca.DM(c_scale))
-        g_bound = ca.vertcat(*bounds)
+            end = self._end_rows(0)
+            g_lin_rows.append(ca.mtimes(_dm(end), w) - q_goal / start_scale)
+        g_bound = ca.vertcat(*g_lin_rows)
 
         g = ca.vertcat(ca.vec(g_point), g_bound)
-        self.lbg = np.concatenate([-np.ones(P * nr), np.zeros(g_bound.numel())])
-        self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
+        self.lbg = np.concatenate([-np.ones(P * nr), rhs, np.zeros(g_bound.numel() - rhs.size)])
+        self.ubg = self.lbg.copy()
+        self.ubg[:P * nr] = 1.0
         objective = -w[0]
 
         # ---- derivatives: one point's, mapped, times S (as one constant sparse map of nonzeros)
@@ -248,41 +266,101 @@ class FlatTranscription:
                                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
         }
         self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt)
+        self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
+        self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
 
-        lbv = np.full((n, ncp), -np.inf)
-        ubv = np.full((n, ncp), np.inf)
-        for i, lim in enumerate(limits):
-            if lim is not None:
-                lbv[i], ubv[i] = lim[0] / c_scale[i], lim[1] / c_scale[i]
-        self.lbx = np.concatenate([np.zeros(N), lbv.ravel(order="F")])
-        self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), ubv.ravel(order="F")])
+    def _index(self, k, i, a):
+        """Position in ``w`` of ``D_ki`` of joint ``a``."""
+        n = self.model.n
+        return self.N + (np.asarray(k) * 6 + np.asarray(i)) * n + np.asarray(a)
 
     def _basis_matrix(self) -> sp.csc_matrix:
         """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point."""
         n, P = self.model.n, self.P
         ny = 5 * n + 1
+        k = self.interval_of
+        local = self.checks - self.breakpoints[k]               # sigma h_k, a fraction of T
         rows, cols, vals = [], [], []
         for r in range(5):
-            basis = sp.coo_matrix(bspline.basis_rows(self.knots, DEGREE, self.checks, r))
-            keep = basis.data != 0.0
-            for a in range(n):
-                rows.append(basis.row[keep] * ny + r * n + a)
-                cols.append(self.N + basis.col[keep] * n + a)
-                vals.append(basis.data[keep] * self.c_scale[a])
+            for i in range(r, 6):
+                coeff = local ** (i - r) / math.factorial(i - r)
+                for a in range(n):
+                    rows.append(np.arange(P) * ny + r * n + a)
+                    cols.append(self._index(k, i, a))
+                    vals.append(coeff * self.d_scale[k, i, a])
         rows.append(np.arange(P) * ny + 5 * n)
-        cols.append(self.interval_of)
+        cols.append(k)
         vals.append(np.full(P, self.m_ref))
-        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(P * ny, self.v_scale.size))
+        out = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                            shape=(P * ny, self.v_scale.size))
+        out.eliminate_zeros()
+        return out
+
+    def _end_rows(self, r) -> sp.csr_matrix:
+        """Rows giving ``d^r q / ds^r (s = 1)`` in units of the first interval's ``D_scale`` of order ``r``."""
+        n, k, h = self.model.n, self.N - 1, self.widths[-1]
+        rows, cols, vals = [], [], []
+        for i in range(r, 6):
+            for a in range(n):
+                rows.append(a)
+                cols.append(self._index(k, i, a))
+                vals.append(h ** (i - r) / math.factorial(i - r) * self.d_scale[k, i, a] / self.d_scale[0, r, a])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(n, self.v_scale.size))
+
+    def _linear_rows(self):
+        """C4 continuity at the interior knots and rest at the start (and end): rows, right-hand side."""
+        n, N = self.model.n, self.N
+        rows, cols, vals = [], [], []
+        count = 0
+        for k in range(N - 1):
+            h = self.widths[k]
+            for r in range(5):
+                for a in range(n):
+                    scale = self.d_scale[k + 1, r, a]
+                    rows.append(count)
+                    cols.append(self._index(k + 1, r, a))
+                    vals.append(1.0)
+                    for i in range(r, 6):
+                        rows.append(count)
+                        cols.append(self._index(k, i, a))
+                        vals.append(-h ** (i - r) / math.factorial(i - r) * self.d_scale[k, i, a] / scale)
+                    count += 1
+        for r in range(1, 5):
+            for a in range(n):
+                rows.append(count)
+                cols.append(self._index(0, r, a))
+                vals.append(1.0)
+                count += 1
+        blocks = [sp.csr_matrix((vals, (rows, cols)), shape=(count, self.v_scale.size))]
+        if self.settle or self.mode == "point-to-point":
+            blocks += [self._end_rows(r) for r in range(1, 5)]
+        linear = sp.vstack(blocks).tocsc()
+        return linear, np.zeros(linear.shape[0])
 
     def pack(self, control: np.ndarray, m: float) -> np.ndarray:
-        """Decision vector from control points (N + 5, n) and ``m`` (kg)."""
-        return np.concatenate([np.full(self.N, m), np.asarray(control, dtype=float).ravel()]) / self.v_scale
+        """Decision vector from B-spline control points (N + 5, n) on these knots and ``m`` (kg)."""
+        knots = bspline.clamped_knots(self.breakpoints, DEGREE)
+        left = self.breakpoints[:-1]
+        d = np.stack([bspline.evaluate(knots, DEGREE, control, left, i) for i in range(6)], axis=1)
+        return np.concatenate([np.full(self.N, m), d.ravel()]) / self.v_scale
 
     def unpack(self, w: np.ndarray):
-        """Control points (N + 5, n) and ``m`` (kg) from the decision vector."""
+        """B-spline control points (N + 5, n) and ``m`` (kg) from the decision vector.
+
+        The pieces are continuous to the solver's tolerance; the spline through
+        them (least squares on ``DEGREE + 3`` samples per piece) is the same curve.
+        """
         values = np.asarray(w, dtype=float) * self.v_scale
-        return values[self.N:].reshape(self.ncp, self.model.n), float(values[0])
+        d = values[self.N:].reshape(self.N, 6, self.model.n)
+        sigma = np.linspace(0.0, 1.0, DEGREE + 3)[:-1]
+        local = self.widths[:, None] * sigma[None, :]                        # (N, K)
+        q = sum(d[:, i, None, :] * (local ** i / math.factorial(i))[:, :, None] for i in range(6))
+        s = (self.breakpoints[:-1, None] + local).ravel()
+        last = sum(d[-1, i] * self.widths[-1] ** i / math.factorial(i) for i in range(6))
+        s = np.append(s, 1.0)
+        q = np.vstack([q.reshape(-1, self.model.n), last])
+        knots = bspline.clamped_knots(self.breakpoints, DEGREE)
+        return make_lsq_spline(s, q, knots, DEGREE).c, float(values[0])
 
     def parameters(self, model, problem, path, duration: float) -> np.ndarray:
         """The parameter vector ``p`` of :class:`ParameterLayout` at the check points."""
@@ -293,6 +371,31 @@ class FlatTranscription:
         """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget)
+
+
+def derivative_scales(model, position_scale, widths, duration: float) -> np.ndarray:
+    """Scales of the variables ``D_ki`` (normalised time): array (N, 6, n).
+
+    With ``Omega = T omega_max`` (the fastest spring in normalised time; 1 for
+    a rigid arm) the scale of ``d^i q / ds^i`` is ``x_scale Omega^(i-2)`` for
+    ``i >= 3`` and ``x_scale`` below: the motor torque moves the fourth derivative by
+    about ``omega^2`` times the accelerations it gives the links. The fifth
+    derivative is scaled by ``1 / h_k`` more, so that ``D_k5 h_k`` moves
+    the fourth derivative across the interval as much as ``D_k4`` does.
+    """
+    freq = model.natural_frequency() if model.ne else np.array([])
+    omega = max(1.0, float(duration) * float(np.max(freq))) if freq.size else 1.0
+    orders = np.array([omega ** max(0, i - 2) for i in range(5)])
+    base = np.asarray(position_scale, dtype=float)[None, :] * orders[:, None]       # (5, n)
+    widths = np.asarray(widths, dtype=float)
+    fifth = base[4][None, :] / widths[:, None]
+    return np.concatenate([np.broadcast_to(base, (widths.size, 5, base.shape[1])), fifth[:, None, :]], axis=1)
+
+
+def _dm(matrix) -> ca.DM:
+    """A SciPy sparse matrix as a CasADi DM of the same sparsity."""
+    m = sp.csc_matrix(matrix)
+    return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
 
 
 def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros):
@@ -373,13 +476,14 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales) -
     limits = tuple(j.limits for j in problem.robot.joints)
     line = line_joints(model)
     ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
-    key = (id(model), JIT, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
+    duration = float(problem.trajectory.duration)
+    key = (id(model), JIT, duration, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
            problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
            limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())))
     tr = _CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
-                               line, scales, limits, model.torque_limit, ipopt)
+                               line, scales, limits, model.torque_limit, ipopt, duration)
         if len(_CACHE) > 32:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -167,6 +167,34 @@ def test_the_first_interval_is_graded_and_halving_keeps_the_old_knots():
         assert np.allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
 
 
+def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert_back():
+    """A quintic B-spline with simple knots (SciPy) is C4, so its derivatives at the knots
+    satisfy the NLP's linear continuity rows exactly; unpacking them gives the same
+    control points back, and the check-point values S w equal SciPy's derivatives."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 6})
+    model = build_model(problem)
+    path = build_path(problem, model)
+    breakpoints = flat_module.initial_breakpoints(6, end_at_rest=True)
+    checks = uniform_checks(breakpoints)
+    z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
+    tr = FlatTranscription(model, breakpoints, checks, "tracking", False, (0, 1), (0, 1),
+                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit,
+                           {"print_level": 0, "sb": "yes"}, 1.0)
+    rng = np.random.default_rng(5)
+    control = rng.standard_normal((breakpoints.size - 1 + 5, model.n))
+    w = tr.pack(control, 0.3)
+    linear, rhs = tr._linear_rows()
+    continuity = linear[:(tr.N - 1) * 5 * model.n] @ w
+    assert np.max(np.abs(continuity)) < 1e-9, np.max(np.abs(continuity))
+    back, m_back = tr.unpack(w)
+    assert m_back == pytest.approx(0.3)
+    assert np.allclose(back, control, atol=1e-8)
+    y = (tr.basis @ w).reshape(tr.P, 5 * model.n + 1)
+    spline = Spline(breakpoints, control, 1.0)
+    for r, values in enumerate(spline.derivatives(checks)):
+        assert np.allclose(y[:, r * model.n:(r + 1) * model.n], values, rtol=1e-9, atol=1e-9 * np.abs(values).max())
+
+
 def test_flat_time_limit_stops_without_a_payload():
     """Past solver.max_time the flat solve stops with status time_limit and no payload."""
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_time": 1e-3})
@@ -228,3 +256,37 @@ def test_point_to_point_reaches_the_goal_at_rest_and_carries_at_least_tracking()
     assert free.payload >= tracking.payload
     assert np.allclose(free.trajectory["q"][-1], problem.trajectory.goal, atol=1e-6)
     assert free.verification["goal_error"] <= problem.solver.goal_tolerance
+
+
+@pytest.mark.slow
+def test_long_unstable_motion_verifies_interval_by_interval():
+    """korayem2009_mobile_circle (25 s, open-loop unstable, so the open-loop re-integration
+    from t = 0 drifts): on sampled knot intervals the spline's u(t), integrated by SciPy
+    (DOP853, independent of the CVODES verifier) from the planned state, follows the
+    planned q to 1e-6 rad, and the dense check keeps the tool in the cube."""
+    from scipy.integrate import solve_ivp
+
+    problem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
+    result = dlcc.solve(problem, method="collocation", scheme="flat", nodes=100)
+    assert result.success, (result.status, result.verification)
+    assert "restarted" in result.verification["integrator"]
+    assert result.verification["max_cube_violation_m"] == 0.0
+    assert result.extra["refinements"][-1]["dense_cube_excess_m"] == 0.0
+    model = build_model(problem)
+    saved = result["_collocation"]
+    duration = problem.trajectory.duration
+    spline = Spline(saved["breakpoints"], saved["control"], duration)
+    edges = saved["breakpoints"] * duration
+    f = model.f
+    for k in np.linspace(0, edges.size - 2, 6).astype(int):
+        a, b = edges[k], edges[k + 1]
+        motion = spline.motion(model, np.array([a]), result.payload)
+        x0 = model.state(motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"])[0]
+
+        def rhs(t, x):
+            return np.asarray(f(x, result.control(np.array([t]))[0], result.payload)).ravel()
+
+        sol = solve_ivp(rhs, (a, b), x0, method="DOP853", rtol=1e-10, atol=1e-12)
+        assert sol.success
+        planned = spline.derivatives(np.array([b]))[0][0]
+        assert np.max(np.abs(sol.y[:model.n, -1] - planned)) < 1e-6, (k, sol.y[:model.n, -1] - planned)

@@ -1,33 +1,36 @@
-"""The flat transcription (DESIGN section 7): a B-spline of ``q(t)`` and ``m``, nothing else.
+"""The flat transcription (DESIGN section 7): a quintic spline of ``q(t)`` and ``m``, nothing else.
 
 Spong's model without spring damping is flat in the link coordinates: given
 ``q`` and its derivatives up to ``q''''`` the motors follow
 ``theta_e = q_e + tau_e(q, q', q''; m) / k`` and need
 ``u = tau + J_r theta'' + B theta'`` (rigid joints: ``theta = q``). So the NLP
-is written over the control points of a clamped B-spline of ``q`` on the
-knot intervals of ``solver.nodes`` and the payload ``m``; ``theta``, the motor
-speed ``w = theta'`` and ``u`` are algebraic. No ODE is discretised: every
-spline is a motion the elastic arm performs exactly under its own ``u(t)``.
+is written over a quintic spline of ``q`` on the knot intervals of
+``solver.nodes`` and the payload ``m``; ``theta``, the motor speed
+``w = theta'`` and ``u`` are algebraic. No ODE is discretised: every spline
+is a motion the elastic arm performs exactly under its own ``u(t)``.
 
 The spline has degree 5 (:data:`DEGREE`): ``u`` contains ``q''''`` (through
 ``theta''``), and degree 5 with simple knots is the lowest whose ``q''''`` is
 continuous, so ``u`` is continuous (piecewise quintic ``q``, piecewise linear
 ``q''''``). A higher degree would smooth ``u`` further but is not needed by
-the envelope, which only has to hold pointwise.
+the envelope, which only has to hold pointwise. The NLP carries each piece
+by its derivatives at its left knot, tied by linear C4 rows
+(:class:`FlatTranscription`); results are handed on as the equivalent
+clamped B-spline (:class:`~dlcc.solvers.collocation.bspline.Spline`).
 
 Constraints at check points (:data:`CHECKS` per knot interval plus the
-knots, and any point the dense check adds): the torque-speed line in
-``[-1, 1]``, the torque caps, the cube ``|p(q) - p_d| <= R_p``. Joint
-limits bound the control points (the spline stays in their convex hull).
-Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
-``q'..q''''(0) = 0``, i.e. the first five control points equal ``q_start``;
-``settle`` and point-to-point: the last five equal (and ``q_goal`` in
-point-to-point). Objective: ``-m / m_ref``, no regulariser.
+end, and any point the dense check adds): the torque-speed line in
+``[-1, 1]``, the torque caps, the cube ``|p(q) - p_d| <= R_p`` and the joint
+limits. Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
+``q'..q''''(0) = 0``; ``settle`` and point-to-point: the same derivatives
+vanish at ``T`` (and ``q(T) = q_goal`` in point-to-point). The first knot
+interval (and the last, at rest) is graded (:func:`initial_breakpoints`).
+Objective: ``-m / m_ref``, no regulariser.
 
 The Jacobian and the Hessian of the Lagrangian are assembled from one check
 point's symbolic derivatives in its inputs ``y = (q, q', .., q'''', m)``
 (normalised time), mapped over the check points and multiplied by the
-constant sparse basis matrix ``S`` (``y = S w``): ``J = blkdiag(J_j) S``,
+constant sparse matrix ``S`` (``y = S w``): ``J = blkdiag(J_j) S``,
 ``H = S^T blkdiag(H_j) S``.
 """
 
@@ -545,11 +548,7 @@ def active_intervals(tr: "FlatTranscription", sol, narrowest: float) -> np.ndarr
     unless already as narrow as ``narrowest`` (a fraction of T).
 
     Where no check-point row carries a multiplier (nothing binds but the
-    payload bound) every interval is marked. The width floor keeps the NLP
-    conditioned: a control point moves ``q''''`` by ``1/h^4`` and the
-    Hessian by ``1/h^8``; halving the graded start twice more (h = T/6400
-    on 100 intervals) drove IPOPT's inertia regularisation to 1e16 and one
-    NLP to 46 s, nearly all of it in MUMPS.
+    payload bound) every interval is marked.
     """
     nr, N = tr.n_point_rows, tr.N
     if nr == 0:
@@ -614,7 +613,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
 
     end_at_rest = problem.constraints.settle or mode == "point-to-point"
     breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
-    narrowest = float(np.diff(breakpoints).min())
+    narrowest = float(np.diff(breakpoints).min()) / 2 ** GRADING
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
@@ -648,6 +647,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
     stopped = None
     ratio = np.array([np.inf])
     dense_lam = None
+    unrefinable = None
     while True:
         checks = _merge_checks(uniform_checks(breakpoints), extra)
         tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
@@ -698,16 +698,21 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
                 converged_mesh = agree
                 final = True
             else:
-                previous_m = m
-                coarse = breakpoints
-                knot_refinements += 1
-                breakpoints = halved(breakpoints, active_intervals(tr, sol, narrowest))
-                if not _fits(problem, model, breakpoints, messages):
+                finer = halved(breakpoints, active_intervals(tr, sol, narrowest))
+                if finer.size == breakpoints.size:
+                    unrefinable = f"every active knot interval is at the narrowest width, {narrowest * duration:.3g} s"
+                    final = True
+                elif not _fits(problem, model, finer, messages):
                     stopped = "memory_limit"
                     break
-                spline = spline.refined(breakpoints)
-                extra = np.array([])
-                continue
+                else:
+                    previous_m = m
+                    coarse = breakpoints
+                    knot_refinements += 1
+                    breakpoints = finer
+                    spline = spline.refined(breakpoints)
+                    extra = np.array([])
+                    continue
         # on the last knots: the constraints between the check points, on the exact motion
         s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
         record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
@@ -722,6 +727,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
     ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
         {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
     ok = dense_ok and ver["max_violation_ratio"] <= 1.0
+    if ok and "restarted" in str(ver.get("integrator", "")):
+        messages.append(f"verified knot interval by knot interval from the planned state: the open-loop "
+                        f"re-integration from t = 0 drifted {ver['open_loop_tracking_error_rad']:.3g} rad "
+                        "(the arm is open-loop unstable over this motion; executing u(t) needs feedback)")
     budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
                   max_violation_ratio=ver["max_violation_ratio"], verified=ok)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
@@ -742,7 +751,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
         messages.append("the re-integrated exact control violates the constraints beyond tolerance")
     if success and settings.refine and not converged_mesh:
         messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
-                        f"successive payloads agreed to {AGREEMENT:g}")
+                        f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else ""))
     solve_time = time.perf_counter() - start
     return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
                    iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse)

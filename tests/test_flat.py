@@ -184,9 +184,10 @@ def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert
     control = rng.standard_normal((breakpoints.size - 1 + 5, model.n))
     w = tr.pack(control, 0.3)
     linear, rhs = tr._linear_rows()
-    continuity = linear[:(tr.N - 1) * 5 * model.n] @ w
-    assert np.max(np.abs(continuity)) < 1e-9, np.max(np.abs(continuity))
-    back, m_back = tr.unpack(w)
+    rows = linear[:(tr.N - 1) * 5 * model.n]
+    relative = np.abs(rows @ w) / (abs(rows) @ np.abs(w))
+    assert np.max(relative) < 1e-12, np.max(relative)
+    back, m_back, pieces = tr.unpack(w)
     assert m_back == pytest.approx(0.3)
     assert np.allclose(back, control, atol=1e-8)
     y = (tr.basis @ w).reshape(tr.P, 5 * model.n + 1)

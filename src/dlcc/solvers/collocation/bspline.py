@@ -8,6 +8,8 @@ are with respect to the normalised time ``s = t / T``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.interpolate import BSpline
 
@@ -94,21 +96,46 @@ class Spline:
         Control points, rad (m for prismatic joints).
     duration : float
         T, s.
+    pieces : numpy.ndarray (N, 6, n), optional
+        ``d^i q / ds^i`` at the left knot of every piece (normalised time,
+        ``i = 0..5``). When given, values and derivatives come from the pieces
+        (what the flat NLP solved for: on fine knots control points lose digits
+        of the fourth derivative, which they hold as differences over ``h^4``),
+        and ``control`` is only the B-spline through them (for warm starts).
     """
 
-    def __init__(self, breakpoints, control, duration: float):
+    def __init__(self, breakpoints, control, duration: float, pieces=None):
         self.breakpoints = np.asarray(breakpoints, dtype=float)
         self.knots = clamped_knots(self.breakpoints, DEGREE)
         self.control = np.asarray(control, dtype=float)
         self.duration = float(duration)
-        self._pieces = None
+        self.pieces = None if pieces is None else np.asarray(pieces, dtype=float)
+        self._splines = None
 
     def derivatives(self, t):
         """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
-        if self._pieces is None:
-            self._pieces = derivative_splines(self.knots, DEGREE, self.control, 4)
         s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
-        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._pieces))
+        if self.pieces is not None:
+            k = np.clip(np.searchsorted(self.breakpoints, s, side="right") - 1, 0, self.breakpoints.size - 2)
+            local = (s - self.breakpoints[k])[:, None]
+            d = self.pieces[k]
+            out = []
+            for r in range(5):
+                value = sum(d[:, i] * local ** (i - r) / math.factorial(i - r) for i in range(r, DEGREE + 1))
+                out.append(value / self.duration ** r)
+            return tuple(out)
+        if self._splines is None:
+            self._splines = derivative_splines(self.knots, DEGREE, self.control, 4)
+        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._splines))
+
+    def coefficients(self) -> np.ndarray:
+        """Taylor coefficients of every piece in its local time ``sigma`` in [0, 1], (N, 6, n)
+        (as :func:`interval_coefficients`)."""
+        if self.pieces is None:
+            return interval_coefficients(self.knots, DEGREE, self.control, self.breakpoints)
+        widths = np.diff(self.breakpoints)
+        scale = np.array([[w ** i / math.factorial(i) for i in range(DEGREE + 1)] for w in widths])
+        return self.pieces * scale[:, :, None]
 
     def motion(self, model, t, m: float) -> dict:
         """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),

@@ -348,7 +348,7 @@ class FlatTranscription:
         return np.concatenate([np.full(self.N, m), d.ravel()]) / self.v_scale
 
     def unpack(self, w: np.ndarray):
-        """B-spline control points (N + 5, n) and ``m`` (kg) from the decision vector.
+        """B-spline control points (N + 5, n), ``m`` (kg) and the pieces (N, 6, n) from ``w``.
 
         The pieces are continuous to the solver's tolerance; the spline through
         them (least squares on ``DEGREE + 3`` samples per piece) is the same curve.
@@ -363,7 +363,7 @@ class FlatTranscription:
         s = np.append(s, 1.0)
         q = np.vstack([q.reshape(-1, self.model.n), last])
         knots = bspline.clamped_knots(self.breakpoints, DEGREE)
-        return make_lsq_spline(s, q, knots, DEGREE).c, float(values[0])
+        return make_lsq_spline(s, q, knots, DEGREE).c, float(values[0]), d
 
     def parameters(self, model, problem, path, duration: float) -> np.ndarray:
         """The parameter vector ``p`` of :class:`ParameterLayout` at the check points."""
@@ -380,15 +380,19 @@ def derivative_scales(model, position_scale, widths, duration: float) -> np.ndar
     """Scales of the variables ``D_ki`` (normalised time): array (N, 6, n).
 
     With ``Omega = T omega_max`` (the fastest spring in normalised time; 1 for
-    a rigid arm) the scale of ``d^i q / ds^i`` is ``x_scale Omega^(i-2)`` for
-    ``i >= 3`` and ``x_scale`` below: the motor torque moves the fourth derivative by
-    about ``omega^2`` times the accelerations it gives the links. The fifth
-    derivative is scaled by ``1 / h_k`` more, so that ``D_k5 h_k`` moves
-    the fourth derivative across the interval as much as ``D_k4`` does.
+    a rigid arm) the scale of ``d^i q / ds^i`` is ``x_scale Omega^((i-2)/2)``
+    for ``i >= 3`` and ``x_scale`` below. The fifth derivative is scaled by
+    ``1 / h_k`` more, so that ``D_k5 h_k`` moves the fourth derivative across
+    the interval as much as ``D_k4`` does. The scales shape IPOPT's path, and
+    the NLP has local optima: on the three-link arm of the tests the scale
+    ``Omega^(i-2)`` (the motor moving the fourth derivative by ``omega^2``
+    times the accelerations) converged to 1.2204 kg and ``Omega^((i-2)/2)`` to
+    1.2833 kg (88 intervals; Hermite-Simpson 1.2842 kg); on the two-link arm
+    both give the same payloads.
     """
     freq = model.natural_frequency() if model.ne else np.array([])
     omega = max(1.0, float(duration) * float(np.max(freq))) if freq.size else 1.0
-    orders = np.array([omega ** max(0, i - 2) for i in range(5)])
+    orders = np.array([omega ** (0.5 * max(0, i - 2)) for i in range(5)])
     base = np.asarray(position_scale, dtype=float)[None, :] * orders[:, None]       # (5, n)
     widths = np.asarray(widths, dtype=float)
     fifth = base[4][None, :] / widths[:, None]
@@ -669,7 +673,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
         iterations += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
         converged = bool(stats.get("success", False)) and not stats["stopped"]
-        control, m = tr.unpack(sol["x"])
+        control, m, pieces = tr.unpack(sol["x"])
         record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
                   "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
         refinements.append(record)
@@ -690,7 +694,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
             spline = spline.refined(breakpoints)
             extra = np.array([])
             continue
-        spline = Spline(breakpoints, control, duration)
+        spline = Spline(breakpoints, control, duration, pieces)
         m_guess = m
         if not final:
             agree = previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12)

@@ -14,7 +14,6 @@ import time
 import casadi as ca
 import numpy as np
 
-from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.verify import tolerances
 
@@ -125,7 +124,7 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> di
     start = time.perf_counter()
     duration = spline.duration
     breaks = spline.breakpoints
-    coeff = bspline.interval_coefficients(spline.knots, DEGREE, spline.control, breaks)
+    coeff = spline.coefficients()
     widths = np.diff(breaks) * duration
     # the coefficients are in the normalised local time of each piece already
     params = np.vstack([np.concatenate([coeff[k].T.ravel(order="F"), [widths[k], m]])

@@ -617,7 +617,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
 
     end_at_rest = problem.constraints.settle or mode == "point-to-point"
     breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
-    narrowest = float(np.diff(breakpoints).min()) / 2 ** GRADING
+    narrowest = float(np.diff(breakpoints).min())
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None

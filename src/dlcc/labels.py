@@ -182,7 +182,7 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
     Parameters
     ----------
     kind : str or None
-        ``"torque-speed"``, ``"torque-limit"``, ``"cube"``, ...
+        ``"torque-speed"``, ``"torque-limit"``, ``"joint-limit"`` (flat scheme), ``"cube"``, ...
     joint : int or None
         0-based joint index (``None``: the tool).
     labels : sequence of str, optional
@@ -191,7 +191,7 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
     if not kind:
         return "unknown"
     what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
-            "cube": "accuracy cube"}.get(kind, kind)
+            "joint-limit": "joint limit", "cube": "accuracy cube"}.get(kind, kind)
     if joint is None:
         return f"{what} (tool)" if kind == "cube" else what
     return f"{what} of {label_from(labels, joint)}"

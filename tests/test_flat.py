@@ -183,7 +183,7 @@ def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert
     rng = np.random.default_rng(5)
     control = rng.standard_normal((breakpoints.size - 1 + 5, model.n))
     w = tr.pack(control, 0.3)
-    linear, rhs = tr._linear_rows()
+    linear = tr._linear_rows()
     rows = linear[:(tr.N - 1) * 5 * model.n]
     relative = np.abs(rows @ w) / (abs(rows) @ np.abs(w))
     assert np.max(relative) < 1e-12, np.max(relative)

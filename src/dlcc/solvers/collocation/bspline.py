@@ -82,6 +82,17 @@ def fit(knots: np.ndarray, degree: int, s: np.ndarray, values: np.ndarray) -> np
     return control
 
 
+def piece_values(breakpoints, pieces, s, order: int) -> np.ndarray:
+    """``d^r q / ds^r`` at ``s`` (fractions of T) of the piecewise quintic whose piece ``k``
+    has the derivatives ``pieces[k] = (q, q', .., q^(5))(s_k)`` (N, 6, n): array (K, n)."""
+    breakpoints = np.asarray(breakpoints, dtype=float)
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    k = np.clip(np.searchsorted(breakpoints, s, side="right") - 1, 0, breakpoints.size - 2)
+    local = (s - breakpoints[k])[:, None]
+    d = np.asarray(pieces, dtype=float)[k]
+    return sum(d[:, i] * local ** (i - order) / math.factorial(i - order) for i in range(order, d.shape[1]))
+
+
 DEGREE = 5                   # quintic: q'''' (and so u) continuous at simple knots
 
 
@@ -116,14 +127,7 @@ class Spline:
         """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
         s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
         if self.pieces is not None:
-            k = np.clip(np.searchsorted(self.breakpoints, s, side="right") - 1, 0, self.breakpoints.size - 2)
-            local = (s - self.breakpoints[k])[:, None]
-            d = self.pieces[k]
-            out = []
-            for r in range(5):
-                value = sum(d[:, i] * local ** (i - r) / math.factorial(i - r) for i in range(r, DEGREE + 1))
-                out.append(value / self.duration ** r)
-            return tuple(out)
+            return tuple(piece_values(self.breakpoints, self.pieces, s, r) / self.duration ** r for r in range(5))
         if self._splines is None:
             self._splines = derivative_splines(self.knots, DEGREE, self.control, 4)
         return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._splines))

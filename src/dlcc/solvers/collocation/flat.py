@@ -238,8 +238,7 @@ class FlatTranscription:
         g_point = point_fn.map(P, "serial")(*inputs)
 
         # ---- linear rows: continuity at the knots, rest at the start (and end), goal
-        linear, rhs = self._linear_rows()
-        g_lin = ca.mtimes(_dm(linear), w)
+        g_lin = ca.mtimes(_dm(self._linear_rows()), w)
         start_scale = ca.DM(self.d_scale[0, 0])
         g_lin_rows = [g_lin, w[1:N] - w[:N - 1], w[N:N + n] - q_start / start_scale]
         if mode == "point-to-point":
@@ -248,9 +247,8 @@ class FlatTranscription:
         g_bound = ca.vertcat(*g_lin_rows)
 
         g = ca.vertcat(ca.vec(g_point), g_bound)
-        self.lbg = np.concatenate([-np.ones(P * nr), rhs, np.zeros(g_bound.numel() - rhs.size)])
-        self.ubg = self.lbg.copy()
-        self.ubg[:P * nr] = 1.0
+        self.lbg = np.concatenate([-np.ones(P * nr), np.zeros(g_bound.numel())])
+        self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
         objective = -w[0]
 
         # ---- derivatives: one point's, mapped, times S (as one constant sparse map of nonzeros)
@@ -310,8 +308,8 @@ class FlatTranscription:
                 vals.append(h ** (i - r) / math.factorial(i - r) * self.d_scale[k, i, a] / self.d_scale[0, r, a])
         return sp.csr_matrix((vals, (rows, cols)), shape=(n, self.v_scale.size))
 
-    def _linear_rows(self):
-        """C4 continuity at the interior knots and rest at the start (and end): rows, right-hand side."""
+    def _linear_rows(self) -> sp.csc_matrix:
+        """Rows (equal to zero) of C4 continuity at the interior knots and rest at the start (and end)."""
         n, N = self.model.n, self.N
         rows, cols, vals = [], [], []
         count = 0
@@ -337,8 +335,7 @@ class FlatTranscription:
         blocks = [sp.csr_matrix((vals, (rows, cols)), shape=(count, self.v_scale.size))]
         if self.settle or self.mode == "point-to-point":
             blocks += [self._end_rows(r) for r in range(1, 5)]
-        linear = sp.vstack(blocks).tocsc()
-        return linear, np.zeros(linear.shape[0])
+        return sp.vstack(blocks).tocsc()
 
     def pack(self, control: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from B-spline control points (N + 5, n) on these knots and ``m`` (kg)."""
@@ -356,12 +353,8 @@ class FlatTranscription:
         values = np.asarray(w, dtype=float) * self.v_scale
         d = values[self.N:].reshape(self.N, 6, self.model.n)
         sigma = np.linspace(0.0, 1.0, DEGREE + 3)[:-1]
-        local = self.widths[:, None] * sigma[None, :]                        # (N, K)
-        q = sum(d[:, i, None, :] * (local ** i / math.factorial(i))[:, :, None] for i in range(6))
-        s = (self.breakpoints[:-1, None] + local).ravel()
-        last = sum(d[-1, i] * self.widths[-1] ** i / math.factorial(i) for i in range(6))
-        s = np.append(s, 1.0)
-        q = np.vstack([q.reshape(-1, self.model.n), last])
+        s = np.append((self.breakpoints[:-1, None] + self.widths[:, None] * sigma[None, :]).ravel(), 1.0)
+        q = bspline.piece_values(self.breakpoints, d, s, 0)
         knots = bspline.clamped_knots(self.breakpoints, DEGREE)
         return make_lsq_spline(s, q, knots, DEGREE).c, float(values[0]), d
 
@@ -455,9 +448,7 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
     mapping = sp.csc_matrix((coeff, (index, source)), shape=(entries.size, count * nb))
     mapping.sum_duplicates()
     pattern = ca.Sparsity.triplet(shape[0], shape[1], (entries % shape[0]).tolist(), (entries // shape[0]).tolist())
-    dm = ca.DM(ca.Sparsity(mapping.shape[0], mapping.shape[1], mapping.indptr.tolist(), mapping.indices.tolist()),
-               mapping.data)
-    return ca.MX(pattern, ca.mtimes(dm, nonzeros))
+    return ca.MX(pattern, ca.mtimes(_dm(mapping), nonzeros))
 
 
 def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:

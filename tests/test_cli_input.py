@@ -322,3 +322,16 @@ def test_temporary_name_keeps_extension(tmp_path):
     cli._atomic_write(str(tmp_path / "fig.png"),
                       lambda tmp: (names.append(tmp), Path(tmp).write_bytes(b"x")))
     assert names[0].endswith(".png") and os.path.dirname(names[0]) == str(tmp_path)
+
+
+def test_a_reader_that_leaves_early_gets_no_internal_error():
+    """``dlcc solve ... | true``: the reader exits before the result is written; the closed
+    pipe ends the command quietly (no internal error, exit 0)."""
+    import subprocess
+    import sys
+
+    command = (f'"{sys.executable}" -m dlcc solve "{Path(__file__).resolve().parent.parent}'
+               '/problems/two_link_elastic.toml" --method pointwise | true; exit ${PIPESTATUS[0]}')
+    run = subprocess.run(["bash", "-c", command], capture_output=True, text=True, timeout=120)
+    assert "internal" not in run.stderr and "Traceback" not in run.stderr, run.stderr
+    assert run.returncode == 0, (run.returncode, run.stderr)

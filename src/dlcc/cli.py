@@ -91,6 +91,10 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             _error("interrupted")
             return EXIT_INTERRUPTED
+        except BrokenPipeError:
+            # the reader of stdout left (``dlcc solve ... | head``): nothing more to say
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         except Exception as exc:  # noqa: BLE001 - the command must never print a traceback
             _error(f"internal: {type(exc).__name__}: {exc}")
             return EXIT_INTERNAL

@@ -1,6 +1,6 @@
 """Benchmark of the flat transcription (``solver.scheme = "flat"``) against Hermite-Simpson.
 
-Run ``python benchmarks/bench_flat.py`` (``--parts two-link,puma,sweep,korayem`` picks parts). Prints
+Run ``python benchmarks/bench_flat.py`` (``--parts two-link,puma,sweep,korayem,default`` picks parts). Prints
 one table, every row measured in the same run; times are wall-clock, the first flat
 solve of a model includes compiling its check-point functions (CasADi JIT) and is
 listed separately ("cold") where it matters:
@@ -12,7 +12,9 @@ listed separately ("cold") where it matters:
 * ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
   ``korayem2009_mobile`` with R_p = 0.05 and 0.02 m;
 * two-link payload against R_p from 2 mm to 1 m (non-decreasing) and R_p = 100 m
-  (an answer within 60 s).
+  (an answer within 60 s);
+* ``default``: the scheme ``solver.scheme = "auto"`` picks, against both schemes forced,
+  on ``two_link_elastic`` and ``korayem2009_mobile`` at their own settings.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ def row(rows, case, result, seconds, note=""):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--parts", default="two-link,puma,sweep,korayem",
+    parser.add_argument("--parts", default="two-link,puma,sweep,korayem,default",
                         help="comma-separated parts to run (default: all)")
     args = parser.parse_args()
     parts = set(args.parts.split(","))
@@ -68,6 +70,8 @@ def main():
         sweep_rows(rows, two_link)
     if "korayem" in parts:
         korayem_rows(rows)
+    if "default" in parts:
+        default_rows(rows)
     print()
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
@@ -117,6 +121,14 @@ def korayem_rows(rows):
     circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
     result, seconds = timed(circle, scheme="flat", nodes=100, max_time=MAX_TIME)
     row(rows, "Korayem circle", result, seconds, "flat from 100 intervals")
+
+
+def default_rows(rows):
+    for name in ("two_link_elastic", "korayem2009_mobile"):
+        problem = dlcc.load_problem(PROBLEMS / f"{name}.toml")
+        for scheme in ("auto", "flat", "hermite-simpson"):
+            result, seconds = timed(problem, scheme=scheme, max_time=MAX_TIME)
+            row(rows, name, result, seconds, f"solver.scheme = {scheme!r}")
 
 
 if __name__ == "__main__":

@@ -117,7 +117,7 @@ def test_largest_mesh_that_fits_max_memory(tmp_path):
     # 10 kB N_v (2 N + 1) <= 100 MB  <=>  N <= (1e8 / 1e4 / 15 - 1) / 2 = 332.8
     assert BYTES_PER_VARIABLE == 10000
     problem = dlcc.load_problem(variant(tmp_path, "capped", solver__max_memory="100 MB",
-                                        solver__nodes=1000))
+                                        solver__nodes=1000, solver__scheme="hermite-simpson"))
     with pytest.raises(ProblemError, match=r"more than solver\.max_memory \(95\.4 MiB\); "
                                            r"at most 332 collocation intervals fit \(got 1000\)"):
         dlcc.solve(problem)
@@ -133,7 +133,7 @@ def peak_rss(nodes: int) -> int:
     script = ("import dlcc\n"
               "open('/proc/self/clear_refs', 'w').write('5')\n"
               f"dlcc.solve(dlcc.load_problem({str(TWO_LINK)!r}), nodes={nodes}, refine=False, "
-              "max_iter=3, sensitivities=False)\n"
+              "max_iter=3, sensitivities=False, scheme='hermite-simpson')\n"
               "status = open('/proc/self/status').read().split('VmHWM:')[1].split()\n"
               "print(int(status[0]) * 1024)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
@@ -181,7 +181,8 @@ def assert_carried(problem, payload, result):
 
 
 def test_time_limit_stops_the_solve(tmp_path):
-    problem = dlcc.load_problem(variant(tmp_path, "big", solver__nodes=1500))
+    # Hermite-Simpson builds 1500 intervals in well under the budget (flat's set-up takes ~7 s)
+    problem = dlcc.load_problem(variant(tmp_path, "big", solver__nodes=1500, solver__scheme="hermite-simpson"))
     start = time.monotonic()
     result = dlcc.solve(problem, max_time=2.0)
     elapsed = time.monotonic() - start
@@ -196,7 +197,7 @@ def test_time_limit_stops_the_solve(tmp_path):
 
 def test_unconverged_but_verified_iterate_is_a_marked_lower_bound():
     problem = dlcc.load_problem(TWO_LINK)
-    result = dlcc.solve(problem, max_iter=2)
+    result = dlcc.solve(problem, max_iter=2, scheme="hermite-simpson")
     data = result.to_dict()
     assert result.status == "Maximum_Iterations_Exceeded" and data["payload_kg"] is None
     best = data["best_verified_payload_kg"]

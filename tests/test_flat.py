@@ -18,7 +18,9 @@ import dlcc
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.model.flat import flat_inverse
+from dlcc.solvers.collocation import resolved_scheme
 from dlcc.solvers.collocation.bspline import Spline
+from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
 from dlcc.solvers.collocation import flat as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
@@ -291,3 +293,26 @@ def test_long_unstable_motion_verifies_interval_by_interval():
         assert sol.success
         planned = spline.derivatives(np.array([b]))[0][0]
         assert np.max(np.abs(sol.y[:model.n, -1] - planned)) < 1e-6, (k, sol.y[:model.n, -1] - planned)
+
+
+def test_auto_scheme_is_flat_where_it_applies_and_is_fast():
+    """``solver.scheme = "auto"`` (the default): flat on the two-link arm; Hermite-Simpson
+    with spring damping (not flat), with R_p = 0 (exact tracking) and on arms whose
+    flatness inverse is large (PUMA 560, 10 763 instructions > 2500)."""
+    two_link = dlcc.load_problem(TWO_LINK)
+    assert two_link.solver.scheme == "auto"
+    model = build_model(two_link)
+    assert flat_inverse(model).n_instructions() <= AUTO_FLAT_INSTRUCTIONS
+    assert resolved_scheme(two_link, model) == "flat"
+    assert resolved_scheme(two_link.with_values({"solver.scheme": "radau"}), model) == "radau"
+    exact = two_link.with_values({"constraints.deflection": 0.0})
+    assert resolved_scheme(exact, build_model(exact)) == "hermite-simpson"
+    damped = two_link.with_values({"robot.joints[1].drive.damping": 0.5})
+    assert resolved_scheme(damped, build_model(damped)) == "hermite-simpson"
+    puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
+    puma_model = build_model(puma)
+    assert flat_inverse(puma_model).n_instructions() > AUTO_FLAT_INSTRUCTIONS
+    assert resolved_scheme(puma, puma_model) == "hermite-simpson"
+    result = dlcc.solve(damped, nodes=20, refine=False, max_iter=3, sensitivities=False)
+    assert result.extra["scheme"] == "hermite-simpson"
+    assert "hermite-simpson" in result.summary().splitlines()[1]

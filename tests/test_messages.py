@@ -235,7 +235,7 @@ def test_pointwise_summary_explains_the_coefficients(tmp_path, capsys):
 def test_collocation_summary_gives_the_exact_tracking_payload(capsys, tmp_path):
     out_json = tmp_path / "r.json"
     code, out, _ = main(capsys, "solve", ROOT / "problems" / "two_link_elastic.toml",
-                        "--json", out_json)
+                        "--json", out_json, "--scheme", "hermite-simpson")
     assert code == 0
     data = json.loads(out_json.read_text())
     exact = data["exact_tracking_payload_kg"]
@@ -244,7 +244,8 @@ def test_collocation_summary_gives_the_exact_tracking_payload(capsys, tmp_path):
     line = line_starting(out, "exact")
     assert float(line.split()[1]) == pytest.approx(exact, rel=1e-5)
     assert "R_p = 0" in line
-    assert line_starting(out, "method").endswith(f"nodes {data['nodes']} (refined from 100)")
+    assert line_starting(out, "method").endswith(f"(tracking, hermite-simpson), nodes {data['nodes']} "
+                                                 "(refined from 100)")
     note = line_starting(out, "warning   joints[0]: natural frequency")
     assert note.endswith(f"the refined mesh of {data['nodes']} intervals verified")
 
@@ -299,7 +300,7 @@ def test_resolution_note_only_when_it_mattered():
 
 def test_unrefined_coarse_mesh_says_it_did_not_verify(tmp_path, capsys):
     data = tomllib.loads((ROOT / "problems" / "two_link_elastic.toml").read_text())
-    data.setdefault("solver", {}).update(refine=False, nodes=40, method="collocation")
+    data.setdefault("solver", {}).update(refine=False, nodes=40, method="collocation", scheme="hermite-simpson")
     code, out, err = main(capsys, "solve", write(tmp_path, data))
     assert code == 1 and err[-1].startswith("error: not solved")
     note = line_starting(out, "warning   joints[0]: natural frequency")

@@ -250,16 +250,25 @@ def test_collocation_sensitivities_match_resolves_elastic_arm():
 
 
 @pytest.mark.slow
-def test_collocation_sensitivities_match_resolves_two_link():
-    """problems/two_link_elastic.toml, N = 40 uniform: rotor inertias, friction, damping, link
-    masses, tool and duration; and a torque cap on joint 2 that binds."""
+@pytest.mark.parametrize("scheme", ["hermite-simpson", "flat"])
+def test_collocation_sensitivities_match_resolves_two_link(scheme, monkeypatch):
+    """problems/two_link_elastic.toml, N = 40: rotor inertias, friction, link masses, tool
+    and duration; and a torque cap on joint 2 that binds. Flat: damping is not defined
+    (the scheme needs zero damping) and says so."""
+    from dlcc.solvers.collocation import flat
+    monkeypatch.setattr(flat, "JIT", False)     # every re-solved variant is a new model: no compiling
     problem = dlcc.load_problem(TWO_LINK)
     keys = ["robot.joints[0].drive.rotor_inertia", "robot.joints[1].drive.rotor_inertia",
             "robot.joints[1].drive.friction", "robot.joints[0].link.mass",
             "robot.joints[1].link.mass", "payload.tool[0]", "payload.tool[1]", "trajectory.duration"]
-    check_against_resolves(problem, keys, nodes=40, refine=False)
+    result = check_against_resolves(problem, keys, nodes=40, refine=False, scheme=scheme)
+    assert result.extra["scheme"] == scheme
+    if scheme == "flat":
+        assert result.sensitivities["robot.joints[0].drive.damping"] is None
+        assert "zero spring damping" in result.extra["sensitivity_notes"]["robot.joints[0].drive.damping"]
     capped = problem.with_values({"robot.joints[1].drive.torque_limit": 12.0})
-    result = check_against_resolves(capped, ["robot.joints[1].drive.torque_limit"], nodes=40, refine=False)
+    result = check_against_resolves(capped, ["robot.joints[1].drive.torque_limit"], nodes=40, refine=False,
+                                    scheme=scheme)
     assert result.sensitivities["robot.joints[1].drive.torque_limit"] > 0
 
 

@@ -227,6 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--nodes", type=_integer(2), metavar="N",
                        help="collocation intervals or pointwise samples (>= 2)")
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
+    solve.add_argument("--scheme", choices=("auto", "flat", "hermite-simpson", "radau"),
+                       help="collocation scheme (default: [solver].scheme, 'auto': flat where it "
+                            "applies and is fast, else hermite-simpson)")
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
     solve.add_argument("--plot", metavar="FILE",
                        help="write a figure of the result; with --method both, FILE is the "
@@ -309,6 +312,8 @@ def _run_solve(args: argparse.Namespace) -> int:
     method = args.method or problem.solver.method
     if args.max_time is not None:
         problem = problem.with_values({"solver.max_time": args.max_time})
+    if args.scheme is not None:
+        problem = problem.with_values({"solver.scheme": args.scheme})
     to_stdout = args.json == "-"
     out = sys.stderr if to_stdout else sys.stdout
 

@@ -116,7 +116,7 @@ class DLCCResult(OptimizeResult):
     def summary(self) -> str:
         """A readable multi-line summary, one fact per line (docs/reading-a-result.md).
 
-        Lines: ``problem``; ``method`` (and the final mesh); ``payload``;
+        Lines: ``problem``; ``method`` (mode, collocation scheme, final mesh); ``payload``;
         ``exact``, the exact-tracking payload (R_p = 0) when it differs from
         a collocation payload; ``status``; ``bound by`` (constraint, joint,
         time); for pointwise ``min c_a`` and ``min c_p`` with what they mean;
@@ -156,7 +156,9 @@ class DLCCResult(OptimizeResult):
         return "\n".join(lines)
 
     def _method_line(self) -> str:
-        text = f"method    {self.get('method')} ({self.get('mode')}), nodes {self.get('nodes')}"
+        scheme = (self.get("extra") or {}).get("scheme") if self.get("method") == "collocation" else None
+        how = f"{self.get('mode')}, {scheme}" if scheme else self.get("mode")
+        text = f"method    {self.get('method')} ({how}), nodes {self.get('nodes')}"
         requested = (self.get("extra") or {}).get("requested_nodes")
         if requested is not None and requested != self.get("nodes"):
             text += f" (refined from {requested})"

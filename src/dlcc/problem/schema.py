@@ -310,9 +310,11 @@ class Solver:
     inverse_model : str
         Pointwise: ``"rigid"`` or ``"elastic"``.
     scheme : str
-        Collocation: ``"hermite-simpson"`` (the default), ``"radau"`` or
-        ``"flat"`` (a quintic B-spline of ``q``, the dynamics exact; needs
-        zero spring damping).
+        Collocation: ``"auto"`` (the default: ``"flat"`` where it applies
+        and is the fast choice, otherwise ``"hermite-simpson"``; see
+        :func:`dlcc.solvers.collocation.driver.resolved_scheme`),
+        ``"hermite-simpson"``, ``"radau"`` or ``"flat"`` (a quintic spline
+        of ``q``, the dynamics exact; needs zero spring damping).
     degree : int
         Legendre-Gauss-Radau degree.
     iterate : bool
@@ -356,7 +358,7 @@ class Solver:
     mode: str = "tracking"
     nodes: int = 100
     inverse_model: str = "rigid"
-    scheme: str = "hermite-simpson"
+    scheme: str = "auto"
     degree: int = 3
     iterate: bool = False
     refine: bool = True
@@ -424,7 +426,7 @@ _SOLVER_CHOICES = {
     "method": ("collocation", "pointwise"),
     "mode": ("tracking", "point-to-point"),
     "inverse_model": ("rigid", "elastic"),
-    "scheme": ("flat", "hermite-simpson", "radau"),
+    "scheme": ("auto", "flat", "hermite-simpson", "radau"),
     "nlp_solver": ("ipopt",),
 }
 _SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None), "max_refinements": (0, None)}

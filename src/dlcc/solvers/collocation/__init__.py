@@ -21,7 +21,7 @@ constants (inertias, frictions, link masses, tool) get theirs from the constrain
 rows that hold them, evaluated at the fixed optimum with the constant moved.
 """
 
-from dlcc.solvers.collocation.driver import make_scheme, solve_collocation, transcription
+from dlcc.solvers.collocation.driver import make_scheme, resolved_scheme, solve_collocation, transcription
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.layout import ParameterLayout, TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh
@@ -31,5 +31,5 @@ from dlcc.solvers.collocation.verify import verify
 
 __all__ = [
     "PAYLOAD_UPPER_BOUND", "Mesh", "ParameterLayout", "Transcription", "TranscriptionKey",
-    "make_scheme", "solve_collocation", "solve_exact_tracking", "transcription", "verify",
+    "make_scheme", "resolved_scheme", "solve_collocation", "solve_exact_tracking", "transcription", "verify",
 ]

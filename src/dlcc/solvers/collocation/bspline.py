@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import BSpline
+from scipy.interpolate import BSpline, make_lsq_spline
 
 
 def clamped_knots(breakpoints: np.ndarray, degree: int) -> np.ndarray:
@@ -77,9 +77,7 @@ def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray,
 
 def fit(knots: np.ndarray, degree: int, s: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Least-squares control points (points, n) of the spline through ``values`` (K, n) at ``s``."""
-    rows = basis_rows(knots, degree, s, 0)
-    control, *_ = np.linalg.lstsq(rows, np.asarray(values, dtype=float), rcond=None)
-    return control
+    return make_lsq_spline(np.asarray(s, dtype=float), np.asarray(values, dtype=float), knots, degree).c
 
 
 def piece_values(breakpoints, pieces, s, order: int) -> np.ndarray:

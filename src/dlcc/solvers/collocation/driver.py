@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -10,6 +11,7 @@ import numpy as np
 from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
 from dlcc.labels import joint_label
 from dlcc.model import build_model
+from dlcc.model.flat import flat_inverse, is_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
@@ -26,7 +28,7 @@ from dlcc.solvers.collocation.nlp import binding, ipopt_options
 from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
+    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
     scales_of, settings_of,
 )
 from dlcc.solvers.collocation.transcription import Transcription
@@ -35,6 +37,8 @@ from dlcc.trajectory import build_path
 
 
 _SCHEMES = {FLAT: Flat, HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
+AUTO = "auto"
+AUTO_FLAT_INSTRUCTIONS = 2500   # SX instructions of the flatness inverse up to which "auto" picks flat
 _STOP_REASONS = {
     "time_limit": lambda s: f"solver.max_time = {s.max_time:g} s spent",
     "memory_limit": lambda s: "the refined mesh does not fit in memory",
@@ -44,10 +48,43 @@ GRACE_FRACTION = 0.1         # of solver.max_time: re-integration of the iterate
 GRACE_MIN_S = 0.5
 
 
+def resolved_scheme(problem, model) -> str:
+    """The scheme that ``problem``'s ``solver.scheme`` stands for on ``model`` (its built model).
+
+    ``"auto"`` (the default) is ``"flat"`` where it applies and is the fast
+    choice: no spring damping (the arm is flat in ``q``) and a flatness
+    inverse ``u(q, .., q''''; m)`` of at most :data:`AUTO_FLAT_INSTRUCTIONS`
+    CasADi instructions, so that one check point's exact Hessian stays small
+    enough to compile (two-link arm: 409 instructions, Hessian 2922).
+    Larger arms get ``"hermite-simpson"``: their flat check-point Hessian
+    runs to 60 000-370 000 instructions (flatness inverse: Korayem's mobile
+    arm 4153, UR5 6147, PUMA 560 10 763, Panda 13 219), and on the shipped
+    problems Hermite-Simpson is then the faster verified solve (Korayem at
+    R_p = 0.15 m: 6.2 s against 13.9 s; UR5: 6.1 s against 475 s). Tracking
+    with ``R_p = 0`` is exact tracking in closed form on the points of
+    ``"hermite-simpson"``. Any other name is returned as given.
+    """
+    name = problem.solver.scheme
+    if name != AUTO:
+        return name
+    exact = problem.solver.mode == "tracking" and problem.constraints.deflection == 0
+    if not exact and is_flat(model) and flat_inverse(model).n_instructions() <= AUTO_FLAT_INSTRUCTIONS:
+        return FLAT
+    return HERMITE_SIMPSON
+
+
+def with_resolved_scheme(problem, model):
+    """``problem`` with ``solver.scheme`` replaced by :func:`resolved_scheme`."""
+    name = resolved_scheme(problem, model)
+    if name == problem.solver.scheme:
+        return problem
+    return dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, scheme=name))
+
+
 def make_scheme(name: str, degree: int):
     """The scheme object of ``solver.scheme`` (and ``solver.degree`` for Radau)."""
     if name not in _SCHEMES:
-        raise ProblemError(f"solver.scheme: must be one of {', '.join(_SCHEMES)} (got {name!r})")
+        raise ProblemError(f"solver.scheme: must be one of {', '.join((AUTO, *_SCHEMES))} (got {name!r})")
     return _SCHEMES[name](degree)
 
 
@@ -156,9 +193,10 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         Bad settings, or ``solver.nodes`` intervals whose NLP does not fit in
         memory (``solver.max_memory`` or what the machine has).
     """
-    settings = settings_of(problem)
-    budget = Budget(settings.max_time, progress)
+    budget = Budget(problem.solver.max_time, progress)
     model = build_model(problem)
+    problem = with_resolved_scheme(problem, model)
+    settings = settings_of(problem)
     path = build_path(problem, model)
     duration = float(problem.trajectory.duration)
     rp = problem.constraints.deflection
@@ -166,7 +204,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     local = scheme.local
     require_nlp_fits(problem, model, local.size - 1, settings.nodes, "solver.nodes")
     periods = spring_periods(model, duration)
-    if periods > MAX_SPRING_PERIODS and scheme.name != FLAT:
+    if periods > MAX_SPRING_PERIODS:
         return unverifiable_result(problem, model, periods, budget)
     if settings.mode == "tracking" and rp > 0 and cube_never_binds(model, path, problem):
         return static_hold_result(problem, model, path, budget)
@@ -174,7 +212,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if settings.mode == "tracking" and rp == 0:
         return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
     if scheme.name == FLAT:
-        return solve_flat(problem, model, path, initial_guess, budget)
+        return solve_flat(problem, model, path, initial_guess, budget, sensitivities)
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -287,8 +325,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if str(ver.get("integrator", "")).startswith("failed"):
         messages.append("the re-integration " + ver["integrator"])
     if not success and m_exact == -np.inf and settings.mode == "tracking":
-        messages.append("even without payload, following the path exactly leaves the torque-speed "
-                        "envelope: the motion is probably too fast for the drives")
+        messages.append(TOO_FAST)
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)

@@ -55,7 +55,7 @@ from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options, sensitivities
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, line_joints, scales_of,
+    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, line_joints, scales_of,
 )
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.flat_verify import added_checks, dense_excess, verify_flat
@@ -358,10 +358,57 @@ class FlatTranscription:
         knots = bspline.clamped_knots(self.breakpoints, DEGREE)
         return make_lsq_spline(s, q, knots, DEGREE).c, float(values[0]), d
 
-    def parameters(self, model, problem, path, duration: float) -> np.ndarray:
-        """The parameter vector ``p`` of :class:`ParameterLayout` at the check points."""
-        t = self.checks * duration
-        return self.layout.of_problem(model, problem, path, duration, t)
+    def parameters(self, model, problem, path, duration: float, t=None) -> np.ndarray:
+        """The parameter vector ``p`` of :class:`ParameterLayout` at the check points
+        (``t``, s, is accepted for the shared interface and must be those points)."""
+        return self.layout.of_problem(model, problem, path, duration, self.checks * duration)
+
+    # spring damping breaks flatness: its dm*/dd needs the non-flat model
+    undefined_fields = {"damping": "the flat scheme assumes zero spring damping, so dm*/d(damping) is not "
+                                   "defined there (solver.scheme = 'hermite-simpson' gives it)"}
+
+    def model_rows(self, model, w: np.ndarray, p: np.ndarray):
+        """The check-point rows that hold the model's constants, evaluated with ``model``.
+
+        At the decision vector ``w`` and NLP parameters ``p``, with ``model``
+        (this structure with one constant moved): the cube rows, the
+        torque-speed lines and the torque caps through the flatness inverse
+        (:func:`dlcc.model.flat.flat_inverse`). The linear rows and the joint
+        limits hold no model constant. Returns ``(index into g (R,), values (R,))``
+        for :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
+        """
+        n, P, nr = model.n, self.P, self.n_point_rows
+        y = np.asarray(self.basis @ np.asarray(w, dtype=float)).reshape(P, 5 * n + 1)
+        part = self.layout.split(np.asarray(p, dtype=float))
+        duration = float(part["duration"])
+        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
+        stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
+        _, speed, u = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
+        tool = model.map(model.tool_position, d[0]) if self.cube_axes else None
+        desired = np.asarray(part["tool_desired"], dtype=float).reshape(P, 3)
+        columns, index = [], []
+        cube = iter(self.cube_axes)
+        for r, (kind, j) in enumerate(self.row_layout):
+            if kind == "cube":
+                axis = next(cube)
+                columns.append((tool[:, axis] - desired[:, axis]) / part["deflection"])
+            elif kind == "torque-speed":
+                columns.append(u[:, j] / part["stall_torque"][j] + speed[:, j] / part["no_load_speed"][j])
+            elif kind == "torque-limit":
+                columns.append(u[:, j] / self.cap[j])
+            else:
+                continue
+            index.append(np.arange(P) * nr + r)
+        if not columns:
+            return np.zeros(0, dtype=int), np.zeros(0)
+        return np.stack(index, axis=1).ravel(), np.stack(columns, axis=1).ravel()
+
+    def cap_sensitivity(self, sol, joint: int) -> float:
+        """dm*/du_max of one joint's torque cap (kg per N m), from its rows ``u / u_max``."""
+        cap = float(self.cap[joint])
+        rows = [r for r, (kind, j) in enumerate(self.row_layout) if kind == "torque-limit" and j == joint]
+        index = (np.arange(self.P)[:, None] * self.n_point_rows + np.asarray(rows, dtype=int)[None, :]).ravel()
+        return float(self.m_ref * np.dot(sol["lam_g"][index], sol["g"][index]) / cap)
 
     def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED):
         """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
@@ -448,7 +495,7 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
     mapping = sp.csc_matrix((coeff, (index, source)), shape=(entries.size, count * nb))
     mapping.sum_duplicates()
     pattern = ca.Sparsity.triplet(shape[0], shape[1], (entries % shape[0]).tolist(), (entries // shape[0]).tolist())
-    return ca.MX(pattern, ca.mtimes(_dm(mapping), nonzeros))
+    return ca.MX(pattern, ca.mtimes(_dm(mapping), ca.vec(nonzeros)))   # a 1-row block maps to a row of nonzeros
 
 
 def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
@@ -585,7 +632,7 @@ def _merge_checks(regular, extra):
     return np.unique(np.concatenate([regular, extra]))
 
 
-def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DLCCResult:
+def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True) -> DLCCResult:
     """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
 
     After each NLP the exact motion is checked densely (envelope, cube);
@@ -643,7 +690,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
     ratio = np.array([np.inf])
     dense_lam = None
     unrefinable = None
+    pending = None
     while True:
+        if pending is not None:
+            budget.report(stage="refinement", **pending, max_violation_ratio=math.nan, verified=False)
         checks = _merge_checks(uniform_checks(breakpoints), extra)
         tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
         params = tr.parameters(model, problem, path, duration)
@@ -668,8 +718,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
         record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
                   "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
         refinements.append(record)
-        budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
-                      max_violation_ratio=math.nan, verified=False)
+        # reported when the next NLP starts, or after the loop with the verification
+        pending = {"intervals": breakpoints.size - 1, "payload_kg": m, "status": status}
         if stats["stopped"] or budget.expired():
             stopped = "time_limit"
             break
@@ -744,16 +794,21 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED) -> DL
     elif converged and not ok:
         status = "verification_failed"
         messages.append("the re-integrated exact control violates the constraints beyond tolerance")
+    if str(ver.get("integrator", "")).startswith("failed"):
+        messages.append("the re-integration " + ver["integrator"])
+    if not success and m_exact == -np.inf and mode == "tracking":
+        messages.append(TOO_FAST)
     if success and settings.refine and not converged_mesh:
         messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
                         f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else ""))
     solve_time = time.perf_counter() - start
     return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
-                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse)
+                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse,
+                   report)
 
 
 def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
-            messages, refinements, m_exact, scales, extra, converged, coarse):
+            messages, refinements, m_exact, scales, extra, converged, coarse, report):
     duration = spline.duration
     breaks = spline.breakpoints
     t = np.unique(np.concatenate([np.linspace(a, b, 9) for a, b in zip(breaks[:-1], breaks[1:])])) * duration
@@ -763,15 +818,16 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
     z = np.concatenate([motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"], motion["u"],
                         motion["qdd"], motion["thetadd_e"]], axis=1).T
 
-    report = None
+    table = None
     if sol is not None:
-        raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration)
         notes = {}
+        raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration,
+                            problem if report else None, notes)
         if m <= 1e-9 * tr.m_ref:
             raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
                                    "only one-sided derivatives exist")
-        report = complete(problem, model, m, raw, notes)
-    sens, elasticities, sens_extra = result_fields(report)
+        table = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(table)
 
     def control(times, spline=spline, load=load):
         return spline.motion(model, times, load)["u"]

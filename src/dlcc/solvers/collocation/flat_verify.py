@@ -14,6 +14,8 @@ import time
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import describe_native, native
+
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.verify import tolerances
 
@@ -99,12 +101,22 @@ class _FlatVerifier:
         count = params.shape[1]
         if count not in self._accum:
             self._accum[count] = self.step.mapaccum("chain", count)
-        return np.asarray(self._accum[count](x0, params)[1])
+        return _quiet(self._accum[count], x0, params)
 
     def restarted(self, x0s, params):
         """Each interval from its own start state ``x0s`` (nx, intervals): states as :meth:`run`."""
-        out = self.step.map(params.shape[1])(x0s, params)[1]
-        return np.asarray(out)
+        return _quiet(self.step.map(params.shape[1]), x0s, params)
+
+
+def _quiet(function, x, params):
+    """The states output of ``function(x, params)``; what CVODES printed or raised becomes
+    one ``RuntimeError`` in dlcc's words."""
+    with native() as captured:
+        try:
+            out = function(x, params)[1]
+        except RuntimeError as err:
+            raise RuntimeError(describe_native(captured.text + str(err))) from None
+    return np.asarray(out)
 
 
 _VERIFIERS: dict = {}
@@ -186,7 +198,9 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     deviation = float(dev.max())
     planned = spline.derivatives(t)[0]
-    out = {"max_envelope_violation_nm": float(env_tj.max()), "max_deviation_m": deviation,
+    out = {"max_envelope_violation_nm": float(env_tj.max()),
+           "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env_tj.max() > 0 else None,
+           "max_deviation_m": deviation,
            "deviation_ratio": deviation / rp if rp > 0 else None,
            "max_tracking_error_rad": float(np.abs(q - planned).max())}
     if problem.solver.mode == "point-to-point":

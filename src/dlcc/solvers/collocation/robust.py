@@ -54,7 +54,7 @@ from dlcc.model import build_model
 from dlcc.model.envelope import torque_speed_line
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.solvers.collocation.driver import make_scheme
+from dlcc.solvers.collocation.driver import AUTO, make_scheme
 from dlcc.solvers.collocation.flat import NAME as FLAT
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON
 from dlcc.solvers.collocation.layout import ParameterLayout
@@ -499,7 +499,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     duration = float(problem.trajectory.duration)
     messages = [f"robust capacity over {len(scenarios)} scenarios: one motor command, each scenario "
                 f"with its own dynamics, cube and envelope"]
-    name = settings.scheme
+    name = HERMITE_SIMPSON if settings.scheme == AUTO else settings.scheme
     if name == FLAT:
         # the flat output q(t) of one scenario is not that of another under the same command
         name = HERMITE_SIMPSON

@@ -19,9 +19,11 @@ between the points): their multipliers give ``dm*/du_max`` directly.
 
 A transcription serves this module when it has ``layout`` (a
 :class:`ParameterLayout`), ``parameters(model, problem, path, T, t)``,
-``model_rows(model, w, p)``, ``m_ref``, and for torque caps ``cap``,
-``v_scale``, ``sizes``, ``nv``, ``between_layout``, ``interval_rows``,
-``interval_equalities``, ``n_point_rows``.
+``model_rows(model, w, p)``, ``m_ref``, and for torque caps either
+``cap_sensitivity(sol, joint)`` or ``cap``, ``v_scale``, ``sizes``, ``nv``,
+``between_layout``, ``interval_rows``, ``interval_equalities``,
+``n_point_rows``; ``undefined_fields`` (field -> reason), when present,
+names constants it cannot differentiate.
 """
 
 from __future__ import annotations
@@ -46,13 +48,20 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
     lam_g, lam_p = sol["lam_g"], sol["lam_p"]
     has_rows = hasattr(tr, "model_rows")
     base = tr.model_rows(model, w, p0) if has_rows else None
+    undefined_fields = getattr(tr, "undefined_fields", {})
     for key, (value, _) in params.items():
         name = field_of(key)
         if name in NLP_PARAMETER_FIELDS:
             continue
+        if name in undefined_fields:
+            values[key], notes[key] = None, undefined_fields[name]
+            continue
         if name == "torque_limit":
-            if all(hasattr(tr, a) for a in CAP_ATTRIBUTES):
-                values[key] = torque_limit_sensitivity(tr, sol, model.drive_keys.index(key.rsplit(".", 1)[0]))
+            joint = model.drive_keys.index(key.rsplit(".", 1)[0])
+            if hasattr(tr, "cap_sensitivity"):
+                values[key] = tr.cap_sensitivity(sol, joint)
+            elif all(hasattr(tr, a) for a in CAP_ATTRIBUTES):
+                values[key] = torque_limit_sensitivity(tr, sol, joint)
             else:
                 values[key] = None
                 notes[key] = "this transcription does not expose its torque-cap rows"

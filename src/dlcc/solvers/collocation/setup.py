@@ -11,6 +11,10 @@ from dlcc.problem import ProblemError
 PAYLOAD_UPPER_BOUND = 1e6    # kg; a payload at this bound is reported as unbounded
 
 
+TOO_FAST = ("even without payload, following the path exactly leaves the torque-speed envelope: "
+            "the motion is probably too fast for the drives")
+
+
 def settings_of(problem):
     """The solver settings, re-checked for problems built without the loader."""
     s = problem.solver

@@ -275,6 +275,18 @@ class FlatTranscription:
         n = self.model.n
         return self.N + (np.asarray(k) * 6 + np.asarray(i)) * n + np.asarray(a)
 
+    def _taylor(self, k, x, r):
+        """Entries of ``d^r q / ds^r`` at ``x`` (fractions of T) past the left knot of pieces ``k``
+        (arrays (K,)): columns into ``w`` and weights, arrays (K, n, 6 - r), so that the
+        derivative of joint ``a`` is ``sum(weights[j, a] * w[columns[j, a]])``."""
+        k = np.atleast_1d(np.asarray(k))[:, None, None]
+        x = np.atleast_1d(np.asarray(x, dtype=float))[:, None, None]
+        i = np.arange(r, 6)[None, None, :]
+        a = np.arange(self.model.n)[None, :, None]
+        powers = np.concatenate([x ** j / math.factorial(j) for j in range(6 - r)], axis=2)
+        weights = powers * self.d_scale[k, i, a]
+        return np.broadcast_to(self._index(k, i, a), weights.shape), weights
+
     def _basis_matrix(self) -> sp.csc_matrix:
         """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point."""
         n, P = self.model.n, self.P
@@ -283,12 +295,11 @@ class FlatTranscription:
         local = self.checks - self.breakpoints[k]               # sigma h_k, a fraction of T
         rows, cols, vals = [], [], []
         for r in range(5):
-            for i in range(r, 6):
-                coeff = local ** (i - r) / math.factorial(i - r)
-                for a in range(n):
-                    rows.append(np.arange(P) * ny + r * n + a)
-                    cols.append(self._index(k, i, a))
-                    vals.append(coeff * self.d_scale[k, i, a])
+            c, v = self._taylor(k, local, r)
+            rows.append(np.broadcast_to((np.arange(P) * ny)[:, None, None] + r * n + np.arange(n)[None, :, None],
+                                        c.shape).ravel())
+            cols.append(c.ravel())
+            vals.append(v.ravel())
         rows.append(np.arange(P) * ny + 5 * n)
         cols.append(k)
         vals.append(np.full(P, self.m_ref))
@@ -299,40 +310,35 @@ class FlatTranscription:
 
     def _end_rows(self, r) -> sp.csr_matrix:
         """Rows giving ``d^r q / ds^r (s = 1)`` in units of the first interval's ``D_scale`` of order ``r``."""
-        n, k, h = self.model.n, self.N - 1, self.widths[-1]
-        rows, cols, vals = [], [], []
-        for i in range(r, 6):
-            for a in range(n):
-                rows.append(a)
-                cols.append(self._index(k, i, a))
-                vals.append(h ** (i - r) / math.factorial(i - r) * self.d_scale[k, i, a] / self.d_scale[0, r, a])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(n, self.v_scale.size))
+        n = self.model.n
+        c, v = self._taylor(self.N - 1, self.widths[-1], r)
+        v = v / self.d_scale[0, r][None, :, None]
+        rows = np.broadcast_to(np.arange(n)[None, :, None], c.shape)
+        return sp.csr_matrix((v.ravel(), (rows.ravel(), c.ravel())), shape=(n, self.v_scale.size))
 
     def _linear_rows(self) -> sp.csc_matrix:
-        """Rows (equal to zero) of C4 continuity at the interior knots and rest at the start (and end)."""
+        """Rows (equal to zero) of C4 continuity at the interior knots and rest at the start (and end).
+
+        Continuity row ``(k, r, a)`` (number ``(5 k + r) n + a``): ``D_{k+1,r}`` equals the
+        order-``r`` derivative of piece ``k`` at its right end, in units of ``D_{k+1,r}``'s scale.
+        """
         n, N = self.model.n, self.N
+        k = np.arange(N - 1)
         rows, cols, vals = [], [], []
-        count = 0
-        for k in range(N - 1):
-            h = self.widths[k]
-            for r in range(5):
-                for a in range(n):
-                    scale = self.d_scale[k + 1, r, a]
-                    rows.append(count)
-                    cols.append(self._index(k + 1, r, a))
-                    vals.append(1.0)
-                    for i in range(r, 6):
-                        rows.append(count)
-                        cols.append(self._index(k, i, a))
-                        vals.append(-h ** (i - r) / math.factorial(i - r) * self.d_scale[k, i, a] / scale)
-                    count += 1
-        for r in range(1, 5):
-            for a in range(n):
-                rows.append(count)
-                cols.append(self._index(0, r, a))
-                vals.append(1.0)
-                count += 1
-        blocks = [sp.csr_matrix((vals, (rows, cols)), shape=(count, self.v_scale.size))]
+        for r in range(5):
+            row = (5 * k[:, None] + r) * n + np.arange(n)[None, :]                  # (N - 1, n)
+            scale = self.d_scale[k + 1, r]                                          # (N - 1, n)
+            rows += [row.ravel(), np.broadcast_to(row[:, :, None], (N - 1, n, 6 - r)).ravel()]
+            c, v = self._taylor(k, self.widths[:-1], r)
+            cols += [self._index(k[:, None] + 1, r, np.arange(n)[None, :]).ravel(), c.ravel()]
+            vals += [np.ones(row.size), (-v / scale[:, :, None]).ravel()]
+        count = 5 * n * (N - 1)
+        rest = count + np.arange(4 * n)
+        rows.append(rest)
+        cols.append(self._index(0, 1 + np.arange(4)[:, None], np.arange(n)[None, :]).ravel())
+        vals.append(np.ones(4 * n))
+        blocks = [sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                shape=(count + 4 * n, self.v_scale.size))]
         if self.settle or self.mode == "point-to-point":
             blocks += [self._end_rows(r) for r in range(1, 5)]
         return sp.vstack(blocks).tocsc()

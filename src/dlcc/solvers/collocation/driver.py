@@ -17,8 +17,8 @@ from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.guards import (
-    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, time_limit_result,
-    unbounded_result, unverifiable_result,
+    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, stop_message,
+    time_limit_result, unbounded_result, unverifiable_result,
 )
 from dlcc.solvers.collocation.flat import NAME as FLAT, Flat, solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
@@ -39,10 +39,6 @@ from dlcc.trajectory import build_path
 _SCHEMES = {FLAT: Flat, HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
 AUTO = "auto"
 AUTO_FLAT_INSTRUCTIONS = 2500   # SX instructions of the flatness inverse up to which "auto" picks flat
-_STOP_REASONS = {
-    "time_limit": lambda s: f"solver.max_time = {s.max_time:g} s spent",
-    "memory_limit": lambda s: "the refined mesh does not fit in memory",
-}
 _SOLVER_CACHE: dict = {}
 GRACE_FRACTION = 0.1         # of solver.max_time: re-integration of the iterate IPOPT stopped at
 GRACE_MIN_S = 0.5
@@ -314,7 +310,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if stopped is not None:
         status = stopped
         success = False
-        messages.append(f"stopped: {_STOP_REASONS[stopped](settings)} after {solve_time:.3g} s")
+        messages.append(stop_message(stopped, settings.max_time, solve_time))
     elif at_bound:
         status = "unbounded"
     elif converged and not ok:

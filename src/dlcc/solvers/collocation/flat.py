@@ -59,7 +59,7 @@ from dlcc.solvers.collocation.setup import (
 )
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.flat_verify import added_checks, dense_excess, verify_flat
-from dlcc.solvers.collocation.guards import require_nlp_fits
+from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message
 
 NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
@@ -788,9 +788,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     success = ok and not at_bound
     if stopped is not None:
         status, success = stopped, False
-        reason = (f"solver.max_time = {settings.max_time:g} s spent" if stopped == "time_limit"
-                  else "the refined spline does not fit in memory")
-        messages.append(f"stopped: {reason} after {time.perf_counter() - start:.3g} s")
+        messages.append(stop_message(stopped, settings.max_time, time.perf_counter() - start, "spline"))
     elif at_bound:
         status, success = "unbounded", False
     elif converged and not dense_ok:

@@ -226,6 +226,14 @@ def unbounded_result(problem, model, path, budget) -> DLCCResult:
                   "and ends at rest): every payload can follow it exactly, the DLCC is unbounded"])
 
 
+def stop_message(kind: str, max_time, elapsed: float, refined: str = "mesh") -> str:
+    """The warning of a solve stopped by ``"time_limit"`` (``solver.max_time``, s) or
+    ``"memory_limit"`` (the refined ``refined`` does not fit) after ``elapsed`` s."""
+    reason = (f"solver.max_time = {max_time:g} s spent" if kind == "time_limit"
+              else f"the refined {refined} does not fit in memory")
+    return f"stopped: {reason} after {elapsed:.3g} s"
+
+
 def time_limit_result(problem, model, budget, refinements) -> DLCCResult:
     """Stopped by ``solver.max_time`` before any mesh was verified (no payload)."""
     return _quick_result(
@@ -233,5 +241,5 @@ def time_limit_result(problem, model, budget, refinements) -> DLCCResult:
         binding={"kind": None, "joint": None, "time_s": None}, trajectory={},
         verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None,
                       "integrator": "not run: stopped by the time limit"},
-        messages=[f"stopped: solver.max_time = {budget.max_time:g} s spent after "
-                  f"{budget.elapsed():.3g} s"], extra={"refinements": refinements})
+        messages=[stop_message("time_limit", budget.max_time, budget.elapsed())],
+        extra={"refinements": refinements})

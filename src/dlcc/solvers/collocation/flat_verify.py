@@ -14,10 +14,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from dlcc.budget import describe_native, native
-
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
-from dlcc.solvers.collocation.verify import tolerances
+from dlcc.solvers.collocation.verify import quiet_call, tolerances
 
 DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
@@ -101,22 +99,11 @@ class _FlatVerifier:
         count = params.shape[1]
         if count not in self._accum:
             self._accum[count] = self.step.mapaccum("chain", count)
-        return _quiet(self._accum[count], x0, params)
+        return np.asarray(quiet_call(self._accum[count], x0, params)[1])
 
     def restarted(self, x0s, params):
         """Each interval from its own start state ``x0s`` (nx, intervals): states as :meth:`run`."""
-        return _quiet(self.step.map(params.shape[1]), x0s, params)
-
-
-def _quiet(function, x, params):
-    """The states output of ``function(x, params)``; what CVODES printed or raised becomes
-    one ``RuntimeError`` in dlcc's words."""
-    with native() as captured:
-        try:
-            out = function(x, params)[1]
-        except RuntimeError as err:
-            raise RuntimeError(describe_native(captured.text + str(err))) from None
-    return np.asarray(out)
+        return np.asarray(quiet_call(self.step.map(params.shape[1]), x0s, params)[1])
 
 
 _VERIFIERS: dict = {}

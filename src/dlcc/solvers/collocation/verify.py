@@ -104,13 +104,19 @@ class _Verifier:
     @staticmethod
     def _call(function, x, params, budget):
         budget.check()
-        with native() as captured:
-            try:
-                out = function(x, params)
-            except RuntimeError as err:
-                raise RuntimeError(describe_native(captured.text + str(err))) from None
+        out = quiet_call(function, x, params)
         budget.check()
         return out
+
+
+def quiet_call(function, *args):
+    """``function(*args)`` inside :func:`dlcc.budget.native`: what CVODES printed or raised
+    becomes one ``RuntimeError`` in dlcc's words."""
+    with native() as captured:
+        try:
+            return function(*args)
+        except RuntimeError as err:
+            raise RuntimeError(describe_native(captured.text + str(err))) from None
 
 
 _VERIFIERS: dict = {}

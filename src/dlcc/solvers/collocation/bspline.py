@@ -1,4 +1,4 @@
-"""Clamped B-splines on ``[0, 1]``: knots, basis rows and their derivatives.
+"""Clamped B-splines on ``[0, 1]``: knots, values, derivatives, least-squares fits, pieces.
 
 A spline of degree ``p`` on the breakpoints ``0 = s_0 < ... < s_N = 1`` has
 the clamped knot vector ``(0 x p, s_0, ..., s_N, 1 x p)`` and ``N + p``
@@ -18,25 +18,6 @@ def clamped_knots(breakpoints: np.ndarray, degree: int) -> np.ndarray:
     """Knot vector of the clamped spline on ``breakpoints`` (fractions of T, from 0 to 1)."""
     breakpoints = np.asarray(breakpoints, dtype=float)
     return np.concatenate([np.full(degree, breakpoints[0]), breakpoints, np.full(degree, breakpoints[-1])])
-
-
-def control_count(knots: np.ndarray, degree: int) -> int:
-    """Number of control points of a spline with these knots."""
-    return knots.size - degree - 1
-
-
-def basis_rows(knots: np.ndarray, degree: int, s: np.ndarray, order: int) -> np.ndarray:
-    """Values of the ``order``-th derivative of every basis function at ``s``.
-
-    Returns
-    -------
-    numpy.ndarray (len(s), control points)
-        ``d^r B_i / ds^r (s_j)``; row ``j`` has at most ``degree + 1`` non-zeros.
-    """
-    count = control_count(knots, degree)
-    spline = BSpline(knots, np.eye(count), degree, extrapolate=False)
-    s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), knots[0], knots[-1])
-    return np.nan_to_num(spline(s, nu=order))
 
 
 def evaluate(knots: np.ndarray, degree: int, control: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:

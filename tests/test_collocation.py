@@ -398,12 +398,17 @@ def test_payload_non_decreasing_in_deflection_stall_torque_and_speed():
         assert payloads[-1] > payloads[0], (key, payloads)
 
 
+@pytest.mark.parametrize("scheme", ["hermite-simpson", "flat"])
 @pytest.mark.parametrize("stiffness", [None, 300.0], ids=["rigid", "elastic"])
-def test_point_to_point_at_least_tracking(stiffness):
+def test_point_to_point_at_least_tracking(stiffness, scheme):
     """The maximum-payload trajectory between the path's end poses (point-to-point, at rest
-    at both ends) carries at least the tracking payload with settle (both verified)."""
-    tracking = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, settle=True, nodes=40))
-    free = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, nodes=40), mode="point-to-point")
+    at both ends) carries at least the tracking payload with settle (both verified). The
+    pendulum has one joint: the flat check points have one row each."""
+    tracking = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, settle=True, nodes=40),
+                     scheme=scheme)
+    free = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, nodes=40), mode="point-to-point",
+                 scheme=scheme)
+    assert free.extra["scheme"] == scheme
     assert tracking.success, tracking.status
     assert free.success, free.status
     assert free.payload >= tracking.payload

@@ -316,3 +316,20 @@ def test_auto_scheme_is_flat_where_it_applies_and_is_fast():
     result = dlcc.solve(damped, nodes=20, refine=False, max_iter=3, sensitivities=False)
     assert result.extra["scheme"] == "hermite-simpson"
     assert "hermite-simpson" in result.summary().splitlines()[1]
+
+
+def test_knots_are_halved_on_infeasibility_only_when_the_path_leaves_the_cube():
+    """A stall torque below the holding torque (pendulum of test_collocation, 2 N m against
+    up to 4.9 N m by hand) is infeasible at any resolution: one NLP, and a note. A 1
+    micrometre cube the path's own spline leaves (the path starts with jerk, the spline at
+    rest) is worth finer knots: they are tried."""
+    from test_collocation import pendulum_problem
+    weak = dlcc.solve(pendulum_problem(stall=2.0, deflection=0.01, nodes=20), scheme="flat")
+    assert not weak.success and "Infeasible" in weak.status
+    assert len(weak.extra["refinements"]) == 1
+    assert any("finer knots would not make it feasible" in w for w in weak.warnings)
+    tiny = dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 1e-6, "solver.nodes": 4})
+    result = dlcc.solve(tiny, scheme="flat", max_refinements=1)
+    assert not result.success
+    intervals = [r["intervals"] for r in result.extra["refinements"]]
+    assert len(intervals) == 2 and intervals[1] == 2 * intervals[0]

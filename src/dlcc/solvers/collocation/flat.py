@@ -58,7 +58,7 @@ from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, line_joints, scales_of,
 )
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
-from dlcc.solvers.collocation.flat_verify import added_checks, dense_excess, verify_flat
+from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, verify_flat
 from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message
 
 NAME = "flat"
@@ -634,6 +634,21 @@ def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndar
     return np.concatenate([rows.ravel(), lam_g[tr.P * nr:]])
 
 
+def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
+    """Whether the path's own spline on ``breakpoints`` (:func:`first_spline`, at rest at the
+    start) keeps the tool in the cube at ``DENSE`` samples per knot interval.
+
+    If it does, a spline on these knots can reach the cube, and an infeasible NLP is
+    not a matter of resolution: halving the knots is not tried.
+    """
+    duration = float(problem.trajectory.duration)
+    spline = first_spline(model, problem, path, breakpoints, duration)
+    s = np.unique(np.concatenate([np.linspace(a, b, DENSE + 1) for a, b in zip(breakpoints[:-1], breakpoints[1:])]))
+    tool = model.map(model.tool_position, spline.derivatives(s * duration)[0])
+    deviation = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)]
+    return bool(deviation.max() <= problem.constraints.deflection)
+
+
 def _merge_checks(regular, extra):
     return np.unique(np.concatenate([regular, extra]))
 
@@ -731,6 +746,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             break
         if not converged:
             if final or knot_refinements >= settings.max_refinements or "Infeasible" not in status:
+                break
+            if not cube_axes or _path_fit_in_cube(model, problem, path, breakpoints, cube_axes):
+                messages.append("the NLP is infeasible although the path's own spline on these knots "
+                                "stays in the cube: finer knots would not make it feasible")
                 break
             # a coarse spline may not reach the cube: try again on halved intervals
             knot_refinements += 1

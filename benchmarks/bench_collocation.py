@@ -205,21 +205,21 @@ def main(argv=None) -> None:
             print_row(name, nodes, "HS", "baseline-opti (cold)", row, None,
                       f"{row['status']}, build {row['build_s']:.3f} s")
         for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
-            row = dlcc_row(two_link, nodes=nodes, refine=False)
+            row = dlcc_row(two_link, nodes=nodes, refine=False, scheme="hermite-simpson")
             print_row(name, nodes, "HS", label, row, TARGETS.get((name, nodes)) if "2nd" in label else None,
                       dlcc_note(row))
-        row = dlcc_row(two_link, nodes=nodes)
+        row = dlcc_row(two_link, nodes=nodes, scheme="hermite-simpson")
         print_row(name, nodes, "HS", "dlcc verified (refine)", row, None, dlcc_note(row, True))
     for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
         row = dlcc_row(two_link, nodes=100, refine=False, scheme="radau", degree=3)
         print_row(name, 100, "Radau-3", label, row, None, dlcc_note(row))
     if not args.skip_puma:
         for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
-            row = dlcc_row(puma, nodes=100, refine=False)
+            row = dlcc_row(puma, nodes=100, refine=False, scheme="hermite-simpson")
             print_row(puma.name, 100, "HS", label, row,
                       TARGETS.get((puma.name, 100)) if "2nd" in label else None, dlcc_note(row))
         if args.puma_verified:
-            row = dlcc_row(puma, nodes=100)
+            row = dlcc_row(puma, nodes=100, scheme="hermite-simpson")
             print_row(puma.name, 100, "HS", "dlcc verified (refine)", row, None, dlcc_note(row, True))
 
 

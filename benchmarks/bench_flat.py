@@ -86,7 +86,7 @@ def two_link_rows(rows, two_link):
     row(rows, "two-link R_p=1cm", flat, t_flat, "flat, cached")
     single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
     single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
-    row(rows, "two-link R_p=1cm", single, t_single, "flat, one NLP on 40 (+4 graded) intervals, cached")
+    row(rows, "two-link R_p=1cm", single, t_single, "flat, one NLP on 40 (+8 graded) intervals, cached")
     hs, t_hs = timed(two_link, scheme="hermite-simpson")
     row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified")
     if flat.success:

@@ -10,7 +10,10 @@ warm start.
 Usage::
 
     python benchmarks/bench_sweep.py [--method collocation|pointwise] [--nodes N]
-                                     [--points 16] [--problem FILE]
+                                     [--points 16] [--problem FILE] [--scheme NAME]
+
+``--scheme`` sets ``solver.scheme`` (default: the problem's, ``"auto"``: flat on the
+two-link arm); ``--scheme hermite-simpson`` gives the Hermite-Simpson baseline.
 """
 
 from __future__ import annotations
@@ -51,13 +54,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--nodes", type=int, default=None,
                         help="collocation intervals / pointwise samples (default: the problem's)")
     parser.add_argument("--points", type=int, default=16, help="number of R_p values")
+    parser.add_argument("--scheme", default=None, choices=("auto", "flat", "hermite-simpson", "radau"),
+                        help="collocation scheme (default: the problem's)")
     args = parser.parse_args(argv)
 
     problem = load_problem(args.problem)
+    if args.scheme is not None:
+        problem = problem.with_values({"solver.scheme": args.scheme})
     values = np.linspace(0.005, 0.02, args.points)
     nodes = args.nodes or problem.solver.nodes
     print(f"{problem.name}: {args.points}-point sweep of {KEY} = "
-          f"{values[0]:g} .. {values[-1]:g} m, method {args.method}, nodes {nodes}")
+          f"{values[0]:g} .. {values[-1]:g} m, method {args.method}, nodes {nodes}, "
+          f"scheme {problem.solver.scheme}")
 
     runs = {}
     for workers, warm_start in CONFIGS:

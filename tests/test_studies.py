@@ -347,9 +347,14 @@ def test_robust_collocation_stiffness_scenarios():
 
 
 # ----------------------------------------------------------------------------- collocation searches
+# The two round trips use Hermite-Simpson (the scheme the default no longer picks on this
+# arm); test_examples.py::test_design_studies runs the same searches with the default, flat.
+HERMITE_SIMPSON = {"solver.scheme": "hermite-simpson"}
+
+
 @pytest.mark.slow
 def test_fastest_round_trip_collocation():
-    problem = dlcc.load_problem(TWO_LINK)
+    problem = dlcc.load_problem(TWO_LINK).with_values(HERMITE_SIMPSON)
     capacity = dlcc.solve(problem.with_values({"trajectory.duration": 0.9})).payload
     result = fastest(problem, capacity)
     assert result.success, result.status
@@ -360,7 +365,7 @@ def test_fastest_round_trip_collocation():
 
 @pytest.mark.slow
 def test_size_motors_round_trip_collocation():
-    problem = dlcc.load_problem(TWO_LINK)
+    problem = dlcc.load_problem(TWO_LINK).with_values(HERMITE_SIMPSON)
     result = size_motors(problem, 0.3, scale=STALL_KEYS)
     assert result.success, result.status
     scaled = problem.with_values({key: result.scale * problem.get_value(key) for key in STALL_KEYS})

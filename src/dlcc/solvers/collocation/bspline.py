@@ -61,6 +61,13 @@ def fit(knots: np.ndarray, degree: int, s: np.ndarray, values: np.ndarray) -> np
     return make_lsq_spline(np.asarray(s, dtype=float), np.asarray(values, dtype=float), knots, degree).c
 
 
+def interval_samples(breakpoints, count: int) -> np.ndarray:
+    """``count`` evenly spaced points on every interval of ``breakpoints``, ends shared
+    (``count - 1`` steps per interval; the same units as ``breakpoints``)."""
+    b = np.asarray(breakpoints, dtype=float)
+    return np.unique(np.concatenate([np.linspace(lo, hi, count) for lo, hi in zip(b[:-1], b[1:])]))
+
+
 def piece_values(breakpoints, pieces, s, order: int) -> np.ndarray:
     """``d^r q / ds^r`` at ``s`` (fractions of T) of the piecewise quintic whose piece ``k``
     has the derivatives ``pieces[k] = (q, q', .., q^(5))(s_k)`` (N, 6, n): array (K, n)."""
@@ -137,7 +144,6 @@ class Spline:
     def refined(self, breakpoints) -> "Spline":
         """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""
         knots = clamped_knots(breakpoints, DEGREE)
-        s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
-                                      zip(breakpoints[:-1], breakpoints[1:])]))
+        s = interval_samples(breakpoints, DEGREE + 3)
         values = evaluate(self.knots, DEGREE, self.control, s, 0)
         return Spline(breakpoints, fit(knots, DEGREE, s, values), self.duration)

@@ -551,8 +551,7 @@ def uniform_checks(breakpoints) -> np.ndarray:
 def first_spline(model, problem, path, breakpoints, duration):
     """The path fitted by a spline at rest at its start (and end when required)."""
     knots = bspline.clamped_knots(breakpoints, DEGREE)
-    s = np.unique(np.concatenate([np.linspace(a, b, DEGREE + 3) for a, b in
-                                  zip(breakpoints[:-1], breakpoints[1:])]))
+    s = bspline.interval_samples(breakpoints, DEGREE + 3)
     q = path.evaluate(s * duration)[0]
     control = bspline.fit(knots, DEGREE, s, q)
     control[:5] = path.start_pose()
@@ -643,7 +642,7 @@ def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
     """
     duration = float(problem.trajectory.duration)
     spline = first_spline(model, problem, path, breakpoints, duration)
-    s = np.unique(np.concatenate([np.linspace(a, b, DENSE + 1) for a, b in zip(breakpoints[:-1], breakpoints[1:])]))
+    s = bspline.interval_samples(breakpoints, DENSE + 1)
     tool = model.map(model.tool_position, spline.derivatives(s * duration)[0])
     deviation = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)]
     return bool(deviation.max() <= problem.constraints.deflection)
@@ -834,7 +833,7 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
             messages, refinements, m_exact, scales, extra, converged, coarse, report):
     duration = spline.duration
     breaks = spline.breakpoints
-    t = np.unique(np.concatenate([np.linspace(a, b, 9) for a, b in zip(breaks[:-1], breaks[1:])])) * duration
+    t = bspline.interval_samples(breaks, 9) * duration
     load = m if np.isfinite(m) else 0.0
     motion = spline.motion(model, t, load)
     lower, upper = model.envelope(motion["thetad"])

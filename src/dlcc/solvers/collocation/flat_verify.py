@@ -14,7 +14,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from dlcc.solvers.collocation.bspline import DEGREE, Spline
+from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
 from dlcc.solvers.collocation.verify import quiet_call, tolerances
 
 DENSE = 24                   # dense-check samples per knot interval
@@ -34,8 +34,7 @@ def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
         ``envelope_nm`` and ``cube_m``: the largest excesses.
     """
     duration = spline.duration
-    s = np.unique(np.concatenate([np.linspace(a, b, DENSE + 1) for a, b in
-                                  zip(breakpoints[:-1], breakpoints[1:])]))
+    s = interval_samples(breakpoints, DENSE + 1)
     motion = spline.motion(model, s * duration, m)
     lower, upper = model.envelope(motion["thetad"])
     env = np.maximum(0.0, np.maximum(motion["u"] - upper, lower - motion["u"]))

@@ -18,7 +18,8 @@ import pytest
 import dlcc
 from dlcc.model import build_model
 from dlcc.solvers.collocation import Mesh, flat, make_scheme, transcription
-from dlcc.solvers.collocation.flat import first_spline, flat_transcription, uniform_checks
+from dlcc.solvers.collocation.flat import flat_transcription, uniform_checks
+from dlcc.solvers.collocation.flat_refine import first_spline
 from dlcc.solvers.collocation.setup import cube_axes_of, exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 

@@ -21,7 +21,7 @@ from dlcc.model.flat import flat_inverse
 from dlcc.solvers.collocation import resolved_scheme
 from dlcc.solvers.collocation.bspline import Spline
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
-from dlcc.solvers.collocation import flat as flat_module
+from dlcc.solvers.collocation import flat_refine as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
@@ -220,6 +220,24 @@ def test_refinement_splits_only_where_check_points_are_active():
     widths = np.diff(breaks)
     assert np.isclose(widths, 1.0 / 20).sum() >= 3, widths
     assert widths[breaks[:-1] < 0.3].max() < 1.0 / 20
+
+
+def test_warm_start_from_a_neighbour_agrees_with_a_cold_solve():
+    """A sweep neighbour (R_p 1 cm -> 1.2 cm) warm-started from a flat result starts on that
+    result's coarser knot set, refines from there, and lands where a cold solve lands
+    (both within the refinement's agreement); the larger cube carries more."""
+    base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20})
+    neighbour = dlcc.solve(base, scheme="flat")
+    assert neighbour.success, neighbour.status
+    coarse = neighbour["_collocation"]["coarse_breakpoints"]
+    assert coarse is not None
+    moved = base.with_values({"constraints.deflection": 0.012})
+    warm = dlcc.solve(moved, scheme="flat", initial_guess=neighbour)
+    cold = dlcc.solve(moved, scheme="flat")
+    assert warm.success and cold.success, (warm.status, cold.status)
+    assert warm.extra["refinements"][0]["intervals"] == coarse.size - 1
+    assert warm.payload > neighbour.payload
+    assert abs(warm.payload - cold.payload) <= 2e-3 * cold.payload, (warm.payload, cold.payload)
 
 
 @pytest.mark.slow

@@ -5,11 +5,15 @@ The package is split by topic:
 * :mod:`.mesh` -- interval fractions, Lagrange polynomials, mesh refinement;
 * :mod:`.hermite_simpson`, :mod:`.radau` -- the schemes (interval conditions and
   interpolants) of the state transcription :mod:`.transcription`;
+* :mod:`.flat` -- the flat-output NLP over a quintic spline of ``q`` (DESIGN section 7),
+  :mod:`.bspline` its splines, :mod:`.flat_refine` its solve (dense check, knot
+  refinement, warm starts) and :mod:`.flat_verify` its dense check and re-integration;
 * :mod:`.layout` -- the NLP parameter vector and the cache key, by name;
 * :mod:`.nlp` -- IPOPT (options, warm start, fallback), binding and sensitivities;
 * :mod:`.sensitivity` -- dm*/dp of the model's constants and the torque caps at the
   fixed optimum (the envelope theorem), for every transcription;
 * :mod:`.verify` -- CVODES re-integration of the optimal control;
+* :mod:`.guards` -- the answers given without an NLP and the memory and time guards;
 * :mod:`.exact` -- ``R_p = 0``, exact tracking in closed form;
 * :mod:`.setup` -- settings, cube axes, scales and first guesses;
 * :mod:`.driver` -- :func:`solve_collocation`: solve, verify, refine.

@@ -20,7 +20,8 @@ from dlcc.solvers.collocation.guards import (
     carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, stop_message,
     time_limit_result, unbounded_result, unverifiable_result,
 )
-from dlcc.solvers.collocation.flat import NAME as FLAT, Flat, solve_flat
+from dlcc.solvers.collocation.flat import NAME as FLAT, Flat
+from dlcc.solvers.collocation.flat_refine import solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions

@@ -1,0 +1,376 @@
+"""The flat solve: first spline, dense check, knot refinement, verification, result.
+
+:func:`solve_flat` solves the NLP of :mod:`dlcc.solvers.collocation.flat` on
+graded knots (:func:`initial_breakpoints`), checks the exact motion densely
+between the check points and re-solves with the worst samples added
+(:mod:`dlcc.solvers.collocation.flat_verify`), halves the knot intervals
+whose check points are active until two successive payloads agree to
+:data:`AGREEMENT`, and re-integrates the last spline under its own ``u(t)``.
+A warm start from a flat neighbour starts from the neighbour's coarser
+knot set and spline, then refines (its multipliers serve only an NLP of the
+very same structure: measured, they saved IPOPT no iterations in a sweep).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from dlcc.budget import UNLIMITED, raise_if_interrupted
+from dlcc.model.flat import require_flat
+from dlcc.problem import ProblemError
+from dlcc.result import DLCCResult
+from dlcc.sensitivity import complete, result_fields, undefined
+from dlcc.solvers.collocation import bspline
+from dlcc.solvers.collocation.bspline import DEGREE, Spline
+from dlcc.solvers.collocation.flat import CHECKS, NAME, FlatTranscription, flat_binding, flat_transcription, \
+    uniform_checks
+from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, verify_flat
+from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message
+from dlcc.solvers.collocation.nlp import sensitivities
+from dlcc.solvers.collocation.setup import (
+    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, scales_of,
+)
+
+MAX_DENSE_ROUNDS = 8
+AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
+
+
+def first_spline(model, problem, path, breakpoints, duration):
+    """The path fitted by a spline at rest at its start (and end when required)."""
+    knots = bspline.clamped_knots(breakpoints, DEGREE)
+    s = bspline.interval_samples(breakpoints, DEGREE + 3)
+    q = path.evaluate(s * duration)[0]
+    control = bspline.fit(knots, DEGREE, s, q)
+    control[:5] = path.start_pose()
+    if problem.constraints.settle or problem.solver.mode == "point-to-point":
+        control[-5:] = path.evaluate(duration)[0]
+    return Spline(breakpoints, control, duration)
+
+
+GRADING = 4          # the first knot interval (and the last, at rest) split geometrically this often
+ACTIVE = 1e-3        # a check point is active when its multiplier exceeds this fraction of the largest
+
+
+def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
+    """``nodes`` uniform knot intervals with the first one graded towards ``s = 0``.
+
+    The start is at rest with ``q''''(0) = 0``, so ``u(0)`` is the holding
+    torque, and the optimal torque leaves it at once (it swings to the
+    torque-speed line within a spring period). On a uniform spline that step
+    is spread over the first interval, which cost 1.2 % of the two-link
+    payload at 40 intervals (0.4226 kg against 0.4278 kg graded). The first
+    interval is therefore split at ``h/2, h/4, .., h/2^GRADING``; with
+    ``end_at_rest`` (``settle`` or point-to-point) the last one likewise.
+    """
+    b = np.linspace(0.0, 1.0, int(nodes) + 1)
+    fractions = 0.5 ** np.arange(1, GRADING + 1) / nodes
+    extra = [fractions] + ([1.0 - fractions] if end_at_rest else [])
+    return np.unique(np.concatenate([b, *extra]))
+
+
+def halved(breakpoints, marked=None) -> np.ndarray:
+    """Knot intervals halved: all of them, or those where ``marked`` (bool per interval) is set."""
+    b = np.asarray(breakpoints, dtype=float)
+    mid = 0.5 * (b[:-1] + b[1:])
+    if marked is not None:
+        mid = mid[np.asarray(marked, dtype=bool)]
+    return np.unique(np.concatenate([b, mid]))
+
+
+def active_intervals(tr: "FlatTranscription", sol, narrowest: float) -> np.ndarray:
+    """Knot intervals with an active check point (at either end), and their neighbours,
+    unless already as narrow as ``narrowest`` (a fraction of T).
+
+    Where no check-point row carries a multiplier (nothing binds but the
+    payload bound) every interval is marked.
+    """
+    nr, N = tr.n_point_rows, tr.N
+    if nr == 0:
+        return np.ones(N, dtype=bool)
+    lam = np.abs(np.asarray(sol["lam_g"]).ravel()[:tr.P * nr]).reshape(tr.P, nr).max(axis=1)
+    if not np.any(lam > 0.0):
+        return np.ones(N, dtype=bool)
+    hot = lam > ACTIVE * lam.max()
+    marked = np.zeros(N, dtype=bool)
+    right = tr.interval_of[hot]
+    marked[right] = True
+    at_knot = np.isclose(tr.checks[hot], tr.breakpoints[right]) & (right > 0)
+    marked[right[at_knot] - 1] = True
+    grown = marked.copy()
+    grown[1:] |= marked[:-1]
+    grown[:-1] |= marked[1:]
+    return grown & (np.diff(tr.breakpoints) > 1.5 * narrowest)
+
+
+def _fits(problem, model, breakpoints, messages) -> bool:
+    """Whether the NLP on ``breakpoints`` fits in memory (else its one-line reason goes to ``messages``)."""
+    try:
+        require_nlp_fits(problem, model, CHECKS.size, breakpoints.size - 1, "the refined spline")
+    except ProblemError as exc:
+        messages.append(str(exc))
+        return False
+    return True
+
+
+def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndarray:
+    """``lam_g`` of ``tr`` on the (super)set of check points ``checks``: zero on the new ones."""
+    nr = tr.n_point_rows
+    rows = np.zeros((checks.size, nr))
+    rows[np.searchsorted(checks, tr.checks)] = lam_g[:tr.P * nr].reshape(tr.P, nr)
+    return np.concatenate([rows.ravel(), lam_g[tr.P * nr:]])
+
+
+def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
+    """Whether the path's own spline on ``breakpoints`` (:func:`first_spline`, at rest at the
+    start) keeps the tool in the cube at ``DENSE`` samples per knot interval.
+
+    If it does, a spline on these knots can reach the cube, and an infeasible NLP is
+    not a matter of resolution: halving the knots is not tried.
+    """
+    duration = float(problem.trajectory.duration)
+    spline = first_spline(model, problem, path, breakpoints, duration)
+    s = bspline.interval_samples(breakpoints, DENSE + 1)
+    tool = model.map(model.tool_position, spline.derivatives(s * duration)[0])
+    deviation = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)]
+    return bool(deviation.max() <= problem.constraints.deflection)
+
+
+def _merge_checks(regular, extra):
+    return np.unique(np.concatenate([regular, extra]))
+
+
+def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True) -> DLCCResult:
+    """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
+
+    After each NLP the exact motion is checked densely (envelope, cube);
+    where it exceeds the tolerances the worst samples become check points and
+    the NLP is re-solved from its solution. The knot intervals are then
+    halved where check points are active (:func:`active_intervals`) until
+    two successive payloads agree to :data:`AGREEMENT` (relative), and the
+    last spline is re-integrated with CVODES under its own ``u(t)`` from the
+    static equilibrium. Past ``budget`` (``solver.max_time``) the status is
+    ``"time_limit"``; a refined spline whose NLP does not fit in memory stops
+    with ``"memory_limit"``; neither reports a payload.
+    """
+    settings = problem.solver
+    require_flat(model, 'solver.scheme = "flat"', problem.source)
+    start = time.perf_counter()
+    duration = float(problem.trajectory.duration)
+    mode = settings.mode
+    cube_axes = cube_axes_of(model, path, problem) if mode == "tracking" else ()
+    messages = []
+
+    end_at_rest = problem.constraints.settle or mode == "point-to-point"
+    breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
+    narrowest = float(np.diff(breakpoints).min())
+    t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
+    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
+    warm = initial_guess.get("_collocation") if initial_guess is not None else None
+    lam = (None, None)
+    extra = np.array([])
+    if warm is not None and warm.get("scheme") == NAME:
+        breakpoints = np.asarray(warm["breakpoints"], dtype=float)
+        spline = Spline(breakpoints, warm["control"], duration)
+        m_guess = warm["m"]
+        extra = np.asarray(warm.get("extra_checks", []), dtype=float)
+        if settings.refine and warm.get("coarse_breakpoints") is not None:
+            # the neighbour's last two meshes: solve the coarser, then refine
+            breakpoints = np.asarray(warm["coarse_breakpoints"], dtype=float)
+            spline = spline.refined(breakpoints)
+            extra = np.array([])
+    else:
+        spline = first_spline(model, problem, path, breakpoints, duration)
+        if warm is not None:
+            m_guess = warm["m"]
+    scales = warm["scales"] if warm is not None and "scales" in warm else \
+        scales_of(model, problem, path, (z_guess, m_guess))
+
+    iterations = 0
+    refinements = []
+    previous_m = None
+    converged_mesh = False
+    knot_refinements = 0
+    coarse = None
+    dense_rounds = 0
+    final = not settings.refine
+    stopped = None
+    ratio = np.array([np.inf])
+    dense_lam = None
+    unrefinable = None
+    pending = None
+    while True:
+        if pending is not None:
+            budget.report(stage="refinement", **pending, max_violation_ratio=math.nan, verified=False)
+        checks = _merge_checks(uniform_checks(breakpoints), extra)
+        tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
+        params = tr.parameters(model, problem, path, duration)
+        w0 = tr.pack(spline.control, m_guess)
+        if warm is not None and warm.get("scheme") == NAME and \
+                np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
+            lam = (warm["lam_x"], warm["lam_g"])
+        elif dense_lam is not None:
+            lam = dense_lam
+        else:
+            lam = (None, None)
+        warm = None
+        dense_lam = None
+        nlp_start = time.perf_counter()
+        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        raise_if_interrupted()
+        nlp_time = time.perf_counter() - nlp_start
+        iterations += int(stats.get("iter_count", 0))
+        status = str(stats.get("return_status", "unknown"))
+        converged = bool(stats.get("success", False)) and not stats["stopped"]
+        control, m, pieces = tr.unpack(sol["x"])
+        record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
+                  "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
+        refinements.append(record)
+        # reported when the next NLP starts, or after the loop with the verification
+        pending = {"intervals": breakpoints.size - 1, "payload_kg": m, "status": status}
+        if stats["stopped"] or budget.expired():
+            stopped = "time_limit"
+            break
+        if not converged:
+            if final or knot_refinements >= settings.max_refinements or "Infeasible" not in status:
+                break
+            if not cube_axes or _path_fit_in_cube(model, problem, path, breakpoints, cube_axes):
+                messages.append("the NLP is infeasible although the path's own spline on these knots "
+                                "stays in the cube: finer knots would not make it feasible")
+                break
+            # a coarse spline may not reach the cube: try again on halved intervals
+            knot_refinements += 1
+            breakpoints = halved(breakpoints)
+            if not _fits(problem, model, breakpoints, messages):
+                stopped = "memory_limit"
+                break
+            spline = spline.refined(breakpoints)
+            extra = np.array([])
+            continue
+        spline = Spline(breakpoints, control, duration, pieces)
+        m_guess = m
+        if not final:
+            agree = previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12)
+            if agree or knot_refinements >= settings.max_refinements:
+                converged_mesh = agree
+                final = True
+            else:
+                finer = halved(breakpoints, active_intervals(tr, sol, narrowest))
+                if finer.size == breakpoints.size:
+                    unrefinable = f"every active knot interval is at the narrowest width, {narrowest * duration:.3g} s"
+                    final = True
+                elif not _fits(problem, model, finer, messages):
+                    stopped = "memory_limit"
+                    break
+                else:
+                    previous_m = m
+                    coarse = breakpoints
+                    knot_refinements += 1
+                    breakpoints = finer
+                    spline = spline.refined(breakpoints)
+                    extra = np.array([])
+                    continue
+        # on the last knots: the constraints between the check points, on the exact motion
+        s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
+        record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
+        if ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
+            break
+        extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+        dense_rounds += 1
+        dense_lam = (sol["lam_x"], _expanded_row_multipliers(
+            tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
+    converged = converged and stopped is None
+    dense_ok = converged and ratio.max() <= 1.0
+    ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
+        {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
+    ok = dense_ok and ver["max_violation_ratio"] <= 1.0
+    if ok and "restarted" in str(ver.get("integrator", "")):
+        messages.append(f"verified knot interval by knot interval from the planned state: the open-loop "
+                        f"re-integration from t = 0 drifted {ver['open_loop_tracking_error_rad']:.3g} rad "
+                        "(the arm is open-loop unstable over this motion; executing u(t) needs feedback)")
+    budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
+                  max_violation_ratio=ver["max_violation_ratio"], verified=ok)
+    at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
+    success = ok and not at_bound
+    if stopped is not None:
+        status, success = stopped, False
+        messages.append(stop_message(stopped, settings.max_time, time.perf_counter() - start, "spline"))
+    elif at_bound:
+        status, success = "unbounded", False
+    elif converged and not dense_ok:
+        status = "dense_check_failed"
+        messages.append(f"the exact motion leaves the envelope or the cube between the check points "
+                        f"after {MAX_DENSE_ROUNDS} rounds of added check points")
+    elif converged and not ok:
+        status = "verification_failed"
+        messages.append("the re-integrated exact control violates the constraints beyond tolerance")
+    if str(ver.get("integrator", "")).startswith("failed"):
+        messages.append("the re-integration " + ver["integrator"])
+    if not success and m_exact == -np.inf and mode == "tracking":
+        messages.append(TOO_FAST)
+    if success and settings.refine and not converged_mesh:
+        messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
+                        f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else ""))
+    solve_time = time.perf_counter() - start
+    return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
+                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse,
+                   report)
+
+
+def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
+            messages, refinements, m_exact, scales, extra, converged, coarse, report):
+    duration = spline.duration
+    breaks = spline.breakpoints
+    t = bspline.interval_samples(breaks, 9) * duration
+    load = m if np.isfinite(m) else 0.0
+    motion = spline.motion(model, t, load)
+    lower, upper = model.envelope(motion["thetad"])
+    z = np.concatenate([motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"], motion["u"],
+                        motion["qdd"], motion["thetadd_e"]], axis=1).T
+
+    table = None
+    if sol is not None:
+        notes = {}
+        raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration,
+                            problem if report else None, notes)
+        if m <= 1e-9 * tr.m_ref:
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
+                                   "only one-sided derivatives exist")
+        table = complete(problem, model, m, raw, notes)
+    sens, elasticities, sens_extra = result_fields(table)
+
+    def control(times, spline=spline, load=load):
+        return spline.motion(model, times, load)["u"]
+
+    return DLCCResult(
+        payload=m if success else math.nan,
+        success=success,
+        status=status,
+        method="collocation",
+        mode=problem.solver.mode,
+        problem=problem.name,
+        binding=flat_binding(tr, sol, duration) if sol is not None else {"kind": None, "joint": None, "time_s": None},
+        sensitivities=sens,
+        elasticities=elasticities,
+        trajectory={"t": t, "q": motion["q"], "theta": motion["theta"], "qd": motion["qd"],
+                    "thetad": motion["thetad"], "u": motion["u"], "upper": upper, "lower": lower,
+                    "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t)},
+        verification=ver,
+        iterations=iterations,
+        solve_time_s=solve_time,
+        nodes=breaks.size - 1,
+        warnings=messages,
+        extra={"scheme": NAME, "degree": DEGREE, "requested_nodes": problem.solver.nodes,
+               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact,
+               "check_points": int(tr.P), **sens_extra},
+        _control=control,
+        _breakpoints=breaks * duration,
+        _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
+                      "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
+                      "coarse_breakpoints": coarse,
+                      "scales": scales,
+                      "lam_x": sol["lam_x"] if sol is not None else None,
+                      "lam_g": sol["lam_g"] if sol is not None else None},
+    )

@@ -398,6 +398,23 @@ def test_payload_non_decreasing_in_deflection_stall_torque_and_speed():
         assert payloads[-1] > payloads[0], (key, payloads)
 
 
+def test_hermite_simpson_warm_start_from_a_neighbour_agrees_with_a_cold_solve():
+    """Two-link, R_p 1 cm -> 1.2 cm: warm-started from the neighbour's final mesh and
+    multipliers, Hermite-Simpson lands where a cold solve lands (both verified) in fewer
+    IPOPT iterations; the larger cube carries more."""
+    base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 60, "solver.scheme": "hermite-simpson"})
+    neighbour = dlcc.solve(base)
+    assert neighbour.success, neighbour.status
+    moved = base.with_values({"constraints.deflection": 0.012})
+    warm = dlcc.solve(moved, initial_guess=neighbour)
+    cold = dlcc.solve(moved)
+    assert warm.success and cold.success, (warm.status, cold.status)
+    assert warm.extra["scheme"] == "hermite-simpson"
+    assert warm.payload > neighbour.payload
+    assert abs(warm.payload - cold.payload) <= 2e-3 * cold.payload, (warm.payload, cold.payload)
+    assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
+
+
 @pytest.mark.parametrize("scheme", ["hermite-simpson", "flat"])
 @pytest.mark.parametrize("stiffness", [None, 300.0], ids=["rigid", "elastic"])
 def test_point_to_point_at_least_tracking(stiffness, scheme):

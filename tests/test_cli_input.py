@@ -175,6 +175,7 @@ def test_sweep_bad_value(good, capsys):
     (["simulate", "x.toml", "--payload", "-1"], "--payload"),
     (["sweep", "x.toml"], "--vary"),
     (["sweep", "x.toml", "--vary", "a=0:1:2", "--workers", "0"], "--workers"),
+    (["sweep", "x.toml", "--vary", "a=0:1:2", "--scheme", "euler"], "--scheme"),
     (["plot", "x.csv"], "--out"),
 ])
 def test_usage_errors(capsys, args, fragment):

@@ -327,3 +327,32 @@ def test_real_pointwise_sweep_end_to_end(problem, tmp_path):
     assert len(csv_lines(out)) == 4
     parallel = sweep(rigid, vary, method="pointwise", nodes=10, workers=2)
     assert [row["payload_kg"] for row in parallel] == pytest.approx(payloads, rel=1e-12)
+
+
+def test_cli_sweep_scheme_sets_every_point(problem, tmp_path):
+    """``dlcc sweep --scheme hermite-simpson``: the rows are the Hermite-Simpson solves of
+    their points (one NLP on 20 intervals: the spring modes are not resolved, so it fails
+    verification, where the default flat scheme verifies), status and iterations as
+    ``dlcc.solve`` gives them with that scheme."""
+    import tomli_w
+
+    import dlcc
+
+    data = json.loads(json.dumps(PROBLEM))
+    data["solver"] = {"method": "collocation", "nodes": 20, "refine": False}
+    path = tmp_path / "p.toml"
+    path.write_text(tomli_w.dumps(data))
+    out = tmp_path / "rows.csv"
+    done = subprocess.run([sys.executable, "-m", "dlcc", "sweep", str(path), "--vary",
+                           "constraints.deflection=0.01:0.02:2", "--scheme", "hermite-simpson",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr          # not every point verified
+    keys, rows = read_csv(out)
+    assert keys == ["constraints.deflection"] and len(rows) == 2
+    first = rows[0]
+    one_nlp = dlcc.problem_from_dict(data)
+    hermite = dlcc.solve(one_nlp, scheme="hermite-simpson")
+    flat = dlcc.solve(one_nlp)
+    assert flat.success and flat.extra["scheme"] == "flat"
+    assert first["status"] == hermite.status == "verification_failed"
+    assert first["payload_kg"] is None and first["iterations"] == hermite.iterations

@@ -36,6 +36,7 @@ from dlcc.labels import joint_label, joint_unit
 from dlcc.model import build_model
 from dlcc.problem import Problem, ProblemError, load_problem
 from dlcc.problem.plausibility import arm_reach, reach_terms
+from dlcc.problem.schema import SCHEMES
 from dlcc.sensitivity import table
 from dlcc.sweep import sweep
 from dlcc.trajectory import build_path
@@ -227,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--nodes", type=_integer(2), metavar="N",
                        help="collocation intervals or pointwise samples (>= 2)")
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
-    solve.add_argument("--scheme", choices=("auto", "flat", "hermite-simpson", "radau"),
+    solve.add_argument("--scheme", choices=SCHEMES,
                        help="collocation scheme (default: [solver].scheme, 'auto': flat where it "
                             "applies and is fast, else hermite-simpson)")
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
@@ -282,6 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point")
     sweep.add_argument("--method", choices=("collocation", "pointwise"))
     sweep.add_argument("--nodes", type=_integer(2), metavar="N")
+    sweep.add_argument("--scheme", choices=SCHEMES,
+                       help="collocation scheme of every point (default: [solver].scheme); "
+                            "hermite-simpson gains most from warm starts")
     sweep.add_argument("--max-time", type=_seconds, metavar="S",
                        help="wall-clock budget of the whole sweep, s; unsolved points resume later")
     sweep.set_defaults(run=_run_sweep)
@@ -465,6 +469,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
             raise UsageError(f"argument --vary: {key} is given twice")
         problem.with_values({key: float(values[0])})
         vary[key] = values
+    if args.scheme is not None:
+        problem = problem.with_values({"solver.scheme": args.scheme})
     rows = sweep(
         problem,
         vary=vary,

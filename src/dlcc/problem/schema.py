@@ -422,11 +422,12 @@ _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
 _SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")
 _SOLVER_BOOLEANS = ("iterate", "refine")
+SCHEMES = ("auto", "flat", "hermite-simpson", "radau")    # solver.scheme, also the CLI's --scheme
 _SOLVER_CHOICES = {
     "method": ("collocation", "pointwise"),
     "mode": ("tracking", "point-to-point"),
     "inverse_model": ("rigid", "elastic"),
-    "scheme": ("auto", "flat", "hermite-simpson", "radau"),
+    "scheme": SCHEMES,
     "nlp_solver": ("ipopt",),
 }
 _SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None), "max_refinements": (0, None)}

@@ -17,7 +17,9 @@ import sys
 import textwrap
 
 import pytest
+import tomli_w
 
+import dlcc
 from dlcc.problem import ProblemError, problem_from_dict
 from dlcc.result import DLCCResult
 from dlcc.sweep import RESULT_COLUMNS, _snake_positions, read_csv, sweep
@@ -329,15 +331,11 @@ def test_real_pointwise_sweep_end_to_end(problem, tmp_path):
     assert [row["payload_kg"] for row in parallel] == pytest.approx(payloads, rel=1e-12)
 
 
-def test_cli_sweep_scheme_sets_every_point(problem, tmp_path):
+def test_cli_sweep_scheme_sets_every_point(tmp_path):
     """``dlcc sweep --scheme hermite-simpson``: the rows are the Hermite-Simpson solves of
     their points (one NLP on 20 intervals: the spring modes are not resolved, so it fails
     verification, where the default flat scheme verifies), status and iterations as
     ``dlcc.solve`` gives them with that scheme."""
-    import tomli_w
-
-    import dlcc
-
     data = json.loads(json.dumps(PROBLEM))
     data["solver"] = {"method": "collocation", "nodes": 20, "refine": False}
     path = tmp_path / "p.toml"
@@ -350,7 +348,7 @@ def test_cli_sweep_scheme_sets_every_point(problem, tmp_path):
     keys, rows = read_csv(out)
     assert keys == ["constraints.deflection"] and len(rows) == 2
     first = rows[0]
-    one_nlp = dlcc.problem_from_dict(data)
+    one_nlp = problem_from_dict(data)
     hermite = dlcc.solve(one_nlp, scheme="hermite-simpson")
     flat = dlcc.solve(one_nlp)
     assert flat.success and flat.extra["scheme"] == "flat"

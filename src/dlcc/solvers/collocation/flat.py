@@ -24,7 +24,7 @@ end, and any point the dense check adds): the torque-speed line in
 limits. Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
 ``q'..q''''(0) = 0``; ``settle`` and point-to-point: the same derivatives
 vanish at ``T`` (and ``q(T) = q_goal`` in point-to-point). The first knot
-interval (and the last, at rest) is graded (:func:`initial_breakpoints`).
+interval (and the last, at rest) is graded (:func:`~dlcc.solvers.collocation.flat_refine.initial_breakpoints`).
 Objective: ``-m / m_ref``, no regulariser.
 
 The Jacobian and the Hessian of the Lagrangian are assembled from one check

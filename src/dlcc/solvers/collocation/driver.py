@@ -242,16 +242,11 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         t_points = mesh.points * duration
         params = tr.parameters(model, problem, path, duration, t_points)
         w0 = tr.pack(z_guess, m_guess)
-        lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None and \
-            warm.get("lam_x") is not None and np.size(warm["lam_x"]) == w0.size and \
-            np.size(warm.get("lam_g")) == tr.lbg.size else (None, None)
-        nlp_start = time.perf_counter()
+        lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None else (None, None)
         sol, stats = tr.solve(params, w0, *lam, budget=budget)
         raise_if_interrupted()
-        nlp_time = time.perf_counter() - nlp_start
-        iterations += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False)) and not stats["stopped"]
+        iterations += stats["iter_count"]
+        status, converged = stats["return_status"], stats["converged"]
         if stats.get("native_output") and stats["native_output"] not in messages:
             messages.append(stats["native_output"])
         z, m = tr.unpack(sol["x"])
@@ -267,7 +262,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
             ver = not_verified("stopped by the time limit")
         ok = verification_ok(ver)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
-                            "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
+                            "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
                             "max_cube_violation_m": ver["max_cube_violation_m"],
                             "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
         budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,

@@ -171,7 +171,6 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
-    lam = (None, None)
     extra = np.array([])
     if warm is not None and warm.get("scheme") == NAME:
         breakpoints = np.asarray(warm["breakpoints"], dtype=float)
@@ -210,25 +209,21 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales)
         params = tr.parameters(model, problem, path, duration)
         w0 = tr.pack(spline.control, m_guess)
-        if warm is not None and warm.get("scheme") == NAME and \
-                np.size(warm.get("lam_x")) == w0.size and np.size(warm.get("lam_g")) == tr.lbg.size:
-            lam = (warm["lam_x"], warm["lam_g"])
-        elif dense_lam is not None:
+        if dense_lam is not None:
             lam = dense_lam
+        elif warm is not None and warm.get("scheme") == NAME:
+            lam = (warm.get("lam_x"), warm.get("lam_g"))
         else:
             lam = (None, None)
         warm = None
         dense_lam = None
-        nlp_start = time.perf_counter()
         sol, stats = tr.solve(params, w0, *lam, budget=budget)
         raise_if_interrupted()
-        nlp_time = time.perf_counter() - nlp_start
-        iterations += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False)) and not stats["stopped"]
+        iterations += stats["iter_count"]
+        status, converged = stats["return_status"], stats["converged"]
         control, m, pieces = tr.unpack(sol["x"])
         record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
-                  "status": status, "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time}
+                  "status": status, "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"]}
         refinements.append(record)
         # reported when the next NLP starts, or after the loop with the verification
         pending = {"intervals": breakpoints.size - 1, "payload_kg": m, "status": status}

@@ -9,6 +9,8 @@ read the multipliers of a solution through the transcription's row layout.
 
 from __future__ import annotations
 
+import time
+
 import casadi as ca
 import numpy as np
 
@@ -99,13 +101,21 @@ class NlpSolver:
     def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED):
         """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
 
-        With multipliers the warm-start instance runs. A failed run from the
-        small fixed barrier is retried once with the adaptive barrier (a
-        refined mesh or a far neighbour is a poorer guess). IPOPT stops at
-        its next iteration on Ctrl-C or past ``budget``'s deadline
-        (``stats["stopped"]``); what it prints goes to ``stats["native_output"]``.
+        With multipliers of this NLP's sizes the warm-start instance runs
+        (multipliers of another size, e.g. a neighbour's on another mesh, are
+        ignored). A failed run from the small fixed barrier is retried once
+        with the adaptive barrier (a refined mesh or a far neighbour is a
+        poorer guess). IPOPT stops at its next iteration on Ctrl-C or past
+        ``budget``'s deadline (``stats["stopped"]``); what it prints goes to
+        ``stats["native_output"]``. The stats always hold ``iter_count`` (int),
+        ``return_status`` (str), ``converged`` (succeeded and not stopped) and
+        ``solve_time_s`` (wall-clock time of the call, s).
         """
         args = dict(args)
+        if lam_x0 is None or lam_g0 is None or np.size(lam_x0) != np.size(args["x0"]) or \
+                np.size(lam_g0) != np.size(args["lbg"]):
+            lam_x0 = lam_g0 = None
+        start = time.perf_counter()
         self._hook.budget = budget
         self._hook.iteration = 0
         self._hook.stopped = False
@@ -113,8 +123,12 @@ class NlpSolver:
             sol, stats = self._solve(args, lam_x0, lam_g0)
         if not 0 <= int(stats.get("iter_count", 0)) <= 2 * int(self._opts["ipopt"]["max_iter"]):
             stats["iter_count"] = 0      # IPOPT refused the problem before iterating
+        stats["iter_count"] = int(stats.get("iter_count", 0))
+        stats["return_status"] = str(stats.get("return_status", "unknown"))
         stats["stopped"] = self._hook.stopped
+        stats["converged"] = bool(stats.get("success", False)) and not self._hook.stopped
         stats["native_output"] = captured.summary()
+        stats["solve_time_s"] = time.perf_counter() - start
         self._hook.budget = UNLIMITED
         return sol, stats
 

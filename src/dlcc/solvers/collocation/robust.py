@@ -539,20 +539,16 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         t_points = mesh.points * duration
         params = tr.parameters(duration, t_points)
         w0 = tr.pack(u_guess, states, m_guess)
-        lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None and warm.get("lam_x") is not None \
-            and np.size(warm["lam_x"]) == w0.size and np.size(warm["lam_g"]) == tr.lbg.size else (None, None)
-        nlp_start = time.perf_counter()
+        lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None else (None, None)
         sol, stats = tr.solve(params, w0, *lam)
-        nlp_time = time.perf_counter() - nlp_start
-        iterations += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "unknown"))
-        converged = bool(stats.get("success", False))
+        iterations += stats["iter_count"]
+        status, converged = stats["return_status"], stats["converged"]
         u, states, m = tr.unpack(sol["x"])
         checks = [verify(sc.model, sc.path, sc.problem, mesh, _z(tr, u, states[sc.group]), m, duration,
                          sc.cube_axes) for sc in scenarios]
         ok = all(verification_ok(ver) for ver, _, _ in checks)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
-                            "iterations": int(stats.get("iter_count", 0)), "nlp_time_s": nlp_time,
+                            "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
                             "max_cube_violation_m": max(c[0]["max_cube_violation_m"] for c in checks),
                             "max_envelope_violation_nm": max(c[0]["max_envelope_violation_nm"] for c in checks)})
         if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:

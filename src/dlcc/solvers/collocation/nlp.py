@@ -23,10 +23,13 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) ->
 
     Tracking starts from a feasible exact-tracking guess, so a small fixed
     barrier; point-to-point starts far from its optimum, so an adaptive one.
+    Complementarity stops at ``tolerance`` too: at ``1e-2 * tolerance`` the
+    last barrier stage cost 30-40 % of the iterations and moved m* by at
+    most 5e-4 relative (two-link arm, R_p = 5, 10, 20 mm, measured 2026-12-19).
     The problem's ``[solver.ipopt]`` table (``overrides``) is applied last.
     """
     options = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter),
-               "tol": tolerance, "compl_inf_tol": 1e-2 * tolerance,
+               "tol": tolerance, "compl_inf_tol": tolerance,
                "acceptable_tol": 1e-6, "acceptable_iter": 10,
                **({"mu_strategy": "monotone", "mu_init": 1e-3} if mode == "tracking"
                   else {"mu_strategy": "adaptive"}),

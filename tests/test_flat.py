@@ -207,6 +207,31 @@ def test_flat_time_limit_stops_without_a_payload():
     assert np.isnan(result.payload) and result.to_dict()["payload_kg"] is None
 
 
+def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_them(monkeypatch):
+    """Joint-limit rows are left out where the path keeps 10 % of the range from the limits
+    (the two-link arm, limits +-3.1416 rad around a path in [-pi/2, pi/2]) and kept where it
+    comes closer (elbow limit 1.5708 rad, the goal pi/2). Told that no limit is near, the solve
+    finds the elbow past 1.5708 rad on the exact motion, adds its rows and solves again:
+    the payload of the solve with rows from the start, and the motion within the limit."""
+    base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
+    model = build_model(base)
+    path = build_path(base, model)
+    knots = flat_module.initial_breakpoints(20, True)
+    assert flat_module.limit_joints_near(base, path, knots) == set()
+    tight = base.with_values({"robot.joints[1].limits": [-3.1416, 1.5708]})
+    assert flat_module.limit_joints_near(tight, path, knots) == {1}
+    rows_first = dlcc.solve(tight, scheme="flat")
+    monkeypatch.setattr(flat_module, "LIMIT_MARGIN", -1.0)
+    lazy = dlcc.solve(tight, scheme="flat")
+    assert rows_first.success and lazy.success, (rows_first.status, lazy.status)
+    assert [r.get("joint_limit_rows_added") for r in lazy.extra["refinements"]][0] == [1]
+    assert lazy.extra["joint_limit_rows"] == [1]
+    spline = Spline(lazy["_collocation"]["breakpoints"], lazy["_collocation"]["control"], 1.0)
+    q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
+    assert q[:, 1].max() <= 1.5708 + 1e-6, q[:, 1].max()
+    assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
+
+
 def test_refinement_splits_only_where_check_points_are_active():
     """Knot refinement halves the intervals whose check points carry multipliers (the
     constraints that hold the payload down) and their neighbours, and leaves the rest:

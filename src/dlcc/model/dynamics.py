@@ -418,11 +418,22 @@ class Model:
                 cols.append(a.reshape(count, rows).T)
             else:
                 cols.append(np.repeat(a.reshape(rows, 1), count, axis=1))
-        out = function.map(count)(*cols)
+        out = self._mapped(function, count)(*cols)
         if not isinstance(out, (list, tuple)):
             out = [out]
         result = [np.asarray(o).T for o in out]
         return result[0] if len(result) == 1 else tuple(result)
+
+    def _mapped(self, function: ca.Function, count: int) -> ca.Function:
+        """``function.map(count)``, kept: building a map costs about 0.15 ms, a solve asks for ~50."""
+        maps = self.__dict__.setdefault("_maps", {})
+        key = (id(function), count)
+        found = maps.get(key)
+        if found is None or found[0] is not function:
+            if len(maps) >= 256:
+                maps.clear()
+            found = maps[key] = (function, function.map(count))
+        return found[1]
 
     def envelope(self, w):
         """Torque bounds at motor speeds ``w`` (rad/s), shapes (..., n).

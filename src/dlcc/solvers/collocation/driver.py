@@ -25,7 +25,7 @@ from dlcc.solvers.collocation.flat_refine import solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
-from dlcc.solvers.collocation.nlp import binding, ipopt_options
+from dlcc.solvers.collocation.nlp import binding, ipopt_options, keep_native_output
 from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
@@ -247,8 +247,7 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
-        if stats.get("native_output") and stats["native_output"] not in messages:
-            messages.append(stats["native_output"])
+        keep_native_output(stats, messages)
         z, m = tr.unpack(sol["x"])
         if stats["stopped"]:
             stopped = "time_limit"

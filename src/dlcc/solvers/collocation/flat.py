@@ -21,7 +21,8 @@ clamped B-spline (:class:`~dlcc.solvers.collocation.bspline.Spline`).
 Constraints at check points (:data:`CHECKS` per knot interval plus the
 end, and any point the dense check adds): the torque-speed line in
 ``[-1, 1]``, the torque caps, the cube ``|p(q) - p_d| <= R_p`` and the joint
-limits. Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
+limits (of the joints the solve asks for: see
+:func:`~dlcc.solvers.collocation.flat_refine.limit_joints_near`). Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
 ``q'..q''''(0) = 0``; ``settle`` and point-to-point: the same derivatives
 vanish at ``T`` (and ``q(T) = q_goal`` in point-to-point). The first knot
 interval (and the last, at rest) is graded (:func:`~dlcc.solvers.collocation.flat_refine.initial_breakpoints`).
@@ -199,6 +200,7 @@ class FlatTranscription:
         self.mode, self.settle = mode, settle
         self.cube_axes, self.line_joints = cube_axes, line_joints
         self.cap = np.asarray(cap, dtype=float)
+        self.limit_joints = tuple(j for j, lim in enumerate(limits) if lim is not None)
         n, ne = model.n, model.ne
         P = self.P = self.checks.size
         self.m_ref = float(scales["m"])
@@ -515,10 +517,16 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
 _CACHE: dict = {}
 
 
-def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales) -> FlatTranscription:
-    """The cached flat NLP of this structure, built on first use."""
+def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
+                       limit_joints=None) -> FlatTranscription:
+    """The cached flat NLP of this structure, built on first use.
+
+    ``limit_joints`` (joint indices) are the joints whose limits get rows at
+    the check points; None: every joint with limits.
+    """
     s = problem.solver
-    limits = tuple(j.limits for j in problem.robot.joints)
+    limits = tuple(j.limits if limit_joints is None or i in limit_joints else None
+                   for i, j in enumerate(problem.robot.joints))
     line = line_joints(model)
     ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
     duration = float(problem.trajectory.duration)

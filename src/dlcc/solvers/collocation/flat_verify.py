@@ -49,6 +49,16 @@ def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
     return s, ratio, {"envelope_nm": float(env.max()), "cube_m": float(cube.max())}
 
 
+def limits_left(spline, breakpoints, limits, joints) -> set:
+    """The joints among ``joints`` whose exact motion leaves its ``limits`` (per joint
+    ``(lower, upper)``, rad or m) at ``DENSE`` samples per knot interval."""
+    if not joints:
+        return set()
+    s = interval_samples(breakpoints, DENSE + 1)
+    q = spline.derivatives(s * spline.duration)[0]
+    return {j for j in joints if q[:, j].min() < limits[j][0] or q[:, j].max() > limits[j][1]}
+
+
 def added_checks(s, ratio, breakpoints):
     """Per knot interval, the dense sample with the largest ratio where it exceeds 1."""
     out = []

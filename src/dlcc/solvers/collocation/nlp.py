@@ -163,6 +163,13 @@ class NlpSolver:
         return {k: np.asarray(v).ravel() for k, v in sol.items()}, stats
 
 
+def keep_native_output(stats: dict, messages: list) -> None:
+    """Append what IPOPT printed during a solve (one line, ``stats["native_output"]``) to
+    ``messages``, once."""
+    if stats.get("native_output") and stats["native_output"] not in messages:
+        messages.append(stats["native_output"])
+
+
 def binding(tr, sol, t_points):
     """The constraint with the largest multiplier: kind, joint, time.
 

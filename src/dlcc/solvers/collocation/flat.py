@@ -21,8 +21,9 @@ clamped B-spline (:class:`~dlcc.solvers.collocation.bspline.Spline`).
 Constraints at check points (:data:`CHECKS` per knot interval plus the
 end, and any point the dense check adds): the torque-speed line in
 ``[-1, 1]``, the torque caps, the cube ``|p(q) - p_d| <= R_p`` and the joint
-limits (of the joints the solve asks for: see
-:func:`~dlcc.solvers.collocation.flat_refine.limit_joints_near`). Start: static equilibrium with motors at rest, ``q(0) = q_start`` and
+limits of the joints the solve asks for
+(:func:`~dlcc.solvers.collocation.flat_refine.limit_joints_near`). Start:
+static equilibrium with motors at rest, ``q(0) = q_start`` and
 ``q'..q''''(0) = 0``; ``settle`` and point-to-point: the same derivatives
 vanish at ``T`` (and ``q(T) = q_goal`` in point-to-point). The first knot
 interval (and the last, at rest) is graded (:func:`~dlcc.solvers.collocation.flat_refine.initial_breakpoints`).

@@ -6,7 +6,7 @@ solve of a model includes compiling its check-point functions (CasADi JIT) and i
 listed separately ("cold") where it matters:
 
 * ``two_link_elastic`` R_p = 1 cm: the verified flat solve (cold and cached) and the
-  verified Hermite-Simpson solve (targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
+  verified Hermite-Simpson solve (cold and cached; targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
   >= 10x faster than Hermite-Simpson);
 * elastic PUMA 560: the verified flat solve against one Hermite-Simpson NLP at N = 100;
 * ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
@@ -87,14 +87,19 @@ def two_link_rows(rows, two_link):
     single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
     single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
     row(rows, "two-link R_p=1cm", single, t_single, "flat, one NLP on 40 (+8 graded) intervals, cached")
+    bare, t_bare = timed(two_link, scheme="flat", nodes=40, refine=False, sensitivities=False)
+    row(rows, "two-link R_p=1cm", bare, t_bare, "the same, sensitivities=False")
+    hs, t_hs_cold = timed(two_link, scheme="hermite-simpson")
+    row(rows, "two-link R_p=1cm", hs, t_hs_cold, "hermite-simpson verified, cold (builds its meshes' NLPs)")
     hs, t_hs = timed(two_link, scheme="hermite-simpson")
-    row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified")
+    row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified, cached")
     if flat.success:
         print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
-              f"speed-up vs HS {t_hs / t_flat:.1f}x (cached), {t_hs / t_cold:.1f}x (cold)")
+              f"speed-up vs HS {t_hs / t_flat:.1f}x (both cached), {t_hs_cold / t_cold:.1f}x (both cold)")
     if single.success:
         print(f"# two-link, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / 0.4294 - 1):+.2f} %) "
-              f"in {t_single:.2f} s, {t_hs / t_single:.1f}x faster than HS")
+              f"in {t_single:.3f} s ({t_bare:.3f} s without sensitivities), {t_hs / t_single:.1f}x faster than "
+              f"HS cached, {t_hs_cold / t_single:.1f}x than HS cold")
 
 
 def puma_rows(rows):

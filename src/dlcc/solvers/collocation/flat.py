@@ -413,10 +413,12 @@ class FlatTranscription:
         index = (np.arange(self.P)[:, None] * self.n_point_rows + np.asarray(rows, dtype=int)[None, :]).ravel()
         return float(self.m_ref * np.dot(sol["lam_g"][index], sol["g"][index]) / cap)
 
-    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED):
-        """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
+    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
+        """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict).
+        ``resolve``: the multipliers are this structure's own solution with check points
+        added (:meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve)
 
 
 def derivative_scales(model, position_scale, widths, duration: float) -> np.ndarray:

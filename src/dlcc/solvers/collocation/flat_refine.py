@@ -241,7 +241,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales, limit_joints)
         params = tr.parameters(model, problem, path, duration)
         w0 = tr.pack(spline.control, m_guess)
-        if dense_lam is not None:
+        resolve = dense_lam is not None
+        if resolve:
             lam = dense_lam
         elif warm is not None and warm.get("scheme") == NAME:
             lam = (warm.get("lam_x"), warm.get("lam_g"))
@@ -249,7 +250,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             lam = (None, None)
         warm = None
         dense_lam = None
-        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget, resolve=resolve)
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]

@@ -77,6 +77,19 @@ class _IterationHook(ca.Callback):
         return [0]
 
 
+# IPOPT's starts from given multipliers: from a neighbour's solution (another problem of a
+# sweep, or another mesh's interpolated solution), and the re-solve of an NLP from its own
+# solution after check points were added (the flat dense check). The closer start takes a
+# smaller barrier: two-link arm, R_p = 5, 10, 20 mm, flat at N = 40 and N = 100 refined, the
+# dense-check re-solves took 2-7 IPOPT iterations with mu_init = 1e-7 against 17-21 with
+# the neighbour's 1e-5 (399 -> 292 iterations in all, payloads equal to 1e-5); on an
+# 8-point Hermite-Simpson sweep mu_init = 1e-7 cost 431 iterations against 306 with 1e-5.
+NEIGHBOUR_START = {"mu_init": 1e-5, "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
+                   "warm_start_slack_bound_push": 1e-8}
+RESOLVE_START = {"mu_init": 1e-7, "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
+                 "warm_start_slack_bound_push": 1e-6}
+
+
 class NlpSolver:
     """IPOPT on one NLP ``{x, p, f, g}`` with assembled derivatives (``cache``).
 
@@ -98,15 +111,16 @@ class NlpSolver:
         self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt),
                       "iteration_callback": self._hook}
         self.solver = ca.nlpsol("dlcc", "ipopt", nlp, self._opts)
-        self.warm_solver = None
+        self.warm_solvers = {}
         self.fallback_solver = None
 
-    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED):
+    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
         """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
 
-        With multipliers of this NLP's sizes the warm-start instance runs
+        With multipliers of this NLP's sizes a warm-start instance runs
         (multipliers of another size, e.g. a neighbour's on another mesh, are
-        ignored). A failed run from the small fixed barrier is retried once
+        ignored): :data:`RESOLVE_START` when ``resolve`` (the multipliers are
+        this NLP's own solution with rows added), else :data:`NEIGHBOUR_START`. A failed run from the small fixed barrier is retried once
         with the adaptive barrier (a refined mesh or a far neighbour is a
         poorer guess). IPOPT stops at its next iteration on Ctrl-C or past
         ``budget``'s deadline (``stats["stopped"]``); what it prints goes to
@@ -123,7 +137,7 @@ class NlpSolver:
         self._hook.iteration = 0
         self._hook.stopped = False
         with native() as captured:
-            sol, stats = self._solve(args, lam_x0, lam_g0)
+            sol, stats = self._solve(args, lam_x0, lam_g0, resolve)
         if not 0 <= int(stats.get("iter_count", 0)) <= 2 * int(self._opts["ipopt"]["max_iter"]):
             stats["iter_count"] = 0      # IPOPT refused the problem before iterating
         stats["iter_count"] = int(stats.get("iter_count", 0))
@@ -135,16 +149,14 @@ class NlpSolver:
         self._hook.budget = UNLIMITED
         return sol, stats
 
-    def _solve(self, args, lam_x0, lam_g0):
+    def _solve(self, args, lam_x0, lam_g0, resolve=False):
         solver = self.solver
         if lam_x0 is not None and lam_g0 is not None:
-            if self.warm_solver is None:
-                opts = {**self._opts, "ipopt": {**self._opts["ipopt"], "warm_start_init_point": "yes",
-                                                "mu_init": 1e-5, "warm_start_bound_push": 1e-8,
-                                                "warm_start_mult_bound_push": 1e-8,
-                                                "warm_start_slack_bound_push": 1e-8}}
-                self.warm_solver = ca.nlpsol("dlcc_warm", "ipopt", self._nlp, opts)
-            solver = self.warm_solver
+            if resolve not in self.warm_solvers:
+                start = RESOLVE_START if resolve else NEIGHBOUR_START
+                opts = {**self._opts, "ipopt": {**self._opts["ipopt"], "warm_start_init_point": "yes", **start}}
+                self.warm_solvers[resolve] = ca.nlpsol("dlcc_warm", "ipopt", self._nlp, opts)
+            solver = self.warm_solvers[resolve]
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         sol = solver(**args)
         stats = dict(solver.stats())

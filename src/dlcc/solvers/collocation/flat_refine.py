@@ -11,14 +11,6 @@ set from its spline, then refines. The neighbour's multipliers are used
 only where the NLP has the neighbour's structure (``solver.refine = false``):
 re-solving both knot sets from their own multipliers saved no IPOPT
 iterations over a sweep (1083 against 1037, measured 2026-12-15).
-
-Within one solve every NLP after the first starts from the previous one's
-multipliers: a dense-check round from all of them (the same knots, check
-points added: :data:`~dlcc.solvers.collocation.nlp.RESOLVE_START`), refined
-knots from those of the check points the two knot sets share
-(:func:`_carried_multipliers`; halving keeps every old check point), which
-took the refined NLPs of the two-link arm from 27-31 to 22-25 IPOPT
-iterations (R_p = 5, 10, 20 mm, measured 2026-12-19).
 """
 
 from __future__ import annotations
@@ -163,20 +155,6 @@ def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndar
     return np.concatenate([rows.ravel(), lam_g[tr.P * nr:]])
 
 
-def _carried_multipliers(old: "FlatTranscription", sol, new: "FlatTranscription"):
-    """``(lam_x, lam_g)`` of ``new`` (refined knots) from ``old``'s solution: the check-point rows
-    at the check points both share keep their multipliers, every other row and bound gets 0
-    (the linear rows do not enter the Hessian, so the first Newton step sets theirs)."""
-    nr = old.n_point_rows
-    if new.n_point_rows != nr:
-        return None, None
-    at = np.clip(np.searchsorted(new.checks, old.checks), 0, new.P - 1)
-    shared = np.isclose(new.checks[at], old.checks, rtol=0.0, atol=1e-12)
-    rows = np.zeros((new.P, nr))
-    rows[at[shared]] = np.asarray(sol["lam_g"]).ravel()[:old.P * nr].reshape(old.P, nr)[shared]
-    return np.zeros(new.lbx.size), np.concatenate([rows.ravel(), np.zeros(new.lbg.size - new.P * nr)])
-
-
 def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
     """Whether the path's own spline on ``breakpoints`` (:func:`first_spline`, at rest at the
     start) keeps the tool in the cube at ``DENSE`` samples per knot interval.
@@ -254,7 +232,6 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     stopped = None
     ratio = np.array([np.inf])
     dense_lam = None
-    carried = None
     unrefinable = None
     pending = None
     while True:
@@ -265,17 +242,14 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         params = tr.parameters(model, problem, path, duration)
         w0 = tr.pack(spline.control, m_guess)
         resolve = dense_lam is not None
-        if dense_lam is not None:
+        if resolve:
             lam = dense_lam
-        elif carried is not None:
-            lam = _carried_multipliers(*carried, tr)
         elif warm is not None and warm.get("scheme") == NAME:
             lam = (warm.get("lam_x"), warm.get("lam_g"))
         else:
             lam = (None, None)
         warm = None
         dense_lam = None
-        carried = None
         sol, stats = tr.solve(params, w0, *lam, budget=budget, resolve=resolve)
         raise_if_interrupted()
         iterations += stats["iter_count"]
@@ -335,7 +309,6 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                     breakpoints = finer
                     spline = spline.refined(breakpoints)
                     extra = np.array([])
-                    carried = (tr, sol)
                     continue
         # on the last knots: the constraints between the check points, on the exact motion
         s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)

@@ -280,7 +280,7 @@ def test_ctrl_c_in_python_api_raises_keyboard_interrupt(tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_sweep_keeps_rows_and_resumes(tmp_path):
-    path = variant(tmp_path, "sweep", solver__nodes=40, solver__refine=False)
+    path = variant(tmp_path, "sweep", solver__nodes=100, solver__refine=False)   # ~0.4 s a point
     out = tmp_path / "rows.csv"
     args = ("sweep", str(path), "--vary", "constraints.deflection=0.01:0.02:4", "--out", str(out))
     proc = dlcc_process(*args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -392,9 +392,12 @@ def test_progress_events_follow_the_refinements():
 
 
 def test_progress_on_a_terminal_only(tmp_path):
-    """Shown on a terminal; without one, the ``--json -`` tests above find only our lines."""
+    """Shown on a terminal; without one, the ``--json -`` tests above find only our lines.
+    Progress appears after 2 s, so the solve is one that refines for longer (R_p = 5 cm:
+    about 500 intervals, 6-10 s; the reference problem itself now verifies in under 2 s)."""
+    path = variant(tmp_path, "long", constraints__deflection=0.05)
     master, slave = pty.openpty()
-    proc = dlcc_process("solve", str(TWO_LINK), "--json", "-", stdout=subprocess.PIPE, stderr=slave)
+    proc = dlcc_process("solve", str(path), "--json", "-", stdout=subprocess.PIPE, stderr=slave)
     os.close(slave)
     shown = b""
     while True:

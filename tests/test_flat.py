@@ -230,6 +230,11 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
     assert q[:, 1].max() <= 1.5708 + 1e-6, q[:, 1].max()
     assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
+    # a sweep neighbour warm-started from it starts with the elbow's rows (its multipliers fit them)
+    warm = dlcc.solve(tight.with_values({"constraints.deflection": 0.012}), scheme="flat", initial_guess=lazy)
+    assert warm.success, warm.status
+    assert "joint_limit_rows_added" not in warm.extra["refinements"][0]
+    assert warm.extra["joint_limit_rows"] == [1]
 
 
 def test_refinement_splits_only_where_check_points_are_active():

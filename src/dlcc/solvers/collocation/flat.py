@@ -415,8 +415,8 @@ class FlatTranscription:
 
     def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
         """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict).
-        ``resolve``: the multipliers are this structure's own solution with check points
-        added (:meth:`NlpSolver.solve`)."""
+        ``resolve``: the multipliers are the previous NLP's on the same knots, with zeros
+        at the check points added since (:meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve)
 

@@ -209,6 +209,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         spline = Spline(breakpoints, warm["control"], duration)
         m_guess = warm["m"]
         extra = np.asarray(warm.get("extra_checks", []), dtype=float)
+        # the neighbour's limit rows: its multipliers fit only that row structure
+        limit_joints = limit_joints | set(warm.get("limit_joints", ()))
         if settings.refine and warm.get("coarse_breakpoints") is not None:
             # the neighbour's last two meshes: solve the coarser, then refine
             breakpoints = np.asarray(warm["coarse_breakpoints"], dtype=float)
@@ -244,7 +246,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         resolve = dense_lam is not None
         if resolve:
             lam = dense_lam
-        elif warm is not None and warm.get("scheme") == NAME:
+        elif warm is not None and warm.get("scheme") == NAME and \
+                set(warm.get("limit_joints", ())) == set(tr.limit_joints):
             lam = (warm.get("lam_x"), warm.get("lam_g"))
         else:
             lam = (None, None)
@@ -408,7 +411,7 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
                       "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
                       "coarse_breakpoints": coarse,
-                      "scales": scales,
+                      "scales": scales, "limit_joints": sorted(tr.limit_joints),
                       "lam_x": sol["lam_x"] if sol is not None else None,
                       "lam_g": sol["lam_g"] if sol is not None else None},
     )

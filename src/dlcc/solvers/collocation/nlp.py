@@ -26,7 +26,8 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) ->
     Complementarity stops at ``tolerance`` too: at ``1e-2 * tolerance`` the
     last barrier stage cost 30-40 % of the iterations and moved m* by at
     most 5e-4 relative (two-link arm, R_p = 5, 10, 20 mm, measured 2026-12-19).
-    The problem's ``[solver.ipopt]`` table (``overrides``) is applied last.
+    The problem's ``[solver.ipopt]`` table (``overrides``) is applied last
+    (warm-started runs then set their own ``mu_init``: :class:`NlpSolver`).
     """
     options = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter),
                "tol": tolerance, "compl_inf_tol": tolerance,
@@ -120,7 +121,9 @@ class NlpSolver:
         With multipliers of this NLP's sizes a warm-start instance runs
         (multipliers of another size, e.g. a neighbour's on another mesh, are
         ignored): :data:`RESOLVE_START` when ``resolve`` (the multipliers are
-        this NLP's own solution with rows added), else :data:`NEIGHBOUR_START`. A failed run from the small fixed barrier is retried once
+        the previous NLP's on the same knots, with zeros at check points added
+        since), else :data:`NEIGHBOUR_START`. These set ``mu_init`` and the
+        ``warm_start_*`` pushes of the warm runs over ``[solver.ipopt]``. A failed run from the small fixed barrier is retried once
         with the adaptive barrier (a refined mesh or a far neighbour is a
         poorer guess). IPOPT stops at its next iteration on Ctrl-C or past
         ``budget``'s deadline (``stats["stopped"]``); what it prints goes to

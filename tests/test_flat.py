@@ -215,11 +215,10 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     the payload of the solve with rows from the start, and the motion within the limit."""
     base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     model = build_model(base)
-    path = build_path(base, model)
-    knots = flat_module.initial_breakpoints(20, True)
-    assert flat_module.limit_joints_near(base, path, knots) == set()
+    q_path = build_path(base, model).evaluate(np.linspace(0.0, 1.0, 81))[0]
+    assert flat_module.limit_joints_near(base, q_path) == set()
     tight = base.with_values({"robot.joints[1].limits": [-3.1416, 1.5708]})
-    assert flat_module.limit_joints_near(tight, path, knots) == {1}
+    assert flat_module.limit_joints_near(tight, q_path) == {1}
     rows_first = dlcc.solve(tight, scheme="flat")
     monkeypatch.setattr(flat_module, "LIMIT_MARGIN", -1.0)
     lazy = dlcc.solve(tight, scheme="flat")

@@ -29,7 +29,8 @@ from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.flat import CHECKS, NAME, FlatTranscription, flat_binding, flat_transcription, \
     uniform_checks
-from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, limits_left, verify_flat
+from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, joints_past, limits_left, \
+    verify_flat
 from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message
 from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
@@ -76,31 +77,24 @@ def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
 LIMIT_MARGIN = 0.1   # a joint's limit rows are left out while its path keeps this fraction of its range from them
 
 
-def limit_joints_near(problem, path, breakpoints) -> set:
+def limit_joints_near(problem, q_path) -> set:
     """The joints whose limits get rows at the check points from the first NLP on.
 
     Point-to-point: every joint with limits (the motion is free). Tracking:
-    the joints whose path comes within :data:`LIMIT_MARGIN` of their range of
-    a limit; the cube keeps the motion near the path, so the others are only
+    the joints whose path (positions ``q_path`` (K, n), rad or m, sampled along
+    the motion) comes within :data:`LIMIT_MARGIN` of their range of a limit;
+    the cube keeps the motion near the path, so the others are only
     checked on the exact motion after every NLP (:func:`limits_left`), and a
     joint that leaves its limits gets its rows and the NLP is solved again.
     Leaving out the rows of distant limits shrinks the NLP: on the two-link
     arm (limits +-3.1416 rad, path within [-1.571, 1.571] rad) by a third of
     its inequality rows, which made one NLP about 30 % faster.
     """
-    joints = problem.robot.joints
-    limited = {i for i, j in enumerate(joints) if j.limits is not None}
-    if problem.solver.mode != "tracking" or not limited:
+    limits = [j.limits for j in problem.robot.joints]
+    limited = {i for i, lim in enumerate(limits) if lim is not None}
+    if problem.solver.mode != "tracking":
         return limited
-    s = bspline.interval_samples(breakpoints, DENSE + 1)
-    q = path.evaluate(s * float(problem.trajectory.duration))[0]
-    near = set()
-    for i in limited:
-        lower, upper = joints[i].limits
-        margin = LIMIT_MARGIN * (upper - lower)
-        if q[:, i].min() < lower + margin or q[:, i].max() > upper - margin:
-            near.add(i)
-    return near
+    return joints_past(q_path, limits, limited, LIMIT_MARGIN)
 
 
 def halved(breakpoints, marked=None) -> np.ndarray:
@@ -197,11 +191,11 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
 
     end_at_rest = problem.constraints.settle or mode == "point-to-point"
     breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
-    joint_limits = [j.limits for j in problem.robot.joints]
-    limit_joints = limit_joints_near(problem, path, breakpoints)
     narrowest = float(np.diff(breakpoints).min())
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
+    joint_limits = [j.limits for j in problem.robot.joints]
+    limit_joints = limit_joints_near(problem, z_guess[:model.n].T)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
     extra = np.array([])
     if warm is not None and warm.get("scheme") == NAME:

@@ -49,14 +49,26 @@ def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
     return s, ratio, {"envelope_nm": float(env.max()), "cube_m": float(cube.max())}
 
 
+def joints_past(q, limits, joints, margin: float = 0.0) -> set:
+    """The joints among ``joints`` whose positions ``q`` (K, n; rad or m) come closer than
+    ``margin`` (a fraction of the range) to one of their ``limits`` (per joint
+    ``(lower, upper)``), or pass it; ``margin = 0``: the joints that leave their limits."""
+    past = set()
+    for j in joints:
+        lower, upper = limits[j]
+        inset = margin * (upper - lower)
+        if q[:, j].min() < lower + inset or q[:, j].max() > upper - inset:
+            past.add(j)
+    return past
+
+
 def limits_left(spline, breakpoints, limits, joints) -> set:
     """The joints among ``joints`` whose exact motion leaves its ``limits`` (per joint
     ``(lower, upper)``, rad or m) at ``DENSE`` samples per knot interval."""
     if not joints:
         return set()
     s = interval_samples(breakpoints, DENSE + 1)
-    q = spline.derivatives(s * spline.duration)[0]
-    return {j for j in joints if q[:, j].min() < limits[j][0] or q[:, j].max() > limits[j][1]}
+    return joints_past(spline.derivatives(s * spline.duration)[0], limits, joints)
 
 
 def added_checks(s, ratio, breakpoints):

@@ -123,8 +123,9 @@ class NlpSolver:
         ignored): :data:`RESOLVE_START` when ``resolve`` (the multipliers are
         the previous NLP's on the same knots, with zeros at check points added
         since), else :data:`NEIGHBOUR_START`. These set ``mu_init`` and the
-        ``warm_start_*`` pushes of the warm runs over ``[solver.ipopt]``. A failed run from the small fixed barrier is retried once
-        with the adaptive barrier (a refined mesh or a far neighbour is a
+        ``warm_start_*`` pushes of the warm runs over ``[solver.ipopt]``. A
+        failed run from the small fixed barrier is retried once with the
+        adaptive barrier (a refined mesh or a far neighbour is a
         poorer guess). IPOPT stops at its next iteration on Ctrl-C or past
         ``budget``'s deadline (``stats["stopped"]``); what it prints goes to
         ``stats["native_output"]``. The stats always hold ``iter_count`` (int),

@@ -653,6 +653,14 @@ def test_mutated_dicts_give_problem_or_problem_error(data):
     _check_outcome(lambda: problem_from_dict(mutant, source="mutant.toml"))
 
 
+def test_absurd_link_sizes_do_not_overflow_the_plausibility_checks():
+    """A centre of mass 1e102 m out (found by the property test below) makes the link's
+    size cubed overflow a float: the problem is built, not an OverflowError raised."""
+    problem = problem_from_dict(two_link(), source="mutant.toml")
+    assert _check_outcome(lambda: problem.with_values({"robot.joints[0].link.com": [0.0, 0.0, 2.821901547061181e+102]}))
+    assert _check_outcome(lambda: problem.with_values({"robot.joints[0].link.com": [0.0, 0.0, 1e150]}))
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.data())
 def test_with_values_gives_problem_or_problem_error(data):

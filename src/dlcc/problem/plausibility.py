@@ -176,7 +176,7 @@ def _check_links(reader, robot: Robot, reach: float) -> None:
                    math.sqrt(sum(v * v for v in link.com)), LINK_SIZE_FLOOR * reach)
         if size <= 0:
             continue
-        span = 2.0 * size
+        span = min(2.0 * size, 1e100)        # absurd sizes would overflow span ** 3
         ixx, iyy, izz, ixy, ixz, iyz = link.inertia
         moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
         bound = link.mass * span ** 2

@@ -345,7 +345,7 @@ def test_long_unstable_motion_verifies_interval_by_interval():
 def test_auto_scheme_is_flat_where_it_applies_and_is_fast():
     """``solver.scheme = "auto"`` (the default): flat on the two-link arm; Hermite-Simpson
     with spring damping (not flat), with R_p = 0 (exact tracking) and on arms whose
-    flatness inverse is large (PUMA 560, 10 763 instructions > 2500)."""
+    flatness inverse is large (PUMA 560, 4406 instructions > 2500)."""
     two_link = dlcc.load_problem(TWO_LINK)
     assert two_link.solver.scheme == "auto"
     model = build_model(two_link)

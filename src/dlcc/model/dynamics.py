@@ -35,11 +35,13 @@ def _axis_rotation(axis: np.ndarray, angle):
 
 
 def time_derivative(expr, variables, derivatives):
-    """d expr / dt where each ``variables[i]`` has time derivative ``derivatives[i]``."""
-    out = 0
-    for var, der in zip(variables, derivatives):
-        out = out + ca.jtimes(expr, var, der)
-    return out
+    """d expr / dt where each ``variables[i]`` has time derivative ``derivatives[i]``.
+
+    One forward sweep over all variables at once: per-variable sweeps copy the
+    expression once per variable (2.5x the instructions for ``tau''`` of a
+    six-joint arm).
+    """
+    return ca.jtimes(expr, ca.vertcat(*variables), ca.vertcat(*derivatives))
 
 
 def _spd_solve(a, b):

@@ -52,12 +52,14 @@ def resolved_scheme(problem, model) -> str:
     choice: no spring damping (the arm is flat in ``q``) and a flatness
     inverse ``u(q, .., q''''; m)`` of at most :data:`AUTO_FLAT_INSTRUCTIONS`
     CasADi instructions, so that one check point's exact Hessian stays small
-    enough to compile (two-link arm: 409 instructions, Hessian 2922).
-    Larger arms get ``"hermite-simpson"``: their flat check-point Hessian
-    runs to 60 000-370 000 instructions (flatness inverse: Korayem's mobile
-    arm 4153, UR5 6147, PUMA 560 10 763, Panda 13 219), and on the shipped
-    problems Hermite-Simpson is then the faster verified solve (Korayem at
-    R_p = 0.15 m: 6.2 s against 13.9 s; UR5: 6.1 s against 475 s). Tracking
+    enough to compile and evaluate (two-link arm: 273 instructions, Hessian
+    2293; Korayem's mobile arm: 1927, Hessian 31 879, flat 3.0 s cached and
+    10.3 s cold against Hermite-Simpson's 13.6 s at R_p = 0.15 m). Larger
+    arms get ``"hermite-simpson"``: their check-point Hessian runs to
+    80 000-180 000 instructions (flatness inverse: UR5 2775, PUMA 560 4406,
+    Panda 5131), and on the shipped problems Hermite-Simpson is then the
+    faster verified solve (UR5: 4.2 s against 23 s; PUMA 560: 17 s against
+    102 s). Tracking
     with ``R_p = 0`` is exact tracking in closed form on the points of
     ``"hermite-simpson"``. Any other name is returned as given.
     """

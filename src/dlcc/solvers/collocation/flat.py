@@ -62,7 +62,8 @@ from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
 NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
 JIT = shutil.which("gcc") is not None         # compile the check-point functions (CasADi JIT)
-JIT_INSTRUCTIONS = 20000                      # larger functions take gcc minutes: not compiled
+JIT_INSTRUCTIONS = 20000                      # compiled with -O1 up to this size ...
+JIT_INSTRUCTIONS_O0 = 250000                  # ... and with -O0 up to this (gcc takes minutes beyond)
 _JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
 
 
@@ -88,12 +89,35 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
     (derivatives in the normalised time ``s = t / T``, rad / unit s^r, and kg);
     rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
     caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
-    rad or m per joint, None where there is none); every row within ``[-1, 1]``. Compiled (CasADi JIT with the C compiler) when one is
-    available; cached per model and row structure. Returns the three functions
-    and the row layout ``(kind, joint)``.
+    rad or m per joint, None where there is none); every row within ``[-1, 1]``.
+    The rows but the joint limits go through the flatness inverse: they are
+    compiled (:func:`_compiled`) once per model and row structure. The joint
+    limits are linear in ``y`` and are appended around the compiled functions,
+    so that adding a joint's limit rows compiles nothing. Returns the three
+    functions and the row layout ``(kind, joint)``.
     """
-    limits = tuple(limits) if limits is not None else (None,) * model.n
-    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), limits, JIT)
+    fn, jac, hess, layout = _inverse_rows(model, mode, cube_axes, line_joints, cap)
+    joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
+    if not joints:
+        return fn, jac, hess, layout
+    ny = fn.size1_in(0)
+    centre = np.array([0.5 * (limits[j][0] + limits[j][1]) for j in joints])
+    half = np.array([0.5 * (limits[j][1] - limits[j][0]) for j in joints])
+    select = ca.DM(ca.Sparsity.triplet(len(joints), ny, list(range(len(joints))), joints), 1.0 / half)
+    args = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    rows = ca.vertcat(fn(*args), ca.mtimes(select, args[0]) - ca.DM(centre / half))
+    lam = ca.MX.sym("lam", rows.numel())
+    nr = fn.size1_out(0)
+    functions = (ca.Function("flat_point", args, [rows]),
+                 ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), select)]),
+                 ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]))
+    return (*functions, layout + [("joint-limit", j) for j in joints])
+
+
+def _inverse_rows(model, mode, cube_axes, line_joints, cap):
+    """The compiled rows of :func:`point_functions` that go through the flatness inverse
+    (cube, torque-speed lines, torque caps), cached per model and row structure."""
+    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
         return found[1]
@@ -120,11 +144,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
         if np.isfinite(cap[j]):
             rows.append(u_sx[j] / cap[j])
             layout.append(("torque-limit", j))
-    for j, lim in enumerate(limits):
-        if lim is not None:
-            rows.append((d[0][j] - 0.5 * (lim[0] + lim[1])) / (0.5 * (lim[1] - lim[0])))
-            layout.append(("joint-limit", j))
-    rows = ca.vertcat(*rows)
+    rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     args = [y, duration, ks, tss, w0s, pd, rps]
     lam = ca.SX.sym("lam", rows.numel())
     outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
@@ -137,16 +157,25 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
 
 
 def _compiled(name, inputs, output):
-    """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path."""
+    """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path.
+
+    Up to :data:`JIT_INSTRUCTIONS` instructions with ``-O1``; up to
+    :data:`JIT_INSTRUCTIONS_O0` with ``-O0``, which gcc compiles about three
+    times faster (PUMA 560 Hessian, 139 000 instructions: 7.8 s against 18.8 s)
+    and which still evaluates four times faster than CasADi's virtual machine
+    (73 ms against 292 ms for 300 check points; ``-O1``: 28 ms).
+    """
     global _JIT_DIRECTORY
     plain = ca.Function(name, inputs, [output])
-    if JIT and plain.n_instructions() <= JIT_INSTRUCTIONS:
+    size = plain.n_instructions()
+    if JIT and size <= JIT_INSTRUCTIONS_O0:
         if _JIT_DIRECTORY is None:
             _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
+        flags = ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"]
         try:
             return ca.Function(name, inputs, [output], {
                 "jit": True, "compiler": "shell",
-                "jit_options": {"flags": ["-O1"], "verbose": False, "directory": _JIT_DIRECTORY}})
+                "jit_options": {"flags": flags, "verbose": False, "directory": _JIT_DIRECTORY}})
         except RuntimeError:
             pass
     return plain

@@ -23,7 +23,7 @@ from dlcc.solvers.collocation.bspline import Spline
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
 from dlcc.solvers.collocation import flat_refine as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
-from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
+from dlcc.solvers.collocation.setup import cube_axes_of, exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import lift_exact_payload, lift_problem
 
@@ -216,9 +216,12 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     model = build_model(base)
     q_path = build_path(base, model).evaluate(np.linspace(0.0, 1.0, 81))[0]
-    assert flat_module.limit_joints_near(base, q_path) == set()
+    axes = cube_axes_of(model, build_path(base, model), base)
+    assert flat_module.limit_joints_near(base, q_path, axes) == set()
     tight = base.with_values({"robot.joints[1].limits": [-3.1416, 1.5708]})
-    assert flat_module.limit_joints_near(tight, q_path) == {1}
+    assert flat_module.limit_joints_near(tight, q_path, axes) == {1}
+    # a cube with fewer axes than joints leaves the motion free in joint space: every limit gets rows
+    assert flat_module.limit_joints_near(base, q_path, axes[:1]) == {0, 1}
     rows_first = dlcc.solve(tight, scheme="flat")
     monkeypatch.setattr(flat_module, "LIMIT_MARGIN", -1.0)
     lazy = dlcc.solve(tight, scheme="flat")

@@ -8,13 +8,13 @@ listed separately ("cold") where it matters:
 * ``two_link_elastic`` R_p = 1 cm: the verified flat solve (cold and cached) and the
   verified Hermite-Simpson solve (cold and cached; targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
   >= 10x faster than Hermite-Simpson);
-* elastic PUMA 560: the verified flat solve against one Hermite-Simpson NLP at N = 100;
+* elastic PUMA 560: the verified flat solve (cold and cached) against one Hermite-Simpson NLP at N = 100;
 * ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
   ``korayem2009_mobile`` with R_p = 0.05 and 0.02 m;
 * two-link payload against R_p from 2 mm to 1 m (non-decreasing) and R_p = 100 m
   (an answer within 60 s);
 * ``default``: the scheme ``solver.scheme = "auto"`` picks, against both schemes forced,
-  on ``two_link_elastic`` and ``korayem2009_mobile`` at their own settings.
+  on ``two_link_elastic``, ``korayem2009_mobile``, ``ur5`` and ``puma560`` at their own settings.
 """
 
 from __future__ import annotations
@@ -106,6 +106,8 @@ def puma_rows(rows):
     puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
     flat, t_cold = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", flat, t_cold, f"flat from 20 intervals, cold, max_time {MAX_TIME:g} s")
+    flat, t_flat = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
+    row(rows, "PUMA 560 elastic", flat, t_flat, "the same, cached (compiled check-point functions, built NLPs)")
     hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
 
@@ -129,7 +131,7 @@ def korayem_rows(rows):
 
 
 def default_rows(rows):
-    for name in ("two_link_elastic", "korayem2009_mobile"):
+    for name in ("two_link_elastic", "korayem2009_mobile", "ur5", "puma560"):
         problem = dlcc.load_problem(PROBLEMS / f"{name}.toml")
         for scheme in ("auto", "flat", "hermite-simpson"):
             result, seconds = timed(problem, scheme=scheme, max_time=MAX_TIME)

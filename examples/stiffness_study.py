@@ -316,7 +316,9 @@ def run(quick=False, payload=TANK):
             deviation=ver.get("max_deviation_m"),
             closed_dev=co["deviation"], closed_env=co["excess"],
             collocation_time=co["run_time_s"]))
+    schemes = sorted({str(co["result"].extra.get("scheme", "-")) for co in collocation.values()})
     info = dict(nodes=nodes, refine=refine, duration=duration, payload=payload, exact=exact_info,
+                schemes=", ".join(schemes),
                 r_p=sets["K1"].constraints.deflection,
                 m_e=sets["K1"].payload.experimental_mass)
     return rows, sorted(notes), info, dict(sets=sets, responses=responses)
@@ -367,7 +369,7 @@ def print_tables(rows, notes, info):
           "min_j c_p m_e;\n  elastic inv.: the payload with the elastic (flatness) inverse model.")
     print()
     refine = "mesh refined until verified" if info["refine"] else "no mesh refinement"
-    print(f"Collocation, N = {info['nodes']} Hermite-Simpson intervals, {refine} (kg)")
+    print(f"Collocation, N = {info['nodes']} intervals ({info['schemes']}), {refine} (kg)")
     head = (f"{'set':<6} {'payload':>8}  {'verified':<8}  {'status':<20} {'N':>5}  {'binding':<30} "
             f"{'cube':>9} {'envelope':>9} {'max dev':>8} {'time':>7}")
     print(head)

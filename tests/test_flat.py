@@ -23,7 +23,7 @@ from dlcc.solvers.collocation.bspline import Spline
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
 from dlcc.solvers.collocation import flat_refine as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
-from dlcc.solvers.collocation.setup import cube_axes_of, exact_tracking_guess, scales_of
+from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import lift_exact_payload, lift_problem
 
@@ -216,12 +216,9 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     model = build_model(base)
     q_path = build_path(base, model).evaluate(np.linspace(0.0, 1.0, 81))[0]
-    axes = cube_axes_of(model, build_path(base, model), base)
-    assert flat_module.limit_joints_near(base, q_path, axes) == set()
+    assert flat_module.limit_joints_near(base, q_path) == set()
     tight = base.with_values({"robot.joints[1].limits": [-3.1416, 1.5708]})
-    assert flat_module.limit_joints_near(tight, q_path, axes) == {1}
-    # a cube with fewer axes than joints leaves the motion free in joint space: every limit gets rows
-    assert flat_module.limit_joints_near(base, q_path, axes[:1]) == {0, 1}
+    assert flat_module.limit_joints_near(tight, q_path) == {1}
     rows_first = dlcc.solve(tight, scheme="flat")
     monkeypatch.setattr(flat_module, "LIMIT_MARGIN", -1.0)
     lazy = dlcc.solve(tight, scheme="flat")
@@ -237,6 +234,34 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     assert warm.success, warm.status
     assert "joint_limit_rows_added" not in warm.extra["refinements"][0]
     assert warm.extra["joint_limit_rows"] == [1]
+
+
+def test_a_redundant_arm_past_one_limit_gets_rows_for_every_limited_joint(monkeypatch):
+    """The planar 3R in its plane has two cube axes for three joints, so the cube leaves the
+    motion free in joint space. Its path keeps joint 2 within [-0.4, 0.2] rad, more than
+    10 % of the range from limits of +-0.55 rad, so no joint starts with rows; the free
+    optimum swings joint 2 to about +-0.567 rad. The solve finds it past its limit, gives
+    rows to all three limited joints at once, restarts from its first guess and ends
+    within the limits (to 1e-4 rad at 4001 samples: the rows hold at the check points)
+    with the payload of a solve that had every row from the start, and below the payload
+    without limits."""
+    limits = {f"robot.joints[{j}].limits": [-3.1416, 3.1416] for j in (0, 1)}
+    base = three_link_problem(nodes=20, refine=False)
+    free = dlcc.solve(base, scheme="flat", sensitivities=False)
+    limited = base.with_values({**limits, "robot.joints[2].limits": [-0.55, 0.55]})
+    lazy = dlcc.solve(limited, scheme="flat", sensitivities=False)
+    monkeypatch.setattr(flat_module, "LIMIT_MARGIN", 0.5)
+    rows_first = dlcc.solve(limited, scheme="flat", sensitivities=False)
+    assert free.success and lazy.success and rows_first.success, (free.status, lazy.status, rows_first.status)
+    added = [r.get("joint_limit_rows_added") for r in lazy.extra["refinements"]]
+    assert added[0] == [0, 1, 2] and not any(added[1:]), added
+    assert lazy.extra["joint_limit_rows"] == [0, 1, 2] == rows_first.extra["joint_limit_rows"]
+    spline = Spline(lazy["_collocation"]["breakpoints"], lazy["_collocation"]["control"], 1.0)
+    q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
+    # limit rows hold at the check points; between them the motion may pass by a little
+    assert np.abs(q[:, 2]).max() <= 0.55 + 1e-4, np.abs(q[:, 2]).max()
+    assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
+    assert lazy.payload < free.payload
 
 
 def test_refinement_splits_only_where_check_points_are_active():

@@ -174,9 +174,10 @@ def _check_links(reader, robot: Robot, reach: float) -> None:
             continue
         size = max(abs(joint.a) + abs(joint.d) + (stroke or 0.0),
                    math.sqrt(sum(v * v for v in link.com)), LINK_SIZE_FLOOR * reach)
+        size = min(size, 1e100)        # absurd sizes would overflow size ** 3
         if size <= 0:
             continue
-        span = min(2.0 * size, 1e100)        # absurd sizes would overflow span ** 3
+        span = 2.0 * size
         ixx, iyy, izz, ixy, ixz, iyz = link.inertia
         moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
         bound = link.mass * span ** 2

@@ -90,11 +90,12 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
     rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
     caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
     rad or m per joint, None where there is none); every row within ``[-1, 1]``.
-    The rows but the joint limits go through the flatness inverse: they are
-    compiled (:func:`_compiled`) once per model and row structure. The joint
-    limits are linear in ``y`` and are appended around the compiled functions,
-    so that adding a joint's limit rows compiles nothing. Returns the three
-    functions and the row layout ``(kind, joint)``.
+    All rows but the joint limits go through the flatness inverse: their
+    functions are built (and compiled, :func:`_compiled`) once per model and
+    row structure. The joint limits are linear in ``y`` and are appended
+    around those functions, in increasing joint order, so that adding a
+    joint's limit rows compiles nothing. Returns the three functions and the
+    row layout ``(kind, joint)``.
     """
     fn, jac, hess, layout = _inverse_rows(model, mode, cube_axes, line_joints, cap)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
@@ -115,8 +116,9 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
 
 
 def _inverse_rows(model, mode, cube_axes, line_joints, cap):
-    """The compiled rows of :func:`point_functions` that go through the flatness inverse
-    (cube, torque-speed lines, torque caps), cached per model and row structure."""
+    """The rows of :func:`point_functions` that go through the flatness inverse (cube,
+    torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
+    :func:`_compiled` compiles), cached per model and row structure."""
     key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:

@@ -77,27 +77,24 @@ def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
 LIMIT_MARGIN = 0.1   # a joint's limit rows are left out while its path keeps this fraction of its range from them
 
 
-def limit_joints_near(problem, q_path, cube_axes=()) -> set:
+def limit_joints_near(problem, q_path) -> set:
     """The joints whose limits get rows at the check points from the first NLP on.
 
-    Point-to-point: every joint with limits (the motion is free). Tracking
-    with fewer cube axes (``cube_axes``) than joints: every joint with limits
-    too, since the cube then leaves the motion free along ``n - len(cube_axes)``
-    directions of the joints (the PUMA 560's wrist: rows found joint by joint
-    cost two extra NLPs there, 33 s against 19 s). Tracking otherwise: the
-    joints whose path (positions ``q_path`` (K, n), rad or m, sampled along
-    the motion) comes within :data:`LIMIT_MARGIN` of their range of a limit;
-    the cube keeps the motion near the path, so the others are only
-    checked on the exact motion after every NLP (:func:`limits_left`), and a
-    joint that leaves its limits gets its rows and the NLP is solved again.
-    Leaving out the rows of distant limits shrinks the NLP: on the two-link
-    arm (limits +-3.1416 rad, path within [-1.571, 1.571] rad) by a third of
-    its inequality rows, which makes one NLP on 40 intervals 0.12 s instead
-    of 0.14 s.
+    Point-to-point: every joint with limits (the motion is free). Tracking:
+    the joints whose path (positions ``q_path`` (K, n), rad or m, sampled along
+    the motion) comes within :data:`LIMIT_MARGIN` of their range of a limit.
+    The others are only checked on the exact motion after every NLP
+    (:func:`limits_left`); a joint that leaves its limits gets its rows and
+    the NLP is solved again (:func:`solve_flat`). Leaving out the rows of
+    distant limits shrinks the NLP: on the two-link arm (limits +-3.1416 rad,
+    path within [-1.571, 1.571] rad) by a third of its inequality rows, which
+    makes one NLP on 40 intervals 0.12 s instead of 0.14 s; on the UR5, whose
+    limits of +-2 pi are never reached, the verified solve takes 23 s instead
+    of 33 s.
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}
-    if problem.solver.mode != "tracking" or len(cube_axes) < len(limits):
+    if problem.solver.mode != "tracking":
         return limited
     return joints_past(q_path, limits, limited, LIMIT_MARGIN)
 
@@ -200,7 +197,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     joint_limits = [j.limits for j in problem.robot.joints]
-    limit_joints = limit_joints_near(problem, z_guess[:model.n].T, cube_axes)
+    limit_joints = limit_joints_near(problem, z_guess[:model.n].T)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
     extra = np.array([])
     if warm is not None and warm.get("scheme") == NAME:
@@ -221,6 +218,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             m_guess = warm["m"]
     scales = warm["scales"] if warm is not None and "scales" in warm else \
         scales_of(model, problem, path, (z_guess, m_guess))
+    first_guess = (spline, m_guess)
 
     iterations = 0
     refinements = []
@@ -284,10 +282,17 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             continue
         spline = Spline(breakpoints, control, duration, pieces)
         m_guess = m
-        left = limits_left(spline, breakpoints, joint_limits,
-                           [j for j, lim in enumerate(joint_limits) if lim is not None and j not in limit_joints])
+        unlimited = [j for j, lim in enumerate(joint_limits) if lim is not None and j not in limit_joints]
+        left = limits_left(spline, breakpoints, joint_limits, unlimited)
         if left:
             # a joint without limit rows left its limits: the same knots again, with its rows
+            if len(cube_axes) < model.n:
+                # the cube leaves the joints free (the PUMA 560's wrist): each joint without rows
+                # may follow, so all get theirs, and the NLP restarts from its first guess, which
+                # keeps the path's distance to the limits (from this solution, 64 iterations
+                # instead of 37); joint by joint this took two extra NLPs, 33 s against 21 s
+                left = set(unlimited)
+                spline, m_guess = first_guess[0].refined(breakpoints), first_guess[1]
             limit_joints = limit_joints | left
             record["joint_limit_rows_added"] = sorted(left)
             continue

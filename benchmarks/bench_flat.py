@@ -3,7 +3,8 @@
 Run ``python benchmarks/bench_flat.py`` (``--parts two-link,puma,sweep,korayem,default`` picks parts). Prints
 one table, every row measured in the same run; times are wall-clock, the first flat
 solve of a model includes compiling its check-point functions (CasADi JIT) and is
-listed separately ("cold") where it matters:
+listed separately ("cold") where it matters; the cached two-link rows are the best of
+:data:`REPEATS` solves:
 
 * ``two_link_elastic`` R_p = 1 cm: the verified flat solve (cold and cached) and the
   verified Hermite-Simpson solve (cold and cached; targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
@@ -31,12 +32,20 @@ from dlcc.problem import ProblemWarning
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
 MAX_TIME = 300.0             # s: the budget of each long row (the issue's five-minute target)
+REPEATS = 5                  # cached two-link rows: the best of this many solves
 
 
 def timed(problem, **options):
     start = time.perf_counter()
     result = dlcc.solve(problem, method="collocation", **options)
     return result, time.perf_counter() - start
+
+
+def best_of(repeats, problem, **options):
+    """The fastest of ``repeats`` solves (cached rows: the process's own noise, +-30 %
+    between runs on the 2-core machine, is not the solver's)."""
+    runs = [timed(problem, **options) for _ in range(repeats)]
+    return min(runs, key=lambda run: run[1])
 
 
 def row(rows, case, result, seconds, note=""):
@@ -82,17 +91,18 @@ def main():
 def two_link_rows(rows, two_link):
     flat, t_cold = timed(two_link, scheme="flat")
     row(rows, "two-link R_p=1cm", flat, t_cold, "flat, cold (JIT compile included)")
-    flat, t_flat = timed(two_link, scheme="flat")
-    row(rows, "two-link R_p=1cm", flat, t_flat, "flat, cached")
-    single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
-    single, t_single = timed(two_link, scheme="flat", nodes=40, refine=False)
-    row(rows, "two-link R_p=1cm", single, t_single, "flat, one NLP on 40 (+8 graded) intervals, cached")
-    bare, t_bare = timed(two_link, scheme="flat", nodes=40, refine=False, sensitivities=False)
-    row(rows, "two-link R_p=1cm", bare, t_bare, "the same, sensitivities=False")
+    flat, t_flat = best_of(REPEATS, two_link, scheme="flat")
+    row(rows, "two-link R_p=1cm", flat, t_flat, f"flat, cached, best of {REPEATS}")
+    timed(two_link, scheme="flat", nodes=40, refine=False)
+    single, t_single = best_of(REPEATS, two_link, scheme="flat", nodes=40, refine=False)
+    row(rows, "two-link R_p=1cm", single, t_single,
+        f"flat, one NLP on 40 (+8 graded) intervals, cached, best of {REPEATS}")
+    bare, t_bare = best_of(REPEATS, two_link, scheme="flat", nodes=40, refine=False, sensitivities=False)
+    row(rows, "two-link R_p=1cm", bare, t_bare, f"the same, sensitivities=False, best of {REPEATS}")
     hs, t_hs_cold = timed(two_link, scheme="hermite-simpson")
     row(rows, "two-link R_p=1cm", hs, t_hs_cold, "hermite-simpson verified, cold (builds its meshes' NLPs)")
-    hs, t_hs = timed(two_link, scheme="hermite-simpson")
-    row(rows, "two-link R_p=1cm", hs, t_hs, "hermite-simpson verified, cached")
+    hs, t_hs = best_of(REPEATS, two_link, scheme="hermite-simpson")
+    row(rows, "two-link R_p=1cm", hs, t_hs, f"hermite-simpson verified, cached, best of {REPEATS}")
     if flat.success:
         print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
               f"speed-up vs HS {t_hs / t_flat:.1f}x (both cached), {t_hs_cold / t_cold:.1f}x (both cold)")

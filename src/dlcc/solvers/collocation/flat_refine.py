@@ -89,8 +89,8 @@ def limit_joints_near(problem, q_path) -> set:
     distant limits shrinks the NLP: on the two-link arm (limits +-3.1416 rad,
     path within [-1.571, 1.571] rad) by a third of its inequality rows, which
     makes one NLP on 40 intervals 0.12 s instead of 0.14 s; on the UR5, whose
-    limits of +-2 pi are never reached, the verified solve takes 23 s instead
-    of 33 s.
+    limits of +-2 pi are never reached, the verified solve at the file's
+    settings takes 23 s instead of 33 s (cached).
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}
@@ -289,8 +289,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             if len(cube_axes) < model.n:
                 # the cube leaves the joints free (the PUMA 560's wrist): each joint without rows
                 # may follow, so all get theirs, and the NLP restarts from its first guess, which
-                # keeps the path's distance to the limits (from this solution, 64 iterations
-                # instead of 37); joint by joint this took two extra NLPs, 33 s against 21 s
+                # keeps the path's distance to the limits (PUMA 560: 36 iterations, against 64
+                # from this solution); joint by joint took two extra NLPs there (33 s against 29 s)
                 left = set(unlimited)
                 spline, m_guess = first_guess[0].refined(breakpoints), first_guess[1]
             limit_joints = limit_joints | left

@@ -90,6 +90,27 @@ def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope()
     assert np.max(np.abs(planned - sim.q)) < 1e-6
 
 
+def test_bdf_takes_over_when_the_adams_reintegration_fails_and_both_agree(monkeypatch):
+    """The re-integration tries Adams first, BDF where Adams fails (here: allowed one step).
+    Two different CVODES methods give the same deviation and envelope figures."""
+    from dlcc.solvers.collocation import flat_verify
+
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 30, "solver.refine": False})
+    adams = dlcc.solve(problem, scheme="flat", sensitivities=False)
+    assert adams.success, adams.status
+    assert adams.verification["integrator"].startswith("cvodes Adams")
+    monkeypatch.setitem(flat_verify.INTEGRATORS, "Adams", {**flat_verify.INTEGRATORS["Adams"], "max_num_steps": 1})
+    flat_verify._VERIFIERS.clear()
+    bdf = dlcc.solve(problem, scheme="flat", sensitivities=False)
+    flat_verify._VERIFIERS.clear()
+    assert bdf.success, bdf.status
+    assert bdf.verification["integrator"].startswith("cvodes BDF")
+    assert bdf.payload == pytest.approx(adams.payload, rel=1e-12)
+    for key in ("max_deviation_m", "max_envelope_violation_nm"):
+        assert bdf.verification[key] == pytest.approx(adams.verification[key], rel=1e-5, abs=1e-6), key
+    assert bdf.verification["max_tracking_error_rad"] < 1e-6
+
+
 def test_deflection_to_zero_approaches_exact_tracking():
     """Elastic lift on the nonic (derivatives to the fourth zero at both ends): as R_p -> 0
     the flat payload decreases towards the closed-form exact-tracking payload, never below."""
@@ -262,6 +283,30 @@ def test_a_redundant_arm_past_one_limit_gets_rows_for_every_limited_joint(monkey
     assert np.abs(q[:, 2]).max() <= 0.55 + 1e-4, np.abs(q[:, 2]).max()
     assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
     assert lazy.payload < free.payload
+    # the re-integrated motion is checked against the limits too, to 1e-3 of the range
+    passed = lazy.verification["max_joint_limit_violation"]
+    assert 0.0 <= passed <= 1e-3 * 1.1, passed
+    assert passed == 0.0 or lazy.verification["max_joint_limit_violation_joint"] == 2
+
+
+def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_check_points():
+    """The dense check evaluates the joint-limit rows between the check points too: with
+    ``solver.limit_tolerance`` = 1e-6 the planar 3R's joint 2, which passes its +-0.55 rad
+    limits between check points by about 2e-5 rad, gets check points where it does, and
+    the exact motion then stays within 1e-6 of the range at its dense samples (within
+    1.5e-6 at 4001 samples)."""
+    limits = {f"robot.joints[{j}].limits": [-3.1416, 3.1416] for j in (0, 1)}
+    problem = three_link_problem(nodes=20, refine=False, limit_tolerance=1e-6).with_values(
+        {**limits, "robot.joints[2].limits": [-0.55, 0.55]})
+    result = dlcc.solve(problem, scheme="flat", sensitivities=False)
+    assert result.success, result.status
+    excess = [r.get("dense_joint_limit_excess") for r in result.extra["refinements"]]
+    assert max(e for e in excess if e is not None) > 1.1e-6, excess
+    spline = Spline(result["_collocation"]["breakpoints"], result["_collocation"]["control"], 1.0)
+    q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
+    # the dense check samples 24 points per knot interval: between them a peak may rise a little more
+    assert np.abs(q[:, 2]).max() <= 0.55 + 1.5e-6, np.abs(q[:, 2]).max() - 0.55
+    assert result.verification["max_joint_limit_violation"] <= 1.1e-6
 
 
 def test_refinement_splits_only_where_check_points_are_active():

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import copy
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import dlcc
@@ -72,3 +74,27 @@ def test_looser_envelope_tolerance_is_used_by_the_verification():
     result = dlcc.solve(loose)
     assert not strict.success and result.success
     assert result.verification["max_violation_ratio"] <= 1.0
+
+
+def test_limit_excess_is_the_distance_past_each_limit_over_its_tolerance():
+    """Closed form: positions past a limit by d give excess d and ratio d / (tol * range);
+    joints without limits count nothing."""
+    from dlcc.solvers.collocation.verify import limit_excess
+
+    data = copy.deepcopy(dlcc.load_problem(TWO_LINK).data)
+    del data["robot"]["joints"][1]["limits"]
+    data["robot"]["joints"][0]["limits"] = [-2.0, 2.0]
+    data["solver"]["limit_tolerance"] = 1e-2
+    problem = dlcc.problem_from_dict(data)
+    assert problem.robot.joints[1].limits is None
+    q = np.array([[0.5, 9.0], [2.003, -9.0], [-2.01, 0.0]])
+    excess, ratio = limit_excess(q, problem)
+    assert np.allclose(excess, [[0.0, 0.0], [0.003, 0.0], [0.01, 0.0]], atol=1e-15)
+    assert np.allclose(ratio, [0.0, 0.003 / 0.04, 0.01 / 0.04], atol=1e-12)
+
+
+@pytest.mark.parametrize("value", [0, -1e-3, "tight"])
+def test_a_bad_limit_tolerance_is_one_line_naming_the_key(value):
+    with pytest.raises(dlcc.ProblemError) as info:
+        dlcc.load_problem(TWO_LINK).with_values({"solver.limit_tolerance": value})
+    assert "solver.limit_tolerance" in str(info.value) and "\n" not in str(info.value)

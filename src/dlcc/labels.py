@@ -63,6 +63,7 @@ KEY_UNITS = {
     "solver.cube_tolerance": "-",
     "solver.envelope_tolerance": "-",
     "solver.goal_tolerance": "rad or m",
+    "solver.limit_tolerance": "-",
     "solver.max_refinements": "-",
 }
 """Key path (joint fields without their ``robot.joints[i].`` prefix) -> unit.

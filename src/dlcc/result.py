@@ -40,7 +40,10 @@ class DLCCResult(OptimizeResult):
         ``max_cube_violation_m`` (m), ``max_envelope_violation_nm`` (N m, or
         N for a prismatic joint: the key name is a contract),
         ``max_envelope_violation_joint`` (0-based, None when nothing is
-        violated) and details from re-integrating the optimal control.
+        violated), collocation: ``max_joint_limit_violation`` (rad or m, how
+        far the re-integrated motion passes a joint's limits) and
+        ``max_joint_limit_violation_joint``, and details from re-integrating
+        the optimal control.
     iterations : int
     solve_time_s : float
     nodes : int
@@ -227,6 +230,13 @@ class DLCCResult(OptimizeResult):
                 unit = joint_unit(None, "force")
             where = "" if joint is None else f" ({label_from(self.get('joint_labels'), joint)})"
             parts.append(f"envelope violation {env:.3g} {unit}{where}")
+        limit = verification.get("max_joint_limit_violation")
+        if limit:
+            joint = verification.get("max_joint_limit_violation_joint")
+            types = self.get("joint_types")
+            kind = types[joint] if joint is not None and types is not None and 0 <= joint < len(types) else None
+            where = "" if joint is None else f" ({label_from(self.get('joint_labels'), joint)})"
+            parts.append(f"joint limit passed by {limit:.3g} {joint_unit(kind, 'position')}{where}")
         return "verified  " + ", ".join(parts)
 
 

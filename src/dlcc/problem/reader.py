@@ -245,7 +245,7 @@ def _read_solver(reader: "_Reader", value: Any) -> Solver:
     values["tolerance"] = reader.number(table, path, "tolerance", defaults.tolerance, bound=">0")
     values["regularization"] = reader.number(table, path, "regularization",
                                              defaults.regularization, bound=">=0")
-    for key in ("cube_tolerance", "envelope_tolerance", "goal_tolerance"):
+    for key in ("cube_tolerance", "envelope_tolerance", "goal_tolerance", "limit_tolerance"):
         values[key] = reader.number(table, path, key, getattr(defaults, key), bound=">0")
     values["max_time"] = reader.number(table, path, "max_time", None, bound=">0")
     if table.get("max_memory") is not None:

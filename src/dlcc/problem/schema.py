@@ -340,6 +340,9 @@ class Solver:
     goal_tolerance : float
         Point-to-point verification: largest re-integrated end-pose error,
         rad or m.
+    limit_tolerance : float
+        Verification (and the flat scheme's dense check): the motion may pass
+        a joint's limits by this fraction of the joint's range, -.
     max_refinements : int
         Collocation: most mesh refinements after the first solve.
     max_time : float or None
@@ -369,6 +372,7 @@ class Solver:
     cube_tolerance: float = 0.02
     envelope_tolerance: float = 1e-3
     goal_tolerance: float = 1e-3
+    limit_tolerance: float = 1e-3
     max_refinements: int = 6
     max_time: float | None = None
     max_memory: int | None = None

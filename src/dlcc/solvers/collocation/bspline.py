@@ -109,14 +109,20 @@ class Spline:
         self.pieces = None if pieces is None else np.asarray(pieces, dtype=float)
         self._splines = None
 
-    def derivatives(self, t):
-        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): five arrays (K, n), rad/s^r."""
+    def derivatives(self, t, orders: int = 5):
+        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): arrays (K, n), rad/s^r (the
+        first ``orders`` of the five)."""
         s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
         if self.pieces is not None:
-            return tuple(piece_values(self.breakpoints, self.pieces, s, r) / self.duration ** r for r in range(5))
+            return tuple(piece_values(self.breakpoints, self.pieces, s, r) / self.duration ** r
+                         for r in range(orders))
         if self._splines is None:
             self._splines = derivative_splines(self.knots, DEGREE, self.control, 4)
-        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._splines))
+        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._splines[:orders]))
+
+    def positions(self, t) -> np.ndarray:
+        """``q`` at times ``t`` (s): array (K, n), rad (m for prismatic joints)."""
+        return self.derivatives(t, 1)[0]
 
     def coefficients(self) -> np.ndarray:
         """Taylor coefficients of every piece in its local time ``sigma`` in [0, 1], (N, 6, n)

@@ -256,6 +256,9 @@ class FlatTranscription:
         point_fn, point_jac, point_hess, self.row_layout = point_functions(
             model, mode, cube_axes, line_joints, self.cap, limits)
         self.n_point_rows = nr = point_fn.size1_out(0)
+        self.point_fn = point_fn
+        self._dense_maps = {}
+        self.limits = limits
 
         # ---- y = S w at every check point (constant, sparse)
         s_mat = self._basis_matrix()
@@ -436,6 +439,44 @@ class FlatTranscription:
         if not columns:
             return np.zeros(0, dtype=int), np.zeros(0)
         return np.stack(index, axis=1).ravel(), np.stack(columns, axis=1).ravel()
+
+    def rows_at(self, params: np.ndarray, spline, m: float, s: np.ndarray, tool_desired) -> np.ndarray:
+        """The check-point rows (each within ``[-1, 1]`` when it holds) anywhere on ``spline``.
+
+        At fractions ``s`` (K,) of T with payload ``m`` (kg), the NLP
+        parameters ``params`` (R_p, tau_s, w_0, k, T) and the desired tool
+        points ``tool_desired`` (K, 3), m (unused without cube rows): array
+        (K, rows) in :attr:`row_layout`'s order, the same (compiled) function
+        as at the check points.
+        """
+        part = self.layout.split(np.asarray(params, dtype=float))
+        duration = float(part["duration"])
+        d = spline.derivatives(s * duration)
+        y = np.concatenate([d[r] * duration ** r for r in range(5)] + [np.full((s.size, 1), m)], axis=1)
+        if s.size not in self._dense_maps:
+            if len(self._dense_maps) > 8:
+                self._dense_maps.clear()
+            self._dense_maps[s.size] = self.point_fn.map(s.size)
+        out = self._dense_maps[s.size](y.T, duration, part["stiffness"], part["stall_torque"],
+                                       part["no_load_speed"], np.asarray(tool_desired, dtype=float).T,
+                                       part["deflection"])
+        return np.asarray(out).T
+
+    def row_units(self, params: np.ndarray) -> np.ndarray:
+        """What one unit of each row is: R_p (m) for the cube, tau_s (N m) for a torque-speed
+        line, u_max (N m) for a torque cap, half the range (rad or m) for a joint limit: (rows,)."""
+        part = self.layout.split(np.asarray(params, dtype=float))
+        out = []
+        for kind, j in self.row_layout:
+            if kind == "cube":
+                out.append(float(part["deflection"]))
+            elif kind == "torque-speed":
+                out.append(float(part["stall_torque"][j]))
+            elif kind == "torque-limit":
+                out.append(float(self.cap[j]))
+            else:
+                out.append(0.5 * (self.limits[j][1] - self.limits[j][0]))
+        return np.array(out)
 
     def cap_sensitivity(self, sol, joint: int) -> float:
         """dm*/du_max of one joint's torque cap (kg per N m), from its rows ``u / u_max``."""

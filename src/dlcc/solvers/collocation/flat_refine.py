@@ -161,7 +161,7 @@ def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
     duration = float(problem.trajectory.duration)
     spline = first_spline(model, problem, path, breakpoints, duration)
     s = bspline.interval_samples(breakpoints, DENSE + 1)
-    tool = model.map(model.tool_position, spline.derivatives(s * duration)[0])
+    tool = model.map(model.tool_position, spline.positions(s * duration))
     deviation = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)]
     return bool(deviation.max() <= problem.constraints.deflection)
 
@@ -318,8 +318,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                     extra = np.array([])
                     continue
         # on the last knots: the constraints between the check points, on the exact motion
-        s_dense, ratio, worst = dense_excess(model, problem, path, spline, m, cube_axes, breakpoints)
+        s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
         record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
+        if tr.limit_joints:
+            record["dense_joint_limit_excess"] = worst["joint_limit"]
         if ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
             break
         extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])

@@ -15,14 +15,22 @@ import casadi as ca
 import numpy as np
 
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
-from dlcc.solvers.collocation.verify import quiet_call, tolerances
+from dlcc.solvers.collocation.verify import limit_excess, limit_fields, quiet_call, tolerances
 
 DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
 
 
-def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
-    """Envelope and cube on the exact motion, densely: ratios to the tolerances.
+def dense_excess(tr, params, problem, path, spline, m):
+    """The NLP's rows on the exact motion between the check points: ratios to the tolerances.
+
+    Every row of the transcription ``tr`` (cube, torque-speed lines, torque
+    caps, joint limits) at ``DENSE`` samples per knot interval, evaluated by
+    the same compiled function as at the check points
+    (:meth:`~dlcc.solvers.collocation.flat.FlatTranscription.rows_at`) with
+    the NLP parameters ``params``. Tolerances: ``solver.cube_tolerance``,
+    ``solver.envelope_tolerance`` and ``solver.limit_tolerance``
+    (:func:`~dlcc.solvers.collocation.verify.tolerances`).
 
     Returns
     -------
@@ -31,22 +39,26 @@ def dense_excess(model, problem, path, spline, m, cube_axes, breakpoints):
     ratio : numpy.ndarray (K,)
         Worst excess over the constraint divided by its tolerance (``<= 1``: within).
     worst : dict
-        ``envelope_nm`` and ``cube_m``: the largest excesses.
+        ``envelope_nm`` (N m or N), ``cube_m`` (m) and ``joint_limit`` (rad or
+        m): the largest excesses.
     """
     duration = spline.duration
-    s = interval_samples(breakpoints, DENSE + 1)
-    motion = spline.motion(model, s * duration, m)
-    lower, upper = model.envelope(motion["thetad"])
-    env = np.maximum(0.0, np.maximum(motion["u"] - upper, lower - motion["u"]))
-    cube_tol, env_tol = tolerances(problem, model)
-    ratio = np.max(env / env_tol, axis=1)
-    cube = np.zeros(s.size)
-    if problem.solver.mode == "tracking" and cube_axes:
-        tool = model.map(model.tool_position, motion["q"])
-        dev = np.abs(tool - path.tool_desired(s * duration))[:, list(cube_axes)].max(axis=1)
-        cube = np.maximum(dev - problem.constraints.deflection, 0.0)
-        ratio = np.maximum(ratio, cube / cube_tol)
-    return s, ratio, {"envelope_nm": float(env.max()), "cube_m": float(cube.max())}
+    s = interval_samples(tr.breakpoints, DENSE + 1)
+    kinds = [kind for kind, _ in tr.row_layout]
+    desired = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
+    excess = np.maximum(np.abs(tr.rows_at(params, spline, m, s, desired)) - 1.0, 0.0) * tr.row_units(params)
+    cube_tol, env_tol = tolerances(problem, tr.model)
+    tol = np.array([cube_tol if kind == "cube" else
+                    problem.solver.limit_tolerance * (tr.limits[j][1] - tr.limits[j][0]) if kind == "joint-limit"
+                    else env_tol[j] for kind, j in tr.row_layout])
+    ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
+
+    def worst(*names):
+        columns = [r for r, kind in enumerate(kinds) if kind in names]
+        return float(excess[:, columns].max()) if columns else 0.0
+
+    return s, ratio, {"envelope_nm": worst("torque-speed", "torque-limit"), "cube_m": worst("cube"),
+                      "joint_limit": worst("joint-limit")}
 
 
 def joints_past(q, limits, joints, margin: float = 0.0) -> set:
@@ -68,7 +80,7 @@ def limits_left(spline, breakpoints, limits, joints) -> set:
     if not joints:
         return set()
     s = interval_samples(breakpoints, DENSE + 1)
-    return joints_past(spline.derivatives(s * spline.duration)[0], limits, joints)
+    return joints_past(spline.positions(s * spline.duration), limits, joints)
 
 
 def added_checks(s, ratio, breakpoints):
@@ -81,12 +93,24 @@ def added_checks(s, ratio, breakpoints):
     return np.array(out)
 
 
+# CVODES settings of the re-integration, in the order tried
+INTEGRATORS = {"Adams": {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
+               "BDF": {"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton"}}
+
+
 class _FlatVerifier:
     """CVODES re-integration under the spline's own ``u(t)``, one knot interval at a time.
 
     On interval ``k`` the parameters are its polynomial coefficients (n, 6)
     in local time ``sigma``, its length ``h`` (s) and ``m`` (kg); ``u(sigma)``
     is the flatness inverse of that polynomial.
+
+    At ``abstol = reltol = 1e-10`` the step is set by accuracy, not by the
+    spring modes, so the Adams method with functional iteration (no Jacobian)
+    comes first: two-link arm at 186 knot intervals, 47-52 ms against 79-82 ms
+    with BDF; Korayem's arm, 181 against 265 ms (measured 2026-12-19). Where it
+    fails (a stiffer arm whose steps the springs would limit), BDF with Newton
+    iteration integrates again (:data:`INTEGRATORS`).
     """
 
     def __init__(self, model, samples: int = VERIFY_SAMPLES):
@@ -103,28 +127,48 @@ class _FlatVerifier:
             d.append(ca.jacobian(d[-1], sigma))
         d = [d[r] / h ** r for r in range(5)]
         u = model.elastic_inverse_full(*d, m)[3]
-        dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
-        grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
-        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000}
-        integ = ca.integrator("verify_flat", "cvodes", dae, 0.0, grid, opts)
-        xs = ca.MX.sym("x0", nx)
-        ps = ca.MX.sym("p", n * (DEGREE + 1) + 2)
-        out = integ(x0=xs, p=ps)["xf"]
-        self.step = ca.Function("step", [xs, ps], [out[:, -1], out])
-        self.grid = np.array(grid)
+        self._dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
+        self.grid = np.linspace(0.0, 1.0, samples + 1)[1:]
         self.samples = samples
-        self._accum = {}
+        self._steps = {}
+        self._maps = {}
+        self.method = None
+
+    def _step(self, method):
+        """``(x0, p) -> (x at the interval's end, x at its samples)`` by ``method``."""
+        if method not in self._steps:
+            opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000, **INTEGRATORS[method]}
+            integ = ca.integrator("verify_flat", "cvodes", self._dae, 0.0, list(self.grid), opts)
+            xs = ca.MX.sym("x0", self.model.nx)
+            ps = ca.MX.sym("p", self._dae["p"].numel())
+            out = integ(x0=xs, p=ps)["xf"]
+            self._steps[method] = ca.Function("step", [xs, ps], [out[:, -1], out])
+        return self._steps[method]
+
+    def _call(self, kind, count, *args):
+        """The chained (``kind = "chain"``) or restarted (``"map"``) integration, Adams first."""
+        failure = None
+        for method in INTEGRATORS:
+            key = (kind, count, method)
+            if key not in self._maps:
+                step = self._step(method)
+                self._maps[key] = step.mapaccum("chain", count) if kind == "chain" else step.map(count)
+            try:
+                out = np.asarray(quiet_call(self._maps[key], *args)[1])
+            except RuntimeError as err:
+                failure = err
+                continue
+            self.method = method
+            return out
+        raise failure
 
     def run(self, x0, params):
         """Chained over the intervals from ``x0``: states (nx, intervals x samples)."""
-        count = params.shape[1]
-        if count not in self._accum:
-            self._accum[count] = self.step.mapaccum("chain", count)
-        return np.asarray(quiet_call(self._accum[count], x0, params)[1])
+        return self._call("chain", params.shape[1], x0, params)
 
     def restarted(self, x0s, params):
         """Each interval from its own start state ``x0s`` (nx, intervals): states as :meth:`run`."""
-        return np.asarray(quiet_call(self.step.map(params.shape[1]), x0s, params)[1])
+        return self._call("map", params.shape[1], x0s, params)
 
 
 _VERIFIERS: dict = {}
@@ -160,7 +204,7 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> di
     out = None
     if xs is not None:
         out = _violations(model, path, problem, spline, m, cube_axes, t, np.concatenate([x0[:, None], xs], axis=1).T)
-        out["integrator"] = "cvodes (abstol = reltol = 1e-10), exact spline control"
+        out["integrator"] = f"cvodes {ver.method} (abstol = reltol = 1e-10), exact spline control"
     if out is None or out["max_violation_ratio"] > 1.0:
         # an open-loop unstable arm amplifies the integrator's error exponentially over a
         # long motion: re-integrate every knot interval from the planned state instead
@@ -179,7 +223,7 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> di
                     "open_loop_tracking_error_rad": out["max_tracking_error_rad"],
                     "open_loop_max_violation_ratio": out["max_violation_ratio"]}
                 out = {**windowed, **chained, "integrator":
-                       "cvodes (abstol = reltol = 1e-10), exact spline control, restarted from the planned "
+                       f"cvodes {ver.method} (abstol = reltol = 1e-10), exact spline control, restarted from the planned "
                        "state at every knot interval: the open-loop re-integration from t = 0 "
                        + ("failed" if not chained else
                           f"drifted {chained['open_loop_tracking_error_rad']:.3g} rad from the plan")}
@@ -200,16 +244,18 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     lower, upper = model.envelope(w)
     env_tj = np.maximum(0.0, np.maximum(u - upper, lower - u))
     cube_tol, env_tol = tolerances(problem, model)
-    ratio_t = np.max(env_tj / env_tol, axis=1)
+    limit, limit_ratio = limit_excess(q, problem)
+    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), limit_ratio)
     rp = problem.constraints.deflection
     tool = model.map(model.tool_position, q)
     dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     deviation = float(dev.max())
-    planned = spline.derivatives(t)[0]
+    planned = spline.positions(t)
     out = {"max_envelope_violation_nm": float(env_tj.max()),
            "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env_tj.max() > 0 else None,
            "max_deviation_m": deviation,
            "deviation_ratio": deviation / rp if rp > 0 else None,
+           **limit_fields(limit),
            "max_tracking_error_rad": float(np.abs(q - planned).max())}
     if problem.solver.mode == "point-to-point":
         goal = float(np.abs(q[-1] - path.evaluate(duration)[0]).max())

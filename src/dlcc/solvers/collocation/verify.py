@@ -168,7 +168,8 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     rp = problem.constraints.deflection
     dev = np.abs(tool - desired)[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     cube_tol, env_tol = tolerances(problem, model)
-    ratio_t = np.max(env_tj / env_tol, axis=1)
+    limit, limit_ratio = limit_excess(q, problem)
+    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), limit_ratio)
     if problem.solver.mode == "tracking":
         ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
     violation_ratio = ratio_t[1:].reshape(mesh.N, ver.samples).max(axis=1)
@@ -189,6 +190,7 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
         "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env > 0 else None,
         "max_deviation_m": deviation,
         "deviation_ratio": deviation / rp if rp > 0 else None,
+        **limit_fields(limit),
         "max_local_error": float(local_error.max()),
         "max_violation_ratio": float(ratio_t.max()),
         "integrator": "cvodes (abstol = reltol = 1e-10)",
@@ -212,6 +214,33 @@ def tolerances(problem, model):
     if problem.solver.mode == "point-to-point":
         cube_tol = np.inf
     return cube_tol, env_tol
+
+
+def limit_excess(q, problem):
+    """How far the positions ``q`` (K, n; rad or m) pass the joints' limits.
+
+    Returns ``(excess, ratio)``: the excess beyond each joint's limits,
+    (K, n), rad or m (0 inside them and for joints without limits), and per
+    sample the largest excess over its tolerance, ``solver.limit_tolerance``
+    times the joint's range, (K,).
+    """
+    q = np.asarray(q, dtype=float)
+    excess = np.zeros_like(q)
+    tol = np.full(q.shape[1], np.inf)
+    for j, joint in enumerate(problem.robot.joints):
+        if joint.limits is None:
+            continue
+        lower, upper = joint.limits
+        excess[:, j] = np.maximum(0.0, np.maximum(q[:, j] - upper, lower - q[:, j]))
+        tol[j] = problem.solver.limit_tolerance * (upper - lower)
+    return excess, (excess / tol).max(axis=1) if q.shape[1] else np.zeros(q.shape[0])
+
+
+def limit_fields(excess) -> dict:
+    """The verification dict's joint-limit entries from :func:`limit_excess`'s excess."""
+    worst = float(excess.max()) if excess.size else 0.0
+    return {"max_joint_limit_violation": worst,
+            "max_joint_limit_violation_joint": int(np.argmax(excess.max(axis=0))) if worst > 0 else None}
 
 
 def not_verified(reason: str) -> dict:

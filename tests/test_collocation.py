@@ -351,11 +351,15 @@ def test_exact_tracking_on_a_path_with_jerk_says_it_is_the_limit():
     no motion from rest follows it exactly (the flat motor speed q' + M q^(3) / k is not zero
     at t = 0), so the result is the limit R_p -> 0; it must say so, and start on that state."""
     k = 2.0e4
-    result = solve(lift_problem(stiffness=k, settle=True, nodes=40))
+    problem = lift_problem(stiffness=k, settle=True, nodes=40)
+    stroke = problem.trajectory.goal[0]
+    # limits just outside the stroke: the path keeps them, and so must the re-integrated motion
+    result = solve(problem.with_values({"robot.joints[0].limits": [-1e-3, stroke + 1e-3]}))
     assert result.success, result.status
     assert any("limit R_p -> 0" in w for w in result.warnings), result.warnings
     thetad = result.trajectory["thetad"][:, 0]
     assert abs(thetad[0]) > 1e-6 and abs(thetad[-1]) > 1e-6
+    assert result.verification["max_joint_limit_violation"] == 0.0
 
 
 def test_stiffness_to_infinity_tends_to_rigid():

@@ -92,7 +92,8 @@ def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope()
 
 def test_bdf_takes_over_when_the_adams_reintegration_fails_and_both_agree(monkeypatch):
     """The re-integration tries Adams first, BDF where Adams fails (here: allowed one step).
-    Two different CVODES methods give the same deviation and envelope figures."""
+    Two different CVODES methods give the same deviation and envelope figures on the same
+    spline; when neither integrates, the result fails and says why for both."""
     from dlcc.solvers.collocation import flat_verify
 
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 30, "solver.refine": False})
@@ -105,10 +106,16 @@ def test_bdf_takes_over_when_the_adams_reintegration_fails_and_both_agree(monkey
     flat_verify._VERIFIERS.clear()
     assert bdf.success, bdf.status
     assert bdf.verification["integrator"].startswith("cvodes BDF")
-    assert bdf.payload == pytest.approx(adams.payload, rel=1e-12)
+    assert bdf.payload == pytest.approx(adams.payload, rel=1e-12)      # the same spline, verified twice
     for key in ("max_deviation_m", "max_envelope_violation_nm"):
         assert bdf.verification[key] == pytest.approx(adams.verification[key], rel=1e-5, abs=1e-6), key
     assert bdf.verification["max_tracking_error_rad"] < 1e-6
+    monkeypatch.setitem(flat_verify.INTEGRATORS, "BDF", {**flat_verify.INTEGRATORS["BDF"], "max_num_steps": 1})
+    neither = dlcc.solve(problem, scheme="flat", sensitivities=False)
+    flat_verify._VERIFIERS.clear()
+    assert not neither.success and neither.status == "verification_failed"
+    assert neither.verification["integrator"].startswith("failed: Adams: ")
+    assert "; BDF: " in neither.verification["integrator"]
 
 
 def test_deflection_to_zero_approaches_exact_tracking():
@@ -283,9 +290,10 @@ def test_a_redundant_arm_past_one_limit_gets_rows_for_every_limited_joint(monkey
     assert np.abs(q[:, 2]).max() <= 0.55 + 1e-4, np.abs(q[:, 2]).max()
     assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
     assert lazy.payload < free.payload
-    # the re-integrated motion is checked against the limits too, to 1e-3 of the range
+    # the re-integrated motion is checked against the limits too: it follows the plan, so
+    # its excess at the verification samples cannot exceed the plan's at 4001 samples
     passed = lazy.verification["max_joint_limit_violation"]
-    assert 0.0 <= passed <= 1e-3 * 1.1, passed
+    assert 0.0 <= passed <= max(np.abs(q[:, 2]).max() - 0.55, 0.0) + 1e-8, passed
     assert passed == 0.0 or lazy.verification["max_joint_limit_violation_joint"] == 2
 
 
@@ -300,10 +308,12 @@ def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_c
         {**limits, "robot.joints[2].limits": [-0.55, 0.55]})
     result = dlcc.solve(problem, scheme="flat", sensitivities=False)
     assert result.success, result.status
-    excess = [r.get("dense_joint_limit_excess") for r in result.extra["refinements"]]
-    assert max(e for e in excess if e is not None) > 1.1e-6, excess
+    records = result.extra["refinements"]
+    excess = [r.get("dense_joint_limit_excess") for r in records]
+    assert max((e for e in excess if e is not None), default=0.0) > 1.1e-6, excess
+    assert records[-1]["check_points"] > records[0]["check_points"], [r["check_points"] for r in records]
     spline = Spline(result["_collocation"]["breakpoints"], result["_collocation"]["control"], 1.0)
-    q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
+    q = spline.positions(np.linspace(0.0, 1.0, 4001))
     # the dense check samples 24 points per knot interval: between them a peak may rise a little more
     assert np.abs(q[:, 2]).max() <= 0.55 + 1.5e-6, np.abs(q[:, 2]).max() - 0.55
     assert result.verification["max_joint_limit_violation"] <= 1.1e-6

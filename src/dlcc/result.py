@@ -231,7 +231,7 @@ class DLCCResult(OptimizeResult):
             where = "" if joint is None else f" ({label_from(self.get('joint_labels'), joint)})"
             parts.append(f"envelope violation {env:.3g} {unit}{where}")
         limit = verification.get("max_joint_limit_violation")
-        if limit:
+        if limit is not None and limit > 0:
             joint = verification.get("max_joint_limit_violation_joint")
             types = self.get("joint_types")
             kind = types[joint] if joint is not None and types is not None and 0 <= joint < len(types) else None

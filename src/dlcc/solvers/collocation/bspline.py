@@ -110,7 +110,7 @@ class Spline:
         self._splines = None
 
     def derivatives(self, t, orders: int = 5):
-        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): arrays (K, n), rad/s^r (the
+        """``(q, q', q'', q''', q'''')`` at times ``t`` (s): arrays (K, n), rad/s^r or m/s^r (the
         first ``orders`` of the five)."""
         s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
         if self.pieces is not None:

@@ -265,7 +265,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
                             "max_cube_violation_m": ver["max_cube_violation_m"],
-                            "max_envelope_violation_nm": ver["max_envelope_violation_nm"]})
+                            "max_envelope_violation_nm": ver["max_envelope_violation_nm"],
+                            "max_joint_limit_violation": ver.get("max_joint_limit_violation")})
         budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
                       max_violation_ratio=ver["max_violation_ratio"], verified=ok)
         better = best_verified is None or m > best_verified["payload_kg"]

@@ -14,7 +14,7 @@ from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, res
 from dlcc.simulate import simulate
 from dlcc.solvers.collocation.guards import time_limit_result
 from dlcc.solvers.collocation.mesh import Mesh
-from dlcc.solvers.collocation.verify import tolerances
+from dlcc.solvers.collocation.verify import limit_excess, limit_fields, tolerances
 
 
 def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
@@ -77,9 +77,11 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
             return time_limit_result(problem, model, budget, refinements)
         sim_lower, sim_upper = model.envelope(sim.thetad)
         excess = np.maximum(0.0, np.maximum(sim.u - sim_upper, sim_lower - sim.u))
-        ratio = float(np.max(excess / env_tol))
+        limit, limit_ratio = limit_excess(sim.q, problem)
+        ratio = float(max(np.max(excess / env_tol), limit_ratio.max(initial=0.0)))
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
-                            "max_envelope_violation_nm": float(excess.max())})
+                            "max_envelope_violation_nm": float(excess.max()),
+                            "max_joint_limit_violation": limit_fields(limit)["max_joint_limit_violation"]})
         # between the points the flat torque may leave the envelope: a finer grid catches it
         if ratio <= 1.0 or not success or not problem.solver.refine or len(refinements) > problem.solver.max_refinements:
             break
@@ -122,7 +124,7 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         verification={"max_cube_violation_m": deviation, "max_envelope_violation_nm": float(excess.max()),
                       "max_envelope_violation_joint":
                           int(np.argmax(excess.max(axis=0))) if excess.max() > 0 else None,
-                      "max_deviation_m": deviation, "max_violation_ratio": ratio,
+                      "max_deviation_m": deviation, "max_violation_ratio": ratio, **limit_fields(limit),
                       "integrator": "DOP853 (rtol = atol = 1e-10)",
                       "start": "the path's own state (exact tracking)"},
         iterations=0, solve_time_s=time.perf_counter() - start, nodes=mesh.N,

@@ -348,8 +348,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         status, success = "unbounded", False
     elif converged and not dense_ok:
         status = "dense_check_failed"
-        messages.append(f"the exact motion leaves the envelope or the cube between the check points "
-                        f"after {MAX_DENSE_ROUNDS} rounds of added check points")
+        messages.append(f"the exact motion leaves the envelope, the cube or a joint's limits between the "
+                        f"check points after {MAX_DENSE_ROUNDS} rounds of added check points")
     elif converged and not ok:
         status = "verification_failed"
         messages.append("the re-integrated exact control violates the constraints beyond tolerance")

@@ -48,9 +48,15 @@ def dense_excess(tr, params, problem, path, spline, m):
     desired = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
     excess = np.maximum(np.abs(tr.rows_at(params, spline, m, s, desired)) - 1.0, 0.0) * tr.row_units(params)
     cube_tol, env_tol = tolerances(problem, tr.model)
-    tol = np.array([cube_tol if kind == "cube" else
-                    problem.solver.limit_tolerance * (tr.limits[j][1] - tr.limits[j][0]) if kind == "joint-limit"
-                    else env_tol[j] for kind, j in tr.row_layout])
+
+    def tolerance(kind, j):
+        if kind == "cube":
+            return cube_tol
+        if kind == "joint-limit":
+            return problem.solver.limit_tolerance * (tr.limits[j][1] - tr.limits[j][0])
+        return env_tol[j]
+
+    tol = np.array([tolerance(kind, j) for kind, j in tr.row_layout])
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):
@@ -107,10 +113,13 @@ class _FlatVerifier:
 
     At ``abstol = reltol = 1e-10`` the step is set by accuracy, not by the
     spring modes, so the Adams method with functional iteration (no Jacobian)
-    comes first: two-link arm at 186 knot intervals, 47-52 ms against 79-82 ms
-    with BDF; Korayem's arm, 181 against 265 ms (measured 2026-12-19). Where it
-    fails (a stiffer arm whose steps the springs would limit), BDF with Newton
-    iteration integrates again (:data:`INTEGRATORS`).
+    comes first. Measured 2026-12-19: two-link arm, the chained integration
+    over 48 knot intervals 10.9 ms against 21.7 ms with BDF, the whole
+    verification at 186 intervals 47-52 against 79-82 ms; Korayem's arm 181
+    against 265 ms. On a much stiffer arm Adams is slow rather than failing;
+    where it does fail (CVODES' step limit, a convergence failure) BDF with
+    Newton iteration integrates again, and is tried first from then on for
+    this model (:data:`INTEGRATORS`).
     """
 
     def __init__(self, model, samples: int = VERIFY_SAMPLES):
@@ -132,6 +141,7 @@ class _FlatVerifier:
         self.samples = samples
         self._steps = {}
         self._maps = {}
+        self._order = list(INTEGRATORS)
         self.method = None
 
     def _step(self, method):
@@ -146,21 +156,28 @@ class _FlatVerifier:
         return self._steps[method]
 
     def _call(self, kind, count, *args):
-        """The chained (``kind = "chain"``) or restarted (``"map"``) integration, Adams first."""
-        failure = None
-        for method in INTEGRATORS:
+        """The chained (``kind = "chain"``) or restarted (``"map"``) integration by the
+        preferred method, by the other where it fails; ``RuntimeError`` naming both
+        failures when neither integrates."""
+        errors = []
+        for method in list(self._order):
             key = (kind, count, method)
             if key not in self._maps:
+                if len(self._maps) > 16:
+                    self._maps.clear()
                 step = self._step(method)
                 self._maps[key] = step.mapaccum("chain", count) if kind == "chain" else step.map(count)
             try:
                 out = np.asarray(quiet_call(self._maps[key], *args)[1])
             except RuntimeError as err:
-                failure = err
+                errors.append(f"{method}: {err}")
+                if self._order[0] == method:
+                    self._order = self._order[1:] + [method]
                 continue
             self.method = method
             return out
-        raise failure
+        self.method = None
+        raise RuntimeError("; ".join(errors))
 
     def run(self, x0, params):
         """Chained over the intervals from ``x0``: states (nx, intervals x samples)."""
@@ -235,7 +252,8 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> di
 
 
 def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
-    """Worst cube and envelope violations of the re-integrated states ``xs`` (K, nx) at ``t`` (s)."""
+    """Worst cube, envelope and joint-limit violations of the re-integrated states ``xs`` (K, nx)
+    at ``t`` (s)."""
     n = model.n
     duration = spline.duration
     q = xs[:, :n]

@@ -550,7 +550,9 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
                             "max_cube_violation_m": max(c[0]["max_cube_violation_m"] for c in checks),
-                            "max_envelope_violation_nm": max(c[0]["max_envelope_violation_nm"] for c in checks)})
+                            "max_envelope_violation_nm": max(c[0]["max_envelope_violation_nm"] for c in checks),
+                            "max_joint_limit_violation": max(c[0].get("max_joint_limit_violation", 0.0)
+                                                             for c in checks)})
         if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
             break
         local_error = np.max([c[1] for c in checks], axis=0)
@@ -583,7 +585,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     control, edges = control_function(mesh, t_points, u.T, duration)
     worst = {key: max(float(c[0].get(key) or 0.0) for c in checks)
              for key in ("max_cube_violation_m", "max_envelope_violation_nm", "max_deviation_m",
-                         "max_violation_ratio")}
+                         "max_joint_limit_violation", "max_violation_ratio")}
     worst["scenario"] = int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
     worst["integrator"] = checks[0][0].get("integrator")
     table = []

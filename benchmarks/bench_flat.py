@@ -2,14 +2,16 @@
 
 Run ``python benchmarks/bench_flat.py`` (``--parts two-link,puma,sweep,korayem,default`` picks parts). Prints
 one table, every row measured in the same run; times are wall-clock, the first flat
-solve of a model includes compiling its check-point functions (CasADi JIT) and is
-listed separately ("cold") where it matters; the cached two-link rows are the best of
-:data:`REPEATS` solves:
+solve of a model includes compiling its check-point functions and is listed
+separately ("cold") where it matters (the run starts with an empty on-disk cache of
+compiled derivatives, ``DLCC_JIT_CACHE``, in a temporary directory); the cached
+two-link rows are the best of :data:`REPEATS` solves:
 
 * ``two_link_elastic`` R_p = 1 cm: the verified flat solve (cold and cached) and the
   verified Hermite-Simpson solve (cold and cached; targets: flat within 0.5 % of 0.4294 kg, <= 0.1 s,
   >= 10x faster than Hermite-Simpson);
-* elastic PUMA 560: the verified flat solve (cold and cached) against one Hermite-Simpson NLP at N = 100;
+* elastic PUMA 560: the verified flat solve (cold, cached, and in a new process that loads the
+  compiled derivatives from the disk cache) against one Hermite-Simpson NLP at N = 100;
 * ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
   ``korayem2009_mobile`` with R_p = 0.05 and 0.02 m;
 * two-link payload against R_p from 2 mm to 1 m (non-decreasing) and R_p = 100 m
@@ -21,13 +23,19 @@ listed separately ("cold") where it matters; the cached two-link rows are the be
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import dlcc
 from dlcc.problem import ProblemWarning
+from dlcc.solvers.collocation.compiled import CACHE_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
@@ -41,6 +49,34 @@ def timed(problem, **options):
     return result, time.perf_counter() - start
 
 
+def timed_in_new_process(path, **options):
+    """:func:`timed` of the problem file ``path`` in a new Python process (empty in-process
+    caches; the on-disk cache of compiled derivatives as this process left it)."""
+    script = ("import json, sys, time, warnings, dlcc\n"
+              "warnings.simplefilter('ignore')\n"
+              "problem = dlcc.load_problem(sys.argv[1])\n"
+              "start = time.perf_counter()\n"
+              "result = dlcc.solve(problem, method='collocation', **json.loads(sys.argv[2]))\n"
+              "seconds = time.perf_counter() - start\n"
+              "print(json.dumps({'seconds': seconds, 'result': result.to_dict()}))\n")
+    out = subprocess.run([sys.executable, "-c", script, str(path), json.dumps(options)], check=True,
+                         capture_output=True, text=True).stdout.strip().splitlines()[-1]
+    data = json.loads(out)
+    return _JsonResult(data["result"]), data["seconds"]
+
+
+class _JsonResult:
+    """What :func:`row` reads of a result, from its JSON."""
+
+    def __init__(self, data):
+        self.success = data["success"]
+        self.payload = data["payload_kg"] if data["payload_kg"] is not None else math.nan
+        self.status = data["status"]
+        self.nodes = data["nodes"]
+        self.verification = {k: math.nan if v is None else v for k, v in (data.get("verification") or {}).items()}
+        self.extra = {"scheme": data.get("scheme", "-")}
+
+
 def best_of(repeats, problem, **options):
     """The fastest of ``repeats`` solves (cached rows: the process's own noise, +-30 %
     between runs on the 2-core machine, is not the solver's)."""
@@ -52,7 +88,7 @@ def row(rows, case, result, seconds, note=""):
     payload = result.payload if result.success else math.nan
     ver = result.verification or {}
     rows.append((case, result.extra.get("scheme", "-"), result.nodes, f"{payload:.4f}",
-                 str(result.success), result.status, f"{seconds:.2f}",
+                 str(result.success), result.status, f"{seconds:.3f}" if seconds < 1 else f"{seconds:.2f}",
                  f"{ver.get('max_cube_violation_m', math.nan):.2e}",
                  f"{ver.get('max_envelope_violation_nm', math.nan):.2e}", note))
     print(" | ".join(str(c) for c in rows[-1]), flush=True)
@@ -64,6 +100,7 @@ def main():
                         help="comma-separated parts to run (default: all)")
     args = parser.parse_args()
     parts = set(args.parts.split(","))
+    os.environ[CACHE_ENV] = tempfile.mkdtemp(prefix="bench_flat_jit_")
     warnings.simplefilter("ignore", ProblemWarning)
     rows = []
     header = ("case", "scheme", "intervals", "m* (kg)", "success", "status", "time (s)",
@@ -93,7 +130,6 @@ def two_link_rows(rows, two_link):
     row(rows, "two-link R_p=1cm", flat, t_cold, "flat, cold (JIT compile included)")
     flat, t_flat = best_of(REPEATS, two_link, scheme="flat")
     row(rows, "two-link R_p=1cm", flat, t_flat, f"flat, cached, best of {REPEATS}")
-    timed(two_link, scheme="flat", nodes=40, refine=False)
     single, t_single = best_of(REPEATS, two_link, scheme="flat", nodes=40, refine=False)
     row(rows, "two-link R_p=1cm", single, t_single,
         f"flat, one NLP on 40 (+8 graded) intervals, cached, best of {REPEATS}")
@@ -118,6 +154,8 @@ def puma_rows(rows):
     row(rows, "PUMA 560 elastic", flat, t_cold, f"flat from 20 intervals, cold, max_time {MAX_TIME:g} s")
     flat, t_flat = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", flat, t_flat, "the same, cached (compiled check-point functions, built NLPs)")
+    fresh, t_fresh = timed_in_new_process(PROBLEMS / "puma560.toml", scheme="flat", nodes=20, max_time=MAX_TIME)
+    row(rows, "PUMA 560 elastic", fresh, t_fresh, "the same in a new process (derivatives from the disk cache)")
     hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import subprocess
 import tempfile
 
 import casadi as ca
@@ -55,6 +56,7 @@ from dlcc.budget import UNLIMITED
 from dlcc.model.flat import flat_inverse, require_flat
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
+from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
@@ -149,38 +151,47 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     args = [y, duration, ks, tss, w0s, pd, rps]
     lam = ca.SX.sym("lam", rows.numel())
-    outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
-               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0]))
-    functions = tuple(_compiled(name, inputs, out) for name, inputs, out in outputs)
+    # the rows are differentiated by CasADi (lam_p at the solution); their derivatives never are
+    outputs = (("flat_point", args, rows, False), ("flat_point_jac", args, ca.jacobian(rows, y), True),
+               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0], True))
+    functions = tuple(_compiled(name, inputs, out, kept) for name, inputs, out, kept in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
     _POINTS[key] = (model, (*functions, layout))
     return _POINTS[key][1]
 
 
-def _compiled(name, inputs, output):
-    """``ca.Function`` of ``output``, JIT-compiled when a C compiler is on the path.
+def _compiled(name, inputs, output, kept: bool = False):
+    """``ca.Function`` of ``output``, compiled when a C compiler is on the path.
 
     Up to :data:`JIT_INSTRUCTIONS` instructions with ``-O1``; up to
     :data:`JIT_INSTRUCTIONS_O0` with ``-O0``, which gcc compiles about three
     times faster (PUMA 560 Hessian, 139 000 instructions: 7.8 s against 18.8 s)
     and which still evaluates four times faster than CasADi's virtual machine
-    (73 ms against 292 ms for 300 check points; ``-O1``: 28 ms).
+    (73 ms against 292 ms for 300 check points; ``-O1``: 28 ms). ``kept``: a
+    function that is only evaluated, never differentiated, is compiled once
+    per machine into the on-disk cache (:mod:`dlcc.solvers.collocation.compiled`);
+    the others by CasADi's JIT, once per process.
     """
     global _JIT_DIRECTORY
     plain = ca.Function(name, inputs, [output])
     size = plain.n_instructions()
-    if JIT and size <= JIT_INSTRUCTIONS_O0:
-        if _JIT_DIRECTORY is None:
-            _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
-        flags = ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"]
+    if not JIT or size > JIT_INSTRUCTIONS_O0:
+        return plain
+    flags = ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"]
+    if kept:
         try:
-            return ca.Function(name, inputs, [output], {
-                "jit": True, "compiler": "shell",
-                "jit_options": {"flags": flags, "verbose": False, "directory": _JIT_DIRECTORY}})
-        except RuntimeError:
+            return compiled(plain, flags)
+        except (RuntimeError, OSError, subprocess.CalledProcessError):
             pass
-    return plain
+    if _JIT_DIRECTORY is None:
+        _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
+    try:
+        return ca.Function(name, inputs, [output], {
+            "jit": True, "compiler": "shell",
+            "jit_options": {"flags": flags, "verbose": False, "directory": _JIT_DIRECTORY}})
+    except RuntimeError:
+        return plain
 
 
 class FlatTranscription:

@@ -23,9 +23,11 @@ two-link rows are the best of :data:`REPEATS` solves:
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -51,7 +53,8 @@ def timed(problem, **options):
 
 def timed_in_new_process(path, **options):
     """:func:`timed` of the problem file ``path`` in a new Python process (empty in-process
-    caches; the on-disk cache of compiled derivatives as this process left it)."""
+    caches; the on-disk cache of compiled derivatives as this process left it). The time is
+    that of ``dlcc.solve`` alone, without starting Python, importing dlcc or reading the file."""
     script = ("import json, sys, time, warnings, dlcc\n"
               "warnings.simplefilter('ignore')\n"
               "problem = dlcc.load_problem(sys.argv[1])\n"
@@ -59,9 +62,11 @@ def timed_in_new_process(path, **options):
               "result = dlcc.solve(problem, method='collocation', **json.loads(sys.argv[2]))\n"
               "seconds = time.perf_counter() - start\n"
               "print(json.dumps({'seconds': seconds, 'result': result.to_dict()}))\n")
-    out = subprocess.run([sys.executable, "-c", script, str(path), json.dumps(options)], check=True,
-                         capture_output=True, text=True).stdout.strip().splitlines()[-1]
-    data = json.loads(out)
+    run = subprocess.run([sys.executable, "-c", script, str(path), json.dumps(options)],
+                         capture_output=True, text=True)
+    if run.returncode != 0:
+        raise RuntimeError(f"the new process failed: {run.stderr.strip()[-500:]}")
+    data = json.loads(run.stdout.strip().splitlines()[-1])
     return _JsonResult(data["result"]), data["seconds"]
 
 
@@ -101,6 +106,7 @@ def main():
     args = parser.parse_args()
     parts = set(args.parts.split(","))
     os.environ[CACHE_ENV] = tempfile.mkdtemp(prefix="bench_flat_jit_")
+    atexit.register(shutil.rmtree, os.environ[CACHE_ENV], True)
     warnings.simplefilter("ignore", ProblemWarning)
     rows = []
     header = ("case", "scheme", "intervals", "m* (kg)", "success", "status", "time (s)",
@@ -155,7 +161,7 @@ def puma_rows(rows):
     flat, t_flat = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", flat, t_flat, "the same, cached (compiled check-point functions, built NLPs)")
     fresh, t_fresh = timed_in_new_process(PROBLEMS / "puma560.toml", scheme="flat", nodes=20, max_time=MAX_TIME)
-    row(rows, "PUMA 560 elastic", fresh, t_fresh, "the same in a new process (derivatives from the disk cache)")
+    row(rows, "PUMA 560 elastic", fresh, t_fresh, "the same in a new process, derivatives from the disk cache (dlcc.solve alone)")
     hs, t_hs = timed(puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified)")
 

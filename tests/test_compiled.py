@@ -6,7 +6,10 @@ and by what lands in (and is read from) the cache directory.
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import casadi as ca
@@ -14,9 +17,11 @@ import numpy as np
 import pytest
 
 import dlcc
+from dlcc.model import build_model
 from dlcc.solvers.collocation import compiled as compiled_module
 from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.compiled import cache_directory, compiled, library_key
+from dlcc.solvers.collocation.setup import line_joints
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs the C compiler gcc")
 
@@ -77,18 +82,65 @@ def test_a_damaged_library_is_built_again(tmp_path, monkeypatch):
 
 def test_off_keeps_libraries_in_a_directory_of_the_process(tmp_path, monkeypatch):
     monkeypatch.setenv(compiled_module.CACHE_ENV, "off")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))        # where the default would go
     directory = cache_directory()
-    assert directory != tmp_path and directory.name.startswith("dlcc_jit_")
+    assert directory.name.startswith("dlcc_jit_")
     agree(hessian_like(), compiled(hessian_like(), ["-O1"]), np.random.default_rng(4))
-    assert list(directory.glob("h-*.so"))
+    assert list(directory.glob("h-*.so")) and not (tmp_path / "dlcc").exists()
+
+
+def test_a_directory_others_may_write_is_not_used(tmp_path, monkeypatch):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(shared))
+    assert cache_directory().name.startswith("dlcc_jit_")
+    shared.chmod(0o700)
+    assert cache_directory() == shared
 
 
 def test_the_least_recently_used_libraries_go_past_the_size_limit(tmp_path, monkeypatch):
+    """Three libraries where two fit: the one used longest ago goes, the others stay."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
-    monkeypatch.setattr(compiled_module, "MAX_CACHE_BYTES", 1)
     compiled(hessian_like("first"), ["-O1"])
     compiled(hessian_like("second"), ["-O1"])
-    assert [p.name.split("-")[0] for p in tmp_path.glob("*.so")] == ["second"]
+    (first,), (second,) = tmp_path.glob("first-*.so"), tmp_path.glob("second-*.so")
+    os.utime(second, (1.0e9, 1.0e9))
+    os.utime(first, (2.0e9, 2.0e9))          # used after the second
+    monkeypatch.setattr(compiled_module, "MAX_CACHE_BYTES", 2 * max(first.stat().st_size, second.stat().st_size))
+    compiled(hessian_like("third"), ["-O1"])
+    assert sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so")) == ["first", "third"]
+
+
+def test_the_key_of_a_check_point_hessian_is_the_same_in_another_process(monkeypatch):
+    """A new process builds the same SX graph, so it finds the library this one built."""
+    script = (
+        "import dlcc\n"
+        "from dlcc.model import build_model\n"
+        "from dlcc.solvers.collocation import flat\n"
+        "from dlcc.solvers.collocation.compiled import library_key\n"
+        "from dlcc.solvers.collocation.setup import line_joints\n"
+        "flat.JIT = False\n"
+        f"model = build_model(dlcc.load_problem({str(TWO_LINK)!r}))\n"
+        "hess = flat._inverse_rows(model, 'tracking', (0, 1), line_joints(model), model.torque_limit)[2]\n"
+        "print(library_key(hess, ['-O1']))\n")
+    there = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True)
+    monkeypatch.setattr(flat, "JIT", False)
+    model = build_model(dlcc.load_problem(TWO_LINK))
+    hess = flat._inverse_rows(model, "tracking", (0, 1), line_joints(model), model.torque_limit)[2]
+    assert there.stdout.strip().splitlines()[-1] == library_key(hess, ["-O1"])
+
+
+def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
+    def broken(*args):
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(flat, "compiled", broken)
+    x = ca.SX.sym("x", 2)
+    function = flat._compiled("fallback", [x], ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3), kept=True)
+    assert function.class_name() != "External"
+    plain = ca.Function("fallback", [x], [ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3)])
+    agree(plain, function, np.random.default_rng(5))
 
 
 def test_a_flat_solve_keeps_its_check_point_derivatives_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):

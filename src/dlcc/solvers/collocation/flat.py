@@ -63,7 +63,7 @@ from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
 
 NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
-JIT = shutil.which("gcc") is not None         # compile the check-point functions (CasADi JIT)
+JIT = shutil.which("gcc") is not None         # compile the check-point functions with gcc
 JIT_INSTRUCTIONS = 20000                      # compiled with -O1 up to this size ...
 JIT_INSTRUCTIONS_O0 = 250000                  # ... and with -O0 up to this (gcc takes minutes beyond)
 _JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory

@@ -420,14 +420,15 @@ class Model:
                 cols.append(a.reshape(count, rows).T)
             else:
                 cols.append(np.repeat(a.reshape(rows, 1), count, axis=1))
-        out = self._mapped(function, count)(*cols)
+        out = self.mapped(function, count)(*cols)
         if not isinstance(out, (list, tuple)):
             out = [out]
         result = [np.asarray(o).T for o in out]
         return result[0] if len(result) == 1 else tuple(result)
 
-    def _mapped(self, function: ca.Function, count: int) -> ca.Function:
-        """``function.map(count)``, kept: building a map costs about 0.15 ms, a solve asks for ~50."""
+    def mapped(self, function: ca.Function, count: int) -> ca.Function:
+        """``function.map(count)``, kept with this model: building a map costs about 0.15 ms,
+        a solve asks for ~50 (:meth:`map`, and functions whose inputs it cannot lay out)."""
         maps = self.__dict__.setdefault("_maps", {})
         key = (id(function), count)
         found = maps.get(key)

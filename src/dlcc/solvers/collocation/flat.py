@@ -268,7 +268,6 @@ class FlatTranscription:
             model, mode, cube_axes, line_joints, self.cap, limits)
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
-        self._dense_maps = {}
         self.limits = limits
 
         # ---- y = S w at every check point (constant, sparse)
@@ -464,13 +463,9 @@ class FlatTranscription:
         duration = float(part["duration"])
         d = spline.derivatives(s * duration)
         y = np.concatenate([d[r] * duration ** r for r in range(5)] + [np.full((s.size, 1), m)], axis=1)
-        if s.size not in self._dense_maps:
-            if len(self._dense_maps) > 8:
-                self._dense_maps.clear()
-            self._dense_maps[s.size] = self.point_fn.map(s.size)
-        out = self._dense_maps[s.size](y.T, duration, part["stiffness"], part["stall_torque"],
-                                       part["no_load_speed"], np.asarray(tool_desired, dtype=float).T,
-                                       part["deflection"])
+        out = self.model.mapped(self.point_fn, s.size)(
+            y.T, duration, part["stiffness"], part["stall_torque"], part["no_load_speed"],
+            np.asarray(tool_desired, dtype=float).T, part["deflection"])
         return np.asarray(out).T
 
     def row_units(self, params: np.ndarray) -> np.ndarray:

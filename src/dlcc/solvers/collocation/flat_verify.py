@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
-from dlcc.solvers.collocation.verify import limit_excess, limit_fields, quiet_call, tolerances
+from dlcc.solvers.collocation.verify import limit_excess, limit_fields, limit_tolerances, quiet_call, tolerances
 
 DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
@@ -48,15 +48,9 @@ def dense_excess(tr, params, problem, path, spline, m):
     desired = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
     excess = np.maximum(np.abs(tr.rows_at(params, spline, m, s, desired)) - 1.0, 0.0) * tr.row_units(params)
     cube_tol, env_tol = tolerances(problem, tr.model)
-
-    def tolerance(kind, j):
-        if kind == "cube":
-            return cube_tol
-        if kind == "joint-limit":
-            return problem.solver.limit_tolerance * (tr.limits[j][1] - tr.limits[j][0])
-        return env_tol[j]
-
-    tol = np.array([tolerance(kind, j) for kind, j in tr.row_layout])
+    limit_tol = limit_tolerances(problem)
+    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else env_tol[j]
+                    for kind, j in tr.row_layout])
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):

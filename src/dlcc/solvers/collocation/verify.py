@@ -216,24 +216,28 @@ def tolerances(problem, model):
     return cube_tol, env_tol
 
 
+def limit_tolerances(problem) -> np.ndarray:
+    """How far a motion may pass each joint's limits: ``solver.limit_tolerance`` times the
+    joint's range, (n,), rad or m (``inf`` for a joint without limits)."""
+    return np.array([np.inf if joint.limits is None else
+                     problem.solver.limit_tolerance * (joint.limits[1] - joint.limits[0])
+                     for joint in problem.robot.joints])
+
+
 def limit_excess(q, problem):
     """How far the positions ``q`` (K, n; rad or m) pass the joints' limits.
 
     Returns ``(excess, ratio)``: the excess beyond each joint's limits,
     (K, n), rad or m (0 inside them and for joints without limits), and per
-    sample the largest excess over its tolerance, ``solver.limit_tolerance``
-    times the joint's range, (K,).
+    sample the largest excess over its tolerance (:func:`limit_tolerances`), (K,).
     """
     q = np.asarray(q, dtype=float)
     excess = np.zeros_like(q)
-    tol = np.full(q.shape[1], np.inf)
     for j, joint in enumerate(problem.robot.joints):
-        if joint.limits is None:
-            continue
-        lower, upper = joint.limits
-        excess[:, j] = np.maximum(0.0, np.maximum(q[:, j] - upper, lower - q[:, j]))
-        tol[j] = problem.solver.limit_tolerance * (upper - lower)
-    return excess, (excess / tol).max(axis=1) if q.shape[1] else np.zeros(q.shape[0])
+        if joint.limits is not None:
+            lower, upper = joint.limits
+            excess[:, j] = np.maximum(0.0, np.maximum(q[:, j] - upper, lower - q[:, j]))
+    return excess, (excess / limit_tolerances(problem)).max(axis=1) if q.shape[1] else np.zeros(q.shape[0])
 
 
 def limit_fields(excess) -> dict:

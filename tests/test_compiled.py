@@ -137,14 +137,14 @@ def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
 
     monkeypatch.setattr(flat, "compiled", broken)
     x = ca.SX.sym("x", 2)
-    function = flat._compiled("fallback", [x], ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3), kept=True)
+    function = flat._compiled("fallback", [x], ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3))
     assert function.class_name() != "External"
     plain = ca.Function("fallback", [x], [ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3)])
     agree(plain, function, np.random.default_rng(5))
 
 
 def test_a_flat_solve_keeps_its_check_point_derivatives_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):
-    """The check-point Jacobian and Hessian land in the cache; with the in-process caches
+    """The check-point rows, Jacobian and Hessian land in the cache; with the in-process caches
     emptied (as in a new process) the same solve loads them and gives the same payload."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(flat, "_POINTS", {})
@@ -153,7 +153,7 @@ def test_a_flat_solve_keeps_its_check_point_derivatives_and_a_fresh_build_reuses
     first = dlcc.solve(problem, scheme="flat", sensitivities=False)
     assert first.success, first.status
     names = sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so"))
-    assert names == ["flat_point_hess", "flat_point_jac"], names
+    assert names == ["flat_point", "flat_point_hess", "flat_point_jac"], names
     monkeypatch.setattr(flat, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
 

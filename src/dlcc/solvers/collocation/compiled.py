@@ -1,11 +1,11 @@
 """Check-point derivatives compiled to C once per machine, not once per process.
 
-The flat scheme evaluates one check point's Jacobian and Hessian at every
-check point in every IPOPT iteration; compiled by gcc they run 4-10 times
-faster than in CasADi's virtual machine, but gcc takes seconds on the larger
-arms (PUMA 560 Hessian, 139 000 instructions: 4.6-7.8 s at ``-O0``). Every
-new process (a second ``dlcc solve``, each worker of a local or Dask sweep)
-paid that again. Here a function is generated as C, compiled into a shared
+The flat scheme evaluates one check point's rows, Jacobian and Hessian at
+every check point in every IPOPT iteration; compiled by gcc with ``-O1`` they
+run 10-20 times faster than in CasADi's virtual machine, but gcc takes
+seconds on the larger arms (PUMA 560 Hessian, 139 000 instructions: 13.6 s).
+Every new process (a second ``dlcc solve``, each worker of a local or Dask
+sweep) paid that again. Here a function is generated as C, compiled into a shared
 library under the cache directory and loaded with ``casadi.external``; the
 library's name holds a hash of the function's serialised form, the code
 format and build command, the CasADi version and the platform, so a later
@@ -21,7 +21,8 @@ library only when it belongs to this user; otherwise, and with
 process, removed at exit. Past :data:`MAX_CACHE_BYTES` the least recently
 used libraries are removed. A loaded library has no derivatives, so it only
 serves functions that are evaluated, never differentiated (the check-point
-Jacobian and Hessian handed to IPOPT).
+rows, Jacobian and Hessian handed to IPOPT; CasADi differentiates a plain
+copy of the rows for ``lam_p``).
 """
 
 from __future__ import annotations

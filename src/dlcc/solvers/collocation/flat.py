@@ -64,8 +64,8 @@ from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
 NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
 JIT = shutil.which("gcc") is not None         # compile the check-point functions with gcc
-JIT_INSTRUCTIONS = 20000                      # compiled with -O1 up to this size ...
-JIT_INSTRUCTIONS_O0 = 250000                  # ... and with -O0 up to this (gcc takes minutes beyond)
+JIT_INSTRUCTIONS = 20000                      # CasADi's JIT (the fallback): -O1 up to this size, -O0 above
+JIT_INSTRUCTIONS_O0 = 250000                  # nothing larger is compiled (gcc takes minutes beyond)
 _JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
 
 
@@ -96,31 +96,34 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
     functions are built (and compiled, :func:`_compiled`) once per model and
     row structure. The joint limits are linear in ``y`` and are appended
     around those functions, in increasing joint order, so that adding a
-    joint's limit rows compiles nothing. Returns the three functions and the
-    row layout ``(kind, joint)``.
+    joint's limit rows compiles nothing. Returns the three functions, the
+    row layout ``(kind, joint)`` and the rows again as a plain (uncompiled)
+    function, the one CasADi differentiates (for ``lam_p``).
     """
-    fn, jac, hess, layout = _inverse_rows(model, mode, cube_axes, line_joints, cap)
+    fn, jac, hess, layout, plain = _inverse_rows(model, mode, cube_axes, line_joints, cap)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
     if not joints:
-        return fn, jac, hess, layout
+        return fn, jac, hess, layout, plain
     ny = fn.size1_in(0)
     centre = np.array([0.5 * (limits[j][0] + limits[j][1]) for j in joints])
     half = np.array([0.5 * (limits[j][1] - limits[j][0]) for j in joints])
     select = ca.DM(ca.Sparsity.triplet(len(joints), ny, list(range(len(joints))), joints), 1.0 / half)
     args = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    rows = ca.vertcat(fn(*args), ca.mtimes(select, args[0]) - ca.DM(centre / half))
-    lam = ca.MX.sym("lam", rows.numel())
+    limit_rows = ca.mtimes(select, args[0]) - ca.DM(centre / half)
+    lam = ca.MX.sym("lam", fn.size1_out(0) + len(joints))
     nr = fn.size1_out(0)
-    functions = (ca.Function("flat_point", args, [rows]),
+    functions = (ca.Function("flat_point", args, [ca.vertcat(fn(*args), limit_rows)]),
                  ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), select)]),
                  ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]))
-    return (*functions, layout + [("joint-limit", j) for j in joints])
+    return (*functions, layout + [("joint-limit", j) for j in joints],
+            ca.Function("flat_point", args, [ca.vertcat(plain(*args), limit_rows)]))
 
 
 def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     """The rows of :func:`point_functions` that go through the flatness inverse (cube,
     torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
-    :func:`_compiled` compiles), cached per model and row structure."""
+    :func:`_compiled` compiles), the layout and the plain rows, cached per model
+    and row structure."""
     key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
@@ -151,45 +154,44 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     args = [y, duration, ks, tss, w0s, pd, rps]
     lam = ca.SX.sym("lam", rows.numel())
-    # the rows are differentiated by CasADi (lam_p at the solution); their derivatives never are
-    outputs = (("flat_point", args, rows, False), ("flat_point_jac", args, ca.jacobian(rows, y), True),
-               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0], True))
-    functions = tuple(_compiled(name, inputs, out, kept) for name, inputs, out, kept in outputs)
+    outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
+               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0]))
+    functions = tuple(_compiled(name, inputs, out) for name, inputs, out in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
-    _POINTS[key] = (model, (*functions, layout))
+    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point", args, [rows])))
     return _POINTS[key][1]
 
 
-def _compiled(name, inputs, output, kept: bool = False):
+def _compiled(name, inputs, output):
     """``ca.Function`` of ``output``, compiled when a C compiler is on the path.
 
-    Up to :data:`JIT_INSTRUCTIONS` instructions with ``-O1``; up to
-    :data:`JIT_INSTRUCTIONS_O0` with ``-O0``, which gcc compiles about three
-    times faster (PUMA 560 Hessian, 139 000 instructions: 7.8 s against 18.8 s)
-    and which still evaluates four times faster than CasADi's virtual machine
-    (73 ms against 292 ms for 300 check points; ``-O1``: 28 ms). ``kept``: a
-    function that is only evaluated, never differentiated, is compiled once
-    per machine into the on-disk cache (:mod:`dlcc.solvers.collocation.compiled`);
-    the others by CasADi's JIT, once per process.
+    Compiled with ``-O1`` once per machine into the on-disk cache
+    (:mod:`dlcc.solvers.collocation.compiled`); where that fails, by CasADi's
+    JIT once per process, ``-O1`` up to :data:`JIT_INSTRUCTIONS` and ``-O0``
+    above (gcc compiles it three to four times faster). Nothing above
+    :data:`JIT_INSTRUCTIONS_O0` instructions is compiled. A compiled function
+    is only evaluated, never differentiated. The PUMA 560 check-point Hessian
+    (139 000 instructions) at 300 check points: ``-O0`` 43 ms per evaluation
+    after 4-8 s of gcc, ``-O1`` 12.8 ms after 13.6 s, ``-O2`` 14.2 ms after
+    164 s (measured 2026-12-20).
     """
     global _JIT_DIRECTORY
     plain = ca.Function(name, inputs, [output])
     size = plain.n_instructions()
     if not JIT or size > JIT_INSTRUCTIONS_O0:
         return plain
-    flags = ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"]
-    if kept:
-        try:
-            return compiled(plain, flags)
-        except (RuntimeError, OSError, subprocess.CalledProcessError):
-            pass
+    try:
+        return compiled(plain, ["-O1"])
+    except (RuntimeError, OSError, subprocess.CalledProcessError):
+        pass
     if _JIT_DIRECTORY is None:
         _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
     try:
         return ca.Function(name, inputs, [output], {
             "jit": True, "compiler": "shell",
-            "jit_options": {"flags": flags, "verbose": False, "directory": _JIT_DIRECTORY}})
+            "jit_options": {"flags": ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"], "verbose": False,
+                            "directory": _JIT_DIRECTORY}})
     except RuntimeError:
         return plain
 
@@ -264,7 +266,7 @@ class FlatTranscription:
         p_des = ca.reshape(part["tool_desired"], 3, P)
 
         # ---- one check point
-        point_fn, point_jac, point_hess, self.row_layout = point_functions(
+        point_fn, point_jac, point_hess, self.row_layout, point_plain = point_functions(
             model, mode, cube_axes, line_joints, self.cap, limits)
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
@@ -277,6 +279,7 @@ class FlatTranscription:
         Y = ca.reshape(ca.mtimes(_dm(s_mat), w), ny, P)
         inputs = [Y, duration_p, stiff, stall, speed, p_des, r_p]
         g_point = point_fn.map(P, "serial")(*inputs)
+        g_plain = point_plain.map(P, "serial")(*inputs)
 
         # ---- linear rows: continuity at the knots, rest at the start (and end), goal
         g_lin = ca.mtimes(_dm(self._linear_rows()), w)
@@ -288,6 +291,7 @@ class FlatTranscription:
         g_bound = ca.vertcat(*g_lin_rows)
 
         g = ca.vertcat(ca.vec(g_point), g_bound)
+        g_differentiated = ca.vertcat(ca.vec(g_plain), g_bound)
         self.lbg = np.concatenate([-np.ones(P * nr), np.zeros(g_bound.numel())])
         self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
         objective = -w[0]
@@ -301,8 +305,11 @@ class FlatTranscription:
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
         hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:])
 
-        self.nlp = {"x": w, "p": p, "f": objective, "g": g}
+        # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones, once
+        # per solve for lam_p, instead of compiling the reverse of the compiled rows per process
+        self.nlp = {"x": w, "p": p, "f": objective, "g": g_differentiated}
         self.derivatives = {
+            "nlp_g": ca.Function("nlp_g", [w, p], [g], ["x", "p"], ["g"]),
             "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
             "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
                                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),

@@ -143,7 +143,7 @@ def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
     agree(plain, function, np.random.default_rng(5))
 
 
-def test_a_flat_solve_keeps_its_check_point_derivatives_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):
+def test_a_flat_solve_keeps_its_check_point_functions_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):
     """The check-point rows, Jacobian and Hessian land in the cache; with the in-process caches
     emptied (as in a new process) the same solve loads them and gives the same payload."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
@@ -163,3 +163,32 @@ def test_a_flat_solve_keeps_its_check_point_derivatives_and_a_fresh_build_reuses
     monkeypatch.setattr(compiled_module, "_build", no_build)
     second = dlcc.solve(problem, scheme="flat", sensitivities=False)
     assert second.success and second.payload == pytest.approx(first.payload, rel=1e-12)
+
+
+def test_ipopt_evaluates_the_compiled_rows_and_casadi_differentiates_the_plain_copy(tmp_path, monkeypatch):
+    """IPOPT's nlp_g calls the compiled rows; the lam_p that CasADi derives from the plain
+    copy gives the same sensitivities as a solve where nothing is compiled (where CasADi
+    differentiates the rows it evaluates)."""
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(flat, "_CACHE", {})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
+    first = dlcc.solve(problem, scheme="flat")
+    assert first.success, first.status
+    tr = list(flat._CACHE.values())[-1]      # the last NLP (after the dense-check round)
+    solver = tr.nlp_solver.solver
+    evaluated = {f.name(): f.class_name() for f in solver.get_function("nlp_g").find_functions()}
+    assert evaluated.get("flat_point") == "External", evaluated
+    differentiated = {f.name(): f.class_name() for f in solver.get_function("nlp_grad").find_functions()}
+    assert differentiated.get("flat_point_plain") == "SXFunction", differentiated
+    assert "flat_point" not in differentiated, differentiated
+
+    monkeypatch.setattr(flat, "JIT", False)
+    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(flat, "_CACHE", {})
+    plain = dlcc.solve(problem, scheme="flat")
+    assert plain.payload == pytest.approx(first.payload, rel=1e-12)
+    values = {k: v for k, v in first.sensitivities.items() if v is not None}
+    assert len(values) >= 10
+    for key, value in values.items():
+        assert value == pytest.approx(plain.sensitivities[key], rel=1e-9, abs=1e-12), key

@@ -1,4 +1,4 @@
-"""Check-point derivatives compiled to C once per machine, not once per process.
+"""Check-point functions compiled to C once per machine, not once per process.
 
 The flat scheme evaluates one check point's rows, Jacobian and Hessian at
 every check point in every IPOPT iteration; compiled by gcc with ``-O1`` they

@@ -65,7 +65,7 @@ NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
 JIT = shutil.which("gcc") is not None         # compile the check-point functions with gcc
 JIT_INSTRUCTIONS = 20000                      # CasADi's JIT (the fallback): -O1 up to this size, -O0 above
-JIT_INSTRUCTIONS_O0 = 250000                  # nothing larger is compiled (gcc takes minutes beyond)
+JIT_MAX_INSTRUCTIONS = 250000                 # nothing larger is compiled (gcc takes minutes beyond)
 _JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
 
 
@@ -116,7 +116,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
                  ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), select)]),
                  ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]))
     return (*functions, layout + [("joint-limit", j) for j in joints],
-            ca.Function("flat_point", args, [ca.vertcat(plain(*args), limit_rows)]))
+            ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]))
 
 
 def _inverse_rows(model, mode, cube_axes, line_joints, cap):
@@ -159,7 +159,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     functions = tuple(_compiled(name, inputs, out) for name, inputs, out in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
-    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point", args, [rows])))
+    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows])))
     return _POINTS[key][1]
 
 
@@ -170,7 +170,7 @@ def _compiled(name, inputs, output):
     (:mod:`dlcc.solvers.collocation.compiled`); where that fails, by CasADi's
     JIT once per process, ``-O1`` up to :data:`JIT_INSTRUCTIONS` and ``-O0``
     above (gcc compiles it three to four times faster). Nothing above
-    :data:`JIT_INSTRUCTIONS_O0` instructions is compiled. A compiled function
+    :data:`JIT_MAX_INSTRUCTIONS` instructions is compiled. A compiled function
     is only evaluated, never differentiated. The PUMA 560 check-point Hessian
     (139 000 instructions) at 300 check points: ``-O0`` 43 ms per evaluation
     after 4-8 s of gcc, ``-O1`` 12.8 ms after 13.6 s, ``-O2`` 14.2 ms after
@@ -179,7 +179,7 @@ def _compiled(name, inputs, output):
     global _JIT_DIRECTORY
     plain = ca.Function(name, inputs, [output])
     size = plain.n_instructions()
-    if not JIT or size > JIT_INSTRUCTIONS_O0:
+    if not JIT or size > JIT_MAX_INSTRUCTIONS:
         return plain
     try:
         return compiled(plain, ["-O1"])

@@ -99,7 +99,11 @@ class NlpSolver:
     nlp : dict
         CasADi NLP.
     cache : dict
-        ``nlp_jac_g`` and ``nlp_hess_l`` functions handed to IPOPT.
+        ``nlp_*`` functions handed to IPOPT (``nlp_jac_g``, ``nlp_hess_l``, and
+        for the flat scheme ``nlp_g``), each in place of the one CasADi would
+        derive from ``nlp``; ``nlp["g"]`` may then be a differentiable copy of
+        the rows IPOPT evaluates (CasADi differentiates it once at the end of
+        a solve, for ``lam_p``).
     ipopt : dict
         IPOPT options (:func:`ipopt_options`).
     payload_scale : float

@@ -192,3 +192,30 @@ def test_ipopt_evaluates_the_compiled_rows_and_casadi_differentiates_the_plain_c
     assert len(values) >= 10
     for key, value in values.items():
         assert value == pytest.approx(plain.sensitivities[key], rel=1e-9, abs=1e-12), key
+
+
+def test_parameter_multipliers_equal_ipopts_lam_p(monkeypatch):
+    """The flat NLPs leave lam_p to FlatTranscription.parameter_multipliers; at the last NLP's
+    solution it equals the lam_p that CasADi's IPOPT interface returns for the same NLP."""
+    seen = {}
+    solve = flat.FlatTranscription.solve
+
+    def recording(self, params, *args, **kwargs):
+        sol, stats = solve(self, params, *args, **kwargs)
+        seen.update(tr=self, params=params, sol={k: np.array(v) for k, v in sol.items()})
+        return sol, stats
+
+    monkeypatch.setattr(flat.FlatTranscription, "solve", recording)
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
+    result = dlcc.solve(problem, scheme="flat")
+    assert result.success, result.status
+    tr, params, sol = seen["tr"], seen["params"], seen["sol"]
+    assert np.all(np.isnan(sol["lam_p"]))          # IPOPT was not asked for it
+    options = {k: v for k, v in tr.nlp_solver._opts.items() if k != "iteration_callback"}
+    check = ca.nlpsol("check", "ipopt", tr.nlp, {**options, "calc_lam_p": True})
+    again = check(x0=sol["x"], p=params, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
+                  lam_x0=sol["lam_x"], lam_g0=sol["lam_g"])
+    expected = np.asarray(again["lam_p"]).ravel()
+    assert np.all(np.isfinite(expected)) and np.abs(expected).max() > 0
+    mine = tr.parameter_multipliers(np.asarray(again["x"]).ravel(), params, np.asarray(again["lam_g"]).ravel())
+    assert np.allclose(mine, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())

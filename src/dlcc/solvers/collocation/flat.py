@@ -305,8 +305,8 @@ class FlatTranscription:
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
         hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:])
 
-        # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones, once
-        # per solve for lam_p, instead of compiling the reverse of the compiled rows per process
+        # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
+        # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
         self.nlp = {"x": w, "p": p, "f": objective, "g": g_differentiated}
         self.derivatives = {
             "nlp_g": ca.Function("nlp_g", [w, p], [g], ["x", "p"], ["g"]),
@@ -314,7 +314,8 @@ class FlatTranscription:
             "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
                                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
         }
-        self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt)
+        self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt, parameter_multipliers=False)
+        self._lam_p = None
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
 
@@ -498,8 +499,24 @@ class FlatTranscription:
         index = (np.arange(self.P)[:, None] * self.n_point_rows + np.asarray(rows, dtype=int)[None, :]).ravel()
         return float(self.m_ref * np.dot(sol["lam_g"][index], sol["g"][index]) / cap)
 
+    def parameter_multipliers(self, w, params, lam_g) -> np.ndarray:
+        """``lam_p`` at a solution ``(w, lam_g)`` of this NLP with parameters ``params``.
+
+        CasADi's convention, ``lam_p = -(dg/dp)^T lam_g`` (the objective holds no
+        parameter), from the reverse derivative of the plain rows, built on first
+        use. :meth:`solve` leaves it out (NaN): a flat solve needs it for its last
+        NLP only (its sensitivities), and in CasADi's virtual machine it costs
+        1.9 ms on the two-link arm at 195 check points, 55 ms on the PUMA 560 at 300.
+        """
+        if self._lam_p is None:
+            lam = ca.MX.sym("lam_g", self.nlp["g"].numel())
+            self._lam_p = ca.Function("flat_lam_p", [self.nlp["x"], self.nlp["p"], lam],
+                                      [-ca.jtimes(self.nlp["g"], self.nlp["p"], lam, True)])
+        return np.asarray(self._lam_p(w, params, lam_g)).ravel()
+
     def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
-        """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict).
+        """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict), without
+        ``lam_p`` (:meth:`parameter_multipliers`).
         ``resolve``: the multipliers are the previous NLP's on the same knots, with zeros
         at the check points added since (:meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)

@@ -329,6 +329,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         dense_lam = (sol["lam_x"], _expanded_row_multipliers(
             tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
     converged = converged and stopped is None
+    if converged:
+        sol["lam_p"] = tr.parameter_multipliers(sol["x"], params, sol["lam_g"])
     dense_ok = converged and ratio.max() <= 1.0
     ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
         {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}

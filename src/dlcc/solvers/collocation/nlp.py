@@ -102,19 +102,22 @@ class NlpSolver:
         ``nlp_*`` functions handed to IPOPT (``nlp_jac_g``, ``nlp_hess_l``, and
         for the flat scheme ``nlp_g``), each in place of the one CasADi would
         derive from ``nlp``; ``nlp["g"]`` may then be a differentiable copy of
-        the rows IPOPT evaluates (CasADi differentiates it once at the end of
-        a solve, for ``lam_p``).
+        the rows IPOPT evaluates (CasADi differentiates it for ``lam_p``).
     ipopt : dict
         IPOPT options (:func:`ipopt_options`).
     payload_scale : float
         kg per unit of ``-f`` (the objective is ``-m / m_ref``), for progress reports.
+    parameter_multipliers : bool
+        Whether each solve returns ``lam_p`` (else NaN: the caller computes it
+        where it needs it, as the flat scheme does for its last NLP only).
     """
 
-    def __init__(self, nlp: dict, cache: dict, ipopt: dict, payload_scale: float = 1.0):
+    def __init__(self, nlp: dict, cache: dict, ipopt: dict, payload_scale: float = 1.0,
+                 parameter_multipliers: bool = True):
         self._nlp = nlp
         self._hook = _IterationHook(payload_scale)
         self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt),
-                      "iteration_callback": self._hook}
+                      "iteration_callback": self._hook, "calc_lam_p": bool(parameter_multipliers)}
         self.solver = ca.nlpsol("dlcc", "ipopt", nlp, self._opts)
         self.warm_solvers = {}
         self.fallback_solver = None

@@ -506,7 +506,7 @@ class FlatTranscription:
         parameter), from the reverse derivative of the plain rows, built on first
         use. :meth:`solve` leaves it out (NaN): a flat solve needs it for its last
         NLP only (its sensitivities), and in CasADi's virtual machine it costs
-        1.9 ms on the two-link arm at 195 check points, 55 ms on the PUMA 560 at 300.
+        1.9 ms on the two-link arm at 195 check points, 51-54 ms on the PUMA 560 at 300.
         """
         if self._lam_p is None:
             lam = ca.MX.sym("lam_g", self.nlp["g"].numel())

@@ -219,3 +219,39 @@ def test_parameter_multipliers_equal_ipopts_lam_p(monkeypatch):
     assert np.all(np.isfinite(expected)) and np.abs(expected).max() > 0
     mine = tr.parameter_multipliers(np.asarray(again["x"]).ravel(), params, np.asarray(again["lam_g"]).ravel())
     assert np.allclose(mine, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+
+
+def test_two_builds_of_the_same_library_at_once_compile_it_once(tmp_path, monkeypatch):
+    """Two callers that need the same new library at once (as the workers of a sweep): the
+    first builds under the lock, the second waits and loads what the first built."""
+    import threading
+    import time
+
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
+    build = compiled_module._build
+    builds = []
+
+    def slow_build(*args):
+        builds.append(threading.get_ident())
+        time.sleep(0.5)
+        build(*args)
+
+    monkeypatch.setattr(compiled_module, "_build", slow_build)
+    results, errors = [], []
+
+    def worker():
+        try:
+            results.append(compiled(hessian_like(), ["-O1"]))
+        except Exception as exc:        # reported below, not lost in the thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors, errors
+    assert len(builds) == 1, builds
+    assert len(results) == 2
+    for function in results:
+        agree(hessian_like(), function, np.random.default_rng(7))

@@ -19,7 +19,9 @@ nobody else may write it (libraries are loaded into the process), and a
 library only when it belongs to this user; otherwise, and with
 ``DLCC_JIT_CACHE=off``, the libraries go to a temporary directory of the
 process, removed at exit. Past :data:`MAX_CACHE_BYTES` the least recently
-used libraries are removed. A loaded library has no derivatives, so it only
+used libraries are removed. Processes that need the same new library at
+once build it once: the first holds a lock on it while gcc runs, the others
+wait and load it. A loaded library has no derivatives, so it only
 serves functions that are evaluated, never differentiated (the check-point
 rows, Jacobian and Hessian handed to IPOPT; CasADi differentiates a plain
 copy of the rows for ``lam_p``).
@@ -28,6 +30,7 @@ copy of the rows for ``lam_p``).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import os
 import shutil
@@ -38,6 +41,11 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+
+try:
+    import fcntl
+except ImportError:                  # not POSIX: concurrent first builds are not serialised
+    fcntl = None
 
 CACHE_ENV = "DLCC_JIT_CACHE"
 MAX_CACHE_BYTES = 2 * 1024 ** 3      # bytes: the least recently used libraries go past this
@@ -101,24 +109,59 @@ def compiled(function: ca.Function, flags) -> ca.Function:
     """
     directory = cache_directory()
     library = directory / f"{function.name()}-{library_key(function, flags)}.so"
-    try:
-        if _private(library):
-            try:
-                os.utime(library)
-            except OSError:
-                pass
-            return ca.external(function.name(), str(library))
-    except FileNotFoundError:
-        pass
-    except RuntimeError:
-        library.unlink(missing_ok=True)          # damaged: build it again
-    _build(function, flags, library)
+    found = _load(function.name(), library)
+    if found is not None:
+        return found
+    with _build_lock(library):
+        found = _load(function.name(), library)  # built by another process while this one waited
+        if found is not None:
+            return found
+        _build(function, flags, library)
     _evict(directory, keep=library)
     try:
         return ca.external(function.name(), str(library))
     except RuntimeError:
         _SESSION["unloadable"] = True            # e.g. a noexec directory: the process's own from now on
         raise
+
+
+def _load(name: str, library: Path):
+    """The external ``name`` in ``library`` when it is there, belongs to this user and loads;
+    else None (a damaged library is removed, to be built again)."""
+    try:
+        if _private(library):
+            try:
+                os.utime(library)
+            except OSError:
+                pass
+            return ca.external(name, str(library))
+    except FileNotFoundError:
+        pass
+    except RuntimeError:
+        library.unlink(missing_ok=True)
+    return None
+
+
+@contextlib.contextmanager
+def _build_lock(library: Path):
+    """Hold an exclusive lock (``flock``) on ``library``'s lock file while it is built, so
+    that processes needing the same library at once (the workers of a sweep that start
+    on a new model together) build it once: the others wait, then load it. Without
+    ``fcntl``, or when the lock file cannot be opened, nothing is locked."""
+    handle = None
+    if fcntl is not None:
+        try:
+            handle = os.open(library.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:
+            if handle is not None:
+                os.close(handle)
+            handle = None
+    try:
+        yield
+    finally:
+        if handle is not None:
+            os.close(handle)                     # releases the lock
 
 
 def _build(function: ca.Function, flags, library: Path) -> None:
@@ -159,5 +202,6 @@ def _evict(directory: Path, keep: Path) -> None:
         try:
             path.unlink()
             total -= size
+            path.with_suffix(".lock").unlink(missing_ok=True)
         except OSError:
             pass

@@ -298,12 +298,13 @@ class FlatTranscription:
 
         # ---- derivatives: one point's, mapped, times S (as one constant sparse map of nonzeros)
         jp = point_jac.map(P, "serial")(*inputs)
-        jac_point = _assembled(point_jac.sparsity_out(0), P, s_mat, None, jp.nz[:])
+        columns = (self._column_block(), self._column_local(), 6 * n + 1)
+        jac_point = _assembled(point_jac.sparsity_out(0), P, s_mat, None, jp.nz[:], *columns)
         jac_g = ca.vertcat(jac_point, ca.jacobian(g_bound, w))
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:])
+        hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:], *columns)
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -318,6 +319,17 @@ class FlatTranscription:
         self._lam_p = None
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
+
+    def _column_block(self) -> np.ndarray:
+        """The knot interval of every column of ``w``: ``m_k`` and ``D_k`` belong to interval ``k``."""
+        n, N = self.model.n, self.N
+        return np.concatenate([np.arange(N), np.repeat(np.arange(N), 6 * n)])
+
+    def _column_local(self) -> np.ndarray:
+        """Every column's number among its interval's ``6 n + 1`` (``m_k`` first, then ``D_k`` in
+        the order of ``w``)."""
+        n, N = self.model.n, self.N
+        return np.concatenate([np.zeros(N, dtype=np.int64), np.tile(1 + np.arange(6 * n), N)])
 
     def _index(self, k, i, a):
         """Position in ``w`` of ``D_ki`` of joint ``a``."""
@@ -552,12 +564,23 @@ def _dm(matrix) -> ca.DM:
     return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
 
 
-def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros):
+def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros, column_block, column_local,
+               width: int):
     """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` as a sparse MX.
 
     ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
     block, are ``nonzeros`` (a mapped function's output). The product's
     nonzeros are a constant sparse matrix times ``nonzeros``, built here once.
+    The rows of ``S`` of one block touch the columns of one knot interval:
+    column ``c`` of ``S`` is number ``column_local[c]`` (of ``width``) of
+    interval ``column_block[c]``, in the order of the columns, so that an
+    entry of the product is found by a key into a table of rows times
+    ``width`` (or intervals times ``width^2``) instead of by sorting all its
+    contributions (the NLP of the PUMA 560 on 74 intervals built in 0.69 s
+    against 0.78 s, the two-link arm's on 168 in 0.149 s against 0.168 s,
+    the same derivatives). Two sparse products, ``S^T (blkdiag(B_j) S)``,
+    would need a quarter of the constants but evaluated slower (the PUMA 560
+    Hessian 25-27 ms against 17-22 ms; measured 2026-12-20).
     """
     rows_b, cols_b = (np.asarray(v) for v in block.get_triplet())
     nb = rows_b.size
@@ -580,6 +603,8 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
         owner, col, val = row_entries(c)
         out_rows, out_cols, source, coeff = p[owner] * nr + r[owner], col, k[owner], val
         shape = (count * nr, right.shape[1])
+        key = out_rows * width + column_local[out_cols]
+        size = shape[0] * width
     else:
         o1, c1, v1 = row_entries(p * nc + r)
         o2, c2, v2 = row_entries(c)
@@ -597,11 +622,20 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
         upper = out_rows <= out_cols
         out_rows, out_cols, source, coeff = out_rows[upper], out_cols[upper], source[upper], coeff[upper]
         shape = (right.shape[1], right.shape[1])
-    linear = out_cols.astype(np.int64) * shape[0] + out_rows
-    entries, index = np.unique(linear, return_inverse=True)
-    mapping = sp.csc_matrix((coeff, (index, source)), shape=(entries.size, count * nb))
-    mapping.sum_duplicates()
-    pattern = ca.Sparsity.triplet(shape[0], shape[1], (entries % shape[0]).tolist(), (entries // shape[0]).tolist())
+        key = (column_block[out_rows] * width + column_local[out_rows]) * width + column_local[out_cols]
+        size = (int(column_block.max()) + 1) * width * width
+    present = np.zeros(size, dtype=bool)
+    present[key] = True
+    keys = np.flatnonzero(present)
+    row_of, col_of = np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64)
+    row_of[key], col_of[key] = out_rows, out_cols
+    entry_rows, entry_cols = row_of[keys], col_of[keys]
+    order = np.lexsort((entry_rows, entry_cols))            # column-major, as CasADi stores
+    index_of = np.empty(size, dtype=np.int64)
+    index_of[keys[order]] = np.arange(keys.size)
+    mapping = sp.csc_matrix((coeff, (index_of[key], source)), shape=(keys.size, count * nb))
+    mapping.sort_indices()
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
     return ca.MX(pattern, ca.mtimes(_dm(mapping), ca.vec(nonzeros)))   # a 1-row block maps to a row of nonzeros
 
 

@@ -255,3 +255,24 @@ def test_two_builds_of_the_same_library_at_once_compile_it_once(tmp_path, monkey
     assert len(results) == 2
     for function in results:
         agree(hessian_like(), function, np.random.default_rng(7))
+
+
+def test_a_build_held_too_long_by_another_process_is_not_waited_for(tmp_path, monkeypatch):
+    """Past BUILD_WAIT a caller stops waiting for the lock holder and builds the library itself."""
+    import fcntl
+    import time
+
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(compiled_module, "BUILD_WAIT", 0.3)
+    function = hessian_like()
+    library = tmp_path / f"h-{library_key(function, ['-O1'])}.so"
+    holder = os.open(library.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+    fcntl.flock(holder, fcntl.LOCK_EX)            # a build that never finishes
+    try:
+        start = time.monotonic()
+        built = compiled(function, ["-O1"])
+        assert time.monotonic() - start >= 0.3
+    finally:
+        os.close(holder)
+    assert built.class_name() == "External"
+    agree(function, built, np.random.default_rng(8))

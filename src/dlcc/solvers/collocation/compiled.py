@@ -20,8 +20,8 @@ library only when it belongs to this user; otherwise, and with
 ``DLCC_JIT_CACHE=off``, the libraries go to a temporary directory of the
 process, removed at exit. Past :data:`MAX_CACHE_BYTES` the least recently
 used libraries are removed. Processes that need the same new library at
-once build it once: the first holds a lock on it while gcc runs, the others
-wait and load it. A loaded library has no derivatives, so it only
+once build it once where POSIX ``flock`` works: the first holds a lock on it
+while gcc runs, the others wait and load it. A loaded library has no derivatives, so it only
 serves functions that are evaluated, never differentiated (the check-point
 rows, Jacobian and Hessian handed to IPOPT; CasADi differentiates a plain
 copy of the rows for ``lam_p``).
@@ -38,6 +38,7 @@ import stat
 import subprocess
 import sysconfig
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -49,6 +50,7 @@ except ImportError:                  # not POSIX: concurrent first builds are no
 
 CACHE_ENV = "DLCC_JIT_CACHE"
 MAX_CACHE_BYTES = 2 * 1024 ** 3      # bytes: the least recently used libraries go past this
+BUILD_WAIT = 600.0                   # s: past this a process stops waiting for another's build and builds
 COMPILER = "gcc"
 CODEGEN_OPTIONS = {"with_header": False}
 FORMAT = "1"                         # bump when the generated code or the build command changes
@@ -109,7 +111,7 @@ def compiled(function: ca.Function, flags) -> ca.Function:
     """
     directory = cache_directory()
     library = directory / f"{function.name()}-{library_key(function, flags)}.so"
-    found = _load(function.name(), library)
+    found = _load(function.name(), library, remove_damaged=False)
     if found is not None:
         return found
     with _build_lock(library):
@@ -125,9 +127,10 @@ def compiled(function: ca.Function, flags) -> ca.Function:
         raise
 
 
-def _load(name: str, library: Path):
+def _load(name: str, library: Path, remove_damaged: bool = True):
     """The external ``name`` in ``library`` when it is there, belongs to this user and loads;
-    else None (a damaged library is removed, to be built again)."""
+    else None. A damaged library is removed, to be built again (``remove_damaged``:
+    only under the build lock, so that no process removes one another has just built)."""
     try:
         if _private(library):
             try:
@@ -138,7 +141,8 @@ def _load(name: str, library: Path):
     except FileNotFoundError:
         pass
     except RuntimeError:
-        library.unlink(missing_ok=True)
+        if remove_damaged:
+            library.unlink(missing_ok=True)
     return None
 
 
@@ -147,21 +151,34 @@ def _build_lock(library: Path):
     """Hold an exclusive lock (``flock``) on ``library``'s lock file while it is built, so
     that processes needing the same library at once (the workers of a sweep that start
     on a new model together) build it once: the others wait, then load it. Without
-    ``fcntl``, or when the lock file cannot be opened, nothing is locked."""
+    ``fcntl``, when the lock file cannot be opened or locked (a file system without
+    ``flock``), or after :data:`BUILD_WAIT` seconds of waiting, it goes on unlocked
+    (two builds of one library are harmless: each moves its own file into place)."""
     handle = None
     if fcntl is not None:
         try:
             handle = os.open(library.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o600)
-            fcntl.flock(handle, fcntl.LOCK_EX)
         except OSError:
-            if handle is not None:
-                os.close(handle)
             handle = None
+    locked = False
     try:
+        deadline = time.monotonic() + BUILD_WAIT
+        while handle is not None and not locked:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                locked = True
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+            except OSError:
+                break
         yield
     finally:
         if handle is not None:
-            os.close(handle)                     # releases the lock
+            if locked:
+                fcntl.flock(handle, fcntl.LOCK_UN)   # before close: a forked child may hold a copy
+            os.close(handle)
 
 
 def _build(function: ca.Function, flags, library: Path) -> None:

@@ -571,18 +571,17 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
     ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
     block, are ``nonzeros`` (a mapped function's output). The product's
     nonzeros are a constant sparse matrix times ``nonzeros``, built here once.
-    The rows of ``S`` of one block touch the columns of one knot interval:
-    column ``c`` of ``S`` is number ``column_local[c]`` (of ``width``) of
-    interval ``column_block[c]``, in the order of the columns, so that an
-    entry of the product is found by a key into a table of rows times
-    ``width`` (or intervals times ``width^2``) instead of by sorting all its
-    contributions (the NLP of the PUMA 560 on 74 intervals built in 0.69 s
+    The rows of ``S`` of one block touch the columns of one knot interval only
+    (column ``c`` of ``S`` is number ``column_local[c]`` of the ``width``
+    columns of interval ``column_block[c]``), so that an entry of the product
+    is found by a key into a table of rows times ``width`` (or intervals times
+    ``width^2``) instead of by sorting all its contributions (the NLP of the PUMA 560 on 74 intervals built in 0.69 s
     against 0.78 s, the two-link arm's on 168 in 0.149 s against 0.168 s,
     the same derivatives). Two sparse products, ``S^T (blkdiag(B_j) S)``,
     would need a quarter of the constants but evaluated slower (the PUMA 560
     Hessian 25-27 ms against 17-22 ms; measured 2026-12-20).
     """
-    rows_b, cols_b = (np.asarray(v) for v in block.get_triplet())
+    rows_b, cols_b = (np.asarray(v, dtype=np.int64) for v in block.get_triplet())
     nb = rows_b.size
     nr, nc = block.size1(), block.size2()
     k = np.arange(count * nb)

@@ -21,10 +21,10 @@ library only when it belongs to this user; otherwise, and with
 process, removed at exit. Past :data:`MAX_CACHE_BYTES` the least recently
 used libraries are removed. Processes that need the same new library at
 once build it once where POSIX ``flock`` works: the first holds a lock on it
-while gcc runs, the others wait and load it. A loaded library has no derivatives, so it only
-serves functions that are evaluated, never differentiated (the check-point
-rows, Jacobian and Hessian handed to IPOPT; CasADi differentiates a plain
-copy of the rows for ``lam_p``).
+while gcc runs, the others wait and load it. A loaded library has no
+derivatives, so it only serves functions that are evaluated, never
+differentiated (the check-point rows, Jacobian and Hessian handed to IPOPT;
+CasADi differentiates a plain copy of the rows for ``lam_p``).
 """
 
 from __future__ import annotations

@@ -575,9 +575,9 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
     (column ``c`` of ``S`` is number ``column_local[c]`` of the ``width``
     columns of interval ``column_block[c]``), so that an entry of the product
     is found by a key into a table of rows times ``width`` (or intervals times
-    ``width^2``) instead of by sorting all its contributions (the NLP of the PUMA 560 on 74 intervals built in 0.69 s
-    against 0.78 s, the two-link arm's on 168 in 0.149 s against 0.168 s,
-    the same derivatives). Two sparse products, ``S^T (blkdiag(B_j) S)``,
+    ``width^2``) instead of by sorting all its contributions (the NLP of the
+    PUMA 560 on 74 intervals built in 0.69 s against 0.78 s, the two-link
+    arm's on 168 in 0.149 s against 0.168 s, the same derivatives). Two sparse products, ``S^T (blkdiag(B_j) S)``,
     would need a quarter of the constants but evaluated slower (the PUMA 560
     Hessian 25-27 ms against 17-22 ms; measured 2026-12-20).
     """

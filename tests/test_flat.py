@@ -61,11 +61,32 @@ def test_flat_inverse_with_symbolic_stiffness_matches_the_model():
     for _ in range(5):
         d = [rng.standard_normal(model.n) for _ in range(5)]
         m = float(rng.uniform(0.0, 2.0))
-        theta_e, w, u = flat_inverse(model)(*d, m, model.stiffness)
-        ref_theta, ref_thetad, _, ref_u = model.elastic_inverse_full(*d, m)
+        theta_e, w, u, wd = flat_inverse(model)(*d, m, model.stiffness)
+        ref_theta, ref_thetad, ref_thetadd, ref_u = model.elastic_inverse_full(*d, m)
+        assert np.allclose(np.asarray(wd).ravel(), np.asarray(ref_thetadd).ravel(), rtol=1e-12, atol=1e-12)
         assert np.allclose(np.asarray(theta_e).ravel(), np.asarray(ref_theta).ravel(), rtol=1e-12, atol=1e-12)
         assert np.allclose(np.asarray(w).ravel(), np.asarray(ref_thetad).ravel(), rtol=1e-12, atol=1e-12)
         assert np.allclose(np.asarray(u).ravel(), np.asarray(ref_u).ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_closed_form_drive_sensitivities_equal_the_rows_of_moved_models(monkeypatch):
+    """dm*/dJ_r and dm*/dB from the motor accelerations and speeds (``drive_slopes``) equal,
+    to 1e-8, the forward differences of the rows evaluated with a model whose constant is
+    moved (the path every other model constant takes); the rest of the report is unchanged."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"robot.joints[1].drive.torque_limit": 20.0})
+    options = dict(scheme="flat", nodes=20, refine=False)
+    closed = dlcc.solve(problem, **options)
+    monkeypatch.delattr(FlatTranscription, "drive_slopes")
+    moved = dlcc.solve(problem, **options)
+    assert closed.success and closed.payload == moved.payload
+    drive_keys = [k for k in closed.sensitivities if k.endswith(("rotor_inertia", "friction"))]
+    assert len(drive_keys) == 4
+    for key, value in moved.sensitivities.items():
+        if key in drive_keys:
+            assert abs(value) > 1e-4, key
+            assert closed.sensitivities[key] == pytest.approx(value, rel=1e-8), key
+        else:
+            assert closed.sensitivities[key] == value, key
 
 
 def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope():

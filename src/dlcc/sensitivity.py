@@ -50,6 +50,7 @@ ENVELOPE_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
 KINEMATIC_PREFIXES = ("payload.tool", "trajectory.")
 
 _MODEL_CACHE: OrderedDict = OrderedDict()
+_VARIANT_CACHE: OrderedDict = OrderedDict()
 _MODEL_CACHE_SIZE = 256
 
 
@@ -126,9 +127,24 @@ def variant(problem, key: str, value: float):
     ``key`` changes only the dynamics (the path is then the original one).
 
     Models are cached here (not in :func:`dlcc.model.build_model`'s cache, so
-    the solver's own model and its cached NLP stay). Warnings of the problem
-    reader (already shown for the original problem) are not repeated.
+    the solver's own model and its cached NLP stay), and so are the variants
+    themselves, by the problem's data (what :meth:`dlcc.Problem.with_values`
+    reads) and source: re-reading the problem cost 1-2 ms per variant, most of
+    a two-link report. Warnings of the problem reader (already shown for the
+    original problem) are not repeated.
     """
+    variant_key = (repr(problem.data), problem.source, key, float(value))
+    found = _VARIANT_CACHE.get(variant_key)
+    if found is not None:
+        _VARIANT_CACHE.move_to_end(variant_key)
+        return found
+    found = _VARIANT_CACHE[variant_key] = _new_variant(problem, key, value)
+    while len(_VARIANT_CACHE) > _MODEL_CACHE_SIZE:
+        _VARIANT_CACHE.popitem(last=False)
+    return found
+
+
+def _new_variant(problem, key: str, value: float):
     if key.startswith("payload.tool["):
         tool = list(problem.payload.tool)
         tool[int(key[len("payload.tool["):-1])] = value

@@ -137,15 +137,19 @@ def actuator_coefficients(model, u_n, u_e, w_n, w_e):
 
 
 _INVERSES: dict = {}
+_INVERSES_KEPT = 64     # a sensitivity report asks for one per model variant (25 on the PUMA 560)
 
 
 def flat_inverse(model) -> ca.Function:
-    """``(q, q1, q2, q3, q4, m, k) -> (theta_e, w, u)`` with the stiffness ``k`` symbolic.
+    """``(q, q1, q2, q3, q4, m, k) -> (theta_e, w, u, wd)`` with the stiffness ``k`` symbolic.
 
     The pointwise elastic inverse of :class:`dlcc.model.Model` with ``k``
     (N m/rad, (ne,)) an input, so that ``dm*/dk`` comes from the multipliers.
     ``w`` is the motor speed of every joint (rad/s; ``q'`` on rigid joints),
-    ``u`` the motor torques (N m). Assumes zero spring damping.
+    ``u`` the motor torques (N m), ``wd`` the motor accelerations (rad/s^2;
+    ``q''`` on rigid joints). ``u`` is affine in the rotor inertias and the
+    frictions: ``du_j / dJ_rj = wd_j`` and ``du_j / dB_j = w_j``. Assumes zero
+    spring damping.
     """
     found = _INVERSES.get(id(model))
     if found is not None and found[0] is model:
@@ -170,9 +174,10 @@ def flat_inverse(model) -> ca.Function:
     u = tau + rigid * (jr * q2 + b * q1) + ca.DM(e_sel) @ (
         ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
     w = q1 + ca.DM(e_sel) @ (thetad_e - sel @ q1)
-    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u],
-                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u"])
-    if len(_INVERSES) > 16:
-        _INVERSES.clear()
+    wd = q2 + ca.DM(e_sel) @ (thetadd_e - sel @ q2)
+    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u, wd],
+                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u", "wd"])
+    if len(_INVERSES) >= _INVERSES_KEPT:
+        del _INVERSES[next(iter(_INVERSES))]
     _INVERSES[id(model)] = (model, fn)
     return fn

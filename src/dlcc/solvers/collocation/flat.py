@@ -137,7 +137,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     pd = ca.SX.sym("pd", 3)
     rps = ca.SX.sym("rp")
     d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
-    _, w_sx, u_sx = flat_inverse(model)(*d, y[5 * n], ks)
+    _, w_sx, u_sx, _ = flat_inverse(model)(*d, y[5 * n], ks)
     rows, layout = [], []
     if mode == "tracking":
         tool = model.tool_position(d[0])
@@ -444,13 +444,8 @@ class FlatTranscription:
         limits hold no model constant. Returns ``(index into g (R,), values (R,))``
         for :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
         """
-        n, P, nr = model.n, self.P, self.n_point_rows
-        y = np.asarray(self.basis @ np.asarray(w, dtype=float)).reshape(P, 5 * n + 1)
-        part = self.layout.split(np.asarray(p, dtype=float))
-        duration = float(part["duration"])
-        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
-        stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
-        _, speed, u = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
+        P, nr = self.P, self.n_point_rows
+        part, d, speed, u, _ = self._motors_at_checks(model, w, p)
         tool = model.map(model.tool_position, d[0]) if self.cube_axes else None
         desired = np.asarray(part["tool_desired"], dtype=float).reshape(P, 3)
         columns, index = [], []
@@ -469,6 +464,49 @@ class FlatTranscription:
         if not columns:
             return np.zeros(0, dtype=int), np.zeros(0)
         return np.stack(index, axis=1).ravel(), np.stack(columns, axis=1).ravel()
+
+    def drive_slopes(self, model, w: np.ndarray, p: np.ndarray) -> dict:
+        """The derivatives of the check-point rows in every rotor inertia and friction, closed form.
+
+        ``u`` is affine in both (:func:`dlcc.model.flat.flat_inverse`): per
+        kg m^2 of ``J_rj`` the torque-speed line of joint ``j`` moves by
+        ``wd_j / tau_sj`` (motor acceleration, rad/s^2, over the stall torque)
+        and its torque cap row by ``wd_j / u_max``; per N m s/rad of ``B_j``
+        by the motor speed ``w_j`` over the same. No other row holds them.
+        At the decision vector ``w`` and NLP parameters ``p``; returns
+        ``{(field, joint): (index into g (R,), slopes (R,))}`` for
+        :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
+        """
+        P, nr = self.P, self.n_point_rows
+        part, _, speed, _, acceleration = self._motors_at_checks(model, w, p)
+        slopes = {}
+        for j in range(model.n):
+            rows, scales = [], []
+            for r, (kind, joint) in enumerate(self.row_layout):
+                if joint == j and kind == "torque-speed":
+                    rows.append(r)
+                    scales.append(float(part["stall_torque"][j]))
+                elif joint == j and kind == "torque-limit":
+                    rows.append(r)
+                    scales.append(float(self.cap[j]))
+            index = (np.arange(P)[:, None] * nr + np.array(rows, dtype=int)[None, :]).ravel()
+            scales = np.array(scales)[None, :]
+            slopes[("rotor_inertia", j)] = (index, (acceleration[:, [j]] / scales).ravel())
+            slopes[("friction", j)] = (index, (speed[:, [j]] / scales).ravel())
+        return slopes
+
+    def _motors_at_checks(self, model, w: np.ndarray, p: np.ndarray):
+        """At the check points, with ``model``: the split parameters, the derivatives of
+        ``q`` in physical time (5 arrays (P, n), rad/s^r), and the motor speeds, torques
+        and accelerations (P, n) of :func:`dlcc.model.flat.flat_inverse`."""
+        n, P = model.n, self.P
+        y = np.asarray(self.basis @ np.asarray(w, dtype=float)).reshape(P, 5 * n + 1)
+        part = self.layout.split(np.asarray(p, dtype=float))
+        duration = float(part["duration"])
+        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
+        stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
+        _, speed, u, acceleration = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
+        return part, d, speed, u, acceleration
 
     def rows_at(self, params: np.ndarray, spline, m: float, s: np.ndarray, tool_desired) -> np.ndarray:
         """The check-point rows (each within ``[-1, 1]`` when it holds) anywhere on ``spline``.

@@ -14,6 +14,8 @@ with the parameter moved (:func:`dlcc.sensitivity.variant`): a difference of
 constraint residuals, not a re-solve. The rows are affine in the inertias,
 frictions and dampings, so their forward difference is exact; the tool point
 takes a central difference (it also moves the desired path, through ``p``).
+A transcription with ``drive_slopes(model, w, p)`` gives the rows' derivatives
+in the rotor inertias and frictions in closed form instead (no variant model).
 The torque caps ``|u| <= u_max`` are variable bounds (and rows ``u / u_max``
 between the points): their multipliers give ``dm*/du_max`` directly.
 
@@ -48,6 +50,7 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
     lam_g, lam_p = sol["lam_g"], sol["lam_p"]
     has_rows = hasattr(tr, "model_rows")
     base = tr.model_rows(model, w, p0) if has_rows else None
+    slopes = tr.drive_slopes(model, w, p0) if hasattr(tr, "drive_slopes") else {}
     undefined_fields = getattr(tr, "undefined_fields", {})
     for key, (value, _) in params.items():
         name = field_of(key)
@@ -65,6 +68,10 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
             else:
                 values[key] = None
                 notes[key] = "this transcription does not expose its torque-cap rows"
+            continue
+        if name in ("rotor_inertia", "friction") and slopes:
+            index, d_rows = slopes[(name, model.drive_keys.index(key.rsplit(".", 1)[0]))]
+            values[key] = float(-m_ref * np.dot(lam_g[index], d_rows))
             continue
         if not has_rows:
             values[key] = None

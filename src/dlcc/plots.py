@@ -13,10 +13,9 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from dlcc.labels import (
     axis_label, binding_text, force_unit, joint_label, joint_labels, joint_unit, label_from,
@@ -25,6 +24,9 @@ from dlcc.model import build_model
 from dlcc.sensitivity import describe, ranked
 from dlcc.simulate import simulate
 from dlcc.sweep import RESULT_COLUMNS, read_csv
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 _AXES = ("x", "y", "z")
 _SHORT_KIND = {"torque-speed": "ts", "torque-limit": "tl", "cube": "cube"}
@@ -446,6 +448,10 @@ def plot_scenarios(result, problem, path: str | os.PathLike | None = None) -> Fi
 # ---------------------------------------------------------------------------
 
 def _figure(width: float, height: float) -> Figure:
+    # imported here: matplotlib takes 0.4 s to import, which every dlcc command paid
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig

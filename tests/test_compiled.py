@@ -276,3 +276,91 @@ def test_a_build_held_too_long_by_another_process_is_not_waited_for(tmp_path, mo
         os.close(holder)
     assert built.class_name() == "External"
     agree(function, built, np.random.default_rng(8))
+
+
+def slow_compiler(tmp_path, seconds):
+    """A compiler that waits ``seconds`` before it runs gcc (a long first build)."""
+    script = tmp_path / "slow-gcc"
+    script.write_text(f'#!/bin/sh\nsleep {seconds}\nexec gcc "$@"\n')
+    script.chmod(0o755)
+    return str(script)
+
+
+def test_a_build_past_the_deadline_stops_the_caller_and_completes_the_cache(tmp_path, monkeypatch):
+    """At the budget's deadline the caller gets TimeLimit at once; gcc goes on, moves its
+    library into the cache and leaves nothing else behind; the next call loads it."""
+    import time
+
+    from dlcc.budget import Budget, TimeLimit
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(cache))
+    monkeypatch.setattr(compiled_module, "COMPILER", slow_compiler(tmp_path, 1.5))
+    function = hessian_like()
+    start = time.monotonic()
+    with pytest.raises(TimeLimit, match="gcc compiled h .*background"):
+        compiled(function, ["-O1"], Budget(0.3))
+    assert time.monotonic() - start < 1.2
+    library = cache / f"h-{library_key(function, ['-O1'])}.so"
+    assert not library.exists()
+    for _ in range(300):
+        if library.exists():
+            break
+        time.sleep(0.1)
+    assert library.exists()
+    for _ in range(50):              # the shell removes the source, the log and the partial output
+        if sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]:
+            break
+        time.sleep(0.1)
+    assert sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]
+
+    def no_build(*args):
+        raise AssertionError("built again")
+
+    monkeypatch.setattr(compiled_module, "_build", no_build)
+    agree(function, compiled(hessian_like(), ["-O1"], Budget(0.3)), np.random.default_rng(9))
+
+
+def test_ctrl_c_during_a_build_stops_gcc_and_leaves_nothing(tmp_path, monkeypatch):
+    """Ctrl-C (the flag dlcc's SIGINT handler sets) ends a build: KeyboardInterrupt, the
+    compiler's process group killed, no library and no temporary file left."""
+    import threading
+    import time
+
+    from dlcc import budget
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(cache))
+    monkeypatch.setattr(compiled_module, "COMPILER", slow_compiler(tmp_path, 1.0))
+    timer = threading.Timer(0.3, budget._INTERRUPT.set)
+    timer.start()
+    try:
+        start = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            compiled(hessian_like(), ["-O1"])
+        assert time.monotonic() - start < 0.9
+    finally:
+        timer.cancel()
+        budget._INTERRUPT.clear()
+    time.sleep(1.5)                  # a surviving compiler would have written its library by now
+    assert sorted(p.suffix for p in cache.iterdir()) == [".lock"]
+
+
+def test_a_flat_solve_whose_first_build_outlasts_max_time_stops_with_time_limit(tmp_path, monkeypatch):
+    """solver.max_time bounds a model's first solve on a machine too: gcc past the deadline
+    gives status time_limit, no payload, and a message naming the build."""
+    import time
+
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled_module, "COMPILER", slow_compiler(tmp_path, 3.0))
+    flat._POINTS.clear()
+    flat._CACHE.clear()
+    problem = dlcc.load_problem(TWO_LINK)
+    start = time.monotonic()
+    result = dlcc.solve(problem, scheme="flat", nodes=20, max_time=1.0)
+    assert time.monotonic() - start < 2.5
+    assert not result.success and result.status == "time_limit"
+    assert np.isnan(result.payload)
+    assert any("gcc compiled flat_point" in message for message in result.warnings), result.warnings
+    flat._POINTS.clear()
+    flat._CACHE.clear()

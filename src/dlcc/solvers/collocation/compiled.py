@@ -21,7 +21,11 @@ library only when it belongs to this user; otherwise, and with
 process, removed at exit. Past :data:`MAX_CACHE_BYTES` the least recently
 used libraries are removed. Processes that need the same new library at
 once build it once where POSIX ``flock`` works: the first holds a lock on it
-while gcc runs, the others wait and load it. A loaded library has no
+while gcc runs, the others wait and load it. gcc and that wait end at the
+deadline of the solve's budget (``solver.max_time``): the caller gets
+:class:`dlcc.budget.TimeLimit`, and a gcc already running finishes in the
+background and moves its library into the cache for the next solve. Ctrl-C
+stops gcc. A loaded library has no
 derivatives, so it only serves functions that are evaluated, never
 differentiated (the check-point rows, Jacobian and Hessian handed to IPOPT;
 CasADi differentiates a plain copy of the rows for ``lam_p``).
@@ -34,6 +38,7 @@ import contextlib
 import hashlib
 import os
 import shutil
+import signal
 import stat
 import subprocess
 import sysconfig
@@ -42,6 +47,8 @@ import time
 from pathlib import Path
 
 import casadi as ca
+
+from dlcc.budget import UNLIMITED, TimeLimit, interrupted
 
 try:
     import fcntl
@@ -56,6 +63,13 @@ CODEGEN_OPTIONS = {"with_header": False}
 FORMAT = "1"                         # bump when the generated code or the build command changes
 _OFF = ("off", "0", "false", "no", "none")
 _SESSION: dict = {}
+_BACKGROUND: list = []               # builds left running at a deadline (kept so they are not reaped)
+POLL = 0.05                          # s: how often a build or a lock wait looks at the budget
+# gcc to a temporary name, then the library moved into place in one step (also when the
+# caller has stopped waiting), the source and the partial output removed; the log stays on
+# failure, for the caller to read
+_BUILD_SCRIPT = ('partial=$1 library=$2 source=$3 log=$4; shift 4; "$@" && mv -f "$partial" "$library" '
+                 '&& rm -f "$log"; status=$?; rm -f "$source" "$partial"; exit $status')
 
 
 def _private(path: Path) -> bool:
@@ -101,24 +115,28 @@ def library_key(function: ca.Function, flags) -> str:
     return digest.hexdigest()[:32]
 
 
-def compiled(function: ca.Function, flags) -> ca.Function:
+def compiled(function: ca.Function, flags, budget=UNLIMITED) -> ca.Function:
     """``function`` (an SX function) compiled with ``flags``, from the cache when it is there.
 
     Returns a ``casadi.external`` of the same name, inputs, outputs and
     sparsity, without derivatives. Raises ``RuntimeError``, ``OSError`` or
     ``subprocess.CalledProcessError`` when it can be neither loaded nor built
-    (the caller falls back to CasADi's own JIT or virtual machine).
+    (the caller falls back to CasADi's own JIT or virtual machine);
+    :class:`dlcc.budget.TimeLimit` when ``budget``'s deadline passes while
+    gcc runs (it goes on in the background and completes the cache) or while
+    another process builds the library; ``KeyboardInterrupt`` on Ctrl-C (gcc
+    is stopped).
     """
     directory = cache_directory()
     library = directory / f"{function.name()}-{library_key(function, flags)}.so"
     found = _load(function.name(), library, remove_damaged=False)
     if found is not None:
         return found
-    with _build_lock(library):
+    with _build_lock(library, budget):
         found = _load(function.name(), library)  # built by another process while this one waited
         if found is not None:
             return found
-        _build(function, flags, library)
+        _build(function, flags, library, budget)
     _evict(directory, keep=library)
     try:
         return ca.external(function.name(), str(library))
@@ -146,14 +164,24 @@ def _load(name: str, library: Path, remove_damaged: bool = True):
     return None
 
 
+def _stop_if_requested(budget, what: str) -> None:
+    """``KeyboardInterrupt`` after Ctrl-C, :class:`dlcc.budget.TimeLimit` past ``budget``'s
+    deadline (the message says ``what`` was under way)."""
+    if interrupted():
+        raise KeyboardInterrupt
+    if budget.expired():
+        raise TimeLimit(f"the time limit came while {what}")
+
+
 @contextlib.contextmanager
-def _build_lock(library: Path):
+def _build_lock(library: Path, budget=UNLIMITED):
     """Hold an exclusive lock (``flock``) on ``library``'s lock file while it is built, so
     that processes needing the same library at once (the workers of a sweep that start
     on a new model together) build it once: the others wait, then load it. Without
     ``fcntl``, when the lock file cannot be opened or locked (a file system without
     ``flock``), or after :data:`BUILD_WAIT` seconds of waiting, it goes on unlocked
-    (two builds of one library are harmless: each moves its own file into place)."""
+    (two builds of one library are harmless: each moves its own file into place).
+    The wait ends with ``budget`` (:func:`_stop_if_requested`)."""
     handle = None
     if fcntl is not None:
         try:
@@ -168,9 +196,10 @@ def _build_lock(library: Path):
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 locked = True
             except BlockingIOError:
+                _stop_if_requested(budget, f"another process compiled {library.name}")
                 if time.monotonic() > deadline:
                     break
-                time.sleep(0.05)
+                time.sleep(POLL)
             except OSError:
                 break
         yield
@@ -181,23 +210,52 @@ def _build_lock(library: Path):
             os.close(handle)
 
 
-def _build(function: ca.Function, flags, library: Path) -> None:
+def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED) -> None:
     """Generate C, compile it next to ``library`` under temporary names, then move the
-    library into place in one step (two processes building the same one both succeed)."""
+    library into place in one step (two processes building the same one both succeed).
+
+    The compiler runs in a shell (:data:`_BUILD_SCRIPT`) that does the move and the
+    clean-up itself, so that past ``budget``'s deadline this returns
+    (:class:`dlcc.budget.TimeLimit`) and the build still completes the cache.
+    """
     generator = ca.CodeGenerator(f"{function.name()}.c", CODEGEN_OPTIONS)
     generator.add(function)
     code = generator.dump()
     handle, source = tempfile.mkstemp(suffix=".c", prefix=f"{function.name()}-", dir=library.parent)
     partial = source[:-2] + ".so.partial"
+    log = source[:-2] + ".log"
+    command = [COMPILER, "-shared", "-fPIC", *flags, source, "-o", partial, "-lm"]
+    process = None
     try:
         with os.fdopen(handle, "w") as out:
             out.write(code)
-        subprocess.run([COMPILER, "-shared", "-fPIC", *flags, source, "-o", partial, "-lm"],
-                       check=True, capture_output=True)
-        os.replace(partial, library)
+        with open(log, "wb") as errors:
+            process = subprocess.Popen(["sh", "-c", _BUILD_SCRIPT, "sh", partial, str(library), source, log,
+                                        *command], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                       stderr=errors, start_new_session=True)
+        while True:
+            try:
+                process.wait(timeout=POLL)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            try:
+                _stop_if_requested(budget, f"gcc compiled {function.name()} (it goes on in the background "
+                                           "and the next solve loads it)")
+            except TimeLimit:
+                _BACKGROUND.append(process)
+                process = None
+                raise
+        if process.returncode != 0:
+            raise subprocess.CalledProcessError(process.returncode, command,
+                                                stderr=Path(log).read_bytes())
     finally:
-        for leftover in (source, partial):
-            Path(leftover).unlink(missing_ok=True)
+        if process is not None:
+            if process.poll() is None:              # Ctrl-C or an error here: stop the shell and gcc
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+            for leftover in (source, partial, log):
+                Path(leftover).unlink(missing_ok=True)
 
 
 def _evict(directory: Path, keep: Path) -> None:

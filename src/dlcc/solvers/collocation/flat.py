@@ -84,7 +84,7 @@ class Flat:
 _POINTS: dict = {}
 
 
-def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
+def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED):
     """One check point's rows, their Jacobian and their Lagrangian Hessian in ``y``.
 
     Inputs ``(y, T, k, tau_s, w_0, p_d, R_p)`` with ``y = (q, q', .., q'''', m)``
@@ -94,13 +94,14 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
     rad or m per joint, None where there is none); every row within ``[-1, 1]``.
     All rows but the joint limits go through the flatness inverse: their
     functions are built (and compiled, :func:`_compiled`) once per model and
-    row structure. The joint limits are linear in ``y`` and are appended
+    row structure (gcc stops at ``budget``'s deadline: :func:`_compiled`).
+    The joint limits are linear in ``y`` and are appended
     around those functions, in increasing joint order, so that adding a
     joint's limit rows compiles nothing. Returns the three functions, the
     row layout ``(kind, joint)`` and the rows again as a plain (uncompiled)
     function, the one CasADi differentiates (for ``lam_p``).
     """
-    fn, jac, hess, layout, plain = _inverse_rows(model, mode, cube_axes, line_joints, cap)
+    fn, jac, hess, layout, plain = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
     if not joints:
         return fn, jac, hess, layout, plain
@@ -119,7 +120,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None):
             ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]))
 
 
-def _inverse_rows(model, mode, cube_axes, line_joints, cap):
+def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     """The rows of :func:`point_functions` that go through the flatness inverse (cube,
     torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
     :func:`_compiled` compiles), the layout and the plain rows, cached per model
@@ -156,14 +157,14 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap):
     lam = ca.SX.sym("lam", rows.numel())
     outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
                ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0]))
-    functions = tuple(_compiled(name, inputs, out) for name, inputs, out in outputs)
+    functions = tuple(_compiled(name, inputs, out, budget) for name, inputs, out in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
     _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows])))
     return _POINTS[key][1]
 
 
-def _compiled(name, inputs, output):
+def _compiled(name, inputs, output, budget=UNLIMITED):
     """``ca.Function`` of ``output``, compiled when a C compiler is on the path.
 
     Compiled with ``-O1`` once per machine into the on-disk cache
@@ -171,7 +172,9 @@ def _compiled(name, inputs, output):
     JIT once per process, ``-O1`` up to :data:`JIT_INSTRUCTIONS` and ``-O0``
     above (gcc compiles it three to four times faster). Nothing above
     :data:`JIT_MAX_INSTRUCTIONS` instructions is compiled. A compiled function
-    is only evaluated, never differentiated. The PUMA 560 check-point Hessian
+    is only evaluated, never differentiated. Past ``budget``'s deadline gcc
+    raises :class:`dlcc.budget.TimeLimit` (and completes the cache in the
+    background). The PUMA 560 check-point Hessian
     (139 000 instructions) at 300 check points: ``-O0`` 43 ms per evaluation
     after 4-8 s of gcc, ``-O1`` 12.8 ms after 13.6 s, ``-O2`` 14.2 ms after
     164 s (measured 2026-12-20).
@@ -182,7 +185,7 @@ def _compiled(name, inputs, output):
     if not JIT or size > JIT_MAX_INSTRUCTIONS:
         return plain
     try:
-        return compiled(plain, ["-O1"])
+        return compiled(plain, ["-O1"], budget)
     except (RuntimeError, OSError, subprocess.CalledProcessError):
         pass
     if _JIT_DIRECTORY is None:
@@ -234,10 +237,12 @@ class FlatTranscription:
     ipopt : dict
     duration : float
         T, s (sets the derivative scales with the spring frequencies).
+    budget : dlcc.budget.Budget
+        Its deadline stops gcc (:class:`dlcc.budget.TimeLimit`) on a model's first build.
     """
 
     def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
-                 limits, cap, ipopt, duration: float = 1.0):
+                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED):
         require_flat(model, 'solver.scheme = "flat"', None)
         self.model = model
         self.breakpoints = np.asarray(breakpoints, dtype=float)
@@ -267,7 +272,7 @@ class FlatTranscription:
 
         # ---- one check point
         point_fn, point_jac, point_hess, self.row_layout, point_plain = point_functions(
-            model, mode, cube_axes, line_joints, self.cap, limits)
+            model, mode, cube_axes, line_joints, self.cap, limits, budget)
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
         self.limits = limits
@@ -694,11 +699,13 @@ _CACHE: dict = {}
 
 
 def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
-                       limit_joints=None) -> FlatTranscription:
+                       limit_joints=None, budget=UNLIMITED) -> FlatTranscription:
     """The cached flat NLP of this structure, built on first use.
 
     ``limit_joints`` (joint indices) are the joints whose limits get rows at
-    the check points; None: every joint with limits.
+    the check points; None: every joint with limits. Raises
+    :class:`dlcc.budget.TimeLimit` when ``budget``'s deadline passes while
+    gcc compiles the model's check-point functions.
     """
     s = problem.solver
     limits = tuple(j.limits if limit_joints is None or i in limit_joints else None
@@ -712,7 +719,7 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
     tr = _CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
-                               line, scales, limits, model.torque_limit, ipopt, duration)
+                               line, scales, limits, model.torque_limit, ipopt, duration, budget)
         if len(_CACHE) > 32:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from dlcc.budget import UNLIMITED, raise_if_interrupted
+from dlcc.budget import UNLIMITED, TimeLimit, raise_if_interrupted
 from dlcc.model.flat import require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
@@ -31,7 +31,7 @@ from dlcc.solvers.collocation.flat import CHECKS, NAME, FlatTranscription, flat_
     uniform_checks
 from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, joints_past, limits_left, \
     verify_flat
-from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message
+from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message, time_limit_result
 from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, scales_of,
@@ -237,7 +237,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         if pending is not None:
             budget.report(stage="refinement", **pending, max_violation_ratio=math.nan, verified=False)
         checks = _merge_checks(uniform_checks(breakpoints), extra)
-        tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales, limit_joints)
+        try:
+            tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales, limit_joints, budget)
+        except TimeLimit as exc:             # gcc, on the model's first build
+            return time_limit_result(problem, model, budget, refinements, str(exc))
         params = tr.parameters(model, problem, path, duration)
         w0 = tr.pack(spline.control, m_guess)
         resolve = dense_lam is not None

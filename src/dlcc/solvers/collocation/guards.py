@@ -234,12 +234,13 @@ def stop_message(kind: str, max_time, elapsed: float, refined: str = "mesh") -> 
     return f"stopped: {reason} after {elapsed:.3g} s"
 
 
-def time_limit_result(problem, model, budget, refinements) -> DLCCResult:
-    """Stopped by ``solver.max_time`` before any mesh was verified (no payload)."""
+def time_limit_result(problem, model, budget, refinements, note: str | None = None) -> DLCCResult:
+    """Stopped by ``solver.max_time`` before any mesh was verified (no payload); ``note``
+    says what was under way, when it was not an NLP."""
     return _quick_result(
         problem, model, budget, payload=math.nan, success=False, status="time_limit",
         binding={"kind": None, "joint": None, "time_s": None}, trajectory={},
         verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None,
                       "integrator": "not run: stopped by the time limit"},
-        messages=[stop_message("time_limit", budget.max_time, budget.elapsed())],
+        messages=[stop_message("time_limit", budget.max_time, budget.elapsed())] + ([note] if note else []),
         extra={"refinements": refinements})

@@ -30,10 +30,13 @@ interval (and the last, at rest) is graded (:func:`~dlcc.solvers.collocation.fla
 Objective: ``-m / m_ref``, no regulariser.
 
 The Jacobian and the Hessian of the Lagrangian are assembled from one check
-point's symbolic derivatives in its inputs ``y = (q, q', .., q'''', m)``
-(normalised time), mapped over the check points and multiplied by the
-constant sparse matrix ``S`` (``y = S w``): ``J = blkdiag(J_j) S``,
-``H = S^T blkdiag(H_j) S``.
+point's symbolic derivatives in the variables of its knot interval
+``z = (m_k, D_k)`` (``y = (q, q', .., q'''', m)`` is linear in them, the
+point's offset an input), mapped over the check points and scattered into the
+columns of ``w``: a constant sparse map of nonzeros, each point's Hessian
+added into its interval's block. (Derivatives in ``y`` times the constant
+basis rows ``S``, ``y = S w``, needed six times the constants: the NLP of the
+PUMA 560 on 74 intervals built in 1.47 s against 0.76 s, measured 2026-12-20.)
 
 This module is the NLP of one structure (knots, check points); the solve
 that dense-checks, refines the knots and verifies is
@@ -85,39 +88,52 @@ _POINTS: dict = {}
 
 
 def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED):
-    """One check point's rows, their Jacobian and their Lagrangian Hessian in ``y``.
+    """One check point's rows, their Jacobian and their Lagrangian Hessian in its interval's variables.
 
-    Inputs ``(y, T, k, tau_s, w_0, p_d, R_p)`` with ``y = (q, q', .., q'''', m)``
-    (derivatives in the normalised time ``s = t / T``, rad / unit s^r, and kg);
-    rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
+    Inputs ``(z, x, c, T, k, tau_s, w_0, p_d, R_p)``: ``z = (m_k, D_k)`` the
+    ``6 n + 1`` scaled variables of the point's knot interval ``k``
+    (:class:`FlatTranscription`), ``x`` the point's offset from the interval's
+    left knot (a fraction of T) and ``c`` the scales of ``z``. The point's
+    ``y = (q, q', .., q'''', m)`` (derivatives in the normalised time
+    ``s = t / T``, rad / unit s^r, and kg) is ``y_ra = sum_{i >= r} c_ia z_ia
+    x^(i-r) / (i-r)!`` and ``m = c_0 z_0``; with ``x = 0``, ``c_0 = 1`` and
+    unit scales, ``z`` holds ``y`` itself (:meth:`FlatTranscription.rows_at`).
+    Rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
     caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
     rad or m per joint, None where there is none); every row within ``[-1, 1]``.
-    All rows but the joint limits go through the flatness inverse: their
-    functions are built (and compiled, :func:`_compiled`) once per model and
-    row structure (gcc stops at ``budget``'s deadline: :func:`_compiled`).
-    The joint limits are linear in ``y`` and are appended
-    around those functions, in increasing joint order, so that adding a
-    joint's limit rows compiles nothing. Returns the three functions, the
-    row layout ``(kind, joint)`` and the rows again as a plain (uncompiled)
-    function, the one CasADi differentiates (for ``lam_p``).
+    The Jacobian is in ``z`` and the Hessian is its upper triangle, so that
+    the NLP only scatters them into the interval's columns. All rows but the
+    joint limits go through the flatness inverse: their functions are built
+    (and compiled, :func:`_compiled`) once per model and row structure (gcc
+    stops at ``budget``'s deadline). The joint limits are linear in ``z`` and
+    are appended around those functions, in increasing joint order, so that
+    adding a joint's limit rows compiles nothing. Returns the three functions,
+    the row layout ``(kind, joint)`` and the rows again as a plain
+    (uncompiled) function, the one CasADi differentiates (for ``lam_p``).
     """
-    fn, jac, hess, layout, plain = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget)
+    fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
     if not joints:
-        return fn, jac, hess, layout, plain
-    ny = fn.size1_in(0)
+        return fn, jac, hess, layout, plain, knot
+    n = model.n
     centre = np.array([0.5 * (limits[j][0] + limits[j][1]) for j in joints])
     half = np.array([0.5 * (limits[j][1] - limits[j][0]) for j in joints])
-    select = ca.DM(ca.Sparsity.triplet(len(joints), ny, list(range(len(joints))), joints), 1.0 / half)
+    z, x, c = (ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(3))
+    taylor = _taylor_weights(x)
+    q = [sum(z[1 + i * n + j] * c[1 + i * n + j] * taylor[i] for i in range(DEGREE + 1)) for j in joints]
+    limit_rows = (ca.vertcat(*q) - ca.DM(centre)) / ca.DM(half)
+    limit_jac = ca.jacobian(limit_rows, z)
+    limit_fn = ca.Function("flat_limits", [z, x, c], [limit_rows, limit_jac])
+    knot = ca.vertcat(knot, _at_knot(limit_jac, x))
     args = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    limit_rows = ca.mtimes(select, args[0]) - ca.DM(centre / half)
+    limit_rows, limit_jac = limit_fn(*args[:3])
     lam = ca.MX.sym("lam", fn.size1_out(0) + len(joints))
     nr = fn.size1_out(0)
     functions = (ca.Function("flat_point", args, [ca.vertcat(fn(*args), limit_rows)]),
-                 ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), select)]),
+                 ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), limit_jac)]),
                  ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]))
     return (*functions, layout + [("joint-limit", j) for j in joints],
-            ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]))
+            ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]), knot)
 
 
 def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
@@ -153,15 +169,41 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
             rows.append(u_sx[j] / cap[j])
             layout.append(("torque-limit", j))
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
-    args = [y, duration, ks, tss, w0s, pd, rps]
     lam = ca.SX.sym("lam", rows.numel())
-    outputs = (("flat_point", args, rows), ("flat_point_jac", args, ca.jacobian(rows, y)),
-               ("flat_point_hess", args + [lam], ca.hessian(ca.dot(lam, rows), y)[0]))
+    in_y = ca.Function("flat_point_y", [y, duration, ks, tss, w0s, pd, rps, lam],
+                       [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]])
+    # y of the interval's variables (linear); the derivatives in z by the chain rule, as sparse
+    # products (CasADi's own Hessian in z has three times the instructions on the PUMA 560)
+    z = ca.SX.sym("z", 6 * n + 1)
+    x = ca.SX.sym("x")
+    c = ca.SX.sym("c", 6 * n + 1)
+    scaled = z * c
+    taylor = _taylor_weights(x)
+    y_z = ca.vertcat(*[sum(scaled[1 + i * n:1 + (i + 1) * n] * taylor[i - r] for i in range(r, DEGREE + 1))
+                       for r in range(5)], scaled[0])
+    basis = ca.jacobian(y_z, z)
+    rows_z, jac_y, hess_y = in_y(y_z, duration, ks, tss, w0s, pd, rps, lam)
+    args = [z, x, c, duration, ks, tss, w0s, pd, rps]
+    jac_z = ca.mtimes(jac_y, basis)
+    outputs = (("flat_point", args, rows_z), ("flat_point_jac", args, jac_z),
+               ("flat_point_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))))
     functions = tuple(_compiled(name, inputs, out, budget) for name, inputs, out in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
-    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows])))
+    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows_z]),
+                            _at_knot(jac_z, x)))
     return _POINTS[key][1]
+
+
+def _at_knot(jacobian, x) -> ca.Sparsity:
+    """The sparsity of ``jacobian`` (SX, in ``z``) at offset ``x = 0``: at a knot the point's
+    ``y_r`` holds ``D_r`` alone, so its other entries vanish there."""
+    return ca.sparsify(ca.substitute(jacobian, x, ca.SX(0.0))).sparsity()
+
+
+def _taylor_weights(x):
+    """``x^p / p!`` for ``p = 0..DEGREE`` (``x`` symbolic)."""
+    return [1.0] + [x ** p / math.factorial(p) for p in range(1, DEGREE + 1)]
 
 
 def _compiled(name, inputs, output, budget=UNLIMITED):
@@ -261,7 +303,6 @@ class FlatTranscription:
         self.d_scale = derivative_scales(model, c_scale, widths, duration)      # (N, 6, n)
         self.v_scale = np.concatenate([np.full(N, self.m_ref), self.d_scale.ravel()])
         nw = self.v_scale.size
-        ny = 5 * n + 1
 
         self.layout = ParameterLayout(n, ne, P)
         p = ca.MX.sym("p", self.layout.size)
@@ -271,18 +312,20 @@ class FlatTranscription:
         p_des = ca.reshape(part["tool_desired"], 3, P)
 
         # ---- one check point
-        point_fn, point_jac, point_hess, self.row_layout, point_plain = point_functions(
+        point_fn, point_jac, point_hess, self.row_layout, point_plain, knot = point_functions(
             model, mode, cube_axes, line_joints, self.cap, limits, budget)
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
         self.limits = limits
 
-        # ---- y = S w at every check point (constant, sparse)
-        s_mat = self._basis_matrix()
-        self.basis = s_mat
+        # ---- at every check point: its interval's variables z = w[columns], offset and scales
+        self.basis = self._basis_matrix()
+        local = self._local_columns()
+        offsets = self.checks - self.breakpoints[self.interval_of]
+        select = sp.csc_matrix((np.ones(local.size), (np.arange(local.size), local.ravel())), shape=(local.size, nw))
         w = ca.MX.sym("w", nw)
-        Y = ca.reshape(ca.mtimes(_dm(s_mat), w), ny, P)
-        inputs = [Y, duration_p, stiff, stall, speed, p_des, r_p]
+        inputs = [ca.reshape(w[local.ravel().tolist()], local.shape[1], P), ca.DM(offsets).T,
+                  ca.DM(self.v_scale[local].T), duration_p, stiff, stall, speed, p_des, r_p]
         g_point = point_fn.map(P, "serial")(*inputs)
         g_plain = point_plain.map(P, "serial")(*inputs)
 
@@ -301,15 +344,18 @@ class FlatTranscription:
         self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
         objective = -w[0]
 
-        # ---- derivatives: one point's, mapped, times S (as one constant sparse map of nonzeros)
+        # ---- derivatives: one point's in its z, mapped, scattered into w's columns
         jp = point_jac.map(P, "serial")(*inputs)
         columns = (self._column_block(), self._column_local(), 6 * n + 1)
-        jac_point = _assembled(point_jac.sparsity_out(0), P, s_mat, None, jp.nz[:], *columns)
+        rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
+        zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
+        dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
+        jac_point = _assembled(point_jac.sparsity_out(0), P, select, None, jp.nz[:], *columns, dropped)
         jac_g = ca.vertcat(jac_point, ca.jacobian(g_bound, w))
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = _assembled(point_hess.sparsity_out(0), P, s_mat, s_mat, hp.nz[:], *columns)
+        hess = _assembled(point_hess.sparsity_out(0), P, select, select, hp.nz[:], *columns)
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -335,6 +381,12 @@ class FlatTranscription:
         the order of ``w``)."""
         n, N = self.model.n, self.N
         return np.concatenate([np.zeros(N, dtype=np.int64), np.tile(1 + np.arange(6 * n), N)])
+
+    def _local_columns(self) -> np.ndarray:
+        """The columns of ``w`` of every check point's interval variables ``z``: array
+        (P, 6 n + 1), ``m_k`` first, then ``D_k`` in the order of ``w``."""
+        n, k = self.model.n, self.interval_of
+        return np.concatenate([k[:, None], self.N + (k * 6 * n)[:, None] + np.arange(6 * n)[None, :]], axis=1)
 
     def _index(self, k, i, a):
         """Position in ``w`` of ``D_ki`` of joint ``a``."""
@@ -520,15 +572,18 @@ class FlatTranscription:
         parameters ``params`` (R_p, tau_s, w_0, k, T) and the desired tool
         points ``tool_desired`` (K, 3), m (unused without cube rows): array
         (K, rows) in :attr:`row_layout`'s order, the same (compiled) function
-        as at the check points.
+        as at the check points, each sample given as its own interval (offset
+        0, unit scales: :func:`point_functions`).
         """
         part = self.layout.split(np.asarray(params, dtype=float))
         duration = float(part["duration"])
         d = spline.derivatives(s * duration)
-        y = np.concatenate([d[r] * duration ** r for r in range(5)] + [np.full((s.size, 1), m)], axis=1)
+        n = self.model.n
+        z = np.concatenate([np.full((s.size, 1), m)] + [d[r] * duration ** r for r in range(5)]
+                           + [np.zeros((s.size, n))], axis=1)
         out = self.model.mapped(self.point_fn, s.size)(
-            y.T, duration, part["stiffness"], part["stall_torque"], part["no_load_speed"],
-            np.asarray(tool_desired, dtype=float).T, part["deflection"])
+            z.T, 0.0, np.ones(6 * n + 1), duration, part["stiffness"], part["stall_torque"],
+            part["no_load_speed"], np.asarray(tool_desired, dtype=float).T, part["deflection"])
         return np.asarray(out).T
 
     def row_units(self, params: np.ndarray) -> np.ndarray:
@@ -608,11 +663,13 @@ def _dm(matrix) -> ca.DM:
 
 
 def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros, column_block, column_local,
-               width: int):
+               width: int, dropped=None):
     """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` as a sparse MX.
 
     ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
-    block, are ``nonzeros`` (a mapped function's output). The product's
+    block, are ``nonzeros`` (a mapped function's output); ``dropped`` (bool,
+    ``count`` times the block's nonzeros) marks nonzeros known to vanish, left
+    out of the pattern (a Jacobian's entries at the knots). The product's
     nonzeros are a constant sparse matrix times ``nonzeros``, built here once.
     The rows of ``S`` of one block touch the columns of one knot interval only
     (column ``c`` of ``S`` is number ``column_local[c]`` of the ``width``
@@ -643,7 +700,8 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
 
     if left is None:
         owner, col, val = row_entries(c)
-        out_rows, out_cols, source, coeff = p[owner] * nr + r[owner], col, k[owner], val
+        kept = np.ones(owner.size, dtype=bool) if dropped is None else ~dropped[k[owner]]
+        out_rows, out_cols, source, coeff = p[owner][kept] * nr + r[owner][kept], col[kept], k[owner][kept], val[kept]
         shape = (count * nr, right.shape[1])
         key = out_rows * width + column_local[out_cols]
         size = shape[0] * width

@@ -287,8 +287,9 @@ def slow_compiler(tmp_path, seconds):
 
 
 def test_a_build_past_the_deadline_stops_the_caller_and_completes_the_cache(tmp_path, monkeypatch):
-    """At the budget's deadline the caller gets TimeLimit at once; gcc goes on, moves its
-    library into the cache and leaves nothing else behind; the next call loads it."""
+    """At the budget's deadline the caller gets TimeLimit at once; gcc goes on holding the
+    build lock, so the next caller waits for it instead of compiling again and loads what it
+    moved into the cache; nothing else is left behind."""
     import time
 
     from dlcc.budget import Budget, TimeLimit
@@ -303,22 +304,18 @@ def test_a_build_past_the_deadline_stops_the_caller_and_completes_the_cache(tmp_
     assert time.monotonic() - start < 1.2
     library = cache / f"h-{library_key(function, ['-O1'])}.so"
     assert not library.exists()
-    for _ in range(300):
-        if library.exists():
-            break
-        time.sleep(0.1)
+
+    def no_build(*args):
+        raise AssertionError("built again")
+
+    monkeypatch.setattr(compiled_module, "_build", no_build)
+    agree(function, compiled(hessian_like(), ["-O1"], Budget(60.0)), np.random.default_rng(9))
     assert library.exists()
     for _ in range(50):              # the shell removes the source, the log and the partial output
         if sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]:
             break
         time.sleep(0.1)
     assert sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]
-
-    def no_build(*args):
-        raise AssertionError("built again")
-
-    monkeypatch.setattr(compiled_module, "_build", no_build)
-    agree(function, compiled(hessian_like(), ["-O1"], Budget(0.3)), np.random.default_rng(9))
 
 
 def test_ctrl_c_during_a_build_stops_gcc_and_leaves_nothing(tmp_path, monkeypatch):

@@ -130,7 +130,8 @@ def variant(problem, key: str, value: float):
     the solver's own model and its cached NLP stay), and so are the variants
     themselves, by the problem's data (what :meth:`dlcc.Problem.with_values`
     reads) and source: re-reading the problem cost 1-2 ms per variant, most of
-    a two-link report. Warnings of the problem reader (already shown for the
+    a two-link report (a URDF file edited within one process is not read
+    again). Warnings of the problem reader (already shown for the
     original problem) are not repeated.
     """
     variant_key = (repr(problem.data), problem.source, key, float(value))

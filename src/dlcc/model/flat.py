@@ -13,6 +13,8 @@ these functions, and the closed-form payload limit of an affine motion
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import casadi as ca
 import numpy as np
 
@@ -136,7 +138,7 @@ def actuator_coefficients(model, u_n, u_e, w_n, w_e):
     return c_a, kind, joint, violated.reshape(violated.shape[0], -1).any(axis=1)
 
 
-_INVERSES: dict = {}
+_INVERSES: OrderedDict = OrderedDict()        # least recently used first
 _INVERSES_KEPT = 64     # a sensitivity report asks for one per model variant (25 on the PUMA 560)
 
 
@@ -153,6 +155,7 @@ def flat_inverse(model) -> ca.Function:
     """
     found = _INVERSES.get(id(model))
     if found is not None and found[0] is model:
+        _INVERSES.move_to_end(id(model))
         return found[1]
     n, ne = model.n, model.ne
     q, q1, q2, q3, q4 = (ca.SX.sym(name, n) for name in ("q", "q1", "q2", "q3", "q4"))
@@ -177,7 +180,7 @@ def flat_inverse(model) -> ca.Function:
     wd = q2 + ca.DM(e_sel) @ (thetadd_e - sel @ q2)
     fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u, wd],
                      ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u", "wd"])
-    if len(_INVERSES) >= _INVERSES_KEPT:
-        del _INVERSES[next(iter(_INVERSES))]
     _INVERSES[id(model)] = (model, fn)
+    while len(_INVERSES) > _INVERSES_KEPT:
+        _INVERSES.popitem(last=False)
     return fn

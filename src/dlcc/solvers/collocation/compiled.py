@@ -24,8 +24,9 @@ once build it once where POSIX ``flock`` works: the first holds a lock on it
 while gcc runs, the others wait and load it. gcc and that wait end at the
 deadline of the solve's budget (``solver.max_time``): the caller gets
 :class:`dlcc.budget.TimeLimit`, and a gcc already running finishes in the
-background and moves its library into the cache for the next solve. Ctrl-C
-stops gcc. A loaded library has no
+background and moves its library into the cache for the next solve. Only the function under way at the deadline
+is finished so; the others are compiled by a later solve. Ctrl-C stops gcc.
+A loaded library has no
 derivatives, so it only serves functions that are evaluated, never
 differentiated (the check-point rows, Jacobian and Hessian handed to IPOPT;
 CasADi differentiates a plain copy of the rows for ``lam_p``).
@@ -63,7 +64,7 @@ CODEGEN_OPTIONS = {"with_header": False}
 FORMAT = "1"                         # bump when the generated code or the build command changes
 _OFF = ("off", "0", "false", "no", "none")
 _SESSION: dict = {}
-_BACKGROUND: list = []               # builds left running at a deadline (kept so they are not reaped)
+_BACKGROUND: list = []               # builds left running at a deadline (their Popen objects, polled)
 POLL = 0.05                          # s: how often a build or a lock wait looks at the budget
 # gcc to a temporary name, then the library moved into place in one step (also when the
 # caller has stopped waiting), the source and the partial output removed; the log stays on
@@ -127,16 +128,17 @@ def compiled(function: ca.Function, flags, budget=UNLIMITED) -> ca.Function:
     another process builds the library; ``KeyboardInterrupt`` on Ctrl-C (gcc
     is stopped).
     """
+    _BACKGROUND[:] = [process for process in _BACKGROUND if process.poll() is None]
     directory = cache_directory()
     library = directory / f"{function.name()}-{library_key(function, flags)}.so"
     found = _load(function.name(), library, remove_damaged=False)
     if found is not None:
         return found
-    with _build_lock(library, budget):
+    with _build_lock(library, budget) as lock:
         found = _load(function.name(), library)  # built by another process while this one waited
         if found is not None:
             return found
-        _build(function, flags, library, budget)
+        _build(function, flags, library, budget, lock)
     _evict(directory, keep=library)
     try:
         return ca.external(function.name(), str(library))
@@ -181,7 +183,10 @@ def _build_lock(library: Path, budget=UNLIMITED):
     ``fcntl``, when the lock file cannot be opened or locked (a file system without
     ``flock``), or after :data:`BUILD_WAIT` seconds of waiting, it goes on unlocked
     (two builds of one library are harmless: each moves its own file into place).
-    The wait ends with ``budget`` (:func:`_stop_if_requested`)."""
+    The wait ends with ``budget`` (:func:`_stop_if_requested`). Yields a dict whose
+    ``handle`` is the locked descriptor (None when unlocked); a build that sets
+    ``handed_over`` passed it to its background compiler, which keeps the lock until
+    it is done (a lock belongs to the open file, not to the process)."""
     handle = None
     if fcntl is not None:
         try:
@@ -202,21 +207,24 @@ def _build_lock(library: Path, budget=UNLIMITED):
                 time.sleep(POLL)
             except OSError:
                 break
-        yield
+        state = {"handle": handle if locked else None, "handed_over": False}
+        yield state
     finally:
         if handle is not None:
-            if locked:
+            if locked and not state["handed_over"]:
                 fcntl.flock(handle, fcntl.LOCK_UN)   # before close: a forked child may hold a copy
             os.close(handle)
 
 
-def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED) -> None:
+def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=None) -> None:
     """Generate C, compile it next to ``library`` under temporary names, then move the
     library into place in one step (two processes building the same one both succeed).
 
     The compiler runs in a shell (:data:`_BUILD_SCRIPT`) that does the move and the
     clean-up itself, so that past ``budget``'s deadline this returns
-    (:class:`dlcc.budget.TimeLimit`) and the build still completes the cache.
+    (:class:`dlcc.budget.TimeLimit`) and the build still completes the cache; the
+    shell holds ``lock`` (:func:`_build_lock`'s state) meanwhile, so that later
+    callers wait for it instead of compiling again.
     """
     generator = ca.CodeGenerator(f"{function.name()}.c", CODEGEN_OPTIONS)
     generator.add(function)
@@ -225,14 +233,16 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED) -> Non
     partial = source[:-2] + ".so.partial"
     log = source[:-2] + ".log"
     command = [COMPILER, "-shared", "-fPIC", *flags, source, "-o", partial, "-lm"]
+    held = () if lock is None or lock["handle"] is None else (lock["handle"],)
     process = None
+    detached = False
     try:
         with os.fdopen(handle, "w") as out:
             out.write(code)
         with open(log, "wb") as errors:
             process = subprocess.Popen(["sh", "-c", _BUILD_SCRIPT, "sh", partial, str(library), source, log,
                                         *command], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                       stderr=errors, start_new_session=True)
+                                       stderr=errors, start_new_session=True, pass_fds=held)
         while True:
             try:
                 process.wait(timeout=POLL)
@@ -244,14 +254,16 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED) -> Non
                                            "and the next solve loads it)")
             except TimeLimit:
                 _BACKGROUND.append(process)
-                process = None
+                detached = True
+                if held:
+                    lock["handed_over"] = True
                 raise
         if process.returncode != 0:
             raise subprocess.CalledProcessError(process.returncode, command,
                                                 stderr=Path(log).read_bytes())
     finally:
-        if process is not None:
-            if process.poll() is None:              # Ctrl-C or an error here: stop the shell and gcc
+        if not detached:
+            if process is not None and process.poll() is None:     # Ctrl-C or an error: stop sh and gcc
                 os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
             for leftover in (source, partial, log):
@@ -260,7 +272,15 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED) -> Non
 
 def _evict(directory: Path, keep: Path) -> None:
     """Remove the least recently used libraries while the directory holds more than
-    :data:`MAX_CACHE_BYTES`; ``keep`` stays."""
+    :data:`MAX_CACHE_BYTES`; ``keep`` stays. What a background build that failed left
+    (its source, log, partial output) goes once it is older than :data:`BUILD_WAIT`."""
+    for pattern in ("*.c", "*.log", "*.so.partial"):
+        for path in directory.glob(pattern):
+            try:
+                if time.time() - path.stat().st_mtime > BUILD_WAIT:
+                    path.unlink()
+            except OSError:
+                pass
     entries = []
     for path in directory.glob("*.so"):
         try:

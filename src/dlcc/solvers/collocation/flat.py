@@ -108,8 +108,10 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     stops at ``budget``'s deadline). The joint limits are linear in ``z`` and
     are appended around those functions, in increasing joint order, so that
     adding a joint's limit rows compiles nothing. Returns the three functions,
-    the row layout ``(kind, joint)`` and the rows again as a plain
-    (uncompiled) function, the one CasADi differentiates (for ``lam_p``).
+    the row layout ``(kind, joint)``, the rows again as a plain (uncompiled)
+    function, the one CasADi differentiates (for ``lam_p``), and the Jacobian's
+    sparsity at a knot (offset 0, where its entries in the higher
+    derivatives vanish: :func:`_at_knot`).
     """
     fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
@@ -139,8 +141,8 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
 def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     """The rows of :func:`point_functions` that go through the flatness inverse (cube,
     torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
-    :func:`_compiled` compiles), the layout and the plain rows, cached per model
-    and row structure."""
+    :func:`_compiled` compiles), the layout, the plain rows and the Jacobian's
+    sparsity at a knot, cached per model and row structure."""
     key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
@@ -664,22 +666,22 @@ def _dm(matrix) -> ca.DM:
 
 def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros, column_block, column_local,
                width: int, dropped=None):
-    """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` as a sparse MX.
+    """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` (``left`` given) as a sparse MX.
 
     ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
-    block, are ``nonzeros`` (a mapped function's output); ``dropped`` (bool,
-    ``count`` times the block's nonzeros) marks nonzeros known to vanish, left
-    out of the pattern (a Jacobian's entries at the knots). The product's
-    nonzeros are a constant sparse matrix times ``nonzeros``, built here once.
-    The rows of ``S`` of one block touch the columns of one knot interval only
-    (column ``c`` of ``S`` is number ``column_local[c]`` of the ``width``
-    columns of interval ``column_block[c]``), so that an entry of the product
-    is found by a key into a table of rows times ``width`` (or intervals times
-    ``width^2``) instead of by sorting all its contributions (the NLP of the
-    PUMA 560 on 74 intervals built in 0.69 s against 0.78 s, the two-link
-    arm's on 168 in 0.149 s against 0.168 s, the same derivatives). Two sparse products, ``S^T (blkdiag(B_j) S)``,
-    would need a quarter of the constants but evaluated slower (the PUMA 560
-    Hessian 25-27 ms against 17-22 ms; measured 2026-12-20).
+    block, are ``nonzeros`` (a mapped function's output); ``S`` is ``right``,
+    here the 0/1 selection of every check point's interval variables ``z``
+    from ``w``. ``dropped`` (bool, ``count`` times the block's nonzeros; the
+    Jacobian only) marks nonzeros known to vanish, left out of the pattern (a
+    Jacobian's entries at the knots). The product's nonzeros are a constant
+    sparse matrix times ``nonzeros``, built here once. The rows of ``S`` of one
+    block touch the columns of one knot interval only (column ``c`` of ``S``
+    is number ``column_local[c]`` of the ``width`` columns of interval
+    ``column_block[c]``), so that an entry of the product is found by a key
+    into a table of rows times ``width`` (or intervals times ``width^2``)
+    instead of by sorting all its contributions. A Hessian block given as its
+    upper triangle gives the upper triangle of the product because ``S`` keeps
+    the order of the columns within each block (``z`` is ordered as ``w``).
     """
     rows_b, cols_b = (np.asarray(v, dtype=np.int64) for v in block.get_triplet())
     nb = rows_b.size

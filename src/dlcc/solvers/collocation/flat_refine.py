@@ -173,11 +173,13 @@ def _merge_checks(regular, extra):
 def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True) -> DLCCResult:
     """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
 
-    After each NLP the exact motion is checked densely (envelope, cube);
-    where it exceeds the tolerances the worst samples become check points and
-    the NLP is re-solved from its solution. The knot intervals are then
-    halved where check points are active (:func:`active_intervals`) until
-    two successive payloads agree to :data:`AGREEMENT` (relative), and the
+    The knot intervals are halved where check points are active
+    (:func:`active_intervals`) until two successive payloads agree to
+    :data:`AGREEMENT` (relative). On the last knots, and on knots whose
+    payload rose past the coarser knots' without agreeing, the exact motion
+    is checked densely (envelope, cube, joint limits): where it exceeds the
+    tolerances the worst samples become check points and the NLP is re-solved
+    from its solution (before the payloads are compared again). Then the
     last spline is re-integrated with CVODES under its own ``u(t)`` from the
     static equilibrium. Past ``budget`` (``solver.max_time``) the status is
     ``"time_limit"``; a refined spline whose NLP does not fit in memory stops
@@ -301,6 +303,18 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             continue
         if not final:
             agree = previous_m is not None and abs(m - previous_m) <= AGREEMENT * max(abs(m), 1e-12)
+            if not agree and previous_m is not None and m > previous_m and dense_rounds < MAX_DENSE_ROUNDS:
+                # the payload rose past the coarser one, as it does where a spline exploits the gaps
+                # between the check points: compare (and refine from) what holds between them.
+                # PUMA 560 from 20 intervals: 75 intervals, 14.7548 kg, 239 iterations; without this
+                # a 14.797 kg optimum on 75 broke the agreement and refinement went on to 245 (326)
+                s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
+                if ratio.max() > 1.0:
+                    extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+                    dense_rounds += 1
+                    dense_lam = (sol["lam_x"], _expanded_row_multipliers(
+                        tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
+                    continue
             if agree or knot_refinements >= settings.max_refinements:
                 converged_mesh = agree
                 final = True
@@ -319,6 +333,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                     breakpoints = finer
                     spline = spline.refined(breakpoints)
                     extra = np.array([])
+                    dense_rounds = 0
                     continue
         # on the last knots: the constraints between the check points, on the exact motion
         s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)

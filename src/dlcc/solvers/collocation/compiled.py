@@ -3,7 +3,7 @@
 The flat scheme evaluates one check point's rows, Jacobian and Hessian at
 every check point in every IPOPT iteration; compiled by gcc with ``-O1`` they
 run 10-20 times faster than in CasADi's virtual machine, but gcc takes
-seconds on the larger arms (PUMA 560 Hessian, 139 000 instructions: 13.6 s).
+seconds on the larger arms (PUMA 560 Hessian, 139 000 instructions: 13.6 s, measured in y).
 Every new process (a second ``dlcc solve``, each worker of a local or Dask
 sweep) paid that again. Here a function is generated as C, compiled into a shared
 library under the cache directory and loaded with ``casadi.external``; the

@@ -219,7 +219,7 @@ def _compiled(name, inputs, output, budget=UNLIMITED):
     is only evaluated, never differentiated. Past ``budget``'s deadline gcc
     raises :class:`dlcc.budget.TimeLimit` (and completes the cache in the
     background). The PUMA 560 check-point Hessian
-    (139 000 instructions) at 300 check points: ``-O0`` 43 ms per evaluation
+    (139 000 instructions, in y) at 300 check points: ``-O0`` 43 ms per evaluation
     after 4-8 s of gcc, ``-O1`` 12.8 ms after 13.6 s, ``-O2`` 14.2 ms after
     164 s (measured 2026-12-20).
     """

@@ -24,10 +24,10 @@ once build it once where POSIX ``flock`` works: the first holds a lock on it
 while gcc runs, the others wait and load it. gcc and that wait end at the
 deadline of the solve's budget (``solver.max_time``): the caller gets
 :class:`dlcc.budget.TimeLimit`, and a gcc already running finishes in the
-background and moves its library into the cache for the next solve. Only the function under way at the deadline
-is finished so; the others are compiled by a later solve. Ctrl-C stops gcc.
-A loaded library has no
-derivatives, so it only serves functions that are evaluated, never
+background, holding the lock, and moves its library into the cache for the
+next solve (only the function under way at the deadline is finished so; the
+others are compiled by a later solve). Ctrl-C stops gcc. A loaded library has
+no derivatives, so it only serves functions that are evaluated, never
 differentiated (the check-point rows, Jacobian and Hessian handed to IPOPT;
 CasADi differentiates a plain copy of the rows for ``lam_p``).
 """
@@ -194,6 +194,7 @@ def _build_lock(library: Path, budget=UNLIMITED):
         except OSError:
             handle = None
     locked = False
+    state = {"handle": None, "handed_over": False}
     try:
         deadline = time.monotonic() + BUILD_WAIT
         while handle is not None and not locked:
@@ -207,7 +208,7 @@ def _build_lock(library: Path, budget=UNLIMITED):
                 time.sleep(POLL)
             except OSError:
                 break
-        state = {"handle": handle if locked else None, "handed_over": False}
+        state["handle"] = handle if locked else None
         yield state
     finally:
         if handle is not None:

@@ -138,11 +138,13 @@ class Budget:
         """True when a solver loop should stop now (Ctrl-C or the deadline)."""
         return _INTERRUPT.is_set() or time.monotonic() >= self.deadline
 
-    def check(self) -> None:
-        """Raise ``KeyboardInterrupt`` after Ctrl-C, :class:`TimeLimit` past the deadline."""
+    def check(self, during: str | None = None) -> None:
+        """Raise ``KeyboardInterrupt`` after Ctrl-C, :class:`TimeLimit` past the deadline
+        (its message says what was under way, ``during``, when given)."""
         raise_if_interrupted()
         if time.monotonic() >= self.deadline:
-            raise TimeLimit(f"solver.max_time = {self.max_time:g} s spent")
+            raise TimeLimit(f"solver.max_time = {self.max_time:g} s spent" if during is None
+                            else f"the time limit came while {during}")
 
     def report(self, **event) -> None:
         """Hand one progress event (``stage`` plus its numbers) to the hook."""

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from dlcc.budget import UNLIMITED, TimeLimit, interrupted
+from dlcc.budget import UNLIMITED, TimeLimit
 
 try:
     import fcntl
@@ -166,15 +166,6 @@ def _load(name: str, library: Path, remove_damaged: bool = True):
     return None
 
 
-def _stop_if_requested(budget, what: str) -> None:
-    """``KeyboardInterrupt`` after Ctrl-C, :class:`dlcc.budget.TimeLimit` past ``budget``'s
-    deadline (the message says ``what`` was under way)."""
-    if interrupted():
-        raise KeyboardInterrupt
-    if budget.expired():
-        raise TimeLimit(f"the time limit came while {what}")
-
-
 @contextlib.contextmanager
 def _build_lock(library: Path, budget=UNLIMITED):
     """Hold an exclusive lock (``flock``) on ``library``'s lock file while it is built, so
@@ -183,7 +174,7 @@ def _build_lock(library: Path, budget=UNLIMITED):
     ``fcntl``, when the lock file cannot be opened or locked (a file system without
     ``flock``), or after :data:`BUILD_WAIT` seconds of waiting, it goes on unlocked
     (two builds of one library are harmless: each moves its own file into place).
-    The wait ends with ``budget`` (:func:`_stop_if_requested`). Yields a dict whose
+    The wait ends with ``budget`` (:meth:`dlcc.budget.Budget.check`). Yields a dict whose
     ``handle`` is the locked descriptor (None when unlocked); a build that sets
     ``handed_over`` passed it to its background compiler, which keeps the lock until
     it is done (a lock belongs to the open file, not to the process)."""
@@ -202,7 +193,7 @@ def _build_lock(library: Path, budget=UNLIMITED):
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 locked = True
             except BlockingIOError:
-                _stop_if_requested(budget, f"another process compiled {library.name}")
+                budget.check(f"another process compiled {library.name}")
                 if time.monotonic() > deadline:
                     break
                 time.sleep(POLL)
@@ -251,8 +242,8 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
             except subprocess.TimeoutExpired:
                 pass
             try:
-                _stop_if_requested(budget, f"gcc compiled {function.name()} (it goes on in the background "
-                                           "and the next solve loads it)")
+                budget.check(f"gcc compiled {function.name()} (it goes on in the background "
+                             "and the next solve loads it)")
             except TimeLimit:
                 _BACKGROUND.append(process)
                 detached = True

@@ -121,9 +121,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     centre = np.array([0.5 * (limits[j][0] + limits[j][1]) for j in joints])
     half = np.array([0.5 * (limits[j][1] - limits[j][0]) for j in joints])
     z, x, c = (ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(3))
-    taylor = _taylor_weights(x)
-    q = [sum(z[1 + i * n + j] * c[1 + i * n + j] * taylor[i] for i in range(DEGREE + 1)) for j in joints]
-    limit_rows = (ca.vertcat(*q) - ca.DM(centre)) / ca.DM(half)
+    limit_rows = (_local_y(z, x, c, n)[joints] - ca.DM(centre)) / ca.DM(half)
     limit_jac = ca.jacobian(limit_rows, z)
     limit_fn = ca.Function("flat_limits", [z, x, c], [limit_rows, limit_jac])
     knot = ca.vertcat(knot, _at_knot(limit_jac, x))
@@ -179,10 +177,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     z = ca.SX.sym("z", 6 * n + 1)
     x = ca.SX.sym("x")
     c = ca.SX.sym("c", 6 * n + 1)
-    scaled = z * c
-    taylor = _taylor_weights(x)
-    y_z = ca.vertcat(*[sum(scaled[1 + i * n:1 + (i + 1) * n] * taylor[i - r] for i in range(r, DEGREE + 1))
-                       for r in range(5)], scaled[0])
+    y_z = _local_y(z, x, c, n)
     basis = ca.jacobian(y_z, z)
     rows_z, jac_y, hess_y = in_y(y_z, duration, ks, tss, w0s, pd, rps, lam)
     args = [z, x, c, duration, ks, tss, w0s, pd, rps]
@@ -203,9 +198,13 @@ def _at_knot(jacobian, x) -> ca.Sparsity:
     return ca.sparsify(ca.substitute(jacobian, x, ca.SX(0.0))).sparsity()
 
 
-def _taylor_weights(x):
-    """``x^p / p!`` for ``p = 0..DEGREE`` (``x`` symbolic)."""
-    return [1.0] + [x ** p / math.factorial(p) for p in range(1, DEGREE + 1)]
+def _local_y(z, x, c, n: int):
+    """``y = (q, q', .., q'''', m)`` (SX) of a check point from its interval's variables ``z``,
+    their scales ``c`` and its offset ``x`` (:func:`point_functions`)."""
+    scaled = z * c
+    taylor = [1.0] + [x ** p / math.factorial(p) for p in range(1, DEGREE + 1)]
+    return ca.vertcat(*[sum(scaled[1 + i * n:1 + (i + 1) * n] * taylor[i - r] for i in range(r, DEGREE + 1))
+                        for r in range(5)], scaled[0])
 
 
 def _compiled(name, inputs, output, budget=UNLIMITED):
@@ -388,7 +387,7 @@ class FlatTranscription:
         """The columns of ``w`` of every check point's interval variables ``z``: array
         (P, 6 n + 1), ``m_k`` first, then ``D_k`` in the order of ``w``."""
         n, k = self.model.n, self.interval_of
-        return np.concatenate([k[:, None], self.N + (k * 6 * n)[:, None] + np.arange(6 * n)[None, :]], axis=1)
+        return np.concatenate([k[:, None], self._index(k, 0, 0)[:, None] + np.arange(6 * n)[None, :]], axis=1)
 
     def _index(self, k, i, a):
         """Position in ``w`` of ``D_ki`` of joint ``a``."""

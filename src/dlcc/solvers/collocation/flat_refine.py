@@ -143,6 +143,15 @@ def _fits(problem, model, breakpoints, messages) -> bool:
     return True
 
 
+def _dense_round(tr: "FlatTranscription", sol, s_dense, ratio, breakpoints, extra):
+    """The next dense-check round on these knots: the added check points with the worst
+    dense samples (:func:`added_checks`), and the multipliers of ``sol`` to start it from."""
+    extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+    lam_g = _expanded_row_multipliers(tr, np.asarray(sol["lam_g"]).ravel(),
+                                      _merge_checks(uniform_checks(breakpoints), extra))
+    return extra, (sol["lam_x"], lam_g)
+
+
 def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndarray:
     """``lam_g`` of ``tr`` on the (super)set of check points ``checks``: zero on the new ones."""
     nr = tr.n_point_rows
@@ -310,10 +319,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                 # a 14.797 kg optimum on 75 broke the agreement and refinement went on to 245 (326)
                 s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
                 if ratio.max() > 1.0:
-                    extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+                    extra, dense_lam = _dense_round(tr, sol, s_dense, ratio, breakpoints, extra)
                     dense_rounds += 1
-                    dense_lam = (sol["lam_x"], _expanded_row_multipliers(
-                        tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
                     continue
             if agree or knot_refinements >= settings.max_refinements:
                 converged_mesh = agree
@@ -342,10 +349,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             record["dense_joint_limit_excess"] = worst["joint_limit"]
         if ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
             break
-        extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
+        extra, dense_lam = _dense_round(tr, sol, s_dense, ratio, breakpoints, extra)
         dense_rounds += 1
-        dense_lam = (sol["lam_x"], _expanded_row_multipliers(
-            tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)))
     converged = converged and stopped is None
     if converged:
         sol["lam_p"] = tr.parameter_multipliers(sol["x"], params, sol["lam_g"])

@@ -340,6 +340,24 @@ def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_c
     assert result.verification["max_joint_limit_violation"] <= 1.1e-6
 
 
+def test_a_payload_that_rose_without_agreeing_is_dense_checked_before_refining():
+    """Two-link, R_p = 2 cm: the 164-interval payload rises past the 108-interval one by more
+    than the agreement (1e-3), so its knots get dense-check rounds (more check points, the
+    same intervals) before they are halved; the answer then verifies by re-integration."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.02})
+    result = dlcc.solve(problem, scheme="flat", sensitivities=False)
+    assert result.success, result.status
+    records = result.extra["refinements"]
+    meshes = [r["intervals"] for r in records]
+    rises = [i for i in range(1, len(records)) if records[i]["intervals"] > records[i - 1]["intervals"]
+             and records[i]["payload_kg"] > records[i - 1]["payload_kg"] * (1 + flat_module.AGREEMENT)]
+    assert rises, meshes                       # the case this test is about occurs
+    i = rises[0]
+    assert records[i + 1]["intervals"] == records[i]["intervals"]
+    assert records[i + 1]["check_points"] > records[i]["check_points"]
+    assert result.verification["max_violation_ratio"] <= 1.0
+
+
 def test_refinement_splits_only_where_check_points_are_active():
     """Knot refinement halves the intervals whose check points carry multipliers (the
     constraints that hold the payload down) and their neighbours, and leaves the rest:

@@ -265,9 +265,9 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     base = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     model = build_model(base)
     q_path = build_path(base, model).evaluate(np.linspace(0.0, 1.0, 81))[0]
-    assert flat_module.limit_joints_near(base, q_path) == set()
+    assert flat_module.limit_joints_near(base, q_path, (0, 1)) == set()
     tight = base.with_values({"robot.joints[1].limits": [-3.1416, 1.5708]})
-    assert flat_module.limit_joints_near(tight, q_path) == {1}
+    assert flat_module.limit_joints_near(tight, q_path, (0, 1)) == {1}
     rows_first = dlcc.solve(tight, scheme="flat")
     monkeypatch.setattr(flat_module, "LIMIT_MARGIN", -1.0)
     lazy = dlcc.solve(tight, scheme="flat")
@@ -285,37 +285,38 @@ def test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_th
     assert warm.extra["joint_limit_rows"] == [1]
 
 
-def test_a_redundant_arm_past_one_limit_gets_rows_for_every_limited_joint(monkeypatch):
+def test_a_redundant_arm_has_rows_for_every_limited_joint_from_its_first_nlp():
     """The planar 3R in its plane has two cube axes for three joints, so the cube leaves the
     motion free in joint space. Its path keeps joint 2 within [-0.4, 0.2] rad, more than
-    10 % of the range from limits of +-0.55 rad, so no joint starts with rows; the free
-    optimum swings joint 2 to about +-0.567 rad. The solve finds it past its limit, gives
-    rows to all three limited joints at once, restarts from its first guess and ends
-    within the limits (to 1e-4 rad at 4001 samples: the rows hold at the check points)
-    with the payload of a solve that had every row from the start, and below the payload
-    without limits."""
+    10 % of the range from limits of +-0.55 rad, yet the free optimum (no limits) swings
+    joint 2 past 0.55 rad: the path's distance says nothing about the optimum's. So every
+    limited joint has rows from the first NLP, none is added later, and the solve ends
+    within the limits (to 1e-4 rad at 4001 samples: the rows hold at the check points),
+    below the payload without limits. (A joint found past a limit later gets its rows:
+    ``test_joint_limits_far_from_the_path_get_rows_only_when_the_motion_reaches_them``.)"""
     limits = {f"robot.joints[{j}].limits": [-3.1416, 3.1416] for j in (0, 1)}
     base = three_link_problem(nodes=20, refine=False)
     free = dlcc.solve(base, scheme="flat", sensitivities=False)
+    free_spline = Spline(free["_collocation"]["breakpoints"], free["_collocation"]["control"], 1.0)
+    assert np.abs(free_spline.positions(np.linspace(0.0, 1.0, 4001))[:, 2]).max() > 0.56
     limited = base.with_values({**limits, "robot.joints[2].limits": [-0.55, 0.55]})
-    lazy = dlcc.solve(limited, scheme="flat", sensitivities=False)
-    monkeypatch.setattr(flat_module, "LIMIT_MARGIN", 0.5)
-    rows_first = dlcc.solve(limited, scheme="flat", sensitivities=False)
-    assert free.success and lazy.success and rows_first.success, (free.status, lazy.status, rows_first.status)
-    added = [r.get("joint_limit_rows_added") for r in lazy.extra["refinements"]]
-    assert added[0] == [0, 1, 2] and not any(added[1:]), added
-    assert lazy.extra["joint_limit_rows"] == [0, 1, 2] == rows_first.extra["joint_limit_rows"]
-    spline = Spline(lazy["_collocation"]["breakpoints"], lazy["_collocation"]["control"], 1.0)
-    q = spline.derivatives(np.linspace(0.0, 1.0, 4001))[0]
-    # limit rows hold at the check points; between them the motion may pass by a little
+    model = build_model(limited)
+    q_path = build_path(limited, model).evaluate(np.linspace(0.0, 1.0, 81))[0]
+    assert np.abs(q_path[:, 2]).max() <= 0.4 + 1e-9
+    assert flat_module.limit_joints_near(limited, q_path, (0, 1)) == {0, 1, 2}
+    assert flat_module.limit_joints_near(limited, q_path, (0, 1, 2)) == set()
+    result = dlcc.solve(limited, scheme="flat", sensitivities=False)
+    assert free.success and result.success, (free.status, result.status)
+    assert not any(r.get("joint_limit_rows_added") for r in result.extra["refinements"])
+    assert result.extra["joint_limit_rows"] == [0, 1, 2]
+    spline = Spline(result["_collocation"]["breakpoints"], result["_collocation"]["control"], 1.0)
+    q = spline.positions(np.linspace(0.0, 1.0, 4001))
     assert np.abs(q[:, 2]).max() <= 0.55 + 1e-4, np.abs(q[:, 2]).max()
-    assert abs(lazy.payload - rows_first.payload) <= 1e-3 * rows_first.payload, (lazy.payload, rows_first.payload)
-    assert lazy.payload < free.payload
+    assert result.payload < free.payload
     # the re-integrated motion is checked against the limits too: it follows the plan, so
     # its excess at the verification samples cannot exceed the plan's at 4001 samples
-    passed = lazy.verification["max_joint_limit_violation"]
+    passed = result.verification["max_joint_limit_violation"]
     assert 0.0 <= passed <= max(np.abs(q[:, 2]).max() - 0.55, 0.0) + 1e-8, passed
-    assert passed == 0.0 or lazy.verification["max_joint_limit_violation_joint"] == 2
 
 
 def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_check_points():

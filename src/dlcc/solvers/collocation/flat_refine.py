@@ -77,24 +77,36 @@ def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
 LIMIT_MARGIN = 0.1   # a joint's limit rows are left out while its path keeps this fraction of its range from them
 
 
-def limit_joints_near(problem, q_path) -> set:
+def limit_joints_near(problem, q_path, cube_axes) -> set:
     """The joints whose limits get rows at the check points from the first NLP on.
 
-    Point-to-point: every joint with limits (the motion is free). Tracking:
-    the joints whose path (positions ``q_path`` (K, n), rad or m, sampled along
-    the motion) comes within :data:`LIMIT_MARGIN` of their range of a limit.
-    The others are only checked on the exact motion after every NLP
-    (:func:`limits_left`); a joint that leaves its limits gets its rows and
-    the NLP is solved again (:func:`solve_flat`). Leaving out the rows of
-    distant limits shrinks the NLP: on the two-link arm (limits +-3.1416 rad,
-    path within [-1.571, 1.571] rad) by a third of its inequality rows, which
-    makes one NLP on 40 intervals 0.12 s instead of 0.14 s; on the UR5, whose
-    limits of +-2 pi are never reached, the verified solve at the file's
-    settings takes 23 s instead of 33 s (cached).
+    Point-to-point: every joint with limits (the motion is free). Tracking
+    with fewer cube axes (``cube_axes``, the indices of the tool coordinates
+    the cube bounds) than joints: likewise, since the cube
+    leaves the motion free in joint space and the path's distance from a
+    limit says nothing about the optimum's (the PUMA 560's free optimum swings
+    the wrist pitch to 3.3 rad, past its 1.745 rad limit, though the path
+    stays at 0.96 rad from it). Otherwise the joints whose path (positions
+    ``q_path`` (K, n), rad or m, sampled along the motion) comes within
+    :data:`LIMIT_MARGIN` of their range of a limit. The others are only
+    checked on the exact motion after every NLP (:func:`limits_left`); a
+    joint that leaves its limits gets its rows and the NLP is solved again
+    (:func:`solve_flat`). Leaving out the rows of distant limits shrinks the
+    NLP: on the two-link arm (limits +-3.1416 rad, path within
+    [-1.571, 1.571] rad) by a third of its inequality rows, which makes one
+    NLP on 40 intervals 0.12 s instead of 0.14 s. The rows from the start of a
+    free arm cost its NLPs more per iteration and spare the NLP that used to
+    find the limits (measured 2026-12-20, cached, without the sensitivity
+    report, against rows for all once a joint left them): PUMA 560 one NLP on
+    38 intervals 32 IPOPT iterations and 1.40-1.53 s against 81 and
+    3.6-4.1 s, refined from 20 intervals 193 iterations and 14.6 s against 239
+    and 16.4 s (a slow spell); UR5 at its settings 27.4 s against 27.0 s (96
+    and 110 iterations); Korayem's arm, which never reaches its limits,
+    1.89 s against 1.48 s.
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}
-    if problem.solver.mode != "tracking":
+    if problem.solver.mode != "tracking" or len(cube_axes) < len(limits):
         return limited
     return joints_past(q_path, limits, limited, LIMIT_MARGIN)
 
@@ -208,7 +220,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
     joint_limits = [j.limits for j in problem.robot.joints]
-    limit_joints = limit_joints_near(problem, z_guess[:model.n].T)
+    limit_joints = limit_joints_near(problem, z_guess[:model.n].T, cube_axes)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
     extra = np.array([])
     if warm is not None and warm.get("scheme") == NAME:
@@ -229,7 +241,6 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             m_guess = warm["m"]
     scales = warm["scales"] if warm is not None and "scales" in warm else \
         scales_of(model, problem, path, (z_guess, m_guess))
-    first_guess = (spline, m_guess)
 
     iterations = 0
     refinements = []
@@ -300,13 +311,6 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         left = limits_left(spline, breakpoints, joint_limits, unlimited)
         if left:
             # a joint without limit rows left its limits: the same knots again, with its rows
-            if len(cube_axes) < model.n:
-                # the cube leaves the joints free (the PUMA 560's wrist): each joint without rows
-                # may follow, so all get theirs, and the NLP restarts from its first guess, which
-                # keeps the path's distance to the limits (PUMA 560: 36 iterations, against 64
-                # from this solution); joint by joint took two extra NLPs there (33 s against 29 s)
-                left = set(unlimited)
-                spline, m_guess = first_guess[0].refined(breakpoints), first_guess[1]
             limit_joints = limit_joints | left
             record["joint_limit_rows_added"] = sorted(left)
             continue

@@ -319,7 +319,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             if not agree and previous_m is not None and m > previous_m and dense_rounds < MAX_DENSE_ROUNDS:
                 # the payload rose past the coarser one, as it does where a spline exploits the gaps
                 # between the check points: compare (and refine from) what holds between them.
-                # PUMA 560 from 20 intervals: 75 intervals, 14.7548 kg, 239 iterations; without this
+                # PUMA 560 from 20 intervals (a976003): 75 intervals, 14.7548 kg, 239 iterations; without this
                 # a 14.797 kg optimum on 75 broke the agreement and refinement went on to 245 (326)
                 s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
                 if ratio.max() > 1.0:

@@ -317,6 +317,7 @@ def test_a_redundant_arm_has_rows_for_every_limited_joint_from_its_first_nlp():
     # its excess at the verification samples cannot exceed the plan's at 4001 samples
     passed = result.verification["max_joint_limit_violation"]
     assert 0.0 <= passed <= max(np.abs(q[:, 2]).max() - 0.55, 0.0) + 1e-8, passed
+    assert passed == 0.0 or result.verification["max_joint_limit_violation_joint"] == 2
 
 
 def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_check_points():

@@ -106,7 +106,8 @@ def limit_joints_near(problem, q_path, cube_axes) -> set:
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}
-    if problem.solver.mode != "tracking" or len(cube_axes) < len(limits):
+    free = len(cube_axes) < len(limits)        # fewer cube axes than joints
+    if problem.solver.mode != "tracking" or free:
         return limited
     return joints_past(q_path, limits, limited, LIMIT_MARGIN)
 

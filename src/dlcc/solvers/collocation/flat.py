@@ -323,7 +323,6 @@ class FlatTranscription:
         self.basis = self._basis_matrix()
         local = self._local_columns()
         offsets = self.checks - self.breakpoints[self.interval_of]
-        select = sp.csc_matrix((np.ones(local.size), (np.arange(local.size), local.ravel())), shape=(local.size, nw))
         w = ca.MX.sym("w", nw)
         inputs = [ca.reshape(w[local.ravel().tolist()], local.shape[1], P), ca.DM(offsets).T,
                   ca.DM(self.v_scale[local].T), duration_p, stiff, stall, speed, p_des, r_p]
@@ -347,16 +346,16 @@ class FlatTranscription:
 
         # ---- derivatives: one point's in its z, mapped, scattered into w's columns
         jp = point_jac.map(P, "serial")(*inputs)
-        columns = (self._column_block(), self._column_local(), 6 * n + 1)
+        columns = (self._column_block(), self._column_local())
         rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
         dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
-        jac_point = _assembled(point_jac.sparsity_out(0), P, select, None, jp.nz[:], *columns, dropped)
+        jac_point = _assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped)
         jac_g = ca.vertcat(jac_point, ca.jacobian(g_bound, w))
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = _assembled(point_hess.sparsity_out(0), P, select, select, hp.nz[:], *columns)
+        hess = _assembled(point_hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -369,6 +368,7 @@ class FlatTranscription:
         }
         self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt, parameter_multipliers=False)
         self._lam_p = None
+        self._motors = None              # the last _motors_at_checks: (model, (w, p) bytes, result)
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
 
@@ -556,15 +556,24 @@ class FlatTranscription:
     def _motors_at_checks(self, model, w: np.ndarray, p: np.ndarray):
         """At the check points, with ``model``: the split parameters, the derivatives of
         ``q`` in physical time (5 arrays (P, n), rad/s^r), and the motor speeds, torques
-        and accelerations (P, n) of :func:`dlcc.model.flat.flat_inverse`."""
+        and accelerations (P, n) of :func:`dlcc.model.flat.flat_inverse`.
+
+        The last call's result is kept: a sensitivity report asks for the base
+        model's twice, in :meth:`model_rows` and :meth:`drive_slopes`.
+        """
+        w, p = np.asarray(w, dtype=float), np.asarray(p, dtype=float)
+        key = (w.tobytes(), p.tobytes())
+        if self._motors is not None and self._motors[0] is model and self._motors[1] == key:
+            return self._motors[2]
         n, P = model.n, self.P
-        y = np.asarray(self.basis @ np.asarray(w, dtype=float)).reshape(P, 5 * n + 1)
-        part = self.layout.split(np.asarray(p, dtype=float))
+        y = np.asarray(self.basis @ w).reshape(P, 5 * n + 1)
+        part = self.layout.split(p)
         duration = float(part["duration"])
         d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
         stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
         _, speed, u, acceleration = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
-        return part, d, speed, u, acceleration
+        self._motors = (model, key, (part, d, speed, u, acceleration))
+        return self._motors[2]
 
     def rows_at(self, params: np.ndarray, spline, m: float, s: np.ndarray, tool_desired) -> np.ndarray:
         """The check-point rows (each within ``[-1, 1]`` when it holds) anywhere on ``spline``.
@@ -663,68 +672,46 @@ def _dm(matrix) -> ca.DM:
     return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
 
 
-def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonzeros, column_block, column_local,
-               width: int, dropped=None):
-    """``blkdiag(B_j) S`` (``left`` None) or ``triu(S^T blkdiag(B_j) S)`` (``left`` given) as a sparse MX.
+def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_block, column_local,
+               hessian: bool, dropped=None):
+    """``blkdiag(B_j) S`` (``hessian`` false) or ``triu(S^T blkdiag(B_j) S)`` (true) as a sparse MX.
 
-    ``B_j`` are ``count`` blocks of sparsity ``block`` whose nonzeros, block after
-    block, are ``nonzeros`` (a mapped function's output); ``S`` is ``right``,
-    here the 0/1 selection of every check point's interval variables ``z``
-    from ``w``. ``dropped`` (bool, ``count`` times the block's nonzeros; the
-    Jacobian only) marks nonzeros known to vanish, left out of the pattern (a
-    Jacobian's entries at the knots). The product's nonzeros are a constant
-    sparse matrix times ``nonzeros``, built here once. The rows of ``S`` of one
-    block touch the columns of one knot interval only (column ``c`` of ``S``
-    is number ``column_local[c]`` of the ``width`` columns of interval
+    ``B_j`` are one block of sparsity ``block`` per check point ``j``, in its
+    interval's variables ``z``, whose nonzeros, block after block, are
+    ``nonzeros`` (a mapped function's output); ``S`` is the 0/1 selection of
+    every check point's ``z`` from ``w`` (``nw`` entries): entry ``i`` of the
+    ``z`` of point ``j`` is column ``local[j, i]`` of ``w``. ``dropped``
+    (bool, one per nonzero; the Jacobian only) marks nonzeros known to vanish,
+    left out of the pattern (a Jacobian's entries at the knots). The product's
+    nonzeros are a constant 0/1 sparse matrix times ``nonzeros`` (the Hessians
+    of points on one interval add up), built here once. Every block touches
+    the columns of one knot interval only (column ``c`` of ``w`` is number
+    ``column_local[c]`` of the ``width`` columns of interval
     ``column_block[c]``), so that an entry of the product is found by a key
     into a table of rows times ``width`` (or intervals times ``width^2``)
     instead of by sorting all its contributions. A Hessian block given as its
-    upper triangle gives the upper triangle of the product because ``S`` keeps
-    the order of the columns within each block (``z`` is ordered as ``w``).
+    upper triangle gives the upper triangle of the product because ``local``
+    keeps the order of the columns within each block (``z`` is ordered as ``w``).
     """
     rows_b, cols_b = (np.asarray(v, dtype=np.int64) for v in block.get_triplet())
+    count, width = local.shape
     nb = rows_b.size
-    nr, nc = block.size1(), block.size2()
-    k = np.arange(count * nb)
-    p = k // nb
-    r = rows_b[k % nb]
-    c = p * nc + cols_b[k % nb]
-    s_rows = sp.csr_matrix(right)
-
-    def row_entries(index):
-        starts, ends = s_rows.indptr[index], s_rows.indptr[index + 1]
-        lengths = ends - starts
-        owner = np.repeat(np.arange(index.size), lengths)
-        first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        pos = np.repeat(starts - first, lengths) + np.arange(int(lengths.sum()))
-        return owner, s_rows.indices[pos], s_rows.data[pos]
-
-    if left is None:
-        owner, col, val = row_entries(c)
-        kept = np.ones(owner.size, dtype=bool) if dropped is None else ~dropped[k[owner]]
-        out_rows, out_cols, source, coeff = p[owner][kept] * nr + r[owner][kept], col[kept], k[owner][kept], val[kept]
-        shape = (count * nr, right.shape[1])
-        key = out_rows * width + column_local[out_cols]
-        size = shape[0] * width
-    else:
-        o1, c1, v1 = row_entries(p * nc + r)
-        o2, c2, v2 = row_entries(c)
-        # pair every entry of row (p nc + r) of S with every entry of row c, per nonzero
-        n1 = np.bincount(o1, minlength=k.size)
-        n2 = np.bincount(o2, minlength=k.size)
-        start1 = np.concatenate([[0], np.cumsum(n1)[:-1]])
-        start2 = np.concatenate([[0], np.cumsum(n2)[:-1]])
-        pairs = n1 * n2
-        owner = np.repeat(np.arange(k.size), pairs)
-        offset = np.arange(owner.size) - np.repeat(np.concatenate([[0], np.cumsum(pairs)[:-1]]), pairs)
-        i1 = start1[owner] + offset // n2[owner]
-        i2 = start2[owner] + offset % n2[owner]
-        out_rows, out_cols, source, coeff = c1[i1], c2[i2], owner, v1[i1] * v2[i2]
-        upper = out_rows <= out_cols
-        out_rows, out_cols, source, coeff = out_rows[upper], out_cols[upper], source[upper], coeff[upper]
-        shape = (right.shape[1], right.shape[1])
+    source = np.arange(count * nb)
+    point = source // nb
+    r, c = rows_b[source % nb], cols_b[source % nb]
+    out_cols = local[point, c]
+    if hessian:
+        out_rows = local[point, r]
+        shape = (nw, nw)
         key = (column_block[out_rows] * width + column_local[out_rows]) * width + column_local[out_cols]
         size = (int(column_block.max()) + 1) * width * width
+    else:
+        out_rows = point * block.size1() + r
+        if dropped is not None:
+            source, out_rows, out_cols = source[~dropped], out_rows[~dropped], out_cols[~dropped]
+        shape = (count * block.size1(), nw)
+        key = out_rows * width + column_local[out_cols]
+        size = shape[0] * width
     present = np.zeros(size, dtype=bool)
     present[key] = True
     keys = np.flatnonzero(present)
@@ -734,7 +721,7 @@ def _assembled(block: ca.Sparsity, count: int, right: sp.csc_matrix, left, nonze
     order = np.lexsort((entry_rows, entry_cols))            # column-major, as CasADi stores
     index_of = np.empty(size, dtype=np.int64)
     index_of[keys[order]] = np.arange(keys.size)
-    mapping = sp.csc_matrix((coeff, (index_of[key], source)), shape=(keys.size, count * nb))
+    mapping = sp.csc_matrix((np.ones(source.size), (index_of[key], source)), shape=(keys.size, count * nb))
     mapping.sort_indices()
     pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
     return ca.MX(pattern, ca.mtimes(_dm(mapping), ca.vec(nonzeros)))   # a 1-row block maps to a row of nonzeros

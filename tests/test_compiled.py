@@ -19,7 +19,7 @@ import pytest
 import dlcc
 from dlcc.model import build_model
 from dlcc.solvers.collocation import compiled as compiled_module
-from dlcc.solvers.collocation import flat
+from dlcc.solvers.collocation import flat, flat_verify
 from dlcc.solvers.collocation.compiled import cache_directory, compiled, library_key
 from dlcc.solvers.collocation.setup import line_joints
 
@@ -112,6 +112,59 @@ def test_the_least_recently_used_libraries_go_past_the_size_limit(tmp_path, monk
     assert sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so")) == ["first", "third"]
 
 
+def test_a_library_with_its_jacobian_gives_the_same_jacobian_as_casadi(tmp_path, monkeypatch):
+    """``jacobian=True`` puts ``jac_<name>`` beside the function; its values are the
+    virtual machine's, and a library built without it has no derivatives."""
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    p = ca.SX.sym("p")
+    function = ca.Function("rates", [x, p], [ca.vertcat(p * ca.sin(x[0]) * x[1], ca.exp(x[2] * p))])
+    assert library_key(function, ["-O1"], jacobian=True) != library_key(function, ["-O1"])
+    with_jacobian = compiled(function, ["-O1"], jacobian=True)
+    reference, loaded = function.jacobian(), with_jacobian.jacobian()
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        args = [rng.standard_normal(reference.size_in(i)) for i in range(reference.n_in())]
+        for mine, theirs in zip(loaded(*args), reference(*args)):
+            np.testing.assert_allclose(np.asarray(mine), np.asarray(theirs), rtol=1e-13, atol=1e-13)
+    without = compiled(function, ["-O1"])
+    with pytest.raises(RuntimeError):
+        without.jacobian()
+    assert len(list(tmp_path.glob("rates-*.so"))) == 2
+
+
+def test_the_compiled_reintegration_follows_the_virtual_machines(tmp_path, monkeypatch):
+    """CVODES on the compiled ODE of the flat re-integration gives the states it gives on
+    the SX ODE (same method, tolerances and inputs), by Adams and by BDF."""
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
+    model = build_model(dlcc.load_problem(TWO_LINK))
+    compiled_verifier = flat_verify._FlatVerifier(model)
+    compiled_verifier.compile()
+    assert compiled_verifier._ode.class_name() == "External"
+    plain_verifier = flat_verifier_on_the_virtual_machine(model, monkeypatch)
+    rng = np.random.default_rng(11)
+    n = model.n
+    coefficients = np.zeros((n, 6))
+    coefficients[:, 0] = [-1.2, 0.3]
+    coefficients[:, 3:] = 0.05 * rng.standard_normal((n, 3))
+    params = np.concatenate([coefficients.ravel(order="F"), [0.05, 0.3]])[:, None].repeat(3, axis=1)
+    x0, _ = model.static_equilibrium(coefficients[:, 0], 0.3)
+    for method in flat_verify.INTEGRATORS:
+        states = [np.asarray(v._step(method).mapaccum("chain", 3)(x0, params)[1])
+                  for v in (compiled_verifier, plain_verifier)]
+        # rounding differs (gcc against the virtual machine); CVODES' own tolerance is 1e-10
+        np.testing.assert_allclose(states[0], states[1], rtol=1e-7, atol=1e-9)
+
+
+def flat_verifier_on_the_virtual_machine(model, monkeypatch):
+    monkeypatch.setattr(flat, "JIT", False)
+    verifier = flat_verify._FlatVerifier(model)
+    verifier.compile()
+    monkeypatch.setattr(flat, "JIT", True)
+    assert isinstance(verifier._ode, dict)
+    return verifier
+
+
 def test_the_key_of_a_check_point_hessian_is_the_same_in_another_process(monkeypatch):
     """A new process builds the same SX graph, so it finds the library this one built."""
     script = (
@@ -144,18 +197,21 @@ def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
 
 
 def test_a_flat_solve_keeps_its_check_point_functions_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):
-    """The check-point rows, Jacobian and Hessian land in the cache; with the in-process caches
+    """The check-point rows, Jacobian and Hessian and the re-integration's ODE land in the cache;
+    with the in-process caches
     emptied (as in a new process) the same solve loads them and gives the same payload."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(flat, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
+    monkeypatch.setattr(flat_verify, "_VERIFIERS", {})
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     first = dlcc.solve(problem, scheme="flat", sensitivities=False)
     assert first.success, first.status
     names = sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so"))
-    assert names == ["flat_point", "flat_point_hess", "flat_point_jac"], names
+    assert names == ["flat_point", "flat_point_hess", "flat_point_jac", "verify_ode"], names
     monkeypatch.setattr(flat, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
+    monkeypatch.setattr(flat_verify, "_VERIFIERS", {})
 
     def no_build(*args):
         raise AssertionError("built again")

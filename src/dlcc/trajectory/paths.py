@@ -201,12 +201,12 @@ class JointPath(Path):
         self.goal = np.asarray(goal, dtype=float)
         self._rates = _forward_rates(model)
 
-    def _joint(self, tc):
+    def _joint(self, tc, orders: int = 5):
         T = self.duration
         s = quintic(tc / T)
         step = self.goal - self.start
         q = self.start + np.outer(s[0], step)
-        return (q,) + tuple(np.outer(s[k] / T ** k, step) for k in range(1, 5))
+        return (q,) + tuple(np.outer(s[k] / T ** k, step) for k in range(1, orders))
 
     def _tool(self, tc):
         return self.model.map(self._rates, *self._joint(tc))
@@ -214,7 +214,7 @@ class JointPath(Path):
     def tool_desired(self, t):
         """Desired tool point ``p_d(t) = p(q(t))``, m: (K, 3), or (3,) for a scalar ``t``."""
         tc, _, scalar = self._times(t)
-        p = self.model.map(self.model.tool_position, self._joint(tc)[0])
+        p = self.model.map(self.model.tool_position, self._joint(tc, 1)[0])
         return p[0] if scalar else p
 
 

@@ -65,7 +65,7 @@ def interval_samples(breakpoints, count: int) -> np.ndarray:
     """``count`` evenly spaced points on every interval of ``breakpoints``, ends shared
     (``count - 1`` steps per interval; the same units as ``breakpoints``)."""
     b = np.asarray(breakpoints, dtype=float)
-    return np.unique(np.concatenate([np.linspace(lo, hi, count) for lo, hi in zip(b[:-1], b[1:])]))
+    return np.append(np.linspace(b[:-1], b[1:], count, axis=1)[:, :-1].ravel(), b[-1])
 
 
 def piece_values(breakpoints, pieces, s, order: int) -> np.ndarray:

@@ -29,7 +29,8 @@ next solve (only the function under way at the deadline is finished so; the
 others are compiled by a later solve). Ctrl-C stops gcc. A loaded library has
 no derivatives, so it only serves functions that are evaluated, never
 differentiated (the check-point rows, Jacobian and Hessian handed to IPOPT;
-CasADi differentiates a plain copy of the rows for ``lam_p``).
+CasADi differentiates a plain copy of the rows for ``lam_p``), unless it is
+built with its Jacobian (the flat re-integration's ODE, for CVODES).
 """
 
 from __future__ import annotations
@@ -106,21 +107,24 @@ def cache_directory() -> Path:
     return _session_directory()
 
 
-def library_key(function: ca.Function, flags) -> str:
-    """Hex digest naming ``function`` compiled with ``flags`` by this CasADi on this platform."""
+def library_key(function: ca.Function, flags, jacobian: bool = False) -> str:
+    """Hex digest naming ``function`` (with its Jacobian when ``jacobian``) compiled with
+    ``flags`` by this CasADi on this platform."""
     digest = hashlib.sha256()
     for part in (FORMAT, repr(sorted(CODEGEN_OPTIONS.items())), ca.__version__, sysconfig.get_platform(),
-                 COMPILER, " ".join(flags), function.serialize()):
+                 COMPILER, " ".join(flags), "jacobian" if jacobian else "", function.serialize()):
         digest.update(part.encode())
         digest.update(b"\0")
     return digest.hexdigest()[:32]
 
 
-def compiled(function: ca.Function, flags, budget=UNLIMITED) -> ca.Function:
+def compiled(function: ca.Function, flags, budget=UNLIMITED, jacobian: bool = False) -> ca.Function:
     """``function`` (an SX function) compiled with ``flags``, from the cache when it is there.
 
     Returns a ``casadi.external`` of the same name, inputs, outputs and
-    sparsity, without derivatives. Raises ``RuntimeError``, ``OSError`` or
+    sparsity, without derivatives; with ``jacobian`` the library also holds
+    ``function.jacobian()`` (as ``jac_<name>``, which the external loads as
+    its Jacobian: CVODES asks for one when it is set up). Raises ``RuntimeError``, ``OSError`` or
     ``subprocess.CalledProcessError`` when it can be neither loaded nor built
     (the caller falls back to CasADi's own JIT or virtual machine);
     :class:`dlcc.budget.TimeLimit` when ``budget``'s deadline passes while
@@ -130,7 +134,7 @@ def compiled(function: ca.Function, flags, budget=UNLIMITED) -> ca.Function:
     """
     _BACKGROUND[:] = [process for process in _BACKGROUND if process.poll() is None]
     directory = cache_directory()
-    library = directory / f"{function.name()}-{library_key(function, flags)}.so"
+    library = directory / f"{function.name()}-{library_key(function, flags, jacobian)}.so"
     found = _load(function.name(), library, remove_damaged=False)
     if found is not None:
         return found
@@ -138,7 +142,7 @@ def compiled(function: ca.Function, flags, budget=UNLIMITED) -> ca.Function:
         found = _load(function.name(), library)  # built by another process while this one waited
         if found is not None:
             return found
-        _build(function, flags, library, budget, lock)
+        _build(function, flags, library, budget, lock, jacobian)
     _evict(directory, keep=library)
     try:
         return ca.external(function.name(), str(library))
@@ -208,7 +212,7 @@ def _build_lock(library: Path, budget=UNLIMITED):
             os.close(handle)
 
 
-def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=None) -> None:
+def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=None, jacobian=False) -> None:
     """Generate C, compile it next to ``library`` under temporary names, then move the
     library into place in one step (two processes building the same one both succeed).
 
@@ -220,6 +224,8 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
     """
     generator = ca.CodeGenerator(f"{function.name()}.c", CODEGEN_OPTIONS)
     generator.add(function)
+    if jacobian:
+        generator.add(function.jacobian())
     code = generator.dump()
     handle, source = tempfile.mkstemp(suffix=".c", prefix=f"{function.name()}-", dir=library.parent)
     partial = source[:-2] + ".so.partial"

@@ -682,9 +682,10 @@ def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_
     every check point's ``z`` from ``w`` (``nw`` entries): entry ``i`` of the
     ``z`` of point ``j`` is column ``local[j, i]`` of ``w``. ``dropped``
     (bool, one per nonzero; the Jacobian only) marks nonzeros known to vanish,
-    left out of the pattern (a Jacobian's entries at the knots). The product's
-    nonzeros are a constant 0/1 sparse matrix times ``nonzeros`` (the Hessians
-    of points on one interval add up), built here once. Every block touches
+    left out of the pattern (a Jacobian's entries at the knots). The Jacobian's
+    nonzeros are ``nonzeros`` gathered (one each), the Hessian's a constant 0/1
+    sparse matrix times ``nonzeros`` (the Hessians of points on one interval
+    add up), built here once. Every block touches
     the columns of one knot interval only (column ``c`` of ``w`` is number
     ``column_local[c]`` of the ``width`` columns of interval
     ``column_block[c]``), so that an entry of the product is found by a key
@@ -721,10 +722,16 @@ def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_
     order = np.lexsort((entry_rows, entry_cols))            # column-major, as CasADi stores
     index_of = np.empty(size, dtype=np.int64)
     index_of[keys[order]] = np.arange(keys.size)
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
+    values = ca.vec(nonzeros)                                # a 1-row block maps to a row of nonzeros
+    if not hessian:
+        # one contribution per entry: a gather, not a product
+        source_of = np.empty(keys.size, dtype=np.int64)
+        source_of[index_of[key]] = source
+        return ca.MX(pattern, values[source_of.tolist()])
     mapping = sp.csc_matrix((np.ones(source.size), (index_of[key], source)), shape=(keys.size, count * nb))
     mapping.sort_indices()
-    pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
-    return ca.MX(pattern, ca.mtimes(_dm(mapping), ca.vec(nonzeros)))   # a 1-row block maps to a row of nonzeros
+    return ca.MX(pattern, ca.mtimes(_dm(mapping), values))
 
 
 def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:

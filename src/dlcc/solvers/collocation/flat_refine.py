@@ -360,7 +360,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     if converged:
         sol["lam_p"] = tr.parameter_multipliers(sol["x"], params, sol["lam_g"])
     dense_ok = converged and ratio.max() <= 1.0
-    ver = verify_flat(model, path, problem, spline, m, cube_axes) if converged else \
+    ver = verify_flat(model, path, problem, spline, m, cube_axes, budget) if converged else \
         {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
     ok = dense_ok and ver["max_violation_ratio"] <= 1.0
     if ok and "restarted" in str(ver.get("integrator", "")):

@@ -9,12 +9,16 @@ re-integrated with CVODES from the static equilibrium to verify the answer.
 from __future__ import annotations
 
 import math
+import subprocess
 import time
 
 import casadi as ca
 import numpy as np
 
+from dlcc.budget import UNLIMITED, TimeLimit
+from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
+from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.verify import limit_excess, limit_fields, limit_tolerances, quiet_call, tolerances
 
 DENSE = 24                   # dense-check samples per knot interval
@@ -114,6 +118,16 @@ class _FlatVerifier:
     where it does fail (CVODES' step limit, a convergence failure) BDF with
     Newton iteration integrates again, and is tried first from then on for
     this model (:data:`INTEGRATORS`).
+
+    The ODE goes to CVODES compiled by gcc with its Jacobian (which CVODES
+    builds when it is set up, Adams or not): ``-O1`` up to
+    :data:`~dlcc.solvers.collocation.flat.JIT_INSTRUCTIONS` instructions,
+    ``-O0`` above (the PUMA 560's ODE and Jacobian, 55 000 instructions:
+    gcc 2.5 s at ``-O0`` against 18 s at ``-O1``), once per machine
+    (:mod:`~dlcc.solvers.collocation.compiled`); without gcc, past the
+    budget's deadline or when the build fails, CasADi's virtual machine
+    evaluates it. Measured 2026-12-20, two-link arm, 48 knot intervals: the
+    chained integration 10.7 ms compiled against 15.5 ms, the same states.
     """
 
     def __init__(self, model, samples: int = VERIFY_SAMPLES):
@@ -131,6 +145,7 @@ class _FlatVerifier:
         d = [d[r] / h ** r for r in range(5)]
         u = model.elastic_inverse_full(*d, m)[3]
         self._dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
+        self._ode = None
         self.grid = np.linspace(0.0, 1.0, samples + 1)[1:]
         self.samples = samples
         self._steps = {}
@@ -138,11 +153,30 @@ class _FlatVerifier:
         self._order = list(INTEGRATORS)
         self.method = None
 
+    def compile(self, budget=UNLIMITED) -> None:
+        """Compile the ODE (and its Jacobian) for CVODES, once; see the class notes."""
+        if self._ode is not None:
+            return
+        dae = self._dae
+        empty = ca.SX(0, 1)
+        plain = ca.Function("verify_ode", [dae["t"], dae["x"], ca.SX.sym("z", 0), dae["p"], ca.SX.sym("u", 0)],
+                            [dae["ode"], empty, empty, empty], ca.dyn_in(), ca.dyn_out())
+        self._ode = dae
+        size = plain.n_instructions() + plain.jacobian().n_instructions()
+        if not flat.JIT or size > flat.JIT_MAX_INSTRUCTIONS:
+            return
+        flags = ["-O1"] if size <= flat.JIT_INSTRUCTIONS else ["-O0"]
+        try:
+            self._ode = compiled(plain, flags, budget, jacobian=True)
+        except (TimeLimit, RuntimeError, OSError, subprocess.CalledProcessError):
+            pass                            # the virtual machine, for this model in this process
+
     def _step(self, method):
         """``(x0, p) -> (x at the interval's end, x at its samples)`` by ``method``."""
         if method not in self._steps:
             opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000, **INTEGRATORS[method]}
-            integ = ca.integrator("verify_flat", "cvodes", self._dae, 0.0, list(self.grid), opts)
+            self.compile()
+            integ = ca.integrator("verify_flat", "cvodes", self._ode, 0.0, list(self.grid), opts)
             xs = ca.MX.sym("x0", self.model.nx)
             ps = ca.MX.sym("p", self._dae["p"].numel())
             out = integ(x0=xs, p=ps)["xf"]
@@ -185,10 +219,12 @@ class _FlatVerifier:
 _VERIFIERS: dict = {}
 
 
-def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> dict:
+def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budget=UNLIMITED) -> dict:
     """Re-integrate the exact control from the static equilibrium; worst violations.
 
-    Returns the verification dict (the keys of :func:`dlcc.solvers.collocation.verify`).
+    ``budget``'s deadline stops gcc on the model's first verification (CasADi's
+    virtual machine integrates instead). Returns the verification dict (the
+    keys of :func:`dlcc.solvers.collocation.verify`).
     """
     found = _VERIFIERS.get(id(model))
     if found is None or found.model is not model:
@@ -197,6 +233,7 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes) -> di
         found = _VERIFIERS[id(model)] = _FlatVerifier(model)
     ver = found
     start = time.perf_counter()
+    ver.compile(budget)
     duration = spline.duration
     breaks = spline.breakpoints
     coeff = spline.coefficients()

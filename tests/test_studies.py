@@ -20,7 +20,8 @@ import pytest
 
 import dlcc
 from dlcc.cli import main
-from dlcc.studies import _RowPolynomials, fastest, retimed, size_motors
+from dlcc._study_sets import _RowPolynomials
+from dlcc.studies import fastest, retimed, size_motors
 from dlcc.trajectory import build_path
 
 ROOT = Path(__file__).resolve().parents[1]

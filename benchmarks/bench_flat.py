@@ -13,7 +13,7 @@ two-link rows are the best of :data:`REPEATS` solves:
 * elastic PUMA 560: the verified flat solve (cold, cached, and in a new process that loads the
   compiled derivatives from the disk cache) and one verified flat NLP on 30 (+8 graded)
   intervals (``refine = false``, the form of the two-link one-NLP rows) against one
-  Hermite-Simpson NLP at N = 100 (best of 2);
+  Hermite-Simpson NLP at N = 100 (best of 3);
 * ``korayem2009_mobile_circle`` by flat collocation (<= 5 min target) and
   ``korayem2009_mobile`` with R_p = 0.05 and 0.02 m;
 * two-link payload against R_p from 2 mm to 1 m (non-decreasing) and R_p = 100 m
@@ -44,7 +44,7 @@ from dlcc.solvers.collocation.compiled import CACHE_ENV
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
 MAX_TIME = 300.0             # s: the budget of each long row (the five-minute target)
-REPEATS = 5                  # cached two-link rows: the best of this many solves
+REPEATS = 10                 # cached two-link rows: the best of this many solves (the machine is shared)
 
 
 def timed(problem, **options):
@@ -164,12 +164,12 @@ def puma_rows(rows):
     row(rows, "PUMA 560 elastic", flat, t_flat, "the same, cached (compiled check-point functions, built NLPs)")
     fresh, t_fresh = timed_in_new_process(PROBLEMS / "puma560.toml", scheme="flat", nodes=20, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", fresh, t_fresh, "the same in a new process, derivatives from the disk cache (dlcc.solve alone)")
-    single, t_single = best_of(2, puma, scheme="flat", nodes=30, refine=False, max_time=MAX_TIME)
-    row(rows, "PUMA 560 elastic", single, t_single, "flat, one NLP on 30 (+8 graded) intervals, cached, best of 2")
-    bare, t_bare = best_of(2, puma, scheme="flat", nodes=30, refine=False, sensitivities=False, max_time=MAX_TIME)
-    row(rows, "PUMA 560 elastic", bare, t_bare, "the same, sensitivities=False, best of 2")
-    hs, t_hs = best_of(2, puma, scheme="hermite-simpson", nodes=100, refine=False)
-    row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified), best of 2")
+    single, t_single = best_of(3, puma, scheme="flat", nodes=30, refine=False, max_time=MAX_TIME)
+    row(rows, "PUMA 560 elastic", single, t_single, "flat, one NLP on 30 (+8 graded) intervals, cached, best of 3")
+    bare, t_bare = best_of(3, puma, scheme="flat", nodes=30, refine=False, sensitivities=False, max_time=MAX_TIME)
+    row(rows, "PUMA 560 elastic", bare, t_bare, "the same, sensitivities=False, best of 3")
+    hs, t_hs = best_of(3, puma, scheme="hermite-simpson", nodes=100, refine=False)
+    row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified), best of 3")
     if single.success and flat.success:
         print(f"# PUMA 560, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / flat.payload - 1):+.2f} % "
               f"against the refined flat solve) in {t_single:.2f} s ({t_bare:.2f} s without sensitivities), "

@@ -232,8 +232,8 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budge
             _VERIFIERS.clear()
         found = _VERIFIERS[id(model)] = _FlatVerifier(model)
     ver = found
-    start = time.perf_counter()
     ver.compile(budget)
+    start = time.perf_counter()
     duration = spline.duration
     breaks = spline.breakpoints
     coeff = spline.coefficients()

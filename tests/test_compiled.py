@@ -141,7 +141,7 @@ def test_the_compiled_reintegration_follows_the_virtual_machines(tmp_path, monke
     compiled_verifier = flat_verify._FlatVerifier(model)
     compiled_verifier.compile()
     assert compiled_verifier._ode.class_name() == "External"
-    plain_verifier = flat_verifier_on_the_virtual_machine(model, monkeypatch)
+    plain_verifier = flat_verifier_on_the_virtual_machine(model)
     rng = np.random.default_rng(11)
     n = model.n
     coefficients = np.zeros((n, 6))
@@ -156,11 +156,12 @@ def test_the_compiled_reintegration_follows_the_virtual_machines(tmp_path, monke
         np.testing.assert_allclose(states[0], states[1], rtol=1e-7, atol=1e-9)
 
 
-def flat_verifier_on_the_virtual_machine(model, monkeypatch):
-    monkeypatch.setattr(flat, "JIT", False)
-    verifier = flat_verify._FlatVerifier(model)
-    verifier.compile()
-    monkeypatch.setattr(flat, "JIT", True)
+def flat_verifier_on_the_virtual_machine(model):
+    """A verifier whose ODE CasADi's virtual machine evaluates (as without gcc)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(flat, "JIT", False)
+        verifier = flat_verify._FlatVerifier(model)
+        verifier.compile()
     assert isinstance(verifier._ode, dict)
     return verifier
 
@@ -197,9 +198,9 @@ def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
 
 
 def test_a_flat_solve_keeps_its_check_point_functions_and_a_fresh_build_reuses_them(tmp_path, monkeypatch):
-    """The check-point rows, Jacobian and Hessian and the re-integration's ODE land in the cache;
-    with the in-process caches
-    emptied (as in a new process) the same solve loads them and gives the same payload."""
+    """The check-point rows, Jacobian and Hessian and the re-integration's ODE land in the
+    cache; with the in-process caches emptied (as in a new process) the same solve loads
+    them and gives the same payload."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(flat, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})

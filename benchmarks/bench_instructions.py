@@ -14,7 +14,8 @@ check-point functions and the compiled re-integration ODE. The total moves by up
 default, the last with ``PYTHONHASHSEED=0``), the parts listed by less than 0.1 %.
 Defaults: the two-link one-NLP solve of ``benchmarks/bench_flat.py`` (R_p = 1 cm, 40
 knot intervals, ``refine = false``, without the sensitivity report). About 1.5 minutes
-per process.
+per process. A bad option or problem file is one line on stderr and exit 2, a failed
+solve exit 1, Ctrl-C exit 130; a time limit is ``--options '{"max_time": ...}'``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import dlcc
+from dlcc.problem import ProblemError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -46,11 +50,16 @@ PARTS = {
 CHILD = """
 import json, sys, warnings
 import dlcc
+from dlcc.problem import ProblemError
 warnings.simplefilter("ignore")
 problem = dlcc.load_problem(sys.argv[1])
 options = json.loads(sys.argv[2])
-for _ in range(1 + int(sys.argv[3])):
-    result = dlcc.solve(problem, **options)
+try:
+    for _ in range(1 + int(sys.argv[3])):
+        result = dlcc.solve(problem, **options)
+except (ProblemError, TypeError) as exc:
+    print(exc, file=sys.stderr)
+    sys.exit(2)
 print(json.dumps({"payload": result.payload, "iterations": result.iterations, "success": result.success}))
 """
 
@@ -87,6 +96,11 @@ def part(counts: dict, needle: str) -> int:
     return max(values) if values else 0
 
 
+def _error(message: str, code: int = 2) -> int:
+    print(f"bench_instructions.py: {message}", file=sys.stderr)
+    return code
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problem", default=str(ROOT / "problems" / "two_link_elastic.toml"))
@@ -97,13 +111,29 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     missing = [tool for tool in ("valgrind", "callgrind_annotate") if shutil.which(tool) is None]
     if missing:
-        print(f"bench_instructions.py: needs {' and '.join(missing)} on the path (Debian: apt install valgrind)",
-              file=sys.stderr)
-        return 2
-    options = json.loads(args.options)
-    with tempfile.TemporaryDirectory(prefix="dlcc_callgrind_") as workdir:
-        one = run(Path(args.problem), options, 0, Path(workdir))
-        many = run(Path(args.problem), options, args.solves, Path(workdir))
+        return _error(f"needs {' and '.join(missing)} on the path (Debian: apt install valgrind)")
+    try:
+        options = json.loads(args.options)
+    except json.JSONDecodeError:
+        options = None
+    if not isinstance(options, dict):
+        return _error(f"--options: not a JSON object of dlcc.solve keyword arguments (got {args.options!r})")
+    if args.solves < 1:
+        return _error(f"--solves: must be at least 1 (got {args.solves})")
+    try:
+        dlcc.load_problem(args.problem)
+    except ProblemError as exc:
+        return _error(str(exc))
+    try:
+        with tempfile.TemporaryDirectory(prefix="dlcc_callgrind_") as workdir:
+            one = run(Path(args.problem), options, 0, Path(workdir))
+            many = run(Path(args.problem), options, args.solves, Path(workdir))
+    except subprocess.CalledProcessError as exc:
+        lines = [line for line in (exc.stderr or "").splitlines() if line.strip() and not line.startswith("==")]
+        message = lines[-1] if lines else "no message"
+        return _error(message, 2) if exc.returncode == 2 else _error(f"the solve failed: {message}", 1)
+    except KeyboardInterrupt:
+        return _error("interrupted", 130)
     total = (many[0] - one[0]) / args.solves
     print(f"{Path(args.problem).name} {json.dumps(options)}: payload {many[2]['payload']:.6f} kg, "
           f"{many[2]['iterations']} IPOPT iterations, success {many[2]['success']}")

@@ -685,10 +685,9 @@ def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_
     left out of the pattern (a Jacobian's entries at the knots). The Jacobian's
     nonzeros are ``nonzeros`` gathered (one each), the Hessian's a constant 0/1
     sparse matrix times ``nonzeros`` (the Hessians of points on one interval
-    add up), built here once. Every block touches
-    the columns of one knot interval only (column ``c`` of ``w`` is number
-    ``column_local[c]`` of the ``width`` columns of interval
-    ``column_block[c]``), so that an entry of the product is found by a key
+    add up), built here once. Every block touches the columns of one knot
+    interval only (column ``c`` of ``w`` is number ``column_local[c]`` of the
+    ``width`` columns of interval ``column_block[c]``), so that an entry of the product is found by a key
     into a table of rows times ``width`` (or intervals times ``width^2``)
     instead of by sorting all its contributions. A Hessian block given as its
     upper triangle gives the upper triangle of the product because ``local``

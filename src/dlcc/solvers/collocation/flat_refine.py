@@ -106,7 +106,7 @@ def limit_joints_near(problem, q_path, cube_axes) -> set:
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}
-    free = len(cube_axes) < len(limits)        # fewer cube axes than joints
+    free = len(cube_axes) < len(limits)
     if problem.solver.mode != "tracking" or free:
         return limited
     return joints_past(q_path, limits, limited, LIMIT_MARGIN)

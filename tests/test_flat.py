@@ -19,7 +19,7 @@ from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.model.flat import flat_inverse
 from dlcc.solvers.collocation import resolved_scheme
-from dlcc.solvers.collocation.bspline import Spline
+from dlcc.solvers.collocation.bspline import Spline, interval_samples
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
 from dlcc.solvers.collocation import flat_refine as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
@@ -245,6 +245,44 @@ def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert
     spline = Spline(breakpoints, control, 1.0)
     for r, values in enumerate(spline.derivatives(checks)):
         assert np.allclose(y[:, r * model.n:(r + 1) * model.n], values, rtol=1e-9, atol=1e-9 * np.abs(values).max())
+
+
+def test_dense_rows_equal_the_envelope_and_cube_of_the_elastic_inverse():
+    """The dense check's rows (the compiled check-point function mapped over each piece's
+    samples) equal the torque-speed lines ``u / tau_s + w / w_0`` of the model's own
+    elastic inverse (:meth:`Spline.motion`) and the cube rows of its forward kinematics,
+    at the same samples, for a spline given by control points and by its pieces."""
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 6})
+    model = build_model(problem)
+    path = build_path(problem, model)
+    breakpoints = flat_module.initial_breakpoints(6, end_at_rest=True)
+    z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
+    tr = FlatTranscription(model, breakpoints, uniform_checks(breakpoints), "tracking", False, (0, 1), (0, 1),
+                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit,
+                           {"print_level": 0, "sb": "yes"}, 1.0)
+    rng = np.random.default_rng(11)
+    control = 0.3 * rng.standard_normal((breakpoints.size - 1 + 5, model.n))
+    params = tr.parameters(model, problem, path, 1.0)
+    count = 7
+    s = interval_samples(breakpoints, count + 1)
+    desired = path.tool_desired(s)
+    rp = problem.constraints.deflection
+    by_control = Spline(breakpoints, control, 1.0)
+    by_pieces = Spline(breakpoints, control, 1.0, tr.unpack(tr.pack(control, 0.4))[2])
+    for spline in (by_control, by_pieces):
+        rows = tr.dense_rows(params, spline, 0.4, count, desired)
+        motion = spline.motion(model, s, 0.4)
+        tool = model.map(model.tool_position, motion["q"])
+        assert rows.shape == (s.size, len(tr.row_layout))
+        cube = iter((0, 1))
+        for r, (kind, j) in enumerate(tr.row_layout):
+            if kind == "cube":
+                axis = next(cube)
+                expected = (tool[:, axis] - desired[:, axis]) / rp
+            else:
+                assert kind == "torque-speed"
+                expected = motion["u"][:, j] / model.stall_torque[j] + motion["thetad"][:, j] / model.no_load_speed[j]
+            assert np.allclose(rows[:, r], expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max()), (kind, j)
 
 
 def test_flat_time_limit_stops_without_a_payload():

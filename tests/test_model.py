@@ -590,3 +590,28 @@ def test_elastic_joint_needs_rotor_inertia(planar_robot):
     robot = planar_robot(2, elastic=(False, True), rotor_inertia=(0.0, 0.0))
     with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.rotor_inertia"):
         model_from_robot(robot, G_STANDARD, NO_LOAD)
+
+
+def test_buffered_call_equals_casadi_call_and_checks_sizes():
+    """:func:`dlcc.model.numeric.call` (arrays handed over as memory) gives CasADi's own
+    call, for dense outputs and for an output with a structural zero (densified); an input
+    of the wrong size is refused rather than read past its end."""
+    from dlcc.model import numeric
+
+    x = ca.SX.sym("x", 3)
+    k = ca.SX.sym("k", 2)
+    f = ca.Function("f", [x, k], [ca.vertcat(ca.sin(x[0]) * k[0], x[1] * x[2] + k[1]),
+                                  ca.jacobian(ca.vertcat(x[0] ** 2, 3.0), x)])
+    mapped = f.map("f_5", "serial", 5, [1], [])    # k shared by the 5 points
+    rng = np.random.default_rng(2)
+    points, shared = rng.standard_normal((5, 3)), rng.standard_normal(2)
+    first, second = numeric.call(mapped, [points, shared])
+    expected = mapped(points.T, shared)
+    assert np.array_equal(first, np.asarray(expected[0]).T)
+    assert np.array_equal(second, np.asarray(ca.densify(expected[1])).T)
+    assert first.shape == (5, 2) and second.shape == (15, 2)
+    dense_only = ca.Function("g", [x], [2 * x]).map(4)
+    (out,) = numeric.call(dense_only, [points[:4]])
+    assert np.array_equal(out, 2 * points[:4])
+    with pytest.raises(ValueError, match="input 0 has 9 elements, expected 12"):
+        numeric.call(dense_only, [points[:3]])

@@ -22,6 +22,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.model import numeric
 from dlcc.model.chain import Chain, chain_from_dh
 from dlcc.model.envelope import envelope_bounds, envelope_rows
 from dlcc.problem.schema import ProblemError
@@ -413,17 +414,14 @@ class Model:
         for k, a in enumerate(arrays):
             if a.ndim == 2 or (a.ndim == 1 and function.size1_in(k) == 1):
                 count = a.shape[0]
-        cols = []
+        rows_of_points = []
         for k, a in enumerate(arrays):
             rows = function.size1_in(k)
             if a.ndim == 2 or (a.ndim == 1 and rows == 1):
-                cols.append(a.reshape(count, rows).T)
+                rows_of_points.append(a.reshape(count, rows))
             else:
-                cols.append(np.repeat(a.reshape(rows, 1), count, axis=1))
-        out = self.mapped(function, count)(*cols)
-        if not isinstance(out, (list, tuple)):
-            out = [out]
-        result = [np.asarray(o).T for o in out]
+                rows_of_points.append(np.broadcast_to(a.reshape(1, rows), (count, rows)))
+        result = numeric.call(self.mapped(function, count), rows_of_points)
         return result[0] if len(result) == 1 else tuple(result)
 
     def mapped(self, function: ca.Function, count: int) -> ca.Function:

@@ -108,6 +108,7 @@ class Spline:
         self.duration = float(duration)
         self.pieces = None if pieces is None else np.asarray(pieces, dtype=float)
         self._splines = None
+        self._motion = None               # the last motion: (model, times bytes, m, result)
 
     def derivatives(self, t, orders: int = 5):
         """``(q, q', q'', q''', q'''')`` at times ``t`` (s): arrays (K, n), rad/s^r or m/s^r (the
@@ -133,10 +134,28 @@ class Spline:
         scale = np.array([[w ** i / math.factorial(i) for i in range(DEGREE + 1)] for w in widths])
         return self.pieces * scale[:, :, None]
 
+    def taylor_pieces(self) -> np.ndarray:
+        """``d^i q / ds^i`` at the left knot of every piece, ``i = 0..5`` (normalised time
+        ``s = t / T``, rad): array (N, 6, n), the pieces when given."""
+        if self.pieces is not None:
+            return self.pieces
+        widths = np.diff(self.breakpoints)
+        scale = np.array([[math.factorial(i) / w ** i for i in range(DEGREE + 1)] for w in widths])
+        return self.coefficients() * scale[:, :, None]
+
     def motion(self, model, t, m: float) -> dict:
         """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),
         theta, thetad (motor positions and speeds, every joint), thetadd_e (elastic
-        motors, rad/s^2) and u (N m); arrays (K, n)."""
+        motors, rad/s^2) and u (N m); arrays (K, n). The last call's result is kept (the
+        verification and the result ask for the same samples); copies are returned."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        key = t.tobytes()
+        if self._motion is None or self._motion[0] is not model or self._motion[1] != key or \
+                self._motion[2] != m:
+            self._motion = (model, key, m, self._motion_at(model, t, m))
+        return {name: value.copy() for name, value in self._motion[3].items()}
+
+    def _motion_at(self, model, t, m):
         d = self.derivatives(t)
         if d[0].shape[0] == 1:
             theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in

@@ -56,6 +56,7 @@ import scipy.sparse as sp
 from scipy.interpolate import make_lsq_spline
 
 from dlcc.budget import UNLIMITED
+from dlcc.model import numeric
 from dlcc.model.flat import flat_inverse, require_flat
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
@@ -70,6 +71,16 @@ JIT = shutil.which("gcc") is not None         # compile the check-point function
 JIT_INSTRUCTIONS = 20000                      # CasADi's JIT (the fallback): -O1 up to this size, -O0 above
 JIT_MAX_INSTRUCTIONS = 250000                 # nothing larger is compiled (gcc takes minutes beyond)
 _JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
+
+# IPOPT defaults of this scheme (before [solver.ipopt]). fast_step_computation trusts MUMPS' solution of
+# the KKT system and skips the residual check and iterative refinement of each step. Measured 2026-12-22
+# (same process history, flat scheme): two-link one NLP on 40 intervals 18 + 7 iterations either way, NLP
+# time 75 -> 66 ms, m* equal to 2e-12; 13 cases (two-link R_p 2 mm .. 1 m and point-to-point, PUMA 560,
+# UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 4e-6),
+# 4 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 2 more
+# (Korayem circle 14 against 11, R_p = 0.05 m 453 against 436), all but the circle faster. Not used by
+# Hermite-Simpson: its point-to-point refinement went on to 641 intervals (38 s) against 389 (7.5 s).
+IPOPT_DEFAULTS = {"fast_step_computation": "yes"}
 
 
 class Flat:
@@ -96,8 +107,8 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     left knot (a fraction of T) and ``c`` the scales of ``z``. The point's
     ``y = (q, q', .., q'''', m)`` (derivatives in the normalised time
     ``s = t / T``, rad / unit s^r, and kg) is ``y_ra = sum_{i >= r} c_ia z_ia
-    x^(i-r) / (i-r)!`` and ``m = c_0 z_0``; with ``x = 0``, ``c_0 = 1`` and
-    unit scales, ``z`` holds ``y`` itself (:meth:`FlatTranscription.rows_at`).
+    x^(i-r) / (i-r)!`` and ``m = c_0 z_0``; with unit scales ``z`` holds the
+    piece's own derivatives at its left knot (:meth:`FlatTranscription.dense_rows`).
     Rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
     caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
     rad or m per joint, None where there is none); every row within ``[-1, 1]``.
@@ -369,6 +380,7 @@ class FlatTranscription:
         self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt, parameter_multipliers=False)
         self._lam_p = None
         self._motors = None              # the last _motors_at_checks: (model, (w, p) bytes, result)
+        self._dense = {}                 # dense_rows' mapped point functions, per samples per interval
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
 
@@ -575,26 +587,43 @@ class FlatTranscription:
         self._motors = (model, key, (part, d, speed, u, acceleration))
         return self._motors[2]
 
-    def rows_at(self, params: np.ndarray, spline, m: float, s: np.ndarray, tool_desired) -> np.ndarray:
-        """The check-point rows (each within ``[-1, 1]`` when it holds) anywhere on ``spline``.
+    def dense_rows(self, params: np.ndarray, spline, m: float, count: int, tool_desired) -> np.ndarray:
+        """The check-point rows (each within ``[-1, 1]`` when it holds) between the check points.
 
-        At fractions ``s`` (K,) of T with payload ``m`` (kg), the NLP
-        parameters ``params`` (R_p, tau_s, w_0, k, T) and the desired tool
-        points ``tool_desired`` (K, 3), m (unused without cube rows): array
-        (K, rows) in :attr:`row_layout`'s order, the same (compiled) function
-        as at the check points, each sample given as its own interval (offset
-        0, unit scales: :func:`point_functions`).
+        On ``spline`` (on this transcription's knots) with payload ``m``
+        (kg), at ``count`` evenly spaced samples of every knot interval and
+        the end (:func:`~dlcc.solvers.collocation.bspline.interval_samples`
+        with ``count + 1``), with the NLP parameters ``params`` (R_p, tau_s,
+        w_0, k, T) and the desired tool points there, ``tool_desired``
+        (N count + 1, 3), m (unused without cube rows). The same (compiled)
+        function as at the check points, given each piece's derivatives at its
+        left knot (unit scales) and each sample's offset from it
+        (:func:`point_functions`), mapped over the samples of an interval and
+        over the intervals. Returns an array (N count + 1, rows) in
+        :attr:`row_layout`'s order.
         """
+        if spline.breakpoints.shape != self.breakpoints.shape or \
+                not np.array_equal(spline.breakpoints, self.breakpoints):
+            raise ValueError("dense_rows: the spline is on other knots than the transcription")
         part = self.layout.split(np.asarray(params, dtype=float))
-        duration = float(part["duration"])
-        d = spline.derivatives(s * duration)
-        n = self.model.n
-        z = np.concatenate([np.full((s.size, 1), m)] + [d[r] * duration ** r for r in range(5)]
-                           + [np.zeros((s.size, n))], axis=1)
-        out = self.model.mapped(self.point_fn, s.size)(
-            z.T, 0.0, np.ones(6 * n + 1), duration, part["stiffness"], part["stall_torque"],
-            part["no_load_speed"], np.asarray(tool_desired, dtype=float).T, part["deflection"])
-        return np.asarray(out).T
+        n, N = self.model.n, self.N
+        z = np.concatenate([np.full((N, 1), float(m)), spline.taylor_pieces().reshape(N, 6 * n)], axis=1)
+        offsets = self.widths[:, None] * np.linspace(0.0, 1.0, count + 1)[None, :-1]
+        desired = np.asarray(tool_desired, dtype=float)
+        constants = [np.ones(6 * n + 1), part["duration"], part["stiffness"], part["stall_torque"],
+                     part["no_load_speed"]]
+        inside = numeric.call(self._dense_map(count), [z, offsets, *constants, desired[:-1], part["deflection"]])[0]
+        end = numeric.call(self.point_fn, [z[-1], self.widths[-1], *constants, desired[-1], part["deflection"]])[0]
+        return np.vstack([inside, end])
+
+    def _dense_map(self, count: int) -> ca.Function:
+        """The point function mapped over ``count`` offsets of one interval (its variables
+        and the constants shared), then over the intervals (kept per ``count``)."""
+        if count not in self._dense:
+            fn = self.point_fn                            # inputs z x c T k tau_s w_0 p_d R_p
+            inner = fn.map(f"{fn.name()}_interval", "serial", count, [0, 2, 3, 4, 5, 6, 8], [])
+            self._dense[count] = inner.map(f"{fn.name()}_dense", "serial", self.N, [2, 3, 4, 5, 6, 8], [])
+        return self._dense[count]
 
     def row_units(self, params: np.ndarray) -> np.ndarray:
         """What one unit of each row is: R_p (m) for the cube, tau_s (N m) for a torque-speed
@@ -763,7 +792,7 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
     limits = tuple(j.limits if limit_joints is None or i in limit_joints else None
                    for i, j in enumerate(problem.robot.joints))
     line = line_joints(model)
-    ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
+    ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt, IPOPT_DEFAULTS)
     duration = float(problem.trajectory.duration)
     key = (id(model), JIT, duration, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
            problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],

@@ -30,7 +30,7 @@ from dlcc.solvers.collocation.bspline import DEGREE, Spline
 from dlcc.solvers.collocation.flat import CHECKS, NAME, FlatTranscription, flat_binding, flat_transcription, \
     uniform_checks
 from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, joints_past, limits_left, \
-    verify_flat
+    sample_times, verify_flat
 from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message, time_limit_result
 from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
@@ -256,6 +256,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     dense_lam = None
     unrefinable = None
     pending = None
+    desired = {}                            # the desired tool points at the dense samples, per knot vector
     while True:
         if pending is not None:
             budget.report(stage="refinement", **pending, max_violation_ratio=math.nan, verified=False)
@@ -322,7 +323,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                 # between the check points: compare (and refine from) what holds between them.
                 # PUMA 560 from 20 intervals (a976003): 75 intervals, 14.7548 kg, 239 iterations; without this
                 # a 14.797 kg optimum on 75 broke the agreement and refinement went on to 245 (326)
-                s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
+                s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m, desired)
                 if ratio.max() > 1.0:
                     extra, dense_lam = _dense_round(tr, sol, s_dense, ratio, breakpoints, extra)
                     dense_rounds += 1
@@ -348,7 +349,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
                     dense_rounds = 0
                     continue
         # on the last knots: the constraints between the check points, on the exact motion
-        s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m)
+        s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m, desired)
         record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
         if tr.limit_joints:
             record["dense_joint_limit_excess"] = worst["joint_limit"]
@@ -393,14 +394,14 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     solve_time = time.perf_counter() - start
     return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
                    iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse,
-                   report)
+                   report, params)
 
 
 def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
-            messages, refinements, m_exact, scales, extra, converged, coarse, report):
+            messages, refinements, m_exact, scales, extra, converged, coarse, report, params):
     duration = spline.duration
     breaks = spline.breakpoints
-    t = bspline.interval_samples(breaks, 9) * duration
+    t = sample_times(breaks, duration)
     load = m if np.isfinite(m) else 0.0
     motion = spline.motion(model, t, load)
     lower, upper = model.envelope(motion["thetad"])
@@ -411,7 +412,7 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
     if sol is not None:
         notes = {}
         raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration,
-                            problem if report else None, notes)
+                            problem if report else None, notes, params)
         if m <= 1e-9 * tr.m_ref:
             raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
                                    "only one-sided derivatives exist")

@@ -25,16 +25,18 @@ DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
 
 
-def dense_excess(tr, params, problem, path, spline, m):
+def dense_excess(tr, params, problem, path, spline, m, desired=None):
     """The NLP's rows on the exact motion between the check points: ratios to the tolerances.
 
     Every row of the transcription ``tr`` (cube, torque-speed lines, torque
     caps, joint limits) at ``DENSE`` samples per knot interval, evaluated by
     the same compiled function as at the check points
-    (:meth:`~dlcc.solvers.collocation.flat.FlatTranscription.rows_at`) with
+    (:meth:`~dlcc.solvers.collocation.flat.FlatTranscription.dense_rows`) with
     the NLP parameters ``params``. Tolerances: ``solver.cube_tolerance``,
     ``solver.envelope_tolerance`` and ``solver.limit_tolerance``
-    (:func:`~dlcc.solvers.collocation.verify.tolerances`).
+    (:func:`~dlcc.solvers.collocation.verify.tolerances`). ``desired`` (a
+    dict, optional) keeps the desired tool points of each knot vector for the
+    next call on the same path.
 
     Returns
     -------
@@ -49,8 +51,15 @@ def dense_excess(tr, params, problem, path, spline, m):
     duration = spline.duration
     s = interval_samples(tr.breakpoints, DENSE + 1)
     kinds = [kind for kind, _ in tr.row_layout]
-    desired = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
-    excess = np.maximum(np.abs(tr.rows_at(params, spline, m, s, desired)) - 1.0, 0.0) * tr.row_units(params)
+    key = tr.breakpoints.tobytes()
+    if desired is not None and key in desired:
+        tool = desired[key]
+    else:
+        tool = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
+        if desired is not None:
+            desired[key] = tool
+    rows = tr.dense_rows(params, spline, m, DENSE, tool)
+    excess = np.maximum(np.abs(rows) - 1.0, 0.0) * tr.row_units(params)
     cube_tol, env_tol = tolerances(problem, tr.model)
     limit_tol = limit_tolerances(problem)
     tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else env_tol[j]
@@ -63,6 +72,14 @@ def dense_excess(tr, params, problem, path, spline, m):
 
     return s, ratio, {"envelope_nm": worst("torque-speed", "torque-limit"), "cube_m": worst("cube"),
                       "joint_limit": worst("joint-limit")}
+
+
+def sample_times(breakpoints, duration: float, samples: int = VERIFY_SAMPLES) -> np.ndarray:
+    """The re-integration's output times (s): 0, then ``samples`` evenly spaced times of every
+    knot interval ending at its right knot (``breakpoints`` in fractions of T)."""
+    edges = np.asarray(breakpoints, dtype=float) * duration
+    grid = np.linspace(0.0, 1.0, samples + 1)[1:]
+    return np.concatenate([[0.0], (edges[:-1, None] + np.diff(edges)[:, None] * grid[None, :]).ravel()])
 
 
 def joints_past(q, limits, joints, margin: float = 0.0) -> set:
@@ -248,7 +265,7 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budge
         xs = None
         failure = f"failed: {err}"
     edges = breaks * duration
-    t = np.concatenate([[0.0], (edges[:-1, None] + np.diff(edges)[:, None] * ver.grid[None, :]).ravel()])
+    t = sample_times(breaks, duration, ver.samples)
     out = None
     if xs is not None:
         out = _violations(model, path, problem, spline, m, cube_axes, t, np.concatenate([x0[:, None], xs], axis=1).T)

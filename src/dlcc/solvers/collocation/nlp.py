@@ -18,7 +18,7 @@ from dlcc.budget import UNLIMITED, native
 from dlcc.solvers.collocation.sensitivity import model_sensitivities
 
 
-def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) -> dict:
+def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None, scheme=None) -> dict:
     """IPOPT options of a collocation NLP.
 
     Tracking starts from a feasible exact-tracking guess, so a small fixed
@@ -26,7 +26,9 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) ->
     Complementarity stops at ``tolerance`` too: at ``1e-2 * tolerance`` the
     last barrier stage cost 30-40 % of the iterations and moved m* by at
     most 5e-4 relative (two-link arm, R_p = 5, 10, 20 mm, measured 2026-12-19).
-    The problem's ``[solver.ipopt]`` table (``overrides``) is applied last
+    ``scheme`` (a dict) holds a transcription's own defaults
+    (:data:`dlcc.solvers.collocation.flat.IPOPT_DEFAULTS`), applied before
+    the problem's ``[solver.ipopt]`` table (``overrides``), which comes last
     (warm-started runs then set their own ``mu_init``: :class:`NlpSolver`).
     """
     options = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter),
@@ -37,6 +39,7 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None) ->
                "nlp_scaling_method": "none", "mumps_pivot_order": 2,
                "mumps_permuting_scaling": 0, "mumps_scaling": 0,
                "linear_solver": "mumps"}
+    options.update(dict(scheme or {}))
     options.update(dict(overrides or {}))
     return options
 
@@ -232,14 +235,15 @@ def binding(tr, sol, t_points):
             "time_s": None if time_s is None else float(time_s)}
 
 
-def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=None):
+def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=None, parameters=None):
     """dm*/dp (kg per unit of p) by the envelope theorem on ``f = -m / m_ref``.
 
     From ``lam_p`` for the NLP parameters (R_p, tau_s, w_0, k, T); with
     ``problem`` also the model's constants (rotor inertia, friction, damping,
     link masses, tool point) and the torque caps
-    (:mod:`dlcc.solvers.collocation.sensitivity`). ``notes`` (a dict), when
-    given, receives key -> reason for the values that are None.
+    (:mod:`dlcc.solvers.collocation.sensitivity`; ``parameters``, the NLP's
+    parameter vector at the solution, saves computing it again). ``notes``
+    (a dict), when given, receives key -> reason for the values that are None.
     """
     lam_p = sol["lam_p"]
     part = tr.layout.split(lam_p * tr.m_ref)
@@ -258,7 +262,7 @@ def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=
     out["trajectory.duration"] = d_t
     out = {k: float(v) for k, v in out.items()}
     if problem is not None:
-        more, why = model_sensitivities(tr, sol, problem, model, path, duration, t_points)
+        more, why = model_sensitivities(tr, sol, problem, model, path, duration, t_points, parameters)
         out.update(more)
         if notes is not None:
             notes.update(why)

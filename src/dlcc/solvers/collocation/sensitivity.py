@@ -40,13 +40,15 @@ CAP_ATTRIBUTES = ("cap", "v_scale", "sizes", "nv", "between_layout", "interval_r
                   "interval_equalities", "n_point_rows")
 
 
-def model_sensitivities(tr, sol, problem, model, path, duration, t_points):
-    """dm*/dp (kg per unit) of the model constants and torque caps; ``(values, notes)``."""
+def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=None):
+    """dm*/dp (kg per unit) of the model constants and torque caps; ``(values, notes)``.
+    ``p0``: the NLP's parameter vector (``tr.parameters`` of the problem when None)."""
     values, notes = {}, {}
     params = parameters(problem, model)
     m_ref = tr.m_ref
     w = sol["x"]
-    p0 = tr.parameters(model, problem, path, duration, t_points)
+    if p0 is None:
+        p0 = tr.parameters(model, problem, path, duration, t_points)
     lam_g, lam_p = sol["lam_g"], sol["lam_p"]
     has_rows = hasattr(tr, "model_rows")
     base = tr.model_rows(model, w, p0) if has_rows else None

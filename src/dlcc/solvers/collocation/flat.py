@@ -361,8 +361,8 @@ class FlatTranscription:
         rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
         dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
-        jac_point = _assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped)
-        jac_g = ca.vertcat(jac_point, ca.jacobian(g_bound, w))
+        linear = ca.Function("flat_linear_jacobian", [w, p], [ca.jacobian(g_bound, w)])(np.zeros(nw), np.zeros(p.numel()))
+        jac_g = _assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped, linear)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
@@ -702,7 +702,7 @@ def _dm(matrix) -> ca.DM:
 
 
 def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_block, column_local,
-               hessian: bool, dropped=None):
+               hessian: bool, dropped=None, below=None):
     """``blkdiag(B_j) S`` (``hessian`` false) or ``triu(S^T blkdiag(B_j) S)`` (true) as a sparse MX.
 
     ``B_j`` are one block of sparsity ``block`` per check point ``j``, in its
@@ -711,7 +711,10 @@ def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_
     every check point's ``z`` from ``w`` (``nw`` entries): entry ``i`` of the
     ``z`` of point ``j`` is column ``local[j, i]`` of ``w``. ``dropped``
     (bool, one per nonzero; the Jacobian only) marks nonzeros known to vanish,
-    left out of the pattern (a Jacobian's entries at the knots). The Jacobian's
+    left out of the pattern (a Jacobian's entries at the knots). ``below`` (a
+    constant DM with ``nw`` columns; the Jacobian only) is stacked under the
+    product: the Jacobian of the linear rows, in the same gather, so that no
+    evaluation recomputes it or concatenates. The Jacobian's
     nonzeros are ``nonzeros`` gathered (one each), the Hessian's a constant 0/1
     sparse matrix times ``nonzeros`` (the Hessians of points on one interval
     add up), built here once. Every block touches the columns of one knot
@@ -756,7 +759,17 @@ def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_
         # one contribution per entry: a gather, not a product
         source_of = np.empty(keys.size, dtype=np.int64)
         source_of[index_of[key]] = source
-        return ca.MX(pattern, values[source_of.tolist()])
+        if below is None:
+            return ca.MX(pattern, values[source_of.tolist()])
+        rows_c, cols_c = (np.asarray(v, dtype=np.int64) for v in below.sparsity().get_triplet())
+        rows = np.concatenate([entry_rows[order], shape[0] + rows_c])
+        cols = np.concatenate([entry_cols[order], cols_c])
+        sources = np.concatenate([source_of, count * nb + np.arange(rows_c.size)])
+        stacked = np.lexsort((rows, cols))
+        pattern = ca.Sparsity.triplet(shape[0] + below.size1(), shape[1], rows[stacked].tolist(),
+                                      cols[stacked].tolist())
+        constants = ca.DM(np.asarray(below.nonzeros(), dtype=float))
+        return ca.MX(pattern, ca.vertcat(values, constants)[sources[stacked].tolist()])
     mapping = sp.csc_matrix((np.ones(source.size), (index_of[key], source)), shape=(keys.size, count * nb))
     mapping.sort_indices()
     return ca.MX(pattern, ca.mtimes(_dm(mapping), values))

@@ -71,14 +71,24 @@ class _IterationHook(ca.Callback):
     def get_sparsity_in(self, i):
         return ca.Sparsity.scalar() if ca.nlpsol_out(i) == "f" else ca.Sparsity(0, 0)
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        # CasADi hands the arguments over as memory: about 10 us per iteration against 66 us for eval
         self.iteration += 1
-        if self.budget.stop_requested():
+        stop = self.budget.stop_requested()
+        if stop:
             self.stopped = True
-            return [1]
-        self.budget.report(stage="iteration", iteration=self.iteration,
-                           payload_kg=-float(arg[ca.nlpsol_out().index("f")]) * self.payload_scale)
-        return [0]
+        elif self.budget.progress is not None:
+            objective = float(np.frombuffer(arg[_OBJECTIVE], dtype=float)[0])
+            self.budget.report(stage="iteration", iteration=self.iteration,
+                               payload_kg=-objective * self.payload_scale)
+        np.frombuffer(res[0], dtype=float)[0] = 1.0 if stop else 0.0
+        return 0
+
+
+_OBJECTIVE = ca.nlpsol_out().index("f")
 
 
 # IPOPT's starts from given multipliers: from a neighbour's solution (another problem of a

@@ -61,6 +61,7 @@ from dlcc.model.flat import flat_inverse, require_flat
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
 from dlcc.solvers.collocation.compiled import compiled
+from dlcc.solvers.collocation.flat_assembly import assembled, sparse_dm
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
@@ -341,12 +342,12 @@ class FlatTranscription:
         g_plain = point_plain.map(P, "serial")(*inputs)
 
         # ---- linear rows: continuity at the knots, rest at the start (and end), goal
-        g_lin = ca.mtimes(_dm(self._linear_rows()), w)
+        g_lin = ca.mtimes(sparse_dm(self._linear_rows()), w)
         start_scale = ca.DM(self.d_scale[0, 0])
         g_lin_rows = [g_lin, w[1:N] - w[:N - 1], w[N:N + n] - q_start / start_scale]
         if mode == "point-to-point":
             end = self._end_rows(0)
-            g_lin_rows.append(ca.mtimes(_dm(end), w) - q_goal / start_scale)
+            g_lin_rows.append(ca.mtimes(sparse_dm(end), w) - q_goal / start_scale)
         g_bound = ca.vertcat(*g_lin_rows)
 
         g = ca.vertcat(ca.vec(g_point), g_bound)
@@ -362,11 +363,11 @@ class FlatTranscription:
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
         dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
         linear = ca.Function("flat_linear_jacobian", [w, p], [ca.jacobian(g_bound, w)])(np.zeros(nw), np.zeros(p.numel()))
-        jac_g = _assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped, linear)
+        jac_g = assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped, linear)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
-        hess = _assembled(point_hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
+        hess = assembled(point_hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -693,86 +694,6 @@ def derivative_scales(model, position_scale, widths, duration: float) -> np.ndar
     widths = np.asarray(widths, dtype=float)
     fifth = base[4][None, :] / widths[:, None]
     return np.concatenate([np.broadcast_to(base, (widths.size, 5, base.shape[1])), fifth[:, None, :]], axis=1)
-
-
-def _dm(matrix) -> ca.DM:
-    """A SciPy sparse matrix as a CasADi DM of the same sparsity."""
-    m = sp.csc_matrix(matrix)
-    return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
-
-
-def _assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_block, column_local,
-               hessian: bool, dropped=None, below=None):
-    """``blkdiag(B_j) S`` (``hessian`` false) or ``triu(S^T blkdiag(B_j) S)`` (true) as a sparse MX.
-
-    ``B_j`` are one block of sparsity ``block`` per check point ``j``, in its
-    interval's variables ``z``, whose nonzeros, block after block, are
-    ``nonzeros`` (a mapped function's output); ``S`` is the 0/1 selection of
-    every check point's ``z`` from ``w`` (``nw`` entries): entry ``i`` of the
-    ``z`` of point ``j`` is column ``local[j, i]`` of ``w``. ``dropped``
-    (bool, one per nonzero; the Jacobian only) marks nonzeros known to vanish,
-    left out of the pattern (a Jacobian's entries at the knots). ``below`` (a
-    constant DM with ``nw`` columns; the Jacobian only) is stacked under the
-    product: the Jacobian of the linear rows, in the same gather, so that no
-    evaluation recomputes it or concatenates. The Jacobian's
-    nonzeros are ``nonzeros`` gathered (one each), the Hessian's a constant 0/1
-    sparse matrix times ``nonzeros`` (the Hessians of points on one interval
-    add up), built here once. Every block touches the columns of one knot
-    interval only (column ``c`` of ``w`` is number ``column_local[c]`` of the
-    ``width`` columns of interval ``column_block[c]``), so that an entry of the product is found by a key
-    into a table of rows times ``width`` (or intervals times ``width^2``)
-    instead of by sorting all its contributions. A Hessian block given as its
-    upper triangle gives the upper triangle of the product because ``local``
-    keeps the order of the columns within each block (``z`` is ordered as ``w``).
-    """
-    rows_b, cols_b = (np.asarray(v, dtype=np.int64) for v in block.get_triplet())
-    count, width = local.shape
-    nb = rows_b.size
-    source = np.arange(count * nb)
-    point = source // nb
-    r, c = rows_b[source % nb], cols_b[source % nb]
-    out_cols = local[point, c]
-    if hessian:
-        out_rows = local[point, r]
-        shape = (nw, nw)
-        key = (column_block[out_rows] * width + column_local[out_rows]) * width + column_local[out_cols]
-        size = (int(column_block.max()) + 1) * width * width
-    else:
-        out_rows = point * block.size1() + r
-        if dropped is not None:
-            source, out_rows, out_cols = source[~dropped], out_rows[~dropped], out_cols[~dropped]
-        shape = (count * block.size1(), nw)
-        key = out_rows * width + column_local[out_cols]
-        size = shape[0] * width
-    present = np.zeros(size, dtype=bool)
-    present[key] = True
-    keys = np.flatnonzero(present)
-    row_of, col_of = np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64)
-    row_of[key], col_of[key] = out_rows, out_cols
-    entry_rows, entry_cols = row_of[keys], col_of[keys]
-    order = np.lexsort((entry_rows, entry_cols))            # column-major, as CasADi stores
-    index_of = np.empty(size, dtype=np.int64)
-    index_of[keys[order]] = np.arange(keys.size)
-    pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
-    values = ca.vec(nonzeros)                                # a 1-row block maps to a row of nonzeros
-    if not hessian:
-        # one contribution per entry: a gather, not a product
-        source_of = np.empty(keys.size, dtype=np.int64)
-        source_of[index_of[key]] = source
-        if below is None:
-            return ca.MX(pattern, values[source_of.tolist()])
-        rows_c, cols_c = (np.asarray(v, dtype=np.int64) for v in below.sparsity().get_triplet())
-        rows = np.concatenate([entry_rows[order], shape[0] + rows_c])
-        cols = np.concatenate([entry_cols[order], cols_c])
-        sources = np.concatenate([source_of, count * nb + np.arange(rows_c.size)])
-        stacked = np.lexsort((rows, cols))
-        pattern = ca.Sparsity.triplet(shape[0] + below.size1(), shape[1], rows[stacked].tolist(),
-                                      cols[stacked].tolist())
-        constants = ca.DM(np.asarray(below.nonzeros(), dtype=float))
-        return ca.MX(pattern, ca.vertcat(values, constants)[sources[stacked].tolist()])
-    mapping = sp.csc_matrix((np.ones(source.size), (index_of[key], source)), shape=(keys.size, count * nb))
-    mapping.sort_indices()
-    return ca.MX(pattern, ca.mtimes(_dm(mapping), values))
 
 
 def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:

@@ -75,7 +75,7 @@ _JIT_DIRECTORY = None                         # their sources and libraries, a t
 
 # IPOPT defaults of this scheme (before [solver.ipopt]). fast_step_computation trusts MUMPS' solution of
 # the KKT system and skips the residual check and iterative refinement of each step. Measured 2026-12-22
-# (same process history, flat scheme): two-link one NLP on 40 intervals 18 + 7 iterations either way, NLP
+# (flat scheme, each setting in one process): two-link one NLP on 40 intervals 18 + 7 iterations either way, NLP
 # time 75 -> 66 ms, m* equal to 2e-12; 13 cases (two-link R_p 2 mm .. 1 m and point-to-point, PUMA 560,
 # UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 4e-6),
 # 4 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 2 more
@@ -362,7 +362,8 @@ class FlatTranscription:
         rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
         dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
-        linear = ca.Function("flat_linear_jacobian", [w, p], [ca.jacobian(g_bound, w)])(np.zeros(nw), np.zeros(p.numel()))
+        linear_jacobian = ca.Function("flat_linear_jacobian", [w, p], [ca.jacobian(g_bound, w)])
+        linear = linear_jacobian(np.zeros(nw), np.zeros(p.numel()))                 # constant: the rows are affine
         jac_g = assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped, linear)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())

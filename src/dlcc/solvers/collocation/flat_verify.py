@@ -79,7 +79,9 @@ def sample_times(breakpoints, duration: float, samples: int = VERIFY_SAMPLES) ->
     knot interval ending at its right knot (``breakpoints`` in fractions of T)."""
     edges = np.asarray(breakpoints, dtype=float) * duration
     grid = np.linspace(0.0, 1.0, samples + 1)[1:]
-    return np.concatenate([[0.0], (edges[:-1, None] + np.diff(edges)[:, None] * grid[None, :]).ravel()])
+    t = edges[:-1, None] + np.diff(edges)[:, None] * grid[None, :]
+    t[:, -1] = edges[1:]                     # the knots themselves, not their sums' roundings
+    return np.concatenate([[0.0], t.ravel()])
 
 
 def joints_past(q, limits, joints, margin: float = 0.0) -> set:

@@ -75,7 +75,7 @@ class _IterationHook(ca.Callback):
         return True
 
     def eval_buffer(self, arg, res):
-        # CasADi hands the arguments over as memory: about 10 us per iteration against 66 us for eval
+        # CasADi hands the arguments over as memory: about 20 us per iteration against 66 us for eval
         self.iteration += 1
         stop = self.budget.stop_requested()
         if stop:

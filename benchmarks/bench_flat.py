@@ -95,7 +95,7 @@ def row(rows, case, result, seconds, note=""):
     payload = result.payload if result.success else math.nan
     ver = result.verification or {}
     rows.append((case, result.extra.get("scheme", "-"), result.nodes, f"{payload:.4f}",
-                 str(result.success), result.status, f"{seconds:.3f}" if seconds < 1 else f"{seconds:.2f}",
+                 str(result.success), result.status, f"{seconds:.4f}" if seconds < 1 else f"{seconds:.2f}",
                  f"{ver.get('max_cube_violation_m', math.nan):.2e}",
                  f"{ver.get('max_envelope_violation_nm', math.nan):.2e}", note))
     print(" | ".join(str(c) for c in rows[-1]), flush=True)
@@ -152,7 +152,7 @@ def two_link_rows(rows, two_link):
               f"speed-up vs HS {t_hs / t_flat:.1f}x (both cached), {t_hs_cold / t_cold:.1f}x (both cold)")
     if single.success:
         print(f"# two-link, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / 0.4294 - 1):+.2f} %) "
-              f"in {t_single:.3f} s ({t_bare:.3f} s without sensitivities), {t_hs / t_single:.1f}x faster than "
+              f"in {t_single:.4f} s ({t_bare:.4f} s without sensitivities), {t_hs / t_single:.1f}x faster than "
               f"HS cached, {t_hs_cold / t_single:.1f}x than HS cold")
 
 

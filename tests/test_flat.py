@@ -23,6 +23,7 @@ from dlcc.solvers.collocation.bspline import Spline, interval_samples
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
 from dlcc.solvers.collocation import flat_refine as flat_module
 from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
+from dlcc.solvers.collocation.flat_sensitivity import ModelRows
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import lift_exact_payload, lift_problem
@@ -76,7 +77,7 @@ def test_closed_form_drive_sensitivities_equal_the_rows_of_moved_models(monkeypa
     problem = dlcc.load_problem(TWO_LINK).with_values({"robot.joints[1].drive.torque_limit": 20.0})
     options = dict(scheme="flat", nodes=20, refine=False)
     closed = dlcc.solve(problem, **options)
-    monkeypatch.delattr(FlatTranscription, "drive_slopes")
+    monkeypatch.delattr(ModelRows, "drive_slopes")
     moved = dlcc.solve(problem, **options)
     assert closed.success and closed.payload == moved.payload
     drive_keys = [k for k in closed.sensitivities if k.endswith(("rotor_inertia", "friction"))]
@@ -87,6 +88,26 @@ def test_closed_form_drive_sensitivities_equal_the_rows_of_moved_models(monkeypa
             assert closed.sensitivities[key] == pytest.approx(value, rel=1e-8), key
         else:
             assert closed.sensitivities[key] == value, key
+
+
+def test_moved_models_rows_in_one_evaluation_equal_each_models_own(monkeypatch):
+    """The report's rows of all moved models (link masses, tool point) from one function with
+    their common subexpressions shared give the sensitivities that each moved model's own
+    flatness inverse gives, evaluated one model at a time."""
+    problem = dlcc.load_problem(TWO_LINK)
+    options = dict(scheme="flat", nodes=20, refine=False)
+    batched = dlcc.solve(problem, **options)
+    monkeypatch.delattr(ModelRows, "models_rows")
+    one_by_one = dlcc.solve(problem, **options)
+    assert batched.success and batched.payload == one_by_one.payload
+    moved = [k for k in batched.sensitivities if k.endswith("link.mass") or k.startswith("payload.tool")]
+    assert len(moved) == 5 and any(abs(batched.sensitivities[k]) > 1e-3 for k in moved)
+    assert list(batched.sensitivities) == list(one_by_one.sensitivities)
+    for key, value in one_by_one.sensitivities.items():
+        if value is None:                      # undefined in the flat scheme (spring damping)
+            assert batched.sensitivities[key] is None, key
+        else:
+            assert batched.sensitivities[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
 
 
 def test_exact_control_reintegrated_by_simulate_stays_in_the_cube_and_envelope():

@@ -62,6 +62,7 @@ from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
 from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.flat_assembly import assembled, sparse_dm
+from dlcc.solvers.collocation.flat_sensitivity import ModelRows
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
@@ -254,7 +255,7 @@ def _compiled(name, inputs, output, budget=UNLIMITED):
         return plain
 
 
-class FlatTranscription:
+class FlatTranscription(ModelRows):
     """The flat NLP of one structure (breakpoints, check points), built once and re-solved.
 
     The spline is carried as its pieces: on knot interval ``k`` (width
@@ -381,7 +382,6 @@ class FlatTranscription:
         }
         self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt, parameter_multipliers=False)
         self._lam_p = None
-        self._motors = None              # the last _motors_at_checks: (model, (w, p) bytes, result)
         self._dense = {}                 # dense_rows' mapped point functions, per samples per interval
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
@@ -502,93 +502,6 @@ class FlatTranscription:
         (``t``, s, is accepted for the shared interface and must be those points)."""
         return self.layout.of_problem(model, problem, path, duration, self.checks * duration)
 
-    # spring damping breaks flatness: its dm*/dd needs the non-flat model
-    undefined_fields = {"damping": "the flat scheme assumes zero spring damping, so dm*/d(damping) is not "
-                                   "defined there (solver.scheme = 'hermite-simpson' gives it)"}
-
-    def model_rows(self, model, w: np.ndarray, p: np.ndarray):
-        """The check-point rows that hold the model's constants, evaluated with ``model``.
-
-        At the decision vector ``w`` and NLP parameters ``p``, with ``model``
-        (this structure with one constant moved): the cube rows, the
-        torque-speed lines and the torque caps through the flatness inverse
-        (:func:`dlcc.model.flat.flat_inverse`). The linear rows and the joint
-        limits hold no model constant. Returns ``(index into g (R,), values (R,))``
-        for :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
-        """
-        P, nr = self.P, self.n_point_rows
-        part, d, speed, u, _ = self._motors_at_checks(model, w, p)
-        tool = model.map(model.tool_position, d[0]) if self.cube_axes else None
-        desired = np.asarray(part["tool_desired"], dtype=float).reshape(P, 3)
-        columns, index = [], []
-        cube = iter(self.cube_axes)
-        for r, (kind, j) in enumerate(self.row_layout):
-            if kind == "cube":
-                axis = next(cube)
-                columns.append((tool[:, axis] - desired[:, axis]) / part["deflection"])
-            elif kind == "torque-speed":
-                columns.append(u[:, j] / part["stall_torque"][j] + speed[:, j] / part["no_load_speed"][j])
-            elif kind == "torque-limit":
-                columns.append(u[:, j] / self.cap[j])
-            else:
-                continue
-            index.append(np.arange(P) * nr + r)
-        if not columns:
-            return np.zeros(0, dtype=int), np.zeros(0)
-        return np.stack(index, axis=1).ravel(), np.stack(columns, axis=1).ravel()
-
-    def drive_slopes(self, model, w: np.ndarray, p: np.ndarray) -> dict:
-        """The derivatives of the check-point rows in every rotor inertia and friction, closed form.
-
-        ``u`` is affine in both (:func:`dlcc.model.flat.flat_inverse`): per
-        kg m^2 of ``J_rj`` the torque-speed line of joint ``j`` moves by
-        ``wd_j / tau_sj`` (motor acceleration, rad/s^2, over the stall torque)
-        and its torque cap row by ``wd_j / u_max``; per N m s/rad of ``B_j``
-        by the motor speed ``w_j`` over the same. No other row holds them.
-        At the decision vector ``w`` and NLP parameters ``p``; returns
-        ``{(field, joint): (index into g (R,), slopes (R,))}`` for
-        :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
-        """
-        P, nr = self.P, self.n_point_rows
-        part, _, speed, _, acceleration = self._motors_at_checks(model, w, p)
-        slopes = {}
-        for j in range(model.n):
-            rows, scales = [], []
-            for r, (kind, joint) in enumerate(self.row_layout):
-                if joint == j and kind == "torque-speed":
-                    rows.append(r)
-                    scales.append(float(part["stall_torque"][j]))
-                elif joint == j and kind == "torque-limit":
-                    rows.append(r)
-                    scales.append(float(self.cap[j]))
-            index = (np.arange(P)[:, None] * nr + np.array(rows, dtype=int)[None, :]).ravel()
-            scales = np.array(scales)[None, :]
-            slopes[("rotor_inertia", j)] = (index, (acceleration[:, [j]] / scales).ravel())
-            slopes[("friction", j)] = (index, (speed[:, [j]] / scales).ravel())
-        return slopes
-
-    def _motors_at_checks(self, model, w: np.ndarray, p: np.ndarray):
-        """At the check points, with ``model``: the split parameters, the derivatives of
-        ``q`` in physical time (5 arrays (P, n), rad/s^r), and the motor speeds, torques
-        and accelerations (P, n) of :func:`dlcc.model.flat.flat_inverse`.
-
-        The last call's result is kept: a sensitivity report asks for the base
-        model's twice, in :meth:`model_rows` and :meth:`drive_slopes`.
-        """
-        w, p = np.asarray(w, dtype=float), np.asarray(p, dtype=float)
-        key = (w.tobytes(), p.tobytes())
-        if self._motors is not None and self._motors[0] is model and self._motors[1] == key:
-            return self._motors[2]
-        n, P = model.n, self.P
-        y = np.asarray(self.basis @ w).reshape(P, 5 * n + 1)
-        part = self.layout.split(p)
-        duration = float(part["duration"])
-        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
-        stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
-        _, speed, u, acceleration = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
-        self._motors = (model, key, (part, d, speed, u, acceleration))
-        return self._motors[2]
-
     def dense_rows(self, params: np.ndarray, spline, m: float, count: int, tool_desired) -> np.ndarray:
         """The check-point rows (each within ``[-1, 1]`` when it holds) between the check points.
 
@@ -642,13 +555,6 @@ class FlatTranscription:
             else:
                 out.append(0.5 * (self.limits[j][1] - self.limits[j][0]))
         return np.array(out)
-
-    def cap_sensitivity(self, sol, joint: int) -> float:
-        """dm*/du_max of one joint's torque cap (kg per N m), from its rows ``u / u_max``."""
-        cap = float(self.cap[joint])
-        rows = [r for r, (kind, j) in enumerate(self.row_layout) if kind == "torque-limit" and j == joint]
-        index = (np.arange(self.P)[:, None] * self.n_point_rows + np.asarray(rows, dtype=int)[None, :]).ravel()
-        return float(self.m_ref * np.dot(sol["lam_g"][index], sol["g"][index]) / cap)
 
     def parameter_multipliers(self, w, params, lam_g) -> np.ndarray:
         """``lam_p`` at a solution ``(w, lam_g)`` of this NLP with parameters ``params``.

@@ -15,7 +15,9 @@ constraint residuals, not a re-solve. The rows are affine in the inertias,
 frictions and dampings, so their forward difference is exact; the tool point
 takes a central difference (it also moves the desired path, through ``p``).
 A transcription with ``drive_slopes(model, w, p)`` gives the rows' derivatives
-in the rotor inertias and frictions in closed form instead (no variant model).
+in the rotor inertias and frictions in closed form instead (no variant model);
+one with ``models_rows(models, w, p)`` evaluates the rows of all moved models
+at once.
 The torque caps ``|u| <= u_max`` are variable bounds (and rows ``u / u_max``
 between the points): their multipliers give ``dm*/du_max`` directly.
 
@@ -54,6 +56,7 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
     base = tr.model_rows(model, w, p0) if has_rows else None
     slopes = tr.drive_slopes(model, w, p0) if hasattr(tr, "drive_slopes") else {}
     undefined_fields = getattr(tr, "undefined_fields", {})
+    moved = []                               # (key, step, central, moved models, their NLP parameters)
     for key, (value, _) in params.items():
         name = field_of(key)
         if name in NLP_PARAMETER_FIELDS:
@@ -81,16 +84,26 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
             continue
         h, central = step_of(key, value)
         points = (value + h, value - h) if central else (value + h,)
-        rows, p_nlp = [], []
+        models, p_nlp = [], []
         try:
             for point in points:
                 other, other_model, other_path = variant(problem, key, point)
-                rows.append(tr.model_rows(other_model, w, p0)[1])
+                models.append(other_model)
                 p_nlp.append(p0 if other_path is None else
                              tr.parameters(other_model, other, other_path, duration, t_points))
         except ProblemError as exc:
             values[key], notes[key] = None, invalid_variant(key, exc)
             continue
+        values[key] = None                   # in the report's order; the moved rows come below
+        moved.append((key, h, central, models, p_nlp))
+    # every moved model's rows in one evaluation where the transcription offers it
+    models = [model for *_, variants, _ in moved for model in variants]
+    if hasattr(tr, "models_rows"):
+        all_rows = iter(tr.models_rows(models, w, p0))
+    else:
+        all_rows = iter([tr.model_rows(model, w, p0) for model in models])
+    for key, h, central, variants, p_nlp in moved:
+        rows = [next(all_rows)[1] for _ in variants]
         if central:
             d_rows = (rows[0] - rows[1]) / (2 * h)
             d_p = (p_nlp[0] - p_nlp[1]) / (2 * h)

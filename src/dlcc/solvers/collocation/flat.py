@@ -78,9 +78,10 @@ _JIT_DIRECTORY = None                         # their sources and libraries, a t
 # the KKT system and skips the residual check and iterative refinement of each step. Measured 2026-12-22
 # (flat scheme, each setting in one process): two-link one NLP on 40 intervals 18 + 7 iterations either way, NLP
 # time 75 -> 66 ms, m* equal to 2e-12; 13 cases (two-link R_p 2 mm .. 1 m and point-to-point, PUMA 560,
-# UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 4e-6),
-# 4 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 2 more
-# (Korayem circle 14 against 11, R_p = 0.05 m 453 against 436), all but the circle faster. Not used by
+# UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 5e-6),
+# 5 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 3 more (two-link
+# R_p = 5 cm 375 against 373, Korayem circle 14 against 11, R_p = 0.05 m 453 against 436), 5 the same;
+# all but the circle faster. Not used by
 # Hermite-Simpson: its point-to-point refinement went on to 641 intervals (38 s) against 389 (7.5 s).
 IPOPT_DEFAULTS = {"fast_step_computation": "yes"}
 

@@ -50,10 +50,11 @@ class ModelRows:
         one structure) are one CasADi function with their common
         subexpressions shared (``casadi.cse``: the kinematics, and all that a
         moved constant does not reach), kept for the last list of models. On
-        the two-link arm the base model and its 8 variants of a sensitivity
-        report are 792 instructions against 2432, on the PUMA 560 its 13 are
-        12 435 against 56 832 (measured 2026-12-22, the same values bit for
-        bit). Returns one ``(index, values)`` per model.
+        the two-link arm the flatness inverses of the base model and its 8
+        variants of a sensitivity report are 735 instructions so against 2432
+        one by one, on the PUMA 560 its 13 are 12 179 against 56 832 (792 and
+        12 435 with the tool positions; measured 2026-12-22, the same values
+        bit for bit). Returns one ``(index, values)`` per model.
         """
         if not models:
             return []

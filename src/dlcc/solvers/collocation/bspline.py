@@ -139,9 +139,8 @@ class Spline:
         ``s = t / T``, rad): array (N, 6, n), the pieces when given."""
         if self.pieces is not None:
             return self.pieces
-        widths = np.diff(self.breakpoints)
-        scale = np.array([[math.factorial(i) / w ** i for i in range(DEGREE + 1)] for w in widths])
-        return self.coefficients() * scale[:, :, None]
+        left = self.breakpoints[:-1]
+        return np.stack([evaluate(self.knots, DEGREE, self.control, left, i) for i in range(DEGREE + 1)], axis=1)
 
     def motion(self, model, t, m: float) -> dict:
         """The exact motion at ``t`` (s) with payload ``m`` (kg): q, qd, qdd (rad, /s, /s^2),

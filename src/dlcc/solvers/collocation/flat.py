@@ -81,8 +81,8 @@ _JIT_DIRECTORY = None                         # their sources and libraries, a t
 # UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 5e-6),
 # 5 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 3 more (two-link
 # R_p = 5 cm 375 against 373, Korayem circle 14 against 11, R_p = 0.05 m 453 against 436), 5 the same;
-# all but the circle faster. Not used by
-# Hermite-Simpson: its point-to-point refinement went on to 641 intervals (38 s) against 389 (7.5 s).
+# all but the circle faster. Not used by Hermite-Simpson: its point-to-point refinement went on to 641
+# intervals (38 s) against 389 (7.5 s).
 IPOPT_DEFAULTS = {"fast_step_computation": "yes"}
 
 
@@ -479,9 +479,7 @@ class FlatTranscription(ModelRows):
 
     def pack(self, control: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from B-spline control points (N + 5, n) on these knots and ``m`` (kg)."""
-        knots = bspline.clamped_knots(self.breakpoints, DEGREE)
-        left = self.breakpoints[:-1]
-        d = np.stack([bspline.evaluate(knots, DEGREE, control, left, i) for i in range(6)], axis=1)
+        d = bspline.Spline(self.breakpoints, control, 1.0).taylor_pieces()
         return np.concatenate([np.full(self.N, m), d.ravel()]) / self.v_scale
 
     def unpack(self, w: np.ndarray):

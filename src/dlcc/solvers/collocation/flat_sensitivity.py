@@ -49,12 +49,11 @@ class ModelRows:
         The flatness inverses and tool positions of all ``models`` (variants of
         one structure) are one CasADi function with their common
         subexpressions shared (``casadi.cse``: the kinematics, and all that a
-        moved constant does not reach), kept for the last list of models. On
-        the two-link arm the flatness inverses of the base model and its 8
-        variants of a sensitivity report are 735 instructions so against 2432
-        one by one, on the PUMA 560 its 13 are 12 179 against 56 832 (792 and
-        12 435 with the tool positions; measured 2026-12-22, the same values
-        bit for bit). Returns one ``(index, values)`` per model.
+        moved constant does not reach), kept for the last list of models. The
+        8 moved models of the two-link arm's sensitivity report are 781
+        instructions so against 2361 one by one, the PUMA 560's 12 are 12 411
+        against 54 480 (measured 2026-12-22, the same values bit for bit).
+        Returns one ``(index, values)`` per model.
         """
         if not models:
             return []

@@ -84,7 +84,7 @@ def test_limit_excess_is_the_distance_past_each_limit_over_its_tolerance():
     data = copy.deepcopy(dlcc.load_problem(TWO_LINK).data)
     del data["robot"]["joints"][1]["limits"]
     data["robot"]["joints"][0]["limits"] = [-2.0, 2.0]
-    data["solver"]["limit_tolerance"] = 1e-2
+    data.setdefault("solver", {})["limit_tolerance"] = 1e-2
     problem = dlcc.problem_from_dict(data)
     assert problem.robot.joints[1].limits is None
     q = np.array([[0.5, 9.0], [2.003, -9.0], [-2.01, 0.0]])

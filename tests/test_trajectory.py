@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dlcc.model import build_model
-from dlcc.problem import Joint, Link, Problem, ProblemError, Robot, Trajectory
+from dlcc.problem import Drive, Joint, Link, Problem, ProblemError, Robot, Solver, Trajectory
 from dlcc.trajectory import (analytic_ik_2r, analytic_ik_3r, build_path, quintic)
 
 FD_STEP = 1e-3
@@ -20,8 +20,11 @@ def _link(length):
     return Link(mass=1.0, com=(-length / 2, 0.0, 0.0), inertia=(0.01, 0.1, 0.1, 0.0, 0.0, 0.0))
 
 
+MOTOR = Drive(torque_limit=100.0)      # N m (N): paths need no motors, a problem does
+
+
 def planar_robot(lengths, limits=None):
-    return Robot(joints=tuple(Joint(type="revolute", a=length, link=_link(length),
+    return Robot(joints=tuple(Joint(type="revolute", a=length, link=_link(length), drive=MOTOR,
                                     limits=None if limits is None else limits[i])
                               for i, length in enumerate(lengths)))
 
@@ -29,17 +32,17 @@ def planar_robot(lengths, limits=None):
 def spatial_robot():
     """R-R-R-P arm: base yaw, shoulder, wrist pitch, telescopic tool (prismatic)."""
     return Robot(base_xyz=(0.05, -0.02, 0.0), joints=(
-        Joint(type="revolute", d=0.5, alpha=math.pi / 2, link=_link(0.1)),
-        Joint(type="revolute", a=0.6, link=_link(0.6)),
-        Joint(type="revolute", alpha=math.pi / 2, offset=math.pi / 2, link=_link(0.1)),
-        Joint(type="prismatic", offset=0.3, limits=(-0.3, 0.6), link=_link(0.1)),
+        Joint(type="revolute", d=0.5, alpha=math.pi / 2, link=_link(0.1), drive=MOTOR),
+        Joint(type="revolute", a=0.6, link=_link(0.6), drive=MOTOR),
+        Joint(type="revolute", alpha=math.pi / 2, offset=math.pi / 2, link=_link(0.1), drive=MOTOR),
+        Joint(type="prismatic", offset=0.3, limits=(-0.3, 0.6), link=_link(0.1), drive=MOTOR),
     ))
 
 
-def task(robot, source="test.toml", **trajectory):
+def task(robot, source="test.toml", mode="tracking", **trajectory):
     trajectory.setdefault("duration", 1.0)
     return Problem(robot=robot, gravity=(0.0, -9.81, 0.0), source=source,
-                   trajectory=Trajectory(space="task", **trajectory))
+                   trajectory=Trajectory(space="task", **trajectory), solver=Solver(mode=mode))
 
 
 def five_point_derivative(function, t, h=FD_STEP):
@@ -310,7 +313,7 @@ def test_joint_limit_violation_raises():
 
 def test_task_path_without_shape_is_the_line_from_start_to_goal():
     problem = task(planar_robot([1.0, 0.8]), start=(1.2, 0.3, 0.0), goal=(0.4, 1.1, 0.0),
-                   ik_seed=(0.0, 1.0))
+                   ik_seed=(0.0, 1.0), mode="point-to-point")
     path = build_path(problem)
     p = path.tool_desired(np.array([0.0, 0.5, 1.0]))
     np.testing.assert_allclose(p, [[1.2, 0.3, 0.0], [0.8, 0.7, 0.0], [0.4, 1.1, 0.0]], atol=1e-15)

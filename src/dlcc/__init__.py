@@ -1,6 +1,10 @@
 """dlcc: dynamic load carrying capacity of robot arms with elastic joints."""
 
-from dlcc.problem import Problem, ProblemError, ProblemWarning, load_problem, problem_from_dict
+from dlcc.errors import ProblemError, ProblemWarning
+from dlcc.problem import (
+    Constraints, Controller, Drive, Joint, Link, Payload, Problem, Robot, Scenario, Solver,
+    Trajectory, load_problem, problem_from_dict, save_problem,
+)
 from dlcc.result import DLCCResult
 from dlcc.simulate import SimulationResult, simulate
 from dlcc.solvers import solve
@@ -10,16 +14,27 @@ from dlcc.sweep import sweep
 __version__ = "0.1.0"
 
 __all__ = [
+    "Constraints",
+    "Controller",
     "DLCCResult",
+    "Drive",
+    "Joint",
+    "Link",
+    "Payload",
     "Problem",
     "ProblemError",
     "ProblemWarning",
+    "Robot",
+    "Scenario",
     "SimulationResult",
+    "Solver",
     "StudyResult",
+    "Trajectory",
     "__version__",
     "fastest",
     "load_problem",
     "problem_from_dict",
+    "save_problem",
     "simulate",
     "size_motors",
     "solve",

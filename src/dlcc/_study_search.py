@@ -12,7 +12,7 @@ import numpy as np
 
 from dlcc.budget import TimeLimit
 from dlcc.model import build_model
-from dlcc.problem import ProblemError, problem_from_dict
+from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.solvers import solve
 from dlcc.trajectory import build_path
@@ -170,14 +170,13 @@ def scaled_motors(problem, keys, factor: float):
     """
     factor = float(factor)
     values = {key: factor * float(problem.get_value(key)) for key in keys}
-    if not problem.data.get("scenarios"):
-        return problem.with_values(values)
-    variant = problem.with_values(values)
-    data = dict(variant.data)
-    data["scenarios"] = [{k: (factor * float(v) if k in values else v) for k, v in table.items()}
-                         for table in problem.data["scenarios"]]
-    return problem_from_dict(data, source=problem.source,
-                             label=problem.source or problem.name)
+    if problem.scenarios:
+        values["scenarios"] = [
+            {"name": scenario.name,
+             **{key: factor * float(value) if key in values else value
+                for key, value in scenario.values}}
+            for scenario in problem.scenarios]
+    return problem.with_values(values)
 
 
 # --------------------------------------------------------------------------- bookkeeping

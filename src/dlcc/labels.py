@@ -205,7 +205,14 @@ def label_from(labels, joint: int) -> str:
 
 
 def _joint_type(problem, i) -> str | None:
-    if problem is None or i is None or not 0 <= int(i) < problem.n:
+    """Joint ``i``'s type; for ``i = None`` (a whole per-joint vector) the type every joint
+    shares, else ``None``."""
+    if problem is None:
+        return None
+    if i is None:
+        kinds = {joint.type for joint in problem.robot.joints}
+        return kinds.pop() if len(kinds) == 1 else None
+    if not 0 <= int(i) < problem.n:
         return None
     return problem.robot.joints[int(i)].type
 

@@ -100,7 +100,7 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
         fields += [("rotor_inertia", model.rotor_inertia[j]), ("friction", model.friction[j])]
         for name, value in fields:
             values[f"{key}.{name}"] = float(value)
-    if isinstance((problem.data.get("robot") or {}).get("joints"), list):
+    if problem.robot.urdf is None:
         for i, joint in enumerate(problem.robot.joints):
             values[f"robot.joints[{i}].link.mass"] = float(joint.link.mass)
     for k in range(3):
@@ -128,13 +128,13 @@ def variant(problem, key: str, value: float):
 
     Models are cached here (not in :func:`dlcc.model.build_model`'s cache, so
     the solver's own model and its cached NLP stay), and so are the variants
-    themselves, by the problem's data (what :meth:`dlcc.Problem.with_values`
-    reads) and source: re-reading the problem cost 1-2 ms per variant, most of
+    themselves, by the problem's ``repr`` (its sections and source):
+    re-reading the problem cost 1-2 ms per variant, most of
     a two-link report (a URDF file edited within one process is not read
     again). Warnings of the problem reader (already shown for the
     original problem) are not repeated.
     """
-    variant_key = (repr(problem.data), problem.source, key, float(value))
+    variant_key = (repr(problem), key, float(value))
     found = _VARIANT_CACHE.get(variant_key)
     if found is not None:
         _VARIANT_CACHE.move_to_end(variant_key)

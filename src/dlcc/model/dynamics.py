@@ -25,7 +25,7 @@ import numpy as np
 from dlcc.model import numeric
 from dlcc.model.chain import Chain, chain_from_dh
 from dlcc.model.envelope import envelope_bounds, envelope_rows
-from dlcc.problem.schema import ProblemError
+from dlcc.errors import ProblemError
 
 
 def _axis_rotation(axis: np.ndarray, angle):

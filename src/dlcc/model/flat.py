@@ -20,7 +20,7 @@ import numpy as np
 
 from dlcc.model.dynamics import time_derivative
 from dlcc.model.envelope import CONSTRAINT_KINDS
-from dlcc.problem.schema import ProblemError
+from dlcc.errors import ProblemError
 
 __all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "flat_inverse", "is_flat", "motor_motion",
            "require_flat"]

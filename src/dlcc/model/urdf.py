@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.model.chain import Body, Chain, ChainJoint
-from dlcc.problem.schema import ProblemError
+from dlcc.errors import ProblemError
 
 ROBOT_DATA_PREFIX = "example-robot-data:"
 """Prefix of a ``robot.urdf`` value that names a file of the installed robot data."""
@@ -99,6 +99,10 @@ class UrdfRobot:
     hold : tuple of (str, float)
         Positions used for every joint off the chain that can move (given or
         default), rad or m.
+    mimics : tuple of (str, str, float, float)
+        Off-chain ``<mimic>`` joints: name, leader, multiplier (-) and offset (rad or
+        m); one held at no position of its own stands at
+        ``multiplier * hold[leader] + offset``.
     joint_types : tuple of (str, str)
         Every joint of the file and its URDF type (for messages).
     moving_mass : float
@@ -115,9 +119,27 @@ class UrdfRobot:
     chain: Chain
     joints: tuple
     hold: tuple
+    mimics: tuple
     joint_types: tuple
     moving_mass: float
     total_mass: float
+
+    def given_hold(self, hold) -> dict:
+        """The entries of ``hold`` a ``robot.hold`` table must state: those that differ
+        from their default (0, or a mimic joint's position from its leader's), rad or m."""
+        held = dict(hold)
+        mimics = {name: (leader, multiplier, offset) for name, leader, multiplier, offset
+                  in self.mimics}
+        given = {}
+        for name, value in held.items():
+            if name in mimics:
+                leader, multiplier, offset = mimics[name]
+                default = multiplier * float(held.get(leader, 0.0)) + offset
+            else:
+                default = 0.0
+            if value != default:
+                given[name] = value
+        return given
 
     @property
     def names(self) -> tuple:
@@ -449,10 +471,18 @@ class _Reader:
         chain, moving_mass, total_mass = self._assemble(root, tip, on_chain, held, base)
         return UrdfRobot(path=str(self.path), sha256=self.digest, robot_name=self.urdf.robot.name,
                          root=root, tip=tip, chain=chain, joints=joints,
-                         hold=tuple(sorted(held.items())),
+                         hold=tuple(sorted(held.items())), mimics=self._mimics(on_chain),
                          joint_types=tuple((j.name, j.type) for j in self.joints.values()),
                          moving_mass=moving_mass,
                          total_mass=total_mass)
+
+    def _mimics(self, on_chain: set) -> tuple:
+        return tuple((joint.name, joint.mimic.joint,
+                      1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier),
+                      0.0 if joint.mimic.offset is None else float(joint.mimic.offset))
+                     for joint in self.joints.values()
+                     if joint.type in MOVING_TYPES and joint.name not in on_chain
+                     and joint.mimic is not None and joint.mimic.joint in self.joints)
 
     def _held_positions(self, hold: dict, on_chain: set) -> dict:
         for name, value in hold.items():
@@ -470,19 +500,19 @@ class _Reader:
                 raise ProblemError(f"{where}: a {joint.type} joint has no position to hold "
                                    f"(got {value!r})")
         held = {}
+        mimics = {name: (leader, multiplier, offset)
+                  for name, leader, multiplier, offset in self._mimics(on_chain)}
         for joint in self.joints.values():
             if joint.type not in MOVING_TYPES or joint.name in on_chain:
                 continue
             if joint.name in hold:
                 value = float(hold[joint.name])
-            elif joint.mimic is not None and joint.mimic.joint in self.joints:
-                leader = joint.mimic.joint
+            elif joint.name in mimics:
+                leader, multiplier, offset = mimics[joint.name]
                 if leader in on_chain:
                     raise self.error(f"follows the chain joint {leader!r} (mimic) but hangs off the "
                                      "chain, so its link cannot be held rigidly",
                                      f'<joint name="{joint.name}">')
-                multiplier = 1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier)
-                offset = 0.0 if joint.mimic.offset is None else float(joint.mimic.offset)
                 value = multiplier * float(hold.get(leader, 0.0)) + offset
             else:
                 value = 0.0

@@ -1,18 +1,21 @@
-"""Problem description: validated, immutable objects loaded from TOML files.
+"""Problem description: validated, immutable objects, from TOML files or built in Python.
 
-``schema`` holds the sections (robot, payload, trajectory, ...), ``reader``
-validates them one table at a time, ``keypaths`` names values
-(``robot.joints[1].drive.stiffness``) and ``core`` holds :class:`Problem` with
-its two entry points, :func:`load_problem` and :func:`problem_from_dict`.
+``schema`` holds the sections (robot, payload, trajectory, ...), each validated on
+construction; ``reader`` validates them one table at a time; ``keypaths`` names values
+(``robot.joints[1].drive.stiffness``); ``core`` holds :class:`Problem` with its entry
+points :func:`load_problem` and :func:`problem_from_dict`; ``writer`` holds
+:func:`save_problem`.
 """
 
+from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.problem.core import Problem, load_problem, problem_from_dict
 from dlcc.problem.schema import (
-    Constraints, Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot,
-    Scenario, Solver, Trajectory,
+    Constraints, Controller, Drive, Joint, Link, Payload, Robot, Scenario, Solver, Trajectory,
 )
+from dlcc.problem.writer import save_problem
 
 __all__ = [
     "Constraints", "Controller", "Drive", "Joint", "Link", "Payload", "Problem", "ProblemError",
-    "ProblemWarning", "Robot", "Scenario", "Solver", "Trajectory", "load_problem", "problem_from_dict",
+    "ProblemWarning", "Robot", "Scenario", "Solver", "Trajectory", "load_problem",
+    "problem_from_dict", "save_problem",
 ]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import os
 import tomllib
 import warnings
@@ -12,21 +13,32 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dlcc.problem.keypaths import _clean, _format_path, _name_hint, _parse_path, _plain, _set_path, _show
+from dlcc.problem.keypaths import _format_path, _name_hint, _parse_path, _plain, _set_path, _show
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_trajectory,
+    _read_solver, _read_trajectory, require_motors,
 )
 from dlcc.problem.schema import (
-    _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, ProblemWarning, Robot,
-    Solver, Trajectory,
+    _PROBLEM_KEYS, _TOP_KEYS, _TRUSTED, Constraints, Controller, Payload, ProblemError,
+    ProblemWarning, Robot, Solver, Trajectory, plain, trusted_sections,
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Problem:
-    """A complete, validated DLCC problem.
+    """A complete, validated DLCC problem: the one truth about it.
+
+    Build one from a file (:func:`load_problem`), from nested dicts
+    (:func:`problem_from_dict`) or from its sections in Python::
+
+        problem = dlcc.Problem(robot=dlcc.Robot(joints=(...)),
+                               trajectory=dlcc.Trajectory(duration=1.0, start=..., goal=...))
+
+    Construction validates the whole problem as the file reader does (one-line
+    :class:`~dlcc.errors.ProblemError`), and so do ``dataclasses.replace``,
+    :meth:`replace` and :meth:`with_values`. :meth:`to_dict` gives the TOML-shaped dict
+    and :func:`save_problem` the file; both are derived from the sections.
 
     Attributes
     ----------
@@ -40,9 +52,8 @@ class Problem:
     solver : Solver
     controller : Controller or None
     source : str or None
-        File the problem was loaded from.
-    data : dict
-        The raw TOML data (used by ``with_values``).
+        File the problem was loaded from: it names errors and anchors a relative URDF
+        path; not compared (a problem equals its copy from :meth:`to_dict`).
     scenarios : tuple of Scenario
         The ``[[scenarios]]`` tables (robust capacity): each is this problem with some
         values changed; empty for an ordinary problem.
@@ -50,24 +61,87 @@ class Problem:
 
     name: str = "problem"
     gravity: tuple = (0.0, 0.0, -9.81)
-    robot: Robot = field(default_factory=Robot)
+    robot: Robot
     payload: Payload = field(default_factory=Payload)
-    trajectory: Trajectory = field(default_factory=Trajectory)
+    trajectory: Trajectory
     constraints: Constraints = field(default_factory=Constraints)
     solver: Solver = field(default_factory=Solver)
     controller: Controller | None = None
-    source: str | None = None
-    data: dict = field(default_factory=dict, compare=False, repr=False)
+    source: str | None = field(default=None, compare=False)
     scenarios: tuple = ()
     variants: tuple = field(default=(), compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if _TRUSTED.get():
+            return
+        label = self.source or (self.name if isinstance(self.name, str) else None)
+        checked = problem_from_dict(self.to_dict(), source=self.source, label=label)
+        for item in dataclasses.fields(self):
+            object.__setattr__(self, item.name, getattr(checked, item.name))
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return self.robot.n
 
+    @property
+    def data(self) -> dict:
+        """The TOML-shaped dict of the problem: the same as :meth:`to_dict` (kept for
+        code written when the problem kept its raw TOML data)."""
+        return self.to_dict()
+
+    def to_dict(self) -> dict:
+        """The problem as the nested dicts of a TOML file (:func:`problem_from_dict` reads
+        them back into an equal problem).
+
+        Every section writes its required keys and the values that differ from their
+        defaults; ``problem.name`` and ``problem.gravity`` are always written. A URDF
+        file given relative to the problem file is written as its absolute path.
+
+        Returns
+        -------
+        dict
+            A new dict on every call (changing it does not change the problem).
+        """
+        return copy.deepcopy(self._tables)
+
+    @functools.cached_property
+    def _tables(self) -> dict:
+        tables: dict = {"problem": {"name": self.name, "gravity": plain(self.gravity)},
+                        "robot": plain(self.robot)}
+        payload = plain(self.payload)
+        if payload:
+            tables["payload"] = payload
+        tables["trajectory"] = plain(self.trajectory)
+        for key in ("constraints", "controller", "solver"):
+            table = plain(getattr(self, key))
+            if table:
+                tables[key] = table
+        if self.scenarios:
+            tables["scenarios"] = [_scenario_table(scenario, i)
+                                   for i, scenario in enumerate(self.scenarios)]
+        return tables
+
     def replace(self, **changes: Any) -> "Problem":
-        """Return a copy with some top-level fields replaced (no re-validation)."""
+        """A copy with some sections replaced, validated like a new problem.
+
+        Parameters
+        ----------
+        **changes
+            Fields of :class:`Problem` (``constraints=``, ``robot=``, ``name=``, ...).
+            To change one value, :meth:`with_values` is shorter:
+            ``p.with_values({"constraints.deflection": 0.02})`` is
+            ``p.replace(constraints=dataclasses.replace(p.constraints, deflection=0.02))``.
+
+        Returns
+        -------
+        Problem
+
+        Raises
+        ------
+        ProblemError
+            A value that fails validation.
+        """
         return dataclasses.replace(self, **changes)
 
     def with_values(self, values: Mapping[str, Any]) -> "Problem":
@@ -97,7 +171,7 @@ class Problem:
             that fails validation.
         """
         label = self.source or _name_hint({"problem": {"name": self.name}}) or "<dict>"
-        data = copy.deepcopy(self.data)
+        data = self.to_dict()
         for key_path, value in values.items():
             if self.robot.urdf is not None and isinstance(key_path, str) \
                     and key_path.startswith("robot.joints"):
@@ -121,7 +195,7 @@ class Problem:
         return self.variants
 
     def get_value(self, key_path: str) -> Any:
-        """Return the raw value at a key path of :meth:`with_values`.
+        """Return the value at a key path of :meth:`with_values`, as :meth:`to_dict` has it.
 
         Parameters
         ----------
@@ -131,8 +205,9 @@ class Problem:
         Returns
         -------
         value
-            The value as written in the problem data, or ``None`` when the
-            key is absent (a default applies).
+            The value in TOML form (numbers, lists, tables), or ``None`` when the key is
+            absent from :meth:`to_dict`: the field is at its default (a rigid joint's
+            stiffness, a URDF joint's torque cap from ``<limit effort>``, ...).
 
         Raises
         ------
@@ -140,7 +215,7 @@ class Problem:
             Malformed key path or index out of range.
         """
         label = self.source or self.name
-        node: Any = self.data
+        node: Any = self._tables
         for token in _parse_path(key_path, label):
             if isinstance(token, int):
                 if not isinstance(node, list) or token >= len(node):
@@ -154,6 +229,13 @@ class Problem:
                     return None
         return copy.deepcopy(node)
 
+
+def _scenario_table(scenario, index: int) -> dict:
+    """A scenario's table; the reader's default name (``scenarios[i]``) is not written."""
+    table = plain(scenario)
+    if table.get("name") == f"scenarios[{index}]":
+        del table["name"]
+    return table
 
 
 def load_problem(path: str | os.PathLike) -> Problem:
@@ -239,6 +321,11 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     """
     if label is None:
         label = source or _name_hint(data) or "<dict>"
+    with trusted_sections():
+        return _read_problem(data, source, label)
+
+
+def _read_problem(data: Mapping[str, Any], source: str | None, label: str) -> Problem:
     reader = _Reader(label)
     top = reader.table(data, "", _TOP_KEYS, required=("problem", "robot", "trajectory"))
 
@@ -248,6 +335,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     gravity = reader.vector(meta, "problem", "gravity", 3, (0.0, 0.0, -9.81))
 
     robot = _read_robot(reader, top["robot"], Path(source).parent if source else None)
+    require_motors(reader, robot, top["robot"])
     n = robot.n
     payload = _read_payload(reader, top.get("payload"))
     solver = _read_solver(reader, top.get("solver"))
@@ -256,10 +344,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     controller = _read_controller(reader, top.get("controller"), n)
     check_units(reader, robot, payload, trajectory, constraints)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
-    variants = tuple(_scenario_problem(data, i, scenario, robot, source, label)
-                     for i, scenario in enumerate(scenarios))
-
-    return Problem(
+    nominal = Problem(
         name=name,
         gravity=gravity,
         robot=robot,
@@ -269,18 +354,20 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
         solver=solver,
         controller=controller,
         source=source,
-        data=_clean(data),
-        scenarios=scenarios,
-        variants=variants,
     )
+    if not scenarios:
+        return nominal
+    tables = nominal.to_dict()
+    variants = tuple(_scenario_problem(tables, i, scenario, robot, source, label)
+                     for i, scenario in enumerate(scenarios))
+    return dataclasses.replace(nominal, scenarios=scenarios, variants=variants)
 
 
 def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robot,
                       source: str | None, label: str) -> Problem:
     """The validated problem of one scenario: the nominal data with its values set."""
     where = f"{label}: scenarios[{index}]"
-    variant = {key: copy.deepcopy(value) for key, value in data.items() if key != "scenarios"}
-    variant = _clean(variant)
+    variant = copy.deepcopy(dict(data))
     for key_path, value in scenario.values:
         _set_path(variant, key_path, _plain(value), where)
     with warnings.catch_warnings(record=True) as caught:

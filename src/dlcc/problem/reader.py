@@ -21,7 +21,7 @@ from dlcc.problem.schema import (
     _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
     _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints,
     Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot, Scenario, Solver,
-    Trajectory,
+    Trajectory, plain, trusted_sections,
 )
 
 _REQUIRED = object()
@@ -190,15 +190,26 @@ def _check_inertia(reader: "_Reader", path: str, inertia: tuple, raw: Any) -> No
                     "(a principal moment exceeds the sum of the other two); accepted", raw)
 
 
+def require_motors(reader: "_Reader", robot: Robot, table: Mapping) -> None:
+    """Every joint of a problem needs a torque-speed line, a torque cap, or both (a joint
+    or robot alone may leave them out: the model needs neither)."""
+    for i, joint in enumerate(robot.joints):
+        drive = joint.drive
+        if drive.stall_torque is None and drive.torque_limit is None:
+            if robot.urdf is None:
+                raw = table["joints"][i]["drive"]
+            else:
+                raw = (table.get("drives") or {}).get(joint.name)
+            raise reader.error(robot.drive_key(i), "a drive needs stall_torque and no_load_speed, "
+                               "or torque_limit, or all three", raw)
+
+
 def _read_drive(reader: "_Reader", value: Any, path: str,
                 default_torque_limit: float | None = None) -> Drive:
     table = reader.table(value, path, _DRIVE_KEYS)
     stall = reader.number(table, path, "stall_torque", None, bound=">0")
     speed = reader.number(table, path, "no_load_speed", None, bound=">0")
     limit = reader.number(table, path, "torque_limit", default_torque_limit, bound=">0")
-    if stall is None and speed is None and limit is None:
-        raise reader.error(path, "a drive needs stall_torque and no_load_speed, "
-                           "or torque_limit, or all three", value)
     if stall is not None and speed is None:
         raise reader.error(f"{path}.no_load_speed",
                            "missing required key (stall_torque is given)")
@@ -278,10 +289,19 @@ def _read_ipopt(reader: "_Reader", value: Any, path: str) -> tuple:
     return tuple(sorted((str(k), v) for k, v in value.items()))
 
 
-def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver) -> Trajectory:
+def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
+                     solver: Solver | None) -> Trajectory:
+    """The ``[trajectory]`` table; without ``robot`` (a :class:`Trajectory` alone) the joint
+    vectors may have any common length and no limits apply, without ``solver`` a task
+    path may be start and goal alone (point-to-point)."""
     path = "trajectory"
-    n = robot.n
     table = reader.table(value, path, _TRAJECTORY_KEYS, required=("duration",))
+    if robot is not None:
+        n = robot.n
+    else:
+        first = next((table.get(key) for key in ("ik_seed", "start", "goal")
+                      if isinstance(table.get(key), (list, tuple))), ())
+        n = len(first)
     duration = reader.number(table, path, "duration", bound=">0")
     space = reader.choice(table, path, "space", ("joint", "task"), "joint")
     timing = reader.choice(table, path, "timing", ("quintic", "linear"), "quintic")
@@ -296,7 +316,7 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
         start = reader.vector(table, path, "start", n)
         goal = reader.vector(table, path, "goal", n)
         for key, pose in (("start", start), ("goal", goal)):
-            for i, joint in enumerate(robot.joints):
+            for i, joint in enumerate(robot.joints if robot is not None else ()):
                 if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
                     raise reader.error(f"{path}.{key}[{i}]", f"outside {robot.limits_name(i)} "
                                        f"{_show(list(joint.limits))}", pose[i])
@@ -307,7 +327,8 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
     goal = reader.vector(table, path, "goal", 3, None)
     shape = reader.choice(table, path, "shape", tuple(_SHAPE_KEYS), None)
     if shape is None:
-        if solver.mode != "point-to-point" or start is None or goal is None:
+        point_to_point = solver is None or solver.mode == "point-to-point"
+        if not point_to_point or start is None or goal is None:
             raise reader.error(f"{path}.shape", 'missing required key for space = "task" '
                                '(polynomial, line or circle)')
     else:
@@ -399,6 +420,106 @@ def _read_scenarios(reader: "_Reader", value: Any) -> tuple:
     return tuple(scenarios)
 
 
+def read_robot_table(table: Mapping, label: str = "") -> Robot:
+    """The :class:`Robot` of a ``[robot]`` table (relative URDF paths from the working
+    directory).
+
+    Raises
+    ------
+    ProblemError
+        One line naming the key path (``robot.tip``, ...).
+    """
+    with trusted_sections():
+        return _read_robot(_Reader(label), table, None)
+
+
+def validated(section):
+    """A section built in Python, validated and normalised as the file reader reads it.
+
+    Parameters
+    ----------
+    section : Link, Drive, Joint, Robot, Payload, Trajectory, Constraints, Controller,
+        Solver or Scenario
+
+    Returns
+    -------
+    The same kind of section, its values normalised (tuples of floats).
+
+    Raises
+    ------
+    ProblemError
+        One line naming the field as its key path within the section
+        (``link.mass: must be >= 0 (got -1.0)``). Rules that need the whole problem
+        (a trajectory's length against the robot's joints, a joint's limits) are
+        checked when the :class:`~dlcc.Problem` is built, and so are the
+        :class:`~dlcc.errors.ProblemWarning` checks (they name the key in the problem).
+    """
+    reader = _Reader("")
+    table = section.to_dict()
+    # warnings (unit slips, the triangle inequality) name their key in the whole problem:
+    # they come once, when the Problem is built
+    with trusted_sections(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", ProblemWarning)
+        if isinstance(section, Link):
+            return _read_link(reader, table, "link")
+        if isinstance(section, Drive):
+            return _read_drive(reader, table, "drive")
+        if isinstance(section, Joint):
+            return _validated_joint(reader, section, table)
+        if isinstance(section, Robot):
+            return _validated_robot(reader, section, table)
+        if isinstance(section, Payload):
+            return _read_payload(reader, table)
+        if isinstance(section, Trajectory):
+            return _read_trajectory(reader, table, None, None)
+        if isinstance(section, Constraints):
+            return _read_constraints(reader, table)
+        if isinstance(section, Controller):
+            n = max(len(table.get("kp") or ()), len(table.get("kd") or ()))
+            return _read_controller(reader, table, n)
+        if isinstance(section, Solver):
+            return _read_solver(reader, table)
+        if isinstance(section, Scenario):
+            scenario = _read_scenarios(reader, [table])[0]
+            return scenario if section.name else Scenario(name="", values=scenario.values)
+    raise TypeError(f"not a problem section: {type(section).__name__}")
+
+
+def _validated_joint(reader: "_Reader", joint: Joint, table: Mapping) -> Joint:
+    if joint.name is None:
+        return _read_joint(reader, table, "joint")
+    # a URDF joint (Robot.from_urdf builds them): its geometry is the file's
+    kind = reader.choice(table, "joint", "type", ("revolute", "prismatic"))
+    limits = reader.vector(table, "joint", "limits", 2, None)
+    drive = _read_drive(reader, table.get("drive") or {}, "joint.drive")
+    if not isinstance(joint.name, str) or not joint.name.strip():
+        raise reader.error("joint.name", "expected a non-empty string", joint.name)
+    return Joint(type=kind, limits=limits, drive=drive, name=joint.name)
+
+
+def _validated_robot(reader: "_Reader", robot: Robot, table: Mapping) -> Robot:
+    checked = _read_robot(reader, table, None)
+    for i, joint in enumerate(robot.joints):
+        where = f"robot.joints[{i}]"
+        if robot.urdf is None:
+            if joint.name is not None:
+                raise reader.error(f"{where}.name", "a DH joint has no name (a URDF robot's "
+                                   "joints take theirs from the file)", joint.name)
+            continue
+        if i >= checked.n or joint.name != checked.joints[i].name:
+            raise reader.error(where, f"not the chain of {Path(str(checked.urdf_path)).name} "
+                               f"(chain joints: {', '.join(checked.names)})", joint.name)
+        for key in ("type", "limits"):
+            if getattr(joint, key) != getattr(checked.joints[i], key):
+                raise reader.error(f"{where}.{key}", "a URDF joint's type and limits come from "
+                                   f"its file ({_show(plain(getattr(checked.joints[i], key)))})",
+                                   plain(getattr(joint, key)))
+    if robot.urdf is not None and robot.joints and len(robot.joints) != checked.n:
+        raise reader.error("robot.joints", f"the chain of {Path(str(checked.urdf_path)).name} has "
+                           f"{checked.n} joints ({', '.join(checked.names)})", len(robot.joints))
+    return checked
+
+
 class _Reader:
     """Typed access to problem tables; every failure is a one-line ProblemError.
 
@@ -414,10 +535,15 @@ class _Reader:
     def error(self, path: str, what: str, value: Any = _REQUIRED) -> ProblemError:
         got = "nothing" if value is _REQUIRED else _show(value)
         where = f"{path}: " if path else ""
-        return ProblemError(f"{self.label}: {where}{what} (got {got})")
+        return ProblemError(f"{self.prefix}{where}{what} (got {got})")
+
+    @property
+    def prefix(self) -> str:
+        """``"<label>: "``, or nothing for a section built in Python (no label)."""
+        return f"{self.label}: " if self.label else ""
 
     def warn(self, path: str, what: str, value: Any) -> None:
-        warnings.warn(f"{self.label}: {path}: {what} (got {_show(value)})",
+        warnings.warn(f"{self.prefix}{path}: {what} (got {_show(value)})",
                       ProblemWarning, stacklevel=5)
 
     def mapping(self, value: Any, path: str) -> Mapping:

@@ -1,28 +1,108 @@
 """Problem schema: the validated, immutable sections of a problem file.
 
-The data classes below are the in-memory form of a problem file (DESIGN.md
-section 4, docs/problem-format.md). All quantities are SI: metres, radians,
-kilograms, seconds, newton metres (or newtons for prismatic joints).
+The data classes below are the in-memory form of a problem file (docs/problem-format.md)
+and the one truth about a problem: every other form (the TOML-shaped dict of
+:meth:`to_dict`, a saved file, a key path's value) is derived from them. All quantities
+are SI: metres, radians, kilograms, seconds, newton metres (or newtons for prismatic
+joints).
+
+Each section validates itself on construction, with the one-line
+:class:`~dlcc.errors.ProblemError` the file reader gives, naming the field
+(``dlcc.Link(mass=-1.0)`` -> ``link.mass: must be >= 0 (got -1.0)``), and stores its
+values normalised (tuples of floats). ``dataclasses.replace`` on a section validates the
+copy the same way.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from dlcc.errors import ProblemError, ProblemWarning
+from dlcc.model.urdf import ROBOT_DATA_PREFIX
 
-class ProblemError(ValueError):
-    """Invalid problem input: names the file, the key path and the bad value."""
+__all__ = ["Constraints", "Controller", "Drive", "Joint", "Link", "Payload", "ProblemError",
+           "ProblemWarning", "Robot", "Scenario", "Solver", "Trajectory", "plain",
+           "trusted_sections"]
+
+_TRUSTED = contextvars.ContextVar("dlcc_problem_trusted", default=False)
 
 
-class ProblemWarning(UserWarning):
-    """Suspicious but accepted problem input (for example, an inertia that
-    violates the triangle inequality)."""
+@contextlib.contextmanager
+def trusted_sections():
+    """Build sections without validating each one: the reader, which validates every
+    value it reads, builds its sections inside this context."""
+    token = _TRUSTED.set(True)
+    try:
+        yield
+    finally:
+        _TRUSTED.reset(token)
+
+
+def plain(value: Any) -> Any:
+    """A section value as TOML data: sections as tables, tuples (and NumPy arrays and
+    scalars) as lists and numbers."""
+    if isinstance(value, _Section):
+        return value.to_dict()
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return plain(value.tolist())
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    return value
+
+
+def _default(item: dataclasses.Field) -> Any:
+    if item.default is not dataclasses.MISSING:
+        return item.default
+    if item.default_factory is not dataclasses.MISSING:
+        return item.default_factory()
+    return dataclasses.MISSING
+
+
+class _Section:
+    """Base of the sections: validation on construction and the TOML table.
+
+    ``_REQUIRED`` names the fields a table always writes (the file's required keys),
+    ``_RENAMED`` maps a field to its TOML key, ``_OMITTED`` lists fields that are not keys
+    of the section's own table.
+    """
+
+    _REQUIRED: tuple = ()
+    _RENAMED: dict = {}
+    _OMITTED: tuple = ()
+
+    def __post_init__(self) -> None:
+        if _TRUSTED.get():
+            return
+        from dlcc.problem.reader import validated      # the reader imports this module
+        checked = validated(self)
+        for item in dataclasses.fields(self):
+            object.__setattr__(self, item.name, getattr(checked, item.name))
+
+    def to_dict(self) -> dict:
+        """The section as its TOML table: the required keys and every value that
+        differs from its default (``None`` values are absent)."""
+        table = {}
+        for item in dataclasses.fields(self):
+            if item.name in self._OMITTED:
+                continue
+            value = plain(getattr(self, item.name))
+            if value is None:
+                continue
+            if item.name not in self._REQUIRED and value == plain(_default(item)):
+                continue
+            table[self._RENAMED.get(item.name, item.name)] = value
+        return table
 
 
 @dataclass(frozen=True)
-class Link:
+class Link(_Section):
     """Inertial parameters of one link, expressed in its DH frame ``i``.
 
     Attributes
@@ -36,14 +116,20 @@ class Link:
         frame ``i``, kg m^2.
     """
 
+    _REQUIRED = ("mass",)
+
     mass: float = 0.0
     com: tuple = (0.0, 0.0, 0.0)
     inertia: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
-class Drive:
+class Drive(_Section):
     """Motor and transmission of one joint (joint-side equivalent values).
+
+    A joint of a problem needs a motor: ``stall_torque`` and ``no_load_speed``, or
+    ``torque_limit``, or all three (a URDF joint's ``<limit effort>`` is its default
+    ``torque_limit``). A drive alone may leave them out.
 
     Attributes
     ----------
@@ -78,12 +164,13 @@ class Drive:
 
 
 @dataclass(frozen=True)
-class Joint:
+class Joint(_Section):
     """One joint in standard DH form ``A = Rz(theta) Tz(d) Tx(a) Rx(alpha)``.
 
     A joint of a URDF robot has the same ``type``, ``limits`` and ``drive``
-    and its URDF ``name``; its geometry and inertia are in the URDF (the DH
-    fields and ``link`` keep their defaults).
+    and its URDF ``name``; its geometry, inertia and limits are in the URDF (the DH
+    fields and ``link`` keep their defaults). Build such joints with
+    :meth:`Robot.from_urdf`.
 
     Attributes
     ----------
@@ -109,6 +196,9 @@ class Joint:
         The URDF joint name (``None`` for DH joints).
     """
 
+    _REQUIRED = ("type", "link", "drive")
+    _OMITTED = ("name",)
+
     type: str = "revolute"
     a: float = 0.0
     alpha: float = 0.0
@@ -122,8 +212,9 @@ class Joint:
 
 
 @dataclass(frozen=True)
-class Robot:
-    """Serial chain, base to tip: a DH table or a URDF file (DESIGN.md section 8).
+class Robot(_Section):
+    """Serial chain, base to tip: a DH table (``joints``) or a URDF file
+    (:meth:`from_urdf`; docs/problem-format.md, "Robots from URDF").
 
     Attributes
     ----------
@@ -137,9 +228,10 @@ class Robot:
         Base frame roll, pitch, yaw (``Rz(y) Ry(p) Rx(r)``), rad.
     urdf : str or None
         ``robot.urdf`` as written (a path relative to the problem file, or
-        ``"example-robot-data:<path>"``); ``None`` for a DH robot.
+        ``"example-robot-data:<path>"``); ``None`` for a DH robot. Not compared:
+        two robots read from the same file are equal however the path was written.
     urdf_path : str or None
-        The URDF file that was read.
+        The URDF file that was read (absolute).
     urdf_sha256 : str or None
         Digest of that file's bytes.
     tip : str or None
@@ -154,7 +246,7 @@ class Robot:
     joints: tuple = ()
     base_xyz: tuple = (0.0, 0.0, 0.0)
     base_rpy: tuple = (0.0, 0.0, 0.0)
-    urdf: str | None = None
+    urdf: str | None = field(default=None, compare=False)
     urdf_path: str | None = None
     urdf_sha256: str | None = None
     tip: str | None = None
@@ -183,9 +275,82 @@ class Robot:
             return f"robot.joints[{i}].drive"
         return f"robot.drives.{self.joints[i].name}"
 
+    @classmethod
+    def from_urdf(cls, urdf, tip: str, drives: Mapping | None = None, hold: Mapping | None = None,
+                  base_xyz=(0.0, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0)) -> "Robot":
+        """The chain of a URDF file from its root link to ``tip``.
+
+        Parameters
+        ----------
+        urdf : str or path-like
+            A URDF file (relative to the working directory, or absolute), or
+            ``"example-robot-data:<path inside the package's robots folder>"``.
+        tip : str
+            The link where the chain ends: the tool frame.
+        drives : mapping of str to Drive or mapping, optional
+            Drive by chain joint name (``Drive(stiffness=8000.0, ...)`` or its TOML
+            table). A joint without one is rigid with ``torque_limit = <limit effort>``;
+            a drive without ``torque_limit`` takes that cap too.
+        hold : mapping of str to float, optional
+            Positions of joints off the chain, rad or m (default 0).
+        base_xyz, base_rpy : sequence of 3 float
+            Root link pose in the world frame, m and rad (``Rz(y) Ry(p) Rx(r)``).
+
+        Returns
+        -------
+        Robot
+
+        Raises
+        ------
+        ProblemError
+            One line naming the key (``robot.tip``, ``robot.drives.NAME.FIELD``, ...).
+        """
+        from dlcc.problem.reader import read_robot_table   # the reader imports this module
+        table: dict = {"urdf": str(urdf), "tip": tip}
+        if drives:
+            table["drives"] = {name: plain(drive) for name, drive in drives.items()}
+        if hold:
+            table["hold"] = dict(hold)
+        base = {"xyz": list(base_xyz), "rpy": list(base_rpy)}
+        table["base"] = base
+        return read_robot_table(table)
+
+    def to_dict(self) -> dict:
+        """The ``[robot]`` table: ``joints`` (DH), or ``urdf``, ``tip``, ``hold`` and the
+        ``drives`` that differ from the URDF's defaults. A URDF file given relative to a
+        problem file is written as its absolute path, so the table stands on its own."""
+        table: dict = {}
+        base = {key: list(value) for key, value in (("xyz", self.base_xyz), ("rpy", self.base_rpy))
+                if tuple(value) != (0.0, 0.0, 0.0)}
+        if base:
+            table["base"] = base
+        if self.urdf is None:
+            table["joints"] = [joint.to_dict() for joint in self.joints]
+            return table
+        package = self.urdf.startswith(ROBOT_DATA_PREFIX)
+        table["urdf"] = self.urdf if package or self.urdf_path is None else self.urdf_path
+        table["tip"] = self.tip
+        hold = {name: value for name, value in self.hold if value != 0.0} \
+            if self.description is None else self.description.given_hold(self.hold)
+        if hold:
+            table["hold"] = hold
+        efforts = {} if self.description is None else \
+            {joint.name: (joint.effort or None) for joint in self.description.joints}
+        drives = {}
+        for joint in self.joints:
+            drive = joint.drive.to_dict()
+            if drive.get("torque_limit") is not None and \
+                    drive["torque_limit"] == efforts.get(joint.name):
+                del drive["torque_limit"]
+            if drive:
+                drives[joint.name] = drive
+        if drives:
+            table["drives"] = drives
+        return table
+
 
 @dataclass(frozen=True)
-class Payload:
+class Payload(_Section):
     """The payload: a point mass at ``tool`` (frame n).
 
     Attributes
@@ -204,7 +369,7 @@ class Payload:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(_Section):
     """The desired motion.
 
     Attributes
@@ -241,6 +406,9 @@ class Trajectory:
         Joint values that pick the inverse-kinematics branch, rad or m.
     """
 
+    _REQUIRED = ("duration",)
+    _RENAMED = {"from_": "from"}
+
     duration: float = 1.0
     space: str = "joint"
     start: tuple | None = None
@@ -261,7 +429,7 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
-class Constraints:
+class Constraints(_Section):
     """Accuracy and end conditions.
 
     Attributes
@@ -278,7 +446,7 @@ class Constraints:
 
 
 @dataclass(frozen=True)
-class Controller:
+class Controller(_Section):
     """Optional motor-side PD added to the rigid-model torques.
 
     ``u = u_ff + kp (theta_d - theta) + kd (thetad_d - thetad)``.
@@ -296,7 +464,7 @@ class Controller:
 
 
 @dataclass(frozen=True)
-class Solver:
+class Solver(_Section):
     """Solver settings (any of these may be overridden in ``dlcc.solve``).
 
     Attributes
@@ -378,9 +546,16 @@ class Solver:
     max_memory: int | None = None
     ipopt: tuple = ()
 
+    def to_dict(self) -> dict:
+        """The ``[solver]`` table (``ipopt`` as its sub-table)."""
+        table = super().to_dict()
+        if self.ipopt:
+            table["ipopt"] = dict(self.ipopt)
+        return table
+
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(_Section):
     """One ``[[scenarios]]`` table: the problem with some values changed.
 
     Attributes
@@ -394,6 +569,13 @@ class Scenario:
 
     name: str = ""
     values: tuple = ()
+
+    def to_dict(self) -> dict:
+        """The ``[[scenarios]]`` table: ``name`` (when given) and key path = value."""
+        table = {"name": self.name} if self.name else {}
+        values = self.values.items() if isinstance(self.values, Mapping) else self.values
+        table.update((key, plain(value)) for key, value in values)
+        return table
 
 
 # Keys each table accepts (the reader rejects any other).

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 
@@ -78,7 +77,7 @@ def with_resolved_scheme(problem, model):
     name = resolved_scheme(problem, model)
     if name == problem.solver.scheme:
         return problem
-    return dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, scheme=name))
+    return problem.with_values({"solver.scheme": name})
 
 
 def make_scheme(name: str, degree: int):

@@ -23,8 +23,9 @@ import casadi as ca
 import numpy as np
 
 from dlcc.model import numeric
-from dlcc.model.chain import Chain, chain_from_dh
+from dlcc.model.chain import Body, Chain, chain_from_dh
 from dlcc.model.envelope import envelope_bounds, envelope_rows
+from dlcc.model.load import TipLoad, point_load, tip_load
 from dlcc.problem.schema import ProblemError
 
 
@@ -77,16 +78,22 @@ class Model:
     drives : sequence of dlcc.problem.Drive
         One drive per chain joint, base to tip.
     tool : sequence of 3 float
-        Payload point in frame n (the chain's tip frame), m.
+        The tool point (TCP) in frame n (the chain's tip frame), m: the point
+        the path and the cube refer to.
     gravity : sequence of 3 float
         Gravity in the base (world) frame, m/s^2.
     radius_of_gyration : float
-        The payload's inertia is ``m * radius_of_gyration**2 * eye(3)``, m.
+        Without ``load``: the payload is a point mass at ``tool`` with the
+        inertia ``m * radius_of_gyration**2 * eye(3)``, m.
     source : str, optional
         File name that starts error messages.
     drive_keys : sequence of str, optional
         Key path of each joint's drive table, for error messages (default
         ``robot.joints[i].drive``).
+    load : dlcc.model.load.TipLoad, optional
+        The fixed tool (a constant body of the last link) and the payload as
+        a rigid body (centre of mass and inertia per kg, tip frame); its
+        ``tcp`` replaces ``tool``.
 
     Attributes
     ----------
@@ -114,8 +121,9 @@ class Model:
     """
 
     def __init__(self, chain: Chain, drives, tool, gravity, radius_of_gyration: float = 0.0,
-                 source: str | None = None, drive_keys=None):
+                 source: str | None = None, drive_keys=None, load: TipLoad | None = None):
         self.chain = chain
+        self.load = point_load(tool, radius_of_gyration) if load is None else load
         self.gravity = np.asarray(gravity, dtype=float)
         self.radius_of_gyration = float(radius_of_gyration)
         n = self.n = self.chain.n
@@ -147,7 +155,7 @@ class Model:
                 raise ProblemError(
                     f"{where}{self.drive_keys[i]}.rotor_inertia: an elastic joint needs a "
                     f"positive rotor inertia, kg m^2 (got {self.rotor_inertia[i]!r})")
-        self.tool = np.asarray(tool, dtype=float)
+        self.tool = np.asarray(self.load.tcp, dtype=float)
         self.tool_body = (self.chain.tip @ np.append(self.tool, 1.0))[:3]
         self._build()
 
@@ -184,16 +192,19 @@ class Model:
         return world, velocities, relative
 
     def _bodies(self, m):
-        """(mass, first moment, inertia about origin) per body, payload on the last."""
-        bodies = []
-        for joint in self.chain.joints:
-            b = joint.body
-            bodies.append([ca.SX(b.mass), ca.SX(ca.DM(b.first_moment)), ca.SX(ca.DM(b.inertia_origin))])
-        c = self.tool_body
-        rg = self.radius_of_gyration
-        unit_inertia = (rg ** 2 + c @ c) * np.eye(3) - np.outer(c, c)
+        """(mass, first moment, inertia about origin) per body; the tool and ``m`` kg of
+        payload on the last (:class:`dlcc.model.load.TipLoad`)."""
+        chain_bodies = [joint.body for joint in self.chain.joints]
+        if self.load.has_tool:
+            last, tool = chain_bodies[-1], self.load.tool_body(self.chain.tip)
+            chain_bodies[-1] = Body(last.mass + tool.mass, last.first_moment + tool.first_moment,
+                                    last.inertia_origin + tool.inertia_origin)
+        bodies = [[ca.SX(b.mass), ca.SX(ca.DM(b.first_moment)), ca.SX(ca.DM(b.inertia_origin))]
+                  for b in chain_bodies]
+        unit = self.load.payload_body(self.chain.tip)
         last = bodies[-1]
-        bodies[-1] = [last[0] + m, last[1] + m * ca.DM(c), last[2] + m * ca.DM(unit_inertia)]
+        bodies[-1] = [last[0] + m, last[1] + m * ca.DM(unit.first_moment),
+                      last[2] + m * ca.DM(unit.inertia_origin)]
         return bodies
 
     def _rnea(self, q, qd, qdd, m, relative):
@@ -453,27 +464,31 @@ class Model:
 _CACHE: dict = {}
 
 
-def model_from_robot(robot, gravity, payload, source: str | None = None) -> Model:
-    """The :class:`Model` of a :class:`dlcc.problem.Robot` carrying ``payload``.
+def model_from_robot(robot, gravity, payload, source: str | None = None, tool=None) -> Model:
+    """The :class:`Model` of a :class:`dlcc.problem.Robot` carrying ``tool`` and ``payload``.
 
     The front end follows the robot: its URDF chain (``robot.urdf``, drives
-    named ``robot.drives.NAME`` in messages) or its DH table.
+    named ``robot.drives.NAME`` in messages) or its DH table. ``tool`` is a
+    :class:`dlcc.problem.Tool` (``None``: no tool, the tool point is
+    ``payload.tool``); the load enters through :func:`dlcc.model.load.tip_load`.
     """
     if robot.urdf is not None:
         chain = robot.description.chain
     else:
         chain = chain_from_dh(robot)
-    return Model(chain, [j.drive for j in robot.joints], payload.tool, gravity,
+    load = tip_load(payload, tool)
+    return Model(chain, [j.drive for j in robot.joints], load.tcp, gravity,
                  payload.radius_of_gyration, source=source,
-                 drive_keys=[robot.drive_key(i) for i in range(robot.n)])
+                 drive_keys=[robot.drive_key(i) for i in range(robot.n)], load=load)
 
 
 def build_model(problem) -> Model:
-    """The :class:`Model` of a problem (cached per robot, gravity and payload)."""
-    key = (repr(problem.robot), tuple(problem.gravity), repr(problem.payload))
+    """The :class:`Model` of a problem (cached per robot, gravity, tool and payload)."""
+    key = (repr(problem.robot), tuple(problem.gravity), repr(problem.tool), repr(problem.payload))
     model = _CACHE.get(key)
     if model is None:
-        model = model_from_robot(problem.robot, problem.gravity, problem.payload, problem.source)
+        model = model_from_robot(problem.robot, problem.gravity, problem.payload, problem.source,
+                                 problem.tool)
         if len(_CACHE) > 64:
             _CACHE.clear()
         _CACHE[key] = model

@@ -16,11 +16,11 @@ from dlcc.problem.keypaths import _clean, _format_path, _name_hint, _parse_path,
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_trajectory,
+    _read_solver, _read_tool, _read_trajectory,
 )
 from dlcc.problem.schema import (
     _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, ProblemWarning, Robot,
-    Solver, Trajectory,
+    Solver, Tool, Trajectory,
 )
 
 
@@ -34,6 +34,8 @@ class Problem:
     gravity : tuple of 3 float
         Gravity in the base frame, m/s^2.
     robot : Robot
+    tool : Tool
+        The fixed tool at the tip and its tool point (``[tool]``).
     payload : Payload
     trajectory : Trajectory
     constraints : Constraints
@@ -51,6 +53,7 @@ class Problem:
     name: str = "problem"
     gravity: tuple = (0.0, 0.0, -9.81)
     robot: Robot = field(default_factory=Robot)
+    tool: Tool = field(default_factory=Tool)
     payload: Payload = field(default_factory=Payload)
     trajectory: Trajectory = field(default_factory=Trajectory)
     constraints: Constraints = field(default_factory=Constraints)
@@ -81,7 +84,11 @@ class Problem:
             "robot.joints[1].drive.stiffness": 5e3, "trajectory.start[0]": 0.1}``.
             Key paths follow the TOML file (``trajectory.from``; the field
             name ``trajectory.from_`` is accepted too), list indices are
-            zero-based. ``None`` removes the key (for example, a stiffness of
+            zero-based. An entry of a tool or payload vector the file does
+            not set (``payload.cog[2]``, ``tool.cog[0]``) starts from the
+            value in force (``payload.cog`` defaults to the tool point);
+            ``payload.tool`` and ``tool.tcp`` name the same point and set
+            whichever the file uses. ``None`` removes the key (for example, a stiffness of
             ``None`` makes the joint rigid). NumPy scalars and arrays are
             converted to Python numbers and lists.
 
@@ -105,8 +112,25 @@ class Problem:
                     f"{label}: {key_path}: a URDF robot has no robot.joints table; its drives "
                     f"are robot.drives.NAME (chain joints: {', '.join(self.robot.names)}) "
                     f"(got {_show(_plain(value))})")
+            key_path = _tool_point_alias(data, key_path, label)
+            self._fill_load_vector(data, key_path, label)
             _set_path(data, key_path, _plain(value), label)
         return problem_from_dict(data, source=self.source, label=label)
+
+    def _fill_load_vector(self, data: dict, key_path: str, label: str) -> None:
+        """Write the value in force of a ``tool`` / ``payload`` vector the data lack, so that
+        one entry of it (``payload.cog[2]``) can be set."""
+        tokens = _parse_path(key_path, label)
+        if len(tokens) < 3 or tokens[0] not in ("tool", "payload") or not isinstance(tokens[2], int):
+            return
+        table = data.get(tokens[0])
+        if isinstance(table, dict) and table.get(tokens[1]) is not None:
+            return
+        value = getattr(getattr(self, tokens[0]), str(tokens[1]), None)
+        if isinstance(value, tuple) and all(isinstance(v, float) for v in value):
+            if not isinstance(table, dict):
+                table = data[tokens[0]] = {}
+            table[tokens[1]] = list(value)
 
     def scenario_problems(self) -> tuple:
         """The problem of each scenario (validated, without scenarios of its own).
@@ -249,12 +273,13 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
 
     robot = _read_robot(reader, top["robot"], Path(source).parent if source else None)
     n = robot.n
-    payload = _read_payload(reader, top.get("payload"))
+    tool = _read_tool(reader, top.get("tool"), top.get("payload"))
+    payload = _read_payload(reader, top.get("payload"), tool)
     solver = _read_solver(reader, top.get("solver"))
     trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
-    check_units(reader, robot, payload, trajectory, constraints)
+    check_units(reader, robot, payload, trajectory, constraints, tool)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
     variants = tuple(_scenario_problem(data, i, scenario, robot, source, label)
                      for i, scenario in enumerate(scenarios))
@@ -263,6 +288,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
         name=name,
         gravity=gravity,
         robot=robot,
+        tool=tool,
         payload=payload,
         trajectory=trajectory,
         constraints=constraints,
@@ -273,6 +299,24 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
         scenarios=scenarios,
         variants=variants,
     )
+
+
+def _tool_point_alias(data: Mapping[str, Any], key_path: str, label: str) -> str:
+    """``payload.tool...`` as ``tool.tcp...`` (or the other way round) when the data set only
+    the other name: the two name the same point."""
+    tokens = _parse_path(key_path, label)
+    names = {("payload", "tool"): ("tool", "tcp"), ("tool", "tcp"): ("payload", "tool")}
+    other = names.get(tuple(tokens[:2]))
+    if other is None:
+        return key_path
+
+    def given(section, key):
+        table = data.get(section)
+        return isinstance(table, Mapping) and table.get(key) is not None
+
+    if not given(*tokens[:2]) and given(*other):
+        return _format_path(list(other) + tokens[2:])
+    return key_path
 
 
 def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robot,

@@ -25,6 +25,12 @@ the key path and the value, never an error: the value may be meant.
   the second, grams for kilograms. A massless link with an inertia is
   accepted silently (tables such as Corke's PUMA 560 lump the rotating
   parts' inertia into a massless first link).
+* **Tip lengths beyond the arm's reach** (millimetres suspected): the tool
+  point, the tool's and the payload's centres of mass and the payload's
+  shape dimensions longer than the arm's reach without the tool
+  (:func:`check_tip_lengths`).
+* **A tool or payload inertia too large for its size** (g cm^2 or kgf cm s^2
+  suspected; :func:`check_load_inertias`).
 """
 
 from __future__ import annotations
@@ -33,7 +39,8 @@ import math
 
 import numpy as np
 
-from dlcc.problem.schema import Constraints, Payload, Robot, Trajectory
+from dlcc.model.load import payload_inertia_per_kg
+from dlcc.problem.schema import Constraints, Payload, Robot, Tool, Trajectory
 
 TWO_PI = 2.0 * math.pi
 RP_REACH_FRACTION = 0.25
@@ -42,6 +49,8 @@ STEEL_DENSITY = 8000.0
 """Density of the densest common structural material, kg/m^3."""
 LINK_SIZE_FLOOR = 0.1
 """Smallest link size, as a fraction of the arm's reach, -."""
+TOOL_SIZE_FLOOR = 0.05
+"""Smallest size of a tool, m (an adapter plate at the flange)."""
 
 
 def joint_strokes(robot: Robot, trajectory: Trajectory | None = None) -> list[float | None]:
@@ -117,7 +126,7 @@ def reach_terms(robot: Robot) -> str:
 
 
 def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
-                constraints: Constraints) -> None:
+                constraints: Constraints, tool: Tool | None = None) -> None:
     """Warn (``reader.warn``, one line each) about values probably in the wrong unit.
 
     Parameters
@@ -126,8 +135,16 @@ def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
         Names the file in each warning.
     robot, payload, trajectory, constraints
         The validated sections.
+    tool : Tool, optional
+        The validated ``[tool]`` section.
     """
     _check_angles(reader, robot, trajectory)
+    if any(abs(v) > TWO_PI * (1.0 + 1e-9) for v in payload.rpy):
+        reader.warn("payload.rpy", "beyond 2 pi: angles are in rad (degrees meant?)", list(payload.rpy))
+    bare, bare_unknown = arm_reach(robot, None, trajectory)
+    if not bare_unknown and bare > 0:
+        check_tip_lengths(reader, robot, bare, tip_lengths(tool, payload))
+        check_load_inertias(reader, bare, tool, payload)
     reach, unknown = arm_reach(robot, payload, trajectory)
     r_p = constraints.deflection
     if not unknown and reach > 0 and r_p > RP_REACH_FRACTION * reach:
@@ -192,3 +209,84 @@ def _check_links(reader, robot: Robot, reach: float) -> None:
                         f"heavier than a solid steel cube of edge 2 L = {span:.4g} m "
                         f"({heaviest:.4g} kg) for a link of size L = {size:.4g} m (grams meant?)",
                         link.mass)
+
+
+def tip_lengths(tool: Tool | None, payload: Payload) -> dict:
+    """The lengths a problem states in the tip frame: key path -> 3-vector, m.
+
+    ``tool.tcp``, ``tool.cog`` (when the tool has a mass) and ``payload.cog``
+    (when it is not the tool point, its default); for a file in the old form
+    (no ``[tool]``, the payload at its tool point) ``payload.tool`` alone. The
+    payload's shape dimensions are padded to 3.
+    """
+    tcp = tuple(payload.tool)
+    cog = tcp if payload.cog is None else tuple(payload.cog)
+    old = tool is None or (tool == Tool(tcp=tcp))
+    lengths = {"payload.tool" if old else "tool.tcp": tcp}
+    if cog != tcp:
+        lengths["payload.cog"] = cog
+    if tool is not None and tool.mass > 0:
+        lengths["tool.cog"] = tuple(tool.cog)
+    if payload.shape is not None:
+        kind, dimensions = payload.shape
+        lengths[f"payload.shape.{kind}"] = tuple(dimensions) + (0.0,) * (3 - len(dimensions))
+    return lengths
+
+
+def check_tip_lengths(reader, robot: Robot, reach: float, lengths: dict) -> None:
+    """Warn about tip-frame lengths longer than the arm itself (millimetres meant?).
+
+    Parameters
+    ----------
+    reader : dlcc.problem.reader._Reader
+    robot : Robot
+    reach : float
+        The arm's reach without the tool (:func:`arm_reach`), m.
+    lengths : dict
+        Key path -> 3-vector in the tip frame, m.
+    """
+    for key, vector in lengths.items():
+        length = math.sqrt(sum(float(v) ** 2 for v in vector))
+        if length > reach:
+            reader.warn(key, f"{length:.4g} m from the tip frame's origin, longer than the arm's "
+                        f"reach {reach:.4g} m without the tool ({reach_terms(robot)}); lengths "
+                        "are in m (millimetres meant?)", list(vector))
+
+
+def check_load_inertias(reader, reach: float, tool: Tool | None, payload: Payload) -> None:
+    """Warn about a tool or payload inertia too large for the body's size.
+
+    A body whose material lies within ``L`` of its centre of mass has no
+    principal moment above ``mass L^2`` (a moment is a mass-weighted squared
+    distance from an axis through the centre of mass). For the tool ``L`` is
+    the larger of ``|cog|`` and ``|tcp - cog|`` (it spans the flange to the
+    tool point), at least :data:`TOOL_SIZE_FLOOR`; an inertia above ``mass
+    L^2`` suggests g cm^2 (1e-7 kg m^2) or kgf cm s^2 (0.0981 kg m^2) for
+    kg m^2. The payload's inertia per kg (m^2) is compared with the square
+    of the arm's reach ``reach`` (m): a part whose radius of gyration exceeds
+    the arm suggests cm^2 or mm^2, or a radius of gyration in mm.
+    """
+    if tool is not None and tool.mass > 0 and any(tool.inertia):
+        cog, tcp = np.asarray(tool.cog, dtype=float), np.asarray(tool.tcp, dtype=float)
+        size = max(float(np.linalg.norm(cog)), float(np.linalg.norm(tcp - cog)), TOOL_SIZE_FLOOR)
+        ixx, iyy, izz, ixy, ixz, iyz = tool.inertia
+        largest = float(np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz],
+                                                     [ixz, iyz, izz]]))[-1])
+        bound = tool.mass * size ** 2
+        if largest > bound:
+            reader.warn("tool.inertia",
+                        f"a principal moment of {largest:.4g} kg m^2 exceeds mass * L^2 = {bound:.4g} "
+                        f"kg m^2 for a tool of size L = {size:.4g} m (the larger of |cog| and "
+                        "|tcp - cog|); inertia is in kg m^2 (g cm^2 or kgf cm s^2 meant?)",
+                        list(tool.inertia))
+    if payload.shape is not None:
+        return                          # a shape's dimensions are checked as lengths
+    largest = float(np.linalg.eigvalsh(payload_inertia_per_kg(payload))[-1])
+    if largest > reach ** 2:
+        if payload.inertia_per_kg is not None:
+            key, value = "payload.inertia_per_kg", list(payload.inertia_per_kg)
+        else:
+            key, value = "payload.radius_of_gyration", payload.radius_of_gyration
+        reader.warn(key, f"a radius of gyration of {math.sqrt(largest):.4g} m, more than the arm's "
+                    f"reach {reach:.4g} m; the inertia per kg is in m^2 and a radius of gyration "
+                    "in m (cm^2, mm^2 or mm meant?)", value)

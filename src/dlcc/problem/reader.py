@@ -14,14 +14,15 @@ import casadi as ca
 import numpy as np
 
 from dlcc.model.chain import homogeneous, rpy_rotation
+from dlcc.model.load import SHAPES
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
     _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
-    _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints,
-    Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot, Scenario, Solver,
-    Trajectory,
+    _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TOOL_KEYS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS,
+    Constraints, Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot,
+    Scenario, Solver, Tool, Trajectory,
 )
 
 _REQUIRED = object()
@@ -216,16 +217,76 @@ def _read_drive(reader: "_Reader", value: Any, path: str,
     )
 
 
-def _read_payload(reader: "_Reader", value: Any) -> Payload:
+def _read_tool(reader: "_Reader", value: Any, payload: Any) -> Tool:
+    """``[tool]``; without ``tool.tcp`` the tool point is the old ``payload.tool``."""
+    old = None
+    if isinstance(payload, Mapping) and payload.get("tool") is not None:
+        old = reader.vector(payload, "payload", "tool", 3)
     if value is None:
-        return Payload()
+        return Tool(tcp=old if old is not None else (0.0, 0.0, 0.0))
+    path = "tool"
+    table = reader.table(value, path, _TOOL_KEYS)
+    if old is not None and table.get("tcp") is not None:
+        raise reader.error("payload.tool", "the old name of tool.tcp, and tool.tcp is given too: "
+                           "keep tool.tcp (the point the path refers to) and payload.cog", payload["tool"])
+    tcp = reader.vector(table, path, "tcp", 3, old if old is not None else (0.0, 0.0, 0.0))
+    inertia = reader.vector(table, path, "inertia", 6, (0.0,) * 6)
+    _check_inertia(reader, "tool.inertia", inertia, table.get("inertia"))
+    return Tool(tcp=tcp, mass=reader.number(table, path, "mass", 0.0, bound=">=0"),
+                cog=reader.vector(table, path, "cog", 3, (0.0, 0.0, 0.0)), inertia=inertia)
+
+
+def _read_payload(reader: "_Reader", value: Any, tool: Tool | None = None) -> Payload:
+    """``[payload]``: the part's centre of mass (default ``tool.tcp``) and its inertia per kg."""
+    tool = Tool() if tool is None else tool
+    if value is None:
+        return Payload(tool=tool.tcp, cog=tool.tcp)
     path = "payload"
     table = reader.table(value, path, _PAYLOAD_KEYS)
+    shape = _read_shape(reader, table.get("shape"))
+    per_kg = reader.vector(table, path, "inertia_per_kg", 6, None)
+    given = [key for key, v in (("shape", shape), ("inertia_per_kg", per_kg),
+                                ("radius_of_gyration", table.get("radius_of_gyration")))
+             if v is not None and v != 0]
+    if len(given) > 1:
+        raise reader.error(f"{path}.{given[1]}", f"given with payload.{given[0]}: the payload's inertia "
+                           "is a shape's, inertia_per_kg or a radius_of_gyration, one of them",
+                           table[given[1]])
+    if per_kg is not None:
+        _check_inertia(reader, f"{path}.inertia_per_kg", per_kg, table["inertia_per_kg"])
+    rpy = reader.vector(table, path, "rpy", 3, (0.0, 0.0, 0.0))
+    if shape is None and per_kg is None and any(rpy):
+        reader.warn(f"{path}.rpy", "turns nothing: the payload has no shape or inertia_per_kg "
+                    "(a point or a radius of gyration is the same in every axes)", list(rpy))
     return Payload(
-        tool=reader.vector(table, path, "tool", 3, (0.0, 0.0, 0.0)),
+        tool=tool.tcp,
         experimental_mass=reader.number(table, path, "experimental_mass", 1.0, bound=">0"),
         radius_of_gyration=reader.number(table, path, "radius_of_gyration", 0.0, bound=">=0"),
+        cog=reader.vector(table, path, "cog", 3, tool.tcp),
+        shape=shape,
+        inertia_per_kg=per_kg,
+        rpy=rpy,
     )
+
+
+def _read_shape(reader: "_Reader", value: Any) -> tuple | None:
+    """``payload.shape``: one uniform solid, ``(kind, dimensions)`` in m."""
+    if value is None:
+        return None
+    path = "payload.shape"
+    forms = "{ box = [a, b, c] }, { cylinder = [radius, length] } or { sphere = radius }"
+    if not isinstance(value, Mapping):
+        raise reader.error(path, f"expected a table such as {forms}, m", value)
+    table = reader.table(value, path, tuple(SHAPES))
+    kinds = [kind for kind in SHAPES if table.get(kind) is not None]
+    if not kinds:
+        raise reader.error(path, f"give one shape: {forms}", value)
+    if len(kinds) > 1:
+        raise reader.error(path, f"two shapes at once ({' and '.join(kinds)}): give one", value)
+    kind = kinds[0]
+    if kind == "sphere":
+        return kind, (reader.number(table, path, "sphere", bound=">0"),)
+    return kind, reader.vector(table, path, kind, SHAPES[kind], bound=">0")
 
 
 def _read_solver(reader: "_Reader", value: Any) -> Solver:

@@ -185,22 +185,70 @@ class Robot:
 
 
 @dataclass(frozen=True)
+class Tool:
+    """The fixed tool (gripper, adapter): always carried, a constant body of the last link.
+
+    Everything is in the tip frame (DH frame n, or the URDF ``robot.tip`` link).
+
+    Attributes
+    ----------
+    tcp : tuple of 3 float
+        The tool centre point, m: the point the path and the cube refer to.
+    mass : float
+        kg (>= 0).
+    cog : tuple of 3 float
+        Centre of mass, m.
+    inertia : tuple of 6 float
+        ``(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)`` about ``cog``, tip axes, kg m^2.
+    """
+
+    tcp: tuple = (0.0, 0.0, 0.0)
+    mass: float = 0.0
+    cog: tuple = (0.0, 0.0, 0.0)
+    inertia: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Payload:
-    """The payload: a point mass at ``tool`` (frame n).
+    """The payload: a rigid body of mass m (the DLCC) held at the tip.
+
+    Its inertia about its centre of mass is ``m R I_1 R^T`` with ``I_1`` the
+    inertia per kg of ``shape`` (or ``inertia_per_kg``, or
+    ``radius_of_gyration**2 * eye(3)``) and ``R = Rz(y) Ry(p) Rx(r)`` from
+    ``rpy`` (:mod:`dlcc.model.load`). Everything is in the tip frame.
 
     Attributes
     ----------
     tool : tuple of 3 float
-        Tool point in frame n, m.
+        The tool point, m: the old name of ``tool.tcp``, kept equal to it
+        (a file with ``payload.tool`` alone means ``tool.tcp = payload.cog =
+        payload.tool``).
     experimental_mass : float
         m_e of the pointwise algorithm, kg (> 0).
     radius_of_gyration : float
-        The payload's inertia is ``m * radius_of_gyration**2 * eye(3)``, m.
+        Without ``shape`` or ``inertia_per_kg``: the inertia is
+        ``m * radius_of_gyration**2 * eye(3)``, m.
+    cog : tuple of 3 float or None
+        Centre of mass, m (``None``: at the tool point; the reader always
+        fills it in).
+    shape : tuple or None
+        A uniform solid ``(kind, dimensions)``: ``("box", (a, b, c))``,
+        ``("cylinder", (radius, length))`` (axis z) or ``("sphere",
+        (radius,))``, m, in the axes ``rpy`` gives.
+    inertia_per_kg : tuple of 6 float or None
+        ``(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)`` per kg about ``cog``, m^2, in the
+        axes ``rpy`` gives (the tip axes by default).
+    rpy : tuple of 3 float
+        The axes of ``shape`` / ``inertia_per_kg`` in the tip frame, rad.
     """
 
     tool: tuple = (0.0, 0.0, 0.0)
     experimental_mass: float = 1.0
     radius_of_gyration: float = 0.0
+    cog: tuple | None = None
+    shape: tuple | None = None
+    inertia_per_kg: tuple | None = None
+    rpy: tuple = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -397,7 +445,7 @@ class Scenario:
 
 
 # Keys each table accepts (the reader rejects any other).
-_TOP_KEYS = ("problem", "robot", "payload", "trajectory", "constraints", "controller", "solver",
+_TOP_KEYS = ("problem", "robot", "tool", "payload", "trajectory", "constraints", "controller", "solver",
              "scenarios")
 # Key paths a scenario may not change: one NLP with one horizon serves every scenario.
 _SCENARIO_FIXED = {"solver": "one solver serves every scenario",
@@ -412,7 +460,9 @@ _JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "
 _LINK_KEYS = ("mass", "com", "inertia")
 _DRIVE_KEYS = ("stiffness", "rotor_inertia", "damping", "friction",
                "stall_torque", "no_load_speed", "torque_limit")
-_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration")
+_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration", "cog", "shape",
+                 "inertia_per_kg", "rpy")
+_TOOL_KEYS = ("tcp", "mass", "cog", "inertia")
 _SHAPE_KEYS = {
     "polynomial": ("x", "y", "z"),
     "line": ("from", "to"),

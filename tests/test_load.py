@@ -397,3 +397,91 @@ def test_load_key_paths_work_in_with_values():
     assert cog_only.tool.tcp == (0.0, 0.0, 0.05) and cog_only.payload.cog == (0.0, 0.0, 0.2)
     bare = dlcc.problem_from_dict({k: v for k, v in ur5_data().items() if k != "payload"})
     assert bare.with_values({"tool.cog[0]": 0.1, "tool.mass": 1.0}).tool.cog == (0.1, 0.0, 0.0)
+
+
+# --------------------------------------------------------------- sensitivities
+@pytest.mark.pinocchio
+def test_load_sensitivities_equal_differences_of_pinocchios_payload():
+    """dm*/dp of the rigid pointwise payload for tool.mass, tool.cog[k] and payload.cog[k] vs central
+    differences of the payload recomputed from Pinocchio's RNEA; on a joint-space path the tool point
+    alone (tool.tcp[k], the payload's cog pinned) moves nothing."""
+    tool = {**GRIPPER, "cog": [0.03, -0.02, 0.06]}
+    payload = {"cog": [0.02, 0.0, 0.2], "shape": {"cylinder": ROD}, "rpy": ACROSS}
+    result = dlcc.solve(dlcc.problem_from_dict(ur5_data(tool, payload)))
+    assert result.success, result.status
+    sens = result.sensitivities
+    assert [k for k in sens if k.startswith(("tool.", "payload."))] == [
+        "tool.tcp[0]", "tool.tcp[1]", "tool.tcp[2]", "tool.mass", "tool.cog[0]", "tool.cog[1]",
+        "tool.cog[2]", "payload.cog[0]", "payload.cog[1]", "payload.cog[2]"]
+    for k in range(3):
+        assert sens[f"tool.tcp[{k}]"] == 0.0
+    checked = {"tool.mass": ("tool", "mass", None, 1e-2), "tool.cog[0]": ("tool", "cog", 0, 1e-4),
+               "tool.cog[1]": ("tool", "cog", 1, 1e-4), "payload.cog[0]": ("payload", "cog", 0, 1e-4),
+               "payload.cog[1]": ("payload", "cog", 1, 1e-4), "payload.cog[2]": ("payload", "cog", 2, 1e-4)}
+    for key, (section, field, index, h) in checked.items():
+        ends = []
+        for sign in (1.0, -1.0):
+            moved = {"tool": dict(tool), "payload": dict(payload)}
+            if index is None:
+                moved[section][field] = moved[section][field] + sign * h
+            else:
+                vector = list(moved[section][field])
+                vector[index] += sign * h
+                moved[section][field] = vector
+            ends.append(ur5_pointwise_oracle(ur5_data(moved["tool"], moved["payload"])))
+        expected = (ends[0] - ends[1]) / (2 * h)
+        assert sens[key] == pytest.approx(expected, rel=1e-4, abs=1e-6), key
+
+
+def test_an_old_file_keeps_its_payload_tool_sensitivities():
+    """A point payload at the tool point, no tool: the report's load keys are payload.tool[0..2]."""
+    result = dlcc.solve(dlcc.problem_from_dict(ur5_data(None, {"tool": [0.0, 0.0, 0.05]})))
+    assert [k for k in result.sensitivities if k.startswith(("tool.", "payload."))] == [
+        "payload.tool[0]", "payload.tool[1]", "payload.tool[2]"]
+
+
+def two_link_with_load(**solver):
+    """problems/two_link_elastic.toml with a 50 g tool and a box payload off the tool point."""
+    return dlcc.load_problem(PROBLEMS / "two_link_elastic.toml").with_values({
+        "payload.tool": None,
+        "tool": {"tcp": [0.05, 0.0, 0.0], "mass": 0.05, "cog": [0.03, 0.0, 0.0],
+                 "inertia": [2e-5, 4e-5, 4e-5, 0.0, 0.0, 0.0]},
+        "payload.cog": [0.08, 0.02, 0.0], "payload.shape": {"box": [0.1, 0.04, 0.02]},
+        "payload.rpy": [0.0, 0.0, 0.4], **{f"solver.{k}": v for k, v in solver.items()}})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scheme", ["hermite-simpson", "flat"])
+def test_collocation_load_sensitivities_match_resolves(scheme, monkeypatch):
+    """The elastic two-link arm with a tool and a box, N = 40: dm*/d(tool.mass, tool.cog, payload.cog,
+    tool.tcp) from the NLP multipliers within 2 % of central differences of re-solved NLPs."""
+    from test_sensitivities import check_against_resolves
+
+    from dlcc.solvers.collocation import flat
+    monkeypatch.setattr(flat, "JIT", False)
+    keys = ["tool.mass", "tool.cog[0]", "payload.cog[0]", "payload.cog[1]", "tool.tcp[0]"]
+    result = check_against_resolves(two_link_with_load(), keys, nodes=40, refine=False, scheme=scheme)
+    assert result.extra["scheme"] == scheme
+
+
+@pytest.mark.slow
+def test_flat_and_hermite_simpson_agree_with_a_tool_and_a_shaped_payload():
+    """The verified flat payload and the verified, refined Hermite-Simpson payload within 0.5 %."""
+    problem = two_link_with_load()
+    flat = dlcc.solve(problem, scheme="flat", nodes=40, sensitivities=False)
+    hs = dlcc.solve(problem, scheme="hermite-simpson", sensitivities=False)
+    assert flat.success, flat.status
+    assert hs.success, hs.status
+    assert abs(flat.payload - hs.payload) <= 0.005 * hs.payload, (flat.payload, hs.payload)
+
+
+def test_collocation_with_zero_deflection_equals_pointwise_with_a_tool_and_a_shaped_payload():
+    """R_p = 0: the collocation payload (exact tracking, flat motion) equals the elastic pointwise
+    payload on the same points (Hermite-Simpson's 100 intervals: 201 uniform points), with the tool
+    and the turned box on the elastic two-link arm."""
+    problem = two_link_with_load(nodes=201).with_values({"constraints.deflection": 0.0})
+    collocation = dlcc.solve(problem, method="collocation", nodes=100, refine=False,
+                             scheme="hermite-simpson", sensitivities=False)
+    pointwise = dlcc.solve(problem, method="pointwise", inverse_model="elastic", sensitivities=False)
+    assert collocation.success and pointwise.success
+    assert collocation.payload == pytest.approx(pointwise.payload, rel=1e-9)

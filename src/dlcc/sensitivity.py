@@ -9,7 +9,11 @@ A solver reports ``result.sensitivities`` (key path of
   joints), ``rotor_inertia`` and ``friction``, under the key of
   ``model.drive_keys`` (``robot.joints[i].drive`` for DH robots),
 * every link mass ``robot.joints[i].link.mass`` (DH robots),
-* the tool point ``payload.tool[0..2]`` and ``trajectory.duration``,
+* the load at the tip (:func:`load_keys`): the tool point ``payload.tool[0..2]``
+  for a problem in the old form (a point payload at the tool point, no tool),
+  else ``tool.tcp[0..2]``, ``tool.mass``, ``tool.cog[0..2]`` (a tool with a
+  mass) and ``payload.cog[0..2]``,
+* ``trajectory.duration``,
 
 and ``result.elasticities`` (the same keys -> ``(p / m*) dm*/dp``,
 dimensionless: per cent of payload per per cent of parameter). A value that is
@@ -47,7 +51,7 @@ AFFINE_FIELDS = ("rotor_inertia", "friction", "damping", "mass")
 # these change only the envelope rows, not the motion
 ENVELOPE_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
 # these change the path (forward or inverse kinematics, timing), the others only the dynamics
-KINEMATIC_PREFIXES = ("payload.tool", "trajectory.")
+KINEMATIC_PREFIXES = ("payload.tool", "tool.tcp", "trajectory.")
 
 _MODEL_CACHE: OrderedDict = OrderedDict()
 _VARIANT_CACHE: OrderedDict = OrderedDict()
@@ -103,10 +107,37 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
     if isinstance((problem.data.get("robot") or {}).get("joints"), list):
         for i, joint in enumerate(problem.robot.joints):
             values[f"robot.joints[{i}].link.mass"] = float(joint.link.mass)
-    for k in range(3):
-        values[f"payload.tool[{k}]"] = float(model.tool[k])
+    values.update(load_keys(problem))
     values["trajectory.duration"] = float(problem.trajectory.duration)
     return OrderedDict((key, (value, key_unit(key, problem))) for key, value in values.items())
+
+
+def load_keys(problem) -> OrderedDict[str, float]:
+    """The report's parameters of the load at the tip: key path -> value (m or kg).
+
+    A problem in the old form (no tool body, the payload's centre of mass at
+    the tool point) has ``payload.tool[0..2]``: moving it moves the path's
+    point and the payload together, as the old files mean. Otherwise the tool
+    point ``tool.tcp[0..2]`` (the path's point alone), ``tool.mass``,
+    ``tool.cog[0..2]`` when the tool has a mass, and ``payload.cog[0..2]``.
+    """
+    tool, payload = problem.tool, problem.payload
+    tcp = tuple(float(v) for v in tool.tcp)
+    cog = tcp if payload.cog is None else tuple(float(v) for v in payload.cog)
+    values: OrderedDict = OrderedDict()
+    if tool == type(tool)(tcp=tool.tcp) and cog == tcp:
+        for k in range(3):
+            values[f"payload.tool[{k}]"] = tcp[k]
+        return values
+    for k in range(3):
+        values[f"tool.tcp[{k}]"] = tcp[k]
+    values["tool.mass"] = float(tool.mass)
+    if tool.mass > 0:
+        for k in range(3):
+            values[f"tool.cog[{k}]"] = float(tool.cog[k])
+    for k in range(3):
+        values[f"payload.cog[{k}]"] = cog[k]
+    return values
 
 
 def step_of(key: str, value: float) -> tuple:
@@ -146,19 +177,18 @@ def variant(problem, key: str, value: float):
 
 
 def _new_variant(problem, key: str, value: float):
-    if key.startswith("payload.tool["):
-        tool = list(problem.payload.tool)
-        tool[int(key[len("payload.tool["):-1])] = value
-        changes = {"payload.tool": tool}
-    else:
-        changes = {key: value}
+    changes = {key: value}
+    if key.startswith("tool.tcp["):
+        # the tool point alone: the payload's centre of mass stays (its default follows the tcp)
+        changes["payload.cog"] = list(problem.payload.cog if problem.payload.cog is not None
+                                      else problem.tool.tcp)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ProblemWarning)
         other = problem.with_values(changes)
-    model_key = (repr(other.robot), tuple(other.gravity), repr(other.payload))
+    model_key = (repr(other.robot), tuple(other.gravity), repr(other.tool), repr(other.payload))
     model = _MODEL_CACHE.get(model_key)
     if model is None:
-        model = model_from_robot(other.robot, other.gravity, other.payload, other.source)
+        model = model_from_robot(other.robot, other.gravity, other.payload, other.source, other.tool)
         _MODEL_CACHE[model_key] = model
         while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
             _MODEL_CACHE.popitem(last=False)

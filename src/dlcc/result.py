@@ -55,6 +55,9 @@ class DLCCResult(OptimizeResult):
         ``joints[i]`` (with the joint's name when it has one), base to tip.
     joint_types : list of str, set by :func:`dlcc.solve`
         ``"revolute"`` or ``"prismatic"`` per joint (units of the summary).
+    utilization : dlcc.utilization.Utilization, set by :func:`dlcc.solve`
+        When solved: per joint the largest share (%) of each limit along the
+        solution's motion at m* (JSON ``utilization``).
     """
 
     def __repr__(self) -> str:
@@ -114,6 +117,8 @@ class DLCCResult(OptimizeResult):
             out["experimental_mass_kg"] = _num(self.get("experimental_mass_kg"))
         extra = self.get("extra") or {}
         out.update({k: _jsonable(v) for k, v in extra.items()})
+        utilization = self.get("utilization")
+        out["utilization"] = utilization.to_dict() if utilization is not None else None
         return out
 
     def summary(self) -> str:
@@ -124,7 +129,8 @@ class DLCCResult(OptimizeResult):
         a collocation payload; ``status``; ``bound by`` (constraint, joint,
         time); for pointwise ``min c_a`` and ``min c_p`` with what they mean;
         ``verified`` (worst violations after re-integration, N m or N by the
-        joint); ``solver`` (iterations, time); one ``warning`` line each.
+        joint); ``utilized`` (the most used axis and limit at m*); ``solver``
+        (iterations, time); one ``warning`` line each.
         """
         labels = self.get("joint_labels")
         lines = [f"problem   {self.get('problem')}", self._method_line()]
@@ -149,6 +155,8 @@ class DLCCResult(OptimizeResult):
         verified = self._verification_line()
         if verified:
             lines.append(verified)
+        if self.get("utilization") is not None:
+            lines.append(self["utilization"].summary_line())
         iterations = self.get("iterations")
         if iterations:
             noun = "fixed-point iteration" if self.get("method") == "pointwise" else "IPOPT iteration"

@@ -80,3 +80,37 @@ def envelope_bounds(rows, w):
         else:
             lower = np.where(given, np.maximum(lower, -limit), lower)
     return lower, upper
+
+
+def torque_speed_share(u, w, stall_torque, no_load_speed):
+    """The share of the DC line's torque at the motor speed that ``u`` uses, - (1 on the line).
+
+    At motor speed ``w`` the line gives ``U(w) = tau_s - (tau_s / w_0) w`` for a
+    positive torque and ``L(w) = -tau_s - (tau_s / w_0) w`` for a negative one, so
+    the share is ``u / U(w)`` for ``u > 0``, ``u / L(w)`` for ``u < 0`` and 0 for
+    ``u = 0``: 1 on the line, more than 1 beyond it. A point outside ``[L(w),
+    U(w)]`` whose ratio is not above 1 (the motor past its no-load speed, where
+    the line's torque has the other sign) has the share ``inf``.
+
+    Parameters
+    ----------
+    u, w : numpy.ndarray (..., n)
+        Motor torques (N m or N) and motor speeds (rad/s or m/s).
+    stall_torque, no_load_speed : numpy.ndarray (n,)
+        tau_s (N m or N) and w_0 (rad/s or m/s); ``nan`` where a joint has no line.
+
+    Returns
+    -------
+    numpy.ndarray (..., n)
+        The share, - (``nan`` where the joint has no line).
+    """
+    u, w = np.asarray(u, dtype=float), np.asarray(w, dtype=float)
+    ts = np.asarray(stall_torque, dtype=float)
+    slope = ts / np.asarray(no_load_speed, dtype=float)
+    upper = ts - slope * w
+    lower = -ts - slope * w
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(u > 0, u / upper, np.where(u < 0, u / lower, 0.0))
+    outside = (u > upper) | (u < lower)
+    share = np.where(outside & ~(share > 1.0), np.inf, share)
+    return np.where(np.isnan(slope), np.nan, share)

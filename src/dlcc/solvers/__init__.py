@@ -20,6 +20,7 @@ from dlcc.result import DLCCResult
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.collocation.robust import solve_robust
 from dlcc.solvers.pointwise import solve_pointwise
+from dlcc.utilization import attach as attach_utilization
 
 METHODS = ("collocation", "pointwise")
 
@@ -46,7 +47,9 @@ def solve(problem, method: str | None = None, **options):
     -------
     dlcc.result.DLCCResult
         With ``joint_labels`` and ``joint_types`` of the problem (for the
-        summary's names and units). For a problem with ``[[scenarios]]``: the
+        summary's names and units) and, when solved, ``utilization``: the
+        per-axis utilization of the solution's motion at m*
+        (:class:`dlcc.utilization.Utilization`; the binding limit at 100 %). For a problem with ``[[scenarios]]``: the
         robust result (collocation: one command for every scenario; pointwise:
         the minimum over the scenarios), with ``extra["scenarios"]`` listing each
         scenario's payload or worst violations.
@@ -80,6 +83,8 @@ def solve(problem, method: str | None = None, **options):
                                        progress=progress)
     result["joint_labels"] = joint_labels(problem)
     result["joint_types"] = [joint.type for joint in problem.robot.joints]
+    if not problem.scenarios:
+        attach_utilization(problem, result)
     return result
 
 

@@ -1,5 +1,7 @@
 """The ``dlcc`` command: solve, simulate, sweep, check and plot problem files,
-and the design studies ``fastest`` and ``size`` (DESIGN section 9).
+the design studies ``fastest`` and ``size`` (DESIGN section 9), and the load
+data of section 11: ``utilization`` (per-axis check of a payload) and
+``diagram`` (the load diagram).
 
 Exit codes: 0 solved / ok, 1 solver failed or infeasible (also past
 ``--max-time``), 2 bad input or usage (also a size that does not fit in
@@ -31,7 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 import dlcc
-from dlcc import budget, plots, studies
+from dlcc import budget, plots, plots_load, studies
+from dlcc.load_diagram import load_diagram
 from dlcc.labels import joint_label, joint_unit
 from dlcc.model import build_model
 from dlcc.problem import Problem, ProblemError, load_problem
@@ -40,6 +43,7 @@ from dlcc.problem.schema import SCHEMES
 from dlcc.sensitivity import table
 from dlcc.sweep import sweep
 from dlcc.trajectory import build_path
+from dlcc.utilization import SAMPLES, utilization
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -237,7 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "collocation figure and FILE with a '-pointwise' suffix before its "
                             "extension the pointwise one (result.png, result-pointwise.png); a "
                             "solved result's tornado chart of the elasticities goes to "
-                            "FILE-sensitivities.EXT")
+                            "FILE-sensitivities.EXT and its utilization bar chart to "
+                            "FILE-utilization.EXT")
     solve.add_argument("--sensitivities", nargs="+", default=["top", "8"], metavar="all|top N|none",
                        help="ranked sensitivity table: every parameter, the N with the largest "
                             "|elasticity| (default top 8), or none")
@@ -289,6 +294,40 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--max-time", type=_seconds, metavar="S",
                        help="wall-clock budget of the whole sweep, s; unsolved points resume later")
     sweep.set_defaults(run=_run_sweep)
+
+    usage = commands.add_parser(
+        "utilization", parents=[common], help="per-axis utilization of a payload on the path",
+        description="How much of each joint's limits (torque-speed envelope, no-load speed, torque "
+                    "cap) the prescribed motion uses with a payload, tracked exactly; exit 0 when "
+                    "every axis is within 100 %%, 1 when one is not.")
+    usage.add_argument("problem", metavar="PROBLEM.toml")
+    usage.add_argument("--payload", type=_mass, required=True, metavar="KG", help="payload mass, kg")
+    usage.add_argument("--samples", type=_integer(2), default=SAMPLES, metavar="N",
+                       help=f"uniform samples of the motion, ends included (default {SAMPLES})")
+    usage.add_argument("--json", metavar="FILE", help="write the table as JSON ('-': stdout)")
+    usage.add_argument("--plot", metavar="FILE", help="write the bar chart")
+    usage.set_defaults(run=_run_utilization)
+
+    diagram = commands.add_parser(
+        "diagram", parents=[common], help="load diagram: m* over the payload's cog offsets",
+        description="m* over a grid of payload centre-of-mass offsets in the tip frame, at "
+                    "(L_xy, 0, L_z): L_z along the tip z axis, L_xy along tip x; resumable.")
+    diagram.add_argument("problem", metavar="PROBLEM.toml")
+    diagram.add_argument("--lz", type=_offsets, required=True, metavar="START:STOP:COUNT",
+                         help="L_z values, m (linspace)")
+    diagram.add_argument("--lxy", type=_offsets, required=True, metavar="START:STOP:COUNT",
+                         help="L_xy values, m (linspace)")
+    diagram.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point (resumes)")
+    diagram.add_argument("--plot", metavar="FILE", help="write the diagram (level lines of m*)")
+    diagram.add_argument("--json", metavar="FILE", help="write the grid as JSON ('-': stdout)")
+    diagram.add_argument("--method", choices=("collocation", "pointwise"))
+    diagram.add_argument("--nodes", type=_integer(2), metavar="N")
+    diagram.add_argument("--scheme", choices=SCHEMES, help="collocation scheme of every point")
+    diagram.add_argument("--workers", type=_integer(1), metavar="N", help="local worker processes")
+    diagram.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
+    diagram.add_argument("--max-time", type=_seconds, metavar="S",
+                         help="wall-clock budget of the whole diagram, s; unsolved points resume later")
+    diagram.set_defaults(run=_run_diagram)
 
     check = commands.add_parser("check", help="validate a problem file and its model", parents=[common],
                                 description="Validate the file and build the model.")
@@ -364,6 +403,10 @@ def _run_solve(args: argparse.Namespace) -> int:
         if method == "both" and (getattr(cross, "trajectory", None) or {}).get("t") is not None:
             _atomic_write(pointwise_plot_path(args.plot),
                           lambda tmp: plots.plot_result(cross, problem, tmp))
+        if result.get("utilization") is not None:
+            bars = utilization_plot_path(args.plot)
+            _atomic_write(bars, lambda tmp: plots_load.plot_utilization(result["utilization"], tmp))
+            print(f"wrote {bars}", file=out)
         if _has_report(result):
             tornado = plots.sensitivity_path(args.plot)
             _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
@@ -384,6 +427,13 @@ def pointwise_plot_path(path: str) -> str:
     """
     root, ext = os.path.splitext(path)
     return f"{root}-pointwise{ext}"
+
+
+def utilization_plot_path(path: str) -> str:
+    """Where ``dlcc solve --plot PATH`` writes the utilization bar chart: ``PATH`` with
+    ``-utilization`` before its extension."""
+    root, ext = os.path.splitext(path)
+    return f"{root}-utilization{ext}"
 
 
 def _study_arguments(parser: argparse.ArgumentParser) -> None:
@@ -507,6 +557,56 @@ def _sweep_report(rows, out: str | None) -> str:
     elif out:
         text += f"; rows in {out}"
     return text
+
+
+def _run_utilization(args: argparse.Namespace) -> int:
+    problem = load_problem(args.problem)
+    _check_output(args.json, "--json")
+    _check_output(args.plot, "--plot")
+    table = utilization(problem, args.payload, samples=args.samples)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(table.table(), file=out)
+    if args.json:
+        _write_json(args.json, table.to_dict())
+    if args.plot:
+        _atomic_write(args.plot, lambda tmp: plots_load.plot_utilization(table, tmp))
+    if not table.fits:
+        _error(table.verdict())
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _run_diagram(args: argparse.Namespace) -> int:
+    problem = load_problem(args.problem)
+    for path, flag in ((args.out, "--out"), (args.plot, "--plot"), (args.json, "--json")):
+        _check_output(path, flag)
+    if args.scheme is not None:
+        problem = problem.with_values({"solver.scheme": args.scheme})
+    diagram = load_diagram(problem, lz=args.lz, lxy=args.lxy, method=args.method, nodes=args.nodes,
+                           workers=args.workers, scheduler=args.scheduler, out=args.out,
+                           progress=sys.stderr.isatty(), max_time=args.max_time)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(diagram.table(), file=out)
+    if args.json:
+        _write_json(args.json, diagram.to_dict())
+    if args.plot:
+        _atomic_write(args.plot, lambda tmp: plots_load.plot_load_diagram(diagram, tmp))
+    if not diagram.complete:
+        missing = int(np.sum(~diagram.success))
+        later = "; run again to resume" if args.out else ""
+        _error(f"{missing} of {diagram.payload.size} points not solved{later}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _write_json(path: str, data: dict) -> None:
+    """``data`` as JSON to ``path`` (``"-"``: stdout), written whole or not at all."""
+    text = json.dumps(_jsonable(data), indent=2) + "\n"
+    if path == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        _atomic_write(path, lambda tmp: _write_text(tmp, text))
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -675,6 +775,26 @@ def _vary(text: str) -> tuple:
 
 
 _vary.__name__ = "KEY=START:STOP:COUNT"
+
+
+def _offsets(text: str) -> np.ndarray:
+    """Parse ``START:STOP:COUNT`` (m) into ``numpy.linspace(START, STOP, COUNT)``."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected START:STOP:COUNT, numbers in m and an integer (got {text!r})") from None
+    if not (math.isfinite(start) and math.isfinite(stop)) or count < 1:
+        raise argparse.ArgumentTypeError(f"START and STOP must be finite and COUNT >= 1 (got {text!r})")
+    if count > 1 and start == stop:
+        raise argparse.ArgumentTypeError(f"START = STOP gives the same offset {count} times (got {text!r})")
+    return np.linspace(start, stop, count)
+
+
+_offsets.__name__ = "START:STOP:COUNT"
 
 
 def _check_output(path: str | None, flag: str) -> None:

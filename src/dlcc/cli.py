@@ -34,8 +34,8 @@ from tqdm import tqdm
 
 import dlcc
 from dlcc import budget, plots, plots_load, studies
-from dlcc.load_diagram import load_diagram
 from dlcc.labels import joint_label, joint_unit
+from dlcc.load_diagram import load_diagram
 from dlcc.model import build_model
 from dlcc.problem import Problem, ProblemError, load_problem
 from dlcc.problem.plausibility import arm_reach, reach_terms

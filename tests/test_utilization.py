@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from test_load import (
     GRIPPER,
+    PROBLEMS,
     ROD,
     UR5_DRIVES,
     pin,
@@ -236,3 +237,26 @@ def test_cli_diagram_writes_csv_json_and_level_lines(rod_file, tmp_path, capsys)
     assert levels.size and np.all((levels > payload.min()) & (levels < payload.max()))
     assert cli.main(["diagram", str(rod_file), "--lz", "0.1:0.3", "--lxy", "0:0.1:3"]) == 2
     assert "START:STOP:COUNT" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ the shipped problem
+def test_the_gripper_problem_loads_without_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml")
+    assert problem.tool.mass == 0.9 and problem.payload.cog == problem.tool.tcp
+    assert problem.payload.shape == ("box", (0.16, 0.08, 0.05))
+
+
+@pytest.mark.slow
+def test_gripper_diagram_by_collocation_holds_the_wrists_static_rating():
+    """By collocation (R_p = 2 mm) the start pose's holding torque binds; there the tip z axis
+    points down and tip x lies along the shoulder axis, so at L_xy = 0.2 m wrist_2 holds
+    m g L_xy = 28 N m: m* = 28 / (9.81 * 0.2) kg, for any L_z (closed form, 1e-4)."""
+    problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml")
+    diagram = load_diagram(problem, lz=[0.0, 0.3], lxy=[0.2])
+    assert diagram.complete
+    assert np.allclose(diagram.payload[:, 0], 28.0 / (9.81 * 0.2), rtol=1e-4)
+    assert all("wrist_2_joint" in b for b in diagram.binding[:, 0])

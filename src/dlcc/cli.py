@@ -687,6 +687,7 @@ def _describe(problem: Problem) -> str:
         if fields:
             text += "; " + ", ".join(fields)
         lines.append(text)
+    lines.append(_load_line(problem))
     reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
     lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
@@ -696,6 +697,31 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
+
+
+def _load_line(problem: Problem) -> str:
+    """What the tip carries, for ``dlcc check``: the tool point, the tool, the payload's cog and inertia."""
+    def vector(values) -> str:
+        return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+    tool, payload = problem.tool, problem.payload
+    text = f"load: tool point {vector(tool.tcp)} m"
+    if tool.mass or any(tool.inertia):
+        text += f", tool {tool.mass:g} kg at {vector(tool.cog)} m"
+    cog = payload.cog if payload.cog is not None else tool.tcp
+    text += f"; payload cog {vector(cog)} m"
+    if payload.shape is not None:
+        kind, dimensions = payload.shape
+        text += f", a {kind} {' x '.join(f'{d:g}' for d in dimensions)} m"
+    elif payload.inertia_per_kg is not None:
+        text += f", inertia per kg {vector(payload.inertia_per_kg)} m^2"
+    elif payload.radius_of_gyration:
+        text += f", radius of gyration {payload.radius_of_gyration:g} m"
+    else:
+        text += ", a point mass"
+    if (payload.shape is not None or payload.inertia_per_kg is not None) and any(payload.rpy):
+        text += f" turned by rpy {vector(payload.rpy)} rad"
+    return text + " (tip frame)"
 
 
 def _has_report(result) -> bool:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dlcc.labels import binding_text, joint_labels
 from dlcc.problem.schema import ProblemError
 from dlcc.sweep import sweep
 
@@ -48,7 +49,8 @@ class LoadDiagram:
     status : numpy.ndarray of object (a, b)
         The solver's status per point (``None``: no row).
     binding : numpy.ndarray of object (a, b)
-        What bound m* (``"torque-speed envelope of joints[5]"``), ``None`` unless solved.
+        What bound m* (``"torque-speed envelope of joints[5] (wrist_3_joint)"``), ``None``
+        unless solved.
     rows : list of dict
         The sweep's rows (:func:`dlcc.sweep.sweep`).
     """
@@ -149,12 +151,12 @@ def load_diagram(problem, lz: Sequence[float], lxy: Sequence[float], method: str
     status = np.full((lz.size, lxy.size), None, dtype=object)
     binding = np.full((lz.size, lxy.size), None, dtype=object)
     where = {(float(a), float(b)): (i, j) for i, a in enumerate(lz) for j, b in enumerate(lxy)}
+    labels = joint_labels(problem)
     for row in rows:
         i, j = where[(float(row[LZ_KEY]), float(row[LXY_KEY]))]
         status[i, j] = row.get("status")
         if row.get("success") and row.get("payload_kg") is not None:
             payload[i, j] = float(row["payload_kg"])
-            kind, joint = row.get("binding_kind"), row.get("binding_joint")
-            binding[i, j] = kind if joint is None else f"{kind} of joints[{int(joint)}]"
+            binding[i, j] = binding_text(row.get("binding_kind"), row.get("binding_joint"), labels)
     return LoadDiagram(problem=problem.name, method=method or problem.solver.method, lz=lz, lxy=lxy,
                        payload=payload, status=status, binding=binding, rows=list(rows))

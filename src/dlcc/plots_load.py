@@ -100,14 +100,15 @@ def plot_load_diagram(diagram, path: str | os.PathLike | None = None) -> Figure:
 
     ``L_xy`` (m) across, ``L_z`` (m) up, level lines of m* (kg) labelled with
     their mass over a light filled map of m*; every grid point is a dot
-    with its m* in small print (a red cross where it was not solved). The
+    coloured by what bound it (the legend below the axes), with its m* in
+    small print (a red cross where it was not solved). The
     region between a line and the origin carries at least that line's mass
     (where m* falls with the offset). A grid of one row or one column
     is drawn as m* against the offset that varies.
     """
     lz, lxy = np.asarray(diagram.lz, dtype=float), np.asarray(diagram.lxy, dtype=float)
     payload = np.asarray(diagram.payload, dtype=float)
-    fig = new_figure(6.4, 5.2)
+    fig = new_figure(6.4, 5.8)
     ax = fig.add_subplot()
     title = f"{diagram.problem}: load diagram ({diagram.method}), m* in kg"
     solved = np.isfinite(payload)
@@ -122,20 +123,26 @@ def plot_load_diagram(diagram, path: str | os.PathLike | None = None) -> Figure:
         lines = ax.contour(x, y, masked, levels=levels, colors="black", linewidths=1.3)
         ax.clabel(lines, fmt=lambda m: f"{m:g} kg", fontsize="small", inline_spacing=4)
         xx, yy = np.meshgrid(x, y)
+        binding = np.asarray(diagram.binding, dtype=object)[np.ix_(order_z, order_xy)]
+        kinds = sorted({b for b in binding.ravel() if b is not None})
+        for k, kind in enumerate(kinds):
+            at = np.array([[b == kind for b in row] for row in binding])
+            ax.plot(xx[at], yy[at], "o", markersize=4, color=COLUMN_COLOURS[k % len(COLUMN_COLOURS)],
+                    label=f"bound by the {kind}")
         for xi, yi, m in zip(xx.ravel(), yy.ravel(), grid.ravel()):
             if np.isfinite(m):
-                ax.plot(xi, yi, ".", color="0.35", markersize=4)
                 ax.annotate(f"{m:.3g}", (xi, yi), xytext=(3, 3), textcoords="offset points",
-                            fontsize="xx-small", color="0.35")
-        ax.plot(xx[~np.isfinite(grid)], yy[~np.isfinite(grid)], "x", color=OVER_COLOUR,
-                label="not solved")
+                            fontsize="xx-small", color="0.3")
+        if np.any(~np.isfinite(grid)):
+            ax.plot(xx[~np.isfinite(grid)], yy[~np.isfinite(grid)], "x", color=OVER_COLOUR,
+                    label="not solved")
         ax.set_xlabel("L_xy: payload cog off the tip z axis, along tip x (m)")
         ax.set_ylabel("L_z: payload cog along the tip z axis (m)")
         pad_x, pad_y = 0.04 * np.ptp(x), 0.04 * np.ptp(y)
         ax.set_xlim(x.min() - pad_x, x.max() + pad_x)
         ax.set_ylim(y.min() - pad_y, y.max() + pad_y)
-        if np.any(~np.isfinite(grid)):
-            ax.legend(loc="upper right", fontsize="small")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="x-small", ncols=1,
+                  frameon=False)
     else:
         along_z = lz.size >= lxy.size
         offsets = lz if along_z else lxy

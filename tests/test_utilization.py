@@ -209,6 +209,19 @@ def test_load_diagram_on_two_workers_equals_one(tmp_path):
     assert np.array_equal(serial.payload, parallel.payload)
 
 
+@pytest.mark.dask
+def test_load_diagram_on_a_dask_cluster_equals_one_process(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
+    problem = dlcc.problem_from_dict(ur5_data(GRIPPER, ROD_LOAD, nodes=41))
+    serial = load_diagram(problem, lz=[0.1, 0.2], lxy=[0.0, 0.1])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        remote = load_diagram(problem, lz=[0.1, 0.2], lxy=[0.0, 0.1], scheduler=cluster.scheduler_address,
+                              out=tmp_path / "d.csv")
+    assert np.array_equal(serial.payload, remote.payload)
+    assert len((tmp_path / "d.csv").read_text().splitlines()) == 1 + 4
+
+
 def test_load_diagram_bad_offsets_are_one_line():
     problem = dlcc.problem_from_dict(ur5_data(GRIPPER, ROD_LOAD))
     for lz, lxy in (([], [0.0]), ([0.1, 0.1], [0.0]), ([float("nan")], [0.0])):

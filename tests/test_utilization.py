@@ -253,7 +253,7 @@ def test_cli_diagram_writes_csv_json_and_level_lines(rod_file, tmp_path, capsys)
 
 
 # ------------------------------------------------------------ the shipped problem
-def test_the_gripper_problem_loads_without_warnings():
+def test_the_gripper_problem_loads_without_warnings(capsys):
     import warnings
 
     with warnings.catch_warnings():
@@ -261,6 +261,10 @@ def test_the_gripper_problem_loads_without_warnings():
         problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml")
     assert problem.tool.mass == 0.9 and problem.payload.cog == problem.tool.tcp
     assert problem.payload.shape == ("box", (0.16, 0.08, 0.05))
+    assert cli.main(["check", str(PROBLEMS / "ur5_gripper.toml")]) == 0
+    assert ("load: tool point [0, 0, 0.15] m, tool 0.9 kg at [0, 0, 0.055] m; payload cog "
+            "[0, 0, 0.15] m, a box 0.16 x 0.08 x 0.05 m turned by rpy [0, 0, 1.5708] rad") in \
+        capsys.readouterr().out
 
 
 @pytest.mark.slow

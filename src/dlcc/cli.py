@@ -37,6 +37,7 @@ from dlcc import budget, plots, plots_load, studies
 from dlcc.labels import joint_label, joint_unit
 from dlcc.load_diagram import load_diagram
 from dlcc.model import build_model
+from dlcc.model.load import describe_load
 from dlcc.problem import Problem, ProblemError, load_problem
 from dlcc.problem.plausibility import arm_reach, reach_terms
 from dlcc.problem.schema import SCHEMES
@@ -404,7 +405,7 @@ def _run_solve(args: argparse.Namespace) -> int:
             _atomic_write(pointwise_plot_path(args.plot),
                           lambda tmp: plots.plot_result(cross, problem, tmp))
         if result.get("utilization") is not None:
-            bars = utilization_plot_path(args.plot)
+            bars = plots_load.utilization_path(args.plot)
             _atomic_write(bars, lambda tmp: plots_load.plot_utilization(result["utilization"], tmp))
             print(f"wrote {bars}", file=out)
         if _has_report(result):
@@ -427,13 +428,6 @@ def pointwise_plot_path(path: str) -> str:
     """
     root, ext = os.path.splitext(path)
     return f"{root}-pointwise{ext}"
-
-
-def utilization_plot_path(path: str) -> str:
-    """Where ``dlcc solve --plot PATH`` writes the utilization bar chart: ``PATH`` with
-    ``-utilization`` before its extension."""
-    root, ext = os.path.splitext(path)
-    return f"{root}-utilization{ext}"
 
 
 def _study_arguments(parser: argparse.ArgumentParser) -> None:
@@ -687,7 +681,7 @@ def _describe(problem: Problem) -> str:
         if fields:
             text += "; " + ", ".join(fields)
         lines.append(text)
-    lines.append(_load_line(problem))
+    lines.append("load: " + describe_load(problem.tool, problem.payload))
     reach, unknown = arm_reach(problem.robot, problem.payload, problem.trajectory)
     lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
@@ -697,31 +691,6 @@ def _describe(problem: Problem) -> str:
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)
-
-
-def _load_line(problem: Problem) -> str:
-    """What the tip carries, for ``dlcc check``: the tool point, the tool, the payload's cog and inertia."""
-    def vector(values) -> str:
-        return "[" + ", ".join(f"{v:g}" for v in values) + "]"
-
-    tool, payload = problem.tool, problem.payload
-    text = f"load: tool point {vector(tool.tcp)} m"
-    if tool.mass or any(tool.inertia):
-        text += f", tool {tool.mass:g} kg at {vector(tool.cog)} m"
-    cog = payload.cog if payload.cog is not None else tool.tcp
-    text += f"; payload cog {vector(cog)} m"
-    if payload.shape is not None:
-        kind, dimensions = payload.shape
-        text += f", a {kind} {' x '.join(f'{d:g}' for d in dimensions)} m"
-    elif payload.inertia_per_kg is not None:
-        text += f", inertia per kg {vector(payload.inertia_per_kg)} m^2"
-    elif payload.radius_of_gyration:
-        text += f", radius of gyration {payload.radius_of_gyration:g} m"
-    else:
-        text += ", a point mass"
-    if (payload.shape is not None or payload.inertia_per_kg is not None) and any(payload.rpy):
-        text += f" turned by rpy {vector(payload.rpy)} rad"
-    return text + " (tip frame)"
 
 
 def _has_report(result) -> bool:

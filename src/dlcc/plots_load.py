@@ -38,6 +38,13 @@ def save(fig: Figure, path: str | os.PathLike | None) -> Figure:
     return fig
 
 
+def utilization_path(path: str | os.PathLike) -> str:
+    """Where ``dlcc solve --plot PATH`` writes the utilization bar chart: ``PATH`` with
+    ``-utilization`` before its extension (``r.png`` -> ``r-utilization.png``)."""
+    root, ext = os.path.splitext(os.fspath(path))
+    return f"{root}-utilization{ext}"
+
+
 def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
     """Bar chart of a :class:`dlcc.utilization.Utilization`: per joint one bar per limit, %.
 

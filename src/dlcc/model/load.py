@@ -184,3 +184,31 @@ def point_load(tool_point, radius_of_gyration: float = 0.0) -> TipLoad:
     tcp = np.asarray(tool_point, dtype=float)
     return TipLoad(tcp=tcp, tool_mass=0.0, tool_cog=np.zeros(3), tool_inertia=np.zeros((3, 3)),
                    payload_cog=tcp, payload_inertia_per_kg=float(radius_of_gyration) ** 2 * np.eye(3))
+
+
+def describe_load(tool, payload) -> str:
+    """One line on what the tip carries (``dlcc check``): the tool point, the tool, the payload.
+
+    ``tool`` and ``payload`` are the problem's sections (:func:`tip_load`);
+    lengths in m, angles in rad, all in the tip frame.
+    """
+    def vector(values) -> str:
+        return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+    text = f"tool point {vector(tool.tcp)} m"
+    if tool.mass or any(tool.inertia):
+        text += f", tool {tool.mass:g} kg at {vector(tool.cog)} m"
+    cog = payload.cog if payload.cog is not None else tool.tcp
+    text += f"; payload cog {vector(cog)} m"
+    if payload.shape is not None:
+        kind, dimensions = payload.shape
+        text += f", a {kind} {' x '.join(f'{d:g}' for d in dimensions)} m"
+    elif payload.inertia_per_kg is not None:
+        text += f", inertia per kg {vector(payload.inertia_per_kg)} m^2"
+    elif payload.radius_of_gyration:
+        text += f", radius of gyration {payload.radius_of_gyration:g} m"
+    else:
+        text += ", a point mass"
+    if (payload.shape is not None or payload.inertia_per_kg is not None) and any(payload.rpy):
+        text += f" turned by rpy {vector(payload.rpy)} rad"
+    return text + " (tip frame)"

@@ -262,6 +262,27 @@ def test_warnings_come_once_from_the_problem():
                                "the triangle inequality")
 
 
+def test_tool_point_is_written_once_and_a_conflict_is_named():
+    """payload.tool is the old name of tool.tcp: either may be given in Python, a problem
+    with both different is refused in one line; the payload's cog follows the point when it
+    sits on it."""
+    problem = two_link_in_python()
+    old = problem.replace(payload=dlcc.Payload(tool=(0.0, 0.0, 0.1)))
+    new = problem.replace(tool=dlcc.Tool(tcp=(0.0, 0.0, 0.1)))
+    assert old == new and old.tool.tcp == old.payload.tool == old.payload.cog == (0.0, 0.0, 0.1)
+    assert old.to_dict()["payload"] == {"tool": [0.0, 0.0, 0.1]} and "tool" not in old.to_dict()
+    gripper = problem.replace(tool=dlcc.Tool(tcp=(0.0, 0.0, 0.1), mass=0.5))
+    assert gripper.to_dict()["tool"] == {"tcp": [0.0, 0.0, 0.1], "mass": 0.5}
+    moved = gripper.with_values({"tool.tcp[2]": 0.2})
+    assert moved.payload.cog == (0.0, 0.0, 0.2)
+    with pytest.raises(dlcc.ProblemError, match=r"^two-link-elastic: payload.tool: the old name of "
+                                                r"tool.tcp, and the two differ"):
+        old.replace(tool=dlcc.Tool(tcp=(0.0, 0.0, 0.3)))
+    with pytest.raises(dlcc.ProblemError, match=r"^payload.shape.box\[1\]: must be > 0"):
+        dlcc.Payload(shape=("box", (0.1, 0.0, 0.1)))
+    assert dlcc.Payload(shape=("sphere", (0.05,))).to_dict()["shape"] == {"sphere": 0.05}
+
+
 # ------------------------------------------------------------------ URDF front end
 @pytest.mark.filterwarnings("ignore::dlcc.ProblemWarning")
 def test_robot_from_urdf_equals_the_shipped_file():

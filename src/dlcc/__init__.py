@@ -3,13 +3,15 @@
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.problem import (
     Constraints, Controller, Drive, Joint, Link, Payload, Problem, Robot, Scenario, Solver,
-    Trajectory, load_problem, problem_from_dict, save_problem,
+    Tool, Trajectory, load_problem, problem_from_dict, save_problem,
 )
+from dlcc.load_diagram import LoadDiagram, load_diagram
 from dlcc.result import DLCCResult
 from dlcc.simulate import SimulationResult, simulate
 from dlcc.solvers import solve
 from dlcc.studies import StudyResult, fastest, size_motors
 from dlcc.sweep import sweep
+from dlcc.utilization import Utilization, utilization
 
 __version__ = "0.1.0"
 
@@ -20,6 +22,7 @@ __all__ = [
     "Drive",
     "Joint",
     "Link",
+    "LoadDiagram",
     "Payload",
     "Problem",
     "ProblemError",
@@ -29,9 +32,12 @@ __all__ = [
     "SimulationResult",
     "Solver",
     "StudyResult",
+    "Tool",
     "Trajectory",
+    "Utilization",
     "__version__",
     "fastest",
+    "load_diagram",
     "load_problem",
     "problem_from_dict",
     "save_problem",
@@ -39,4 +45,5 @@ __all__ = [
     "size_motors",
     "solve",
     "sweep",
+    "utilization",
 ]

@@ -17,11 +17,11 @@ from dlcc.problem.keypaths import _format_path, _name_hint, _parse_path, _plain,
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_trajectory, require_motors,
+    _read_solver, _read_tool, _read_trajectory, require_motors,
 )
 from dlcc.problem.schema import (
     _PROBLEM_KEYS, _TOP_KEYS, _TRUSTED, Constraints, Controller, Payload, ProblemError,
-    ProblemWarning, Robot, Solver, Trajectory, plain, trusted_sections,
+    ProblemWarning, Robot, Solver, Tool, Trajectory, plain, trusted_sections,
 )
 
 
@@ -46,6 +46,8 @@ class Problem:
     gravity : tuple of 3 float
         Gravity in the base frame, m/s^2.
     robot : Robot
+    tool : Tool
+        The fixed tool at the tip and its tool point (``[tool]``).
     payload : Payload
     trajectory : Trajectory
     constraints : Constraints
@@ -62,6 +64,7 @@ class Problem:
     name: str = "problem"
     gravity: tuple = (0.0, 0.0, -9.81)
     robot: Robot
+    tool: Tool = field(default_factory=Tool)
     payload: Payload = field(default_factory=Payload)
     trajectory: Trajectory
     constraints: Constraints = field(default_factory=Constraints)
@@ -109,7 +112,9 @@ class Problem:
     def _tables(self) -> dict:
         tables: dict = {"problem": {"name": self.name, "gravity": plain(self.gravity)},
                         "robot": plain(self.robot)}
-        payload = plain(self.payload)
+        tool, payload = _load_tables(self.tool, self.payload, self.source or self.name)
+        if tool:
+            tables["tool"] = tool
         if payload:
             tables["payload"] = payload
         tables["trajectory"] = plain(self.trajectory)
@@ -155,7 +160,11 @@ class Problem:
             "robot.joints[1].drive.stiffness": 5e3, "trajectory.start[0]": 0.1}``.
             Key paths follow the TOML file (``trajectory.from``; the field
             name ``trajectory.from_`` is accepted too), list indices are
-            zero-based. ``None`` removes the key (for example, a stiffness of
+            zero-based. An entry of a tool or payload vector the file does
+            not set (``payload.cog[2]``, ``tool.cog[0]``) starts from the
+            value in force (``payload.cog`` defaults to the tool point);
+            ``payload.tool`` and ``tool.tcp`` name the same point and set
+            whichever the file uses. ``None`` removes the key (for example, a stiffness of
             ``None`` makes the joint rigid). NumPy scalars and arrays are
             converted to Python numbers and lists.
 
@@ -179,8 +188,62 @@ class Problem:
                     f"{label}: {key_path}: a URDF robot has no robot.joints table; its drives "
                     f"are robot.drives.NAME (chain joints: {', '.join(self.robot.names)}) "
                     f"(got {_show(_plain(value))})")
-            _set_path(data, key_path, _plain(value), label)
+            self._set_value(data, key_path, value, label)
         return problem_from_dict(data, source=self.source, label=label)
+
+    def _set_value(self, data: dict, key_path: str, value: Any, label: str) -> None:
+        """Set a key path of this problem's tables ``data`` (:meth:`to_dict`): ``payload.tool``
+        and ``tool.tcp`` as the tables name the point, a vector left out at its default
+        filled in first."""
+        key_path = _tool_point_alias(data, key_path, label)
+        self._fill_load_vector(data, key_path, label)
+        _set_path(data, key_path, _plain(value), label)
+
+    def _fill_load_vector(self, data: dict, key_path: str, label: str) -> None:
+        """Write the value in force of a list the data lack (a vector at its default, which
+        :meth:`to_dict` leaves out), so that one entry of it (``payload.cog[2]``,
+        ``robot.base.xyz[0]``) can be set."""
+        tokens = _parse_path(key_path, label)
+        for position, token in enumerate(tokens):
+            if not isinstance(token, int) or position == 0:
+                continue
+            value = self._value_in_force(tokens[:position])
+            if not isinstance(value, (tuple, list)):
+                continue
+            node: Any = data
+            for key in tokens[:position - 1]:
+                if isinstance(key, int):
+                    node = node[key] if isinstance(node, list) and key < len(node) else None
+                elif isinstance(node, dict):
+                    node = node.setdefault(key, {})
+                else:
+                    node = None
+                if node is None:
+                    return
+            name = tokens[position - 1]
+            if isinstance(node, dict) and node.get(name) is None:
+                node[name] = plain(value)
+
+    def _value_in_force(self, tokens: list) -> Any:
+        """The typed value at a key path's tokens (``None`` where no field holds it)."""
+        head, rest = tokens[0], tokens[1:]
+        if head == "robot" and rest[:1] == ["base"] and len(rest) == 2:
+            return getattr(self.robot, f"base_{rest[1]}", None)
+        if head == "robot" and rest[:1] == ["drives"] and len(rest) >= 3:
+            joint = next((j for j in self.robot.joints if j.name == rest[1]), None)
+            node: Any = None if joint is None else joint.drive
+            rest = rest[2:]
+        else:
+            node = getattr(self, head, None)
+        for token in rest:
+            if isinstance(token, int):
+                node = node[token] if isinstance(node, (tuple, list)) and token < len(node) else None
+            else:
+                renamed = {value: key for key, value in getattr(node, "_RENAMED", {}).items()}
+                node = getattr(node, renamed.get(token, token), None)
+            if node is None:
+                return None
+        return node
 
     def scenario_problems(self) -> tuple:
         """The problem of each scenario (validated, without scenarios of its own).
@@ -228,6 +291,35 @@ class Problem:
                 if node is None:
                     return None
         return copy.deepcopy(node)
+
+
+def _load_tables(tool: Tool, payload: Payload, label: str) -> tuple:
+    """The ``[tool]`` and ``[payload]`` tables, the tool point written once.
+
+    ``payload.tool`` is the old name of ``tool.tcp`` and mirrors it; a problem built in
+    Python may set either (the other left at 0). A tool that is only a point is written
+    the old way (``payload.tool``), so an old file's tables stay as they were.
+    """
+    tool_table, payload_table = plain(tool), plain(payload)
+    point, tcp = tuple(payload.tool), tuple(tool.tcp)
+    if tcp != point and point != (0.0, 0.0, 0.0):
+        if tcp != (0.0, 0.0, 0.0):
+            raise ProblemError(
+                f"{label}: payload.tool: the old name of tool.tcp, and the two differ (tool.tcp = "
+                f"{_show(list(tcp))}): change the tool point with "
+                f"with_values({{'tool.tcp': [...]}}), or give both the same point "
+                f"(got {_show(list(point))})")
+        tcp = point
+    payload_table.pop("tool", None)
+    if payload.cog is not None and tuple(payload.cog) == tcp:
+        payload_table.pop("cog", None)
+    tool_table.pop("tcp", None)
+    if tcp != (0.0, 0.0, 0.0):
+        if tool_table:
+            tool_table = {"tcp": list(tcp), **tool_table}
+        else:
+            payload_table = {"tool": list(tcp), **payload_table}
+    return tool_table, payload_table
 
 
 def _scenario_table(scenario, index: int) -> dict:
@@ -337,17 +429,19 @@ def _read_problem(data: Mapping[str, Any], source: str | None, label: str) -> Pr
     robot = _read_robot(reader, top["robot"], Path(source).parent if source else None)
     require_motors(reader, robot, top["robot"])
     n = robot.n
-    payload = _read_payload(reader, top.get("payload"))
+    tool = _read_tool(reader, top.get("tool"), top.get("payload"))
+    payload = _read_payload(reader, top.get("payload"), tool)
     solver = _read_solver(reader, top.get("solver"))
     trajectory = _read_trajectory(reader, top["trajectory"], robot, solver)
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
-    check_units(reader, robot, payload, trajectory, constraints)
+    check_units(reader, robot, payload, trajectory, constraints, tool)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
     nominal = Problem(
         name=name,
         gravity=gravity,
         robot=robot,
+        tool=tool,
         payload=payload,
         trajectory=trajectory,
         constraints=constraints,
@@ -357,22 +451,38 @@ def _read_problem(data: Mapping[str, Any], source: str | None, label: str) -> Pr
     )
     if not scenarios:
         return nominal
-    tables = nominal.to_dict()
-    variants = tuple(_scenario_problem(tables, i, scenario, robot, source, label)
+    variants = tuple(_scenario_problem(nominal, i, scenario, label)
                      for i, scenario in enumerate(scenarios))
     return dataclasses.replace(nominal, scenarios=scenarios, variants=variants)
 
 
-def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robot,
-                      source: str | None, label: str) -> Problem:
-    """The validated problem of one scenario: the nominal data with its values set."""
+def _tool_point_alias(data: Mapping[str, Any], key_path: str, label: str) -> str:
+    """``payload.tool...`` as ``tool.tcp...`` (or the other way round) when the data set only
+    the other name: the two name the same point."""
+    tokens = _parse_path(key_path, label)
+    names = {("payload", "tool"): ("tool", "tcp"), ("tool", "tcp"): ("payload", "tool")}
+    other = names.get(tuple(tokens[:2]))
+    if other is None:
+        return key_path
+
+    def given(section, key):
+        table = data.get(section)
+        return isinstance(table, Mapping) and table.get(key) is not None
+
+    if not given(*tokens[:2]) and given(*other):
+        return _format_path(list(other) + tokens[2:])
+    return key_path
+
+
+def _scenario_problem(nominal: Problem, index: int, scenario, label: str) -> Problem:
+    """The validated problem of one scenario: the nominal problem with its values set."""
     where = f"{label}: scenarios[{index}]"
-    variant = copy.deepcopy(dict(data))
+    variant = nominal.to_dict()
     for key_path, value in scenario.values:
-        _set_path(variant, key_path, _plain(value), where)
+        nominal._set_value(variant, key_path, value, where)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        problem = problem_from_dict(variant, source=source, label=where)
+        problem = problem_from_dict(variant, source=nominal.source, label=where)
     # the nominal problem has warned about its own values already: repeat only what a
     # scenario's own values raise
     changed = [_format_path(_parse_path(key, where)) for key, _ in scenario.values]
@@ -382,8 +492,8 @@ def _scenario_problem(data: Mapping[str, Any], index: int, scenario, robot: Robo
         if not issubclass(item.category, ProblemWarning) or \
                 any(key.startswith(path) or path.startswith(key) for key in changed):
             warnings.warn(text, item.category, stacklevel=4)
-    for i, (nominal, joint) in enumerate(zip(robot.joints, problem.robot.joints)):
-        if nominal.drive.elastic != joint.drive.elastic:
+    for i, (given, joint) in enumerate(zip(nominal.robot.joints, problem.robot.joints)):
+        if given.drive.elastic != joint.drive.elastic:
             raise ProblemError(
                 f"{where}: robot.joints[{i}].drive.stiffness: a scenario keeps each joint elastic "
                 f"or rigid as in the nominal problem (got {_show(joint.drive.stiffness)})")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import re
@@ -13,6 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from dlcc.labels import joint_unit
 from dlcc.model.chain import homogeneous, rpy_rotation
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
@@ -25,6 +27,7 @@ from dlcc.problem.schema import (
 )
 
 _REQUIRED = object()
+URDF_EFFORT = "URDF <limit effort>"     # Drive.torque_limit_source of a cap the drive table did not set
 _MEMORY_UNITS = {"": 1, "b": 1, "kb": 10 ** 3, "mb": 10 ** 6, "gb": 10 ** 9, "tb": 10 ** 12,
                  "kib": 2 ** 10, "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
 
@@ -112,10 +115,8 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
         where = f"robot.drives.{_key_text(name)}"
         chain = f"the chain from {description.root!r} to {tip!r} (chain joints: {', '.join(names)})"
         if name not in types:
-            close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
-            hint = f", did you mean '{close[0]}'?" if close else \
-                f" (chain joints: {', '.join(names)})"
-            raise reader.error(where, f"no joint of that name in {path.name}{hint}", value)
+            raise reader.error(where, f"no joint of that name in {path.name}{_joint_hint(str(name), names)}",
+                               value)
         what = "a fixed joint has no drive" if types[name] == "fixed" else \
             "held (robot.hold), not driven"
         raise reader.error(where, f"not a joint of {chain}: {what}", value)
@@ -129,14 +130,67 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
                 raise reader.error(where, f"missing required key: joint {urdf_joint.name} has no "
                                    "<limit effort> in the URDF, so it needs a drive table "
                                    "(torque_limit, or stall_torque and no_load_speed)")
-            drive = Drive(torque_limit=effort)
+            drive = Drive(torque_limit=effort, torque_limit_source=URDF_EFFORT)
         else:
             drive = _read_drive(reader, value, where, default_torque_limit=effort)
+            if effort is not None and value.get("torque_limit") is None:
+                drive = dataclasses.replace(drive, torque_limit_source=URDF_EFFORT)
+                if drive.stall_torque is not None and effort < drive.stall_torque:
+                    unit = joint_unit(urdf_joint.kind, "force")
+                    reader.warn(f"{where}.torque_limit",
+                                f"not set, so it is the URDF's <limit effort> = {effort:g} {unit}, "
+                                f"below stall_torque = {drive.stall_torque:g} {unit}: this cap binds "
+                                "before the torque-speed line does (set torque_limit to keep or "
+                                "change it)", effort)
         joints.append(Joint(type=urdf_joint.kind, limits=urdf_joint.limits, drive=drive,
                             name=urdf_joint.name))
     return Robot(joints=tuple(joints), base_xyz=base_xyz, base_rpy=base_rpy, urdf=urdf,
                  urdf_path=str(path), urdf_sha256=description.sha256, tip=tip,
                  hold=description.hold, description=description)
+
+
+_ALIAS_POSITIONS = {"base": 0, "shoulder": 1, "elbow": 2}   # where the alias sits on a 6-joint arm
+
+
+def _joint_hint(name: str, names: tuple) -> str:
+    """``", did you mean 'X' (why)? (chain joints: ...)"`` for a drive name that is not a joint.
+
+    A common alias (base, shoulder, elbow, wrist 1/2/3, as vendors such as UR name
+    their axes) suggests by meaning: the one chain joint whose name contains the
+    alias word (and the wrist's number), or among several the one at the alias'
+    place on the arm; when no name contains it, the joint at that place (base: the
+    first joint, shoulder: the second, elbow: the third, wrist k: the k-th of the
+    last three). Other names are matched by spelling.
+    """
+    words = re.findall(r"[a-z]+|[0-9]+", name.lower())
+    alias = next((word for word in words if word in (*_ALIAS_POSITIONS, "wrist")), None)
+    suggestion, why = None, ""
+    if alias is not None:
+        number = next((int(word) for word in words if word.isdigit()), None)
+        n = len(names)
+        if alias == "wrist":
+            k = number if number in (1, 2, 3) else 1
+            place = min(n - 1, max(3, n - 4 + k))
+        else:
+            place = min(n - 1, _ALIAS_POSITIONS[alias])
+        numbered = alias == "wrist" and number is not None
+        meaning = f"{alias} {number}" if numbered else alias
+        wanted = {alias} | ({str(number)} if numbered else set())
+        named = [joint for joint in names if wanted <= set(re.findall(r"[a-z]+|[0-9]+", joint.lower()))]
+        ordinal = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh")
+        where = ordinal[place] if place < len(ordinal) else f"{place + 1}th"
+        if len(named) == 1:
+            suggestion, why = named[0], f"the chain joint named for the {meaning}"
+        elif named:
+            suggestion = names[place] if names[place] in named else named[0]
+            why = f"of the joints named for the {meaning}, the chain's {where}"
+        else:
+            suggestion, why = names[place], f"{meaning}: the chain's {where} joint"
+    else:
+        close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        suggestion = close[0] if close else None
+    hint = f", did you mean '{suggestion}'" + (f" ({why})" if why else "") + "?" if suggestion else ""
+    return f"{hint} (chain joints: {', '.join(names)})"
 
 
 def _read_joint(reader: "_Reader", value: Any, path: str) -> Joint:
@@ -298,8 +352,11 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
         for key, pose in (("start", start), ("goal", goal)):
             for i, joint in enumerate(robot.joints):
                 if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
+                    degrees = joint.type == "revolute" and \
+                        joint.limits[0] <= math.radians(pose[i]) <= joint.limits[1]
                     raise reader.error(f"{path}.{key}[{i}]", f"outside {robot.limits_name(i)} "
-                                       f"{_show(list(joint.limits))}", pose[i])
+                                       f"{_show(list(joint.limits))} {joint_unit(joint.type, 'position')}"
+                                       + (" (degrees meant?)" if degrees else ""), pose[i])
         return Trajectory(duration=duration, space=space, start=start, goal=goal,
                           timing=timing, ik_seed=ik_seed)
 

@@ -61,6 +61,10 @@ class Drive:
         No-load speed w_0 of the torque-speed line, rad/s (m/s).
     torque_limit : float or None
         Optional symmetric cap ``|u| <= torque_limit``, N m (N).
+    torque_limit_source : str or None
+        Where ``torque_limit`` came from when the drive table did not set it:
+        ``"URDF <limit effort>"`` (a URDF robot's default); ``None`` when the
+        problem states it (or there is no cap). Not a problem-file key.
     """
 
     stiffness: float | None = None
@@ -70,6 +74,7 @@ class Drive:
     stall_torque: float | None = None
     no_load_speed: float | None = None
     torque_limit: float | None = None
+    torque_limit_source: str | None = None
 
     @property
     def elastic(self) -> bool:

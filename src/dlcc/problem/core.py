@@ -215,15 +215,48 @@ def load_problem(path: str | os.PathLike) -> Problem:
 
 def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
                       label: str | None = None) -> Problem:
-    """Validate a problem given as nested dicts (the TOML structure).
+    """Validate a problem given as nested dicts: the tables of a problem file.
+
+    ``data`` has the structure ``tomllib`` gives a problem file
+    (docs/problem-format.md documents every key and its unit): one dict per
+    table, one list of dicts per array of tables. Its top-level keys:
+
+    ``"problem"`` (required)
+        ``{"name": str, "gravity": [gx, gy, gz]}``; gravity in m/s^2, base
+        frame (default ``[0, 0, -9.81]``).
+    ``"robot"`` (required)
+        A DH chain, ``{"joints": [joint, ...]}`` base to tip, each joint
+        ``{"type": "revolute" | "prismatic", "a": m, "alpha": rad, "d": m,
+        "theta": rad, "offset": rad or m, "limits": [lower, upper],
+        "link": {"mass": kg, "com": [x, y, z] m, "inertia": [Ixx, Iyy, Izz,
+        Ixy, Ixz, Iyz] kg m^2}, "drive": drive}``; or a URDF robot,
+        ``{"urdf": path, "tip": link, "hold": {joint: rad or m}, "drives":
+        {joint name: drive}}``. A ``drive`` is ``{"stiffness": N m/rad (absent:
+        rigid), "rotor_inertia": kg m^2, "damping": N m s/rad, "friction":
+        N m s/rad, "stall_torque": N m, "no_load_speed": rad/s,
+        "torque_limit": N m}`` (N, N/m, m/s and kg for prismatic joints). Both
+        forms take ``"base": {"xyz": [m, m, m], "rpy": [rad, rad, rad]}``.
+    ``"trajectory"`` (required)
+        ``{"duration": s, "space": "joint", "start": [...], "goal": [...]}``
+        (one value per joint, rad or m), or ``"space": "task"`` with a
+        ``"shape"`` (``"polynomial"``: ``"x"``, ``"y"``, ``"z"`` coefficient
+        lists; ``"line"``: ``"from"``, ``"to"``; ``"circle"``: ``"center"``,
+        ``"radius"``, ``"normal"``, ``"turns"``), in m.
+    ``"payload"``, ``"constraints"``, ``"controller"``, ``"solver"``, ``"scenarios"`` (optional)
+        ``{"tool": [m, m, m], "experimental_mass": kg, "radius_of_gyration":
+        m}``; ``{"deflection": R_p in m, "settle": bool}``; ``{"kp": [...],
+        "kd": [...]}``; any ``[solver]`` key (``{"method": "collocation",
+        "nodes": 100, ...}``); a list of ``{key path: value}`` dicts.
 
     Parameters
     ----------
     data : mapping
-        The problem tables, as ``tomllib`` returns them. In a dict, a value of
-        ``None`` means the key is absent.
+        The problem tables. A value of ``None`` means the key is absent (its
+        default applies).
     source : str, optional
-        File the data came from; it names errors and gives the default name.
+        File the data came from: it names errors, gives the default name, and
+        a relative ``robot.urdf`` is found next to it (else in the working
+        directory).
     label : str, optional
         Name used in error messages; default ``source``, else the problem
         name, else ``"<dict>"``.
@@ -231,11 +264,46 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     Returns
     -------
     Problem
+        Frozen and validated; ``source`` as given.
 
     Raises
     ------
     ProblemError
-        Invalid data (see :func:`load_problem`).
+        Invalid data, one line naming the label, the key path and the value
+        (see :func:`load_problem`).
+
+    Warns
+    -----
+    ProblemWarning
+        Accepted but suspicious values (see :func:`load_problem`).
+
+    Examples
+    --------
+    A planar arm of two 1 m, 1 kg rods with elastic joints, lifted in 1 s:
+
+    >>> rod = {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
+    ...        "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]}
+    >>> problem = problem_from_dict({
+    ...     "problem": {"name": "two-link", "gravity": [0.0, -9.81, 0.0]},
+    ...     "robot": {"joints": [
+    ...         {"type": "revolute", "a": 1.0, "link": rod,
+    ...          "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
+    ...                    "stall_torque": 60.0, "no_load_speed": 8.0}},
+    ...         {"type": "revolute", "a": 1.0, "link": rod,
+    ...          "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
+    ...                    "stall_torque": 30.0, "no_load_speed": 10.0}}]},
+    ...     "payload": {"experimental_mass": 1.0},
+    ...     "trajectory": {"duration": 1.0, "start": [-1.5708, 0.0], "goal": [0.0, 1.5708]},
+    ...     "constraints": {"deflection": 0.01, "settle": True},
+    ...     "solver": {"method": "pointwise", "nodes": 50},
+    ... })
+    >>> problem.n, problem.robot.joints[1].drive.stall_torque, problem.constraints.deflection
+    (2, 30.0, 0.01)
+    >>> problem.name, problem.solver.method, problem.solver.mode
+    ('two-link', 'pointwise', 'tracking')
+
+    A key path that is wrong raises ``ProblemError`` with one line such as
+    ``"<dict>: robot.joints: at least one joint is required (got [])"``.
     """
     if label is None:
         label = source or _name_hint(data) or "<dict>"

@@ -177,7 +177,7 @@ def axis_label(key_path: str, problem=None) -> str:
     return f"{key_path} ({unit})" if unit else key_path
 
 
-def binding_text(kind: str | None, joint, labels=None) -> str:
+def binding_text(kind: str | None, joint, labels=None, source: str | None = None) -> str:
     """What bound the payload, e.g. ``"torque-speed envelope of joints[1]"``.
 
     Parameters
@@ -188,14 +188,75 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
         0-based joint index (``None``: the tool).
     labels : sequence of str, optional
         Joint labels (:func:`joint_labels`); default ``joints[i]``.
+    source : str, optional
+        Where a torque cap came from (``binding["source"]``): a default such as
+        ``"URDF <limit effort>"`` is named, ``"torque limit (URDF <limit effort>)
+        of joints[2] (elbow_joint)"``; a key path of the problem is not repeated.
     """
     if not kind:
         return "unknown"
     what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
             "joint-limit": "joint limit", "cube": "accuracy cube"}.get(kind, kind)
+    if source and not source.startswith("robot."):
+        what += f" ({source})"
     if joint is None:
         return f"{what} (tool)" if kind == "cube" else what
     return f"{what} of {label_from(labels, joint)}"
+
+
+def violation_text(violation: dict, labels=None, types=None) -> str:
+    """Which limit a motion leaves, where and when, with the numbers.
+
+    Parameters
+    ----------
+    violation : dict
+        :func:`dlcc.model.envelope.worst_violation` (``kind``, ``joint``,
+        ``time_s``, ``torque``, ``speed``, ``allowed``, ``no_load_speed``,
+        ``torque_limit``), or a cube row: ``kind = "cube"``, ``time_s``,
+        ``deviation`` and ``allowed`` (R_p), m.
+    labels : sequence of str, optional
+        Joint labels (:func:`joint_labels`).
+    types : sequence of str, optional
+        Joint types, for the units (default: both, ``N m or N``).
+
+    Returns
+    -------
+    str
+        For example ``"torque-speed envelope of joints[0] (shoulder_pan_joint) at
+        t = 0.5 s: motor speed 2.25 rad/s beyond its no-load speed 2.1 rad/s
+        (torque 40 N m, the line allows -3.6 N m there)"``.
+    """
+    kind, joint = violation.get("kind"), violation.get("joint")
+    at = f" at t = {float(violation['time_s']):.4g} s" if violation.get("time_s") is not None else ""
+    head = binding_text(kind, joint, labels, violation.get("source")) + at
+    if kind == "cube":
+        return (head + f": tool deviation {violation['deviation']:.4g} m beyond R_p = "
+                f"{violation['allowed']:.4g} m")
+    kind_of = types[int(joint)] if types is not None and joint is not None and \
+        0 <= int(joint) < len(types) else None
+    force, speed = joint_unit(kind_of, "force"), joint_unit(kind_of, "speed")
+    u, w, allowed = violation["torque"], violation["speed"], violation["allowed"]
+    w0 = violation.get("no_load_speed")
+    if kind == "torque-limit":
+        return head + f": torque {u:.4g} {force} beyond its torque limit {abs(allowed):.4g} {force}"
+    if w0 is not None and abs(w) > w0:
+        return (head + f": motor speed {abs(w):.4g} {speed} beyond its no-load speed {w0:.4g} {speed} "
+                f"(torque {u:.4g} {force}, the line allows {allowed:.4g} {force} there)")
+    return (head + f": torque {u:.4g} {force} beyond the {allowed:.4g} {force} the torque-speed line "
+            f"allows at motor speed {w:.4g} {speed}")
+
+
+def violation_entry(violation: dict | None, problem) -> dict | None:
+    """``violation`` with the joint's cap ``source`` and its ``text`` (:func:`violation_text`)
+    in the names and units of ``problem``; ``None`` stays ``None``."""
+    if violation is None:
+        return None
+    entry = dict(violation)
+    joint = entry.get("joint")
+    if entry.get("kind") == "torque-limit" and joint is not None:
+        entry["source"] = problem.robot.joints[int(joint)].drive.torque_limit_source
+    entry["text"] = violation_text(entry, joint_labels(problem), [j.type for j in problem.robot.joints])
+    return entry
 
 
 def label_from(labels, joint: int) -> str:

@@ -26,7 +26,9 @@ class DLCCResult(OptimizeResult):
         Problem name.
     binding : dict
         ``kind`` (``"torque-speed"``, ``"torque-limit"``, ``"cube"``, ...),
-        ``joint`` (0-based index or None), ``time_s``.
+        ``joint`` (0-based index or None), ``time_s``; for a torque cap also
+        ``source``, where the cap came from (its key path, or ``"URDF <limit
+        effort>"`` when the drive table did not set it; set by :func:`dlcc.solve`).
     sensitivities : dict
         key path -> dm*/dp (kg per unit of the parameter), or None where
         not defined (:mod:`dlcc.sensitivity`; the reason is in
@@ -94,6 +96,7 @@ class DLCCResult(OptimizeResult):
                 "kind": binding.get("kind"),
                 "joint": binding.get("joint"),
                 "time_s": _num(binding.get("time_s")),
+                **({"source": binding["source"]} if binding.get("source") else {}),
             },
             "iterations": int(self.get("iterations", 0) or 0),
             "solve_time_s": _num(self.get("solve_time_s")),
@@ -144,7 +147,8 @@ class DLCCResult(OptimizeResult):
         if binding.get("kind"):
             t = binding.get("time_s")
             at = f" at t = {t:.4g} s" if t is not None and np.isfinite(t) else ""
-            lines.append(f"bound by  {binding_text(binding['kind'], binding.get('joint'), labels)}{at}")
+            text = binding_text(binding["kind"], binding.get("joint"), labels, binding.get("source"))
+            lines.append(f"bound by  {text}{at}")
         lines.extend(self._coefficient_lines())
         verified = self._verification_line()
         if verified:
@@ -181,8 +185,10 @@ class DLCCResult(OptimizeResult):
         else:
             why = "the R_p cube lets the arm leave the path"
         if exact == -math.inf:
+            violation = (self.get("extra") or {}).get("violation_without_payload") or {}
+            where = f": {violation['text']}" if violation.get("text") else ""
             return (f"exact     none: the motors leave their envelope with no payload when the tool "
-                    f"follows the path exactly (R_p = 0); {why}")
+                    f"follows the path exactly (R_p = 0){where}; {why}")
         if not math.isfinite(exact):
             return f"exact     unbounded with the tool exactly on the path (R_p = 0); {why}"
         return f"exact     {exact:.6g} kg with the tool exactly on the path (R_p = 0); {why}"

@@ -80,3 +80,49 @@ def envelope_bounds(rows, w):
         else:
             lower = np.where(given, np.maximum(lower, -limit), lower)
     return lower, upper
+
+
+def worst_violation(stall_torque, no_load_speed, torque_limit, u, w, t) -> dict | None:
+    """The envelope row left furthest, relative to its bound, along a motion.
+
+    Each row ``a_u u + a_w w <= b`` of :func:`envelope_rows` is measured by
+    ``(a_u u + a_w w - b) / b``: for the DC line ``u / tau_s + w / w_0 - 1``,
+    for the cap ``|u| / u_max - 1``.
+
+    Parameters
+    ----------
+    stall_torque, no_load_speed, torque_limit : numpy.ndarray (n,)
+        tau_s (N m or N), w_0 (rad/s or m/s), u_max (N m or N); ``nan`` where a
+        joint has none.
+    u, w : numpy.ndarray (K, n)
+        Motor torques (N m or N) and motor speeds (rad/s or m/s) at the times ``t``.
+    t : numpy.ndarray (K,)
+        Times, s.
+
+    Returns
+    -------
+    dict or None
+        ``None`` when every row holds; else ``kind`` (``"torque-speed"`` or
+        ``"torque-limit"``), ``joint`` (0-based), ``time_s``, ``torque`` and
+        ``speed`` there, ``allowed`` (the torque bound of that row at that
+        speed: ``tau_s (1 - w / w_0)``, ``-tau_s (1 + w / w_0)``, ``u_max`` or
+        ``-u_max``), ``no_load_speed`` and ``torque_limit`` (``None`` where the
+        joint has none) and ``excess`` (the relative measure above, > 0).
+    """
+    a_u, a_w, b = envelope_rows(stall_torque, no_load_speed, torque_limit)
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    w = np.atleast_2d(np.asarray(w, dtype=float))
+    with np.errstate(invalid="ignore"):
+        excess = (a_u * u[:, None, :] + np.nan_to_num(a_w) * w[:, None, :] - b) / b
+    excess = np.where(np.isnan(excess), -np.inf, excess)
+    k, r, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
+    if not excess[k, r, j] > 0:
+        return None
+    bound = b[r, j] - np.nan_to_num(a_w[r, j]) * w[k, j]
+    w0, cap = float(np.asarray(no_load_speed, dtype=float)[j]), float(np.asarray(torque_limit, dtype=float)[j])
+    return {"kind": CONSTRAINT_KINDS[r], "joint": int(j), "time_s": float(np.asarray(t)[k]),
+            "torque": float(u[k, j]), "speed": float(w[k, j]),
+            "allowed": float(bound if a_u[r, j] > 0 else -bound),
+            "no_load_speed": w0 if np.isfinite(w0) else None,
+            "torque_limit": cap if np.isfinite(cap) else None,
+            "excess": float(excess[k, r, j])}

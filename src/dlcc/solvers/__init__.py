@@ -80,7 +80,25 @@ def solve(problem, method: str | None = None, **options):
                                        progress=progress)
     result["joint_labels"] = joint_labels(problem)
     result["joint_types"] = [joint.type for joint in problem.robot.joints]
+    result["binding"] = with_cap_source(problem, result.get("binding"))
     return result
+
+
+def with_cap_source(problem, binding):
+    """``binding`` with ``source`` added when a torque cap binds: where the cap came from.
+
+    The cap's key path (``robot.drives.NAME.torque_limit``), or the default it took
+    when the drive table did not set it (``Drive.torque_limit_source``, e.g.
+    ``"URDF <limit effort>"``). Other bindings are returned as they are.
+    """
+    if not binding or binding.get("kind") != "torque-limit" or binding.get("joint") is None:
+        return binding
+    j = int(binding["joint"])
+    if not 0 <= j < problem.n:
+        return binding
+    source = problem.robot.joints[j].drive.torque_limit_source or \
+        f"{problem.robot.drive_key(j)}.torque_limit"
+    return {**binding, "source": source}
 
 
 def _pointwise_minimum(problem, sensitivities: bool, progress) -> DLCCResult:

@@ -27,7 +27,9 @@ import numpy as np
 from dlcc.budget import (
     MAX_SPRING_PERIODS, Budget, TimeLimit, memory_limit, require_fits, spring_periods,
 )
+from dlcc.labels import violation_entry
 from dlcc.model import build_model
+from dlcc.model.envelope import worst_violation
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
@@ -212,6 +214,22 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     motion = motor_motion(model, samples, (shown,), inverse_model)
     u = motion["u"][0]
     lower, upper = model.envelope(motion["w"][0])
+    unloaded = {}
+    if status == "infeasible_without_payload":
+        # shown = 0: the motion above is the unloaded one
+        violation = worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
+                                    u, motion["w"][0], t)
+        if np.any(violated_p):
+            k = int(np.argmax(delta_n))
+            cube = {"kind": "cube", "joint": None, "time_s": float(t[k]), "deviation": float(delta_n[k]),
+                    "allowed": r_p, "excess": float(delta_n[k] / r_p - 1.0)}
+            if violation is None or cube["excess"] > violation["excess"]:
+                violation = cube
+        if violation is not None:
+            entry = violation_entry(violation, problem)
+            binding = {key: entry[key] for key in ("kind", "joint", "time_s")}
+            warnings.append(f"with no payload the path already leaves a limit: {entry['text']}")
+            unloaded = {"violation_without_payload": entry}
     tool_desired = np.asarray(path.tool_desired(t), dtype=float).reshape(t.size, 3)
     tick = time.perf_counter()
     if accuracy_applies and failure is None:
@@ -274,7 +292,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         warnings=warnings,
         extra={"inverse_model": inverse_model, "actuator_time_s": actuator_time,
                "accuracy_time_s": accuracy_time, "verification_time_s": verification_time,
-               **sens_extra},
+               **sens_extra, **unloaded},
         _control=control,
         _breakpoints=[],
     )

@@ -7,8 +7,10 @@ import time
 
 import numpy as np
 
-from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.budget import UNLIMITED, TimeLimit
+from dlcc.labels import violation_entry
+from dlcc.model.envelope import worst_violation
+from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, result_fields
 from dlcc.simulate import simulate
@@ -88,6 +90,14 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         mesh = Mesh(np.linspace(0.0, 1.0, 2 * mesh.N + 1), mesh.local)
     if success and ratio > 1.0:
         status, success = "verification_failed", False
+    binding = {"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])}
+    unloaded = {}
+    entry = violation_entry(worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
+                                            motion["u"][0], motion["w"][0], t), problem) \
+        if status == "infeasible_without_payload" else None
+    if entry is not None:
+        binding = {key: entry[key] for key in ("kind", "joint", "time_s")}
+        unloaded = {"violation_without_payload": entry}
 
     report = None
     if success and sensitivities:
@@ -103,6 +113,9 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     messages = ["constraints.deflection = 0: exact tracking; the path fixes the motion, so the payload "
                 "is the envelope limit of the flat motion at the mesh points (no NLP; sensitivities "
                 "from the binding point)"]
+    if unloaded:
+        messages.append("with no payload the path already leaves a limit: "
+                        + unloaded["violation_without_payload"]["text"])
     moving = [label for label, row in (("start", 0), ("end", -1))
               if (label == "start" or problem.constraints.settle) and np.max(np.abs(thetad[row])) > 1e-9]
     if moving:
@@ -115,7 +128,7 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     return DLCCResult(
         payload=m if success else math.nan, success=success, status=status,
         method="collocation", mode="tracking", problem=problem.name,
-        binding={"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])},
+        binding=binding,
         sensitivities=sens,
         elasticities=elasticities,
         trajectory={"t": t, "q": q, "theta": theta, "qd": q1, "thetad": thetad, "u": torque(t),
@@ -131,5 +144,5 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         warnings=messages,
         extra={"scheme": problem.solver.scheme, "requested_nodes": problem.solver.nodes,
                "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m,
-               **sens_extra},
+               **sens_extra, **unloaded},
         _control=torque, _breakpoints=np.array([]))

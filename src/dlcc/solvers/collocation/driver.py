@@ -25,12 +25,12 @@ from dlcc.solvers.collocation.flat_refine import solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
-from dlcc.solvers.collocation.nlp import binding, ipopt_options, keep_native_output
+from dlcc.solvers.collocation.nlp import WarmStartAbandoned, binding, ipopt_options, keep_native_output
 from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
-    scales_of, settings_of,
+    retimed_guess, scales_of, settings_of, unloaded_violation,
 )
 from dlcc.solvers.collocation.transcription import Transcription
 from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
@@ -159,7 +159,19 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     problem : dlcc.Problem
     initial_guess : DLCCResult, optional
         A previous collocation result (e.g. a neighbouring sweep point) to
-        warm-start from.
+        warm-start from, timed uniformly to this problem's duration when its
+        own differs (rates scaled by ``T_old / T``). A warm start begins on its
+        neighbour's last mesh (Hermite-Simpson, Radau) or last two knot sets
+        (flat), where a cold solve gets only after its refinements; so its first
+        NLP may take as many IPOPT iterations as the whole cold solve at the
+        start of its chain of warm starts took (``_collocation["cold_iterations"]``;
+        without that record, ``solver.max_iter``). When it needs more, or fails,
+        the problem is solved from the cold start, and the result's ``warnings``
+        and ``extra["warm_start"]`` (``abandoned``: why, ``iterations``,
+        ``time_s`` spent on it, ``allowance``) say so; the result's
+        ``iterations`` and ``solve_time_s`` include that attempt. A warm start
+        thus costs at most about twice a cold one, and no more than the cold
+        solve when it is kept.
     sensitivities : bool
         The full sensitivity report; False keeps the NLP parameters' (R_p,
         tau_s, w_0, k, T), which the multipliers give for free.
@@ -194,6 +206,44 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         memory (``solver.max_memory`` or what the machine has).
     """
     budget = Budget(problem.solver.max_time, progress)
+    try:
+        return _solve_collocation(problem, initial_guess, sensitivities, budget)
+    except WarmStartAbandoned as exc:
+        abandoned = exc
+    result = _solve_collocation(problem, None, sensitivities, budget)
+    allowance = warm_allowance(initial_guess, problem)
+    note = (f"initial_guess: the warm start was abandoned after {abandoned.iterations} IPOPT "
+            f"iterations ({abandoned.reason}); solved from the cold start")
+    result["warnings"] = [note] + list(result.get("warnings") or [])
+    result["iterations"] = int(result.get("iterations") or 0) + abandoned.iterations
+    result["solve_time_s"] = float(result.get("solve_time_s") or 0.0) + abandoned.time_s
+    result["extra"] = {**(result.get("extra") or {}),
+                       "warm_start": {"abandoned": abandoned.reason, "iterations": abandoned.iterations,
+                                      "time_s": abandoned.time_s, "allowance": allowance}}
+    return result
+
+
+def warm_allowance(initial_guess, problem) -> int | None:
+    """IPOPT iterations a warm start from ``initial_guess`` may take (None: no warm start).
+
+    Those of the cold solve its chain of warm starts began with, every mesh included
+    (``_collocation["cold_iterations"]``), else ``solver.max_iter``.
+    """
+    warm = initial_guess.get("_collocation") if initial_guess is not None else None
+    if warm is None:
+        return None
+    cold = warm.get("cold_iterations")
+    return int(cold) if cold else int(problem.solver.max_iter)
+
+
+def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> DLCCResult:
+    """:func:`solve_collocation` from ``initial_guess`` (or cold) within ``budget``.
+
+    Raises
+    ------
+    WarmStartAbandoned
+        The warm start's first NLP went worse than a cold one would.
+    """
     model = build_model(problem)
     problem = with_resolved_scheme(problem, model)
     settings = settings_of(problem)
@@ -212,7 +262,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if settings.mode == "tracking" and rp == 0:
         return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
     if scheme.name == FLAT:
-        return solve_flat(problem, model, path, initial_guess, budget, sensitivities)
+        return solve_flat(problem, model, path, initial_guess, budget, sensitivities,
+                          allowance=warm_allowance(initial_guess, problem))
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -224,8 +275,9 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
         return unbounded_result(problem, model, path, budget)
     warm = None
-    if initial_guess is not None and initial_guess.get("_collocation") is not None:
-        warm = initial_guess["_collocation"]
+    allowance = warm_allowance(initial_guess, problem)
+    if allowance is not None:
+        warm = retimed_guess(initial_guess["_collocation"], duration, model.n)
         if warm.get("nodes") == settings.nodes and warm.get("scheme") == settings.scheme:
             mesh = Mesh(warm["fractions"], local)
         z_guess = interpolate_guess(warm, mesh.points * duration)
@@ -246,7 +298,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         params = tr.parameters(model, problem, path, duration, t_points)
         w0 = tr.pack(z_guess, m_guess)
         lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None else (None, None)
-        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget,
+                              allowance=allowance if warm is not None else None)
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
@@ -357,11 +410,15 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         nodes=mesh.N,
         warnings=messages,
         extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra, **extra},
+               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra, **extra,
+               **(unloaded_violation(problem, model, path, t_points) if m_exact == -np.inf else {}),
+               **({"warm_start": {"abandoned": None, "iterations": refinements[0]["iterations"],
+                                  "allowance": allowance}} if allowance is not None else {})},
         _control=control,
         _breakpoints=edges,
         _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],
                       "fractions": mesh.fractions, "nodes": settings.nodes, "scheme": settings.scheme,
-                      "scales": scales},
+                      "scales": scales,
+                      "cold_iterations": allowance if allowance is not None else iterations},
     )
     return result

@@ -570,13 +570,16 @@ class FlatTranscription(ModelRows):
                                       [-ca.jtimes(self.nlp["g"], self.nlp["p"], lam, True)])
         return np.asarray(self._lam_p(w, params, lam_g)).ravel()
 
-    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
+    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False,
+              allowance: int | None = None):
         """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict), without
         ``lam_p`` (:meth:`parameter_multipliers`).
         ``resolve``: the multipliers are the previous NLP's on the same knots, with zeros
-        at the check points added since (:meth:`NlpSolver.solve`)."""
+        at the check points added since; ``allowance`` guards a warm start
+        (:meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve,
+                                     allowance=allowance)
 
 
 def derivative_scales(model, position_scale, widths, duration: float) -> np.ndarray:

@@ -34,7 +34,7 @@ from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_exce
 from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message, time_limit_result
 from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, scales_of,
+    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, scales_of, unloaded_violation,
 )
 
 MAX_DENSE_ROUNDS = 8
@@ -192,7 +192,8 @@ def _merge_checks(regular, extra):
     return np.unique(np.concatenate([regular, extra]))
 
 
-def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True) -> DLCCResult:
+def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True,
+               allowance: int | None = None) -> DLCCResult:
     """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
 
     The knot intervals are halved where check points are active
@@ -205,7 +206,9 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     last spline is re-integrated with CVODES under its own ``u(t)`` from the
     static equilibrium. Past ``budget`` (``solver.max_time``) the status is
     ``"time_limit"``; a refined spline whose NLP does not fit in memory stops
-    with ``"memory_limit"``; neither reports a payload.
+    with ``"memory_limit"``; neither reports a payload. The first NLP of a warm
+    start (``initial_guess``) may take ``allowance`` IPOPT iterations
+    (:class:`dlcc.solvers.collocation.nlp.WarmStartAbandoned` beyond them).
     """
     settings = problem.solver
     require_flat(model, 'solver.scheme = "flat"', problem.source)
@@ -275,9 +278,11 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             lam = (warm.get("lam_x"), warm.get("lam_g"))
         else:
             lam = (None, None)
+        guarded = warm is not None and allowance is not None
         warm = None
         dense_lam = None
-        sol, stats = tr.solve(params, w0, *lam, budget=budget, resolve=resolve)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget, resolve=resolve,
+                              allowance=allowance if guarded else None)
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
@@ -392,13 +397,15 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
                         f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else ""))
     solve_time = time.perf_counter() - start
+    cold = allowance if initial_guess is not None and allowance is not None else iterations
     return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
                    iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse,
-                   report, params)
+                   report, params, cold, warm_started=initial_guess is not None and allowance is not None)
 
 
 def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
-            messages, refinements, m_exact, scales, extra, converged, coarse, report, params):
+            messages, refinements, m_exact, scales, extra, converged, coarse, report, params,
+            cold_iterations=None, warm_started=False):
     duration = spline.duration
     breaks = spline.breakpoints
     t = sample_times(breaks, duration)
@@ -442,12 +449,15 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         warnings=messages,
         extra={"scheme": NAME, "degree": DEGREE, "requested_nodes": problem.solver.nodes,
                "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact,
-               "check_points": int(tr.P), "joint_limit_rows": sorted(tr.limit_joints), **sens_extra},
+               "check_points": int(tr.P), "joint_limit_rows": sorted(tr.limit_joints), **sens_extra,
+               **(unloaded_violation(problem, model, path, t) if m_exact == -np.inf else {}),
+               **({"warm_start": {"abandoned": None, "iterations": refinements[0]["iterations"],
+                                  "allowance": cold_iterations}} if warm_started else {})},
         _control=control,
         _breakpoints=breaks * duration,
         _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
                       "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
-                      "coarse_breakpoints": coarse,
+                      "coarse_breakpoints": coarse, "cold_iterations": cold_iterations,
                       "scales": scales, "limit_joints": sorted(tr.limit_joints),
                       "lam_x": sol["lam_x"] if sol is not None else None,
                       "lam_g": sol["lam_g"] if sol is not None else None},

@@ -54,6 +54,8 @@ class _IterationHook(ca.Callback):
         self.budget = UNLIMITED
         self.iteration = 0
         self.stopped = False
+        self.allowance = None       # iterations a warm start may take (None: no limit)
+        self.gave_up = False
         self.construct("dlcc_iteration", {})
 
     def get_n_in(self):
@@ -80,6 +82,9 @@ class _IterationHook(ca.Callback):
         stop = self.budget.stop_requested()
         if stop:
             self.stopped = True
+        elif self.allowance is not None and self.iteration > self.allowance + 1:
+            # the first call is IPOPT's iteration 0 (the starting point)
+            stop = self.gave_up = True
         elif self.budget.progress is not None:
             objective = float(np.frombuffer(arg[_OBJECTIVE], dtype=float)[0])
             self.budget.report(stage="iteration", iteration=self.iteration,
@@ -102,6 +107,34 @@ NEIGHBOUR_START = {"mu_init": 1e-5, "warm_start_bound_push": 1e-8, "warm_start_m
                    "warm_start_slack_bound_push": 1e-8}
 RESOLVE_START = {"mu_init": 1e-7, "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
                  "warm_start_slack_bound_push": 1e-6}
+
+
+class WarmStartAbandoned(Exception):
+    """A warm-started NLP went worse than a cold start would: the caller solves cold.
+
+    Attributes
+    ----------
+    reason : str
+        What went badly, e.g. ``"it passed the 32 IPOPT iterations of a cold
+        solve"`` or ``"IPOPT stopped with Infeasible_Problem_Detected"``.
+    iterations : int
+        IPOPT iterations spent on the warm start.
+    time_s : float
+        Wall-clock time spent on it, s.
+    """
+
+    def __init__(self, reason: str, iterations: int, time_s: float):
+        super().__init__(reason)
+        self.reason = reason
+        self.iterations = int(iterations)
+        self.time_s = float(time_s)
+
+
+def _entered_restoration(stats: dict) -> bool:
+    """True when the barrier parameter rose between iterations: with IPOPT's monotone
+    strategy only its restoration phase does that."""
+    mu = np.asarray((stats.get("iterations") or {}).get("mu", []), dtype=float)
+    return bool(mu.size > 1 and np.any(np.diff(mu) > 0))
 
 
 class NlpSolver:
@@ -135,7 +168,8 @@ class NlpSolver:
         self.warm_solvers = {}
         self.fallback_solver = None
 
-    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False):
+    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False,
+              allowance: int | None = None):
         """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
 
         With multipliers of this NLP's sizes a warm-start instance runs
@@ -151,6 +185,12 @@ class NlpSolver:
         ``stats["native_output"]``. The stats always hold ``iter_count`` (int),
         ``return_status`` (str), ``converged`` (succeeded and not stopped) and
         ``solve_time_s`` (wall-clock time of the call, s).
+
+        ``allowance`` guards a warm start (from a neighbour's solution): the
+        IPOPT iterations a cold solve took. A run that needs more,
+        or fails (the adaptive-barrier retry is not made), raises
+        :class:`WarmStartAbandoned` so that the caller starts cold; so does a
+        run that went through IPOPT's restoration phase without converging.
         """
         args = dict(args)
         if lam_x0 is None or lam_g0 is None or np.size(lam_x0) != np.size(args["x0"]) or \
@@ -160,20 +200,34 @@ class NlpSolver:
         self._hook.budget = budget
         self._hook.iteration = 0
         self._hook.stopped = False
-        with native() as captured:
-            sol, stats = self._solve(args, lam_x0, lam_g0, resolve)
+        self._hook.allowance = allowance
+        self._hook.gave_up = False
+        try:
+            with native() as captured:
+                sol, stats = self._solve(args, lam_x0, lam_g0, resolve, retry=allowance is None)
+        finally:
+            self._hook.allowance = None
+            self._hook.budget = UNLIMITED
         if not 0 <= int(stats.get("iter_count", 0)) <= 2 * int(self._opts["ipopt"]["max_iter"]):
             stats["iter_count"] = 0      # IPOPT refused the problem before iterating
         stats["iter_count"] = int(stats.get("iter_count", 0))
         stats["return_status"] = str(stats.get("return_status", "unknown"))
         stats["stopped"] = self._hook.stopped
-        stats["converged"] = bool(stats.get("success", False)) and not self._hook.stopped
+        stats["converged"] = bool(stats.get("success", False)) and not self._hook.stopped \
+            and not self._hook.gave_up
         stats["native_output"] = captured.summary()
         stats["solve_time_s"] = time.perf_counter() - start
-        self._hook.budget = UNLIMITED
+        if allowance is not None and not stats["stopped"] and not stats["converged"]:
+            restoration = " (after IPOPT's restoration phase)" if _entered_restoration(stats) else ""
+            reason = (f"it passed the {allowance} IPOPT iterations of a cold solve{restoration}"
+                      if self._hook.gave_up else
+                      f"IPOPT stopped with {stats['return_status']}{restoration}")
+            # the hook also counts restoration-phase steps IPOPT leaves out of iter_count
+            spent = max(stats["iter_count"], self._hook.iteration - 1)
+            raise WarmStartAbandoned(reason, spent, stats["solve_time_s"])
         return sol, stats
 
-    def _solve(self, args, lam_x0, lam_g0, resolve=False):
+    def _solve(self, args, lam_x0, lam_g0, resolve=False, retry=True):
         solver = self.solver
         if lam_x0 is not None and lam_g0 is not None:
             if resolve not in self.warm_solvers:
@@ -184,7 +238,7 @@ class NlpSolver:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         sol = solver(**args)
         stats = dict(solver.stats())
-        if not stats.get("success", False) and not self._hook.stopped and \
+        if retry and not stats.get("success", False) and not self._hook.stopped and \
                 self._opts["ipopt"].get("mu_strategy") == "monotone":
             if self.fallback_solver is None:
                 ipopt = {k: v for k, v in self._opts["ipopt"].items() if k != "mu_init"}

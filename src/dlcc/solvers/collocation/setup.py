@@ -5,6 +5,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.labels import violation_entry
+from dlcc.model.envelope import worst_violation
 from dlcc.model.flat import actuator_coefficients, is_flat, motor_motion
 from dlcc.problem import ProblemError
 
@@ -101,6 +103,41 @@ def exact_tracking_guess(model, path, t, mass=None):
         u = model.map(model.rigid_inverse, q, q1, q2, m)
     z = np.concatenate([q, theta, q1, thetad, u, q2, thetadd], axis=1).T
     return z, m, m_limit
+
+
+def unloaded_violation(problem, model, path, t) -> dict:
+    """``{"violation_without_payload": ...}`` of exact tracking with no payload at times ``t`` (s).
+
+    The envelope row that the unloaded arm, following the path exactly, leaves
+    furthest (:func:`dlcc.model.envelope.worst_violation`, with its ``text``:
+    joint, limit, instant and numbers), for the summary's ``exact none`` line
+    and the JSON; ``{}`` when the unloaded arm keeps the envelope.
+    """
+    motion = motor_motion(model, path.evaluate(t), (0.0,), "elastic" if is_flat(model) else "rigid")
+    found = worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
+                            motion["u"][0], motion["w"][0], t)
+    return {} if found is None else {"violation_without_payload": violation_entry(found, problem)}
+
+
+def retimed_guess(previous: dict, duration: float, n: int) -> dict:
+    """A previous solution (dict of ``t``, ``z``, ...) timed uniformly to ``duration`` s.
+
+    ``q(t) = Q(t T_0 / T)``: each state holds its value at the same fraction of
+    the motion, rates scale by ``r = T_0 / T`` and accelerations by ``r^2``
+    (rows of ``z``: positions and speeds of the ``na`` link and motor
+    coordinates, the ``n`` torques, kept, then the ``na`` accelerations). The
+    multipliers are kept (on the UR5 they started IPOPT closer than without).
+    ``previous`` is returned as it is when its horizon is ``duration`` already.
+    """
+    old = float(previous["t"][-1])
+    if not old > 0 or abs(old / float(duration) - 1.0) < 1e-12:
+        return previous
+    ratio = old / float(duration)
+    z = np.array(previous["z"], dtype=float, copy=True)
+    na = (z.shape[0] - n) // 3
+    z[na:2 * na] *= ratio
+    z[2 * na + n:] *= ratio ** 2
+    return {**previous, "z": z, "t": np.asarray(previous["t"], dtype=float) / ratio}
 
 
 def interpolate_guess(previous, t_new):

@@ -284,10 +284,12 @@ class Transcription:
         """The parameter vector ``p`` of :class:`ParameterLayout` for this problem."""
         return self.layout.of_problem(model, problem, path, duration, t_points)
 
-    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED):
-        """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict)."""
+    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED,
+              allowance: int | None = None):
+        """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict).
+        ``allowance`` guards a warm start (:meth:`dlcc.solvers.collocation.nlp.NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget, allowance=allowance)
 
 
 def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,

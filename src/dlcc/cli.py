@@ -38,7 +38,8 @@ from dlcc.problem import Problem, ProblemError, load_problem
 from dlcc.problem.plausibility import arm_reach, reach_terms
 from dlcc.problem.schema import SCHEMES
 from dlcc.sensitivity import table
-from dlcc.sweep import sweep
+from dlcc.sweep import grid, sweep
+from dlcc.sweep import summary as sweep_summary
 from dlcc.trajectory import build_path
 
 EXIT_OK = 0
@@ -180,6 +181,8 @@ class _Progress:
                        + (", verified" if event.get("verified") else ""), event["elapsed_s"])
         elif stage == "simulation":
             self._line(f"accuracy simulation with {event['payload_kg']:.6g} kg", event["elapsed_s"])
+        elif stage == "evaluation":
+            self._line(evaluation_line(event), event["elapsed_s"])
 
     def _line(self, text: str, elapsed: float) -> None:
         self.pending.append(text)
@@ -191,6 +194,19 @@ class _Progress:
     def close(self) -> None:
         self.bar.close()
         self.stream.close()
+
+
+def evaluation_line(event: dict) -> str:
+    """One line per evaluation of a design study: the value tried, the payload there, the time.
+
+    For example ``"T = 0.8 s: payload 3.21 kg, carries 3 kg (12.4 s)"`` or
+    ``"s = 0.5: not solved (Infeasible_Problem_Detected), does not carry 3 kg (2.1 s)"``.
+    """
+    value = f"{event['label']} = {event['value']:.6g}{event['unit']}"
+    payload = f"payload {event['payload_kg']:.6g} kg" if event.get("payload_kg") is not None else \
+        f"not solved ({event.get('status')})"
+    carries = "carries" if event.get("carries") else "does not carry"
+    return f"{value}: {payload}, {carries} {event['requested_kg']:.6g} kg ({event['time_s']:.3g} s)"
 
 
 @contextlib.contextmanager
@@ -410,6 +426,12 @@ def _run_size(args: argparse.Namespace) -> int:
         problem, args.payload, scale=args.scale, **options))
 
 
+def _run_study_shown(args: argparse.Namespace, run: Callable, problem, options: dict):
+    """``run(problem, options)`` with its progress on the terminal (one line per evaluation)."""
+    with _progress(args.command) as progress:
+        return run(problem, options if progress is None else {**options, "progress": progress})
+
+
 def _run_study(args: argparse.Namespace, run: Callable) -> int:
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
@@ -419,7 +441,7 @@ def _run_study(args: argparse.Namespace, run: Callable) -> int:
                if value is not None}
     if args.command == "size" and args.scale:
         studies.check_motor_keys(problem, args.scale)
-    result = run(problem, options)
+    result = _run_study_shown(args, run, problem, options)
     out = sys.stderr if args.json == "-" else sys.stdout
     print(result.summary(), file=out)
     if args.json:
@@ -482,31 +504,9 @@ def _run_sweep(args: argparse.Namespace) -> int:
         progress=sys.stderr.isatty(),
         **({} if args.max_time is None else {"max_time": args.max_time}),
     )
-    total = math.prod(len(values) for values in vary.values()) if args.max_time else len(rows)
-    left = total - len(rows)
-    later = f"; {left} points not solved within --max-time (run again to resume)" if left else ""
-    print(_sweep_report(rows, args.out) + later)
+    print(sweep_summary(rows, args.out))
     succeeded = sum(1 for row in rows if _truthy(row.get("success")))
-    return EXIT_OK if succeeded == total else EXIT_FAILED
-
-
-def _sweep_report(rows, out: str | None) -> str:
-    """The last line of ``dlcc sweep``: points solved in this run apart from rows kept from ``out``.
-
-    For example ``sweep: 4 points: 0 solved, 0 failed in this run, 4 kept from
-    rp.csv (4 solved, 0 failed)``.
-    """
-    kept = set(getattr(rows, "kept", ()))
-    new = [row for i, row in enumerate(rows) if i not in kept]
-    solved = sum(1 for row in new if _truthy(row.get("success")))
-    text = f"sweep: {len(rows)} points: {solved} solved, {len(new) - solved} failed"
-    if kept:
-        kept_solved = sum(1 for i in kept if _truthy(rows[i].get("success")))
-        text += (f" in this run, {len(kept)} kept from {out} ({kept_solved} solved, "
-                 f"{len(kept) - kept_solved} failed)")
-    elif out:
-        text += f"; rows in {out}"
-    return text
+    return EXIT_OK if succeeded == getattr(rows, "total", len(rows)) else EXIT_FAILED
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -583,7 +583,8 @@ def _describe(problem: Problem) -> str:
             fields.append(f"tau_s = {drive.stall_torque:g} {units['force']}, "
                           f"w_0 = {drive.no_load_speed:g} {units['speed']}")
         if drive.torque_limit is not None:
-            fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}")
+            source = f" ({drive.torque_limit_source})" if drive.torque_limit_source else ""
+            fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}{source}")
         if fields:
             text += "; " + ", ".join(fields)
         lines.append(text)
@@ -656,7 +657,8 @@ def _mass(text: str) -> float:
 
 
 def _vary(text: str) -> tuple:
-    """Parse ``KEY=START:STOP:COUNT`` into ``(key, numpy.linspace(...))``."""
+    """Parse ``KEY=START:STOP:COUNT`` into ``(key, values)``: :func:`dlcc.sweep.grid`, the
+    linspace rounded to the decimals the grid is written with."""
     key, sep, spec = text.partition("=")
     parts = spec.split(":")
     if not sep or not key.strip() or len(parts) != 3:
@@ -671,7 +673,7 @@ def _vary(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"START and STOP must be finite (got {text!r})")
     if count < 1:
         raise argparse.ArgumentTypeError(f"COUNT must be >= 1 (got {text!r})")
-    return key.strip(), np.linspace(start, stop, count)
+    return key.strip(), grid(parts[0], parts[1], count)
 
 
 _vary.__name__ = "KEY=START:STOP:COUNT"

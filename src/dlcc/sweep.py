@@ -12,7 +12,9 @@ See docs/sweeps.md.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import decimal
 import functools
 import io
 import itertools
@@ -21,7 +23,10 @@ import math
 import multiprocessing
 import os
 import queue as queue_module
+import signal
+import statistics
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -29,6 +34,7 @@ from typing import Any
 
 from dlcc.problem import ProblemError
 from dlcc.solvers import solve
+from dlcc.solvers.collocation.driver import GRACE_FRACTION, GRACE_MIN_S
 
 RESULT_COLUMNS = ("payload_kg", "success", "status", "binding_kind", "binding_joint",
                   "binding_time_s", "iterations", "time_s")
@@ -37,6 +43,16 @@ RESULT_COLUMNS = ("payload_kg", "success", "status", "binding_kind", "binding_jo
 _FLOAT_COLUMNS = ("payload_kg", "binding_time_s", "time_s")
 _INT_COLUMNS = ("binding_joint", "iterations")
 _POLL_S = 0.05
+TIME_LIMIT = "time_limit"
+"""Status of a point that ``max_time`` stopped (or did not let start): not solved, resumed later."""
+GRID_EXTRA_DECIMALS = 12
+"""Decimals beyond its end points' a grid whose step does not terminate is rounded to."""
+COLD_AFTER_ABANDONED = 2
+"""Bad warm starts after which a worker solves the rest of its points cold: abandoned by
+:func:`dlcc.solve` (it fell back to the cold start), or slower than the worker's cold
+solves (the median of their times, plus :data:`SLACK_S`)."""
+SLACK_S = 0.1
+"""Wall-clock slack, s, before a warm-started point counts as slower than the cold ones."""
 
 _WORKER_QUEUE = None
 _DASK_QUEUES: dict = {}
@@ -76,13 +92,20 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
         Show a tqdm progress bar on stderr.
     warm_start : bool
         Pass the last successful result of the same worker to the next
-        solve as ``initial_guess``.
+        solve as ``initial_guess``. :func:`dlcc.solve` falls back to a cold
+        start when a warm start goes badly; after :data:`COLD_AFTER_ABANDONED`
+        such fallbacks, or warm-started points slower than the worker's cold
+        ones, a worker solves its remaining points cold.
     max_time : float, optional
-        Wall-clock budget of the whole sweep, s. Each point gets what is left
-        (``solver.max_time``, or its own if smaller); points not started
-        when it is spent are not solved, and rows with status
-        ``"time_limit"`` are returned but not written, so running the sweep
-        again resumes with them.
+        Wall-clock budget of the whole sweep, s. Each point gets what is left,
+        less the grace a stopped solve takes to re-integrate its last iterate
+        (:data:`dlcc.solvers.collocation.driver.GRACE_FRACTION`), as its
+        ``solver.max_time`` (or its own if smaller); a point is not started
+        when what is left is less than the median time of the points this
+        worker has solved so far. Points not started are not solved, and rows
+        with status ``"time_limit"`` are returned but not written, so running
+        the sweep again resumes with them (:func:`summary` counts both as "not
+        solved (time limit)").
     solve_fn : callable, optional
         ``solve_fn(problem, method=..., initial_guess=..., **options)`` ->
         result with ``payload``, ``success``, ``status``, ``binding``,
@@ -96,7 +119,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
     SweepRows
         A list with one dict per grid point in ``itertools.product`` order
         (its ``kept`` attribute lists the positions read back from ``out``
-        rather than solved in this run): the varied
+        rather than solved in this run, ``total`` is the grid's size): the varied
         values under their key paths, then ``payload_kg`` (kg, ``None``
         unless ``success``), ``success``, ``status``, ``binding_kind``,
         ``binding_joint`` (0-based, ``None`` for the tool), ``binding_time_s``
@@ -175,7 +198,7 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
             bar.close()
     present = [position for position in range(len(grid)) if position in rows]
     index = {position: i for i, position in enumerate(present)}
-    return SweepRows([rows[position] for position in present], [index[p] for p in kept])
+    return SweepRows([rows[position] for position in present], [index[p] for p in kept], len(grid))
 
 
 class SweepRows(list):
@@ -186,11 +209,121 @@ class SweepRows(list):
     kept : tuple of int
         Grid positions (indices into the list) whose rows were read back from
         an existing ``out`` file instead of being solved in this run.
+    total : int
+        Points of the grid (rows are missing for points ``max_time`` did not
+        let start).
     """
 
-    def __init__(self, rows=(), kept=()):
+    def __init__(self, rows=(), kept=(), total=None):
         super().__init__(rows)
         self.kept = tuple(sorted(kept))
+        self.total = len(self) if total is None else int(total)
+
+
+def summary(rows, out: str | os.PathLike | None = None) -> str:
+    """One line on a sweep's points, counted by status.
+
+    Points stopped by ``max_time`` (status ``"time_limit"``) and points it did
+    not let start are "not solved (time limit)", not failed: running the sweep
+    again resumes them. Failed points are counted per status. Rows kept from
+    ``out`` are counted apart.
+
+    Parameters
+    ----------
+    rows : SweepRows or list of dict
+        What :func:`sweep` returned.
+    out : str or path-like, optional
+        The sweep's CSV file.
+
+    Returns
+    -------
+    str
+        For example ``"sweep: 6 points: 3 solved, 1 failed (verification_failed),
+        2 not solved (time limit); rows in rp.csv; run again to resume"``.
+    """
+    kept = set(getattr(rows, "kept", ()))
+    total = getattr(rows, "total", len(rows))
+    new = [row for i, row in enumerate(rows) if i not in kept]
+    text = f"sweep: {total} points: {_counts(new, total - len(rows))}"
+    if kept:
+        text += f" in this run, {len(kept)} kept from {os.fspath(out)} ({_counts([rows[i] for i in kept])})"
+    elif out is not None:
+        text += f"; rows in {os.fspath(out)}"
+    if total - len(rows) or any(row.get("status") == TIME_LIMIT for row in new):
+        text += "; run again to resume"
+    return text
+
+
+def _counts(rows, not_started: int = 0) -> str:
+    solved = sum(1 for row in rows if _truthy(row.get("success")))
+    timed_out = sum(1 for row in rows if row.get("status") == TIME_LIMIT) + not_started
+    failed = {}
+    for row in rows:
+        if not _truthy(row.get("success")) and row.get("status") != TIME_LIMIT:
+            status = str(row.get("status") or "unknown")
+            failed[status] = failed.get(status, 0) + 1
+    text = f"{solved} solved, {sum(failed.values())} failed"
+    if failed:
+        text += " (" + ", ".join(status if count == 1 else f"{status}: {count}"
+                                 for status, count in sorted(failed.items())) + ")"
+    if timed_out:
+        text += f", {timed_out} not solved (time limit)"
+    return text
+
+
+def _truthy(value) -> bool:
+    if isinstance(value, str):
+        return value.strip().lower() in ("true", "1", "yes")
+    return bool(value)
+
+
+def grid(start: str | float, stop: str | float, count: int) -> list[float]:
+    """``count`` evenly spaced values from ``start`` to ``stop``, as the grid states them.
+
+    Each value is rounded to the grid's own decimals: the most decimals of
+    ``start`` and ``stop`` as written, or more where the step needs them (up to
+    :data:`GRID_EXTRA_DECIMALS` more when it does not terminate). So
+    ``grid("1.0", "1.4", 3)`` is ``[1.0, 1.2, 1.4]``, not ``numpy.linspace``'s
+    ``1.2000000000000002``, and the value solved is the value written to the CSV
+    file (and matched on resume).
+
+    Parameters
+    ----------
+    start, stop : str or float
+        End points in the unit of the varied key; strings keep their decimals
+        (``"0.10"``: two).
+    count : int
+        Number of values (>= 1; 1 gives ``[start]``).
+
+    Returns
+    -------
+    list of float
+
+    Raises
+    ------
+    ValueError
+        An end point that is not a finite number, or ``count < 1``.
+    """
+    try:
+        ends = [decimal.Decimal(str(value).strip()) for value in (start, stop)]
+    except decimal.InvalidOperation:
+        raise ValueError(f"expected numbers (got {start!r}, {stop!r})") from None
+    if not all(end.is_finite() for end in ends) or int(count) < 1:
+        raise ValueError(f"expected finite numbers and a count >= 1 (got {start!r}, {stop!r}, {count!r})")
+    first, last = ends
+    count = int(count)
+    if count == 1:
+        return [float(first)]
+    context = decimal.Context(prec=40)
+    step = context.divide(last - first, count - 1)
+    exact = [context.add(first, context.multiply(step, i)) for i in range(count)]
+    places = max(0, *(-end.as_tuple().exponent for end in ends))
+    for extra in range(GRID_EXTRA_DECIMALS + 1):
+        quantum = decimal.Decimal(1).scaleb(-(places + extra))
+        rounded = [value.quantize(quantum, context=context) for value in exact]
+        if all(r == value for r, value in zip(rounded, exact)):
+            break
+    return [float(value) for value in rounded]
 
 
 def read_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
@@ -337,22 +470,53 @@ def _solve_chunk(problem, keys: list[str], points: list, options: dict,
     solve_fn = options["solve_fn"] or solve
     deadline = options.get("deadline")
     guess = None
+    warm = options["warm_start"]
+    bad = 0
     rows = []
+    times = []
+    cold_times = []
     for position, values in points:
         extra = {}
         if deadline is not None:
-            left = deadline - time.time()
-            if left <= 0:
+            budget = point_budget(deadline - time.time(), times)
+            if budget is None:
                 break
             own = problem.solver.max_time
-            extra["max_time"] = min(left, own) if own else left
+            extra["max_time"] = min(budget, own) if own else budget
         row, result = _solve_point(problem, keys, values, options, guess, solve_fn, extra)
-        if options["warm_start"] and result is not None and row["success"]:
-            guess = result
+        if guess is None:
+            cold_times.append(row["time_s"])
+        elif _warm_start_abandoned(result) or row["time_s"] > statistics.median(cold_times) + SLACK_S:
+            bad += 1
+            warm = warm and bad < COLD_AFTER_ABANDONED
+        guess = result if warm and result is not None and row["success"] else (guess if warm else None)
+        if row.get("status") != TIME_LIMIT:
+            times.append(row["time_s"])
         rows.append((position, row))
         if report is not None:
             report(position, row)
     return rows
+
+
+def point_budget(left: float, times: list) -> float | None:
+    """``solver.max_time`` (s) of the next point with ``left`` s of the sweep's budget,
+    or ``None`` when it should not start.
+
+    A solve stopped at its ``max_time`` may take a grace of
+    :data:`~dlcc.solvers.collocation.driver.GRACE_FRACTION` of it (at least
+    :data:`~dlcc.solvers.collocation.driver.GRACE_MIN_S`) to re-integrate its last
+    iterate, so the point gets ``(left - GRACE_MIN_S) / (1 + GRACE_FRACTION)``. A
+    point whose expected time, the median of ``times`` (the wall-clock times, s,
+    of the points solved before it), exceeds what is left is not started.
+    """
+    if left <= GRACE_MIN_S or (times and statistics.median(times) > left):
+        return None
+    return (left - GRACE_MIN_S) / (1.0 + GRACE_FRACTION)
+
+
+def _warm_start_abandoned(result) -> bool:
+    extra = _field(result, "extra") or {} if result is not None else {}
+    return bool((extra.get("warm_start") or {}).get("abandoned")) if isinstance(extra, Mapping) else False
 
 
 def _solve_point(problem, keys, values, options, guess, solve_fn, extra=None) -> tuple[dict, Any]:
@@ -414,6 +578,8 @@ def _finite(value) -> float | None:
 # ---------------------------------------------------------------------------
 
 def _init_worker(queue) -> None:
+    # Ctrl-C reaches the whole process group: the parent alone handles it and ends the workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     global _WORKER_QUEUE
     queue.cancel_join_thread()
     _WORKER_QUEUE = queue
@@ -483,10 +649,11 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
     finished = False
     try:
         futures = {}
-        for chunk in chunks:
-            future = executor.submit(_solve_chunk, problem, keys, chunk, options,
-                                     _report_to_worker_queue)
-            futures[future] = chunk
+        with _children_ignore_sigint():
+            for chunk in chunks:
+                future = executor.submit(_solve_chunk, problem, keys, chunk, options,
+                                         _report_to_worker_queue)
+                futures[future] = chunk
         _collect(futures, lambda: _drain(queue), record, keys)
         finished = True
     finally:
@@ -495,6 +662,26 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
                 process.terminate()
         executor.shutdown(wait=finished, cancel_futures=True)
         queue.close()
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint():
+    """Worker processes started in this block ignore Ctrl-C from their first instruction.
+
+    The terminal sends SIGINT to the whole process group; the parent alone handles it
+    (it terminates the workers), so no worker prints a ``KeyboardInterrupt`` traceback
+    while it imports or at its exit. A signal ignored at ``exec`` stays ignored and
+    Python then installs no handler of its own; the parent's handler is back when the
+    block ends (spawning takes milliseconds).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -209,6 +210,15 @@ class _Study:
     extra: dict = field(default_factory=dict)
     _rows: list = field(default_factory=list)
     deadline: float | None = None
+    progress: Callable | None = None
+    started: float = field(default_factory=time.perf_counter)
+
+    def solve_options(self) -> dict:
+        """``progress`` for the study's solves: their IPOPT iterations only (one line per
+        evaluation comes from :meth:`record`)."""
+        if self.progress is None:
+            return {}
+        return {"progress": lambda event: self.progress(event) if event.get("stage") == "iteration" else None}
 
     @property
     def label(self) -> str:
@@ -247,6 +257,10 @@ class _Study:
                            "payload_kg": capacity if ok else None, "carries": carries,
                            "success": ok, "status": str(result.get("status")),
                            "time_s": time.perf_counter() - started, "exact": exact})
+        if self.progress is not None:
+            self.progress({"stage": "evaluation", "study": self.kind, "label": self.label,
+                           "unit": self.unit, "value": float(x), "requested_kg": self.payload,
+                           **self._rows[-1], "elapsed_s": time.perf_counter() - self.started})
         return evaluation
 
     def check_monotone(self) -> None:
@@ -475,7 +489,8 @@ def _saturated(study: _Study, current: _Evaluation) -> bool:
 def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(duration)
-    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False)
+    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False,
+                   **study.solve_options())
     slope = (result.get("sensitivities") or {}).get("trajectory.duration")
     return study.record(duration, result, started, slope=slope)
 
@@ -483,7 +498,7 @@ def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
 def _solve_at_scale(study: _Study, factor: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(factor)
-    result = solve(variant, initial_guess=guess, sensitivities=False)
+    result = solve(variant, initial_guess=guess, sensitivities=False, **study.solve_options())
     sens = result.get("sensitivities") or {}
     slope = None
     if all(key in sens for key in study.keys):

@@ -67,7 +67,7 @@ __all__ = ["MOTOR_FIELDS", "StudyResult", "check_motor_keys", "fastest", "motor_
 
 # --------------------------------------------------------------------------- public studies
 def fastest(problem, payload: float, method: str | None = None, *, tolerance: float | None = None,
-            initial_guess=None, **solver_options) -> StudyResult:
+            initial_guess=None, progress=None, **solver_options) -> StudyResult:
     """The shortest duration T (s) whose motion still carries ``payload`` kg.
 
     Parameters
@@ -86,6 +86,12 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
         none.
     initial_guess : DLCCResult, optional
         Collocation: a previous result to warm-start the first solve from.
+    progress : callable, optional
+        Called with one dict per event: ``stage = "evaluation"`` after each
+        evaluated duration (``value`` and ``duration_s``, s; ``payload_kg``, m*
+        there or ``None``; ``carries``, ``status``, ``time_s`` of the evaluation
+        and ``elapsed_s`` of the study, s; ``label`` ``"T"``, ``unit``), and the
+        solves' ``stage = "iteration"`` events (:func:`dlcc.solve`).
     **solver_options
         Any ``[solver]`` key (``nodes``, ``mode``, ``scheme``, ``inverse_model``, ...).
 
@@ -108,7 +114,8 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
     start = time.perf_counter()
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
-    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start))
+    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start),
+                   progress=progress)
     try:
         outcome = _fastest(study, tolerance, initial_guess)
     except TimeLimit:
@@ -149,7 +156,8 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
 
 
 def size_motors(problem, payload: float, scale=None, method: str | None = None, *,
-                tolerance: float | None = None, initial_guess=None, **solver_options) -> StudyResult:
+                tolerance: float | None = None, initial_guess=None, progress=None,
+                **solver_options) -> StudyResult:
     """The smallest common factor s on some drive fields whose motors carry ``payload`` kg.
 
     Parameters
@@ -170,6 +178,9 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
         Relative width of the final bracket on ``s`` for collocation (default 1e-3).
     initial_guess : DLCCResult, optional
         Collocation warm start of the first solve.
+    progress : callable, optional
+        As in :func:`fastest`, the evaluated factor under ``value`` and ``scale``
+        (``label`` ``"s"``).
     **solver_options
         Any ``[solver]`` key.
 
@@ -193,7 +204,8 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
     keys = check_motor_keys(problem, motor_fields(problem) if scale is None else scale)
-    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start))
+    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start),
+                   progress=progress)
     study.keys = keys
     try:
         if method == "pointwise":

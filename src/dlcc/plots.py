@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import textwrap
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -21,7 +22,7 @@ from dlcc.labels import (
     axis_label, binding_text, force_unit, joint_label, joint_labels, joint_unit, label_from,
 )
 from dlcc.model import build_model
-from dlcc.sensitivity import describe, ranked
+from dlcc.sensitivity import ranked
 from dlcc.simulate import simulate
 from dlcc.sweep import RESULT_COLUMNS, read_csv
 
@@ -33,6 +34,11 @@ _SHORT_KIND = {"torque-speed": "ts", "torque-limit": "tl", "cube": "cube"}
 _DPI = 120
 _OUTSIDE = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
 """Legend placement of the result and simulation panels: right of the axes, off the curves."""
+_CHAR_EM = 0.6
+"""Average width of a character of matplotlib's default font (DejaVu Sans), in em: what
+:func:`_fit` wraps by (its digits and lower case letters are 0.55-0.65 em)."""
+_PANEL_IN = 2.2
+"""Height of one joint's torque panel in :func:`plot_result`, inches."""
 
 
 def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figure:
@@ -68,14 +74,14 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         fig = _figure(7.0, 2.5)
         ax = fig.add_subplot()
         ax.set_axis_off()
-        ax.text(0.5, 0.5, f"{_headline(result, problem)}\n(no trajectory to plot)",
+        ax.text(0.5, 0.5, _fit(f"{_headline(result, problem)}\n(no trajectory to plot)", 7.0, 10.0),
                 ha="center", va="center", transform=ax.transAxes)
         return _save(fig, path)
 
     t = np.asarray(trajectory["t"], dtype=float)
-    fig = _figure(8.0, 2.2 * (n + 2))
+    fig = _figure(8.0, _PANEL_IN * (n + 2))
     axes = fig.subplots(n + 2, 1, sharex=True, squeeze=False)[:, 0]
-    fig.suptitle(_headline(result, problem))
+    fig.suptitle(_fit(_headline(result, problem), 8.0, 12.0))
     binding = _get(result, "binding") or {}
 
     _plot_positions(axes[0], t, trajectory, problem)
@@ -91,7 +97,9 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
             ax.plot(t, upper[:, i], color="C3", linestyle="--", label="upper limit")
         if lower is not None:
             ax.plot(t, lower[:, i], color="C3", linestyle=":", label="lower limit")
-        ax.set_ylabel(f"{joint_label(problem, i)} {_effort(problem, i)} ({force_unit(problem, i)})")
+        # a named joint's label is longer than its panel is high: wrapped onto lines that fit
+        ax.set_ylabel(_fit(f"{joint_label(problem, i)} {_effort(problem, i)} ({force_unit(problem, i)})",
+                           _PANEL_IN - 0.3, 10.0))
         if binding.get("joint") == i:
             _mark_binding(ax, binding)
         ax.legend(fontsize="small", **_OUTSIDE)
@@ -133,7 +141,7 @@ def plot_simulation(sim, problem, path: str | os.PathLike | None = None) -> Figu
     title = f"{problem.name}: simulation"
     if payload is not None:
         title += f", payload {payload:.4g} kg"
-    fig.suptitle(title)
+    fig.suptitle(_fit(title, 8.0, 12.0))
 
     _plot_positions(axes[0], t, {"q": _get(sim, "q"), "theta": _get(sim, "theta")}, problem)
 
@@ -247,9 +255,7 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
     if payload is not None:
         title += f", m* = {float(payload):.4g} kg"
     if binding.get("kind"):
-        title += "\nbound by the " + describe(
-            {"kind": binding["kind"], "joint": binding.get("joint"),
-             "time_s": binding.get("time_s")}, _get(result, "joint_labels"))
+        title += "\nbound by the " + _binding_with_source(binding, _get(result, "joint_labels"))
     ax.set_title(title, fontsize="medium")
     if not rows:
         ax.set_axis_off()
@@ -268,9 +274,12 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
                 1.25 * span if np.any(values > 0) else 0.05 * span)
     label = "elasticity (p / m*) dm*/dp (% payload per % parameter)"
     if undefined:
-        label += f"; {undefined} undefined (null) not drawn"
+        label += f"\n{undefined} undefined (null) not drawn"
     ax.set_xlabel(label)
     ax.grid(True, axis="x", alpha=0.3)
+    # the title is centred on the axes, which the key paths push right: wrap it to their width
+    fig.draw_without_rendering()
+    ax.set_title(_fit(title, ax.get_position().width * fig.get_figwidth(), 10.0), fontsize="medium")
     return _save(fig, path)
 
 
@@ -377,7 +386,7 @@ def plot_study(result, problem, path: str | os.PathLike | None = None) -> Figure
     title = f"{problem.name}: {'fastest motion' if study == 'fastest' else 'motor sizing'}"
     if not _get(result, "success"):
         title += f" (no answer: {_get(result, 'status')})"
-    ax.set_title(title)
+    ax.set_title(_fit(title, 7.0, 12.0))
     ax.set_xlabel(label)
     ax.set_ylabel("payload capacity m* (kg)")
     ax.grid(True, alpha=0.3)
@@ -410,7 +419,7 @@ def plot_scenarios(result, problem, path: str | os.PathLike | None = None) -> Fi
     payload = _get(result, "payload") if _get(result, "success") else extra.get("candidate_payload_kg")
     fig = _figure(8.0, 8.0)
     axes = fig.subplots(3, 1, sharex=True, squeeze=False)[:, 0]
-    fig.suptitle(_headline(result, problem) + f", {len(problem.scenarios)} scenarios")
+    fig.suptitle(_fit(_headline(result, problem) + f", {len(problem.scenarios)} scenarios", 8.0, 12.0))
     if payload is None or not math.isfinite(float(payload)):
         axes[0].text(0.5, 0.5, "(no command to re-integrate)", ha="center", va="center",
                      transform=axes[0].transAxes)
@@ -481,8 +490,31 @@ def _headline(result, problem) -> str:
         text = f"{problem.name}: {method}, not solved ({_get(result, 'status')})"
     binding = _get(result, "binding") or {}
     if binding.get("kind"):
-        text += f", bound by the {binding_text(binding.get('kind'), binding.get('joint'), joint_labels(problem))}"
+        text += (f", bound by the {binding_text(binding.get('kind'), binding.get('joint'), joint_labels(problem), binding.get('source'))}")
     return text
+
+
+def _binding_with_source(binding: Mapping, labels) -> str:
+    """``"torque limit (URDF <limit effort>) of joints[2] (elbow_joint) at t = 0.1 s"``."""
+    text = binding_text(binding.get("kind"), binding.get("joint"), labels, binding.get("source"))
+    time_s = binding.get("time_s")
+    if time_s is not None and math.isfinite(float(time_s)):
+        text += f" at t = {float(time_s):.4g} s"
+    return text
+
+
+def _fit(text: str, width_in: float, fontsize_pt: float) -> str:
+    """``text`` wrapped onto lines that fit ``width_in`` inches at ``fontsize_pt`` points
+    (:data:`_CHAR_EM`): a line too long breaks first before its ``bound by`` clause, then
+    at spaces; lines already shorter, and words longer, stay whole."""
+    chars = max(8, int(width_in * 72.0 / (_CHAR_EM * fontsize_pt)))
+    lines = []
+    for line in text.split("\n"):
+        if len(line) > chars:
+            line = line.replace(", bound by ", ",\nbound by ", 1)
+        lines.extend(textwrap.fill(part, chars, break_long_words=False, break_on_hyphens=False)
+                     for part in line.split("\n"))
+    return "\n".join(lines)
 
 
 def _binding_label(kind, joint) -> str:
@@ -590,7 +622,7 @@ def _sweep_line(rows: list, key: str, problem=None) -> Figure:
             ax.plot(xs, ys, linestyle="none", marker="o", color=f"C{index}", label=label)
     ax.set_xlabel(axis_label(key, problem))
     ax.set_ylabel("payload (kg)")
-    ax.set_title(f"DLCC payload (kg) against {key}")
+    ax.set_title(_fit(f"DLCC payload (kg) against {key}", 7.0, 12.0))
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
     return fig
@@ -635,7 +667,8 @@ def _sweep_heatmap(rows: list, keys: list, problem=None) -> Figure:
     ax.set_yticks(range(len(ys)), [_tick(v) for v in ys])
     ax.set_xlabel(axis_label(keys[0], problem))
     ax.set_ylabel(axis_label(keys[1], problem))
-    ax.set_title(f"DLCC payload (kg) over {keys[0]} and {keys[1]}\n(cells: payload kg, binding)")
+    ax.set_title(_fit(f"DLCC payload (kg) over {keys[0]} and {keys[1]}\n(cells: payload kg, binding)",
+                      7.0, 12.0))
     fig.colorbar(image, ax=ax, label="payload (kg)")
     return fig
 

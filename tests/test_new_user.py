@@ -472,6 +472,7 @@ def test_a_sweep_stops_warm_starting_after_two_bad_warm_starts(tmp_path, solve_f
     assert CALLS == [False, True, True, False, False, False]
 
 
+@pytest.mark.slow
 def test_a_warm_start_on_the_ur5_is_no_slower_than_a_cold_solve():
     """dlcc.solve(problem at T = 1.2 s, initial_guess = the solve at 1.0 s) on the shipped
     UR5 problem (issue 36: 958.6 s warm against 72.7 s cold on a UR10): the re-timed

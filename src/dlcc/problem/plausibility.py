@@ -11,6 +11,14 @@ the key path and the value, never an error: the value may be meant.
 * **R_p comparable to the arm's reach**: ``constraints.deflection`` larger
   than ``RP_REACH_FRACTION`` (a quarter) of :func:`arm_reach` (millimetres
   suspected).
+* **A length in the tip frame longer than the arm**: ``payload.tool`` (and any
+  other tip-frame point or dimension handed to :func:`check_tip_lengths`) whose
+  norm exceeds ``TIP_REACH_FRACTION`` (once) the arm's reach without the tool,
+  :func:`arm_reach` with no payload (millimetres suspected: 150 mm written as
+  150 is a 150 m tool on a 1 m arm). A real tool, gripper or part is shorter
+  than the arm that carries it; the bound is the arm's own reach, not the reach
+  with the tool, which the slipped length itself would inflate. Skipped, as the
+  R_p rule, when a prismatic stroke is unknown.
 * **A link's mass or inertia far outside what its size suggests.** The size
   of link ``i`` is ``L_i = max(|a_i| + |d_i| + s_i, |com_i|, reach / 10)``
   (``s_i`` the stroke of a prismatic joint, see :func:`arm_reach`; the floor
@@ -38,6 +46,8 @@ from dlcc.problem.schema import Constraints, Payload, Robot, Trajectory
 TWO_PI = 2.0 * math.pi
 RP_REACH_FRACTION = 0.25
 """R_p above this fraction of the arm's reach is reported, -."""
+TIP_REACH_FRACTION = 1.0
+"""A tip-frame length above this fraction of the arm's reach without the tool is reported, -."""
 STEEL_DENSITY = 8000.0
 """Density of the densest common structural material, kg/m^3."""
 LINK_SIZE_FLOOR = 0.1
@@ -109,11 +119,13 @@ def arm_reach(robot: Robot, payload: Payload | None = None,
     return reach, [i for i, s in enumerate(strokes) if s is None]
 
 
-def reach_terms(robot: Robot) -> str:
-    """What :func:`arm_reach` adds up, for messages."""
+def reach_terms(robot: Robot, tool: bool = True) -> str:
+    """What :func:`arm_reach` adds up, for messages (``tool``: with ``|tool|``)."""
     if robot.description is not None:
-        return "sum of the joint and tip placement lengths, prismatic strokes and |tool|"
-    return "sum of |a|, |d|, prismatic strokes and |tool|"
+        terms = "sum of the joint and tip placement lengths, prismatic strokes"
+    else:
+        terms = "sum of |a|, |d|, prismatic strokes"
+    return terms + " and |tool|" if tool else terms
 
 
 def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
@@ -128,6 +140,8 @@ def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
         The validated sections.
     """
     _check_angles(reader, robot, trajectory)
+    bare, unknown = arm_reach(robot, None, trajectory)
+    check_tip_lengths(reader, robot, None if unknown else bare, {"payload.tool": payload.tool})
     reach, unknown = arm_reach(robot, payload, trajectory)
     r_p = constraints.deflection
     if not unknown and reach > 0 and r_p > RP_REACH_FRACTION * reach:
@@ -135,6 +149,38 @@ def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
                     f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m "
                     f"({reach_terms(robot)}); R_p is in m (millimetres meant?)", r_p)
     _check_links(reader, robot, reach)
+
+
+def check_tip_lengths(reader, robot: Robot, reach: float | None, lengths) -> None:
+    """Warn (``reader.warn``, one line each) about tip-frame lengths longer than the arm.
+
+    A point or dimension in the tip frame (the tool offset, a centre of
+    gravity, a tool centre point, a shape's size) belongs to a body the arm
+    carries: a norm above ``TIP_REACH_FRACTION * reach`` is reported as
+    probably written in millimetres.
+
+    Parameters
+    ----------
+    reader : dlcc.problem.reader._Reader
+        Names the file in each warning.
+    robot : Robot
+        For the message's account of the reach.
+    reach : float or None
+        The arm's reach without the tool, m (:func:`arm_reach` without a
+        payload); None or 0 skips the check (a prismatic stroke is unknown).
+    lengths : mapping of str to sequence of float
+        Key path -> 3-vector, m (e.g. ``{"payload.tool": payload.tool}``).
+    """
+    if not reach or reach <= 0:
+        return
+    for key, value in lengths.items():
+        if value is None:
+            continue
+        norm = math.sqrt(sum(float(v) ** 2 for v in value))
+        if norm > TIP_REACH_FRACTION * reach:
+            reader.warn(key, f"|{key}| = {norm:.4g} m is {norm / reach:.3g} times the arm's reach "
+                             f"without the tool, {reach:.4g} m ({reach_terms(robot, tool=False)}); "
+                             "lengths in the tip frame are in m (millimetres meant?)", list(value))
 
 
 def _check_angles(reader, robot: Robot, trajectory: Trajectory) -> None:

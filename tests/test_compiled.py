@@ -75,7 +75,8 @@ def test_a_damaged_library_is_built_again(tmp_path, monkeypatch):
     function = hessian_like()
     library = tmp_path / f"h-{library_key(function, ['-O0'])}.so"
     library.write_bytes(b"not a shared library")
-    loaded = compiled(function, ["-O0"])
+    with pytest.warns(compiled_module.CompileCacheWarning, match="has no record"):
+        loaded = compiled(function, ["-O0"])
     agree(function, loaded, np.random.default_rng(3))
     assert library.stat().st_size > 1000
 
@@ -94,7 +95,8 @@ def test_a_directory_others_may_write_is_not_used(tmp_path, monkeypatch):
     shared.mkdir()
     shared.chmod(0o777)
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(shared))
-    assert cache_directory().name.startswith("dlcc_jit_")
+    with pytest.warns(compiled_module.CompileCacheWarning, match="others may write it"):
+        assert cache_directory().name.startswith("dlcc_jit_")
     shared.chmod(0o700)
     assert cache_directory() == shared
 
@@ -338,7 +340,7 @@ def test_a_build_held_too_long_by_another_process_is_not_waited_for(tmp_path, mo
 def slow_compiler(tmp_path, seconds):
     """A compiler that waits ``seconds`` before it runs gcc (a long first build)."""
     script = tmp_path / "slow-gcc"
-    script.write_text(f'#!/bin/sh\nsleep {seconds}\nexec gcc "$@"\n')
+    script.write_text(f'#!/bin/sh\n[ "$1" = --version ] || sleep {seconds}\nexec gcc "$@"\n')
     script.chmod(0o755)
     return str(script)
 
@@ -368,11 +370,11 @@ def test_a_build_past_the_deadline_stops_the_caller_and_completes_the_cache(tmp_
     monkeypatch.setattr(compiled_module, "_build", no_build)
     agree(function, compiled(hessian_like(), ["-O1"], Budget(60.0)), np.random.default_rng(9))
     assert library.exists()
-    for _ in range(50):              # the shell removes the source, the log and the partial output
-        if sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]:
+    for _ in range(50):              # the build removes the source, the log and the partial output
+        if sorted(p.suffix for p in cache.iterdir()) == [".json", ".lock", ".so"]:
             break
         time.sleep(0.1)
-    assert sorted(p.suffix for p in cache.iterdir()) == [".lock", ".so"]
+    assert sorted(p.suffix for p in cache.iterdir()) == [".json", ".lock", ".so"]
 
 
 def test_ctrl_c_during_a_build_stops_gcc_and_leaves_nothing(tmp_path, monkeypatch):

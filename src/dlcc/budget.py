@@ -7,6 +7,8 @@ One place for what every solver loop asks between its steps:
   (IPOPT, CVODES, see :func:`native`), only sets a flag that the solver's
   own callbacks and loops read (:func:`interrupted`), so IPOPT stops at its
   next iteration and the interrupt is raised as soon as the call returns;
+* :func:`sigint_blocked_for_children` starts worker processes that Ctrl-C
+  does not reach (this process stops them);
 * :class:`Budget` holds the wall-clock deadline of one solve
   (``solver.max_time``, s) and its progress hook; :meth:`Budget.check` raises
   :class:`TimeLimit` past the deadline;
@@ -94,6 +96,29 @@ def catch_interrupt() -> Iterator[None]:
     finally:
         _STATE["handler_depth"] = 0
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def sigint_blocked_for_children() -> Iterator[None]:
+    """Start worker processes inside this block so that Ctrl-C reaches only this one.
+
+    A terminal sends SIGINT to its whole foreground process group, worker
+    processes included; a spawned Python worker would print a traceback of the
+    import it was in. SIGINT is blocked in the calling thread for the block
+    (``pthread_sigmask``), and processes started here keep the blocked mask
+    across ``exec``, so they never receive it: this process answers Ctrl-C
+    (another of its threads takes the signal meanwhile, or it is delivered when
+    the block ends) and ends its workers itself. Does nothing where
+    ``pthread_sigmask`` is missing.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def raise_if_interrupted() -> None:

@@ -694,12 +694,15 @@ def _atomic_write(path: str, write: Callable[[str], Any]) -> None:
     """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it.
 
     The temporary name keeps the extension of ``path`` (matplotlib picks
-    the format from it). On any failure the temporary file is removed and
-    ``path`` is left untouched.
+    the format from it) and holds this process's id. On any failure the
+    temporary file is removed and ``path`` is left untouched; a process killed
+    while writing (SIGKILL, a power cut) leaves its temporary file, which the
+    next write of ``path`` removes once its process is gone.
     """
     folder = os.path.dirname(os.path.abspath(path))
     root, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{root}.", suffix=f".tmp{ext}")
+    _remove_abandoned(folder, root, ext)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{root}.{os.getpid()}.", suffix=f".tmp{ext}")
     os.close(fd)
     try:
         write(tmp)
@@ -711,6 +714,35 @@ def _atomic_write(path: str, write: Callable[[str], Any]) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _remove_abandoned(folder: str, root: str, ext: str) -> None:
+    """Remove the temporary files of :func:`_atomic_write` for ``root + ext`` in ``folder``
+    whose process (the id in their name) no longer runs."""
+    prefix, suffix = f".{root}.", f".tmp{ext}"
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        if not (name.startswith(prefix) and name.endswith(suffix)):
+            continue
+        pid = name[len(prefix):-len(suffix)].split(".", 1)[0]
+        if not pid.isdigit() or _running(int(pid)):
+            continue
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(folder, name))
+
+
+def _running(pid: int) -> bool:
+    """True when a process ``pid`` exists (or may: one of another user)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
 
 
 def _write_text(path: str, text: str) -> None:

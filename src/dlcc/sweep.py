@@ -27,6 +27,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from dlcc.budget import sigint_blocked_for_children
 from dlcc.problem import ProblemError
 from dlcc.solvers import solve
 
@@ -483,10 +484,11 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
     finished = False
     try:
         futures = {}
-        for chunk in chunks:
-            future = executor.submit(_solve_chunk, problem, keys, chunk, options,
-                                     _report_to_worker_queue)
-            futures[future] = chunk
+        with sigint_blocked_for_children():       # Ctrl-C: this process stops the workers
+            for chunk in chunks:
+                future = executor.submit(_solve_chunk, problem, keys, chunk, options,
+                                         _report_to_worker_queue)
+                futures[future] = chunk
         _collect(futures, lambda: _drain(queue), record, keys)
         finished = True
     finally:

@@ -288,6 +288,32 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, after, plot):
 
 
 @needs_gcc
+def test_ctrl_c_while_the_figure_is_drawn_leaves_no_file(sweep_setup, tmp_path):
+    """SIGINT the moment the figure's temporary file appears (the plotting, after the solve):
+    exit 130, one line, and neither the figure nor its temporary file is left."""
+    problem, warm, _ = sweep_setup
+    cache = tmp_path / "cache"
+    shutil.copytree(warm, cache)
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen(dlcc_command("solve", problem, "--plot", out / "result.png"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=ROOT, env=environment(cache), start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not any(out.iterdir()) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert proc.poll() is None and [p.name.startswith(".") for p in out.iterdir()] == [True]
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130 and err.decode() == "error: interrupted\n", (proc.returncode, err)
+    assert list(out.iterdir()) == []
+
+
+@needs_gcc
 @needs_proc
 def test_ctrl_c_reaches_a_sweep_but_not_its_workers(tmp_path):
     """Ctrl-C to the group of ``dlcc sweep --workers 2`` while its workers import: the workers

@@ -23,6 +23,7 @@ import os
 import queue as queue_module
 import sys
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -418,6 +419,12 @@ def _init_worker(queue) -> None:
     global _WORKER_QUEUE
     queue.cancel_join_thread()
     _WORKER_QUEUE = queue
+    warnings.showwarning = _one_line_warning
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A worker's warning (a rebuilt compile cache, say) as the dlcc command words one."""
+    print("warning: " + " ".join(str(message).split()), file=sys.stderr if file is None else file)
 
 
 def _report_to_worker_queue(position: int, row: dict) -> None:

@@ -25,8 +25,8 @@ record; a record without a verdict is tried so once (:func:`loads_in_child`)
 and then carries one. A library whose record is missing, unreadable, of
 another key, of another size or hash, or whose trial load failed is rebuilt,
 with one warning per process and cache directory
-(:class:`CompileCacheWarning`). Checking a library costs a read and a hash of
-it (well under a millisecond for the two-link arm's libraries of 20-50 kB).
+(:class:`CompileCacheWarning`). Checking a library costs a read and a SHA-256
+of it (under a millisecond for each of the two-link arm's, 20-50 kB).
 
 The directory is ``$DLCC_JIT_CACHE``, else ``$XDG_CACHE_HOME/dlcc/jit``
 (``~/.cache/dlcc/jit``). It is used only when it can be created and written,

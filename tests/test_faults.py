@@ -24,6 +24,7 @@ import tomllib
 import warnings
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 import tomli_w
@@ -222,6 +223,25 @@ def test_a_cache_that_cannot_be_written_falls_back_to_a_temporary_one_with_a_war
     assert payload == pytest.approx(clean_cache[1], rel=1e-12, abs=0.0)
     assert len(caught) == 1 and caught[0].startswith(f"compile cache {cache}: cannot be "), caught
     assert "compiles into the temporary" in caught[0]
+
+
+@needs_gcc
+def test_a_built_library_that_does_not_load_never_enters_the_cache(tmp_path, monkeypatch):
+    """A compiler whose output is not a shared library: the build's own trial load refuses
+    it, compiled() raises RuntimeError (the solvers then fall back to CasADi) and the cache
+    holds neither the library nor a record."""
+    script = tmp_path / "bad-gcc"
+    script.write_text('#!/bin/sh\n[ "$1" = --version ] && exec gcc --version\n'
+                      'while [ $# -gt 0 ]; do [ "$1" = -o ] && printf "not ELF" > "$2"; shift; done\n')
+    script.chmod(0o755)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(compiled_module.CACHE_ENV, str(cache))
+    monkeypatch.setattr(compiled_module, "COMPILER", str(script))
+    monkeypatch.setitem(compiled_module._SESSION, "unloadable", False)
+    x = ca.SX.sym("x", 2)
+    with pytest.raises(RuntimeError, match="was built but does not load"):
+        compiled_module.compiled(ca.Function("f", [x], [ca.sin(x) * x[1]]), ["-O1"])
+    assert [p.suffix for p in cache.iterdir()] == [".lock"]
 
 
 @needs_gcc

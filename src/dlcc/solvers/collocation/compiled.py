@@ -93,7 +93,7 @@ POLL = 0.05                          # s: how often a build or a lock wait looks
 TRIAL_SCRIPT = "import ctypes, sys; library = ctypes.CDLL(sys.argv[1]); [getattr(library, n) for n in sys.argv[2:]]"
 """``python -c`` of a trial load: ``dlopen`` the library (argv[1]) and find its symbols."""
 
-BUILD_SCRIPT = r"""
+BUILD_SCRIPT = rf"""
 import ctypes, hashlib, json, os, subprocess, sys
 partial, library, source, log, record, written, names, fields = sys.argv[1:9]
 command = sys.argv[9:]
@@ -107,7 +107,7 @@ try:
                 getattr(handle, name)
         except (OSError, AttributeError) as exc:
             print(exc, file=sys.stderr)
-            sys.exit(3)
+            sys.exit({UNLOADABLE})
         with open(partial, "rb") as built:
             content = built.read()
         fields = dict(json.loads(fields), size=len(content), sha256=hashlib.sha256(content).hexdigest(), loads=True)

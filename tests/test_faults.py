@@ -307,6 +307,27 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, after, plot):
         assert path.read_bytes().startswith(PNG_SIGNATURE) and path.read_bytes().endswith(PNG_END)
 
 
+def test_an_interrupt_inside_a_finalizer_is_raised_again_in_silence(capfd):
+    """SIGINT landing in a finalizer (matplotlib's weak-reference callbacks, say) raises
+    KeyboardInterrupt where Python can only print "Exception ignored" and carry on; under
+    catch_interrupt it is raised again in the code that follows, and nothing is printed."""
+    from dlcc import budget
+
+    class Dropped:
+        def __del__(self):
+            raise KeyboardInterrupt          # what the handler raises there
+
+    hook = sys.unraisablehook
+    reached = []
+    with pytest.raises(KeyboardInterrupt), budget.catch_interrupt():
+        Dropped()                            # finalized at once
+        for i in range(10 ** 7):             # ordinary code (~1 s), where it is raised again
+            if i == 10 ** 7 - 1:
+                reached.append(i)
+    assert reached == [] and sys.unraisablehook is hook
+    assert capfd.readouterr().err == ""
+
+
 @needs_gcc
 def test_ctrl_c_while_the_figure_is_drawn_leaves_no_file(sweep_setup, tmp_path):
     """SIGINT the moment the figure's temporary file appears (the plotting, after the solve):

@@ -65,6 +65,28 @@ def _on_sigint(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
+REDELIVER_S = 0.01
+"""After a ``KeyboardInterrupt`` Python could not raise, SIGINT comes again this much later, s."""
+
+
+def _on_unraisable(unraisable) -> None:
+    """``sys.unraisablehook`` under :func:`catch_interrupt`: the handler's
+    ``KeyboardInterrupt`` raised inside a finalizer or a weak-reference callback
+    (matplotlib drops figures' transforms so), where Python can only print it
+    ("Exception ignored in ...") and carry on, is delivered again instead, in
+    silence: a thread sends SIGINT to the main thread :data:`REDELIVER_S` later,
+    when it runs ordinary code again, and the handler raises it there (sent at
+    once, the handler would run inside this hook). Other exceptions go to the
+    hook that was there before."""
+    if issubclass(unraisable.exc_type, KeyboardInterrupt):
+        main = threading.main_thread().ident
+        timer = threading.Timer(REDELIVER_S, signal.pthread_kill, (main, signal.SIGINT))
+        timer.daemon = True
+        timer.start()
+        return
+    _STATE["unraisable_hook"](unraisable)
+
+
 @contextlib.contextmanager
 def catch_interrupt() -> Iterator[None]:
     """Route SIGINT through dlcc's handler for the duration of the block.
@@ -73,7 +95,8 @@ def catch_interrupt() -> Iterator[None]:
     handler the caller installed is left alone). Nested blocks share the
     outermost handler. Every block raises ``KeyboardInterrupt`` on leaving
     when SIGINT arrived inside it (a native library may have swallowed the
-    exception the handler raised).
+    exception the handler raised). A ``KeyboardInterrupt`` that Python could
+    not raise (in a finalizer) is delivered again (:func:`_on_unraisable`).
     """
     if _STATE["handler_depth"]:
         _STATE["handler_depth"] += 1
@@ -90,11 +113,15 @@ def catch_interrupt() -> Iterator[None]:
     _INTERRUPT.clear()
     previous = signal.signal(signal.SIGINT, _on_sigint)
     _STATE["handler_depth"] = 1
+    _STATE["unraisable_hook"] = sys.unraisablehook
+    if hasattr(signal, "pthread_kill"):
+        sys.unraisablehook = _on_unraisable
     try:
         yield
         raise_if_interrupted()
     finally:
         _STATE["handler_depth"] = 0
+        sys.unraisablehook = _STATE.pop("unraisable_hook")
         signal.signal(signal.SIGINT, previous)
 
 

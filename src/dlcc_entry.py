@@ -6,13 +6,17 @@ Python would print as a traceback before ending by the signal. This module lies
 outside the ``dlcc`` package (importing ``dlcc.anything`` runs ``dlcc/__init__.py``
 and its heavy imports first) and imports only ``atexit``, ``os``, ``signal`` and ``sys``, so
 the console script reaches :func:`main` within milliseconds of the interpreter's
-start. :func:`main` imports the command inside a ``try``: Ctrl-C during the
-imports, or anywhere the command itself does not catch it, ends the process
-with exit code 130 and the one line ``error: interrupted`` on stderr, the same
-as :func:`dlcc.cli.main` answers Ctrl-C during a solve. After the command has
-returned, a SIGINT during the interpreter's shutdown (threads, ``atexit``
-clean-up) ends it the same way instead of printing a traceback there, and the
-process then ends without the interpreter's teardown (:func:`finish`).
+start. :func:`main` sets :func:`interrupted` as the SIGINT handler for the
+imports: Ctrl-C then ends the process at once with exit code 130 and the one line
+``error: interrupted`` on stderr (a ``KeyboardInterrupt`` raised inside an
+import can be swallowed by a finalizer or a bare ``except``, or turned into an
+``ImportError`` by an extension module, and nothing is half-done yet). The
+command then runs under Python's own handler, which :func:`dlcc.cli.main`
+replaces with dlcc's (the solvers stop, temporary files go, the same line and
+exit code); a ``KeyboardInterrupt`` the command lets through ends it the same way.
+After the command has returned, a SIGINT during the clean-up (``atexit``) ends it
+the same way instead of printing a traceback there, and the process then ends
+without the interpreter's teardown (:func:`finish`).
 """
 
 import atexit
@@ -39,12 +43,21 @@ def main() -> int:
         Never, where ``atexit`` can run its callbacks on request (CPython);
         elsewhere the command's exit code. 130 after Ctrl-C.
     """
+    default = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if default:
+        signal.signal(signal.SIGINT, interrupted)
+    # the heavy imports (CasADi, NumPy, SciPy, matplotlib): Ctrl-C ends the process at once
+    from dlcc.cli import main as command
+    if default:
+        signal.signal(signal.SIGINT, signal.default_int_handler)    # dlcc.cli installs its own
     try:
-        # the heavy imports (CasADi, NumPy, SciPy, matplotlib), inside the try
-        from dlcc.cli import main as command
         code = command()
     except KeyboardInterrupt:
         interrupted()
+    except Exception as exc:
+        if caused_by_interrupt(exc):
+            interrupted()
+        raise
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, interrupted)       # the clean-up: no traceback either
     return finish(code)
@@ -62,6 +75,19 @@ def interrupted(signum=None, frame=None) -> None:
     except OSError:
         pass
     os._exit(EXIT_INTERRUPTED)
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """True when ``KeyboardInterrupt`` is ``exc`` or its cause or context (and so on): a
+    C extension interrupted while it initialises raises ``ImportError: initialization
+    failed`` from it."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def finish(code: int) -> int:

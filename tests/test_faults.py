@@ -307,6 +307,23 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, after, plot):
         assert path.read_bytes().startswith(PNG_SIGNATURE) and path.read_bytes().endswith(PNG_END)
 
 
+def test_an_import_error_from_an_interrupted_extension_counts_as_the_interrupt():
+    """pybind11 modules (SciPy's HiGHS) interrupted in their initialisation raise
+    ``ImportError: initialization failed`` from the KeyboardInterrupt: exit 130 too."""
+    from dlcc_entry import caused_by_interrupt
+
+    def interrupted_import():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+
+    with pytest.raises(ImportError) as caught:
+        interrupted_import()
+    assert caused_by_interrupt(caught.value) and caused_by_interrupt(KeyboardInterrupt())
+    assert not caused_by_interrupt(ImportError("No module named 'x'"))
+
+
 def test_an_interrupt_inside_a_finalizer_is_raised_again_in_silence(capfd):
     """SIGINT landing in a finalizer (matplotlib's weak-reference callbacks, say) raises
     KeyboardInterrupt where Python can only print "Exception ignored" and carry on; under

@@ -40,6 +40,7 @@ from dlcc.problem.schema import SCHEMES
 from dlcc.sensitivity import table
 from dlcc.sweep import sweep
 from dlcc.trajectory import build_path
+from dlcc_entry import caused_by_interrupt
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -97,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
         except Exception as exc:  # noqa: BLE001 - the command must never print a traceback
+            if caused_by_interrupt(exc):     # e.g. an extension module's import, interrupted
+                _error("interrupted")
+                return EXIT_INTERRUPTED
             _error(f"internal: {type(exc).__name__}: {exc}")
             return EXIT_INTERNAL
         finally:

@@ -553,7 +553,8 @@ def fault_round(injector, kind, workers, fresh, setup, folder: Path) -> dict:
     assert resumed.stdout.startswith(f"sweep: {len(GRID_VALUES)} points: ")
     rows = assert_nothing_lost(out, rows_file, reference)
     assert_cache_whole(cache)
-    return {"faults": 1, "kept": kept, "rows": len(rows), "lost": len(GRID_VALUES) - len(rows)}
+    return {"faults": 1, "kept": kept, "rows": len(rows), "lost": len(GRID_VALUES) - len(rows),
+            "after_rows": after_rows}
 
 
 @needs_gcc
@@ -571,16 +572,19 @@ def test_a_sweep_killed_at_a_random_moment_resumes_with_every_row_once(sweep_set
 def test_many_faults_lose_no_row(sweep_setup, tmp_path):
     """``DLCC_FAULT_ROUNDS`` (default 3) rounds of each kind, seeded; prints the counts."""
     rounds = int(os.environ.get("DLCC_FAULT_ROUNDS", "3"))
-    injector = FaultInjector(SEED)
     totals = {"faults": 0, "kept": 0, "rows": 0, "lost": 0}
+    faults = []
     for i in range(rounds):
-        for kind, setting in FAULTS.items():
+        for k, (kind, setting) in enumerate(FAULTS.items()):
+            injector = FaultInjector(SEED + 100 * (i + 1) + k)
             counts = fault_round(injector, *setting, sweep_setup, tmp_path / f"{kind}-{i}")
             for key in totals:
                 totals[key] += counts[key]
+            fault = injector.faults[0]
+            faults.append((fault.name, counts["after_rows"], round(fault.at_s, 2), counts["kept"]))
     print(f"fault injection: {totals['faults']} faults ({rounds} rounds of {', '.join(FAULTS)}), "
           f"{totals['kept']} rows kept from the faulted runs, {totals['rows']} rows after the resumes, "
-          f"{totals['lost']} lost; faults: {[(f.kind, f.name, round(f.at_s, 2)) for f in injector.faults]}")
+          f"{totals['lost']} lost; (victim, rows awaited, s, rows kept): {faults}")
     assert totals["lost"] == 0
 
 

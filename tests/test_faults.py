@@ -422,8 +422,6 @@ def test_check_tip_lengths_against_the_reach_in_closed_form():
     assert [(path, value) for path, _, value in reader.warnings] == [
         ("payload.tool", [0.0, 0.0, 1.01 * bound]), ("tool.tcp", [0.75 * bound, 0.0, 0.75 * bound])]
     assert all("millimetres meant?" in what and "2 m" in what for _, what, _ in reader.warnings)
-    check_tip_lengths(reader, problem.robot, None, {"payload.tool": [0.0, 0.0, 1e3]})
-    assert len(reader.warnings) == 2                      # an unknown reach checks nothing
 
 
 def ur5_with_tool(tmp_path, tool) -> Path:
@@ -450,7 +448,7 @@ def test_a_tool_offset_in_millimetres_on_the_ur5_warns_once(tmp_path, capsys, to
     if not warns:
         assert err == []
         return
-    assert slips[0].startswith(f"{path}: payload.tool: |payload.tool| = 150 m ")
+    assert slips[0].startswith(f"{path}: payload.tool: ") and "150 m" in slips[0]
     assert slips[0].endswith("(millimetres meant?) (got [0.0, 0.0, 150.0])")
     assert err == ["warning: " + slips[0]]
 

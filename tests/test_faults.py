@@ -32,7 +32,7 @@ from faults import FaultInjector, victims
 
 import dlcc
 from dlcc import cli
-from dlcc.problem.plausibility import TIP_REACH_FRACTION, arm_reach, check_tip_lengths
+from dlcc.problem.plausibility import arm_reach, check_tip_lengths
 from dlcc.problem.schema import ProblemWarning
 from dlcc.solvers.collocation import compiled as compiled_module
 from dlcc.solvers.collocation import flat, flat_verify
@@ -409,16 +409,16 @@ class Collect:
 
 
 def test_check_tip_lengths_against_the_reach_in_closed_form():
-    """Two-link arm, a = 1 m each: the reach without the tool is 2 m; lengths just above
-    TIP_REACH_FRACTION * 2 m are reported with their key, those just below are not."""
+    """Two-link arm, a = 1 m each: the reach without the tool is 2 m; lengths just above it
+    (the documented bound) are reported with their key, those just below are not."""
     problem = dlcc.load_problem(TWO_LINK)
     reach, unknown = arm_reach(problem.robot, None, problem.trajectory)
     assert reach == pytest.approx(2.0) and unknown == []
-    bound = TIP_REACH_FRACTION * 2.0
+    bound = 2.0
     reader = Collect()
     check_tip_lengths(reader, problem.robot, reach, {
         "payload.tool": [0.0, 0.0, 1.01 * bound], "tool.cog": [0.0, 0.99 * bound, 0.0],
-        "tool.tcp": [0.75 * bound, 0.0, 0.75 * bound], "payload.cog": None})   # |tcp| = 1.06 bound
+        "tool.tcp": [0.75 * bound, 0.0, 0.75 * bound]})      # |tcp| = 1.06 bound
     assert [(path, value) for path, _, value in reader.warnings] == [
         ("payload.tool", [0.0, 0.0, 1.01 * bound]), ("tool.tcp", [0.75 * bound, 0.0, 0.75 * bound])]
     assert all("millimetres meant?" in what and "2 m" in what for _, what, _ in reader.warnings)

@@ -7,6 +7,8 @@ One place for what every solver loop asks between its steps:
   (IPOPT, CVODES, see :func:`native`), only sets a flag that the solver's
   own callbacks and loops read (:func:`interrupted`), so IPOPT stops at its
   next iteration and the interrupt is raised as soon as the call returns;
+* :func:`sigint_blocked_for_children` starts worker processes that Ctrl-C
+  does not reach (this process stops them);
 * :class:`Budget` holds the wall-clock deadline of one solve
   (``solver.max_time``, s) and its progress hook; :meth:`Budget.check` raises
   :class:`TimeLimit` past the deadline;
@@ -63,6 +65,28 @@ def _on_sigint(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
+REDELIVER_S = 0.01
+"""After a ``KeyboardInterrupt`` Python could not raise, SIGINT comes again this much later, s."""
+
+
+def _on_unraisable(unraisable) -> None:
+    """``sys.unraisablehook`` under :func:`catch_interrupt`: the handler's
+    ``KeyboardInterrupt`` raised inside a finalizer or a weak-reference callback
+    (matplotlib drops figures' transforms so), where Python can only print it
+    ("Exception ignored in ...") and carry on, is delivered again instead, in
+    silence: a thread sends SIGINT to the main thread :data:`REDELIVER_S` later,
+    when it runs ordinary code again, and the handler raises it there (sent at
+    once, the handler would run inside this hook). Other exceptions go to the
+    hook that was there before."""
+    if issubclass(unraisable.exc_type, KeyboardInterrupt):
+        main = threading.main_thread().ident
+        timer = threading.Timer(REDELIVER_S, signal.pthread_kill, (main, signal.SIGINT))
+        timer.daemon = True
+        timer.start()
+        return
+    _STATE["unraisable_hook"](unraisable)
+
+
 @contextlib.contextmanager
 def catch_interrupt() -> Iterator[None]:
     """Route SIGINT through dlcc's handler for the duration of the block.
@@ -71,7 +95,8 @@ def catch_interrupt() -> Iterator[None]:
     handler the caller installed is left alone). Nested blocks share the
     outermost handler. Every block raises ``KeyboardInterrupt`` on leaving
     when SIGINT arrived inside it (a native library may have swallowed the
-    exception the handler raised).
+    exception the handler raised). A ``KeyboardInterrupt`` that Python could
+    not raise (in a finalizer) is delivered again (:func:`_on_unraisable`).
     """
     if _STATE["handler_depth"]:
         _STATE["handler_depth"] += 1
@@ -88,12 +113,39 @@ def catch_interrupt() -> Iterator[None]:
     _INTERRUPT.clear()
     previous = signal.signal(signal.SIGINT, _on_sigint)
     _STATE["handler_depth"] = 1
+    _STATE["unraisable_hook"] = sys.unraisablehook
+    if hasattr(signal, "pthread_kill"):
+        sys.unraisablehook = _on_unraisable
     try:
         yield
         raise_if_interrupted()
     finally:
         _STATE["handler_depth"] = 0
+        sys.unraisablehook = _STATE.pop("unraisable_hook")
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def sigint_blocked_for_children() -> Iterator[None]:
+    """Start worker processes inside this block so that Ctrl-C reaches only this one.
+
+    A terminal sends SIGINT to its whole foreground process group, worker
+    processes included; a spawned Python worker would print a traceback of the
+    import it was in. SIGINT is blocked in the calling thread for the block
+    (``pthread_sigmask``), and processes started here keep the blocked mask
+    across ``exec``, so they never receive it: this process answers Ctrl-C
+    (another of its threads takes the signal meanwhile, or it is delivered when
+    the block ends) and ends its workers itself. Does nothing where
+    ``pthread_sigmask`` is missing.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def raise_if_interrupted() -> None:

@@ -12,7 +12,6 @@ See docs/sweeps.md.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import decimal
 import functools
@@ -26,12 +25,13 @@ import queue as queue_module
 import signal
 import statistics
 import sys
-import threading
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from dlcc.budget import sigint_blocked_for_children
 from dlcc.problem import ProblemError
 from dlcc.solvers import solve
 from dlcc.solvers.collocation.driver import GRACE_FRACTION, GRACE_MIN_S
@@ -583,6 +583,12 @@ def _init_worker(queue) -> None:
     global _WORKER_QUEUE
     queue.cancel_join_thread()
     _WORKER_QUEUE = queue
+    warnings.showwarning = _one_line_warning
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A worker's warning (a rebuilt compile cache, say) as the dlcc command words one."""
+    print("warning: " + " ".join(str(message).split()), file=sys.stderr if file is None else file)
 
 
 def _report_to_worker_queue(position: int, row: dict) -> None:
@@ -649,7 +655,7 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
     finished = False
     try:
         futures = {}
-        with _children_ignore_sigint():
+        with sigint_blocked_for_children():       # Ctrl-C: this process stops the workers
             for chunk in chunks:
                 future = executor.submit(_solve_chunk, problem, keys, chunk, options,
                                          _report_to_worker_queue)
@@ -662,26 +668,6 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
                 process.terminate()
         executor.shutdown(wait=finished, cancel_futures=True)
         queue.close()
-
-
-@contextlib.contextmanager
-def _children_ignore_sigint():
-    """Worker processes started in this block ignore Ctrl-C from their first instruction.
-
-    The terminal sends SIGINT to the whole process group; the parent alone handles it
-    (it terminates the workers), so no worker prints a ``KeyboardInterrupt`` traceback
-    while it imports or at its exit. A signal ignored at ``exec`` stays ignored and
-    Python then installs no handler of its own; the parent's handler is back when the
-    block ends (spawning takes milliseconds).
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,

@@ -108,6 +108,7 @@ class Model:
     CasADi functions (all SX): ``inverse_dynamics(q, qd, qdd, m) -> tau_link``,
     ``mass_matrix(q, m)``, ``bias(q, qd, m)``, ``gravity_torque(q, m)``,
     ``frames(q) -> (T_1, ..., T_n)``, ``tool_position(q)``, ``tool_jacobian(q)``,
+    ``tool_rotation(q) -> R`` (3x3: the tool frame, axes of the tip frame, in the world),
     ``residual(x, xdot, u, m)`` (implicit dynamics), ``f(x, u, m) -> xdot``,
     ``energy(x, m)``, ``rigid_inverse(q, qd, qdd, m) -> u``,
     ``elastic_inverse(q, q1, q2, q3, q4, m) -> (theta, thetad, u)``.
@@ -264,6 +265,8 @@ class Model:
         tool = pos_n + rot_n @ ca.DM(self.tool_body)
         self.tool_position = ca.Function("tool_position", [q], [tool], ["q"], ["p"])
         self.tool_jacobian = ca.Function("tool_jacobian", [q], [ca.jacobian(tool, q)], ["q"], ["J"])
+        self.tool_rotation = ca.Function("tool_rotation", [q], [rot_n @ ca.DM(self.chain.tip[:3, :3])],
+                                         ["q"], ["R"])
 
         # elastic model
         theta = ca.SX.sym("theta", ne)

@@ -53,6 +53,8 @@ KEY_UNITS = {
     "trajectory.turns": "-",
     "trajectory.start_angle": "rad",
     "constraints.deflection": "m",
+    "constraints.orientation": "rad",
+    "trajectory.orientation.rpy": "rad",
     "controller.kp": "stiffness",
     "controller.kd": "damping",
     "solver.nodes": "-",
@@ -183,7 +185,8 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
     Parameters
     ----------
     kind : str or None
-        ``"torque-speed"``, ``"torque-limit"``, ``"joint-limit"`` (flat scheme), ``"cube"``, ...
+        ``"torque-speed"``, ``"torque-limit"``, ``"joint-limit"`` (flat scheme), ``"cube"``,
+        ``"orientation"`` (the tool's angle to its desired frame), ...
     joint : int or None
         0-based joint index (``None``: the tool).
     labels : sequence of str, optional
@@ -194,7 +197,7 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
     what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
             "joint-limit": "joint limit", "cube": "accuracy cube"}.get(kind, kind)
     if joint is None:
-        return f"{what} (tool)" if kind == "cube" else what
+        return f"{what} (tool)" if kind in ("cube", "orientation") else what
     return f"{what} of {label_from(labels, joint)}"
 
 

@@ -16,7 +16,7 @@ from dlcc.problem.keypaths import _clean, _format_path, _name_hint, _parse_path,
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_trajectory,
+    _read_solver, _read_trajectory, check_orientation,
 )
 from dlcc.problem.schema import (
     _PROBLEM_KEYS, _TOP_KEYS, Constraints, Controller, Payload, ProblemError, ProblemWarning, Robot,
@@ -255,6 +255,7 @@ def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
     check_units(reader, robot, payload, trajectory, constraints)
+    check_orientation(reader, robot, payload, constraints)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
     variants = tuple(_scenario_problem(data, i, scenario, robot, source, label)
                      for i, scenario in enumerate(scenarios))

@@ -13,12 +13,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from dlcc.model.chain import homogeneous, rpy_rotation
+from dlcc.model.chain import chain_from_dh, homogeneous, rpy_rotation
+from dlcc.model.orientation import orientation_free
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
 from dlcc.problem.schema import (
     _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
+    _ORIENTATION_KEYS, _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
     _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints,
     Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot, Scenario, Solver,
     Trajectory,
@@ -290,9 +291,11 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
     fields: dict[str, Any] = {}
 
     if space == "joint":
-        for key in ("shape", *all_shape_keys):
+        for key in ("shape", "orientation", *all_shape_keys):
             if table.get(key) is not None:
-                raise reader.error(f"{path}.{key}", 'only used with space = "task"', table[key])
+                what = 'only used with space = "task" (joint-space paths take the desired tool ' \
+                    'frames from the planned joints)' if key == "orientation" else 'only used with space = "task"'
+                raise reader.error(f"{path}.{key}", what, table[key])
         start = reader.vector(table, path, "start", n)
         goal = reader.vector(table, path, "goal", n)
         for key, pose in (("start", start), ("goal", goal)):
@@ -329,8 +332,20 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot, solver: Solver
         fields["normal"] = normal
         fields["turns"] = reader.number(table, path, "turns", 1.0, bound=">0")
         fields["start_angle"] = reader.number(table, path, "start_angle", 0.0)
+    fields["orientation"] = _read_orientation(reader, table.get("orientation"), f"{path}.orientation")
     return Trajectory(duration=duration, space=space, start=start, goal=goal, shape=shape,
                       timing=timing, ik_seed=ik_seed, **fields)
+
+
+def _read_orientation(reader: _Reader, value: Any, path: str) -> str | tuple | None:
+    """``trajectory.orientation``: ``"start"`` or ``{ rpy = [r, p, y] }`` (rad, world frame)."""
+    if value is None or value == "start":
+        return value
+    if not isinstance(value, Mapping):
+        raise reader.error(path, 'must be "start" or a table { rpy = [roll, pitch, yaw] } (rad, '
+                           'world frame)', value)
+    table = reader.table(value, path, _ORIENTATION_KEYS, required=("rpy",))
+    return reader.vector(table, path, "rpy", 3)
 
 
 def _read_constraints(reader: "_Reader", value: Any) -> Constraints:
@@ -338,10 +353,30 @@ def _read_constraints(reader: "_Reader", value: Any) -> Constraints:
         return Constraints()
     path = "constraints"
     table = reader.table(value, path, _CONSTRAINT_KEYS)
+    orientation = reader.number(table, path, "orientation", None, bound=">=0")
+    if orientation is not None and orientation > math.pi:
+        raise reader.error(f"{path}.orientation", "must be at most pi rad (no two frames are further "
+                           "apart; degrees?)", table["orientation"])
     return Constraints(
         deflection=reader.number(table, path, "deflection", 0.0, bound=">=0"),
         settle=reader.boolean(table, path, "settle", False),
+        orientation=orientation,
     )
+
+
+def check_orientation(reader: _Reader, robot: Robot, payload: Payload, constraints: Constraints) -> None:
+    """Warn (one line naming ``constraints.orientation``) when a spatial arm's tool may turn
+    freely: no ``constraints.orientation`` and a tool orientation that its position does not
+    fix (:func:`dlcc.model.orientation.orientation_free`: a wrist, or more than three joints)."""
+    if constraints.orientation is not None:
+        return
+    chain = robot.description.chain if robot.urdf is not None else chain_from_dh(robot)
+    if not orientation_free(chain, payload.tool, [joint.limits for joint in robot.joints]):
+        return
+    warnings.warn(f"{reader.label}: constraints.orientation: not set, so the solver may turn the tool "
+                  "(and the part in it) any way that helps the payload: this arm's tool orientation is "
+                  "not fixed by the tool point, which the cube alone bounds; set the largest angle to the "
+                  "desired tool frame, rad (got nothing)", ProblemWarning, stacklevel=4)
 
 
 def _read_controller(reader: "_Reader", value: Any, n: int) -> Controller | None:

@@ -239,6 +239,11 @@ class Trajectory:
         Line and circle: ``"quintic"`` (rest-to-rest time law) or ``"linear"``.
     ik_seed : tuple of float or None
         Joint values that pick the inverse-kinematics branch, rad or m.
+    orientation : str, tuple of 3 float or None
+        Task space: the desired tool frame ``R_d``, ``"start"`` (the start
+        pose's tool frame held) or roll, pitch, yaw in the world frame, rad
+        (``R_d = Rz(yaw) Ry(pitch) Rx(roll)``, held); None: ``"start"``.
+        Joint-space paths take ``R_d(t)`` from the planned joints.
     """
 
     duration: float = 1.0
@@ -258,6 +263,7 @@ class Trajectory:
     start_angle: float = 0.0
     timing: str = "quintic"
     ik_seed: tuple | None = None
+    orientation: str | tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -271,10 +277,15 @@ class Constraints:
         0: the tool follows the path exactly.
     settle : bool
         Require rest (zero velocities, static equilibrium) at the end.
+    orientation : float or None
+        theta_p, the largest angle between the tool frame and its desired
+        frame ``R_d(t)`` at every instant, rad (>= 0; 0: exact). None: the
+        tool's orientation is free (the seed's position-only cube).
     """
 
     deflection: float = 0.0
     settle: bool = False
+    orientation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -420,8 +431,9 @@ _SHAPE_KEYS = {
 }
 _TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik_seed",
                     "x", "y", "z", "from", "to", "center", "radius", "normal", "turns",
-                    "start_angle")
-_CONSTRAINT_KEYS = ("deflection", "settle")
+                    "start_angle", "orientation")
+_ORIENTATION_KEYS = ("rpy",)
+_CONSTRAINT_KEYS = ("deflection", "settle", "orientation")
 _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
 _SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")

@@ -21,6 +21,9 @@ Task space (``space = "task"``)
     counter-clockwise about the normal. The time law ``s`` is the quintic above
     (``timing = "quintic"``) or ``s = t / T`` (``"linear"``). With no shape
     (point-to-point mode) the path is the line from ``start`` to ``goal``.
+    The desired tool frame ``R_d`` is held: ``trajectory.orientation = "start"``
+    (the default) holds the start pose's, ``{ rpy = [r, p, y] }`` the frame
+    ``Rz(y) Ry(p) Rx(r)`` (world frame). Joint-space paths take ``R_d(t) = R(q(t))``.
 
 Inverse kinematics
     Task directions the arm cannot move in at all (directions orthogonal to
@@ -46,6 +49,15 @@ Inverse kinematics
     ``q'' = d/dt [J_r^+(q) P^T p_d'] = (d J_r^+ P^T p_d' / dq) q' + J_r^+ P^T p_d''``.
     :func:`analytic_ik_3r` gives the planar 3R closed form for a given tool
     orientation.
+
+    With ``constraints.orientation`` or ``trajectory.orientation`` set, an arm
+    that can hold the tool frame ``R_d`` besides the tool point (the stacked
+    Jacobian ``[P^T J_p; B^T J_w]`` has full row rank, ``B`` the directions
+    the tool turns about, e.g. any six-joint wrist arm or the planar 3R) has the
+    held frame as task rows too: the law above with ``J_r = [P^T J_p; B^T J_w]``
+    and a zero angular velocity, Newton steps on ``[P^T (p_d - p); B^T e]``,
+    ``e = vee(R_d R^T - R R_d^T) / 2``. Any other arm's IK follows the tool
+    point only (its frame may then leave ``R_d``; the solvers report the angle).
 
 Errors (:class:`dlcc.problem.ProblemError`): a point out of reach, a
 singular pose on the path (``sigma_min / sigma_max`` of ``J_r`` below
@@ -130,7 +142,8 @@ def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLE
         raise ProblemError(f"{problem.source or problem.name}: trajectory.duration: must be > 0, s "
                            f"(got {trajectory.duration!r})")
     key = (id(model), repr(problem.robot), repr(problem.payload.tool), repr(trajectory),
-           problem.source or problem.name, float(singular_tolerance), ik)
+           problem.constraints.orientation is not None, problem.source or problem.name,
+           float(singular_tolerance), ik)
     path = _CACHE.get(key)
     if path is not None and path.model is model:
         return path

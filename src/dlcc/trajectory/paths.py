@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.model.dynamics import time_derivative
+from dlcc.model.orientation import tool_rotations
 
 SINGULAR_TOLERANCE = 1e-4
 """Smallest admissible ``sigma_min / sigma_max`` of the task Jacobian ``J_r``, -."""
@@ -148,6 +149,17 @@ class Path:
         """Desired tool point ``p_d(t)``, m: (K, 3), or (3,) for a scalar ``t``."""
         return self.tool_derivatives(t)[0]
 
+    def rotation_desired(self, t):
+        """Desired tool frame ``R_d(t)`` in the world frame: (K, 3, 3), or (3, 3) for a scalar ``t``.
+
+        Joint space: the tool frame of the planned joints, ``R(q(t))``; task
+        space: the held frame (:class:`dlcc.trajectory.TaskPath`). Outside
+        ``[0, T]`` the nearest end's.
+        """
+        tc, _, scalar = self._times(t)
+        rotations = self._rotation(tc)
+        return rotations[0] if scalar else rotations
+
     def q_samples(self, nodes: int):
         """Joint positions on a uniform grid that includes both ends.
 
@@ -176,6 +188,9 @@ class Path:
         raise NotImplementedError
 
     def _tool(self, tc):
+        raise NotImplementedError
+
+    def _rotation(self, tc):
         raise NotImplementedError
 
 
@@ -216,6 +231,9 @@ class JointPath(Path):
         tc, _, scalar = self._times(t)
         p = self.model.map(self.model.tool_position, self._joint(tc, 1)[0])
         return p[0] if scalar else p
+
+    def _rotation(self, tc):
+        return tool_rotations(self.model, self._joint(tc, 1)[0])
 
 
 # ------------------------------------------------------------ desired tool path

@@ -10,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 from dlcc.model.chain import rpy_rotation
 from dlcc.model.dynamics import time_derivative
+from dlcc.model.orientation import angular_jacobian, rotation_error, tool_angles, turning_directions
 from dlcc.problem import ProblemError
 from dlcc.problem.plausibility import arm_reach, reach_terms
 
@@ -148,7 +149,9 @@ class TaskPath(Path):
         self.singular_tolerance = float(singular_tolerance)
         self._desired = _desired_function(trajectory, self.label)
         seed = self._seed(trajectory.ik_seed)
-        self.basis, self.dropped = _task_basis(model, _sample_poses(problem.robot, seed), self.label)
+        poses = _sample_poses(problem.robot, seed)
+        self.basis, self.dropped = _task_basis(model, poses, self.label)
+        self.turning = None
         self._build_functions()
 
         t_check = np.linspace(0.0, self.duration, _CHECK_SAMPLES)
@@ -156,6 +159,21 @@ class TaskPath(Path):
         q0 = self._solve_point(p_check[0], seed)
         if q0 is None:
             self._raise_reach(0.0, p_check[0])
+        rpy = trajectory.orientation if isinstance(trajectory.orientation, tuple) else None
+        self.rotation_held = rpy_rotation(rpy) if rpy is not None else \
+            np.asarray(model.tool_rotation(q0), dtype=float)
+        held = problem.constraints.orientation is not None or trajectory.orientation is not None
+        if held and planar is None:
+            self.turning = _turning_basis(model, poses, self.basis)
+            if self.turning is not None:
+                self._build_functions()
+                if rpy is not None:
+                    q0 = self._solve_point(p_check[0], q0)
+                    if q0 is None:
+                        raise ProblemError(
+                            f"{self.label}: trajectory.orientation: the tool frame rpy = {_point(rpy)} rad "
+                            f"is out of reach at the start point {_point(p_check[0])} m from "
+                            "trajectory.ik_seed")
         self._check_dropped(t_check, p_check, q0)
         if planar is None:
             t_check = np.union1d(t_check, self._integrate(q0))
@@ -177,6 +195,8 @@ class TaskPath(Path):
         return seed
 
     def _build_functions(self):
+        """The rate law, Newton step and flow of the IK: the task rows are the tool point along
+        ``basis``, and with ``turning`` also the held tool frame (angular velocity 0)."""
         model = self.model
         n = model.n
         basis = ca.DM(self.basis)
@@ -185,32 +205,41 @@ class TaskPath(Path):
         p1, p2, p3, p4 = (ca.SX.sym(name, 3) for name in ("p1", "p2", "p3", "p4"))
         jac = basis.T @ model.tool_jacobian(q)
         error = basis.T @ (p_target - model.tool_position(q))
-        r = self.basis.shape[1]
+        turned = ca.SX(0, 1)
+        if self.turning is not None:
+            turning = ca.DM(self.turning)
+            jac = ca.vertcat(jac, turning.T @ angular_jacobian(model)(q))
+            turned = turning.T @ rotation_error(model.tool_rotation(q), ca.DM(self.rotation_held))
+            error = ca.vertcat(error, turned)
+        zeros = ca.DM.zeros(turned.numel())
+        r = jac.shape[0]
+        self._task_rows = r
 
         def pinv_times(vector):
             if r <= n:
                 return jac.T @ ca.solve(jac @ jac.T, vector)
             return ca.solve(jac.T @ jac, jac.T @ vector)
 
-        v = pinv_times(basis.T @ p1)
+        v = pinv_times(ca.vertcat(basis.T @ p1, zeros))
         v2 = time_derivative(v, [q, p1], [v, p2])
         v3 = time_derivative(v2, [q, p1, p2], [v, p2, p3])
         v4 = time_derivative(v3, [q, p1, p2, p3], [v, p2, p3, p4])
         self._rates = ca.Function("ik_rates", [q, p1, p2, p3, p4], [v, v2, v3, v4])
         self._newton = ca.Function("ik_newton", [q, p_target],
                                    [q + pinv_times(error), ca.norm_inf(error)])
+        self._residual = ca.Function("ik_residual", [q, p_target], [error, jac])
         self._task_jacobian = ca.Function("task_jacobian", [q], [ca.vec(jac)])
 
         t = ca.SX.sym("t")
         desired = self._desired(t)
         gain = 20.0 / self.duration
         error_t = basis.T @ (desired[0] - model.tool_position(q))
-        qdot = pinv_times(basis.T @ desired[1] + gain * error_t)
+        qdot = pinv_times(ca.vertcat(basis.T @ desired[1] + gain * error_t, gain * turned))
         self._flow = ca.Function("ik_flow", [t, q], [qdot])
 
     def _jacobians(self, q):
         """``J_r`` at poses ``q`` (K, n): (K, r, n)."""
-        r = self.basis.shape[1]
+        r = self._task_rows
         flat = self.model.map(self._task_jacobian, q)
         return flat.reshape(q.shape[0], self.n, r).transpose(0, 2, 1)
 
@@ -276,15 +305,22 @@ class TaskPath(Path):
         q = np.array(q_start, dtype=float)
 
         def residual(pose):
+            if self.turning is not None:
+                return np.asarray(self._residual(pose, p_target)[0]).ravel()
             return basis.T @ (p_target - np.asarray(model.tool_position(pose)).ravel())
+
+        def jacobian(pose):
+            if self.turning is not None:
+                return np.asarray(self._residual(pose, p_target)[1])
+            return basis.T @ np.asarray(model.tool_jacobian(pose))
 
         error = residual(q)
         damping = 1e-3
-        r = basis.shape[1]
+        r = self._task_rows
         for _ in range(iterations):
             if np.abs(error).max() <= _NEWTON_TOLERANCE:
                 break
-            jac = basis.T @ np.asarray(model.tool_jacobian(q))
+            jac = jacobian(q)
             step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(r), error)
             trial = q + step
             trial_error = residual(trial)
@@ -418,6 +454,13 @@ class TaskPath(Path):
         p_d = self._tool(t_check)[0]
         p = self.model.map(self.model.tool_position, q)
         miss = np.abs(p - p_d).max(axis=1) > REACH_TOLERANCE
+        if self.turning is not None:
+            turned = tool_angles(self.model, q, self._rotation(t_check))
+            if turned.max() > REACH_TOLERANCE:
+                k = int(np.argmax(turned))
+                raise ProblemError(
+                    f"{self.label}: trajectory.orientation: the arm cannot hold the tool frame at point "
+                    f"{_point(p_d[k])} m at t = {_time(t_check[k])} s (it turns {turned[k]:.3g} rad)")
         if miss.any():
             k = int(np.argmax(miss))
             self._raise_reach(t_check[k], p_d[k])
@@ -455,6 +498,27 @@ class TaskPath(Path):
 
     def _tool(self, tc):
         return self.model.map(self._desired, tc)
+
+    def _rotation(self, tc):
+        return np.broadcast_to(self.rotation_held, (np.size(tc), 3, 3)).copy()
+
+
+def _turning_basis(model, poses, basis):
+    """The world directions the tool frame can turn about (:func:`dlcc.model.orientation.turning_directions`)
+    when the IK can hold the tool frame besides the tool point along ``basis``: the stacked task
+    Jacobian has full rank at the sampled ``poses``; else None (the frame then follows the IK)."""
+    limits = [None] * model.n
+    turning = turning_directions(model, limits)
+    rows = basis.shape[1] + turning.shape[1]
+    if rows > model.n or turning.shape[1] == 0:
+        return None
+    angular = angular_jacobian(model)
+    for q in poses:
+        jac = np.vstack([basis.T @ np.asarray(model.tool_jacobian(q)), turning.T @ np.asarray(angular(q))])
+        sigma = np.linalg.svd(jac, compute_uv=False)
+        if sigma[-1] > 1e-6 * sigma[0]:
+            return turning
+    return None
 
 
 def _planar_2r(robot, payload):

@@ -12,6 +12,7 @@ from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrup
 from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.model.flat import flat_inverse, is_flat
+from dlcc.model.orientation import angle_entry
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
@@ -23,7 +24,7 @@ from dlcc.solvers.collocation.guards import (
 from dlcc.solvers.collocation.flat import NAME as FLAT, Flat
 from dlcc.solvers.collocation.flat_refine import solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
-from dlcc.solvers.collocation.layout import TranscriptionKey
+from dlcc.solvers.collocation.layout import TranscriptionKey, orientation_kind
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions
 from dlcc.solvers.collocation.nlp import binding, ipopt_options, keep_native_output
 from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
@@ -100,12 +101,13 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
         line_joints=line, scales=tuple(np.concatenate([scales["x"], scales["u"], scales["a"]])),
         payload_scale=scales["m"], limits=limits,
         torque_limit=tuple(np.nan_to_num(model.torque_limit, nan=-1.0)),
-        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())))
+        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())),
+        orientation=orientation_kind(problem))
     tr = _SOLVER_CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = Transcription(model, mesh, scheme, s.mode, problem.constraints.settle,
                            cube_axes, line, scales, limits, model.torque_limit,
-                           s.regularization, ipopt)
+                           s.regularization, ipopt, orientation_kind(problem))
         if len(_SOLVER_CACHE) > 32:
             _SOLVER_CACHE.clear()
         _SOLVER_CACHE[key] = tr
@@ -206,7 +208,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     periods = spring_periods(model, duration)
     if periods > MAX_SPRING_PERIODS:
         return unverifiable_result(problem, model, periods, budget)
-    if settings.mode == "tracking" and rp > 0 and cube_never_binds(model, path, problem):
+    if settings.mode == "tracking" and rp > 0 and problem.constraints.orientation is None and \
+            cube_never_binds(model, path, problem):
         return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
@@ -350,7 +353,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
+                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points),
+                    **angle_entry(problem, model, path, t_points, xq)},
         verification=ver,
         iterations=iterations,
         solve_time_s=solve_time,

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
+from dlcc.model.orientation import angle_entry, orientation_report
 from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import affine_binding, affine_sensitivities, complete, result_fields
@@ -30,7 +31,10 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     found in closed form. The motion starts on the path's own state, which is
     moving when the path's jerk is not zero at ``t = 0``, and ``settle`` is
     implied by a rest-to-rest path. The torques are re-integrated from that
-    state to verify them. With ``sensitivities`` the report is computed from
+    state to verify them. With ``constraints.orientation`` the path's own
+    tool frames must keep the bound (they are the desired ones on a
+    joint-space path, and on a task-space path whose IK holds the frame):
+    else ``"orientation_infeasible"``. With ``sensitivities`` the report is computed from
     the binding point (:func:`dlcc.sensitivity.affine_sensitivities`).
     Within ``budget`` (status ``"time_limit"`` past it).
     """
@@ -88,21 +92,38 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         mesh = Mesh(np.linspace(0.0, 1.0, 2 * mesh.N + 1), mesh.local)
     if success and ratio > 1.0:
         status, success = "verification_failed", False
+    theta = problem.constraints.orientation
+    turned, _, _ = orientation_report(model, path, sim.t, sim.q, theta, problem.solver.cube_tolerance)
+    planned, _, planned_ratio = orientation_report(model, path, t, q, theta, problem.solver.cube_tolerance)
+    if success and planned_ratio.max() > 1.0:
+        status, success = "orientation_infeasible", False
 
     report = None
     if success and sensitivities:
         inverse_model = "elastic" if model.ne else "rigid"
         m_piece, pieces = affine_binding(model, path, t, inverse_model)
         values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m_piece,
-                                             skip=("constraints.deflection",))
+                                             skip=("constraints.deflection", "constraints.orientation"))
         values["constraints.deflection"] = None
         notes["constraints.deflection"] = ("R_p = 0 (exact tracking): R_p >= 0, so only the one-sided "
                                            "derivative exists; a solve with R_p > 0 gives dm*/dR_p")
+        if theta is not None:
+            # the path fixes the motion: a looser bound changes nothing, a tighter one nothing until
+            # it reaches the path's own angle (0 on a joint-space path)
+            values["constraints.orientation"] = 0.0 if theta > planned["max_orientation_angle_rad"] else None
+            if values["constraints.orientation"] is None:
+                notes["constraints.orientation"] = ("the path's own tool angle reaches constraints.orientation: "
+                                                    "only one-sided derivatives exist")
         report = complete(problem, model, m, values, notes)
     sens, elasticities, sens_extra = result_fields(report)
     messages = ["constraints.deflection = 0: exact tracking; the path fixes the motion, so the payload "
                 "is the envelope limit of the flat motion at the mesh points (no NLP; sensitivities "
                 "from the binding point)"]
+    if status == "orientation_infeasible":
+        messages.append(f"following the path exactly turns the tool {planned['max_orientation_angle_rad']:.4g} rad "
+                        f"from its desired frame at t = {planned['max_orientation_angle_time_s']:.4g} s, beyond "
+                        f"constraints.orientation = {theta:g} rad (the inverse kinematics cannot hold the "
+                        "frame on this arm)")
     moving = [label for label, row in (("start", 0), ("end", -1))
               if (label == "start" or problem.constraints.settle) and np.max(np.abs(thetad[row])) > 1e-9]
     if moving:
@@ -120,11 +141,12 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         elasticities=elasticities,
         trajectory={"t": t, "q": q, "theta": theta, "qd": q1, "thetad": thetad, "u": torque(t),
                     "upper": upper, "lower": lower, "tool": path.tool_desired(t),
-                    "tool_desired": path.tool_desired(t)},
+                    "tool_desired": path.tool_desired(t), **angle_entry(problem, model, path, t, q)},
         verification={"max_cube_violation_m": deviation, "max_envelope_violation_nm": float(excess.max()),
                       "max_envelope_violation_joint":
                           int(np.argmax(excess.max(axis=0))) if excess.max() > 0 else None,
                       "max_deviation_m": deviation, "max_violation_ratio": ratio, **limit_fields(limit),
+                      **turned,
                       "integrator": "DOP853 (rtol = atol = 1e-10)",
                       "start": "the path's own state (exact tracking)"},
         iterations=0, solve_time_s=time.perf_counter() - start, nodes=mesh.N,

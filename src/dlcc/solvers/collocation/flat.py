@@ -58,12 +58,13 @@ from scipy.interpolate import make_lsq_spline
 from dlcc.budget import UNLIMITED
 from dlcc.model import numeric
 from dlcc.model.flat import flat_inverse, require_flat
+from dlcc.model.orientation import ORIENTATION_WEIGHT, orientation_point_rows
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
 from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.flat_assembly import assembled, sparse_dm
 from dlcc.solvers.collocation.flat_sensitivity import ModelRows
-from dlcc.solvers.collocation.layout import ParameterLayout
+from dlcc.solvers.collocation.layout import ParameterLayout, orientation_kind
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
 
@@ -101,10 +102,11 @@ class Flat:
 _POINTS: dict = {}
 
 
-def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED):
+def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED,
+                    orientation=None):
     """One check point's rows, their Jacobian and their Lagrangian Hessian in its interval's variables.
 
-    Inputs ``(z, x, c, T, k, tau_s, w_0, p_d, R_p)``: ``z = (m_k, D_k)`` the
+    Inputs ``(z, x, c, T, k, tau_s, w_0, p_d, R_p, R_d, theta_p)``: ``z = (m_k, D_k)`` the
     ``6 n + 1`` scaled variables of the point's knot interval ``k``
     (:class:`FlatTranscription`), ``x`` the point's offset from the interval's
     left knot (a fraction of T) and ``c`` the scales of ``z``. The point's
@@ -112,9 +114,12 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     ``s = t / T``, rad / unit s^r, and kg) is ``y_ra = sum_{i >= r} c_ia z_ia
     x^(i-r) / (i-r)!`` and ``m = c_0 z_0``; with unit scales ``z`` holds the
     piece's own derivatives at its left knot (:meth:`FlatTranscription.dense_rows`).
-    Rows: cube ``(p_k - p_dk) / R_p`` (tracking), torque-speed lines, torque
-    caps ``u / u_max``, joint limits ``(q - centre) / half range`` (``limits``,
-    rad or m per joint, None where there is none); every row within ``[-1, 1]``.
+    Rows: cube ``(p_k - p_dk) / R_p`` (tracking), the tool's orientation
+    (with ``orientation``: :func:`dlcc.model.orientation.orientation_point_rows`,
+    ``R_d`` the desired frame's 9 entries column by column, ``theta_p`` rad),
+    torque-speed lines, torque caps ``u / u_max``, joint limits
+    ``(q - centre) / half range`` (``limits``, rad or m per joint, None where
+    there is none); every row within ``[-1, 1]``.
     The Jacobian is in ``z`` and the Hessian is its upper triangle, so that
     the NLP only scatters them into the interval's columns. All rows but the
     joint limits go through the flatness inverse: their functions are built
@@ -127,7 +132,8 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     sparsity at a knot (offset 0, where its entries in the higher
     derivatives vanish: :func:`_at_knot`).
     """
-    fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget)
+    fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget,
+                                                       orientation)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
     if not joints:
         return fn, jac, hess, layout, plain, knot
@@ -150,12 +156,12 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
             ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]), knot)
 
 
-def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
+def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, orientation=None):
     """The rows of :func:`point_functions` that go through the flatness inverse (cube,
-    torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
+    orientation, torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
     :func:`_compiled` compiles), the layout, the plain rows and the Jacobian's
     sparsity at a knot, cached per model and row structure."""
-    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT)
+    key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT, orientation)
     found = _POINTS.get(key)
     if found is not None and found[0] is model:
         return found[1]
@@ -167,6 +173,8 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     w0s = ca.SX.sym("w0", n)
     pd = ca.SX.sym("pd", 3)
     rps = ca.SX.sym("rp")
+    rd = ca.SX.sym("rd", 9)
+    thp = ca.SX.sym("thp")
     d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
     _, w_sx, u_sx, _ = flat_inverse(model)(*d, y[5 * n], ks)
     rows, layout = [], []
@@ -175,6 +183,9 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
         for axis in cube_axes:
             rows.append((tool[axis] - pd[axis]) / rps)
             layout.append(("cube", None))
+    if orientation is not None:
+        rows.append(orientation_point_rows(model, d[0], rd, thp))
+        layout.append(("orientation", None))
     for j in line_joints:
         rows.append(u_sx[j] / tss[j] + w_sx[j] / w0s[j])
         layout.append(("torque-speed", j))
@@ -184,7 +195,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
             layout.append(("torque-limit", j))
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     lam = ca.SX.sym("lam", rows.numel())
-    in_y = ca.Function("flat_point_y", [y, duration, ks, tss, w0s, pd, rps, lam],
+    in_y = ca.Function("flat_point_y", [y, duration, ks, tss, w0s, pd, rps, rd, thp, lam],
                        [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]])
     # y of the interval's variables (linear); the derivatives in z by the chain rule, as sparse
     # products (CasADi's own Hessian in z has three times the instructions on the PUMA 560)
@@ -193,8 +204,8 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     c = ca.SX.sym("c", 6 * n + 1)
     y_z = _local_y(z, x, c, n)
     basis = ca.jacobian(y_z, z)
-    rows_z, jac_y, hess_y = in_y(y_z, duration, ks, tss, w0s, pd, rps, lam)
-    args = [z, x, c, duration, ks, tss, w0s, pd, rps]
+    rows_z, jac_y, hess_y = in_y(y_z, duration, ks, tss, w0s, pd, rps, rd, thp, lam)
+    args = [z, x, c, duration, ks, tss, w0s, pd, rps, rd, thp]
     jac_z = ca.mtimes(jac_y, basis)
     outputs = (("flat_point", args, rows_z), ("flat_point_jac", args, jac_z),
                ("flat_point_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))))
@@ -299,13 +310,14 @@ class FlatTranscription(ModelRows):
     """
 
     def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
-                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED):
+                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED, orientation=None):
         require_flat(model, 'solver.scheme = "flat"', None)
         self.model = model
         self.breakpoints = np.asarray(breakpoints, dtype=float)
         self.checks = np.asarray(checks, dtype=float)
         self.mode, self.settle = mode, settle
         self.cube_axes, self.line_joints = cube_axes, line_joints
+        self.orientation = orientation
         self.cap = np.asarray(cap, dtype=float)
         self.limit_joints = tuple(j for j, lim in enumerate(limits) if lim is not None)
         n, ne = model.n, model.ne
@@ -325,10 +337,11 @@ class FlatTranscription(ModelRows):
         r_p, stall, speed, stiff = part["deflection"], part["stall_torque"], part["no_load_speed"], part["stiffness"]
         duration_p, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
         p_des = ca.reshape(part["tool_desired"], 3, P)
+        r_des = ca.reshape(part["orientation_desired"], 9, P)
 
         # ---- one check point
         point_fn, point_jac, point_hess, self.row_layout, point_plain, knot = point_functions(
-            model, mode, cube_axes, line_joints, self.cap, limits, budget)
+            model, mode, cube_axes, line_joints, self.cap, limits, budget, orientation)
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
         self.limits = limits
@@ -339,7 +352,8 @@ class FlatTranscription(ModelRows):
         offsets = self.checks - self.breakpoints[self.interval_of]
         w = ca.MX.sym("w", nw)
         inputs = [ca.reshape(w[local.ravel().tolist()], local.shape[1], P), ca.DM(offsets).T,
-                  ca.DM(self.v_scale[local].T), duration_p, stiff, stall, speed, p_des, r_p]
+                  ca.DM(self.v_scale[local].T), duration_p, stiff, stall, speed, p_des, r_p, r_des,
+                  part["orientation"]]
         g_point = point_fn.map(P, "serial")(*inputs)
         g_plain = point_plain.map(P, "serial")(*inputs)
 
@@ -501,15 +515,18 @@ class FlatTranscription(ModelRows):
         (``t``, s, is accepted for the shared interface and must be those points)."""
         return self.layout.of_problem(model, problem, path, duration, self.checks * duration)
 
-    def dense_rows(self, params: np.ndarray, spline, m: float, count: int, tool_desired) -> np.ndarray:
+    def dense_rows(self, params: np.ndarray, spline, m: float, count: int, tool_desired,
+                   rotation_desired=None) -> np.ndarray:
         """The check-point rows (each within ``[-1, 1]`` when it holds) between the check points.
 
         On ``spline`` (on this transcription's knots) with payload ``m``
         (kg), at ``count`` evenly spaced samples of every knot interval and
         the end (:func:`~dlcc.solvers.collocation.bspline.interval_samples`
         with ``count + 1``), with the NLP parameters ``params`` (R_p, tau_s,
-        w_0, k, T) and the desired tool points there, ``tool_desired``
-        (N count + 1, 3), m (unused without cube rows). The same (compiled)
+        w_0, k, T, theta_p), the desired tool points there, ``tool_desired``
+        (N count + 1, 3), m (unused without cube rows), and the desired tool
+        frames, ``rotation_desired`` (N count + 1, 3, 3; unused without
+        orientation rows). The same (compiled)
         function as at the check points, given each piece's derivatives at its
         left knot (unit scales) and each sample's offset from it
         (:func:`point_functions`), mapped over the samples of an interval and
@@ -524,24 +541,32 @@ class FlatTranscription(ModelRows):
         z = np.concatenate([np.full((N, 1), float(m)), spline.taylor_pieces().reshape(N, 6 * n)], axis=1)
         offsets = self.widths[:, None] * np.linspace(0.0, 1.0, count + 1)[None, :-1]
         desired = np.asarray(tool_desired, dtype=float)
+        if rotation_desired is None:
+            frames = np.tile(np.eye(3).ravel(), (desired.shape[0], 1))
+        else:
+            frames = np.asarray(rotation_desired, dtype=float).transpose(0, 2, 1).reshape(-1, 9)
         constants = [np.ones(6 * n + 1), part["duration"], part["stiffness"], part["stall_torque"],
                      part["no_load_speed"]]
-        inside = numeric.call(self._dense_map(count), [z, offsets, *constants, desired[:-1], part["deflection"]])[0]
-        end = numeric.call(self.point_fn, [z[-1], self.widths[-1], *constants, desired[-1], part["deflection"]])[0]
+        inside = numeric.call(self._dense_map(count), [z, offsets, *constants, desired[:-1], part["deflection"],
+                                                       frames[:-1], part["orientation"]])[0]
+        end = numeric.call(self.point_fn, [z[-1], self.widths[-1], *constants, desired[-1], part["deflection"],
+                                           frames[-1], part["orientation"]])[0]
         return np.vstack([inside, end])
 
     def _dense_map(self, count: int) -> ca.Function:
         """The point function mapped over ``count`` offsets of one interval (its variables
         and the constants shared), then over the intervals (kept per ``count``)."""
         if count not in self._dense:
-            fn = self.point_fn                            # inputs z x c T k tau_s w_0 p_d R_p
-            inner = fn.map(f"{fn.name()}_interval", "serial", count, [0, 2, 3, 4, 5, 6, 8], [])
-            self._dense[count] = inner.map(f"{fn.name()}_dense", "serial", self.N, [2, 3, 4, 5, 6, 8], [])
+            fn = self.point_fn                            # inputs z x c T k tau_s w_0 p_d R_p R_d theta_p
+            inner = fn.map(f"{fn.name()}_interval", "serial", count, [0, 2, 3, 4, 5, 6, 8, 10], [])
+            self._dense[count] = inner.map(f"{fn.name()}_dense", "serial", self.N, [2, 3, 4, 5, 6, 8, 10], [])
         return self._dense[count]
 
     def row_units(self, params: np.ndarray) -> np.ndarray:
         """What one unit of each row is: R_p (m) for the cube, tau_s (N m) for a torque-speed
-        line, u_max (N m) for a torque cap, half the range (rad or m) for a joint limit: (rows,)."""
+        line, u_max (N m) for a torque cap, half the range (rad or m) for a joint limit, theta_p
+        (rad) for the orientation (whose excess is not linear in the row:
+        :func:`~dlcc.solvers.collocation.flat_verify.orientation_excess`): (rows,)."""
         part = self.layout.split(np.asarray(params, dtype=float))
         out = []
         for kind, j in self.row_layout:
@@ -551,6 +576,8 @@ class FlatTranscription(ModelRows):
                 out.append(float(part["stall_torque"][j]))
             elif kind == "torque-limit":
                 out.append(float(self.cap[j]))
+            elif kind == "orientation":
+                out.append(float(part["orientation"]))
             else:
                 out.append(0.5 * (self.limits[j][1] - self.limits[j][0]))
         return np.array(out)
@@ -607,7 +634,9 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
     nr = tr.n_point_rows
     if nr == 0:
         return {"kind": None, "joint": None, "time_s": None}
-    lam = np.abs(sol["lam_g"][:tr.P * nr].reshape(tr.P, nr))
+    weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0
+                        for kind, _ in tr.row_layout])
+    lam = np.abs(sol["lam_g"][:tr.P * nr].reshape(tr.P, nr)) * weights
     k, r = np.unravel_index(int(np.argmax(lam)), lam.shape)
     kind, joint = tr.row_layout[r]
     return {"kind": kind, "joint": None if joint is None else int(joint),
@@ -636,11 +665,13 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
     duration = float(problem.trajectory.duration)
     key = (id(model), JIT, duration, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
            problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
-           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())))
+           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())),
+           orientation_kind(problem))
     tr = _CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
-                               line, scales, limits, model.torque_limit, ipopt, duration, budget)
+                               line, scales, limits, model.torque_limit, ipopt, duration, budget,
+                               orientation_kind(problem))
         if len(_CACHE) > 32:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -22,6 +22,7 @@ import numpy as np
 
 from dlcc.budget import UNLIMITED, TimeLimit, raise_if_interrupted
 from dlcc.model.flat import require_flat
+from dlcc.model.orientation import angle_entry
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
@@ -351,6 +352,8 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         # on the last knots: the constraints between the check points, on the exact motion
         s_dense, ratio, worst = dense_excess(tr, params, problem, path, spline, m, desired)
         record.update(dense_envelope_excess_nm=worst["envelope_nm"], dense_cube_excess_m=worst["cube_m"])
+        if tr.orientation is not None:
+            record["dense_orientation_excess_rad"] = worst["orientation_rad"]
         if tr.limit_joints:
             record["dense_joint_limit_excess"] = worst["joint_limit"]
         if ratio.max() <= 1.0 or dense_rounds >= MAX_DENSE_ROUNDS:
@@ -434,7 +437,8 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         elasticities=elasticities,
         trajectory={"t": t, "q": motion["q"], "theta": motion["theta"], "qd": motion["qd"],
                     "thetad": motion["thetad"], "u": motion["u"], "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t)},
+                    "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t),
+                    **angle_entry(problem, model, path, t, motion["q"])},
         verification=ver,
         iterations=iterations,
         solve_time_s=solve_time,

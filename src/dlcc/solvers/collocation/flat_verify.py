@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, TimeLimit
+from dlcc.model.orientation import orientation_report, orientation_tolerance
 from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
 from dlcc.solvers.collocation.compiled import compiled
@@ -34,9 +35,11 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     (:meth:`~dlcc.solvers.collocation.flat.FlatTranscription.dense_rows`) with
     the NLP parameters ``params``. Tolerances: ``solver.cube_tolerance``,
     ``solver.envelope_tolerance`` and ``solver.limit_tolerance``
-    (:func:`~dlcc.solvers.collocation.verify.tolerances`). ``desired`` (a
-    dict, optional) keeps the desired tool points of each knot vector for the
-    next call on the same path.
+    (:func:`~dlcc.solvers.collocation.verify.tolerances`), and for the tool's
+    angle ``solver.cube_tolerance`` of ``theta_p``
+    (:func:`dlcc.model.orientation.orientation_tolerance`). ``desired`` (a
+    dict, optional) keeps the desired tool points and frames of each knot
+    vector for the next call on the same path.
 
     Returns
     -------
@@ -45,25 +48,32 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     ratio : numpy.ndarray (K,)
         Worst excess over the constraint divided by its tolerance (``<= 1``: within).
     worst : dict
-        ``envelope_nm`` (N m or N), ``cube_m`` (m) and ``joint_limit`` (rad or
-        m): the largest excesses.
+        ``envelope_nm`` (N m or N), ``cube_m`` (m), ``joint_limit`` (rad or
+        m) and ``orientation_rad`` (rad): the largest excesses.
     """
     duration = spline.duration
     s = interval_samples(tr.breakpoints, DENSE + 1)
     kinds = [kind for kind, _ in tr.row_layout]
     key = tr.breakpoints.tobytes()
     if desired is not None and key in desired:
-        tool = desired[key]
+        tool, frames = desired[key]
     else:
         tool = path.tool_desired(s * duration) if "cube" in kinds else np.zeros((s.size, 3))
+        frames = path.rotation_desired(s * duration) if "orientation" in kinds else None
         if desired is not None:
-            desired[key] = tool
-    rows = tr.dense_rows(params, spline, m, DENSE, tool)
+            desired[key] = (tool, frames)
+    rows = tr.dense_rows(params, spline, m, DENSE, tool, frames)
     excess = np.maximum(np.abs(rows) - 1.0, 0.0) * tr.row_units(params)
+    turned = [r for r, kind in enumerate(kinds) if kind == "orientation"]
+    theta = problem.constraints.orientation
+    if turned:
+        bound = float(tr.layout.split(np.asarray(params, dtype=float))["orientation"])
+        excess[:, turned] = orientation_excess(rows[:, turned], bound, theta)
     cube_tol, env_tol = tolerances(problem, tr.model)
     limit_tol = limit_tolerances(problem)
-    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else env_tol[j]
-                    for kind, j in tr.row_layout])
+    turn_tol = orientation_tolerance(theta, problem.solver.cube_tolerance) if theta is not None else np.inf
+    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else
+                    turn_tol if kind == "orientation" else env_tol[j] for kind, j in tr.row_layout])
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):
@@ -71,7 +81,18 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
         return float(excess[:, columns].max()) if columns else 0.0
 
     return s, ratio, {"envelope_nm": worst("torque-speed", "torque-limit"), "cube_m": worst("cube"),
-                      "joint_limit": worst("joint-limit")}
+                      "joint_limit": worst("joint-limit"), "orientation_rad": worst("orientation")}
+
+
+def orientation_excess(rows, bound: float, theta_p: float) -> np.ndarray:
+    """How far the tool's angle passes ``theta_p`` (rad) at the orientation rows' values ``rows``.
+
+    The row ``(1 - cos a) / (1 - cos bound)`` (``bound`` the NLP's, rad:
+    :func:`dlcc.model.orientation.nlp_bound`) gives the angle
+    ``a = arccos(1 - row (1 - cos bound))``; the excess is ``a - theta_p``.
+    """
+    angle = np.arccos(np.clip(1.0 - rows * (1.0 - np.cos(bound)), -1.0, 1.0))
+    return np.maximum(angle - theta_p, 0.0)
 
 
 def sample_times(breakpoints, duration: float, samples: int = VERIFY_SAMPLES) -> np.ndarray:
@@ -302,8 +323,8 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budge
 
 
 def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
-    """Worst cube, envelope and joint-limit violations of the re-integrated states ``xs`` (K, nx)
-    at ``t`` (s)."""
+    """Worst cube, envelope, joint-limit and orientation violations of the re-integrated states
+    ``xs`` (K, nx) at ``t`` (s)."""
     n = model.n
     duration = spline.duration
     q = xs[:, :n]
@@ -313,7 +334,9 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     env_tj = np.maximum(0.0, np.maximum(u - upper, lower - u))
     cube_tol, env_tol = tolerances(problem, model)
     limit, limit_ratio = limit_excess(q, problem)
-    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), limit_ratio)
+    turned, _, turned_ratio = orientation_report(model, path, t, q, problem.constraints.orientation,
+                                                 problem.solver.cube_tolerance)
+    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), np.maximum(limit_ratio, turned_ratio))
     rp = problem.constraints.deflection
     tool = model.map(model.tool_position, q)
     dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
@@ -323,7 +346,7 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
            "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env_tj.max() > 0 else None,
            "max_deviation_m": deviation,
            "deviation_ratio": deviation / rp if rp > 0 else None,
-           **limit_fields(limit),
+           **limit_fields(limit), **turned,
            "max_tracking_error_rad": float(np.abs(q - planned).max())}
     if problem.solver.mode == "point-to-point":
         goal = float(np.abs(q[-1] - path.evaluate(duration)[0]).max())

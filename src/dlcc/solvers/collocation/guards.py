@@ -16,6 +16,7 @@ import numpy as np
 
 from dlcc.budget import MAX_SPRING_PERIODS, memory_limit, require_fits
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, is_flat, motor_motion
+from dlcc.model.orientation import orientation_tolerance, tool_angles
 from dlcc.result import DLCCResult
 
 BYTES_PER_VARIABLE = 10000
@@ -124,12 +125,17 @@ def carries_any_payload(model, path, problem, intervals: int) -> bool:
     (checked on ``8 intervals + 1`` uniform samples), and the path starts at
     rest with its derivatives up to ``q''''`` zero (and ends so too when
     ``settle`` or point-to-point asks for rest), so the exact-tracking motion
-    is admissible for every payload: the DLCC is unbounded.
+    is admissible for every payload (its tool frame within ``constraints.orientation``
+    of the desired one): the DLCC is unbounded.
     """
     t = np.linspace(0.0, float(problem.trajectory.duration), 8 * intervals + 1)
     samples = path.evaluate(t)
     ends = [0, -1] if problem.constraints.settle or problem.solver.mode == "point-to-point" else [0]
     if any(np.any(np.abs(np.asarray(s)[ends]) > 1e-12) for s in samples[1:]):
+        return False
+    theta = problem.constraints.orientation
+    if theta is not None and tool_angles(model, samples[0], path.rotation_desired(t)).max() > \
+            theta + orientation_tolerance(theta, problem.solver.cube_tolerance):
         return False
     inverse = "elastic" if is_flat(model) else "rigid"
     motion = motor_motion(model, samples, (0.0, 1.0), inverse)

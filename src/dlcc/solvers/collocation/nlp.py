@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, native
+from dlcc.model.orientation import EXACT_ANGLE, ORIENTATION_WEIGHT
 from dlcc.solvers.collocation.sensitivity import model_sensitivities
 
 
@@ -210,21 +211,29 @@ def binding(tr, sol, t_points):
     """The constraint with the largest multiplier: kind, joint, time.
 
     Every candidate row is normalised (``u / tau_s + w / w_0``, ``dev / R_p``,
-    ``u / u_max``), so the multipliers compare as payload per relative
-    tightening: at the points, between them, and the torque caps (variable
-    bounds on ``u / u_scale``, converted to rows ``u / u_max``).
+    ``u / u_max``, the orientation row weighted by
+    :data:`dlcc.model.orientation.ORIENTATION_WEIGHT`), so the multipliers
+    compare as payload per relative tightening: at the points, between them,
+    and the torque caps (variable bounds on ``u / u_scale``, converted to rows
+    ``u / u_max``).
     """
     P, N = tr.mesh.P, tr.mesh.N
     n_res, n_env, n_cube = tr.point_rows
+    n_ori = getattr(tr, "n_orientation_rows", 0)
     rows = tr.n_point_rows
     lam = np.abs(sol["lam_g"][:P * rows].reshape(P, rows))
     candidates = [(0.0, None, None, None)]
+    env = n_res + n_cube + n_ori
     if n_env:
-        k, j = np.unravel_index(np.argmax(lam[:, n_res + n_cube:]), (P, n_env))
-        candidates.append((lam[k, n_res + n_cube + j], "torque-speed", tr.line_joints[j], t_points[k]))
+        k, j = np.unravel_index(np.argmax(lam[:, env:]), (P, n_env))
+        candidates.append((lam[k, env + j], "torque-speed", tr.line_joints[j], t_points[k]))
     if n_cube:
         k = int(np.argmax(lam[:, n_res:n_res + n_cube].max(axis=1)))
         candidates.append((lam[k, n_res:n_res + n_cube].max(), "cube", None, t_points[k]))
+    if n_ori:
+        ori = lam[:, n_res + n_cube:env].max(axis=1) * ORIENTATION_WEIGHT
+        k = int(np.argmax(ori))
+        candidates.append((ori[k], "orientation", None, t_points[k]))
     if tr.between_layout:
         start = P * rows
         lam_i = np.abs(sol["lam_g"][start:start + N * tr.interval_rows].reshape(N, tr.interval_rows))
@@ -260,6 +269,8 @@ def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=
     out = {}
     if tr.mode == "tracking":
         out["constraints.deflection"] = part["deflection"]
+    if getattr(tr, "orientation", None) == "bound":
+        out["constraints.orientation"] = part["orientation"]     # the NLP's theta_p is the problem's
     for j in tr.line_joints:
         out[f"{model.drive_keys[j]}.stall_torque"] = part["stall_torque"][j]
         out[f"{model.drive_keys[j]}.no_load_speed"] = part["no_load_speed"][j]
@@ -271,12 +282,21 @@ def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=
         d_t += float(np.dot(part["tool_desired"], dpd.T.ravel(order="F")))
     out["trajectory.duration"] = d_t
     out = {k: float(v) for k, v in out.items()}
+    if getattr(tr, "orientation", None) == "exact":
+        out["constraints.orientation"] = None
+        if notes is not None:
+            notes["constraints.orientation"] = EXACT_NOTE
     if problem is not None:
         more, why = model_sensitivities(tr, sol, problem, model, path, duration, t_points, parameters)
         out.update(more)
         if notes is not None:
             notes.update(why)
     return out
+
+
+EXACT_NOTE = (f"constraints.orientation = 0 (exact, bounded by {EXACT_ANGLE:g} rad in the NLP): theta_p >= 0, so "
+              "only the one-sided derivative exists; a solve with constraints.orientation > 0 gives "
+              "dm*/dtheta_p")
 
 
 def _desired_duration_derivative(path, t_points, duration):

@@ -9,7 +9,9 @@ payload shared and one block of states per scenario. Every point carries::
 
 and imposes, for each scenario ``s`` with its own model: the implicit dynamics
 ``M_s(q_s; m) q_s'' + ... = u`` (Spong's model, its own stiffness ``k_s`` as a
-parameter), its own cube ``|p_s(q_s) - p_d(t)| <= R_p,s`` and its own envelope
+parameter), its own cube ``|p_s(q_s) - p_d(t)| <= R_p,s``, its own tool orientation
+bound (with ``constraints.orientation``:
+:func:`dlcc.model.orientation.orientation_point_rows`) and its own envelope
 ``|u / tau_s,s + w_s / w_0,s| <= 1`` on its own motor speeds ``w_s``. The
 interval conditions of the scheme hold per scenario, the control interpolant
 once. Each scenario starts from its own static equilibrium at the path's start
@@ -52,12 +54,13 @@ from scipy.integrate import solve_ivp
 
 from dlcc.model import build_model
 from dlcc.model.envelope import torque_speed_line
+from dlcc.model.orientation import ORIENTATION_WEIGHT, angle_entry, orientation_point_rows
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation.driver import AUTO, make_scheme
 from dlcc.solvers.collocation.flat import NAME as FLAT
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON
-from dlcc.solvers.collocation.layout import ParameterLayout
+from dlcc.solvers.collocation.layout import ParameterLayout, orientation_kind, orientation_parameters
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis, refine_fractions
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import (
@@ -87,6 +90,7 @@ class _Scenario:
         self.cube_axes = cube_axes_of(self.model, self.path, problem) \
             if problem.solver.mode == "tracking" else ()
         self.line_joints = line_joints(self.model)
+        self.orientation = orientation_kind(problem)
         self.group = 0
 
 
@@ -176,6 +180,8 @@ class RobustTranscription:
         w0 = ca.SX.sym("w0", S * n)
         pd = ca.SX.sym("pd", 3 * S)
         rps = ca.SX.sym("rp", S)
+        rd = ca.SX.sym("rd", 9 * S)
+        thp = ca.SX.sym("thp", S)
         v_phys = v * ca.DM(v_scale)
         m_sx, us = v_phys[0], v_phys[1:1 + n]
         rows, self.row_kinds = [], []
@@ -192,12 +198,15 @@ class RobustTranscription:
             for axis in sc.cube_axes:
                 rows.append((tool[axis] - pd[3 * s + axis]) / rps[s])
                 self.row_kinds.append((s, "cube", None))
+            if sc.orientation is not None:
+                rows.append(orientation_point_rows(sc.model, xs[:n], rd[9 * s:9 * (s + 1)], thp[s]))
+                self.row_kinds.append((s, "orientation", None))
             motor = sc.model.motor_speed(xs)
             for j in sc.line_joints:
                 rows.append(torque_speed_line(us[j], motor[j], ts[s * n + j], w0[s * n + j]))
                 self.row_kinds.append((s, "torque-speed", j))
         rows = ca.vertcat(*rows)
-        point_args = [v, ks, ts, w0, pd, rps]
+        point_args = [v, ks, ts, w0, pd, rps, rd, thp]
         lam = ca.SX.sym("lam", rows.numel())
         point_fn = ca.Function("robust_point", point_args, [rows])
         point_jac = ca.Function("robust_point_jac", point_args, [ca.jacobian(rows, v)])
@@ -209,8 +218,9 @@ class RobustTranscription:
         point_ub = np.where(equal, 0.0, 1.0)
         stack = lambda name, which=range(S): ca.vertcat(*[parts[i][name] for i in which])  # noqa: E731
         p_des = ca.vertcat(*[ca.reshape(part["tool_desired"], 3, P) for part in parts])
+        r_des = ca.vertcat(*[ca.reshape(part["orientation_desired"], 9, P) for part in parts])
         point_in = [vs, stack("stiffness", rep), stack("stall_torque"), stack("no_load_speed"), p_des,
-                    stack("deflection")]
+                    stack("deflection"), r_des, stack("orientation")]
         g_point = point_fn.map(P, "serial")(*point_in)
 
         # ---- one interval: each group's defects, the control interpolant once
@@ -378,7 +388,8 @@ class RobustTranscription:
                 no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
                 stiffness=model.stiffness, duration=duration,
                 q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-                tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T))
+                tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T,
+                **orientation_parameters(sc.problem, path, t_points)))
         return np.concatenate(blocks)
 
     def solve(self, params, w0, lam_x0=None, lam_g0=None):
@@ -393,7 +404,9 @@ class RobustTranscription:
         active = np.array([kind != "dynamics" for _, kind, _ in self.row_kinds])
         best = (0.0, None, None, None, None)
         if active.any():
-            masked = np.where(active[None, :], lam, -1.0)
+            weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0
+                                for _, kind, _ in self.row_kinds])
+            masked = np.where(active[None, :], lam * weights[None, :], -1.0)
             k, r = np.unravel_index(np.argmax(masked), masked.shape)
             s, kind, joint = self.row_kinds[r]
             best = max(best, (masked[k, r], kind, joint, t_points[k], s), key=lambda c: c[0])
@@ -429,6 +442,8 @@ class RobustTranscription:
             out = {}
             if self.mode == "tracking":
                 out["constraints.deflection"] = part["deflection"]
+            if sc.orientation == "bound":
+                out["constraints.orientation"] = part["orientation"]
             for j in sc.line_joints:
                 out[f"{model.drive_keys[j]}.stall_torque"] = part["stall_torque"][j]
                 out[f"{model.drive_keys[j]}.no_load_speed"] = part["no_load_speed"][j]
@@ -586,6 +601,9 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     worst = {key: max(float(c[0].get(key) or 0.0) for c in checks)
              for key in ("max_cube_violation_m", "max_envelope_violation_nm", "max_deviation_m",
                          "max_joint_limit_violation", "max_violation_ratio")}
+    for key in ("max_orientation_angle_rad", "max_orientation_violation_rad"):
+        if any(key in c[0] for c in checks):
+            worst[key] = max(float(c[0].get(key) or 0.0) for c in checks)
     worst["scenario"] = int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
     worst["integrator"] = checks[0][0].get("integrator")
     table = []
@@ -602,7 +620,8 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         binding=bind, sensitivities=nominal,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u.T, "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, xq), "tool_desired": sc.path.tool_desired(t_points)},
+                    "tool": model.map(model.tool_position, xq), "tool_desired": sc.path.tool_desired(t_points),
+                    **angle_entry(sc.problem, model, sc.path, t_points, xq)},
         verification=worst, iterations=iterations, solve_time_s=time.perf_counter() - start,
         nodes=mesh.N, warnings=messages,
         extra={"scheme": name, "requested_nodes": settings.nodes, "refinements": refinements,
@@ -691,6 +710,7 @@ def _resample(previous: dict, t_new: np.ndarray):
 
 def _transcription(scenarios, groups, mesh, scheme, settings, settle, scales, hold) -> RobustTranscription:
     key = (tuple(id(sc.model) for sc in scenarios), tuple(sc.cube_axes for sc in scenarios),
+           tuple(sc.orientation for sc in scenarios),
            tuple(sc.group for sc in scenarios),
            tuple(np.round(mesh.fractions, 14)), scheme.name, scheme.degree, settings.mode, settle,
            hold, scales["m"], tuple(scales["u"]),

@@ -7,7 +7,7 @@ By the envelope theorem, at a KKT point of ``min f = -m / m_ref`` subject to
 
 (CasADi's signs: ``lam_p = -dL/dp``). The NLP parameters ``p`` (R_p, tau_s,
 w_0, k, T, desired tool points, start and goal poses) already carry their
-multipliers ``lam_p``; for a constant of the model (rotor inertia, friction,
+multipliers ``lam_p`` (theta_p too); for a constant of the model (rotor inertia, friction,
 damping, link mass, tool point) the rows that hold it
 (``transcription.model_rows``) are evaluated at the fixed optimal primal point
 with the parameter moved (:func:`dlcc.sensitivity.variant`): a difference of
@@ -37,7 +37,7 @@ import numpy as np
 from dlcc.problem import ProblemError
 from dlcc.sensitivity import field_of, invalid_variant, parameters, step_of, variant
 
-NLP_PARAMETER_FIELDS = ("deflection", "stall_torque", "no_load_speed", "stiffness", "duration")
+NLP_PARAMETER_FIELDS = ("deflection", "orientation", "stall_torque", "no_load_speed", "stiffness", "duration")
 CAP_ATTRIBUTES = ("cap", "v_scale", "sizes", "nv", "between_layout", "interval_rows",
                   "interval_equalities", "n_point_rows")
 

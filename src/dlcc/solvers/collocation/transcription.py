@@ -6,7 +6,9 @@ theta_e', a)`` and the dynamics are imposed implicitly,
 ``M(q; m) q'' + h + K (q_e - theta) + ... = 0`` (no inverse of ``M``). Also at
 every point: the torque-speed line ``|u / tau_s + w / w_0| <= 1`` on the motor
 speed ``w``, the torque cap as bounds on ``u``, the cube
-``|p_k(q) - p_dk(t)| <= R_p`` and the joint limits. The scheme (Hermite-Simpson
+``|p_k(q) - p_dk(t)| <= R_p``, the tool's orientation (with
+``constraints.orientation``: :func:`dlcc.model.orientation.orientation_point_rows`)
+and the joint limits. The scheme (Hermite-Simpson
 or Radau, :mod:`.hermite_simpson`, :mod:`.radau`) supplies the interval
 conditions and the interpolants between the points. The start is the static
 equilibrium at the path's start (``theta_e = q_e + g_e(q; m) / k``, motors
@@ -23,6 +25,7 @@ import numpy as np
 from dlcc.budget import UNLIMITED
 
 from dlcc.model.envelope import torque_speed_line
+from dlcc.model.orientation import orientation_point_rows
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 from dlcc.solvers.collocation.nlp import NlpSolver
@@ -37,10 +40,10 @@ class Transcription:
     Every point ``p`` carries ``v_p = (m, x, u, a) / v_scale``; the payload is
     copied to every point and tied by ``m_{p+1} = m_p``, which keeps the KKT
     matrix banded (one shared ``m`` would couple every point). Parameter
-    vector ``p = (R_p, tau_s (n), w_0 (n), k (ne), T, q_start (n), q_goal (n),
-    p_d (3 P), q_ref (n P))``.
+    vector: :class:`ParameterLayout` (R_p, tau_s, w_0, k, T, q_start, q_goal,
+    p_d, q_ref, theta_p, R_d). Point rows: dynamics, cube, orientation, envelope.
 
-    Only the point constraints (implicit dynamics, cube) are nonlinear: the
+    Only the point constraints (implicit dynamics, cube, orientation) are nonlinear: the
     defects, the envelope and the boundary conditions are linear in the
     variables. So the constraint Jacobian and the Hessian of the Lagrangian
     are assembled from the derivatives of one point (and one interval),
@@ -51,7 +54,8 @@ class Transcription:
 
     def __init__(self, model, mesh: Mesh, scheme, mode: str, settle: bool,
                  cube_axes: tuple, line_joints: tuple, scales: dict,
-                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict):
+                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict,
+                 orientation: str | None = None):
         self.model = model
         self.mesh = mesh
         self.scheme = scheme
@@ -59,6 +63,7 @@ class Transcription:
         self.settle = settle
         self.cube_axes = cube_axes
         self.line_joints = line_joints
+        self.orientation = orientation
         n, ne, nx = model.n, model.ne, model.nx
         na = n + ne
         self.nz = nx + n + na
@@ -79,6 +84,7 @@ class Transcription:
         duration, q_start, q_goal = part["duration"], part["q_start"], part["q_goal"]
         p_des = ca.reshape(part["tool_desired"], 3, P)
         q_ref = ca.reshape(part["q_reference"], n, P)
+        r_des = ca.reshape(part["orientation_desired"], 9, P)
 
         w = ca.MX.sym("w", nv * P)
         vs = ca.reshape(w, nv, P)
@@ -90,6 +96,8 @@ class Transcription:
         w0 = ca.SX.sym("w0", n)
         pd = ca.SX.sym("pd", 3)
         rps = ca.SX.sym("rp")
+        rd = ca.SX.sym("rd", 9)
+        thp = ca.SX.sym("thp")
         v_phys = v * ca.DM(v_scale)
         m_sx, xs, us, as_ = v_phys[0], v_phys[1:iu], v_phys[iu:ia], v_phys[ia:]
         xdot = ca.vertcat(xs[n + ne:], as_)
@@ -100,23 +108,26 @@ class Transcription:
         rows = [residual / ca.DM(row_scale)]
         tool = model.tool_position(xs[:n])
         rows += [(tool[axis] - pd[axis]) / rps for axis in cube_axes]
+        if orientation is not None:
+            rows.append(orientation_point_rows(model, xs[:n], rd, thp))
         motor = model.motor_speed(xs)
         rows += [torque_speed_line(us[j], motor[j], ts[j], w0[j]) for j in line_joints]
         rows = ca.vertcat(*rows)
-        point_args = [v, ks, ts, w0, pd, rps]
+        point_args = [v, ks, ts, w0, pd, rps, rd, thp]
         lam = ca.SX.sym("lam", rows.numel())
         point_fn = ca.Function("point", point_args, [rows])
         point_jac = ca.Function("point_jac", point_args, [ca.jacobian(rows, v)])
         point_hess = ca.Function("point_hess", point_args + [lam],
                                  [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])])
 
-        n_res, n_env = na, len(line_joints)
-        n_cube = rows.numel() - n_res - n_env
+        n_res, n_env, n_ori = na, len(line_joints), int(orientation is not None)
+        n_cube = rows.numel() - n_res - n_env - n_ori
         self.point_rows = (n_res, n_env, n_cube)
+        self.n_orientation_rows = n_ori
         self.n_point_rows = nr = rows.numel()
-        point_lb = np.concatenate([np.zeros(n_res), -np.ones(n_cube + n_env)])
-        point_ub = np.concatenate([np.zeros(n_res), np.ones(n_cube + n_env)])
-        point_in = [vs, stiff, stall, speed, p_des, r_p]
+        point_lb = np.concatenate([np.zeros(n_res), -np.ones(n_cube + n_ori + n_env)])
+        point_ub = np.concatenate([np.zeros(n_res), np.ones(n_cube + n_ori + n_env)])
+        point_in = [vs, stiff, stall, speed, p_des, r_p, r_des, part["orientation"]]
         g_point = point_fn.map(P, "serial")(*point_in)
 
         # ---- one interval (linear in its points' variables)

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, describe_native, native
+from dlcc.model.orientation import orientation_report
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 
 CHUNK = 64                   # intervals per CVODES call between Ctrl-C / deadline checks
@@ -136,6 +137,10 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     """Re-integrate the optimal control and measure the worst violations.
 
     Returns the verification dict and the per-interval local error (scaled).
+    The dict has the worst cube and envelope violations, the joint limits, and
+    the tool's worst angle to its desired frame
+    (:func:`dlcc.model.orientation.orientation_report`: within
+    ``(1 + cube_tolerance) theta_p`` with ``constraints.orientation``).
     Raises :class:`dlcc.budget.TimeLimit` past ``budget``'s deadline and
     ``KeyboardInterrupt`` on Ctrl-C (checked between CVODES calls).
     """
@@ -169,7 +174,9 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     dev = np.abs(tool - desired)[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     cube_tol, env_tol = tolerances(problem, model)
     limit, limit_ratio = limit_excess(q, problem)
-    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), limit_ratio)
+    turned, _, turned_ratio = orientation_report(model, path, t, q, problem.constraints.orientation,
+                                                 problem.solver.cube_tolerance)
+    ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), np.maximum(limit_ratio, turned_ratio))
     if problem.solver.mode == "tracking":
         ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
     violation_ratio = ratio_t[1:].reshape(mesh.N, ver.samples).max(axis=1)
@@ -191,6 +198,7 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
         "max_deviation_m": deviation,
         "deviation_ratio": deviation / rp if rp > 0 else None,
         **limit_fields(limit),
+        **turned,
         "max_local_error": float(local_error.max()),
         "max_violation_ratio": float(ratio_t.max()),
         "integrator": "cvodes (abstol = reltol = 1e-10)",

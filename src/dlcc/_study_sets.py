@@ -110,7 +110,8 @@ def _size_pointwise(study: _Study) -> _Outcome:
 
 
 def _accuracy_applies(problem) -> bool:
-    return problem.constraints.deflection > 0
+    """The pointwise accuracy coefficient is computed: a cube (R_p > 0) or an orientation bound."""
+    return problem.constraints.deflection > 0 or (problem.constraints.orientation or 0.0) > 0
 
 
 def _duration(t0: float, r: float) -> float:

@@ -3,7 +3,8 @@
 A solver reports ``result.sensitivities`` (key path of
 :meth:`dlcc.Problem.with_values` -> dm*/dp, kg per unit of the parameter) for
 
-* ``constraints.deflection`` (R_p, m; tracking),
+* ``constraints.deflection`` (R_p, m; tracking) and ``constraints.orientation``
+  (theta_p, rad; where set),
 * every drive field of the model: ``stall_torque``, ``no_load_speed``,
   ``torque_limit`` (where given), ``stiffness`` and ``damping`` (elastic
   joints), ``rotor_inertia`` and ``friction``, under the key of
@@ -78,7 +79,8 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
     Returns
     -------
     OrderedDict
-        ``constraints.deflection`` (tracking), per joint the drive fields
+        ``constraints.deflection`` (tracking), ``constraints.orientation``
+        (where set), per joint the drive fields
         that apply (under ``model.drive_keys``), the DH link masses, the
         three tool components and the duration, each with its value in SI
         units and the unit's name (:func:`dlcc.labels.key_unit`, the one
@@ -87,6 +89,8 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
     values: OrderedDict = OrderedDict()
     if problem.solver.mode == "tracking":
         values["constraints.deflection"] = float(problem.constraints.deflection)
+    if problem.constraints.orientation is not None:
+        values["constraints.orientation"] = float(problem.constraints.orientation)
     elastic = {int(i): e for e, i in enumerate(model.elastic_index)}
     for j in range(model.n):
         key = model.drive_keys[j]

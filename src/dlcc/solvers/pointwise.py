@@ -12,7 +12,10 @@ no-load evaluation and one with the experimental mass ``m_e``:
   eqs. 21-26);
 * accuracy coefficient ``(c_p)_j = (R_p - delta_n,j) / (delta_e,j - delta_n,j)``
   from the tool deviations ``delta`` of the elastic arm driven by the
-  rigid-model torques (seed eq. 27).
+  rigid-model torques (seed eq. 27); with ``constraints.orientation`` the
+  smaller of that and the same affine extrapolation of the tool's angle to
+  its desired frame, ``(theta_p - phi_n,j) / (phi_e,j - phi_n,j)``, from the
+  same simulations (DESIGN section 13).
 
 The capacity is ``m_load = c m_e`` with ``c = min_j min((c_a)_j, (c_p)_j)``
 (seed eqs. 28-29).
@@ -29,6 +32,7 @@ from dlcc.budget import (
 )
 from dlcc.model import build_model
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
+from dlcc.model.orientation import angle_entry, orientation_report, tool_angles
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import (
@@ -122,12 +126,18 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     duration = float(path.duration)
     t = np.linspace(0.0, duration, int(problem.solver.nodes))
     r_p = float(problem.constraints.deflection)
+    theta = problem.constraints.orientation
     warnings = []
     # a rigid arm deviates too when the path does not start from rest
-    accuracy_applies = r_p > 0
+    orientation_applies = theta is not None and theta > 0
+    accuracy_applies = r_p > 0 or orientation_applies
     if r_p <= 0:
-        warnings.append("constraints.deflection = 0: the accuracy constraint is not applied "
-                        "(c_p = inf), the payload is limited by the actuators only")
+        warnings.append("constraints.deflection = 0: the accuracy cube is not applied" +
+                        (" (the orientation bound is)" if orientation_applies else
+                         " (c_p = inf), the payload is limited by the actuators only"))
+    if theta == 0:
+        warnings.append("constraints.orientation = 0: the orientation extrapolation needs a positive bound; "
+                        "not applied")
     if problem.constraints.settle:
         warnings.append("constraints.settle: not applied by the pointwise algorithm "
                         "(it has no end-of-motion condition)")
@@ -153,6 +163,11 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
             accuracy_time += time.perf_counter() - tick
         return deviations[mass]
 
+    frames = path.rotation_desired(t) if orientation_applies else None
+
+    def angle(sim):
+        return tool_angles(model, sim.q, frames) if sim.success else np.full(t.size, np.nan)
+
     m_e = float(problem.payload.experimental_mass)
     iterations = 0
     while True:
@@ -164,9 +179,9 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         actuator_time += time.perf_counter() - tick
 
         failure = None
-        c_p = np.full(t.shape, np.inf)
-        violated_p = np.zeros(t.shape, dtype=bool)
-        delta_n = delta_e = np.zeros(t.shape)
+        c_p = c_o = np.full(t.shape, np.inf)
+        violated_p = violated_o = np.zeros(t.shape, dtype=bool)
+        delta_n = delta_e = phi_n = phi_e = np.zeros(t.shape)
         if accuracy_applies:
             try:
                 (delta_n, sim_n), (delta_e, sim_e) = deviation(0.0), deviation(m_e)
@@ -174,9 +189,16 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
                 return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
             failure = next((s.message for s in (sim_n, sim_e) if not s.success), None)
             if failure is None:
-                c_p, violated_p = accuracy_coefficients(r_p, delta_n, delta_e)
+                if r_p > 0:
+                    c_p, violated_p = accuracy_coefficients(r_p, delta_n, delta_e)
+                if orientation_applies:
+                    phi_n, phi_e = angle(sim_n), angle(sim_e)
+                    c_o, violated_o = accuracy_coefficients(theta, phi_n, phi_e)
             else:
-                c_p = np.full(t.shape, np.nan)
+                c_p = c_o = np.full(t.shape, np.nan)
+        turned = c_o < c_p
+        c_p = np.minimum(c_p, c_o)
+        violated_p = violated_p | violated_o
         c = float(np.min(np.minimum(c_a, c_p))) if failure is None else np.nan
         m_load = c * m_e
         if not (problem.solver.iterate and failure is None and np.isfinite(m_load) and m_load > 0):
@@ -206,7 +228,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
             binding = {"kind": CONSTRAINT_KINDS[kind_a[j]], "joint": int(joint_a[j]),
                        "time_s": float(t[j])}
         else:
-            binding = {"kind": "cube", "joint": None, "time_s": float(t[j])}
+            binding = {"kind": "orientation" if turned[j] else "cube", "joint": None, "time_s": float(t[j])}
     success = status == "solved"
 
     motion = motor_motion(model, samples, (shown,), inverse_model)
@@ -222,10 +244,15 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         except TimeLimit:
             return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
         tool = sim.tool
-        max_cube = max(float(np.max(delta)) - r_p, 0.0) if sim.success else None
+        max_cube = (max(float(np.max(delta)) - r_p, 0.0) if r_p > 0 else 0.0) if sim.success else None
+        moved = sim.q if sim.success else samples[0]
     else:
         tool = model.map(model.tool_position, samples[0])
         max_cube = 0.0 if model.ne == 0 else None
+        moved = samples[0]
+    turned_fields = {}
+    if theta is not None:
+        turned_fields = orientation_report(model, path, t, moved, theta, problem.solver.cube_tolerance)[0]
     verification_time = time.perf_counter() - tick
     envelope_violation = np.maximum(u - upper, lower - u)
     worst = max(float(np.max(envelope_violation)), 0.0)
@@ -235,6 +262,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         "max_envelope_violation_joint":
             int(np.argmax(envelope_violation.max(axis=0))) if worst > 0 else None,
         "tool": "simulated" if accuracy_applies and failure is None else "path",
+        **turned_fields,
     }
 
     def control(times):
@@ -245,7 +273,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     if success and sensitivities:
         report = complete(problem, model, m_load, *_sensitivities(
             problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
-            delta_e - delta_n, m_e, own_path))
+            np.where(turned, phi_e - phi_n, delta_e - delta_n), m_e, own_path, turned))
     sens, elasticities, sens_extra = result_fields(report)
 
     return DLCCResult(
@@ -261,14 +289,15 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         trajectory={
             "t": t, "q": samples[0], "theta": motion["theta"][0], "qd": samples[1],
             "thetad": motion["thetad"][0], "u": u, "upper": upper, "lower": lower,
-            "tool": tool, "tool_desired": tool_desired,
+            "tool": tool, "tool_desired": tool_desired, **angle_entry(problem, model, path, t, moved),
         },
         verification=verification,
         iterations=iterations,
         solve_time_s=time.perf_counter() - start_time,
         nodes=int(t.size),
         coefficients={"actuator": c_a, "accuracy": c_p},
-        deviations={"no_load": delta_n, "experimental": delta_e},
+        deviations={"no_load": delta_n, "experimental": delta_e,
+                    **({"angle_no_load": phi_n, "angle_experimental": phi_e} if orientation_applies else {})},
         load_coefficient=c,
         experimental_mass_kg=m_e,
         warnings=warnings,
@@ -280,21 +309,25 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     )
 
 
-def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e, own_path):
+def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, spread, m_e, own_path, turned):
     """``(values, notes)``: dm*/dp from the binding sample (kg per unit).
 
     The actuator limit is affine in the payload at every sample, so on its
     binding row ``m* = N / D`` and the derivative follows from the inverse
     dynamics at that sample (:func:`dlcc.sensitivity.affine_sensitivities`).
     When the accuracy coefficient binds, only ``dm*/dR_p = m_e / (delta_e -
-    delta_n)`` at the binding sample is given (without ``solver.iterate``); the
-    deviations come from simulations, whose derivatives are not computed. A
-    path handed to the solver (``own_path``) is not rebuilt, so the tool and
-    the duration then have no sensitivity.
+    delta_n)`` at the binding sample is given (without ``solver.iterate``), or
+    ``dm*/dtheta_p = m_e / (phi_e - phi_n)`` where the orientation's
+    extrapolation is the smaller (``turned``, per sample; ``spread`` holds the
+    binding one's difference, m or rad); the deviations come from
+    simulations, whose derivatives are not computed. A path handed to the
+    solver (``own_path``) is not rebuilt, so the tool and the duration then
+    have no sensitivity.
     """
     m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit)
     cube = [p for p in pieces if p["row"] is None]
     r_p = float(problem.constraints.deflection)
+    theta = problem.constraints.orientation
     if cube and len(pieces) > 1:
         where = " and ".join(describe(p) for p in pieces)
         return undefined(problem, model, f"kink: {where} bind together")
@@ -302,13 +335,24 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
         values, notes = undefined(problem, model, "the accuracy coefficient c_p binds: it comes from "
                                   "simulations of the elastic arm, whose derivatives are not computed")
         if not problem.solver.iterate:
-            values["constraints.deflection"] = m_e / float(spread[cube[0]["sample"]])
-            notes.pop("constraints.deflection")
+            sample = cube[0]["sample"]
+            key = "constraints.orientation" if turned[sample] else "constraints.deflection"
+            values[key] = m_e / float(spread[sample])
+            notes.pop(key)
+            other = "constraints.deflection" if turned[sample] else "constraints.orientation"
+            if other in values and (problem.constraints.orientation or 0) > 0 and r_p > 0:
+                values[other] = 0.0                  # the other accuracy limit is not the binding one
+                notes.pop(other, None)
         return values, notes
     kinematic = [k for k in parameters(problem, model) if k.startswith(KINEMATIC_PREFIXES)] \
         if own_path else []
     values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m,
-                                         skip=["constraints.deflection"] + kinematic)
+                                         skip=["constraints.deflection", "constraints.orientation"] + kinematic)
+    if theta is not None:
+        values["constraints.orientation"] = 0.0 if theta > 0 else None
+        if theta == 0:
+            notes["constraints.orientation"] = ("constraints.orientation = 0: the orientation bound is not "
+                                                "applied, and any theta_p > 0 applies it")
     for key in kinematic:
         values[key] = None
         notes[key] = "the path was handed to the solver, not built from the problem"

@@ -593,6 +593,8 @@ def _describe(problem: Problem) -> str:
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
     lines.append(f"duration: {trajectory.duration:g} s ({path})")
     lines.append(f"R_p: {problem.constraints.deflection:g} m")
+    if problem.constraints.orientation is not None:
+        lines.append(f"tool orientation: within {problem.constraints.orientation:g} rad of the desired frame")
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")
     return "\n".join(lines)

@@ -57,7 +57,10 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         motor positions ``theta`` (dashed), rad or m; one axes per joint
         with the motor torque ``u`` and the envelope ``upper``/``lower``,
         N m or N; the tool deviation ``p - p_d`` per axis with lines at
-        ``+R_p`` and ``-R_p``, m. A vertical line marks the binding time.
+        ``+R_p`` and ``-R_p``, m; with ``constraints.orientation`` (a
+        trajectory with ``tool_angle``) one more: the tool's angle to its
+        desired frame with the bound ``theta_p``, rad. A vertical line marks
+        the binding time.
         Joints are named ``joints[i]`` as in the key paths; legends sit to
         the right of their axes. A result without a trajectory gives one
         axes with a note.
@@ -73,8 +76,10 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         return _save(fig, path)
 
     t = np.asarray(trajectory["t"], dtype=float)
-    fig = _figure(8.0, 2.2 * (n + 2))
-    axes = fig.subplots(n + 2, 1, sharex=True, squeeze=False)[:, 0]
+    angle = trajectory.get("tool_angle")
+    count = n + 2 + (angle is not None)
+    fig = _figure(8.0, 2.2 * count)
+    axes = fig.subplots(count, 1, sharex=True, squeeze=False)[:, 0]
     fig.suptitle(_headline(result, problem))
     binding = _get(result, "binding") or {}
 
@@ -99,10 +104,16 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
     deviation_ax = axes[n + 1]
     _plot_deviation(deviation_ax, t, trajectory.get("tool"), trajectory.get("tool_desired"),
                     problem)
-    if binding.get("kind") and binding.get("joint") is None:
+    if binding.get("kind") and binding.get("joint") is None and binding.get("kind") != "orientation":
         _mark_binding(deviation_ax, binding)
         deviation_ax.legend(fontsize="small", **_OUTSIDE)
-    deviation_ax.set_xlabel("time (s)")
+    if angle is not None:
+        angle_ax = axes[n + 2]
+        _plot_angle(angle_ax, t, angle, problem)
+        if binding.get("kind") == "orientation":
+            _mark_binding(angle_ax, binding)
+            angle_ax.legend(fontsize="small", **_OUTSIDE)
+    axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
 
 
@@ -541,6 +552,16 @@ def _plot_deviation(ax, t, tool, tool_desired, problem) -> None:
         ax.axhline(r_p, color="k", linestyle="--", linewidth=1.0, label="+R_p")
         ax.axhline(-r_p, color="k", linestyle="--", linewidth=1.0, label="-R_p")
     ax.set_ylabel("tool deviation p - p_d (m)")
+    ax.legend(fontsize="small", **_OUTSIDE)
+
+
+def _plot_angle(ax, t, angle, problem) -> None:
+    ax.plot(t, _array(angle), color="C4", label="angle to R_d")
+    bound = problem.constraints.orientation
+    if bound is not None:
+        ax.axhline(float(bound), color="k", linestyle="--", linewidth=1.0, label="theta_p")
+    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel("tool angle (rad)")
     ax.legend(fontsize="small", **_OUTSIDE)
 
 

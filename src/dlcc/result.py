@@ -35,10 +35,16 @@ class DLCCResult(OptimizeResult):
         key path -> ``(p / m*) dm*/dp`` (dimensionless) or None.
     trajectory : dict of numpy arrays
         ``t`` (K,) s; ``q, theta, qd, thetad`` (K, n) rad, rad/s;
-        ``u, upper, lower`` (K, n) N m; ``tool, tool_desired`` (K, 3) m.
+        ``u, upper, lower`` (K, n) N m; ``tool, tool_desired`` (K, 3) m;
+        with ``constraints.orientation`` ``tool_angle`` (K,) rad, the tool's
+        angle to its desired frame.
     verification : dict
         ``max_cube_violation_m`` (m), ``max_envelope_violation_nm`` (N m, or
-        N for a prismatic joint: the key name is a contract),
+        N for a prismatic joint: the key name is a contract), the tool's
+        ``max_orientation_angle_rad`` (worst angle to its desired frame, rad,
+        and its time ``max_orientation_angle_time_s``) and, with
+        ``constraints.orientation``, ``max_orientation_violation_rad`` and
+        ``orientation_bound_rad``,
         ``max_envelope_violation_joint`` (0-based, None when nothing is
         violated), collocation: ``max_joint_limit_violation`` (rad or m, how
         far the re-integrated motion passes a joint's limits) and
@@ -124,7 +130,9 @@ class DLCCResult(OptimizeResult):
         a collocation payload; ``status``; ``bound by`` (constraint, joint,
         time); for pointwise ``min c_a`` and ``min c_p`` with what they mean;
         ``verified`` (worst violations after re-integration, N m or N by the
-        joint); ``solver`` (iterations, time); one ``warning`` line each.
+        joint; with ``constraints.orientation`` the tool's worst angle to its
+        desired frame beside the cube, rad); ``solver`` (iterations, time); one
+        ``warning`` line each.
         """
         labels = self.get("joint_labels")
         lines = [f"problem   {self.get('problem')}", self._method_line()]
@@ -197,6 +205,10 @@ class DLCCResult(OptimizeResult):
             "accuracy": ("c_p", "accuracy coefficient: the tool stays in the R_p cube up to "
                          "c_p x m_e (inf: the load never pushes it out, or R_p = 0)"),
         }
+        if (self.get("verification") or {}).get("orientation_bound_rad"):
+            meaning["accuracy"] = ("c_p", ("accuracy coefficient: the tool stays in the R_p cube and within "
+                                           "theta_p of its desired frame up to c_p x m_e (inf: the load never "
+                                           "pushes it out)"))
         lines = []
         for name in ("actuator", "accuracy"):
             label, text = meaning[name]
@@ -219,6 +231,10 @@ class DLCCResult(OptimizeResult):
             return None
         cube_text = "not simulated" if cube is None else f"{cube:.3g} m"
         parts = [f"cube violation {cube_text}"]
+        bound = verification.get("orientation_bound_rad")
+        angle = verification.get("max_orientation_angle_rad")
+        if bound is not None and angle is not None:
+            parts.append(f"tool angle {angle:.3g} rad (bound {bound:.3g} rad)")
         if env is not None:
             joint = verification.get("max_envelope_violation_joint")
             types = self.get("joint_types")

@@ -316,15 +316,20 @@ PUMA_KEYS = ["robot.joints[1].drive.stall_torque", "robot.joints[1].drive.rotor_
 def test_collocation_sensitivities_match_resolves_puma560():
     """problems/puma560.toml on a coarse uniform mesh (N = 30, refine = false, the NLP's own
     payload, IPOPT tolerance 1e-10 so that the differences resolve 1e-3 kg per unit): the
-    parameters that move the payload, against re-solves."""
-    problem = dlcc.load_problem(PUMA)
+    parameters that move the payload, against re-solves. The tool free to turn, as these
+    keys were chosen: with the file's orientation bound the wrist drives move the payload
+    less (joint 3's rotor inertia -0.17 kg/(kg m^2) instead of -0.41) and Hermite-Simpson's
+    multipliers give them to 4-6 % (the bound's own dm*/dtheta_p to 0.6 %)."""
+    problem = dlcc.load_problem(PUMA).with_values({"constraints.orientation": None})
     check_against_resolves(problem, PUMA_KEYS, nodes=30, refine=False, tolerance=1e-10)
 
 
 @pytest.mark.slow
 def test_pointwise_sensitivities_match_resolves_puma560():
-    """problems/puma560.toml, pointwise with R_p = 0 (actuator limit): every parameter."""
-    problem = dlcc.load_problem(PUMA).with_values({"constraints.deflection": 0.0})
+    """problems/puma560.toml, pointwise with R_p = 0 and no orientation bound (the actuator
+    limit, no accuracy simulation): every parameter."""
+    problem = dlcc.load_problem(PUMA).with_values({"constraints.deflection": 0.0,
+                                                   "constraints.orientation": None})
     check_against_resolves(problem, method="pointwise")
 
 

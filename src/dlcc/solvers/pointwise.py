@@ -131,10 +131,12 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     # a rigid arm deviates too when the path does not start from rest
     orientation_applies = theta is not None and theta > 0
     accuracy_applies = r_p > 0 or orientation_applies
-    if r_p <= 0:
-        warnings.append("constraints.deflection = 0: the accuracy cube is not applied" +
-                        (" (the orientation bound is)" if orientation_applies else
-                         " (c_p = inf), the payload is limited by the actuators only"))
+    if r_p <= 0 and orientation_applies:
+        warnings.append("constraints.deflection = 0: the accuracy cube is not applied (the orientation "
+                        "bound is)")
+    elif r_p <= 0:
+        warnings.append("constraints.deflection = 0: the accuracy constraint is not applied "
+                        "(c_p = inf), the payload is limited by the actuators only")
     if theta == 0:
         warnings.append("constraints.orientation = 0: the orientation extrapolation needs a positive bound; "
                         "not applied")

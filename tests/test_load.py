@@ -350,7 +350,9 @@ def caught_warnings(tool=None, payload=None) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         dlcc.problem_from_dict(ur5_data(tool, payload))
-    return [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)]
+    # the free-tool warning (constraints.orientation, issue 35) is not about the load data
+    return [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)
+            and ": constraints.orientation: " not in str(w.message)]
 
 
 def test_unit_slips_in_the_load_data_warn_one_line_each():

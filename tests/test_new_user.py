@@ -85,7 +85,9 @@ def load_warnings(path) -> tuple:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         problem = load_problem(path)
-    return problem, [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)]
+    # the free-tool warning (constraints.orientation, issue 35) is not about the drives
+    return problem, [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)
+                     and ": constraints.orientation: " not in str(w.message)]
 
 
 # ------------------------------------------------------------------ 1. defaulted torque caps

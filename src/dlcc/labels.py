@@ -63,6 +63,8 @@ KEY_UNITS = {
     "trajectory.turns": "-",
     "trajectory.start_angle": "rad",
     "constraints.deflection": "m",
+    "constraints.orientation": "rad",
+    "trajectory.orientation.rpy": "rad",
     "controller.kp": "stiffness",
     "controller.kd": "damping",
     "solver.nodes": "-",
@@ -193,7 +195,8 @@ def binding_text(kind: str | None, joint, labels=None, source: str | None = None
     Parameters
     ----------
     kind : str or None
-        ``"torque-speed"``, ``"torque-limit"``, ``"joint-limit"`` (flat scheme), ``"cube"``, ...
+        ``"torque-speed"``, ``"torque-limit"``, ``"joint-limit"`` (flat scheme), ``"cube"``,
+        ``"orientation"`` (the tool's angle to its desired frame), ...
     joint : int or None
         0-based joint index (``None``: the tool).
     labels : sequence of str, optional
@@ -210,7 +213,7 @@ def binding_text(kind: str | None, joint, labels=None, source: str | None = None
     if source and not source.startswith("robot."):
         what += f" ({source})"
     if joint is None:
-        return f"{what} (tool)" if kind == "cube" else what
+        return f"{what} (tool)" if kind in ("cube", "orientation") else what
     return f"{what} of {label_from(labels, joint)}"
 
 
@@ -223,7 +226,8 @@ def violation_text(violation: dict, labels=None, types=None) -> str:
         :func:`dlcc.model.envelope.worst_violation` (``kind``, ``joint``,
         ``time_s``, ``torque``, ``speed``, ``allowed``, ``no_load_speed``,
         ``torque_limit``), or a cube row: ``kind = "cube"``, ``time_s``,
-        ``deviation`` and ``allowed`` (R_p), m.
+        ``deviation`` and ``allowed`` (R_p), m; or an orientation row: ``kind =
+        "orientation"``, ``deviation`` (the tool's angle) and ``allowed`` (theta_p), rad.
     labels : sequence of str, optional
         Joint labels (:func:`joint_labels`).
     types : sequence of str, optional
@@ -242,6 +246,9 @@ def violation_text(violation: dict, labels=None, types=None) -> str:
     if kind == "cube":
         return (head + f": tool deviation {violation['deviation']:.4g} m beyond R_p = "
                 f"{violation['allowed']:.4g} m")
+    if kind == "orientation":
+        return (head + f": tool angle {violation['deviation']:.4g} rad beyond theta_p = "
+                f"{violation['allowed']:.4g} rad")
     kind_of = types[int(joint)] if types is not None and joint is not None and \
         0 <= int(joint) < len(types) else None
     force, speed = joint_unit(kind_of, "force"), joint_unit(kind_of, "speed")

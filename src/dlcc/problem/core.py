@@ -17,7 +17,7 @@ from dlcc.problem.keypaths import _format_path, _name_hint, _parse_path, _plain,
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
     _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_tool, _read_trajectory, require_motors,
+    _read_solver, _read_tool, _read_trajectory, check_orientation, require_motors,
 )
 from dlcc.problem.schema import (
     _PROBLEM_KEYS, _TOP_KEYS, _TRUSTED, Constraints, Controller, Payload, ProblemError,
@@ -508,6 +508,7 @@ def _read_problem(data: Mapping[str, Any], source: str | None, label: str) -> Pr
     constraints = _read_constraints(reader, top.get("constraints"))
     controller = _read_controller(reader, top.get("controller"), n)
     check_units(reader, robot, payload, trajectory, constraints, tool)
+    check_orientation(reader, robot, payload, constraints)
     scenarios = _read_scenarios(reader, top.get("scenarios"))
     nominal = Problem(
         name=name,

@@ -324,7 +324,8 @@ class Robot(_Section):
 
     def to_dict(self) -> dict:
         """The ``[robot]`` table: ``joints`` (DH), or ``urdf``, ``tip``, ``hold`` and the
-        ``drives`` that differ from the URDF's defaults. A URDF file given relative to a
+        ``drives`` that differ from the URDF's defaults (a torque cap taken from
+        ``<limit effort>``, ``Drive.torque_limit_source``, is not written). A URDF file given relative to a
         problem file is written as its absolute path, so the table stands on its own."""
         table: dict = {}
         base = {key: list(value) for key, value in (("xyz", self.base_xyz), ("rpy", self.base_rpy))
@@ -341,14 +342,11 @@ class Robot(_Section):
             if self.description is None else self.description.given_hold(self.hold)
         if hold:
             table["hold"] = hold
-        efforts = {} if self.description is None else \
-            {joint.name: (joint.effort or None) for joint in self.description.joints}
         drives = {}
         for joint in self.joints:
             drive = joint.drive.to_dict()
-            if drive.get("torque_limit") is not None and \
-                    drive["torque_limit"] == efforts.get(joint.name):
-                del drive["torque_limit"]
+            if joint.drive.torque_limit_source is not None:
+                del drive["torque_limit"]           # the URDF's <limit effort>, not stated
             if drive:
                 drives[joint.name] = drive
         if drives:
@@ -475,10 +473,22 @@ class Trajectory(_Section):
         Line and circle: ``"quintic"`` (rest-to-rest time law) or ``"linear"``.
     ik_seed : tuple of float or None
         Joint values that pick the inverse-kinematics branch, rad or m.
+    orientation : str, tuple of 3 float or None
+        Task space: the desired tool frame ``R_d``, ``"start"`` (the start
+        pose's tool frame held) or roll, pitch, yaw in the world frame, rad
+        (``R_d = Rz(yaw) Ry(pitch) Rx(roll)``, held); None: ``"start"``.
+        Joint-space paths take ``R_d(t)`` from the planned joints.
     """
 
     _REQUIRED = ("duration",)
     _RENAMED = {"from_": "from"}
+
+    def to_dict(self) -> dict:
+        """The ``[trajectory]`` table (``orientation`` as ``"start"`` or ``{ rpy = [...] }``)."""
+        table = super().to_dict()
+        if isinstance(self.orientation, (tuple, list)):
+            table["orientation"] = {"rpy": plain(self.orientation)}
+        return table
 
     duration: float = 1.0
     space: str = "joint"
@@ -497,6 +507,7 @@ class Trajectory(_Section):
     start_angle: float = 0.0
     timing: str = "quintic"
     ik_seed: tuple | None = None
+    orientation: str | tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -510,10 +521,15 @@ class Constraints(_Section):
         0: the tool follows the path exactly.
     settle : bool
         Require rest (zero velocities, static equilibrium) at the end.
+    orientation : float or None
+        theta_p, the largest angle between the tool frame and its desired
+        frame ``R_d(t)`` at every instant, rad (>= 0; 0: exact). None: the
+        tool's orientation is free (the seed's position-only cube).
     """
 
     deflection: float = 0.0
     settle: bool = False
+    orientation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -675,8 +691,9 @@ _SHAPE_KEYS = {
 }
 _TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik_seed",
                     "x", "y", "z", "from", "to", "center", "radius", "normal", "turns",
-                    "start_angle")
-_CONSTRAINT_KEYS = ("deflection", "settle")
+                    "start_angle", "orientation")
+_ORIENTATION_KEYS = ("rpy",)
+_CONSTRAINT_KEYS = ("deflection", "settle", "orientation")
 _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
 _SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")

@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -331,6 +334,47 @@ def test_robust_collocation_motor_scenarios():
     for entry in table:
         assert entry["verification"]["max_envelope_violation_nm"] <= 1e-3 * 60
         assert entry["verification"]["max_cube_violation_m"] <= 0.02 * 0.01
+
+
+def test_robust_report_has_values_units_and_elasticities():
+    """The scenarios' report is the nominal report's kind: each slope with its value and
+    unit, elasticity = (p / m*) dm*/dp; dm*/dR_p agrees with a central difference of
+    robust payloads."""
+    problem = rigid_two_link().with_values({"solver.nodes": 40})
+    weaker = {key: 0.9 * problem.get_value(key) for key in STALL_KEYS[::2]}
+    robust = problem.with_values({"scenarios": [{}, weaker]})
+    result = dlcc.solve(robust)
+    assert result.success, result.status
+    data = result.to_dict()
+    values, units = result.extra["parameter_values"], result.extra["parameter_units"]
+    assert data["elasticities"] and set(data["elasticities"]) == set(result.sensitivities)
+    for key, slope in result.sensitivities.items():
+        assert units[key] and units[key] != "kg/", key
+        assert result.elasticities[key] == pytest.approx(values[key] / result.payload * slope, rel=1e-12)
+    assert values["constraints.deflection"] == 0.01
+    h = 5e-4
+    up, down = (dlcc.solve(robust.with_values({"constraints.deflection": 0.01 + d})) for d in (h, -h))
+    assert up.success and down.success
+    difference = (up.payload - down.payload) / (2 * h)
+    assert result.sensitivities["constraints.deflection"] == pytest.approx(difference, rel=0.1, abs=0.05)
+
+
+def test_robust_solve_keeps_its_time_limit(tmp_path):
+    """solver.max_time holds for [[scenarios]]: time_limit, no payload, exit 1."""
+    problem = rigid_two_link().with_values({"solver.nodes": 400, "solver.scheme": "hermite-simpson"})
+    tables = [{"robot.joints[0].drive.stall_torque": 60.0}, {"robot.joints[0].drive.stall_torque": 50.0}]
+    robust = problem.with_values({"scenarios": tables})
+    start = time.monotonic()
+    result = dlcc.solve(robust, max_time=1.0)
+    elapsed = time.monotonic() - start
+    assert result.status == "time_limit" and not result.success and math.isnan(result.payload)
+    assert elapsed < 1.0 + 0.5 + 10.0                   # the budget, the grace, building the NLP
+    path = tmp_path / "robust.toml"
+    dlcc.save_problem(robust, path)
+    proc = subprocess.run([sys.executable, "-m", "dlcc", "solve", str(path), "--max-time", "1",
+                           "--json", "-"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert json.loads(proc.stdout)["status"] == "time_limit"
 
 
 @pytest.mark.slow

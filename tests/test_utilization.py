@@ -137,7 +137,9 @@ def test_columns_have_distinct_keys_and_a_limit_each():
 def rod_file(tmp_path):
     tomli_w = pytest.importorskip("tomli_w")
     path = tmp_path / "rod.toml"
-    path.write_bytes(tomli_w.dumps(ur5_data(GRIPPER, ROD_LOAD)).encode())
+    data = ur5_data(GRIPPER, ROD_LOAD)
+    data.setdefault("constraints", {})["orientation"] = 0.01    # rad: the UR5's tool is not free
+    path.write_bytes(tomli_w.dumps(data).encode())
     return path
 
 
@@ -269,10 +271,14 @@ def test_the_gripper_problem_loads_without_warnings(capsys):
 
 @pytest.mark.slow
 def test_gripper_diagram_by_collocation_holds_the_wrists_static_rating():
-    """By collocation (R_p = 2 mm) the start pose's holding torque binds; there the tip z axis
-    points down and tip x lies along the shoulder axis, so at L_xy = 0.2 m wrist_2 holds
-    m g L_xy = 28 N m: m* = 28 / (9.81 * 0.2) kg, for any L_z (closed form, 1e-4)."""
-    problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml")
+    """By collocation (R_p = 2 mm, the tool free to turn) the start pose's holding torque binds;
+    there the tip z axis points down and tip x lies along the shoulder axis, so at
+    L_xy = 0.2 m wrist_2 holds m g L_xy = 28 N m: m* = 28 / (9.81 * 0.2) kg, for any L_z
+    (closed form, 1e-4). (The shipped file bounds the tool's orientation, which makes the
+    motion itself bind below that.)"""
+    with pytest.warns(dlcc.ProblemWarning, match="constraints.orientation: not set"):
+        problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml").with_values(
+            {"constraints.orientation": None})
     diagram = load_diagram(problem, lz=[0.0, 0.3], lxy=[0.2])
     assert diagram.complete
     assert np.allclose(diagram.payload[:, 0], 28.0 / (9.81 * 0.2), rtol=1e-4)

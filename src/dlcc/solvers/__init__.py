@@ -75,7 +75,7 @@ def solve(problem, method: str | None = None, **options):
     with catch_interrupt():
         if problem.scenarios:
             result = _pointwise_minimum(problem, report, progress) if method == "pointwise" else \
-                solve_robust(problem, initial_guess=initial_guess)
+                solve_robust(problem, initial_guess=initial_guess, progress=progress)
         elif method == "pointwise":
             result = solve_pointwise(problem, sensitivities=report, progress=progress)
         else:

@@ -52,12 +52,14 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from dlcc.budget import UNLIMITED, Budget, TimeLimit, raise_if_interrupted
 from dlcc.model import build_model
 from dlcc.model.envelope import torque_speed_line
 from dlcc.model.orientation import ORIENTATION_WEIGHT, angle_entry, orientation_point_rows
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.solvers.collocation.driver import AUTO, make_scheme
+from dlcc.sensitivity import complete, result_fields
+from dlcc.solvers.collocation.driver import AUTO, GRACE_FRACTION, GRACE_MIN_S, make_scheme
 from dlcc.solvers.collocation.flat import NAME as FLAT
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON
 from dlcc.solvers.collocation.layout import ParameterLayout, orientation_kind, orientation_parameters
@@ -68,7 +70,8 @@ from dlcc.solvers.collocation.setup import (
     scales_of, settings_of,
 )
 from dlcc.solvers.collocation.transcription import PATH_WEIGHT, assembled_derivatives
-from dlcc.solvers.collocation.verify import control_function, verification_ok, verify
+from dlcc.solvers.collocation.guards import stop_message
+from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
 from dlcc.trajectory import build_path
 
 HOLD_TOLERANCE = 1e-9        # relative: scenarios' holding torques this close are the same
@@ -392,10 +395,11 @@ class RobustTranscription:
                 **orientation_parameters(sc.problem, path, t_points)))
         return np.concatenate(blocks)
 
-    def solve(self, params, w0, lam_x0=None, lam_g0=None):
-        """Run IPOPT from ``w0``; returns (solution dict, stats dict)."""
+    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED):
+        """Run IPOPT from ``w0`` until it converges or ``budget`` is spent; returns
+        (solution dict, stats dict, as :meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget)
 
     def binding(self, sol, t_points) -> dict:
         """The row with the largest multiplier (normalised rows): kind, joint, time, scenario."""
@@ -464,7 +468,7 @@ class RobustTranscription:
         return nominal, per_scenario
 
 
-def solve_robust(problem, initial_guess=None) -> DLCCResult:
+def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
     """Robust capacity (kg): the payload one motor command carries in every scenario.
 
     Parameters
@@ -474,6 +478,8 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         :meth:`dlcc.Problem.scenario_problems`); ``R_p > 0`` in every scenario.
     initial_guess : DLCCResult, optional
         A previous robust result of the same scenarios to warm-start from.
+    progress : callable, optional
+        Called with one dict per event, as :func:`dlcc.solvers.collocation.solve_collocation`'s.
 
     Returns
     -------
@@ -511,6 +517,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
                     f"scenario needs its own torques; method = 'pointwise' gives the minimum over "
                     f"them) (got {sc.problem.constraints.deflection!r})")
     start = time.perf_counter()
+    budget = Budget(settings.max_time, progress)
     duration = float(problem.trajectory.duration)
     messages = [f"robust capacity over {len(scenarios)} scenarios: one motor command, each scenario "
                 f"with its own dynamics, cube and envelope"]
@@ -548,6 +555,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
 
     iterations = 0
     refinements = []
+    stopped = None
     while True:
         tr = _transcription(scenarios, groups, mesh, scheme, settings, problem.constraints.settle,
                             scales, hold)
@@ -555,20 +563,33 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         params = tr.parameters(duration, t_points)
         w0 = tr.pack(u_guess, states, m_guess)
         lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None else (None, None)
-        sol, stats = tr.solve(params, w0, *lam)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget)
+        raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
+        if stats["stopped"]:
+            stopped = "time_limit"
         u, states, m = tr.unpack(sol["x"])
-        checks = [verify(sc.model, sc.path, sc.problem, mesh, _z(tr, u, states[sc.group]), m, duration,
-                         sc.cube_axes) for sc in scenarios]
+        grace = Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget
+        try:
+            checks = [verify(sc.model, sc.path, sc.problem, mesh, _z(tr, u, states[sc.group]), m,
+                             duration, sc.cube_axes, grace) for sc in scenarios]
+        except TimeLimit:
+            stopped = "time_limit"
+            checks = [(not_verified("stopped by the time limit"), None, None) for _ in scenarios]
         ok = all(verification_ok(ver) for ver, _, _ in checks)
         refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
                             "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
-                            "max_cube_violation_m": max(c[0]["max_cube_violation_m"] for c in checks),
-                            "max_envelope_violation_nm": max(c[0]["max_envelope_violation_nm"] for c in checks),
-                            "max_joint_limit_violation": max(c[0].get("max_joint_limit_violation", 0.0)
-                                                             for c in checks)})
-        if ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
+                            **{key: _worst(checks, key) for key in (
+                                "max_cube_violation_m", "max_envelope_violation_nm",
+                                "max_joint_limit_violation")}})
+        budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
+                      max_violation_ratio=max(c[0]["max_violation_ratio"] for c in checks), verified=ok)
+        if stopped or ok or not converged or not settings.refine or \
+                len(refinements) > settings.max_refinements:
+            break
+        if budget.expired():
+            stopped = "time_limit"
             break
         local_error = np.max([c[1] for c in checks], axis=0)
         violation = np.max([c[2] for c in checks], axis=0)
@@ -578,8 +599,11 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         warm = None
 
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
-    success = converged and ok and not at_bound
-    if at_bound:
+    success = converged and ok and not at_bound and stopped is None
+    if stopped is not None:
+        status = stopped
+        messages.append(stop_message(stopped, settings.max_time, time.perf_counter() - start))
+    elif at_bound:
         status = "unbounded"
     elif converged and not ok:
         status = "verification_failed"
@@ -589,6 +613,8 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     bind = tr.binding(sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None,
                                                         "scenario": None}
     nominal, per_scenario = tr.sensitivities(sol, duration, t_points) if converged else ({}, [{}] * tr.S)
+    report = complete(problem, build_model(problem), m, nominal, {}) if converged else None
+    sens, elasticities, sens_extra = result_fields(report)
     shown = bind.get("scenario") if bind.get("scenario") is not None else \
         int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
     sc = scenarios[shown]
@@ -617,7 +643,7 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
     return DLCCResult(
         payload=m if success else math.nan, success=success, status=status,
         method="collocation", mode=settings.mode, problem=problem.name,
-        binding=bind, sensitivities=nominal,
+        binding=bind, sensitivities=sens, elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u.T, "upper": upper, "lower": lower,
                     "tool": model.map(model.tool_position, xq), "tool_desired": sc.path.tool_desired(t_points),
@@ -626,13 +652,19 @@ def solve_robust(problem, initial_guess=None) -> DLCCResult:
         nodes=mesh.N, warnings=messages,
         extra={"scheme": name, "requested_nodes": settings.nodes, "refinements": refinements,
                "candidate_payload_kg": m, "robust": "one command, every scenario",
-               "trajectory_scenario": shown, "scenarios": table},
+               "trajectory_scenario": shown, "scenarios": table, **sens_extra},
         _control=control, _breakpoints=edges,
         _robust={"t": t_points, "u": u, "states": states, "m": m, "lam_x": sol["lam_x"],
                  "lam_g": sol["lam_g"], "fractions": mesh.fractions, "nodes": settings.nodes,
                  "scheme": name, "scales": scales, "count": len(scenarios),
                  "groups": len(groups)},
     )
+
+
+def _worst(checks, key: str):
+    """The largest of the scenarios' verification entries ``key`` (``None`` when none has one)."""
+    values = [c[0].get(key) for c in checks if c[0].get(key) is not None]
+    return max(values) if values else None
 
 
 def _z(tr: RobustTranscription, u, state):

@@ -37,6 +37,19 @@ KEY_UNITS = {
     "drive.stall_torque": "force",
     "drive.no_load_speed": "speed",
     "drive.torque_limit": "force",
+    "drive.rated_torque": "force",
+    "drive.motor.stall_torque": "N m",
+    "drive.motor.no_load_speed": "rad/s",
+    "drive.motor.rotor_inertia": "kg m^2",
+    "drive.motor.rated_torque": "N m",
+    "drive.motor.friction": "N m s/rad",
+    "drive.gear.ratio": "-",
+    "drive.gear.efficiency": "-",
+    "drive.gear.rotor_inertia": "kg m^2",
+    "drive.gear.stiffness": "stiffness",
+    "drive.gear.rated_torque": "force",
+    "drive.gear.peak_torque": "force",
+    "drive.gear.max_input_speed": "rad/s",
     "payload.tool": "m",
     "payload.experimental_mass": "kg",
     "payload.radius_of_gyration": "m",
@@ -51,6 +64,7 @@ KEY_UNITS = {
     "tool.cog": "m",
     "tool.inertia": "kg m^2",
     "trajectory.duration": "s",
+    "trajectory.cycle_time": "s",
     "trajectory.start": "pose",
     "trajectory.goal": "pose",
     "trajectory.ik_seed": "position",
@@ -202,10 +216,29 @@ def binding_text(kind: str | None, joint, labels=None) -> str:
     if not kind:
         return "unknown"
     what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
-            "joint-limit": "joint limit", "cube": "accuracy cube"}.get(kind, kind)
+            "joint-limit": "joint limit", "cube": "accuracy cube",
+            "thermal": "thermal (RMS torque) rating", "gear-peak": "gear peak torque",
+            "gear-average": "gear rated (average) torque",
+            "gear-input-speed": "gear input speed limit"}.get(kind, kind)
     if joint is None:
         return f"{what} (tool)" if kind == "cube" else what
     return f"{what} of {label_from(labels, joint)}"
+
+
+RATING_FIELDS = {"thermal": "rated_torque", "gear-peak": "gear.peak_torque",
+                 "gear-average": "gear.rated_torque", "gear-input-speed": "gear.max_input_speed"}
+"""The drive field (below the drive's key) that each rating rule of DESIGN section 12 reads;
+the thermal rating of a drive from data sheets is ``motor.rated_torque``."""
+
+
+def rating_key(problem, i: int, kind: str) -> str:
+    """Key path of the rating behind a rule of joint ``i``: ``robot.drives.NAME.gear.peak_torque``,
+    ``robot.joints[1].drive.motor.rated_torque``, ... (``kind`` from
+    :data:`dlcc.model.drives.RATING_KINDS`)."""
+    field = RATING_FIELDS[kind]
+    if kind == "thermal" and problem.robot.joints[i].drive.motor is not None:
+        field = "motor.rated_torque"
+    return f"{problem.robot.drive_key(i)}.{field}"
 
 
 def label_from(labels, joint: int) -> str:

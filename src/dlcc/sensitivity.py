@@ -30,6 +30,7 @@ elasticities and the ranked table.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections import OrderedDict
@@ -38,9 +39,11 @@ import numpy as np
 
 from dlcc.labels import binding_text, key_unit
 from dlcc.model import model_from_robot
+from dlcc.model.drives import EQUIVALENT_FIELDS, RATING_KINDS, rating_limits, sample_weights
 from dlcc.model.envelope import CONSTRAINT_KINDS, envelope_rows
 from dlcc.model.flat import motor_motion
 from dlcc.problem import ProblemError, ProblemWarning
+from dlcc.problem.schema import trusted_sections
 from dlcc.trajectory import build_path
 
 TIE_TOLERANCE = 1e-6        # relative: two binding pieces closer than this are a kink
@@ -71,20 +74,26 @@ def sensitivity_unit(unit: str) -> str:
     return f"kg/({unit})" if " " in unit or "/" in unit else f"kg/{unit}"
 
 
-def parameters(problem, model) -> "OrderedDict[str, tuple]":
+def parameters(problem, model, report: bool = True) -> "OrderedDict[str, tuple]":
     """Every parameter of the report: key path -> (value, unit).
 
     Parameters
     ----------
     problem : dlcc.Problem
     model : dlcc.model.Model
+    report : bool
+        True: the report's keys, a drive from data sheets by its motor and gear fields
+        (:func:`catalogue_fields`). False: the solvers' keys, every drive by its
+        joint-side fields (which the solvers differentiate; :func:`catalogue_form`
+        turns their derivatives into the data sheets' by the chain rule).
 
     Returns
     -------
     OrderedDict
         ``constraints.deflection`` (tracking), per joint the drive fields
-        that apply (under ``model.drive_keys``), the DH link masses, the
-        three tool components and the duration, each with its value in SI
+        that apply (under ``model.drive_keys``) with its ratings, the DH link masses, the
+        three tool components, the duration and the cycle time (when given, with a cycle
+        rating), each with its value in SI
         units and the unit's name (:func:`dlcc.labels.key_unit`, the one
         unit table: N m or N, rad/s or m/s, ... by the joint's type).
     """
@@ -92,8 +101,14 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
     if problem.solver.mode == "tracking":
         values["constraints.deflection"] = float(problem.constraints.deflection)
     elastic = {int(i): e for e, i in enumerate(model.elastic_index)}
+    ratings = model.ratings
     for j in range(model.n):
         key = model.drive_keys[j]
+        drive = problem.robot.joints[j].drive
+        if report and drive.motor is not None:
+            for name, value in catalogue_fields(drive).items():
+                values[f"{key}.{name}"] = float(value)
+            continue
         fields = []
         if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]):
             fields += [("stall_torque", model.stall_torque[j]), ("no_load_speed", model.no_load_speed[j])]
@@ -102,6 +117,10 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
         if j in elastic:
             fields += [("stiffness", model.stiffness[elastic[j]]), ("damping", model.damping[elastic[j]])]
         fields += [("rotor_inertia", model.rotor_inertia[j]), ("friction", model.friction[j])]
+        fields += [(name, value[j]) for name, value in (
+            ("rated_torque", ratings.thermal), ("gear.rated_torque", ratings.average),
+            ("gear.peak_torque", ratings.peak), ("gear.max_input_speed", ratings.max_input_speed))
+            if np.isfinite(value[j])]
         for name, value in fields:
             values[f"{key}.{name}"] = float(value)
     if problem.robot.urdf is None:
@@ -109,7 +128,103 @@ def parameters(problem, model) -> "OrderedDict[str, tuple]":
             values[f"robot.joints[{i}].link.mass"] = float(joint.link.mass)
     values.update(load_keys(problem))
     values["trajectory.duration"] = float(problem.trajectory.duration)
+    if problem.trajectory.cycle_time is not None and ratings.cycle:
+        values["trajectory.cycle_time"] = float(problem.trajectory.cycle_time)
     return OrderedDict((key, (value, key_unit(key, problem))) for key, value in values.items())
+
+
+def catalogue_fields(drive) -> OrderedDict:
+    """The report's fields of a drive from data sheets (below its key): value per
+    ``motor.FIELD`` / ``gear.FIELD`` that enters the model, and ``torque_limit``,
+    ``damping`` where they apply."""
+    motor, gear = drive.motor, drive.gear
+    fields = OrderedDict([("motor.stall_torque", motor.stall_torque),
+                          ("motor.no_load_speed", motor.no_load_speed)])
+    if drive.torque_limit is not None:
+        fields["torque_limit"] = drive.torque_limit
+    if motor.rated_torque is not None:
+        fields["motor.rated_torque"] = motor.rated_torque
+    fields["motor.rotor_inertia"] = motor.rotor_inertia
+    fields["motor.friction"] = motor.friction
+    if gear is not None:
+        fields["gear.ratio"] = gear.ratio
+        fields["gear.efficiency"] = gear.efficiency
+        fields["gear.rotor_inertia"] = gear.rotor_inertia
+        if gear.stiffness is not None:
+            fields["gear.stiffness"] = gear.stiffness
+            fields["damping"] = drive.damping
+        for name in ("rated_torque", "peak_torque", "max_input_speed"):
+            if getattr(gear, name) is not None:
+                fields[f"gear.{name}"] = getattr(gear, name)
+    return fields
+
+
+def catalogue_form(problem, values: dict, notes: dict) -> tuple:
+    """The solvers' sensitivities (joint-side keys) with those of every drive from data sheets
+    turned into its motor and gear fields' (:func:`catalogue_fields`), by the chain rule.
+
+    With ``tau_s = N eta tau_s,m``, ``w_0 = w_0,m / N``, ``J_r = N^2 (J_m + J_g)``,
+    ``B = N^2 B_m``, ``rated = N eta tau_rated,m`` and the input-speed rule ``|w| <=
+    max_input_speed / N``: ``dm*/dtau_s,m = N eta dm*/dtau_s``, ``dm*/dw_0,m = (1/N)
+    dm*/dw_0``, ``dm*/dJ_m = dm*/dJ_g = N^2 dm*/dJ_r``, ``dm*/dB_m = N^2 dm*/dB``,
+    ``dm*/dN = eta tau_s,m dm*/dtau_s - (w_0,m / N^2) dm*/dw_0 + 2 N (J_m + J_g) dm*/dJ_r
+    + 2 N B_m dm*/dB + eta tau_rated,m dm*/drated - (max_input_speed / N) dm*/dmax_input_speed``,
+    ``dm*/deta = N tau_s,m dm*/dtau_s + N tau_rated,m dm*/drated``. A derivative that
+    needs an undefined one is undefined, with its note.
+
+    Returns
+    -------
+    values, notes : dict
+        New dicts; the other keys as given.
+    """
+    values, notes = dict(values), dict(notes)
+    for i, joint in enumerate(problem.robot.joints):
+        drive = joint.drive
+        key = problem.robot.drive_key(i)
+        if drive.motor is None or f"{key}.rotor_inertia" not in values:
+            continue
+        motor, gear = drive.motor, drive.gear
+        ratio = 1.0 if gear is None else float(gear.ratio)
+        eta = 1.0 if gear is None else float(gear.efficiency)
+        inner = {name: values.pop(f"{key}.{name}") for name in
+                 ("stall_torque", "no_load_speed", "rotor_inertia", "friction", "stiffness", "rated_torque")
+                 if f"{key}.{name}" in values}
+        why = {name: notes.pop(f"{key}.{name}", None) for name in inner}
+        speed_key = f"{key}.gear.max_input_speed"
+        terms = {"motor.stall_torque": [(ratio * eta, "stall_torque")],
+                 "motor.no_load_speed": [(1.0 / ratio, "no_load_speed")],
+                 "motor.rated_torque": [(ratio * eta, "rated_torque")],
+                 "motor.rotor_inertia": [(ratio * ratio, "rotor_inertia")],
+                 "motor.friction": [(ratio * ratio, "friction")]}
+        if gear is not None:
+            rated_m = motor.rated_torque or 0.0
+            terms["gear.ratio"] = [(eta * motor.stall_torque, "stall_torque"),
+                                   (-motor.no_load_speed / ratio ** 2, "no_load_speed"),
+                                   (2.0 * ratio * (motor.rotor_inertia + gear.rotor_inertia), "rotor_inertia"),
+                                   (2.0 * ratio * motor.friction, "friction"),
+                                   (eta * rated_m, "rated_torque")]
+            if speed_key in values:
+                terms["gear.ratio"].append((-float(gear.max_input_speed) / ratio, speed_key))
+            terms["gear.efficiency"] = [(ratio * motor.stall_torque, "stall_torque"),
+                                        (ratio * rated_m, "rated_torque")]
+            terms["gear.rotor_inertia"] = [(ratio * ratio, "rotor_inertia")]
+            terms["gear.stiffness"] = [(1.0, "stiffness")]
+        for name in catalogue_fields(drive):
+            if name not in terms:
+                continue
+            total, note = 0.0, None
+            for coefficient, source in terms[name]:
+                if coefficient == 0.0:
+                    continue
+                value = values.get(source) if source == speed_key else inner.get(source, 0.0)
+                if value is None:
+                    note = why.get(source) or notes.get(source) or "not defined"
+                    break
+                total += coefficient * value
+            values[f"{key}.{name}"] = None if note else total
+            if note:
+                notes[f"{key}.{name}"] = note
+    return values, notes
 
 
 def load_keys(problem) -> OrderedDict[str, float]:
@@ -177,6 +292,9 @@ def variant(problem, key: str, value: float):
 
 
 def _new_variant(problem, key: str, value: float):
+    inner = _inner_drive_field(problem, key)
+    if inner is not None:
+        return problem, _inner_variant_model(problem, *inner, value), None
     changes = {key: value}
     if key.startswith("tool.tcp["):
         # the tool point alone: the payload's centre of mass stays (its default follows the tcp)
@@ -196,6 +314,36 @@ def _new_variant(problem, key: str, value: float):
         _MODEL_CACHE.move_to_end(model_key)
     path = build_path(other, model) if key.startswith(KINEMATIC_PREFIXES) else None
     return other, model, path
+
+
+def _inner_drive_field(problem, key: str):
+    """``(joint, field)`` when ``key`` is a joint-side field of a drive from data sheets (a
+    solver's key, not the problem's: :func:`parameters` with ``report=False``), else None."""
+    drive_key, _, name = key.rpartition(".")
+    if name not in EQUIVALENT_FIELDS:
+        return None
+    for i, joint in enumerate(problem.robot.joints):
+        if joint.drive.motor is not None and problem.robot.drive_key(i) == drive_key:
+            return i, name
+    return None
+
+
+def _inner_variant_model(problem, joint: int, name: str, value: float):
+    """The model with one joint-side field of a drive from data sheets moved (the data sheets
+    stay as they are: a solver's variant, never a problem)."""
+    with trusted_sections():
+        joints = list(problem.robot.joints)
+        drive = dataclasses.replace(joints[joint].drive, **{name: float(value)})
+        joints[joint] = dataclasses.replace(joints[joint], drive=drive)
+        robot = dataclasses.replace(problem.robot, joints=tuple(joints))
+    model_key = (repr(robot), tuple(problem.gravity), repr(problem.tool), repr(problem.payload))
+    model = _MODEL_CACHE.get(model_key)
+    if model is None:
+        model = _MODEL_CACHE[model_key] = model_from_robot(robot, problem.gravity, problem.payload,
+                                                           problem.source, problem.tool)
+        while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.popitem(last=False)
+    return model
 
 
 # --------------------------------------------------------------- affine binding
@@ -226,8 +374,13 @@ def _motion_per_kg(model, samples, inverse_model):
     return u_n, motion["u"][1] - u_n, w_n, motion["w"][1] - w_n
 
 
-def affine_binding(model, path, times, inverse_model, extra=None):
+def affine_binding(model, path, times, inverse_model, extra=None, cycle_time=None, weights=None):
     """The binding pieces of an affine payload limit (pointwise actuator limit, exact tracking).
+
+    With drive ratings (DESIGN section 12) their rules are pieces too
+    (:func:`rating_pieces`): ``cycle_time`` (s, default the path's duration) and the
+    quadrature ``weights`` of the samples (s, default
+    :func:`dlcc.model.drives.sample_weights`) define the cycle means.
 
     Parameters
     ----------
@@ -259,6 +412,8 @@ def affine_binding(model, path, times, inverse_model, extra=None):
     best = float(np.min(limit)) if limit.size else math.inf
     if extra is not None:
         best = min(best, float(np.min(extra)))
+    rated = rating_pieces(model, path, times, inverse_model, cycle_time, weights) if model.ratings.any else []
+    best = min([best] + [value for value, _ in rated])
     if not math.isfinite(best):
         return best, []
     tied = np.argwhere(limit <= best * (1 + TIE_TOLERANCE) + 1e-300)
@@ -273,12 +428,95 @@ def affine_binding(model, path, times, inverse_model, extra=None):
             if not any(p["row"] is None and abs(p["sample"] - j) <= 1 for p in pieces):
                 pieces.append({"sample": int(j), "row": None, "joint": None, "kind": "cube",
                                "time_s": float(times[j])})
+    for value, piece in sorted(rated, key=lambda item: item[0]):
+        if value > best * (1 + TIE_TOLERANCE) + 1e-300:
+            continue
+        if any(p["row"] == piece["row"] and p["joint"] == piece["joint"] and p.get("sign") == piece.get("sign")
+               and (piece["sample"] is None or abs(p["sample"] - piece["sample"]) <= 1) for p in pieces):
+            continue
+        pieces.append({**piece, "m": best})
     return best, pieces
 
 
-def _piece_value(model, path, times, inverse_model, piece, rows=None, motion=None):
+def rating_pieces(model, path, times, inverse_model, cycle_time=None, weights=None) -> list:
+    """The rating rules' payload limits as pieces: ``(limit kg, piece)`` per rule, joint (and
+    sample and sign, for the instant rules).
+
+    A piece has ``row`` = its rule (``"thermal"``, ``"gear-peak"``, ...), ``joint``,
+    ``kind`` (the rule), ``sample`` and ``time_s`` (``None`` for the cycle rules) and
+    ``sign`` (+1 or -1, which side of an instant rule), and the quadrature ``weights``
+    (per second of the duration) and ``cycle_time`` (s) of the means.
+    """
+    samples = path.evaluate(times)
+    duration = float(path.duration)
+    cycle_time = duration if cycle_time is None else float(cycle_time)
+    weights = sample_weights(times) if weights is None else np.asarray(weights, dtype=float)
+    motion = motor_motion(model, samples, (0.0, 1.0), inverse_model)
+    (c_i, kinds, joints, _), cycle = rating_limits(model, samples, weights, motion, (0.0, 1.0),
+                                                   path.evaluate(duration)[0], duration, cycle_time)
+    common = {"weights": weights / duration, "cycle_time": cycle_time}      # weights per second of T
+    out = []
+    for j in np.flatnonzero(np.isfinite(c_i)):
+        kind, joint = kinds[j], int(joints[j])
+        values = (motion["w"] if kind == "gear-input-speed" else
+                  [model.map(model.inverse_dynamics, *samples[:3], m) for m in (0.0, 1.0)])
+        sign = 1.0 if values[1][j, joint] - values[0][j, joint] >= 0 else -1.0
+        out.append((float(c_i[j]), {"sample": int(j), "row": kind, "joint": joint, "kind": kind,
+                                     "time_s": float(times[j]), "sign": sign, **common}))
+    for entry in cycle:
+        if math.isfinite(entry["c"]):
+            out.append((float(entry["c"]), {"sample": None, "row": entry["kind"], "joint": int(entry["joint"]),
+                                            "kind": entry["kind"], "time_s": None, **common}))
+    return out
+
+
+def _rating_value(model, path, times, inverse_model, piece, cycle_time=None):
+    """``(N, D)`` of a rating piece on a (perturbed) model and path: the rule's residual
+    ``F(m)`` (``sign v - limit`` of an instant rule, the cycle mean minus the rating's
+    square or cube) linearised at the piece's payload ``m``, ``N = F_m m - F`` and
+    ``D = F_m`` (N m, N m/kg; for the cycle rules N^p m^p), so that ``dm/dp = (dN - m dD) / D
+    = -(dF/dp) / F_m`` as for an envelope row."""
+    kind, i = piece["kind"], piece["joint"]
+    limit = float(model.ratings.limits(kind)[i])
+    if piece["sample"] is not None:
+        j = piece["sample"]
+        local = path.evaluate(times[j:j + 1])
+        if kind == "gear-input-speed":
+            motion = motor_motion(model, local, (0.0, 1.0), inverse_model)
+            v_n, v_1 = motion["w"][0][0, i], motion["w"][1][0, i] - motion["w"][0][0, i]
+        else:
+            tau = [model.map(model.inverse_dynamics, *local[:3], m) for m in (0.0, 1.0)]
+            v_n, v_1 = tau[0][0, i], tau[1][0, i] - tau[0][0, i]
+        return float(limit - piece["sign"] * v_n), float(piece["sign"] * v_1)
+    m = float(piece["m"])
+    cycle_time = float(piece["cycle_time"] if cycle_time is None else cycle_time)
+    duration = float(path.duration)
+    samples = path.evaluate(times)
+    weights = np.asarray(piece["weights"]) * duration
+    hold = [np.asarray(model.gravity_torque(path.evaluate(duration)[0], mass)).ravel()[i] for mass in (0.0, 1.0)]
+    h0, h1 = hold[0], hold[1] - hold[0]
+    dwell = cycle_time - duration
+    if kind == "thermal":
+        motion = motor_motion(model, samples, (0.0, 1.0), inverse_model)
+        a, b = motion["u"][0][:, i], motion["u"][1][:, i] - motion["u"][0][:, i]
+        value = a + m * b
+        residual = (weights @ value ** 2 + dwell * (h0 + m * h1) ** 2) / cycle_time - limit ** 2
+        slope = 2.0 * (weights @ (value * b) + dwell * (h0 + m * h1) * h1) / cycle_time
+    else:
+        tau = [model.map(model.inverse_dynamics, *samples[:3], mass) for mass in (0.0, 1.0)]
+        a, b = tau[0][:, i], tau[1][:, i] - tau[0][:, i]
+        value, held = a + m * b, h0 + m * h1
+        residual = (weights @ np.abs(value) ** 3 + dwell * abs(held) ** 3) / cycle_time - limit ** 3
+        slope = 3.0 * (weights @ (np.abs(value) * value * b) + dwell * abs(held) * held * h1) / cycle_time
+    return float(slope * m - residual), float(slope)
+
+
+def _piece_value(model, path, times, inverse_model, piece, rows=None, motion=None, cycle_time=None):
     """``(N, D)`` of one envelope piece (N m, N m/kg) on a (perturbed) model and path,
-    or on other envelope ``rows`` with a known ``motion`` (u_n, u_1, w_n, w_1)."""
+    or on other envelope ``rows`` with a known ``motion`` (u_n, u_1, w_n, w_1); of a rating
+    piece, :func:`_rating_value` (``cycle_time``, s: the perturbed problem's)."""
+    if piece["kind"] in RATING_KINDS:
+        return _rating_value(model, path, times, inverse_model, piece, cycle_time)
     j = piece["sample"]
     if motion is None:
         motion = _motion_per_kg(model, path.evaluate(times[j:j + 1]), inverse_model)
@@ -323,12 +561,13 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
     values, notes = {}, {}
     duration = float(problem.trajectory.duration)
     fractions = np.asarray(times, dtype=float) / duration
-    motions = [_motion_per_kg(model, path.evaluate(times[p["sample"]:p["sample"] + 1]), inverse_model)
+    motions = [None if p["kind"] in RATING_KINDS else
+               _motion_per_kg(model, path.evaluate(times[p["sample"]:p["sample"] + 1]), inverse_model)
                for p in pieces]
     base = [_piece_value(model, path, times, inverse_model, p, motion=mo) for p, mo in zip(pieces, motions)]
     flat = inverse_model == "elastic"
     drive_of = {key: j for j, key in enumerate(model.drive_keys)}
-    for key, (value, _) in parameters(problem, model).items():
+    for key, (value, _) in parameters(problem, model, report=False).items():
         if key in skip:
             continue
         if flat and field_of(key) == "damping":
@@ -336,6 +575,8 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
             notes[key] = "the flat (elastic) inverse assumes zero spring damping: not defined"
             continue
         h, central = step_of(key, value)
+        if not central and value > h and any(p["kind"] in RATING_KINDS and p["sample"] is None for p in pieces):
+            central = True               # a cycle mean is not affine in the dynamics' constants
         name = field_of(key)
         try:
             slopes = _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces,
@@ -362,6 +603,9 @@ def _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces,
     for piece, motion, (numer, denom) in zip(pieces, motions, base):
         ends = []
         for point in ((value + h, value - h) if central else (value + h,)):
+            if name in ENVELOPE_FIELDS and piece["kind"] in RATING_KINDS:
+                ends.append((numer, denom))          # the envelope's fields are in no rating rule
+                continue
             if name in ENVELOPE_FIELDS:
                 drive = {f: getattr(model, f).copy() for f in ENVELOPE_FIELDS}
                 drive[name][drive_of[key.rsplit(".", 1)[0]]] = point
@@ -372,7 +616,7 @@ def _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces,
             other, other_model, other_path = variant(problem, key, point)
             other_times = fractions * float(other.trajectory.duration)
             ends.append(_piece_value(other_model, other_path or path, other_times,
-                                     inverse_model, piece))
+                                     inverse_model, piece, cycle_time=other.trajectory.cycle))
         if central:
             d_numer = (ends[0][0] - ends[1][0]) / (2 * h)
             d_denom = (ends[0][1] - ends[1][1]) / (2 * h)
@@ -427,6 +671,7 @@ def complete(problem, model, payload, sensitivities, notes):
         ``values`` (key -> value) and ``units`` (key -> unit of the value).
     """
     params = parameters(problem, model)
+    sensitivities, notes = catalogue_form(problem, sensitivities, notes)
     ordered = OrderedDict()
     for key in list(params) + [k for k in sensitivities if k not in params]:
         if key in sensitivities:

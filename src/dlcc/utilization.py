@@ -19,9 +19,19 @@ path, the motors as the flatness inverse of the model says; the rigid inverse
 model for a rigid arm), with a verdict: every axis within 100 %, or the
 overloaded axes with their limit and instant.
 
-The columns are :data:`COLUMNS`, one :class:`Column` each; another limit (a
-thermal RMS torque, a gear rating) is one more :class:`Column` whose
-``evaluate`` returns its share per joint and, where it has one, the instant.
+The columns are :data:`COLUMNS`, one :class:`Column` each; another limit is one
+more :class:`Column` whose ``evaluate`` returns its share per joint and, where it
+has one, the instant. The drive ratings of DESIGN section 12 are four of them
+(``nan`` for a joint without the rating):
+
+* ``thermal``: the RMS motor torque over the cycle (the goal pose held after the
+  motion) against the rated torque (no instant);
+* ``gear_peak``: ``|tau_out|`` against the gear's repeated-peak torque;
+* ``gear_average``: the cube mean of ``|tau_out|`` over the cycle against the gear's
+  rated torque (no instant);
+* ``input_speed``: ``|N w|`` against the gear's maximum input speed.
+
+``tau_out`` is the torque the gear passes to the link (:mod:`dlcc.model.drives`).
 """
 
 from __future__ import annotations
@@ -34,6 +44,7 @@ import numpy as np
 
 from dlcc.labels import joint_labels
 from dlcc.model import build_model
+from dlcc.model.drives import sample_weights, values_of
 from dlcc.model.envelope import torque_speed_share
 from dlcc.model.flat import motor_motion, require_flat
 from dlcc.problem.schema import ProblemError
@@ -85,6 +96,42 @@ def _torque_limit(model, problem, motion):
         return peak(np.abs(motion["u"]) / model.torque_limit, motion["t"])
 
 
+def _rating_values(model, problem, motion) -> dict:
+    """The rating rules' values of the motion (:func:`dlcc.model.drives.values_of`), kept in it."""
+    if "rating_values" not in motion:
+        n = model.n
+        tau = motion.get("tau_out")
+        tau = np.full_like(np.asarray(motion["u"], dtype=float), np.nan) if tau is None else tau
+        q_goal = motion.get("q_goal")
+        hold = np.full(n, np.nan) if q_goal is None else \
+            np.asarray(model.gravity_torque(q_goal, float(motion.get("payload", 0.0)))).ravel()
+        t = np.asarray(motion["t"], dtype=float)
+        duration = float(t[-1] - t[0])
+        motion["rating_values"] = values_of(model.ratings, sample_weights(t), motion["u"], tau, motion["w"],
+                                            hold, problem.trajectory.cycle - duration, problem.trajectory.cycle)
+    return motion["rating_values"]
+
+
+def _mean_rating(kind):
+    def evaluate(model, problem, motion):
+        if not model.ratings.joints(kind):
+            return np.full(model.n, np.nan), np.full(model.n, np.nan)
+        return _rating_values(model, problem, motion)[kind] / model.ratings.limits(kind), np.full(model.n, np.nan)
+    return evaluate
+
+
+def _peak_rating(kind, key):
+    def evaluate(model, problem, motion):
+        if not model.ratings.joints(kind):
+            return np.full(model.n, np.nan), np.full(model.n, np.nan)
+        values = motion.get(key)
+        if values is None:
+            return np.full(model.n, np.nan), np.full(model.n, np.nan)
+        with np.errstate(invalid="ignore"):
+            return peak(np.abs(np.asarray(values, dtype=float)) / model.ratings.limits(kind), motion["t"])
+    return evaluate
+
+
 @dataclass(frozen=True)
 class Column:
     """One limit of the table.
@@ -103,7 +150,9 @@ class Column:
         and the instant (s, ``nan`` for a share that has none, such as an RMS
         value). ``motion`` holds ``t`` (K,) s and ``q``, ``qd`` (K, n) rad,
         rad/s, the motor torques ``u`` (K, n) N m and the motor speeds ``w``
-        (K, n) rad/s (m, m/s, N for prismatic joints).
+        (K, n) rad/s (m, m/s, N for prismatic joints), and where the drives have
+        ratings the gear output torques ``tau_out`` (K, n) N m, the held pose
+        ``q_goal`` (n,) rad and the ``payload`` kg.
     """
 
     key: str
@@ -118,6 +167,24 @@ COLUMNS = (
     Column("torque_limit", "torque cap", "its torque cap", _torque_limit),
 )
 """The columns of every utilization table, in order."""
+
+RATING_COLUMNS = (
+    Column("thermal", "thermal (RMS)", "its rated (RMS) torque", _mean_rating("thermal")),
+    Column("gear_peak", "gear peak", "its gear's peak torque", _peak_rating("gear-peak", "tau_out")),
+    Column("gear_average", "gear average", "its gear's rated (average) torque",
+           _mean_rating("gear-average")),
+    Column("input_speed", "input speed", "its gear's input speed limit",
+           _peak_rating("gear-input-speed", "w")),
+)
+"""The columns of the drive ratings (DESIGN section 12), after :data:`COLUMNS` in a table
+whose problem has that rating on some joint."""
+_RATING_OF_COLUMN = {"thermal": "thermal", "gear_peak": "gear-peak", "gear_average": "gear-average",
+                     "input_speed": "gear-input-speed"}
+
+
+def columns_of(model) -> tuple:
+    """:data:`COLUMNS` and the :data:`RATING_COLUMNS` some joint of ``model`` has."""
+    return COLUMNS + tuple(c for c in RATING_COLUMNS if model.ratings.joints(_RATING_OF_COLUMN[c.key]))
 
 
 @dataclass(frozen=True)
@@ -260,8 +327,10 @@ def _finite(value):
 
 
 def utilization_of(model, problem, motion: dict, payload: float, description: str,
-                   columns=COLUMNS) -> Utilization:
-    """The :class:`Utilization` of a motion (``motion`` as :class:`Column` describes it)."""
+                   columns=None) -> Utilization:
+    """The :class:`Utilization` of a motion (``motion`` as :class:`Column` describes it);
+    ``columns`` default :func:`columns_of` the model."""
+    columns = columns_of(model) if columns is None else columns
     evaluated = [column.evaluate(model, problem, motion) for column in columns]
     shares = np.stack([share for share, _ in evaluated], axis=1)
     times = np.stack([time_s for _, time_s in evaluated], axis=1)
@@ -310,8 +379,11 @@ def utilization(problem, payload: float, samples: int = SAMPLES) -> Utilization:
     t = np.linspace(0.0, float(path.duration), int(samples))
     derivatives = path.evaluate(t)
     motion = motor_motion(model, derivatives, (float(payload),), "elastic" if model.ne else "rigid")
+    tau = model.map(model.inverse_dynamics, *derivatives[:3], float(payload)) if model.ratings.any else None
     return utilization_of(model, problem, {"t": t, "q": derivatives[0], "qd": derivatives[1],
-                                           "u": motion["u"][0], "w": motion["w"][0]},
+                                           "u": motion["u"][0], "w": motion["w"][0], "tau_out": tau,
+                                           "q_goal": path.evaluate(float(path.duration))[0],
+                                           "payload": float(payload)},
                           payload, "exact tracking of the prescribed path")
 
 
@@ -329,6 +401,11 @@ def attach(problem, result) -> None:
     if u.ndim != 2 or u.shape[1] != problem.n:
         return
     motion = {"t": np.asarray(trajectory["t"], dtype=float), "q": trajectory.get("q"),
-              "qd": trajectory.get("qd"), "u": u, "w": np.asarray(trajectory["thetad"], dtype=float)}
-    result["utilization"] = utilization_of(build_model(problem), problem, motion, result["payload"],
+              "qd": trajectory.get("qd"), "u": u, "w": np.asarray(trajectory["thetad"], dtype=float),
+              "tau_out": trajectory.get("tau_out"), "payload": float(result["payload"])}
+    model = build_model(problem)
+    if model.ratings.cycle:
+        path = build_path(problem, model)
+        motion["q_goal"] = path.evaluate(float(path.duration))[0]
+    result["utilization"] = utilization_of(model, problem, motion, result["payload"],
                                            f"the {result.get('method')} solution's motion at m*")

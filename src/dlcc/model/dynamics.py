@@ -24,6 +24,7 @@ import numpy as np
 
 from dlcc.model import numeric
 from dlcc.model.chain import Body, Chain, chain_from_dh
+from dlcc.model.drives import ratings_of
 from dlcc.model.envelope import envelope_bounds, envelope_rows
 from dlcc.errors import ProblemError
 from dlcc.model.load import TipLoad, point_load, tip_load
@@ -111,6 +112,8 @@ class Model:
         ``J_r`` (kg m^2) and ``B`` (N m s/rad) of every joint.
     stall_torque, no_load_speed, torque_limit : numpy.ndarray (n,)
         Drive data, ``nan`` where not given (N m, rad/s, N m).
+    ratings : dlcc.model.drives.Ratings
+        The thermal and gear ratings on the joint side (DESIGN section 12).
 
     CasADi functions (all SX): ``inverse_dynamics(q, qd, qdd, m) -> tau_link``,
     ``mass_matrix(q, m)``, ``bias(q, qd, m)``, ``gravity_torque(q, m)``,
@@ -149,6 +152,7 @@ class Model:
         self.no_load_speed = opt(d.no_load_speed for d in drives)
         self.torque_limit = opt(d.torque_limit for d in drives)
         self.envelope_rows = envelope_rows(self.stall_torque, self.no_load_speed, self.torque_limit)
+        self.ratings = ratings_of(drives)
         for i in self.elastic_index:
             if self.rotor_inertia[i] <= 0:
                 where = f"{source}: " if source else ""

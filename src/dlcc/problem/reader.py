@@ -14,15 +14,16 @@ import casadi as ca
 import numpy as np
 
 from dlcc.model.chain import homogeneous, rpy_rotation
+from dlcc.model.drives import EQUIVALENT_FIELDS, joint_side
 from dlcc.model.load import SHAPES
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
 from dlcc.problem.schema import (
-    _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
+    _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _GEAR_KEYS, _JOINT_KEYS, _LINK_KEYS,
+    _MOTOR_KEYS, _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS, _SOLVER_BOOLEANS, _SOLVER_CHOICES,
     _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TOOL_KEYS, _TRAJECTORY_KEYS, _URDF_ONLY_KEYS,
-    Constraints, Controller, Drive, Joint, Link, Payload, ProblemError, ProblemWarning, Robot,
-    Scenario, Solver, Tool, Trajectory, plain, trusted_sections,
+    Constraints, Controller, Drive, Gear, Joint, Link, Motor, Payload, ProblemError, ProblemWarning,
+    Robot, Scenario, Solver, Tool, Trajectory, plain, trusted_sections,
 )
 
 _REQUIRED = object()
@@ -208,6 +209,8 @@ def require_motors(reader: "_Reader", robot: Robot, table: Mapping) -> None:
 def _read_drive(reader: "_Reader", value: Any, path: str,
                 default_torque_limit: float | None = None) -> Drive:
     table = reader.table(value, path, _DRIVE_KEYS)
+    if table.get("motor") is not None or table.get("gear") is not None:
+        return _read_catalogue_drive(reader, table, path, default_torque_limit)
     stall = reader.number(table, path, "stall_torque", None, bound=">0")
     speed = reader.number(table, path, "no_load_speed", None, bound=">0")
     limit = reader.number(table, path, "torque_limit", default_torque_limit, bound=">0")
@@ -217,6 +220,10 @@ def _read_drive(reader: "_Reader", value: Any, path: str,
     if speed is not None and stall is None:
         raise reader.error(f"{path}.stall_torque",
                            "missing required key (no_load_speed is given)")
+    if speed is not None and speed > JOINT_SPEED_SLIP:
+        reader.warn(f"{path}.no_load_speed", f"above {JOINT_SPEED_SLIP:g} rad/s on the joint side: is it "
+                    "in rpm, or the motor's speed? (1 rpm = 0.10472 rad/s; a motor-side speed belongs "
+                    "in drive.motor)", speed)
     return Drive(
         stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
         rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
@@ -225,7 +232,78 @@ def _read_drive(reader: "_Reader", value: Any, path: str,
         stall_torque=stall,
         no_load_speed=speed,
         torque_limit=limit,
+        rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
     )
+
+
+def _read_catalogue_drive(reader: "_Reader", table: Mapping, path: str,
+                          default_torque_limit: float | None) -> Drive:
+    """A drive from its ``motor`` (and ``gear``) data sheets; its joint-side fields are their
+    equivalents (:func:`dlcc.model.drives.joint_side`)."""
+    if table.get("motor") is None:
+        raise reader.error(f"{path}.gear", f"a gear needs its motor: give {path}.motor too (or the "
+                           "joint-side fields without a gear table)", table["gear"])
+    for key in EQUIVALENT_FIELDS:
+        if table.get(key) is not None:
+            raise reader.error(f"{path}.{key}", f"given with {path}.motor: a drive is joint-side values "
+                               "or motor and gear tables, not both", table[key])
+    motor = _read_motor(reader, table["motor"], f"{path}.motor")
+    gear = None if table.get("gear") is None else _read_gear(reader, table["gear"], f"{path}.gear")
+    if gear is not None and gear.max_input_speed is not None and gear.max_input_speed > MOTOR_SPEED_SLIP:
+        reader.warn(f"{path}.gear.max_input_speed", f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? "
+                    "(1 rpm = 0.10472 rad/s)", gear.max_input_speed)
+    return Drive(**joint_side(motor, gear),
+                 damping=reader.number(table, path, "damping", 0.0, bound=">=0"),
+                 torque_limit=reader.number(table, path, "torque_limit", default_torque_limit, bound=">0"),
+                 motor=motor, gear=gear)
+
+
+MOTOR_SPEED_SLIP = 2000.0
+"""A motor-side speed above this (rad/s, 19 100 rpm) gets a unit-slip warning (rpm suspected)."""
+JOINT_SPEED_SLIP = 50.0
+"""A joint-side no-load speed above this (rad/s or m/s; 477 rpm at a revolute joint) gets a
+unit-slip warning (rpm, or a motor-side speed, suspected)."""
+ROTOR_INERTIA_SLIP = 0.01
+"""A motor or gear-input inertia above this (kg m^2, 100 000 g cm^2) gets a unit-slip
+warning (g cm^2 suspected)."""
+
+
+def _read_motor(reader: "_Reader", value: Any, path: str) -> Motor:
+    """``drive.motor``: the motor side, N m, rad/s, kg m^2, N m s/rad."""
+    table = reader.table(value, path, _MOTOR_KEYS, required=("stall_torque", "no_load_speed"))
+    motor = Motor(stall_torque=reader.number(table, path, "stall_torque", bound=">0"),
+                  no_load_speed=reader.number(table, path, "no_load_speed", bound=">0"),
+                  rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
+                  rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
+                  friction=reader.number(table, path, "friction", 0.0, bound=">=0"))
+    if motor.no_load_speed > MOTOR_SPEED_SLIP:
+        reader.warn(f"{path}.no_load_speed", f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? "
+                    "(1 rpm = 0.10472 rad/s)", motor.no_load_speed)
+    _check_rotor_inertia(reader, f"{path}.rotor_inertia", motor.rotor_inertia)
+    return motor
+
+
+def _read_gear(reader: "_Reader", value: Any, path: str) -> Gear:
+    """``drive.gear``: ratio and efficiency (-), input inertia (kg m^2), output stiffness
+    (N m/rad) and torques (N m), input speed (rad/s)."""
+    table = reader.table(value, path, _GEAR_KEYS, required=("ratio",))
+    efficiency = reader.number(table, path, "efficiency", 1.0)
+    if not 0.0 < efficiency <= 1.0:
+        raise reader.error(f"{path}.efficiency", "must be in (0, 1]", table["efficiency"])
+    gear = Gear(ratio=reader.number(table, path, "ratio", bound=">0"), efficiency=efficiency,
+                rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
+                stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
+                rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
+                peak_torque=reader.number(table, path, "peak_torque", None, bound=">0"),
+                max_input_speed=reader.number(table, path, "max_input_speed", None, bound=">0"))
+    _check_rotor_inertia(reader, f"{path}.rotor_inertia", gear.rotor_inertia)
+    return gear
+
+
+def _check_rotor_inertia(reader: "_Reader", path: str, inertia: float) -> None:
+    if inertia > ROTOR_INERTIA_SLIP:
+        reader.warn(path, f"above {ROTOR_INERTIA_SLIP:g} kg m^2 for a motor rotor: is it in g cm^2? "
+                    "(1 g cm^2 = 1e-7 kg m^2)", inertia)
 
 
 def _read_tool(reader: "_Reader", value: Any, payload: Any) -> Tool:
@@ -364,6 +442,10 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
                       if isinstance(table.get(key), (list, tuple))), ())
         n = len(first)
     duration = reader.number(table, path, "duration", bound=">0")
+    cycle_time = reader.number(table, path, "cycle_time", None, bound=">0")
+    if cycle_time is not None and cycle_time < duration:
+        raise reader.error(f"{path}.cycle_time", f"shorter than the motion (trajectory.duration = "
+                           f"{duration:g} s): the cycle holds the goal pose after the motion", cycle_time)
     space = reader.choice(table, path, "space", ("joint", "task"), "joint")
     timing = reader.choice(table, path, "timing", ("quintic", "linear"), "quintic")
     ik_seed = reader.vector(table, path, "ik_seed", n, None)
@@ -382,7 +464,7 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
                     raise reader.error(f"{path}.{key}[{i}]", f"outside {robot.limits_name(i)} "
                                        f"{_show(list(joint.limits))}", pose[i])
         return Trajectory(duration=duration, space=space, start=start, goal=goal,
-                          timing=timing, ik_seed=ik_seed)
+                          timing=timing, ik_seed=ik_seed, cycle_time=cycle_time)
 
     start = reader.vector(table, path, "start", 3, None)
     goal = reader.vector(table, path, "goal", 3, None)
@@ -412,7 +494,7 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
         fields["turns"] = reader.number(table, path, "turns", 1.0, bound=">0")
         fields["start_angle"] = reader.number(table, path, "start_angle", 0.0)
     return Trajectory(duration=duration, space=space, start=start, goal=goal, shape=shape,
-                      timing=timing, ik_seed=ik_seed, **fields)
+                      timing=timing, ik_seed=ik_seed, cycle_time=cycle_time, **fields)
 
 
 def _read_constraints(reader: "_Reader", value: Any) -> Constraints:
@@ -499,8 +581,8 @@ def validated(section):
 
     Parameters
     ----------
-    section : Link, Drive, Joint, Robot, Tool, Payload, Trajectory, Constraints,
-        Controller, Solver or Scenario
+    section : Link, Drive, Motor, Gear, Joint, Robot, Tool, Payload, Trajectory,
+        Constraints, Controller, Solver or Scenario
 
     Returns
     -------
@@ -525,6 +607,10 @@ def validated(section):
             return _read_link(reader, table, "link")
         if isinstance(section, Drive):
             return _read_drive(reader, table, "drive")
+        if isinstance(section, Motor):
+            return _read_motor(reader, table, "motor")
+        if isinstance(section, Gear):
+            return _read_gear(reader, table, "gear")
         if isinstance(section, Joint):
             return _validated_joint(reader, section, table)
         if isinstance(section, Robot):

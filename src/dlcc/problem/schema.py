@@ -25,8 +25,8 @@ from typing import Any
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.model.urdf import ROBOT_DATA_PREFIX
 
-__all__ = ["Constraints", "Controller", "Drive", "Joint", "Link", "Payload", "ProblemError",
-           "ProblemWarning", "Robot", "Scenario", "Solver", "Tool", "Trajectory", "plain",
+__all__ = ["Constraints", "Controller", "Drive", "Gear", "Joint", "Link", "Motor", "Payload",
+           "ProblemError", "ProblemWarning", "Robot", "Scenario", "Solver", "Tool", "Trajectory", "plain",
            "trusted_sections"]
 
 _TRUSTED = contextvars.ContextVar("dlcc_problem_trusted", default=False)
@@ -124,12 +124,79 @@ class Link(_Section):
 
 
 @dataclass(frozen=True)
+class Motor(_Section):
+    """A motor's data sheet (the motor side of a :class:`Drive`, DESIGN section 12).
+
+    Attributes
+    ----------
+    stall_torque : float or None
+        Stall torque tau_s,m, N m (required, > 0).
+    no_load_speed : float or None
+        No-load speed w_0,m, rad/s (required, > 0).
+    rotor_inertia : float
+        Rotor inertia J_m, kg m^2.
+    rated_torque : float or None
+        Rated continuous (S1) torque, N m: the thermal (RMS) rating.
+    friction : float
+        Viscous friction B_m, N m s/rad.
+    """
+
+    _REQUIRED = ("stall_torque", "no_load_speed")
+
+    stall_torque: float | None = None
+    no_load_speed: float | None = None
+    rotor_inertia: float = 0.0
+    rated_torque: float | None = None
+    friction: float = 0.0
+
+
+@dataclass(frozen=True)
+class Gear(_Section):
+    """A gear's data sheet (between the motor and the link of a :class:`Drive`).
+
+    Attributes
+    ----------
+    ratio : float or None
+        Reduction N = motor speed / link speed, - (required, > 0).
+    efficiency : float
+        eta in (0, 1], -; it multiplies the torque in both directions of power flow.
+    rotor_inertia : float
+        Inertia on the input side J_g, kg m^2 (the wave generator of a strain-wave gear).
+    stiffness : float or None
+        Output-side torsional stiffness k, N m/rad (``None``: a rigid joint).
+    rated_torque : float or None
+        Rated (average) output torque, N m: the cube-mean rating.
+    peak_torque : float or None
+        Repeated-peak output torque, N m.
+    max_input_speed : float or None
+        Largest input (motor) speed, rad/s.
+    """
+
+    _REQUIRED = ("ratio",)
+
+    ratio: float | None = None
+    efficiency: float = 1.0
+    rotor_inertia: float = 0.0
+    stiffness: float | None = None
+    rated_torque: float | None = None
+    peak_torque: float | None = None
+    max_input_speed: float | None = None
+
+
+@dataclass(frozen=True)
 class Drive(_Section):
-    """Motor and transmission of one joint (joint-side equivalent values).
+    """Motor and transmission of one joint: joint-side equivalent values, or data sheets.
 
     A joint of a problem needs a motor: ``stall_torque`` and ``no_load_speed``, or
     ``torque_limit``, or all three (a URDF joint's ``<limit effort>`` is its default
     ``torque_limit``). A drive alone may leave them out.
+
+    A drive may instead be given by its ``motor`` (and ``gear``) data sheets; the
+    joint-side fields (``stiffness``, ``rotor_inertia``, ``friction``,
+    ``stall_torque``, ``no_load_speed``, ``rated_torque``) then hold their equivalents
+    (:func:`dlcc.model.drives.joint_side`), filled in on construction and derived:
+    change the motor or gear, not them. :meth:`to_dict` writes the data sheets
+    (with ``damping`` and ``torque_limit``, which apply to either form).
 
     Attributes
     ----------
@@ -147,6 +214,13 @@ class Drive(_Section):
         No-load speed w_0 of the torque-speed line, rad/s (m/s).
     torque_limit : float or None
         Optional symmetric cap ``|u| <= torque_limit``, N m (N).
+    rated_torque : float or None
+        Rated continuous motor torque on the joint side, N m (N): the thermal
+        (RMS) rating over ``trajectory.cycle_time``.
+    motor : Motor or None
+        The motor's data sheet (``None``: the joint-side fields are the drive).
+    gear : Gear or None
+        The gear's data sheet (only with ``motor``; ``None``: direct drive).
     """
 
     stiffness: float | None = None
@@ -156,11 +230,28 @@ class Drive(_Section):
     stall_torque: float | None = None
     no_load_speed: float | None = None
     torque_limit: float | None = None
+    rated_torque: float | None = None
+    motor: Motor | None = None
+    gear: Gear | None = None
 
     @property
     def elastic(self) -> bool:
         """True when the joint has a finite stiffness."""
         return self.stiffness is not None
+
+    def to_dict(self) -> dict:
+        """The drive's table: the joint-side fields, or the ``motor`` and ``gear`` tables
+        (plus ``damping`` and ``torque_limit``) of a drive from data sheets."""
+        if self.motor is None:
+            return super().to_dict()
+        table = {"motor": self.motor.to_dict()}
+        if self.gear is not None:
+            table["gear"] = self.gear.to_dict()
+        if self.damping != 0.0:
+            table["damping"] = self.damping
+        if self.torque_limit is not None:
+            table["torque_limit"] = self.torque_limit
+        return table
 
 
 @dataclass(frozen=True)
@@ -468,6 +559,10 @@ class Trajectory(_Section):
         Line and circle: ``"quintic"`` (rest-to-rest time law) or ``"linear"``.
     ik_seed : tuple of float or None
         Joint values that pick the inverse-kinematics branch, rad or m.
+    cycle_time : float or None
+        The cycle T_c, s (>= ``duration``): the motion, then the goal pose held
+        until ``T_c``; the thermal and gear-average ratings are means over it.
+        ``None``: the cycle is the motion (:attr:`cycle`).
     """
 
     _REQUIRED = ("duration",)
@@ -490,6 +585,12 @@ class Trajectory(_Section):
     start_angle: float = 0.0
     timing: str = "quintic"
     ik_seed: tuple | None = None
+    cycle_time: float | None = None
+
+    @property
+    def cycle(self) -> float:
+        """The cycle T_c, s: ``cycle_time``, or ``duration`` when it is not given."""
+        return float(self.duration if self.cycle_time is None else self.cycle_time)
 
 
 @dataclass(frozen=True)
@@ -657,7 +758,10 @@ _BASE_KEYS = ("xyz", "rpy")
 _JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "drive")
 _LINK_KEYS = ("mass", "com", "inertia")
 _DRIVE_KEYS = ("stiffness", "rotor_inertia", "damping", "friction",
-               "stall_torque", "no_load_speed", "torque_limit")
+               "stall_torque", "no_load_speed", "torque_limit", "rated_torque", "motor", "gear")
+_MOTOR_KEYS = ("stall_torque", "no_load_speed", "rotor_inertia", "rated_torque", "friction")
+_GEAR_KEYS = ("ratio", "efficiency", "rotor_inertia", "stiffness", "rated_torque", "peak_torque",
+              "max_input_speed")
 _PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration", "cog", "shape",
                  "inertia_per_kg", "rpy")
 _TOOL_KEYS = ("tcp", "mass", "cog", "inertia")
@@ -668,7 +772,7 @@ _SHAPE_KEYS = {
 }
 _TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik_seed",
                     "x", "y", "z", "from", "to", "center", "radius", "normal", "turns",
-                    "start_angle")
+                    "start_angle", "cycle_time")
 _CONSTRAINT_KEYS = ("deflection", "settle")
 _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))

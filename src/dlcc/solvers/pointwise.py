@@ -28,6 +28,8 @@ from dlcc.budget import (
     MAX_SPRING_PERIODS, Budget, TimeLimit, memory_limit, require_fits, spring_periods,
 )
 from dlcc.model import build_model
+from dlcc.labels import binding_text, joint_label, rating_key
+from dlcc.model.drives import RATING_KINDS, rating_limits, sample_weights
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
@@ -154,6 +156,8 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         return deviations[mass]
 
     m_e = float(problem.payload.experimental_mass)
+    rated = model.ratings.any
+    weights = sample_weights(t) if rated else None
     iterations = 0
     while True:
         iterations += 1
@@ -161,6 +165,18 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         motion = motor_motion(model, samples, (0.0, m_e), inverse_model)
         c_a, kind_a, joint_a, violated_a = actuator_coefficients(
             model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1])
+        kinds_a = [CONSTRAINT_KINDS[k] for k in kind_a]
+        cycle = []
+        if rated:
+            (c_i, kinds_i, joint_i, violated_i), cycle = rating_limits(
+                model, samples, weights, motion, (0.0, m_e), path.evaluate(duration)[0], duration,
+                problem.trajectory.cycle)
+            tighter = c_i < c_a
+            c_a = np.where(tighter, c_i, c_a)
+            joint_a = np.where(tighter, joint_i, joint_a)
+            kinds_a = [ki if tight else ka for ka, ki, tight in zip(kinds_a, kinds_i, tighter)]
+            violated_a = violated_a | violated_i
+        c_cycle = min((entry["c"] for entry in cycle), default=np.inf)
         actuator_time += time.perf_counter() - tick
 
         failure = None
@@ -177,7 +193,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
                 c_p, violated_p = accuracy_coefficients(r_p, delta_n, delta_e)
             else:
                 c_p = np.full(t.shape, np.nan)
-        c = float(np.min(np.minimum(c_a, c_p))) if failure is None else np.nan
+        c = min(float(np.min(np.minimum(c_a, c_p))), c_cycle) if failure is None else np.nan
         m_load = c * m_e
         if not (problem.solver.iterate and failure is None and np.isfinite(m_load) and m_load > 0):
             break
@@ -190,7 +206,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         m_e = m_load
 
     binding = {"kind": None, "joint": None, "time_s": None}
-    infeasible = bool(np.any(violated_a) or np.any(violated_p))
+    infeasible = bool(np.any(violated_a) or np.any(violated_p) or any(e["violated"] for e in cycle))
     if failure is not None:
         status, shown = "simulation_failed", 0.0
         warnings.append(f"the accuracy simulation failed: {failure}")
@@ -202,11 +218,16 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         status, shown = "solved", m_load
     if failure is None and np.isfinite(c):
         j = int(np.argmin(np.minimum(c_a, c_p)))
-        if c_a[j] <= c_p[j]:
-            binding = {"kind": CONSTRAINT_KINDS[kind_a[j]], "joint": int(joint_a[j]),
+        if c_cycle < min(c_a[j], c_p[j]):
+            worst = min(cycle, key=lambda e: e["c"])
+            binding = {"kind": worst["kind"], "joint": int(worst["joint"]), "time_s": None}
+        elif c_a[j] <= c_p[j]:
+            binding = {"kind": kinds_a[j], "joint": int(joint_a[j]),
                        "time_s": float(t[j])}
         else:
             binding = {"kind": "cube", "joint": None, "time_s": float(t[j])}
+    if infeasible:
+        warnings.extend(violated_ratings(problem, kinds_a, joint_a, violated_a, t, cycle))
     success = status == "solved"
 
     motion = motor_motion(model, samples, (shown,), inverse_model)
@@ -262,12 +283,14 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
             "t": t, "q": samples[0], "theta": motion["theta"][0], "qd": samples[1],
             "thetad": motion["thetad"][0], "u": u, "upper": upper, "lower": lower,
             "tool": tool, "tool_desired": tool_desired,
+            **({"tau_out": model.map(model.inverse_dynamics, *samples[:3], shown)} if rated else {}),
         },
         verification=verification,
         iterations=iterations,
         solve_time_s=time.perf_counter() - start_time,
         nodes=int(t.size),
-        coefficients={"actuator": c_a, "accuracy": c_p},
+        coefficients={"actuator": c_a, "accuracy": c_p,
+                      **({"cycle": cycle_table(model, cycle)} if cycle else {})},
         deviations={"no_load": delta_n, "experimental": delta_e},
         load_coefficient=c,
         experimental_mass_kg=m_e,
@@ -292,7 +315,7 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
     path handed to the solver (``own_path``) is not rebuilt, so the tool and
     the duration then have no sensitivity.
     """
-    m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit)
+    m, pieces = affine_binding(model, path, t, inverse_model, accuracy_limit, problem.trajectory.cycle)
     cube = [p for p in pieces if p["row"] is None]
     r_p = float(problem.constraints.deflection)
     if cube and len(pieces) > 1:
@@ -319,6 +342,33 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
         notes["constraints.deflection"] = ("R_p = 0: the accuracy constraint is not applied, and any "
                                            "R_p > 0 applies it, so m*(R_p) jumps at 0")
     return values, notes
+
+
+def cycle_table(model, cycle) -> np.ndarray:
+    """Per joint the smallest load coefficient of its thermal and gear-average rules, (n,)
+    (``inf`` for a joint with neither)."""
+    out = np.full(model.n, np.inf)
+    for entry in cycle:
+        out[entry["joint"]] = min(out[entry["joint"]], entry["c"])
+    return out
+
+
+def violated_ratings(problem, kinds, joints, violated, t, cycle) -> list:
+    """One warning per drive rating that the motion breaks without payload, naming the joint and
+    the rating's key (the envelope's own violations are not repeated here)."""
+    lines, seen = [], set()
+    for k in np.flatnonzero(violated):
+        kind, joint = kinds[k], int(joints[k])
+        if kind in RATING_KINDS and (kind, joint) not in seen:
+            seen.add((kind, joint))
+            lines.append(f"{joint_label(problem, joint)}: even without payload the motion breaks its "
+                         f"{binding_text(kind, None)} ({rating_key(problem, joint, kind)}) at t = {t[k]:.4g} s")
+    for entry in cycle:
+        if entry["violated"]:
+            lines.append(f"{joint_label(problem, entry['joint'])}: even without payload the cycle breaks "
+                         f"its {binding_text(entry['kind'], None)} "
+                         f"({rating_key(problem, entry['joint'], entry['kind'])})")
+    return lines
 
 
 def _check_problem(problem, model, inverse_model) -> None:

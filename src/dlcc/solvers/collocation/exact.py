@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from dlcc.model.drives import mesh_weights, rating_limits
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.result import DLCCResult
@@ -46,9 +47,23 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         motion = motor_motion(model, samples, (0.0, 1.0), "elastic" if model.ne else "rigid")
         c_a, kind, joint, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
                                                            motion["w"][0], motion["w"][1])
+        kinds = [CONSTRAINT_KINDS[int(i)] for i in kind]
+        cycle = []
+        if model.ratings.any:
+            (c_i, kinds_i, joint_i, violated_i), cycle = rating_limits(
+                model, samples, mesh_weights(mesh.fractions, mesh.local, duration), motion, (0.0, 1.0),
+                path.evaluate(duration)[0], duration, problem.trajectory.cycle)
+            tighter = c_i < c_a
+            c_a, joint = np.where(tighter, c_i, c_a), np.where(tighter, joint_i, joint)
+            kinds = [ki if tight else ka for ka, ki, tight in zip(kinds, kinds_i, tighter)]
+            violated = violated | violated_i
         k = int(np.argmin(c_a))
         m = float(c_a[k])
-        if violated.any():
+        worst = min(cycle, key=lambda e: (not e["violated"], e["c"]), default=None)
+        by_cycle = worst is not None and (worst["c"] < m or (worst["violated"] and not violated.any()))
+        if by_cycle:
+            m = float(worst["c"])
+        if violated.any() or (by_cycle and worst["violated"]):
             status, success = "infeasible_without_payload", False
             k = int(np.argmax(violated))
         elif not np.isfinite(m):
@@ -92,7 +107,8 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     report = None
     if success and sensitivities:
         inverse_model = "elastic" if model.ne else "rigid"
-        m_piece, pieces = affine_binding(model, path, t, inverse_model)
+        m_piece, pieces = affine_binding(model, path, t, inverse_model, cycle_time=problem.trajectory.cycle,
+                                         weights=mesh_weights(mesh.fractions, mesh.local, duration))
         values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m_piece,
                                              skip=("constraints.deflection",))
         values["constraints.deflection"] = None
@@ -115,7 +131,8 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     return DLCCResult(
         payload=m if success else math.nan, success=success, status=status,
         method="collocation", mode="tracking", problem=problem.name,
-        binding={"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])},
+        binding={"kind": worst["kind"], "joint": int(worst["joint"]), "time_s": None} if by_cycle else
+        {"kind": kinds[k], "joint": int(joint[k]), "time_s": float(t[k])},
         sensitivities=sens,
         elasticities=elasticities,
         trajectory={"t": t, "q": q, "theta": theta, "qd": q1, "thetad": thetad, "u": torque(t),

@@ -241,6 +241,17 @@ def rating_key(problem, i: int, kind: str) -> str:
     return f"{problem.robot.drive_key(i)}.{field}"
 
 
+def rating_of_key(key: str) -> str | None:
+    """The rating rule a solver's key path names (``...drive.rated_torque``: ``"thermal"``,
+    ``...drive.gear.peak_torque``: ``"gear-peak"``, ...), or None."""
+    for kind in ("gear-peak", "gear-average", "gear-input-speed", "thermal"):
+        field = RATING_FIELDS[kind]
+        if key.endswith("." + field) and (kind != "thermal" or not key.endswith((".gear.rated_torque",
+                                                                                 ".motor.rated_torque"))):
+            return kind
+    return None
+
+
 def label_from(labels, joint: int) -> str:
     """``labels[joint]`` when given (:func:`joint_labels`), else ``"joints[joint]"``."""
     joint = int(joint)

@@ -170,7 +170,8 @@ def catalogue_form(problem, values: dict, notes: dict) -> tuple:
     ``dm*/dN = eta tau_s,m dm*/dtau_s - (w_0,m / N^2) dm*/dw_0 + 2 N (J_m + J_g) dm*/dJ_r
     + 2 N B_m dm*/dB + eta tau_rated,m dm*/drated - (max_input_speed / N) dm*/dmax_input_speed``,
     ``dm*/deta = N tau_s,m dm*/dtau_s + N tau_rated,m dm*/drated``. A derivative that
-    needs an undefined one is undefined, with its note.
+    needs an undefined one is undefined, with its note; one that needs a derivative the
+    solver did not compute is left out.
 
     Returns
     -------
@@ -181,7 +182,7 @@ def catalogue_form(problem, values: dict, notes: dict) -> tuple:
     for i, joint in enumerate(problem.robot.joints):
         drive = joint.drive
         key = problem.robot.drive_key(i)
-        if drive.motor is None or f"{key}.rotor_inertia" not in values:
+        if drive.motor is None or not any(f"{key}.{name}" in values for name in EQUIVALENT_FIELDS):
             continue
         motor, gear = drive.motor, drive.gear
         ratio = 1.0 if gear is None else float(gear.ratio)
@@ -210,13 +211,12 @@ def catalogue_form(problem, values: dict, notes: dict) -> tuple:
             terms["gear.rotor_inertia"] = [(ratio * ratio, "rotor_inertia")]
             terms["gear.stiffness"] = [(1.0, "stiffness")]
         for name in catalogue_fields(drive):
-            if name not in terms:
-                continue
+            needed = [(c, source) for c, source in terms.get(name, ()) if c != 0.0]
+            if not needed or any(source not in inner and source != speed_key for _, source in needed):
+                continue                 # not computed (a solve without the full report)
             total, note = 0.0, None
-            for coefficient, source in terms[name]:
-                if coefficient == 0.0:
-                    continue
-                value = values.get(source) if source == speed_key else inner.get(source, 0.0)
+            for coefficient, source in needed:
+                value = values.get(source) if source == speed_key else inner[source]
                 if value is None:
                     note = why.get(source) or notes.get(source) or "not defined"
                     break

@@ -72,6 +72,13 @@ def solve(problem, method: str | None = None, **options):
     method = problem.solver.method
     if method not in METHODS:
         raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
+    if problem.scenarios and method == "collocation" and any(
+            _rated(joint.drive) for variant in (problem, *problem.scenario_problems())
+            for joint in variant.robot.joints):
+        where = f"{problem.source or problem.name}: "
+        raise ProblemError(f"{where}scenarios: the robust collocation does not carry drive ratings (rated_torque, "
+                           "gear tables) yet: solve the scenarios one by one, or with method = 'pointwise' "
+                           "(got a problem with both)")
     with catch_interrupt():
         if problem.scenarios:
             result = _pointwise_minimum(problem, report, progress) if method == "pointwise" else \
@@ -86,6 +93,13 @@ def solve(problem, method: str | None = None, **options):
     if not problem.scenarios:
         attach_utilization(problem, result)
     return result
+
+
+def _rated(drive) -> bool:
+    """Whether a drive has a rating of DESIGN section 12 (thermal, or a gear's)."""
+    gear = drive.gear
+    return drive.rated_torque is not None or (gear is not None and any(
+        value is not None for value in (gear.rated_torque, gear.peak_torque, gear.max_input_speed)))
 
 
 def _pointwise_minimum(problem, sensitivities: bool, progress) -> DLCCResult:

@@ -10,6 +10,7 @@ import numpy as np
 from dlcc.budget import MAX_SPRING_PERIODS, Budget, TimeLimit, raise_if_interrupted, spring_periods
 from dlcc.labels import joint_label
 from dlcc.model import build_model
+from dlcc.model.drives import gear_torque
 from dlcc.model.flat import flat_inverse, is_flat
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
@@ -99,12 +100,13 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
         line_joints=line, scales=tuple(np.concatenate([scales["x"], scales["u"], scales["a"]])),
         payload_scale=scales["m"], limits=limits,
         torque_limit=tuple(np.nan_to_num(model.torque_limit, nan=-1.0)),
-        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())))
+        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())),
+        ratings=(model.ratings.key(), problem.trajectory.cycle_time) if model.ratings.any else ())
     tr = _SOLVER_CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = Transcription(model, mesh, scheme, s.mode, problem.constraints.settle,
                            cube_axes, line, scales, limits, model.torque_limit,
-                           s.regularization, ipopt)
+                           s.regularization, ipopt, problem.trajectory.cycle_time)
         if len(_SOLVER_CACHE) > 32:
             _SOLVER_CACHE.clear()
         _SOLVER_CACHE[key] = tr
@@ -219,7 +221,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     freq = model.natural_frequency() if model.ne else np.array([])
     needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d)) if freq.size else 0
 
-    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration)
+    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration,
+                                                     cycle_time=problem.trajectory.cycle)
     if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
         return unbounded_result(problem, model, path, budget)
     warm = None
@@ -327,6 +330,12 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
     w = model.map(model.motor_speed, z[:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u, duration)
+    rated = {}
+    if model.ratings.any:
+        accel = z[nx + n:].T
+        wd = accel[:, :n].copy()
+        wd[:, model.elastic_index] = accel[:, n:]
+        rated["tau_out"] = gear_torque(u, w, wd, model.rotor_inertia, model.friction)
     report = None
     if converged:
         notes = {}
@@ -349,7 +358,8 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         elasticities=elasticities,
         trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
                     "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points)},
+                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points),
+                    **rated},
         verification=ver,
         iterations=iterations,
         solve_time_s=solve_time,

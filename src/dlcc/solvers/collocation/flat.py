@@ -57,11 +57,13 @@ from scipy.interpolate import make_lsq_spline
 
 from dlcc.budget import UNLIMITED
 from dlcc.model import numeric
+from dlcc.model.drives import CYCLE_KINDS, INSTANT_KINDS, gear_torque
 from dlcc.model.flat import flat_inverse, require_flat
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE
 from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.flat_assembly import assembled, sparse_dm
+from dlcc.solvers.collocation.flat_ratings import FlatCycleRows, quadrature
 from dlcc.solvers.collocation.flat_sensitivity import ModelRows
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
@@ -168,7 +170,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     pd = ca.SX.sym("pd", 3)
     rps = ca.SX.sym("rp")
     d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
-    _, w_sx, u_sx, _ = flat_inverse(model)(*d, y[5 * n], ks)
+    _, w_sx, u_sx, wd_sx = flat_inverse(model)(*d, y[5 * n], ks)
     rows, layout = [], []
     if mode == "tracking":
         tool = model.tool_position(d[0])
@@ -182,6 +184,13 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
         if np.isfinite(cap[j]):
             rows.append(u_sx[j] / cap[j])
             layout.append(("torque-limit", j))
+    if model.ratings.any:
+        tau_out = gear_torque(u_sx, w_sx, wd_sx, ca.DM(model.rotor_inertia), ca.DM(model.friction))
+        for kind in INSTANT_KINDS:
+            for j in model.ratings.joints(kind):
+                value = tau_out[j] if kind == "gear-peak" else w_sx[j]
+                rows.append(value / float(model.ratings.limits(kind)[j]))
+                layout.append((kind, j))
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     lam = ca.SX.sym("lam", rows.numel())
     in_y = ca.Function("flat_point_y", [y, duration, ks, tss, w0s, pd, rps, lam],
@@ -202,6 +211,53 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED):
     if len(_POINTS) > 16:
         _POINTS.clear()
     _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows_z]),
+                            _at_knot(jac_z, x)))
+    return _POINTS[key][1]
+
+
+def cycle_functions(model, budget=UNLIMITED):
+    """One quadrature point's contributions to the cycle rules, in its interval's variables.
+
+    Inputs ``(z, x, c, T, k)`` as :func:`point_functions`; outputs, per joint with a
+    thermal rating ``u_j^2`` and per joint with a gear average rating ``|tau_out,j|^3``
+    (:data:`dlcc.model.drives.CYCLE_KINDS` order; N^2 m^2, N^3 m^3), through the flatness
+    inverse (``tau_out = u - J_r w' - B w``). Returns the rows, their Jacobian in ``z``
+    and their Lagrangian's Hessian (upper triangle; a fourth input ``lam``), compiled
+    where :func:`_compiled` compiles, the plain rows (for ``lam_p``), the layout
+    ``(kind, joint)`` and the Jacobian's sparsity at a knot. Cached per model.
+    """
+    key = ("cycle", id(model), JIT)
+    found = _POINTS.get(key)
+    if found is not None and found[0] is model:
+        return found[1]
+    n, ne = model.n, model.ne
+    y = ca.SX.sym("y", 5 * n + 1)
+    duration = ca.SX.sym("T")
+    ks = ca.SX.sym("k", ne)
+    d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
+    _, speed, torque, acceleration = flat_inverse(model)(*d, y[5 * n], ks)
+    tau_out = gear_torque(torque, speed, acceleration, ca.DM(model.rotor_inertia), ca.DM(model.friction))
+    rows, layout = [], []
+    for kind in CYCLE_KINDS:
+        for j in model.ratings.joints(kind):
+            rows.append(torque[j] ** 2 if kind == "thermal" else ca.fabs(tau_out[j]) ** 3)
+            layout.append((kind, j))
+    rows = ca.vertcat(*rows)
+    lam = ca.SX.sym("lam", rows.numel())
+    in_y = ca.Function("flat_cycle_y", [y, duration, ks, lam],
+                       [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]])
+    z = ca.SX.sym("z", 6 * n + 1)
+    x = ca.SX.sym("x")
+    c = ca.SX.sym("c", 6 * n + 1)
+    y_z = _local_y(z, x, c, n)
+    basis = ca.jacobian(y_z, z)
+    rows_z, jac_y, hess_y = in_y(y_z, duration, ks, lam)
+    args = [z, x, c, duration, ks]
+    jac_z = ca.mtimes(jac_y, basis)
+    outputs = (("flat_cycle", args, rows_z), ("flat_cycle_jac", args, jac_z),
+               ("flat_cycle_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))))
+    functions = tuple(_compiled(name, inputs, out, budget) for name, inputs, out in outputs)
+    _POINTS[key] = (model, (*functions, ca.Function("flat_cycle_plain", args, [rows_z]), layout,
                             _at_knot(jac_z, x)))
     return _POINTS[key][1]
 
@@ -299,7 +355,7 @@ class FlatTranscription(ModelRows):
     """
 
     def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
-                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED):
+                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED, cycle_time: float | None = None):
         require_flat(model, 'solver.scheme = "flat"', None)
         self.model = model
         self.breakpoints = np.asarray(breakpoints, dtype=float)
@@ -357,10 +413,25 @@ class FlatTranscription(ModelRows):
         self.lbg = np.concatenate([-np.ones(P * nr), np.zeros(g_bound.numel())])
         self.ubg = np.concatenate([np.ones(P * nr), np.zeros(g_bound.numel())])
         objective = -w[0]
+        columns = (self._column_block(), self._column_local())
+
+        # ---- the cycle ratings (thermal, gear average): one row per joint and rule, after the rest
+        self.cycle_rows, self.cycle_offset = None, g.numel()
+        if model.ratings.cycle:
+            q_points, q_intervals, q_weights = quadrature(self.breakpoints)
+            q_local = self._columns_of(q_intervals)
+            self.quadrature_basis = self._basis_matrix(q_points, q_intervals)
+            self.cycle_rows = FlatCycleRows(
+                model, cycle_functions(model, budget), q_weights, q_points - self.breakpoints[q_intervals],
+                q_local, self.v_scale[q_local], columns, nw, self.m_ref, cycle_time,
+                (w, duration_p, stiff, q_goal))
+            g = ca.vertcat(g, self.cycle_rows.g)
+            g_differentiated = ca.vertcat(g_differentiated, self.cycle_rows.g_plain)
+            self.lbg = np.concatenate([self.lbg, np.full(self.cycle_rows.size, -np.inf)])
+            self.ubg = np.concatenate([self.ubg, np.ones(self.cycle_rows.size)])
 
         # ---- derivatives: one point's in its z, mapped, scattered into w's columns
         jp = point_jac.map(P, "serial")(*inputs)
-        columns = (self._column_block(), self._column_local())
         rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
         dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
@@ -371,6 +442,9 @@ class FlatTranscription(ModelRows):
         lam_g = ca.MX.sym("lam_g", g.numel())
         hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
         hess = assembled(point_hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
+        if self.cycle_rows is not None:
+            jac_g = ca.vertcat(jac_g, self.cycle_rows.jacobian)
+            hess = hess + self.cycle_rows.hessian(lam_g[self.cycle_offset:])
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -401,7 +475,12 @@ class FlatTranscription(ModelRows):
     def _local_columns(self) -> np.ndarray:
         """The columns of ``w`` of every check point's interval variables ``z``: array
         (P, 6 n + 1), ``m_k`` first, then ``D_k`` in the order of ``w``."""
-        n, k = self.model.n, self.interval_of
+        return self._columns_of(self.interval_of)
+
+    def _columns_of(self, k) -> np.ndarray:
+        """The columns of ``w`` of the variables ``z`` of knot intervals ``k`` (array (K,)):
+        array (K, 6 n + 1)."""
+        n = self.model.n
         return np.concatenate([k[:, None], self._index(k, 0, 0)[:, None] + np.arange(6 * n)[None, :]], axis=1)
 
     def _index(self, k, i, a):
@@ -421,12 +500,15 @@ class FlatTranscription(ModelRows):
         weights = powers * self.d_scale[k, i, a]
         return np.broadcast_to(self._index(k, i, a), weights.shape), weights
 
-    def _basis_matrix(self) -> sp.csc_matrix:
-        """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point."""
-        n, P = self.model.n, self.P
+    def _basis_matrix(self, points=None, intervals=None) -> sp.csc_matrix:
+        """``S`` with ``y_j = S_j w``: rows ``(d^r q / ds^r (s_j), m)`` per check point (or per
+        point of ``points``, fractions of T, in knot ``intervals``)."""
+        n = self.model.n
         ny = 5 * n + 1
-        k = self.interval_of
-        local = self.checks - self.breakpoints[k]               # sigma h_k, a fraction of T
+        k = self.interval_of if intervals is None else np.asarray(intervals)
+        points = self.checks if points is None else np.asarray(points, dtype=float)
+        P = points.size
+        local = points - self.breakpoints[k]                    # sigma h_k, a fraction of T
         rows, cols, vals = [], [], []
         for r in range(5):
             c, v = self._taylor(k, local, r)
@@ -541,7 +623,8 @@ class FlatTranscription(ModelRows):
 
     def row_units(self, params: np.ndarray) -> np.ndarray:
         """What one unit of each row is: R_p (m) for the cube, tau_s (N m) for a torque-speed
-        line, u_max (N m) for a torque cap, half the range (rad or m) for a joint limit: (rows,)."""
+        line, u_max (N m) for a torque cap, the rating (N m, rad/s) for a gear peak or input
+        speed row, half the range (rad or m) for a joint limit: (rows,)."""
         part = self.layout.split(np.asarray(params, dtype=float))
         out = []
         for kind, j in self.row_layout:
@@ -551,9 +634,34 @@ class FlatTranscription(ModelRows):
                 out.append(float(part["stall_torque"][j]))
             elif kind == "torque-limit":
                 out.append(float(self.cap[j]))
+            elif kind in INSTANT_KINDS:
+                out.append(float(self.model.ratings.limits(kind)[j]))
             else:
                 out.append(0.5 * (self.limits[j][1] - self.limits[j][0]))
         return np.array(out)
+
+    def rating_sensitivity(self, sol, kind: str, joint: int) -> float:
+        """dm*/d(rating) of one joint's rule (kg per N m or per rad/s): from its check-point
+        rows ``v / L`` (``m_ref sum(lam g) / L``, L the gear's ``max_input_speed`` for the
+        speed rows ``N w / max_input_speed``) or its cycle row."""
+        if kind in CYCLE_KINDS:
+            rows = slice(self.cycle_offset, self.cycle_offset + self.cycle_rows.size)
+            return self.cycle_rows.limit_sensitivity(sol["lam_g"][rows], sol["g"][rows], kind, joint)
+        rows = [r for r, (k, j) in enumerate(self.row_layout) if k == kind and j == joint]
+        index = (np.arange(self.P)[:, None] * self.n_point_rows + np.asarray(rows, dtype=int)[None, :]).ravel()
+        ratings = self.model.ratings
+        limit = ratings.max_input_speed[joint] if kind == "gear-input-speed" else ratings.limits(kind)[joint]
+        return float(self.m_ref * np.dot(sol["lam_g"][index], sol["g"][index]) / float(limit))
+
+    def cycle_time_sensitivity(self, sol, model, p) -> float:
+        """dm*/dT_c (kg/s) of a given ``trajectory.cycle_time``, from the cycle rows."""
+        if self.cycle_rows is None:
+            return 0.0
+        part = self.layout.split(np.asarray(p, dtype=float))
+        m = float(np.asarray(sol["x"])[0] * self.m_ref)
+        hold = np.asarray(model.gravity_torque(part["q_goal"], m)).ravel()
+        rows = slice(self.cycle_offset, self.cycle_offset + self.cycle_rows.size)
+        return self.cycle_rows.cycle_time_sensitivity(sol["lam_g"][rows], sol["g"][rows], hold)
 
     def parameter_multipliers(self, w, params, lam_g) -> np.ndarray:
         """``lam_p`` at a solution ``(w, lam_g)`` of this NLP with parameters ``params``.
@@ -603,8 +711,16 @@ def derivative_scales(model, position_scale, widths, duration: float) -> np.ndar
 
 
 def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
-    """The check-point row with the largest multiplier (rows are normalised): kind, joint, time."""
+    """The check-point row with the largest multiplier (rows are normalised): kind, joint, time;
+    or a cycle rating's row (its multiplier counted ``p`` times for a row ``v / L^p``, no time)."""
     nr = tr.n_point_rows
+    cycle = tr.cycle_rows
+    if cycle is not None:
+        lam_c = np.abs(sol["lam_g"][tr.cycle_offset:tr.cycle_offset + cycle.size]) * cycle.powers
+        top = float(np.abs(sol["lam_g"][:tr.P * nr]).max(initial=0.0))
+        if lam_c.max(initial=0.0) > top:
+            kind, joint = cycle.layout[int(np.argmax(lam_c))]
+            return {"kind": kind, "joint": int(joint), "time_s": None}
     if nr == 0:
         return {"kind": None, "joint": None, "time_s": None}
     lam = np.abs(sol["lam_g"][:tr.P * nr].reshape(tr.P, nr))
@@ -636,11 +752,13 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
     duration = float(problem.trajectory.duration)
     key = (id(model), JIT, duration, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
            problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
-           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())))
+           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())),
+           problem.trajectory.cycle_time)
     tr = _CACHE.get(key)
     if tr is None or tr.model is not model:
         tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
-                               line, scales, limits, model.torque_limit, ipopt, duration, budget)
+                               line, scales, limits, model.torque_limit, ipopt, duration, budget,
+                               problem.trajectory.cycle_time)
         if len(_CACHE) > 32:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -219,7 +219,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     breakpoints = initial_breakpoints(settings.nodes, end_at_rest)
     narrowest = float(np.diff(breakpoints).min())
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
-    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess)
+    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess, cycle_time=problem.trajectory.cycle)
     joint_limits = [j.limits for j in problem.robot.joints]
     limit_joints = limit_joints_near(problem, z_guess[:model.n].T, cube_axes)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None

@@ -16,6 +16,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.model.drives import gear_torque
 from dlcc.model.flat import flat_inverse
 
 
@@ -39,9 +40,9 @@ class ModelRows:
         limits hold no model constant. Returns ``(index into g (R,), values (R,))``
         for :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities`.
         """
-        part, d, speed, u, _ = self._motors_at_checks(model, w, p)
+        part, d, speed, u, acceleration = self._motors_at_checks(model, w, p)
         tool = model.map(model.tool_position, d[0]) if self.cube_axes else None
-        return self._constant_rows(part, speed, u, tool)
+        return self._with_cycle_rows(model, w, p, self._constant_rows(part, speed, u, tool, model, acceleration))
 
     def models_rows(self, models, w: np.ndarray, p: np.ndarray) -> list:
         """:meth:`model_rows` of several models at once, in one evaluation.
@@ -63,11 +64,27 @@ class ModelRows:
         n, ne = self.model.n, self.model.ne
         width = ne + 3 * n + 3                               # theta_e, w, u, wd, tool position
         rows = []
-        for i in range(len(models)):
+        for i, model in enumerate(models):
             block = out[:, i * width:(i + 1) * width]
             speed, u = block[:, ne:ne + n], block[:, ne + n:ne + 2 * n]
-            rows.append(self._constant_rows(part, speed, u, block[:, ne + 3 * n:]))
+            constant = self._constant_rows(part, speed, u, block[:, ne + 3 * n:], model, block[:, ne + 2 * n:ne + 3 * n])
+            rows.append(self._with_cycle_rows(model, w, p, constant))
         return rows
+
+    def _with_cycle_rows(self, model, w, p, rows):
+        """``rows`` (index, values) with the cycle rows (thermal, gear average) evaluated with
+        ``model`` appended: through its flatness inverse at the quadrature points and its
+        holding torque at the goal."""
+        cycle = getattr(self, "cycle_rows", None)
+        if cycle is None:
+            return rows
+        u, speed, acceleration, duration, _ = self._cycle_motion(model, w, p)
+        tau = gear_torque(u, speed, acceleration, model.rotor_inertia, model.friction)
+        m = float(np.asarray(w, dtype=float)[0] * self.m_ref)
+        hold = np.asarray(model.gravity_torque(self.layout.split(np.asarray(p, dtype=float))["q_goal"], m)).ravel()
+        values = cycle.values(u, tau, m, duration, hold)
+        index = self.cycle_offset + np.arange(cycle.size)
+        return np.concatenate([rows[0], index]), np.concatenate([rows[1], values])
 
     def _stacked_inverse(self, models) -> ca.Function:
         """The flatness inverse and tool position of every model in ``models``, one function
@@ -82,10 +99,11 @@ class ModelRows:
         self._stacked = (list(models), function)
         return function
 
-    def _constant_rows(self, part, speed, u, tool):
+    def _constant_rows(self, part, speed, u, tool, model=None, acceleration=None):
         """``(index into g, values)`` of the cube, torque-speed and torque-cap rows at the check
         points from the motor speeds ``speed`` and torques ``u`` and the tool positions ``tool``
-        (arrays (P, n), (P, n), (P, 3); ``tool`` unused without cube rows)."""
+        (arrays (P, n), (P, n), (P, 3); ``tool`` unused without cube rows), and the gear-peak and
+        input-speed rows with ``model``'s ``J_r`` and ``B`` and the motor ``acceleration``."""
         P, nr = self.P, self.n_point_rows
         desired = np.asarray(part["tool_desired"], dtype=float).reshape(P, 3)
         columns, index = [], []
@@ -98,6 +116,11 @@ class ModelRows:
                 columns.append(u[:, j] / part["stall_torque"][j] + speed[:, j] / part["no_load_speed"][j])
             elif kind == "torque-limit":
                 columns.append(u[:, j] / self.cap[j])
+            elif kind == "gear-peak":
+                tau = gear_torque(u[:, j], speed[:, j], acceleration[:, j], model.rotor_inertia[j], model.friction[j])
+                columns.append(tau / self.model.ratings.peak[j])
+            elif kind == "gear-input-speed":
+                columns.append(speed[:, j] / self.model.ratings.speed[j])
             else:
                 continue
             index.append(np.arange(P) * nr + r)
@@ -133,7 +156,33 @@ class ModelRows:
             scales = np.array(scales)[None, :]
             slopes[("rotor_inertia", j)] = (index, (acceleration[:, [j]] / scales).ravel())
             slopes[("friction", j)] = (index, (speed[:, [j]] / scales).ravel())
+        cycle = getattr(self, "cycle_rows", None)
+        if cycle is not None:
+            u, speed_q, accel_q, duration, cycle_time = self._cycle_motion(model, w, p)
+        for r, (kind, j) in enumerate(cycle.layout if cycle is not None else ()):
+            if kind != "thermal":
+                continue                 # tau_out = u - J_r w' - B w holds neither: the gear average neither
+            index = np.array([self.cycle_offset + r])
+            scale = duration / cycle_time / cycle.scale[r] * 2.0
+            for name, series in (("rotor_inertia", accel_q), ("friction", speed_q)):
+                old_index, old_values = slopes[(name, j)]
+                value = scale * (cycle.weights @ (u[:, j] * series[:, j]))
+                slopes[(name, j)] = (np.concatenate([old_index, index]), np.concatenate([old_values, [value]]))
         return slopes
+
+    def _cycle_motion(self, model, w, p):
+        """At the cycle rows' quadrature points: motor torques, speeds and accelerations (Q, n)
+        through ``model``'s flatness inverse, and T and T_c (s)."""
+        n = self.model.n
+        count = self.quadrature_basis.shape[0] // (5 * n + 1)
+        y = np.asarray(self.quadrature_basis @ np.asarray(w, dtype=float)).reshape(count, 5 * n + 1)
+        part = self.layout.split(np.asarray(p, dtype=float))
+        duration = float(part["duration"])
+        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
+        stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (count, 1))
+        _, speed, u, acceleration = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
+        cycle_time = duration if self.cycle_rows.cycle_time is None else self.cycle_rows.cycle_time
+        return u, speed, acceleration, duration, cycle_time
 
     def _motors_at_checks(self, model, w: np.ndarray, p: np.ndarray):
         """At the check points, with ``model``: the split parameters, the derivatives of

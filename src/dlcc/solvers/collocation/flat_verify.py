@@ -16,10 +16,13 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, TimeLimit
+from dlcc.model.drives import INSTANT_KINDS
 from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
 from dlcc.solvers.collocation.compiled import compiled
-from dlcc.solvers.collocation.verify import limit_excess, limit_fields, limit_tolerances, quiet_call, tolerances
+from dlcc.solvers.collocation.verify import (
+    limit_excess, limit_fields, limit_tolerances, quiet_call, rating_verification, tolerances,
+)
 
 DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
@@ -62,8 +65,10 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     excess = np.maximum(np.abs(rows) - 1.0, 0.0) * tr.row_units(params)
     cube_tol, env_tol = tolerances(problem, tr.model)
     limit_tol = limit_tolerances(problem)
-    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else env_tol[j]
-                    for kind, j in tr.row_layout])
+    units = tr.row_units(params)
+    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else
+                    problem.solver.envelope_tolerance * units[r] if kind in INSTANT_KINDS else env_tol[j]
+                    for r, (kind, j) in enumerate(tr.row_layout)])
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):
@@ -332,5 +337,11 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     else:
         out["max_cube_violation_m"] = max(0.0, deviation - rp)
         ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
-    out["max_violation_ratio"] = float(ratio_t.max())
+    cycle_ratio = 0.0
+    if model.ratings.any:
+        ratings = rating_verification(model, problem, path, t, xs, u, m)
+        ratio_t = np.maximum(ratio_t, ratings.pop("ratio_t"))
+        cycle_ratio = ratings.pop("cycle_ratio")
+        out.update(ratings)
+    out["max_violation_ratio"] = float(max(ratio_t.max(), cycle_ratio))
     return out

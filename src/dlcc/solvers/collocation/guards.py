@@ -102,8 +102,9 @@ def cube_never_binds(model, path, problem) -> bool:
 def static_hold(model, q_start) -> dict:
     """Largest payload held at rest at ``q_start`` inside the envelope (closed form).
 
-    At rest ``u = g(q; m)`` is affine in ``m`` and every motor speed is zero.
-    Returns ``payload_kg`` (``inf`` when the payload adds no load there),
+    At rest ``u = g(q; m)`` is affine in ``m`` and every motor speed is zero; the drive
+    ratings (DESIGN section 12) bound the held torque too (the arm holds the pose for
+    the whole cycle). Returns ``payload_kg`` (``inf`` when the payload adds no load there),
     ``binding`` (kind, joint) and ``violated`` (the unloaded arm already
     leaves the envelope).
     """
@@ -112,9 +113,20 @@ def static_hold(model, q_start) -> dict:
     u_e = np.asarray(model.gravity_torque(q, 1.0)).reshape(1, -1)
     w = np.zeros_like(u_n)
     c_a, kind, joint, violated = actuator_coefficients(model, u_n, u_e, w, w)
-    return {"payload_kg": float(c_a[0]), "kind": CONSTRAINT_KINDS[int(kind[0])],
-            "joint": int(joint[0]), "violated": bool(violated[0]), "torque_n": u_n[0],
-            "torque_per_kg": u_e[0] - u_n[0]}
+    out = {"payload_kg": float(c_a[0]), "kind": CONSTRAINT_KINDS[int(kind[0])],
+           "joint": int(joint[0]), "violated": bool(violated[0]), "torque_n": u_n[0],
+           "torque_per_kg": u_e[0] - u_n[0]}
+    # held for the whole cycle, the motor and gear torques are the holding torque: every torque
+    # rating (thermal, gear average, gear peak) bounds it as the envelope does
+    ratings = model.ratings
+    for name in ("thermal", "gear-average", "gear-peak"):
+        for j in ratings.joints(name):
+            limit, g0, g1 = float(ratings.limits(name)[j]), float(u_n[0, j]), float(u_e[0, j] - u_n[0, j])
+            bad = abs(g0) > limit * (1 + 1e-12)
+            c = 0.0 if bad else ((limit - np.sign(g1) * g0) / abs(g1) if abs(g1) > 1e-12 * limit else np.inf)
+            if c < out["payload_kg"] or (bad and not out["violated"]):
+                out.update(payload_kg=float(c), kind=name, joint=j, violated=out["violated"] or bad)
+    return out
 
 
 def carries_any_payload(model, path, problem, intervals: int) -> bool:

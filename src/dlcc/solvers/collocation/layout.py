@@ -86,3 +86,4 @@ class TranscriptionKey:
     torque_limit: tuple
     regularization: float
     ipopt: tuple
+    ratings: tuple = ()

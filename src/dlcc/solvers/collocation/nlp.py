@@ -240,9 +240,31 @@ def binding(tr, sol, t_points):
         lam_x = lam_x * (tr.cap[capped] / tr.v_scale[1 + nx + capped])[:, None]
         j, k = np.unravel_index(np.argmax(lam_x), lam_x.shape)
         candidates.append((lam_x[j, k], "torque-limit", int(capped[j]), t_points[k]))
+    candidates += rating_candidates(tr, sol, t_points)
     _, kind, joint, time_s = max(candidates, key=lambda c: c[0])
     return {"kind": kind, "joint": None if joint is None else int(joint),
             "time_s": None if time_s is None else float(time_s)}
+
+
+def rating_candidates(tr, sol, t_points) -> list:
+    """The drive-rating row with the largest multiplier, as a :func:`binding` candidate
+    ``(multiplier, kind, joint, time)`` (none without rating rows). A cycle row ``v / L^p``
+    counts ``p`` times its multiplier (per relative tightening of ``L``); it has no instant."""
+    rows = getattr(tr, "rating_rows", None)
+    if rows is None or not rows.size:
+        return []
+    lam = np.abs(np.asarray(sol["lam_g"])[tr.rating_offset:tr.rating_offset + rows.size])
+    weight = np.array([{"thermal": 2.0, "gear-average": 3.0}.get(kind, 1.0) for kind, *_ in rows.layout])
+    r = int(np.argmax(lam * weight))
+    kind, joint, point, s = rows.layout[r]
+    if point is None:
+        time_s = None
+    elif s is None:
+        time_s = t_points[point]
+    else:
+        edges = tr.mesh.fractions * t_points[-1]
+        time_s = edges[point] + s * (edges[point + 1] - edges[point])
+    return [(lam[r] * weight[r], kind, joint, time_s)]
 
 
 def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=None, parameters=None):

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dlcc.labels import RATING_FIELDS, rating_of_key
 from dlcc.problem import ProblemError
 from dlcc.sensitivity import field_of, invalid_variant, parameters, step_of, variant
 
@@ -46,7 +47,7 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
     """dm*/dp (kg per unit) of the model constants and torque caps; ``(values, notes)``.
     ``p0``: the NLP's parameter vector (``tr.parameters`` of the problem when None)."""
     values, notes = {}, {}
-    params = parameters(problem, model)
+    params = parameters(problem, model, report=False)
     m_ref = tr.m_ref
     w = sol["x"]
     if p0 is None:
@@ -63,6 +64,16 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
             continue
         if name in undefined_fields:
             values[key], notes[key] = None, undefined_fields[name]
+            continue
+        kind = rating_of_key(key)
+        if kind is not None:
+            joint = model.drive_keys.index(key[:-len(RATING_FIELDS[kind]) - 1])
+            values[key] = tr.rating_sensitivity(sol, kind, joint) if hasattr(tr, "rating_sensitivity") else None
+            if values[key] is None:
+                notes[key] = "this transcription does not expose its rating rows"
+            continue
+        if key == "trajectory.cycle_time" and hasattr(tr, "cycle_time_sensitivity"):
+            values[key] = tr.cycle_time_sensitivity(sol, model, p0)
             continue
         if name == "torque_limit":
             joint = model.drive_keys.index(key.rsplit(".", 1)[0])

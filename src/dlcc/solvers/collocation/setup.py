@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from dlcc.model.drives import rating_limits, sample_weights
 from dlcc.model.flat import actuator_coefficients, is_flat, motor_motion
 from dlcc.problem import ProblemError
 
@@ -75,19 +76,28 @@ def line_joints(model):
                  if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]))
 
 
-def exact_tracking_guess(model, path, t, mass=None):
+def exact_tracking_guess(model, path, t, mass=None, cycle_time=None):
     """States, controls and accelerations of exact tracking at its largest payload.
 
     The payload is the pointwise actuator limit on these points (flatness
     inverse; the rigid inverse where spring damping makes the arm not flat),
-    or ``mass`` (kg) when given. Returns ``(z (nz, K), m, m_limit)`` with
-    ``m_limit = -inf`` when even the unloaded arm leaves the envelope.
+    with the drive ratings where the drives have them (over the cycle
+    ``cycle_time``, s, default the path's duration), or ``mass`` (kg) when
+    given. Returns ``(z (nz, K), m, m_limit)`` with ``m_limit = -inf`` when
+    even the unloaded arm leaves the envelope (or breaks a rating).
     """
     samples = path.evaluate(t)
     flat = is_flat(model)
     motion = motor_motion(model, samples, (0.0, 1.0), "elastic" if flat else "rigid")
     c_a, _, _, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
                                                 motion["w"][0], motion["w"][1])
+    if model.ratings.any:
+        duration = float(path.duration)
+        (c_i, _, _, violated_i), cycle = rating_limits(
+            model, samples, sample_weights(t), motion, (0.0, 1.0), path.evaluate(duration)[0], duration,
+            duration if cycle_time is None else float(cycle_time))
+        c_a = np.minimum(c_a, np.minimum(c_i, min((e["c"] for e in cycle), default=np.inf)))
+        violated = violated | violated_i | any(e["violated"] for e in cycle)
     m_limit = -np.inf if violated.any() else float(c_a.min())
     m = 1.0 if m_limit == np.inf else float(np.clip(m_limit, 0.0, PAYLOAD_UPPER_BOUND))
     if mass is not None:

@@ -26,6 +26,7 @@ from dlcc.model.envelope import torque_speed_line
 from dlcc.solvers.collocation.layout import ParameterLayout
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 from dlcc.solvers.collocation.nlp import NlpSolver
+from dlcc.solvers.collocation.ratings import RatingRows
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND
 
 PATH_WEIGHT = 1e3            # path-spread term relative to the control-rate term
@@ -51,7 +52,8 @@ class Transcription:
 
     def __init__(self, model, mesh: Mesh, scheme, mode: str, settle: bool,
                  cube_axes: tuple, line_joints: tuple, scales: dict,
-                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict):
+                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict,
+                 cycle_time: float | None = None):
         self.model = model
         self.mesh = mesh
         self.scheme = scheme
@@ -169,6 +171,15 @@ class Transcription:
         g = ca.vertcat(ca.vec(g_point), ca.vec(g_interval), g_bound)
         self.lbg = np.concatenate([np.tile(point_lb, P), np.tile(interval_lb, N), np.zeros(g_bound.numel())])
         self.ubg = np.concatenate([np.tile(point_ub, P), np.tile(interval_ub, N), np.zeros(g_bound.numel())])
+        # ---- the drive ratings (DESIGN section 12): a block of their own after every other row
+        self.rating_rows, self.rating_offset, rating_derivatives = None, g.numel(), None
+        if model.ratings.any:
+            self.rating_rows = RatingRows(model, mesh, scheme, self.sizes, v_scale, cycle_time)
+            g_rating, jac_rating, hess_rating = self.rating_rows.rows(w, duration, q_goal)
+            g = ca.vertcat(g, g_rating)
+            self.lbg = np.concatenate([self.lbg, self.rating_rows.lbg])
+            self.ubg = np.concatenate([self.ubg, self.rating_rows.ubg])
+            rating_derivatives = (jac_rating, hess_rating)
 
         # ---- objective: payload plus tiny control-rate and path-spread terms
         dt = np.diff(mesh.points)
@@ -189,7 +200,7 @@ class Transcription:
 
         nlp = {"x": w, "p": p, "f": objective, "g": g}
         cache = assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
-                                      interval_in, hess_objective, (nv, d, P, N, nr, ni))
+                                      interval_in, hess_objective, (nv, d, P, N, nr, ni), rating_derivatives)
         self.nlp = nlp
         self.derivatives = cache
         self.nlp_solver = NlpSolver(nlp, cache, ipopt, payload_scale=self.m_ref)
@@ -242,9 +253,10 @@ class Transcription:
         (this structure with other inertias, drives or tool, e.g. one
         parameter moved): the implicit dynamics and the cube rows at every
         point and the initial equilibrium ``theta_e = q_e + g_e(q; m) / k``.
-        The other rows hold no model constant (the torque caps are handled by
-        the sensitivities on their own). Returns ``(index into g (R,), values
-        (R,))``.
+        With drive ratings, their rows too (:class:`RatingRows`: the gear torque holds
+        ``J_r`` and ``B``, the holding torque the masses). The other rows hold no model
+        constant (the torque caps are handled by the sensitivities on their own).
+        Returns ``(index into g (R,), values (R,))``.
         """
         n, ne = model.n, model.ne
         nx = self.sizes[0]
@@ -268,7 +280,25 @@ class Transcription:
             theta_eq = np.asarray(part["q_start"])[e] + g0 / k
             index = np.concatenate([index, P * self.n_point_rows + N * self.interval_rows + n + np.arange(ne)])
             values_out.append((x[n:n + ne, 0] - theta_eq) / self.x_scale[n:n + ne])
+        if self.rating_rows is not None:
+            index = np.concatenate([index, self.rating_offset + np.arange(self.rating_rows.size)])
+            values_out.append(self.rating_rows.values(model, w, float(part["duration"]), part["q_goal"]))
         return index, np.concatenate(values_out)
+
+    def rating_sensitivity(self, sol, kind: str, joint: int) -> float:
+        """dm*/d(rating) of one joint's rule, kg per unit (:meth:`RatingRows.limit_sensitivity`)."""
+        rows = slice(self.rating_offset, self.rating_offset + self.rating_rows.size)
+        return self.rating_rows.limit_sensitivity(np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows],
+                                                  kind, joint, self.m_ref)
+
+    def cycle_time_sensitivity(self, sol, model, p) -> float:
+        """dm*/dT_c (kg/s) of a given ``trajectory.cycle_time`` (:meth:`RatingRows.cycle_time_sensitivity`)."""
+        part = self.layout.split(np.asarray(p, dtype=float))
+        m = self.unpack(sol["x"])[1]
+        hold = np.asarray(model.gravity_torque(part["q_goal"], m)).ravel()
+        rows = slice(self.rating_offset, self.rating_offset + self.rating_rows.size)
+        return self.rating_rows.cycle_time_sensitivity(np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows],
+                                                       hold, self.m_ref)
 
     def pack(self, z: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from physical ``z = (x, u, a)`` (nz, P) and ``m`` (kg)."""
@@ -291,7 +321,7 @@ class Transcription:
 
 
 def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
-                          interval_in, hess_objective, sizes):
+                          interval_in, hess_objective, sizes, ratings=None):
     """IPOPT's ``cache`` of a state transcription: the constraint Jacobian and the
     Lagrangian Hessian assembled from one point's and one interval's derivatives.
 
@@ -311,6 +341,9 @@ def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, int
         The objective's constant Hessian.
     sizes : tuple of int
         ``(nv, d, P, N, n_point_rows, n_interval_rows)``.
+    ratings : tuple, optional
+        The rating rows' Jacobian (MX) and a function of their multipliers giving their
+        Hessian's upper triangle (:meth:`RatingRows.rows`); the rows come last in ``g``.
     """
     nv, d, P, N, nr, ni = sizes
     jp = point_jac.map(P, "serial")(*point_in)
@@ -325,6 +358,10 @@ def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, int
     lam_g = ca.MX.sym("lam_g", g.numel())
     hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
     hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
+    if ratings is not None:
+        jac_rating, hess_rating = ratings
+        jac_g = ca.vertcat(jac_g, jac_rating)
+        hess = hess + hess_rating(lam_g[jac_g.size1() - jac_rating.size1():])
     return {
         "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
         "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],

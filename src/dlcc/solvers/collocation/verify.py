@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, describe_native, native
+from dlcc.model.drives import CYCLE_KINDS, RATING_KINDS, gear_torque, sample_weights, values_of
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 
 CHUNK = 64                   # intervals per CVODES call between Ctrl-C / deadline checks
@@ -182,6 +183,11 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     else:
         cube = max(0.0, deviation - rp)
         goal = None
+    ratings = {}
+    if model.ratings.any:
+        ratings = rating_verification(model, problem, path, t, xs, u_t, m)
+        ratio_t = np.maximum(ratio_t, ratings.pop("ratio_t"))
+        violation_ratio = np.maximum(violation_ratio, ratio_t[1:].reshape(mesh.N, ver.samples).max(axis=1))
     x_sc = np.maximum(np.abs(z[:nx]).max(axis=1), 1e-3)
     local_error = np.max(np.abs(ends - z[:nx, idx[:, -1]]) / x_sc[:, None], axis=0)
     out = {
@@ -192,13 +198,64 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
         "deviation_ratio": deviation / rp if rp > 0 else None,
         **limit_fields(limit),
         "max_local_error": float(local_error.max()),
-        "max_violation_ratio": float(ratio_t.max()),
+        "max_violation_ratio": float(max(ratio_t.max(), ratings.pop("cycle_ratio", 0.0))),
+        **ratings,
         "integrator": "cvodes (abstol = reltol = 1e-10)",
         "verify_time_s": time.perf_counter() - start,
     }
     if goal is not None:
         out["goal_error"] = float(goal)
     return out, local_error, violation_ratio
+
+
+def rating_verification(model, problem, path, t, xs, u, m) -> dict:
+    """The drive ratings (DESIGN section 12) of a re-integrated motion.
+
+    The gear output torque ``tau_out = u - J_r w' - B w`` takes the motor accelerations
+    from the state equation at the re-integrated states ``xs`` (K, nx) under the controls
+    ``u`` (K, n) at ``t`` (K,) s with payload ``m`` kg; the cycle means integrate the
+    samples (:func:`dlcc.model.drives.sample_weights`) and hold the goal pose from ``T``
+    to ``T_c``. Tolerance: ``solver.envelope_tolerance`` of each rating.
+
+    Returns
+    -------
+    dict
+        ``ratings``: rule -> value per joint (RMS, peak and cube-mean torques, N m; peak
+        motor speed, rad/s joint side; None where the joint lacks the rule);
+        ``max_rating_excess``: the largest ``value / limit - 1`` (0 within every
+        rating), -; ``ratio_t`` (K,): per sample the largest excess of an instant rule
+        over its tolerance; ``cycle_ratio``: the same for the cycle rules.
+    """
+    n, ne = model.n, model.ne
+    ratings = model.ratings
+    xdot = model.map(model.f, xs, u, float(m))
+    acceleration = xdot[:, n + ne:]
+    speed = model.map(model.motor_speed, xs)
+    wd = acceleration[:, :n].copy()
+    wd[:, model.elastic_index] = acceleration[:, n:]
+    tau = gear_torque(u, speed, wd, model.rotor_inertia, model.friction)
+    duration = float(t[-1] - t[0])
+    hold = np.asarray(model.gravity_torque(path.evaluate(float(path.duration))[0], float(m))).ravel()
+    cycle = problem.trajectory.cycle
+    values = values_of(ratings, sample_weights(t), u, tau, speed, hold, cycle - duration, cycle)
+    tol = problem.solver.envelope_tolerance
+    ratio_t = np.zeros(t.size)
+    excess = 0.0
+    with np.errstate(invalid="ignore"):
+        for kind, series in (("gear-peak", tau), ("gear-input-speed", speed)):
+            limit = ratings.limits(kind)
+            if np.isfinite(limit).any():
+                share = np.nan_to_num(np.abs(series) / limit, nan=0.0)
+                ratio_t = np.maximum(ratio_t, np.max(np.maximum(share - 1.0, 0.0), axis=1) / tol)
+        cycle_ratio = 0.0
+        for kind in RATING_KINDS:
+            share = np.nan_to_num(values[kind] / ratings.limits(kind), nan=0.0)
+            excess = max(excess, float(np.max(share, initial=0.0)) - 1.0)
+            if kind in CYCLE_KINDS:
+                cycle_ratio = max(cycle_ratio, float(np.max(share - 1.0, initial=0.0)) / tol)
+    return {"ratings": {kind: [None if np.isnan(v) else float(v) for v in values[kind]]
+                        for kind in RATING_KINDS if np.isfinite(ratings.limits(kind)).any()},
+            "max_rating_excess": max(excess, 0.0), "ratio_t": ratio_t, "cycle_ratio": cycle_ratio}
 
 
 def tolerances(problem, model):

@@ -18,7 +18,9 @@ from dlcc.solvers import solve
 from dlcc.trajectory import build_path
 
 MOTOR_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
-"""Drive fields :func:`dlcc.studies.size_motors` may scale."""
+"""Drive fields :func:`dlcc.studies.size_motors` may scale (and ``motor.stall_torque``,
+``motor.no_load_speed`` of a drive from data sheets)."""
+CATALOGUE_MOTOR_FIELDS = ("motor.stall_torque", "motor.no_load_speed")
 
 EXACT_MARGIN = 1e-7          # the exact answer is moved this far (relative) into the carrying set
 CARRY_TOLERANCE = 1e-9       # a capacity this close (relative) below the payload still carries it
@@ -31,7 +33,7 @@ MAX_DURATION_FACTOR = 16.0   # searches on solves go up to this factor of their 
 MAX_SCALE_FACTOR = 1024.0
 FRONT_POINTS = 41            # exact pointwise front drawn from half to twice the answer
 NOISE = 1e-9                 # polynomial coefficients below this fraction of a row's largest are zero
-_DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.([a-z_]+)$")
+_DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.((?:motor\.)?[a-z_]+)$")
 
 
 class StudyResult(DLCCResult):
@@ -40,7 +42,8 @@ class StudyResult(DLCCResult):
     Attributes (besides those of :class:`dlcc.result.DLCCResult`)
     ----------------------------------------------------------------
     study : str
-        ``"fastest"`` or ``"size_motors"``.
+        ``"fastest"``, ``"size_motors"`` or ``"size_catalogue"`` (:func:`dlcc.studies.size_motors`
+        with a catalogue).
     payload : float
         The payload asked for, kg (``nan`` unless ``success``).
     duration : float
@@ -73,6 +76,10 @@ class StudyResult(DLCCResult):
         out["capacity_kg"] = _finite(self.get("capacity")) if ok else None
         out["evaluations"] = [{k: (_finite(v) if isinstance(v, float) else v) for k, v in e.items()}
                               for e in self.get("evaluations") or []]
+        if self.get("study") == "size_catalogue":
+            out["choice"] = [{k: (_finite(v) if isinstance(v, float) else v) for k, v in c.items()}
+                             for c in self.get("choice") or []]
+            out["catalogue_mass_kg"] = _finite(self.get("catalogue_mass_kg")) if ok else None
         return out
 
     def summary(self) -> str:
@@ -82,15 +89,25 @@ class StudyResult(DLCCResult):
         if self.get("success"):
             if study == "fastest":
                 lines.append(f"duration  {self['duration']:.6g} s (shortest that carries the payload)")
+            elif study == "size_catalogue":
+                for c in self.get("choice") or []:
+                    gear = f" + gear {c['gear']}" if c.get("gear") else ""
+                    lines.append(f"choice    {c['label']}: motor {c['motor']}{gear}, {c['mass_kg']:.4g} kg "
+                                 f"(carries {c['limit_kg']:.6g} kg on the path)")
+                lines.append(f"mass      {self.get('catalogue_mass_kg', math.nan):.6g} kg of motors and gears")
             else:
                 keys = ", ".join(self.get("scaled_keys") or [])
                 lines.append(f"scale     {self['scale']:.6g} (smallest common factor on {keys})")
-            lines.append(f"capacity  {self.get('capacity', math.nan):.6g} kg at that "
-                         f"{'duration' if study == 'fastest' else 'scale'}")
+            what = {"fastest": "duration", "size_catalogue": "choice"}.get(study, "scale")
+            lines.append(f"capacity  {self.get('capacity', math.nan):.6g} kg at that {what}")
         else:
             lines.append(f"answer    none ({self.get('status')})")
-        lines.append(f"searched  {len(self.get('evaluations') or [])} solve(s), "
-                     f"{self.get('study_time_s', 0.0):.3g} s")
+        if study == "size_catalogue":
+            lines.append(f"searched  {len(self.get('evaluations') or [])} pair(s) x joint(s) on the path "
+                         f"and 1 verified solve, {self.get('study_time_s', 0.0):.3g} s")
+        else:
+            lines.append(f"searched  {len(self.get('evaluations') or [])} solve(s), "
+                         f"{self.get('study_time_s', 0.0):.3g} s")
         return "\n".join(lines) + "\n" + super().summary()
 
 
@@ -128,17 +145,33 @@ def motor_fields(problem) -> list[str]:
     model = build_model(problem)
     keys = []
     for drive_key in model.drive_keys:
-        for name in MOTOR_FIELDS:
+        for name in MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS:
             if problem.get_value(f"{drive_key}.{name}") is not None:
                 keys.append(f"{drive_key}.{name}")
     return keys
+
+
+def with_rated(problem, keys) -> list[str]:
+    """``keys`` and, for every stall torque among them, its drive's rated (thermal) torque
+    where the problem sets one (``drive.rated_torque`` or ``drive.motor.rated_torque``): a
+    motor scaled in size has both in proportion."""
+    out = list(keys)
+    for key in keys:
+        match = _DRIVE_KEY.match(key)
+        if match is None or not match.group(2).endswith("stall_torque"):
+            continue
+        rated = f"{match.group(1)}.{match.group(2).replace('stall_torque', 'rated_torque')}"
+        if rated not in out and problem.get_value(rated) is not None:
+            out.append(rated)
+    return out
 
 
 def check_motor_keys(problem, keys) -> list[str]:
     """Validate the key paths :func:`dlcc.studies.size_motors` scales (one-line ProblemError otherwise).
 
     Each must name a stall torque, no-load speed or torque limit that the problem sets,
-    ``robot.joints[i].drive.FIELD`` or ``robot.drives.NAME.FIELD``, once.
+    ``robot.joints[i].drive.FIELD`` or ``robot.drives.NAME.FIELD`` (``FIELD`` also
+    ``motor.stall_torque`` or ``motor.no_load_speed`` of a drive from data sheets), once.
     """
     label = problem.source or problem.name
     if isinstance(keys, str):
@@ -149,10 +182,10 @@ def check_motor_keys(problem, keys) -> list[str]:
     seen = set()
     for key in keys:
         match = _DRIVE_KEY.match(key) if isinstance(key, str) else None
-        if match is None or match.group(2) not in MOTOR_FIELDS:
+        if match is None or match.group(2) not in MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS:
             raise ProblemError(f"{label}: {key}: not a motor field to scale; expected "
                                f"robot.joints[i].drive.FIELD with FIELD one of "
-                               f"{', '.join(MOTOR_FIELDS)} (got {key!r})")
+                               f"{', '.join(MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS)} (got {key!r})")
         if key in seen:
             raise ProblemError(f"{label}: {key}: named twice (got {key!r})")
         seen.add(key)

@@ -12,6 +12,7 @@ import numpy as np
 from dlcc._study_search import (CARRY_TOLERANCE, EXACT_MARGIN, FRONT_POINTS, MAX_DURATION_FACTOR, MOTOR_FIELDS,
                                 NOISE, _Outcome, _scenario_list, _search, _Study)
 from dlcc.model import build_model
+from dlcc.model.drives import cycle_mean, sample_weights
 from dlcc.model.envelope import envelope_rows
 from dlcc.model.flat import motor_motion
 from dlcc.solvers import solve
@@ -85,11 +86,13 @@ def _size_pointwise(study: _Study) -> _Outcome:
             f"m*(s) is not monotone: the payload is carried on {len(windows)} separate windows of "
             f"the scale ({_show_windows(study.extra['windows'])}); the smallest is the start of the first")
     factor = bottom * (1 + EXACT_MARGIN)
-    grid = np.geomspace(factor / 2, factor * 2, FRONT_POINTS)
-    blocks = [_scale_rows(variant, 1.0, study.keys) for variant in _scenario_list(study.problem)]
-    study.extra["front"] = {"scale": grid.tolist(),
-                            "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
-                            "label": "actuator limit (exact, pointwise)"}
+    if not build_model(study.problem).ratings.any:
+        # the front reads every row as affine in the payload, which the cycle ratings are not
+        grid = np.geomspace(factor / 2, factor * 2, FRONT_POINTS)
+        blocks = [_scale_rows(variant, 1.0, study.keys) for variant in _scenario_list(study.problem)]
+        study.extra["front"] = {"scale": grid.tolist(),
+                                "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
+                                "label": "actuator limit (exact, pointwise)"}
     started = time.perf_counter()
     evaluation = study.record(factor, solve(study.variant(factor), sensitivities=False), started,
                               exact=True)
@@ -287,18 +290,58 @@ def _duration_rows(problem, payload: float):
 
 
 def _scale_rows(problem, payload: float, keys):
-    """``rows_at(s)`` with the drive fields ``keys`` times ``s``; rows at no load and at ``payload``."""
+    """``rows_at(s)`` with the drive fields ``keys`` times ``s``; rows at no load and at ``payload``.
+
+    With drive ratings their rules are rows too (:func:`_rating_rows`): the RMS torque less
+    ``s`` times a scaled rated torque, the cube mean and peak of the gear torque and the
+    input speed less their (unscaled) ratings.
+    """
     model = build_model(problem)
     path = build_path(problem, model)
     t = np.linspace(0.0, float(path.duration), int(problem.solver.nodes))
-    motion = motor_motion(model, path.evaluate(t), (0.0, payload), problem.solver.inverse_model)
-    scaled = {name: np.zeros(model.n, dtype=bool) for name in MOTOR_FIELDS}
+    samples = path.evaluate(t)
+    motion = motor_motion(model, samples, (0.0, payload), problem.solver.inverse_model)
+    scaled = {name: np.zeros(model.n, dtype=bool) for name in MOTOR_FIELDS + ("rated_torque",)}
     for key in keys:
         drive_key, name = key.rsplit(".", 1)
-        scaled[name][model.drive_keys.index(drive_key)] = True
+        scaled[name][model.drive_keys.index(drive_key.removesuffix(".motor"))] = True
+    kept = _kept_rows(model, t.size)
+    rated = None
+    if model.ratings.any:
+        rated = _rating_rows(problem, model, path, t, samples, motion, (0.0, payload))
+        kept = np.concatenate([kept.reshape(2, -1), rated[1]], axis=1).ravel()
 
     def rows_at(s):
         fields = [np.where(scaled[name], s, 1.0) * getattr(model, name) for name in MOTOR_FIELDS]
-        return _row_values(*fields, motion["u"], motion["w"]).ravel()
+        rows = _row_values(*fields, motion["u"], motion["w"])
+        if rated is None:
+            return rows.ravel()
+        return np.concatenate([rows.reshape(2, -1), rated[0](np.where(scaled["rated_torque"], s, 1.0))],
+                              axis=1).ravel()
 
-    return rows_at, _kept_rows(model, t.size)
+    return rows_at, kept
+
+
+def _rating_rows(problem, model, path, t, samples, motion, masses):
+    """The rating rules as rows ``value - limit <= 0`` at no load and at the payload (2, R):
+    ``(rows(scale), kept)`` with ``scale`` (n,) multiplying the thermal ratings."""
+    ratings = model.ratings
+    duration = float(path.duration)
+    cycle = problem.trajectory.cycle
+    weights = sample_weights(t)
+    q_goal = path.evaluate(duration)[0]
+    blocks = []
+    for k, mass in enumerate(masses):
+        tau = model.map(model.inverse_dynamics, *samples[:3], float(mass))
+        hold = np.asarray(model.gravity_torque(q_goal, float(mass))).ravel()
+        rms = np.sqrt(cycle_mean(weights, motion["u"][k], hold, cycle - duration, cycle, 2))
+        cube = np.cbrt(cycle_mean(weights, tau, hold, cycle - duration, cycle, 3))
+        instant = np.concatenate([np.stack([tau, -tau], axis=1) - ratings.peak,
+                                  np.stack([motion["w"][k], -motion["w"][k]], axis=1) - ratings.speed], axis=1)
+        blocks.append((rms, cube, instant.ravel()))
+
+    def rows(scale):
+        return np.array([np.concatenate([rms - scale * ratings.thermal, cube - ratings.average, instant])
+                         for rms, cube, instant in blocks])
+
+    return rows, ~np.isnan(rows(np.ones(model.n)))

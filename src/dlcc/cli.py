@@ -34,6 +34,7 @@ from tqdm import tqdm
 
 import dlcc
 from dlcc import budget, plots, plots_load, studies
+from dlcc.catalogue import load_catalogue
 from dlcc.labels import joint_label, joint_unit
 from dlcc.load_diagram import load_diagram
 from dlcc.model import build_model
@@ -267,7 +268,12 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--scale", nargs="+", action="extend", metavar="KEY",
                       help="key paths of the drive fields to scale together, e.g. "
                            "robot.joints[0].drive.stall_torque (default: every stall torque, "
-                           "no-load speed and torque limit the problem sets)")
+                           "no-load speed and torque limit the problem sets; a stall torque's "
+                           "rated torque scales with it)")
+    size.add_argument("--catalogue", metavar="FILE",
+                      help="a TOML file of candidate motors and gears ([[motors]], [[gears]], each "
+                           "with a name and a mass in kg): the lightest pair per joint that carries "
+                           "the payload (not with --scale)")
     size.set_defaults(run=_run_size)
 
     simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload", parents=[common],
@@ -450,8 +456,13 @@ def _run_fastest(args: argparse.Namespace) -> int:
 
 
 def _run_size(args: argparse.Namespace) -> int:
+    if args.catalogue is not None and args.scale:
+        raise UsageError("argument --catalogue: not allowed with --scale (a catalogue picks motors and gears)")
+    if args.catalogue is not None and args.plot:
+        raise UsageError("argument --plot: not available with --catalogue (the choice is a table: see --json)")
+    catalogue = load_catalogue(args.catalogue) if args.catalogue is not None else None
     return _run_study(args, lambda problem, options: studies.size_motors(
-        problem, args.payload, scale=args.scale, **options))
+        problem, args.payload, scale=args.scale, catalogue=catalogue, **options))
 
 
 def _run_study(args: argparse.Namespace, run: Callable) -> int:

@@ -51,15 +51,22 @@ scale is reported.
 
 from __future__ import annotations
 
+import math
+import os
 import time
 
 from dlcc._study_search import (CARRY_TOLERANCE, COLLOCATION_TOLERANCE, MAX_DURATION_FACTOR, MAX_SCALE_FACTOR,
                                 MOTOR_FIELDS, POINTWISE_TOLERANCE, StudyResult, _check_payload, _configured,
                                 _holding_limit, _Outcome, _search, _search_note, _solve_at_duration,
-                                _solve_at_scale, _Study, check_motor_keys, motor_fields, retimed, scaled_motors)
+                                _solve_at_scale, _Study, check_motor_keys, motor_fields, retimed, scaled_motors,
+                                with_rated)
 from dlcc._study_sets import _accuracy_applies, _fastest_pointwise, _size_pointwise
 from dlcc.budget import TimeLimit
+from dlcc.catalogue import Catalogue, catalogue_from_dict, choose, load_catalogue, with_drives
+from dlcc.labels import joint_label
+from dlcc.model import build_model
 from dlcc.problem import ProblemError
+from dlcc.solvers import solve
 
 __all__ = ["MOTOR_FIELDS", "StudyResult", "check_motor_keys", "fastest", "motor_fields", "retimed",
            "scaled_motors", "size_motors"]
@@ -120,6 +127,22 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
     problem, payload, method = study.problem, study.payload, study.method
     mode = problem.solver.mode
     t0 = float(problem.trajectory.duration)
+    cycle = problem.trajectory.cycle_time
+    longest = MAX_DURATION_FACTOR * t0 if cycle is None else min(MAX_DURATION_FACTOR * t0, float(cycle))
+    if method == "pointwise" and build_model(problem).ratings.any:
+        if mode != "tracking":
+            raise ProblemError(f"{problem.source or problem.name}: solver.mode: pointwise needs a "
+                               f"prescribed path (got {mode!r})")
+        # the cycle means are not polynomials in 1 / T: a bracketed search on pointwise solves
+        study.extra["search"] = ("bracketed search on pointwise solves (the drive ratings' cycle means are "
+                                 "not polynomials in 1 / T)")
+
+        def evaluate(x, guess):
+            begun = time.perf_counter()
+            return study.record(x, solve(study.variant(x), sensitivities=False), begun)
+
+        return _search(study, evaluate, t0, tolerance or POINTWISE_TOLERANCE, upper=longest, lower=t0 / 4096,
+                       none_status="no_duration_carries_payload")
     if method == "pointwise":
         if mode != "tracking":
             raise ProblemError(f"{problem.source or problem.name}: solver.mode: pointwise needs a "
@@ -142,15 +165,17 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
                 study.extra["search"] += ("; point-to-point: m*(T) is non-decreasing in T (a longer "
                                           "motion may wait at the start), so the bracket is exact")
             outcome = _search(study, lambda x, guess: _solve_at_duration(study, x, guess), t0,
-                              tolerance or COLLOCATION_TOLERANCE, upper=MAX_DURATION_FACTOR * t0,
+                              tolerance or COLLOCATION_TOLERANCE, upper=longest,
                               lower=t0 / 4096, initial_guess=initial_guess,
                               none_status="no_duration_carries_payload")
     return outcome
 
 
 def size_motors(problem, payload: float, scale=None, method: str | None = None, *,
-                tolerance: float | None = None, initial_guess=None, **solver_options) -> StudyResult:
-    """The smallest common factor s on some drive fields whose motors carry ``payload`` kg.
+                tolerance: float | None = None, initial_guess=None, catalogue=None,
+                **solver_options) -> StudyResult:
+    """The smallest common factor s on some drive fields whose motors carry ``payload`` kg,
+    or with ``catalogue`` the lightest motor and gear per joint that carry it.
 
     Parameters
     ----------
@@ -170,13 +195,27 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
         Relative width of the final bracket on ``s`` for collocation (default 1e-3).
     initial_guess : DLCCResult, optional
         Collocation warm start of the first solve.
+    catalogue : str, path-like, mapping or dlcc.catalogue.Catalogue, optional
+        Candidate motors and gears (a file, or its tables; :mod:`dlcc.catalogue`): instead
+        of a scale, every pair is rated on every joint on the prescribed path tracked
+        exactly, the lightest carrying pair (by the candidates' ``mass``) taken per joint,
+        and the problem with those drives solved (verified, with the chosen ``method``).
+        Not with ``scale``.
     **solver_options
         Any ``[solver]`` key.
+
+    Scaling a stall torque scales the same drive's rated (thermal) torque with it (a
+    motor of another size has both in proportion); the gear ratings are not scaled.
 
     Returns
     -------
     StudyResult
-        The verified solve of the scaled problem with ``scale`` (-), ``capacity``
+        With ``catalogue``: ``study = "size_catalogue"``, ``choice`` (per sized joint
+        ``joint``, ``label``, ``motor``, ``gear``, ``mass_kg`` and ``limit_kg``, the
+        pair's own limit on the path), ``catalogue_mass_kg`` (their total), ``capacity``
+        (kg, m* of the final solve) and ``evaluations`` (every pair on every joint);
+        status ``"no_pair_carries_payload"`` when some joint has no pair that carries it.
+        Otherwise the verified solve of the scaled problem with ``scale`` (-), ``capacity``
         (kg), ``binding`` (the constraint that binds at ``s``), ``evaluations``,
         ``scaled_keys`` and, in ``extra``, ``windows`` (pointwise: the exact sets of
         factors that carry the payload) and ``scale_sensitivities`` (collocation:
@@ -192,7 +231,12 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     start = time.perf_counter()
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
-    keys = check_motor_keys(problem, motor_fields(problem) if scale is None else scale)
+    if catalogue is not None:
+        if scale is not None:
+            raise ProblemError(f"{problem.source or problem.name}: scale: a catalogue sizes the drives by "
+                               f"picking motors and gears, not by a scale: give one of them (got {scale!r})")
+        return _size_catalogue(problem, payload, catalogue, start)
+    keys = with_rated(problem, check_motor_keys(problem, motor_fields(problem) if scale is None else scale))
     study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start))
     study.keys = keys
     try:
@@ -208,6 +252,52 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     except TimeLimit:
         outcome = _Outcome("time_limit")
     return study.finish(outcome, start)
+
+
+def _size_catalogue(problem, payload: float, catalogue, start: float) -> StudyResult:
+    """:func:`size_motors` with a catalogue (:mod:`dlcc.catalogue`)."""
+    if isinstance(catalogue, (str, os.PathLike)):
+        catalogue = load_catalogue(catalogue)
+    elif not isinstance(catalogue, Catalogue):
+        catalogue = catalogue_from_dict(catalogue)
+    choice, rows, missing = choose(problem, catalogue, payload)
+    notes = list(missing)
+    final, status, success = None, "no_pair_carries_payload", False
+    if not missing:
+        parts = {c.name: c.part for c in catalogue.motors + catalogue.gears}
+        sized = with_drives(problem, {i: (parts[row["motor"]], None if row["gear"] is None else parts[row["gear"]])
+                                      for i, row in choice.items()})
+        final = solve(sized)
+        success = bool(final.get("success")) and final["payload"] >= payload * (1 - CARRY_TOLERANCE)
+        if success:
+            status = final["status"]
+        else:
+            got = f"{final['payload']:.6g} kg" if final.get("success") else f"no payload ({final.get('status')})"
+            notes.append(f"the verified {final.get('method')} solve with the chosen pairs carries {got}, not "
+                         f"{payload:g} kg (the pairs were rated on the path tracked exactly)")
+    base = dict(final) if final is not None else {
+        "method": problem.solver.method, "mode": problem.solver.mode, "problem": problem.name,
+        "binding": {"kind": None, "joint": None, "time_s": None}, "trajectory": {}, "verification": {},
+        "sensitivities": {}, "iterations": 0, "nodes": 0}
+    result = StudyResult(base)
+    chosen = [{"joint": i, "label": joint_label(problem, i), **{k: row[k] for k in ("motor", "gear", "mass_kg",
+                                                                                   "limit_kg")}}
+              for i, row in sorted(choice.items())]
+    extra = dict(result.get("extra") or {})
+    extra["search"] = ("every motor and gear pair of the catalogue rated on every joint to size, on the path "
+                       "tracked exactly (each joint's limit depends on its own drive), the lightest carrying "
+                       "pair per joint, then one verified solve with them")
+    result.update(
+        study="size_catalogue", success=success, status=status, payload=payload if success else math.nan,
+        requested_payload=payload, duration=float(problem.trajectory.duration), scale=math.nan,
+        capacity=float(final["payload"]) if success else math.nan, choice=chosen if not missing else [],
+        catalogue_mass_kg=float(sum(row["mass_kg"] for row in chosen)) if not missing else math.nan,
+        evaluations=rows, scaled_keys=[], study_time_s=time.perf_counter() - start,
+        solve_time_s=time.perf_counter() - start,
+        warnings=list(result.get("warnings") or []) + notes, extra=extra)
+    if not success:
+        result["binding"] = {"kind": None, "joint": None, "time_s": None}
+    return result
 
 
 def _deadline(problem, start: float) -> float | None:

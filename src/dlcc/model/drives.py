@@ -289,16 +289,7 @@ def instant_coefficients(ratings: Ratings, tau_n, tau_e, w_n, w_e):
                                   ("gear-input-speed", ratings.speed, w_n, w_e)):
         if not np.isfinite(limit).any():
             continue
-        v_n, v_1 = np.asarray(v_n, dtype=float), np.asarray(v_e, dtype=float) - np.asarray(v_n, dtype=float)
-        limit_rows = np.array([limit, limit])                       # rows +v <= L and -v <= L
-        g0 = np.stack([v_n, -v_n], axis=1) - limit_rows[None]       # (K, 2, n)
-        g1 = np.stack([v_1, -v_1], axis=1)
-        bad = g0 > 1e-12 * limit_rows[None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = np.where(g1 > 1e-12 * limit_rows[None], np.maximum(-g0, 0.0) / g1, np.inf)
-        c = np.where(bad, 0.0, c)
-        c = np.where(np.isnan(limit_rows)[None], np.inf, c)
-        bad = bad & ~np.isnan(limit_rows)[None]
+        c, bad = _rule_limits(limit, v_n, v_e)
         flat = c.reshape(count, -1)
         index = np.argmin(flat, axis=1)
         value = flat[np.arange(count), index]
@@ -309,6 +300,63 @@ def instant_coefficients(ratings: Ratings, tau_n, tau_e, w_n, w_e):
             kinds[k] = kind
         violated |= bad.reshape(count, -1).any(axis=1)
     return best, kinds, joints, violated
+
+
+def _rule_limits(limit, v_n, v_e):
+    """``(c, violated)`` (K, 2, n) of the rows ``+v <= L`` and ``-v <= L`` of an instant rule
+    with ``v(c) = v_n + c (v_e - v_n)`` (``inf`` where the joint has no such rule)."""
+    v_n = np.asarray(v_n, dtype=float)
+    v_1 = np.asarray(v_e, dtype=float) - v_n
+    limit_rows = np.array([limit, limit])
+    g0 = np.stack([v_n, -v_n], axis=1) - limit_rows[None]
+    g1 = np.stack([v_1, -v_1], axis=1)
+    bad = g0 > 1e-12 * limit_rows[None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(g1 > 1e-12 * limit_rows[None], np.maximum(-g0, 0.0) / g1, np.inf)
+    c = np.where(bad, 0.0, c)
+    c = np.where(np.isnan(limit_rows)[None], np.inf, c)
+    return c, bad & ~np.isnan(limit_rows)[None]
+
+
+def joint_limits(model, samples, weights, motion, masses, q_goal, duration: float, cycle_time: float):
+    """Per joint the largest load coefficient its own rules allow on a motion tracked exactly:
+    the envelope rows (:func:`dlcc.model.flat.actuator_coefficients`' closed form, per joint)
+    and the joint's ratings (:func:`rating_limits`).
+
+    On a prescribed path the joints do not share these rules: a joint's motor torque and
+    speed depend on its own drive only (the link torques are the path's), so each joint's
+    limit is a function of its own drive (what catalogue sizing uses).
+
+    Parameters
+    ----------
+    As :func:`rating_limits`.
+
+    Returns
+    -------
+    numpy.ndarray (n,)
+        Load coefficients (units of ``masses[1]``), 0 where the joint breaks a rule without
+        load, ``inf`` where the load does not load it.
+    """
+    a_u, a_w, b = model.envelope_rows
+    u_n, u_e, w_n, w_e = motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1]
+    g0 = a_u * u_n[:, None, :] + a_w * w_n[:, None, :] - b
+    g1 = a_u * (u_e - u_n)[:, None, :] + a_w * (w_e - w_n)[:, None, :]
+    bad = g0 > 1e-12 * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(g1 > 1e-12 * np.abs(b), np.maximum(-g0, 0.0) / g1, np.inf)
+    c = np.where(np.isnan(b), np.inf, np.where(bad, 0.0, c))
+    out = c.min(axis=(0, 1)) if c.size else np.full(model.n, np.inf)
+    if model.ratings.any:
+        q, q1, q2 = samples[:3]
+        tau = [model.map(model.inverse_dynamics, q, q1, q2, float(m)) for m in masses]
+        for limit, v_n, v_e in ((model.ratings.peak, tau[0], tau[1]),
+                                (model.ratings.speed, w_n, w_e)):
+            if np.isfinite(limit).any():
+                out = np.minimum(out, _rule_limits(limit, v_n, v_e)[0].min(axis=(0, 1)))
+        _, cycle = rating_limits(model, samples, weights, motion, masses, q_goal, duration, cycle_time)
+        for entry in cycle:
+            out[entry["joint"]] = min(out[entry["joint"]], entry["c"])
+    return out
 
 
 def cycle_coefficients(ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n, hold_e,

@@ -175,12 +175,16 @@ class Oracle:
 
     def thermal(self, joint, rated):
         values = [self.mean(m, joint, 2, True) for m in (0.0, 1.0, 2.0)]
+        if values[0] > rated ** 2:
+            return 0.0
         coefficients = np.polyfit([0.0, 1.0, 2.0], values, 2)
         coefficients[-1] -= rated ** 2
         roots = [r.real for r in np.roots(coefficients) if abs(r.imag) < 1e-12 and r.real >= 0]
         return max(roots)
 
     def average(self, joint, rated):
+        if self.mean(0.0, joint, 3, False) > rated ** 3:
+            return 0.0
         low, high = 0.0, 1.0
         while self.mean(high, joint, 3, False) < rated ** 3:
             low, high = high, 2 * high
@@ -511,3 +515,172 @@ def test_a_joint_side_no_load_speed_that_looks_like_rpm_warns():
     data["robot"]["joints"][0]["drive"]["no_load_speed"] = 3000.0
     with pytest.warns(ProblemWarning, match=r"robot\.joints\[0\]\.drive\.no_load_speed: above 50 rad/s"):
         dlcc.problem_from_dict(data)
+
+
+# --------------------------------------------------------------------- sizing
+@pytest.mark.pinocchio
+def test_size_scales_the_rated_torque_with_the_stall_torque():
+    """``size_motors`` on a thermal binding: the exact pointwise factor s makes the oracle's
+    thermal limit, with the rated torque scaled by s too, the payload asked for."""
+    data, joint = rated_case("ur5", "thermal", 2.0)
+    problem = dlcc.problem_from_dict(data)
+    key = f"robot.drives.{UR5_JOINTS[joint]}.motor.stall_torque"
+    result = dlcc.size_motors(problem, payload=2.0, scale=[key])
+    assert result.success, result.status
+    assert f"robot.drives.{UR5_JOINTS[joint]}.motor.rated_torque" in result.scaled_keys
+    moved = problem.with_values({k: result.scale * problem.get_value(k) for k in result.scaled_keys})
+    oracle = Oracle(moved.to_dict())
+    assert relative(oracle.thermal(joint, oracle.drives[joint]["rated_torque"]), 2.0) < 1e-5
+    assert result.binding["kind"] == "thermal"
+
+
+CATALOGUE = {
+    "joints": [1, 2],
+    "motors": [{"name": "small", "mass": 0.6, "stall_torque": 1.2, "no_load_speed": 500.0,
+                "rotor_inertia": 1.5e-4, "rated_torque": 0.35, "friction": 1.0e-3},
+               {"name": "large", "mass": 1.4, "stall_torque": 2.4, "no_load_speed": 500.0,
+                "rotor_inertia": 3.0e-4, "rated_torque": 0.9, "friction": 1.0e-3}],
+    "gears": [{"name": "G80", "mass": 0.3, "ratio": 80.0, "efficiency": 0.8, "rotor_inertia": 2e-5,
+               "rated_torque": 45.0, "peak_torque": 120.0},
+              {"name": "G110", "mass": 0.5, "ratio": 110.0, "efficiency": 0.8, "rotor_inertia": 2e-5,
+               "rated_torque": 60.0, "peak_torque": 160.0}],
+}
+
+
+def oracle_joint_limit(data, joint) -> float:
+    """A joint's own payload limit from the oracle: its envelope rows and its ratings."""
+    oracle = Oracle(data)
+    _, u0, _ = oracle.torques(oracle.t_samples, 0.0)
+    _, u1, _ = oracle.torques(oracle.t_samples, 1.0)
+    _, qd, _ = oracle.path(oracle.t_samples)
+    stall, speed = oracle.field["stall_torque"][joint], oracle.field["no_load_speed"][joint]
+    best = math.inf
+    for sign in (1.0, -1.0):
+        numer = stall - sign * u0[:, joint] - sign * stall / speed * qd[:, joint]
+        denom = sign * (u1[:, joint] - u0[:, joint])
+        grows = denom > 1e-12
+        if grows.any():
+            best = min(best, float(np.min(numer[grows] / denom[grows])))
+    drive, gear = oracle.drives[joint], oracle.gears[joint]
+    if "rated_torque" in drive:
+        best = min(best, oracle.thermal(joint, drive["rated_torque"]))
+    if "rated_torque" in gear:
+        best = min(best, oracle.average(joint, gear["rated_torque"]))
+    if "peak_torque" in gear:
+        best = min(best, oracle.peak(joint, gear["peak_torque"]))
+    return best
+
+
+@pytest.mark.pinocchio
+def test_catalogue_sizing_takes_the_lightest_pair_the_oracle_finds_carrying():
+    """The PUMA 560 with a dwell, its shoulder and elbow sized from a catalogue of 2 motors and
+    2 gears: per joint the lightest pair whose own limit (oracle: envelope, thermal, gear
+    average and peak from Pinocchio) carries the payload, and the final solve carries it."""
+    data = puma_data(cycle_time=3.0)
+    problem = dlcc.problem_from_dict(data)
+    payload = 2.0
+    expected = {}
+    for joint in CATALOGUE["joints"]:
+        carrying = []
+        for motor in CATALOGUE["motors"]:
+            for gear in CATALOGUE["gears"]:
+                moved = puma_data(cycle_time=3.0)
+                table = moved["robot"]["joints"][joint]["drive"]
+                table["motor"] = {k: v for k, v in motor.items() if k not in ("name", "mass")}
+                table["gear"] = {k: v for k, v in gear.items() if k not in ("name", "mass")}
+                if oracle_joint_limit(moved, joint) >= payload:
+                    carrying.append((motor["mass"] + gear["mass"], motor["name"], gear["name"]))
+        expected[joint] = min(carrying)
+    result = dlcc.size_motors(problem, payload=payload, catalogue=CATALOGUE)
+    assert result.success, (result.status, result.warnings)
+    got = {c["joint"]: (c["mass_kg"], c["motor"], c["gear"]) for c in result.choice}
+    assert got == expected
+    assert result.capacity >= payload
+    data = result.to_dict()
+    assert data["study"] == "size_catalogue" and len(data["choice"]) == 2
+
+
+def test_no_pair_that_carries_names_the_joint():
+    data = puma_data(cycle_time=3.0)
+    result = dlcc.size_motors(dlcc.problem_from_dict(data), payload=50.0, catalogue=CATALOGUE)
+    assert not result.success and result.status == "no_pair_carries_payload"
+    assert any(w.startswith("joints[1]: no pair of the catalogue carries 50 kg") for w in result.warnings)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda c: c["motors"][1].update(rated_torque=-0.2), "motors[1].rated_torque: must be > 0 (got -0.2)"),
+    (lambda c: c["gears"][0].pop("mass"), "gears[0].mass: expected a mass >= 0, kg (got None)"),
+    (lambda c: c["gears"][1].update(ratio=0.0), "gears[1].ratio: must be > 0 (got 0.0)"),
+    (lambda c: c["motors"][0].update(power=100.0), "motors[0].power: unknown key"),
+    (lambda c: c.update(joints=["knee"]), "joints: not a joint of the problem"),
+])
+def test_bad_catalogues_are_one_line_errors(change, message, tmp_path):
+    import copy
+    catalogue = copy.deepcopy(CATALOGUE)
+    change(catalogue)
+    with pytest.raises(ProblemError) as info:
+        dlcc.size_motors(dlcc.problem_from_dict(puma_data()), payload=1.0, catalogue=catalogue)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_cli_size_with_a_catalogue(tmp_path, capsys):
+    import json
+    problem_path = tmp_path / "puma.toml"
+    dlcc.save_problem(dlcc.problem_from_dict(puma_data(cycle_time=3.0)), problem_path)
+    lines = [f"joints = {json.dumps(CATALOGUE['joints'])}"]
+    for kind in ("motors", "gears"):
+        for entry in CATALOGUE[kind]:
+            lines.append(f"[[{kind}]]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in entry.items()]
+    catalogue = tmp_path / "catalogue.toml"
+    catalogue.write_text("\n".join(lines) + "\n")
+    code = cli.main(["size", str(problem_path), "--payload", "2", "--catalogue", str(catalogue),
+                     "--json", str(tmp_path / "out.json")])
+    out = capsys.readouterr().out
+    assert code == 0 and "choice    joints[1]" in out
+    assert json.loads((tmp_path / "out.json").read_text())["choice"][0]["joint"] == 1
+    code = cli.main(["size", str(problem_path), "--payload", "2", "--catalogue", str(catalogue),
+                     "--scale", "robot.joints[1].drive.motor.stall_torque"])
+    assert code == 2 and "--catalogue: not allowed with --scale" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------- collocation sensitivities, scenarios
+@pytest.mark.slow
+def test_flat_sensitivity_of_a_thermal_rating_is_the_difference_of_re_solves():
+    """dm*/d(motor.rated_torque) and dm*/d(trajectory.cycle_time) of the flat solve (from the
+    cycle row's multiplier, through the chain rule of the data sheets) against central
+    differences of verified re-solves."""
+    problem = dlcc.problem_from_dict(elastic_two_link())
+    result = dlcc.solve(problem, scheme="flat")
+    assert result.success and result.binding["kind"] == "thermal"
+    for key, h in (("robot.joints[0].drive.motor.rated_torque", 1e-3), ("trajectory.cycle_time", 1e-2)):
+        value = problem.get_value(key)
+        up = dlcc.solve(problem.with_values({key: value + h}), scheme="flat", sensitivities=False,
+                        initial_guess=result)
+        down = dlcc.solve(problem.with_values({key: value - h}), scheme="flat", sensitivities=False,
+                          initial_guess=result)
+        expected = (up.payload - down.payload) / (2 * h)
+        assert relative(result.sensitivities[key], expected) < 2e-3, (key, result.sensitivities[key], expected)
+
+
+def test_scenarios_with_ratings_are_refused_by_the_robust_collocation():
+    data = elastic_two_link()
+    data["scenarios"] = [{"robot.joints[0].drive.gear.stiffness": 1600.0},
+                         {"robot.joints[0].drive.gear.stiffness": 2400.0}]
+    problem = dlcc.problem_from_dict(data)
+    with pytest.raises(ProblemError, match="the robust collocation does not carry drive ratings"):
+        dlcc.solve(problem)
+
+
+def test_the_static_hold_meets_the_thermal_rating():
+    """A cube no motion can leave: the DLCC is the holding capacity at the start, and a thermal
+    rating below the stall torque bounds the held torque ``g(q_0; m)``, in closed form."""
+    data = elastic_two_link(rated=(30.0, 1e3))
+    data["constraints"] = {"deflection": 100.0}
+    data["trajectory"]["start"] = [0.0, 0.0]                       # the arm straight out
+    problem = dlcc.problem_from_dict(data)
+    result = dlcc.solve(problem, sensitivities=False)
+    assert result.status == "static_hold" and result.binding["kind"] == "thermal"
+    # the shoulder holds 9.81 (0.5 + 1.5 + 2 m) N m (rods of 1 kg, 1 m; the payload at 2 m),
+    # at most its rated 30 N m (its stall torque is 60 N m)
+    assert relative(result.payload, (30.0 / 9.81 - 2.0) / 2.0) < 1e-9

@@ -645,12 +645,11 @@ def test_cli_size_with_a_catalogue(tmp_path, capsys):
 
 
 # --------------------------------------------------------------------- collocation sensitivities, scenarios
-@pytest.mark.slow
 def test_flat_sensitivity_of_a_thermal_rating_is_the_difference_of_re_solves():
     """dm*/d(motor.rated_torque) and dm*/d(trajectory.cycle_time) of the flat solve (from the
     cycle row's multiplier, through the chain rule of the data sheets) against central
     differences of verified re-solves."""
-    problem = dlcc.problem_from_dict(elastic_two_link())
+    problem = dlcc.problem_from_dict(elastic_two_link()).with_values({"solver.nodes": 30})
     result = dlcc.solve(problem, scheme="flat")
     assert result.success and result.binding["kind"] == "thermal"
     for key, h in (("robot.joints[0].drive.motor.rated_torque", 1e-3), ("trajectory.cycle_time", 1e-2)):

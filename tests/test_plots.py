@@ -274,7 +274,7 @@ def test_sweep_axis_carries_the_documented_unit(joint_type):
     keys["trajectory.duration"] = tables["trajectory"]["duration"]
     keys["robot.joints[1].link.mass"] = tables["link"]["mass"]
     keys["payload.experimental_mass"] = tables["payload"]["experimental_mass"]
-    assert len(keys) == 11
+    assert len(keys) == 12
     for key, unit in keys.items():
         rows = [{key: value, "payload_kg": value, "success": True, "binding_kind": None,
                  "binding_joint": None} for value in (1.0, 2.0)]

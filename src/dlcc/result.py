@@ -48,7 +48,9 @@ class DLCCResult(OptimizeResult):
     solve_time_s : float
     nodes : int
     coefficients : dict, pointwise only
-        ``actuator`` and ``accuracy`` (K,) arrays of c_a and c_p.
+        ``actuator`` and ``accuracy`` (K,) arrays of c_a and c_p (c_a with the drives'
+        instant ratings); with thermal or gear-average ratings ``cycle`` (n,), per joint
+        the load coefficient of its ratings over the cycle (``inf``: none).
     experimental_mass_kg : float, pointwise only
     warnings : list of str
     joint_labels : list of str, set by :func:`dlcc.solve`
@@ -138,7 +140,8 @@ class DLCCResult(OptimizeResult):
             payload = f"payload   {self['payload']:.6g} kg"
             m_e = self.get("experimental_mass_kg")
             if self.get("method") == "pointwise" and m_e is not None:
-                payload += f" (= min(c_a, c_p) x m_e, m_e = {m_e:.6g} kg)"
+                terms = "c_a, c_p, c_c" if "cycle" in (self.get("coefficients") or {}) else "c_a, c_p"
+                payload += f" (= min({terms}) x m_e, m_e = {m_e:.6g} kg)"
             lines.append(payload)
         else:
             lines.append("payload   not found (solver did not succeed)")
@@ -204,9 +207,11 @@ class DLCCResult(OptimizeResult):
                          "c_a x m_e (inf: no torque grows with the load)"),
             "accuracy": ("c_p", "accuracy coefficient: the tool stays in the R_p cube up to "
                          "c_p x m_e (inf: the load never pushes it out, or R_p = 0)"),
+            "cycle": ("c_c", "cycle coefficient: the thermal and gear-average ratings hold over the "
+                      "cycle up to c_c x m_e"),
         }
         lines = []
-        for name in ("actuator", "accuracy"):
+        for name in ("actuator", "accuracy", "cycle"):
             label, text = meaning[name]
             values = np.asarray(coefficients.get(name, []), dtype=float)
             if not values.size:

@@ -378,7 +378,6 @@ def elastic_two_link(rated=(24.0, 12.0), cycle_time=1.5):
     return data
 
 
-@pytest.mark.slow
 def test_flat_and_hermite_simpson_agree_with_a_thermal_rating_and_verify_it():
     """The two-link elastic arm with data-sheet drives and a thermal rating that binds: the flat
     and Hermite-Simpson payloads agree within 1 %, and each re-integrated RMS torque is within

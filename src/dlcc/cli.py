@@ -451,6 +451,24 @@ def _study_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wall-clock budget of the whole search, s (overrides solver.max_time)")
 
 
+def rating_fields(drive, units) -> list[str]:
+    """``dlcc check``'s words for a drive's ratings (joint side) and its data sheets."""
+    out = []
+    if drive.rated_torque is not None:
+        out.append(f"rated {drive.rated_torque:g} {units['force']}")
+    gear = drive.gear
+    if gear is not None:
+        for name, label, unit in (("rated_torque", "gear rated", units["force"]),
+                                  ("peak_torque", "gear peak", units["force"]),
+                                  ("max_input_speed", "input <=", "rad/s")):
+            if getattr(gear, name) is not None:
+                out.append(f"{label} {getattr(gear, name):g} {unit}")
+    if drive.motor is not None:
+        out.append("from motor" + (f" and gear (N = {gear.ratio:g}, eta = {gear.efficiency:g})" if gear else "")
+                   + " data sheets")
+    return out
+
+
 def _run_fastest(args: argparse.Namespace) -> int:
     return _run_study(args, lambda problem, options: studies.fastest(problem, args.payload, **options))
 
@@ -689,6 +707,7 @@ def _describe(problem: Problem) -> str:
                           f"w_0 = {drive.no_load_speed:g} {units['speed']}")
         if drive.torque_limit is not None:
             fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}")
+        fields += rating_fields(drive, units)
         if fields:
             text += "; " + ", ".join(fields)
         lines.append(text)
@@ -697,7 +716,8 @@ def _describe(problem: Problem) -> str:
     lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
-    lines.append(f"duration: {trajectory.duration:g} s ({path})")
+    lines.append(f"duration: {trajectory.duration:g} s ({path})" +
+                 (f", cycle {trajectory.cycle_time:g} s" if trajectory.cycle_time is not None else ""))
     lines.append(f"R_p: {problem.constraints.deflection:g} m")
     solver = problem.solver
     lines.append(f"method: {solver.method} ({solver.mode}, {solver.nodes} nodes)")

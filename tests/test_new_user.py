@@ -77,7 +77,7 @@ def ur5_problem(tmp_path: Path, drives: dict, trajectory: dict | None = None,
 
 STRONG = {"torque_limit": 1000.0}
 ELBOW_ABOVE_EFFORT = {"shoulder_pan_joint": STRONG, "shoulder_lift_joint": STRONG,
-                      "elbow_joint": {"stall_torque": 300.0, "no_load_speed": 100.0},
+                      "elbow_joint": {"stall_torque": 300.0, "no_load_speed": 40.0},
                       "wrist_1_joint": STRONG, "wrist_2_joint": STRONG, "wrist_3_joint": STRONG}
 
 

@@ -34,6 +34,7 @@ from tqdm import tqdm
 
 import dlcc
 from dlcc import budget, plots, plots_load, studies
+from dlcc.catalogue import load_catalogue
 from dlcc.labels import joint_label, joint_unit
 from dlcc.load_diagram import load_diagram
 from dlcc.model import build_model
@@ -287,7 +288,12 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--scale", nargs="+", action="extend", metavar="KEY",
                       help="key paths of the drive fields to scale together, e.g. "
                            "robot.joints[0].drive.stall_torque (default: every stall torque, "
-                           "no-load speed and torque limit the problem sets)")
+                           "no-load speed and torque limit the problem sets; a stall torque's "
+                           "rated torque scales with it)")
+    size.add_argument("--catalogue", metavar="FILE",
+                      help="a TOML file of candidate motors and gears ([[motors]], [[gears]], each "
+                           "with a name and a mass in kg): the lightest pair per joint that carries "
+                           "the payload (not with --scale)")
     size.set_defaults(run=_run_size)
 
     simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload", parents=[common],
@@ -465,13 +471,36 @@ def _study_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wall-clock budget of the whole search, s (overrides solver.max_time)")
 
 
+def rating_fields(drive, units) -> list[str]:
+    """``dlcc check``'s words for a drive's ratings (joint side) and its data sheets."""
+    out = []
+    if drive.rated_torque is not None:
+        out.append(f"rated {drive.rated_torque:g} {units['force']}")
+    gear = drive.gear
+    if gear is not None:
+        for name, label, unit in (("rated_torque", "gear rated", units["force"]),
+                                  ("peak_torque", "gear peak", units["force"]),
+                                  ("max_input_speed", "input <=", "rad/s")):
+            if getattr(gear, name) is not None:
+                out.append(f"{label} {getattr(gear, name):g} {unit}")
+    if drive.motor is not None:
+        out.append("from motor" + (f" and gear (N = {gear.ratio:g}, eta = {gear.efficiency:g})" if gear else "")
+                   + " data sheets")
+    return out
+
+
 def _run_fastest(args: argparse.Namespace) -> int:
     return _run_study(args, lambda problem, options: studies.fastest(problem, args.payload, **options))
 
 
 def _run_size(args: argparse.Namespace) -> int:
+    if args.catalogue is not None and args.scale:
+        raise UsageError("argument --catalogue: not allowed with --scale (a catalogue picks motors and gears)")
+    if args.catalogue is not None and args.plot:
+        raise UsageError("argument --plot: not available with --catalogue (the choice is a table: see --json)")
+    catalogue = load_catalogue(args.catalogue) if args.catalogue is not None else None
     return _run_study(args, lambda problem, options: studies.size_motors(
-        problem, args.payload, scale=args.scale, **options))
+        problem, args.payload, scale=args.scale, catalogue=catalogue, **options))
 
 
 def _run_study_shown(args: argparse.Namespace, run: Callable, problem, options: dict):
@@ -683,6 +712,7 @@ def _describe(problem: Problem) -> str:
         if drive.torque_limit is not None:
             source = f" ({drive.torque_limit_source})" if drive.torque_limit_source else ""
             fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}{source}")
+        fields += rating_fields(drive, units)
         if fields:
             text += "; " + ", ".join(fields)
         lines.append(text)
@@ -691,7 +721,8 @@ def _describe(problem: Problem) -> str:
     lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
-    lines.append(f"duration: {trajectory.duration:g} s ({path})")
+    lines.append(f"duration: {trajectory.duration:g} s ({path})" +
+                 (f", cycle {trajectory.cycle_time:g} s" if trajectory.cycle_time is not None else ""))
     lines.append(f"R_p: {problem.constraints.deflection:g} m")
     if problem.constraints.orientation is not None:
         lines.append(f"tool orientation: within {problem.constraints.orientation:g} rad of the desired frame")

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from dlcc.model.drives import mesh_weights, rating_limits
 from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.labels import violation_entry
 from dlcc.model.envelope import worst_violation
@@ -52,9 +53,23 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         motion = motor_motion(model, samples, (0.0, 1.0), "elastic" if model.ne else "rigid")
         c_a, kind, joint, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
                                                            motion["w"][0], motion["w"][1])
+        kinds = [CONSTRAINT_KINDS[int(i)] for i in kind]
+        cycle = []
+        if model.ratings.any:
+            (c_i, kinds_i, joint_i, violated_i), cycle = rating_limits(
+                model, samples, mesh_weights(mesh.fractions, mesh.local, duration), motion, (0.0, 1.0),
+                path.evaluate(duration)[0], duration, problem.trajectory.cycle)
+            tighter = c_i < c_a
+            c_a, joint = np.where(tighter, c_i, c_a), np.where(tighter, joint_i, joint)
+            kinds = [ki if tight else ka for ka, ki, tight in zip(kinds, kinds_i, tighter)]
+            violated = violated | violated_i
         k = int(np.argmin(c_a))
         m = float(c_a[k])
-        if violated.any():
+        worst = min(cycle, key=lambda e: (not e["violated"], e["c"]), default=None)
+        by_cycle = worst is not None and (worst["c"] < m or (worst["violated"] and not violated.any()))
+        if by_cycle:
+            m = float(worst["c"])
+        if violated.any() or (by_cycle and worst["violated"]):
             status, success = "infeasible_without_payload", False
             k = int(np.argmax(violated))
         elif not np.isfinite(m):
@@ -94,12 +109,13 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         mesh = Mesh(np.linspace(0.0, 1.0, 2 * mesh.N + 1), mesh.local)
     if success and ratio > 1.0:
         status, success = "verification_failed", False
-    theta = problem.constraints.orientation
-    turned, _, _ = orientation_report(model, path, sim.t, sim.q, theta, problem.solver.cube_tolerance)
-    planned, _, planned_ratio = orientation_report(model, path, t, q, theta, problem.solver.cube_tolerance)
+    theta_p = problem.constraints.orientation
+    turned, _, _ = orientation_report(model, path, sim.t, sim.q, theta_p, problem.solver.cube_tolerance)
+    planned, _, planned_ratio = orientation_report(model, path, t, q, theta_p, problem.solver.cube_tolerance)
     if success and planned_ratio.max() > 1.0:
         status, success = "orientation_infeasible", False
-    binding = {"kind": CONSTRAINT_KINDS[int(kind[k])], "joint": int(joint[k]), "time_s": float(t[k])}
+    binding = {"kind": worst["kind"], "joint": int(worst["joint"]), "time_s": None} if by_cycle else \
+        {"kind": kinds[k], "joint": int(joint[k]), "time_s": float(t[k])}
     unloaded = {}
     entry = violation_entry(worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
                                             motion["u"][0], motion["w"][0], t), problem) \
@@ -111,16 +127,17 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     report = None
     if success and sensitivities:
         inverse_model = "elastic" if model.ne else "rigid"
-        m_piece, pieces = affine_binding(model, path, t, inverse_model)
+        m_piece, pieces = affine_binding(model, path, t, inverse_model, cycle_time=problem.trajectory.cycle,
+                                         weights=mesh_weights(mesh.fractions, mesh.local, duration))
         values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m_piece,
                                              skip=("constraints.deflection", "constraints.orientation"))
         values["constraints.deflection"] = None
         notes["constraints.deflection"] = ("R_p = 0 (exact tracking): R_p >= 0, so only the one-sided "
                                            "derivative exists; a solve with R_p > 0 gives dm*/dR_p")
-        if theta is not None:
+        if theta_p is not None:
             # the path fixes the motion: a looser bound changes nothing, a tighter one nothing until
             # it reaches the path's own angle (0 on a joint-space path)
-            values["constraints.orientation"] = 0.0 if theta > planned["max_orientation_angle_rad"] else None
+            values["constraints.orientation"] = 0.0 if theta_p > planned["max_orientation_angle_rad"] else None
             if values["constraints.orientation"] is None:
                 notes["constraints.orientation"] = ("the path's own tool angle reaches constraints.orientation: "
                                                     "only one-sided derivatives exist")
@@ -135,7 +152,7 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
     if status == "orientation_infeasible":
         messages.append(f"following the path exactly turns the tool {planned['max_orientation_angle_rad']:.4g} rad "
                         f"from its desired frame at t = {planned['max_orientation_angle_time_s']:.4g} s, beyond "
-                        f"constraints.orientation = {theta:g} rad (the inverse kinematics cannot hold the "
+                        f"constraints.orientation = {theta_p:g} rad (the inverse kinematics cannot hold the "
                         "frame on this arm)")
     moving = [label for label, row in (("start", 0), ("end", -1))
               if (label == "start" or problem.constraints.settle) and np.max(np.abs(thetad[row])) > 1e-9]

@@ -16,11 +16,14 @@ import casadi as ca
 import numpy as np
 
 from dlcc.budget import UNLIMITED, TimeLimit
+from dlcc.model.drives import INSTANT_KINDS
 from dlcc.model.orientation import orientation_report, orientation_tolerance
 from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
 from dlcc.solvers.collocation.compiled import compiled
-from dlcc.solvers.collocation.verify import limit_excess, limit_fields, limit_tolerances, quiet_call, tolerances
+from dlcc.solvers.collocation.verify import (
+    limit_excess, limit_fields, limit_tolerances, quiet_call, rating_verification, tolerances,
+)
 
 DENSE = 24                   # dense-check samples per knot interval
 VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
@@ -72,8 +75,11 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     cube_tol, env_tol = tolerances(problem, tr.model)
     limit_tol = limit_tolerances(problem)
     turn_tol = orientation_tolerance(theta, problem.solver.cube_tolerance) if theta is not None else np.inf
+    units = tr.row_units(params)
     tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else
-                    turn_tol if kind == "orientation" else env_tol[j] for kind, j in tr.row_layout])
+                    turn_tol if kind == "orientation" else
+                    problem.solver.envelope_tolerance * units[r] if kind in INSTANT_KINDS else env_tol[j]
+                    for r, (kind, j) in enumerate(tr.row_layout)])
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):
@@ -355,5 +361,11 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     else:
         out["max_cube_violation_m"] = max(0.0, deviation - rp)
         ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
-    out["max_violation_ratio"] = float(ratio_t.max())
+    cycle_ratio = 0.0
+    if model.ratings.any:
+        ratings = rating_verification(model, problem, path, t, xs, u, m)
+        ratio_t = np.maximum(ratio_t, ratings.pop("ratio_t"))
+        cycle_ratio = ratings.pop("cycle_ratio")
+        out.update(ratings)
+    out["max_violation_ratio"] = float(max(ratio_t.max(), cycle_ratio))
     return out

@@ -114,3 +114,4 @@ class TranscriptionKey:
     regularization: float
     ipopt: tuple
     orientation: str | None = None
+    ratings: tuple = ()

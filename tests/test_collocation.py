@@ -334,6 +334,22 @@ def test_elastic_exact_tracking_matches_pointwise_elastic(scheme, degree):
         assert relative(result.payload, pointwise.payload) < 2e-3, (nodes, result.payload, exact)
 
 
+def test_elastic_exact_tracking_motor_motion_obeys_the_motor_equation():
+    """Elastic lift on the nonic, R_p = 0: the reported motor motion satisfies the motor's own
+    equation ``J_r theta'' + k (theta - q) = u`` (no friction), with ``theta''`` a central
+    difference of the reported ``theta'``, and ``theta'`` the difference of ``theta``."""
+    k = 2.0e3
+    result = solve(lift_problem(stiffness=k, path="nonic", nodes=400))
+    assert result.success, result.status
+    traj = result.trajectory
+    t, q, theta, thetad, u = (np.asarray(traj[key], dtype=float) for key in ("t", "q", "theta", "thetad", "u"))
+    assert theta.shape == q.shape == u.shape
+    inner = slice(5, -5)
+    assert np.allclose(np.gradient(theta[:, 0], t)[inner], thetad[inner, 0], rtol=1e-3, atol=1e-4)
+    residual = LIFT["rotor"] * np.gradient(thetad[:, 0], t) + k * (theta[:, 0] - q[:, 0]) - u[:, 0]
+    assert np.max(np.abs(residual[inner])) < 1e-3 * np.max(np.abs(u)), np.max(np.abs(residual[inner]))
+
+
 def test_elastic_deflection_to_zero_approaches_exact():
     """Default scheme, elastic lift on the nonic: as R_p -> 0 the payload decreases towards
     the exact-tracking (flatness) payload, never below it, the gap shrinking."""

@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
-import pty
 import re
-import select
 import signal
 import subprocess
 import sys
@@ -33,7 +30,7 @@ import dlcc
 from dlcc import cli, plots
 from dlcc.model.urdf import robot_data_dir
 from dlcc.problem import ProblemError, ProblemWarning, load_problem, problem_from_dict
-from dlcc.sweep import SweepRows, grid, read_csv, summary, sweep
+from dlcc.sweep import SweepRows, grid, summary, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LINK = ROOT / "problems" / "two_link_elastic.toml"

@@ -19,7 +19,6 @@ References, each independent of the code under test:
 from __future__ import annotations
 
 import json
-import math
 import warnings
 from pathlib import Path
 
@@ -28,7 +27,7 @@ import pytest
 
 import dlcc
 from dlcc import cli
-from dlcc.plots import plot_file, plot_sensitivities
+from dlcc.plots import plot_file
 from dlcc.sensitivity import parameters, sensitivity_unit
 from dlcc.model import build_model
 

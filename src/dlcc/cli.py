@@ -439,7 +439,7 @@ def _run_solve(args: argparse.Namespace) -> int:
             _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
             print(f"wrote {args.plot} and {tornado}", file=out)
     elif args.plot:
-        warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw")
+        warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw", stacklevel=2)
     if failed:
         _error("not solved: " + "; ".join(f"{name}: {r.status}" for name, r in failed))
         return EXIT_FAILED

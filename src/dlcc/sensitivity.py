@@ -740,7 +740,7 @@ def table(result, top: int | None = 8) -> str:
         return "-" if x is None else f"{x:.4g}"
 
     cells = [("parameter", "value", "dm*/dp", "elasticity")]
-    for key, value, unit, slope, elasticity, note in rows:
+    for key, value, unit, slope, elasticity, _note in rows:
         slope_text = "null" if slope is None else f"{slope:.4g} {sensitivity_unit(unit)}"
         elast_text = "null" if elasticity is None else f"{elasticity:+.4f}"
         cells.append((key, f"{num(value)} {unit}".strip(), slope_text, elast_text))

@@ -186,7 +186,7 @@ class _FlatVerifier:
         sigma = ca.SX.sym("sigma")
         poly = coeff @ ca.vertcat(*[sigma ** r for r in range(DEGREE + 1)])
         d = [poly]
-        for r in range(1, 5):
+        for _ in range(1, 5):
             d.append(ca.jacobian(d[-1], sigma))
         d = [d[r] / h ** r for r in range(5)]
         u = model.elastic_inverse_full(*d, m)[3]

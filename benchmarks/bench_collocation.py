@@ -97,7 +97,7 @@ def baseline_opti(problem, nodes: int, max_iter: int = BASELINE_MAX_ITER) -> dic
         tool = model.tool_position.map(count)(XX[:n, :])
         desired = path.tool_desired(tt).T
         for a in axes:
-            opti.subject_to(opti.bounded(-rp, tool[a, :] - desired[a:a + 1, :], rp))
+            opti.subject_to(opti.bounded(-rp, tool[a, :] - desired[a : a + 1, :], rp))
         for i, joint in enumerate(problem.robot.joints):
             if joint.limits is not None:
                 opti.subject_to(opti.bounded(joint.limits[0], XX[i, :], joint.limits[1]))
@@ -108,15 +108,15 @@ def baseline_opti(problem, nodes: int, max_iter: int = BASELINE_MAX_ITER) -> dic
     e = [int(i) for i in model.elastic_index]
     opti.subject_to(X[:n, 0] == ca.DM(q0))
     if ne:
-        opti.subject_to(X[n:n + ne, 0] == ca.DM(q0[e]) + g0[e] / ca.DM(model.stiffness))
-    opti.subject_to(X[n + ne:, 0] == 0)
+        opti.subject_to(X[n : n + ne, 0] == ca.DM(q0[e]) + g0[e] / ca.DM(model.stiffness))
+    opti.subject_to(X[n + ne :, 0] == 0)
     # not accelerating either, so the motors hold the loaded arm (u = g); the elastic links'
     # accelerations then vanish by themselves (imposing them too would be redundant)
     held = [n + ne + int(j) for j in model.rigid_index] + [2 * n + ne + i for i in range(ne)]
     opti.subject_to(F[held, 0] == 0)
     if problem.constraints.settle:
-        opti.subject_to(X[n + ne:, -1] == 0)
-        opti.subject_to(F[n + ne:, -1] == 0)
+        opti.subject_to(X[n + ne :, -1] == 0)
+        opti.subject_to(F[n + ne :, -1] == 0)
 
     # initial guess: the desired path, motors on it, no torque, no payload
     for XX, tt in ((X, t_nodes), (Xc, t_mid)):
@@ -124,8 +124,7 @@ def baseline_opti(problem, nodes: int, max_iter: int = BASELINE_MAX_ITER) -> dic
         guess = np.concatenate([q, q[:, e], q1, q1[:, e]], axis=1).T
         opti.set_initial(XX, guess)
     opti.set_initial(m, 0.0)
-    opti.solver("ipopt", {"print_time": False},
-                {"max_iter": max_iter, "print_level": 0, "sb": "yes"})
+    opti.solver("ipopt", {"print_time": False}, {"max_iter": max_iter, "print_level": 0, "sb": "yes"})
     build = time.perf_counter() - tick
 
     tick = time.perf_counter()
@@ -136,9 +135,14 @@ def baseline_opti(problem, nodes: int, max_iter: int = BASELINE_MAX_ITER) -> dic
         payload = float(opti.debug.value(m))
     elapsed = time.perf_counter() - tick
     stats = opti.stats()
-    return {"payload": payload, "iterations": int(stats.get("iter_count", 0)), "time_s": elapsed,
-            "build_s": build, "status": str(stats.get("return_status")),
-            "success": bool(stats.get("success", False))}
+    return {
+        "payload": payload,
+        "iterations": int(stats.get("iter_count", 0)),
+        "time_s": elapsed,
+        "build_s": build,
+        "status": str(stats.get("return_status")),
+        "success": bool(stats.get("success", False)),
+    }
 
 
 # ---------------------------------------------------------------------- dlcc
@@ -148,27 +152,36 @@ def dlcc_row(problem, **options) -> dict:
     result = dlcc.solve(problem, method="collocation", **options)
     elapsed = time.perf_counter() - tick
     refinements = result.extra["refinements"]
-    return {"payload": result.extra["candidate_payload_kg"], "iterations": int(result.iterations),
-            "time_s": elapsed, "nlp_s": sum(r["nlp_time_s"] for r in refinements),
-            "status": result.status, "success": bool(result.success),
-            "intervals": int(refinements[-1]["intervals"]), "nlps": len(refinements)}
+    return {
+        "payload": result.extra["candidate_payload_kg"],
+        "iterations": int(result.iterations),
+        "time_s": elapsed,
+        "nlp_s": sum(r["nlp_time_s"] for r in refinements),
+        "status": result.status,
+        "success": bool(result.success),
+        "intervals": int(refinements[-1]["intervals"]),
+        "nlps": len(refinements),
+    }
 
 
 # --------------------------------------------------------------------- table
-HEADER = (f"{'problem':<18}{'N':>5}  {'scheme':<11}{'solver':<26}{'iter':>6}{'time, s':>10}"
-          f"{'m*, kg':>11}  {'target':<18}{'':<6}notes")
+HEADER = (
+    f"{'problem':<18}{'N':>5}  {'scheme':<11}{'solver':<26}{'iter':>6}{'time, s':>10}"
+    f"{'m*, kg':>11}  {'target':<18}{'':<6}notes"
+)
 
 
-def print_row(problem: str, nodes: int, scheme: str, solver: str, row: dict, target=None,
-              note: str = "") -> None:
+def print_row(problem: str, nodes: int, scheme: str, solver: str, row: dict, target=None, note: str = "") -> None:
     goal, verdict = "", ""
     if target is not None:
         seconds, iterations = target
         goal = f"<= {seconds:g} s" + (f", {iterations} it" if iterations else "")
         ok = row["time_s"] <= seconds and (iterations is None or row["iterations"] <= iterations)
         verdict = "ok" if ok else "MISS"
-    print(f"{problem:<18}{nodes:>5}  {scheme:<11}{solver:<26}{row['iterations']:>6}"
-          f"{row['time_s']:>10.3f}{row['payload']:>11.5f}  {goal:<18}{verdict:<6}{note}")
+    print(
+        f"{problem:<18}{nodes:>5}  {scheme:<11}{solver:<26}{row['iterations']:>6}"
+        f"{row['time_s']:>10.3f}{row['payload']:>11.5f}  {goal:<18}{verdict:<6}{note}"
+    )
 
 
 def dlcc_note(row: dict, verified: bool = False) -> str:
@@ -182,8 +195,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--skip-baseline", action="store_true", help="do not run the Opti baseline")
     parser.add_argument("--skip-puma", action="store_true", help="do not run the PUMA 560 rows")
-    parser.add_argument("--puma-verified", action="store_true",
-                        help="also run the verified (refined) PUMA 560 solve (slow)")
+    parser.add_argument(
+        "--puma-verified", action="store_true", help="also run the verified (refined) PUMA 560 solve (slow)"
+    )
     args = parser.parse_args(argv)
 
     with warnings.catch_warnings():
@@ -194,20 +208,24 @@ def main(argv=None) -> None:
     warnings.simplefilter("ignore", ProblemWarning)
     warnings.filterwarnings("ignore", category=FutureWarning, module="casadi")
 
-    print(f"Collocation benchmark, casadi {ca.__version__}; wall-clock times (noisy on a shared "
-          f"machine); m* is the NLP's payload (verified only where the status says so)")
+    print(
+        f"Collocation benchmark, casadi {ca.__version__}; wall-clock times (noisy on a shared "
+        f"machine); m* is the NLP's payload (verified only where the status says so)"
+    )
     print(HEADER)
     print("-" * len(HEADER))
     name = two_link.name
     for nodes in (100, 200):
         if not args.skip_baseline:
             row = baseline_opti(two_link, nodes)
-            print_row(name, nodes, "HS", "baseline-opti (cold)", row, None,
-                      f"{row['status']}, build {row['build_s']:.3f} s")
+            print_row(
+                name, nodes, "HS", "baseline-opti (cold)", row, None, f"{row['status']}, build {row['build_s']:.3f} s"
+            )
         for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
             row = dlcc_row(two_link, nodes=nodes, refine=False, scheme="hermite-simpson")
-            print_row(name, nodes, "HS", label, row, TARGETS.get((name, nodes)) if "2nd" in label else None,
-                      dlcc_note(row))
+            print_row(
+                name, nodes, "HS", label, row, TARGETS.get((name, nodes)) if "2nd" in label else None, dlcc_note(row)
+            )
         row = dlcc_row(two_link, nodes=nodes, scheme="hermite-simpson")
         print_row(name, nodes, "HS", "dlcc verified (refine)", row, None, dlcc_note(row, True))
     for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
@@ -216,8 +234,15 @@ def main(argv=None) -> None:
     if not args.skip_puma:
         for label in ("dlcc refine=False, 1st", "dlcc refine=False, 2nd"):
             row = dlcc_row(puma, nodes=100, refine=False, scheme="hermite-simpson")
-            print_row(puma.name, 100, "HS", label, row,
-                      TARGETS.get((puma.name, 100)) if "2nd" in label else None, dlcc_note(row))
+            print_row(
+                puma.name,
+                100,
+                "HS",
+                label,
+                row,
+                TARGETS.get((puma.name, 100)) if "2nd" in label else None,
+                dlcc_note(row),
+            )
         if args.puma_verified:
             row = dlcc_row(puma, nodes=100, scheme="hermite-simpson")
             print_row(puma.name, 100, "HS", "dlcc verified (refine)", row, None, dlcc_note(row, True))

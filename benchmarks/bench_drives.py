@@ -57,19 +57,43 @@ def main(argv: list[str] | None = None) -> None:
         for label, variant in (("ratings", problem), ("no ratings", plain)):
             result, wall, cpu = timed(lambda: dlcc.solve(variant, method=method))
             binding = result.binding
-            what = f"{binding['kind']} of joints[{binding['joint']}]" if binding.get("joint") is not None \
+            what = (
+                f"{binding['kind']} of joints[{binding['joint']}]"
+                if binding.get("joint") is not None
                 else str(binding.get("kind"))
-            rows.append((f"solve, {label}", method, f"m* = {result.payload:.5g} kg" if result.success else "-",
-                         what, result.get("nodes"), wall, cpu, result.status))
+            )
+            rows.append(
+                (
+                    f"solve, {label}",
+                    method,
+                    f"m* = {result.payload:.5g} kg" if result.success else "-",
+                    what,
+                    result.get("nodes"),
+                    wall,
+                    cpu,
+                    result.status,
+                )
+            )
     for method in args.methods:
-        result, wall, cpu = timed(lambda: dlcc.size_motors(problem, args.payload, method=method,
-                                                           catalogue=CATALOGUE))
+        result, wall, cpu = timed(lambda: dlcc.size_motors(problem, args.payload, method=method, catalogue=CATALOGUE))
         choice = ", ".join(f"{c['motor']}+{c['gear'].removeprefix('strain-wave-')}" for c in result.get("choice") or [])
         answer = f"{result.catalogue_mass_kg:.4g} kg of drives" if result.success else "-"
-        rows.append((f"catalogue, {args.payload:g} kg", method, answer, choice or "-",
-                     len(result.get("evaluations") or []), wall, cpu, result.status))
-    print(f"{problem.name}: {problem.trajectory.duration:g} s lift, cycle {problem.trajectory.cycle:g} s, "
-          f"R_p = {problem.constraints.deflection:g} m")
+        rows.append(
+            (
+                f"catalogue, {args.payload:g} kg",
+                method,
+                answer,
+                choice or "-",
+                len(result.get("evaluations") or []),
+                wall,
+                cpu,
+                result.status,
+            )
+        )
+    print(
+        f"{problem.name}: {problem.trajectory.duration:g} s lift, cycle {problem.trajectory.cycle:g} s, "
+        f"R_p = {problem.constraints.deflection:g} m"
+    )
     header = ("row", "method", "answer", "binding / choice", "nodes / pairs", "wall s", "cpu s", "status")
     table = [header] + [(r[0], r[1], r[2], r[3], str(r[4]), f"{r[5]:.2f}", f"{r[6]:.2f}", r[7]) for r in rows]
     widths = [max(len(line[k]) for line in table) for k in range(len(header))]

@@ -43,8 +43,8 @@ from dlcc.solvers.collocation.compiled import CACHE_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
-MAX_TIME = 300.0             # s: the budget of each long row (the issue's five-minute target)
-REPEATS = 10                 # cached two-link rows: the best of this many solves (the machine is shared)
+MAX_TIME = 300.0  # s: the budget of each long row (the issue's five-minute target)
+REPEATS = 10  # cached two-link rows: the best of this many solves (the machine is shared)
 
 
 def timed(problem, **options):
@@ -57,15 +57,16 @@ def timed_in_new_process(path, **options):
     """:func:`timed` of the problem file ``path`` in a new Python process (empty in-process
     caches; the on-disk cache of compiled derivatives as this process left it). The time is
     that of ``dlcc.solve`` alone, without starting Python, importing dlcc or reading the file."""
-    script = ("import json, sys, time, warnings, dlcc\n"
-              "warnings.simplefilter('ignore')\n"
-              "problem = dlcc.load_problem(sys.argv[1])\n"
-              "start = time.perf_counter()\n"
-              "result = dlcc.solve(problem, method='collocation', **json.loads(sys.argv[2]))\n"
-              "seconds = time.perf_counter() - start\n"
-              "print(json.dumps({'seconds': seconds, 'result': result.to_dict()}))\n")
-    run = subprocess.run([sys.executable, "-c", script, str(path), json.dumps(options)],
-                         capture_output=True, text=True)
+    script = (
+        "import json, sys, time, warnings, dlcc\n"
+        "warnings.simplefilter('ignore')\n"
+        "problem = dlcc.load_problem(sys.argv[1])\n"
+        "start = time.perf_counter()\n"
+        "result = dlcc.solve(problem, method='collocation', **json.loads(sys.argv[2]))\n"
+        "seconds = time.perf_counter() - start\n"
+        "print(json.dumps({'seconds': seconds, 'result': result.to_dict()}))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", script, str(path), json.dumps(options)], capture_output=True, text=True)
     if run.returncode != 0:
         raise RuntimeError(f"the new process failed: {run.stderr.strip()[-500:]}")
     data = json.loads(run.stdout.strip().splitlines()[-1])
@@ -94,25 +95,46 @@ def best_of(repeats, problem, **options):
 def row(rows, case, result, seconds, note=""):
     payload = result.payload if result.success else math.nan
     ver = result.verification or {}
-    rows.append((case, result.extra.get("scheme", "-"), result.nodes, f"{payload:.4f}",
-                 str(result.success), result.status, f"{seconds:.4f}" if seconds < 1 else f"{seconds:.2f}",
-                 f"{ver.get('max_cube_violation_m', math.nan):.2e}",
-                 f"{ver.get('max_envelope_violation_nm', math.nan):.2e}", note))
+    rows.append(
+        (
+            case,
+            result.extra.get("scheme", "-"),
+            result.nodes,
+            f"{payload:.4f}",
+            str(result.success),
+            result.status,
+            f"{seconds:.4f}" if seconds < 1 else f"{seconds:.2f}",
+            f"{ver.get('max_cube_violation_m', math.nan):.2e}",
+            f"{ver.get('max_envelope_violation_nm', math.nan):.2e}",
+            note,
+        )
+    )
     print(" | ".join(str(c) for c in rows[-1]), flush=True)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--parts", default="two-link,puma,sweep,korayem,default",
-                        help="comma-separated parts to run (default: all)")
+    parser.add_argument(
+        "--parts", default="two-link,puma,sweep,korayem,default", help="comma-separated parts to run (default: all)"
+    )
     args = parser.parse_args()
     parts = set(args.parts.split(","))
     os.environ[CACHE_ENV] = tempfile.mkdtemp(prefix="bench_flat_jit_")
     atexit.register(shutil.rmtree, os.environ[CACHE_ENV], True)
     warnings.simplefilter("ignore", ProblemWarning)
     rows = []
-    header = ("case", "scheme", "intervals", "m* (kg)", "success", "status", "time (s)",
-              "cube viol. (m)", "env. viol. (N m)", "note")
+    header = (
+        "case",
+        "scheme",
+        "intervals",
+        "m* (kg)",
+        "success",
+        "status",
+        "time (s)",
+        "cube viol. (m)",
+        "env. viol. (N m)",
+        "note",
+    )
     print(" | ".join(header))
 
     two_link = dlcc.load_problem(PROBLEMS / "two_link_elastic.toml")
@@ -139,8 +161,13 @@ def two_link_rows(rows, two_link):
     flat, t_flat = best_of(REPEATS, two_link, scheme="flat")
     row(rows, "two-link R_p=1cm", flat, t_flat, f"flat, cached, best of {REPEATS}")
     single, t_single = best_of(REPEATS, two_link, scheme="flat", nodes=40, refine=False)
-    row(rows, "two-link R_p=1cm", single, t_single,
-        f"flat, one NLP on 40 (+8 graded) intervals, cached, best of {REPEATS}")
+    row(
+        rows,
+        "two-link R_p=1cm",
+        single,
+        t_single,
+        f"flat, one NLP on 40 (+8 graded) intervals, cached, best of {REPEATS}",
+    )
     bare, t_bare = best_of(REPEATS, two_link, scheme="flat", nodes=40, refine=False, sensitivities=False)
     row(rows, "two-link R_p=1cm", bare, t_bare, f"the same, sensitivities=False, best of {REPEATS}")
     hs, t_hs_cold = timed(two_link, scheme="hermite-simpson")
@@ -148,12 +175,16 @@ def two_link_rows(rows, two_link):
     hs, t_hs = best_of(REPEATS, two_link, scheme="hermite-simpson")
     row(rows, "two-link R_p=1cm", hs, t_hs, f"hermite-simpson verified, cached, best of {REPEATS}")
     if flat.success:
-        print(f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
-              f"speed-up vs HS {t_hs / t_flat:.1f}x (both cached), {t_hs_cold / t_cold:.1f}x (both cold)")
+        print(
+            f"# two-link: flat {flat.payload:.4f} kg vs 0.4294 kg: {100 * (flat.payload / 0.4294 - 1):+.2f} %; "
+            f"speed-up vs HS {t_hs / t_flat:.1f}x (both cached), {t_hs_cold / t_cold:.1f}x (both cold)"
+        )
     if single.success:
-        print(f"# two-link, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / 0.4294 - 1):+.2f} %) "
-              f"in {t_single:.4f} s ({t_bare:.4f} s without sensitivities), {t_hs / t_single:.1f}x faster than "
-              f"HS cached, {t_hs_cold / t_single:.1f}x than HS cold")
+        print(
+            f"# two-link, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / 0.4294 - 1):+.2f} %) "
+            f"in {t_single:.4f} s ({t_bare:.4f} s without sensitivities), {t_hs / t_single:.1f}x faster than "
+            f"HS cached, {t_hs_cold / t_single:.1f}x than HS cold"
+        )
 
 
 def puma_rows(rows):
@@ -163,7 +194,13 @@ def puma_rows(rows):
     flat, t_flat = timed(puma, scheme="flat", nodes=20, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", flat, t_flat, "the same, cached (compiled check-point functions, built NLPs)")
     fresh, t_fresh = timed_in_new_process(PROBLEMS / "puma560.toml", scheme="flat", nodes=20, max_time=MAX_TIME)
-    row(rows, "PUMA 560 elastic", fresh, t_fresh, "the same in a new process, derivatives from the disk cache (dlcc.solve alone)")
+    row(
+        rows,
+        "PUMA 560 elastic",
+        fresh,
+        t_fresh,
+        "the same in a new process, derivatives from the disk cache (dlcc.solve alone)",
+    )
     single, t_single = best_of(3, puma, scheme="flat", nodes=30, refine=False, max_time=MAX_TIME)
     row(rows, "PUMA 560 elastic", single, t_single, "flat, one NLP on 30 (+8 graded) intervals, cached, best of 3")
     bare, t_bare = best_of(3, puma, scheme="flat", nodes=30, refine=False, sensitivities=False, max_time=MAX_TIME)
@@ -171,9 +208,11 @@ def puma_rows(rows):
     hs, t_hs = best_of(3, puma, scheme="hermite-simpson", nodes=100, refine=False)
     row(rows, "PUMA 560 elastic", hs, t_hs, "one HS NLP at N=100 (not verified), best of 3")
     if single.success and flat.success:
-        print(f"# PUMA 560, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / flat.payload - 1):+.2f} % "
-              f"against the refined flat solve) in {t_single:.2f} s ({t_bare:.2f} s without sensitivities), "
-              f"{t_hs / t_single:.2f}x faster than one HS NLP at N = 100; refined flat {t_flat / t_hs:.2f}x one HS NLP")
+        print(
+            f"# PUMA 560, one flat NLP: {single.payload:.4f} kg ({100 * (single.payload / flat.payload - 1):+.2f} % "
+            f"against the refined flat solve) in {t_single:.2f} s ({t_bare:.2f} s without sensitivities), "
+            f"{t_hs / t_single:.2f}x faster than one HS NLP at N = 100; refined flat {t_flat / t_hs:.2f}x one HS NLP"
+        )
 
 
 def sweep_rows(rows, two_link):
@@ -186,8 +225,9 @@ def sweep_rows(rows, two_link):
 def korayem_rows(rows):
     korayem = dlcc.load_problem(PROBLEMS / "korayem2009_mobile.toml")
     for rp in (0.05, 0.02):
-        result, seconds = timed(korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40,
-                                max_time=MAX_TIME)
+        result, seconds = timed(
+            korayem.with_values({"constraints.deflection": rp}), scheme="flat", nodes=40, max_time=MAX_TIME
+        )
         row(rows, f"Korayem R_p={rp:g} m", result, seconds, "flat from 40 intervals")
     circle = dlcc.load_problem(PROBLEMS / "korayem2009_mobile_circle.toml")
     result, seconds = timed(circle, scheme="flat", nodes=100, max_time=MAX_TIME)

@@ -69,12 +69,28 @@ def run(problem: Path, options: dict, solves: int, workdir: Path):
     out = workdir / f"callgrind.{solves}"
     script = workdir / "child.py"
     script.write_text(CHILD)
-    done = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
-                           str(script), str(problem), json.dumps(options), str(solves)],
-                          capture_output=True, text=True, check=True)
+    done = subprocess.run(
+        [
+            "valgrind",
+            "--tool=callgrind",
+            f"--callgrind-out-file={out}",
+            sys.executable,
+            str(script),
+            str(problem),
+            json.dumps(options),
+            str(solves),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    annotated = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
-                               capture_output=True, text=True, check=True).stdout
+    annotated = subprocess.run(
+        ["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     counts = {}
     total = None
     for line in annotated.splitlines():
@@ -104,9 +120,11 @@ def _error(message: str, code: int = 2) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problem", default=str(ROOT / "problems" / "two_link_elastic.toml"))
-    parser.add_argument("--options", default='{"scheme": "flat", "nodes": 40, "refine": false, '
-                                             '"sensitivities": false}',
-                        help="dlcc.solve keyword arguments, JSON")
+    parser.add_argument(
+        "--options",
+        default='{"scheme": "flat", "nodes": 40, "refine": false, "sensitivities": false}',
+        help="dlcc.solve keyword arguments, JSON",
+    )
     parser.add_argument("--solves", type=int, default=2, help="solves counted (the difference of two processes)")
     args = parser.parse_args(argv)
     missing = [tool for tool in ("valgrind", "callgrind_annotate") if shutil.which(tool) is None]
@@ -135,8 +153,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return _error("interrupted", 130)
     total = (many[0] - one[0]) / args.solves
-    print(f"{Path(args.problem).name} {json.dumps(options)}: payload {many[2]['payload']:.6f} kg, "
-          f"{many[2]['iterations']} IPOPT iterations, success {many[2]['success']}")
+    print(
+        f"{Path(args.problem).name} {json.dumps(options)}: payload {many[2]['payload']:.6f} kg, "
+        f"{many[2]['iterations']} IPOPT iterations, success {many[2]['success']}"
+    )
     print("| part | M instructions per solve | share |")
     print("|---|---|---|")
     print(f"| total | {total / 1e6:.1f} | 100 % |")

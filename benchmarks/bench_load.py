@@ -38,15 +38,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--problem", default=str(PROBLEM), help="problem file (TOML)")
     parser.add_argument("--lz", type=int, default=3, help="number of L_z values (0 .. 0.3 m)")
     parser.add_argument("--lxy", type=int, default=3, help="number of L_xy values (0 .. 0.2 m)")
-    parser.add_argument("--methods", nargs="+", default=["pointwise", "collocation"],
-                        choices=("pointwise", "collocation"))
+    parser.add_argument(
+        "--methods", nargs="+", default=["pointwise", "collocation"], choices=("pointwise", "collocation")
+    )
     args = parser.parse_args(argv)
 
     problem = dlcc.load_problem(args.problem)
     lz, lxy = np.linspace(0.0, 0.3, args.lz), np.linspace(0.0, 0.2, args.lxy)
     points = lz.size * lxy.size
-    print(f"{problem.name}: load diagram of {lz.size} x {lxy.size} = {points} points, "
-          f"L_z {lz[0]:g} .. {lz[-1]:g} m, L_xy {lxy[0]:g} .. {lxy[-1]:g} m, one worker")
+    print(
+        f"{problem.name}: load diagram of {lz.size} x {lxy.size} = {points} points, "
+        f"L_z {lz[0]:g} .. {lz[-1]:g} m, L_xy {lxy[0]:g} .. {lxy[-1]:g} m, one worker"
+    )
     rows = []
     for method in args.methods:
         start, cpu = time.perf_counter(), time.process_time()
@@ -60,15 +63,26 @@ def main(argv: list[str] | None = None) -> None:
     start, cpu = time.perf_counter(), time.process_time()
     table = dlcc.utilization(problem, payload=problem.payload.experimental_mass)
     seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
-    rows.append((f"utilization, {table.samples} samples", "fits" if table.fits else "overloaded",
-                 seconds, cpu, 1, f"{problem.payload.experimental_mass:g}"))
+    rows.append(
+        (
+            f"utilization, {table.samples} samples",
+            "fits" if table.fits else "overloaded",
+            seconds,
+            cpu,
+            1,
+            f"{problem.payload.experimental_mass:g}",
+        )
+    )
 
     print()
-    print(f"{'what':<34}  {'solved':>10}  {'wall (s)':>8}  {'CPU (s)':>8}  {'points/s':>8}  "
-          f"{'per CPU s':>9}  {'kg':>15}")
+    print(
+        f"{'what':<34}  {'solved':>10}  {'wall (s)':>8}  {'CPU (s)':>8}  {'points/s':>8}  {'per CPU s':>9}  {'kg':>15}"
+    )
     for what, solved, seconds, cpu, count, span in rows:
-        print(f"{what:<34}  {solved:>10}  {seconds:>8.2f}  {cpu:>8.2f}  {count / seconds:>8.3f}  "
-              f"{count / cpu:>9.3f}  {span:>15}")
+        print(
+            f"{what:<34}  {solved:>10}  {seconds:>8.2f}  {cpu:>8.2f}  {count / seconds:>8.3f}  "
+            f"{count / cpu:>9.3f}  {span:>15}"
+        )
 
 
 if __name__ == "__main__":

@@ -46,9 +46,14 @@ def planar3(elastic: bool) -> Robot:
     joints = []
     for _ in range(3):
         drive = Drive(stiffness=500.0 if elastic else None, rotor_inertia=0.05)
-        joints.append(Joint(type="revolute", a=1.0, link=Link(1.0, (-0.5, 0.0, 0.0),
-                                                              (0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0)),
-                            drive=drive))
+        joints.append(
+            Joint(
+                type="revolute",
+                a=1.0,
+                link=Link(1.0, (-0.5, 0.0, 0.0), (0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0)),
+                drive=drive,
+            )
+        )
     return Robot(joints=tuple(joints))
 
 
@@ -58,10 +63,22 @@ def puma560(elastic: bool) -> Robot:
     d = (0.0, 0.0, 0.15005, 0.4318, 0.0, 0.0)
     alpha = (math.pi / 2, 0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
     mass = (0.0, 17.4, 4.8, 0.82, 0.34, 0.09)
-    com = ((0.0, 0.0, 0.0), (-0.3638, 0.006, 0.2275), (-0.0203, -0.0141, 0.070),
-           (0.0, 0.019, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.032))
-    inertia = ((0.0, 0.35, 0.0), (0.13, 0.524, 0.539), (0.066, 0.086, 0.0125),
-               (1.8e-3, 1.3e-3, 1.8e-3), (0.3e-3, 0.4e-3, 0.3e-3), (0.15e-3, 0.15e-3, 0.04e-3))
+    com = (
+        (0.0, 0.0, 0.0),
+        (-0.3638, 0.006, 0.2275),
+        (-0.0203, -0.0141, 0.070),
+        (0.0, 0.019, 0.0),
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.032),
+    )
+    inertia = (
+        (0.0, 0.35, 0.0),
+        (0.13, 0.524, 0.539),
+        (0.066, 0.086, 0.0125),
+        (1.8e-3, 1.3e-3, 1.8e-3),
+        (0.3e-3, 0.4e-3, 0.3e-3),
+        (0.15e-3, 0.15e-3, 0.04e-3),
+    )
     jm = (200e-6, 200e-6, 200e-6, 33e-6, 33e-6, 33e-6)
     gear = (-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686)
     stiffness = (3e4, 3e4, 2e4, 2e3, 2e3, 1e3)
@@ -89,9 +106,16 @@ def rewrap(fn: ca.Function, name: str, options: dict | None = None) -> ca.Functi
 
 def jit_function(fn: ca.Function, name: str, directory: Path) -> ca.Function:
     """Re-wrap an SX function with CasADi's shell JIT (gcc -O3)."""
-    return rewrap(fn, name, {"jit": True, "compiler": "shell", "jit_cleanup": True,
-                             "jit_options": {"flags": ["-O3"], "verbose": False,
-                                             "directory": str(directory) + "/"}})
+    return rewrap(
+        fn,
+        name,
+        {
+            "jit": True,
+            "compiler": "shell",
+            "jit_cleanup": True,
+            "jit_options": {"flags": ["-O3"], "verbose": False, "directory": str(directory) + "/"},
+        },
+    )
 
 
 def codegen_function(fn: ca.Function, name: str, directory: Path) -> ca.Function:
@@ -102,8 +126,9 @@ def codegen_function(fn: ca.Function, name: str, directory: Path) -> ca.Function
     generator.generate(str(directory) + "/")
     source = directory / f"{name}.c"
     library = directory / f"{name}.so"
-    subprocess.run(["gcc", "-O3", "-march=native", "-shared", "-fPIC", str(source), "-o",
-                    str(library), "-lm"], check=True)
+    subprocess.run(
+        ["gcc", "-O3", "-march=native", "-shared", "-fPIC", str(source), "-o", str(library), "-lm"], check=True
+    )
     return ca.external(name, str(library))
 
 
@@ -113,8 +138,7 @@ def inputs(fn: ca.Function, count: int, rng) -> list:
     return [ca.DM(np.abs(v) if fn.name_in(i) == "m" else v) for i, v in enumerate(values)]
 
 
-def levers(fn: ca.Function, name: str, count: int, workdir: Path, use_jit: bool,
-           use_expand: bool):
+def levers(fn: ca.Function, name: str, count: int, workdir: Path, use_jit: bool, use_expand: bool):
     """(name, mapped function, preparation time s) for each lever."""
     out = []
     start = time.perf_counter()
@@ -167,8 +191,10 @@ def main(argv=None) -> None:
             print(f"{label:<18}{build:>10.4f}{with_f:>10.4f}{model.f.n_instructions():>10d}{ok:>9}")
 
     print()
-    print(f"Cost per point over K = {count} points (best of {args.repeats}), us/point; "
-          f"target <= {TARGET_POINT_US} us (planar3)")
+    print(
+        f"Cost per point over K = {count} points (best of {args.repeats}), us/point; "
+        f"target <= {TARGET_POINT_US} us (planar3)"
+    )
     header = f"{'robot':<18}{'function':<15}{'lever':<13}{'us/point':>10}{'prep s':>9}{'target':>8}"
     print(header)
     print("-" * len(header))
@@ -182,9 +208,14 @@ def main(argv=None) -> None:
                 data = inputs(fn, count, rng)
                 numpy_data = [np.asarray(d) for d in data]
                 reference = None
-                for lever, mapped, prep in levers(fn, f"{label.replace('-', '_')}_{fname}", count, workdir,
-                                                  not args.no_jit,
-                                                  not args.no_expand and label.startswith("planar")):
+                for lever, mapped, prep in levers(
+                    fn,
+                    f"{label.replace('-', '_')}_{fname}",
+                    count,
+                    workdir,
+                    not args.no_jit,
+                    not args.no_expand and label.startswith("planar"),
+                ):
                     result = mapped(*data)
                     result = result[0] if isinstance(result, (list, tuple)) else result
                     if reference is None:
@@ -198,8 +229,10 @@ def main(argv=None) -> None:
                     if lever == "map":
                         plain = fn.map(count)
                         numpy_cost = best_time(lambda: plain(*numpy_data), args.repeats) / count * 1e6
-                        print(f"{label:<18}{fname:<15}{'numpy-in':<13}{numpy_cost:>10.3f}"
-                              f"{0.0:>9.3f}{'ok' if numpy_cost <= TARGET_POINT_US else '-':>8}")
+                        print(
+                            f"{label:<18}{fname:<15}{'numpy-in':<13}{numpy_cost:>10.3f}"
+                            f"{0.0:>9.3f}{'ok' if numpy_cost <= TARGET_POINT_US else '-':>8}"
+                        )
 
     try:
         import pinocchio as pin
@@ -235,8 +268,7 @@ def _pinocchio(robot: Robot, pin):
         constant = pin.SE3(rot, np.array([joint.a, 0.0, joint.d]))
         ixx, iyy, izz, ixy, ixz, iyz = joint.link.inertia
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        model.appendBodyToJoint(jid, pin.Inertia(joint.link.mass, np.array(joint.link.com),
-                                                 inertia), constant)
+        model.appendBodyToJoint(jid, pin.Inertia(joint.link.mass, np.array(joint.link.com), inertia), constant)
         placement, parent = constant, jid
     return model
 

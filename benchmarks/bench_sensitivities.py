@@ -35,11 +35,17 @@ def cases():
         puma = dlcc.load_problem(PROBLEMS / "puma560.toml")
     return [
         ("two-link collocation N = 100 (refine off)", two_link, {"nodes": 100, "refine": False}),
-        ("two-link pointwise R_p = 0, K = 100", two_link.with_values({"constraints.deflection": 0.0}),
-         {"method": "pointwise"}),
+        (
+            "two-link pointwise R_p = 0, K = 100",
+            two_link.with_values({"constraints.deflection": 0.0}),
+            {"method": "pointwise"},
+        ),
         ("PUMA 560 collocation N = 30 (refine off)", puma, {"nodes": 30, "refine": False}),
-        ("PUMA 560 pointwise R_p = 0, K = 100", puma.with_values({"constraints.deflection": 0.0}),
-         {"method": "pointwise"}),
+        (
+            "PUMA 560 pointwise R_p = 0, K = 100",
+            puma.with_values({"constraints.deflection": 0.0}),
+            {"method": "pointwise"},
+        ),
     ]
 
 
@@ -64,8 +70,10 @@ def main(argv=None) -> None:
             warm, _ = timed(lambda: dlcc.solve(problem, **options))
             extra_cold, extra_warm = cold - plain, warm - plain
             verdict = "ok" if extra_warm <= WARM_TARGET else "SLOW"
-            print(f"{label:<44}{plain:>10.2f}{extra_cold:>10.2f}{extra_warm:>10.2f}"
-                  f"{len(result.sensitivities):>6}{verdict:>6}")
+            print(
+                f"{label:<44}{plain:>10.2f}{extra_cold:>10.2f}{extra_warm:>10.2f}"
+                f"{len(result.sensitivities):>6}{verdict:>6}"
+            )
 
 
 if __name__ == "__main__":

@@ -27,10 +27,14 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 def stiffness_scenarios(problem) -> list:
     """Two scenarios: every elastic joint's stiffness at 80 % and at 120 %."""
-    keys = [f"robot.joints[{i}].drive.stiffness" for i, joint in enumerate(problem.robot.joints)
-            if joint.drive.stiffness is not None]
-    return [{"name": f"k x {factor:g}", **{key: factor * problem.get_value(key) for key in keys}}
-            for factor in (0.8, 1.2)]
+    keys = [
+        f"robot.joints[{i}].drive.stiffness"
+        for i, joint in enumerate(problem.robot.joints)
+        if joint.drive.stiffness is not None
+    ]
+    return [
+        {"name": f"k x {factor:g}", **{key: factor * problem.get_value(key) for key in keys}} for factor in (0.8, 1.2)
+    ]
 
 
 def row(problem_name, study, method, call) -> dict:
@@ -39,8 +43,15 @@ def row(problem_name, study, method, call) -> dict:
         result = call()
         seconds = time.perf_counter() - start
     except dlcc.ProblemError as exc:
-        return {"problem": problem_name, "study": study, "method": method, "seconds": float("nan"),
-                "answer": "-", "evaluations": 0, "status": f"error: {exc}"}
+        return {
+            "problem": problem_name,
+            "study": study,
+            "method": method,
+            "seconds": float("nan"),
+            "answer": "-",
+            "evaluations": 0,
+            "status": f"error: {exc}",
+        }
     if study == "fastest":
         answer = f"T = {result.duration:.5g} s" if result.success else "-"
     elif study == "size_motors":
@@ -48,8 +59,15 @@ def row(problem_name, study, method, call) -> dict:
     else:
         answer = f"m* = {result.payload:.5g} kg" if result.success else "-"
     evaluations = len(result.get("evaluations") or []) if study != "robust" else len(problem_scenarios(result))
-    return {"problem": problem_name, "study": study, "method": method, "seconds": seconds,
-            "answer": answer, "evaluations": evaluations, "status": str(result.status)}
+    return {
+        "problem": problem_name,
+        "study": study,
+        "method": method,
+        "seconds": seconds,
+        "answer": answer,
+        "evaluations": evaluations,
+        "status": str(result.status),
+    }
 
 
 def problem_scenarios(result) -> list:
@@ -60,8 +78,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--problems", nargs="+", default=["two_link_elastic", "puma560"])
     parser.add_argument("--methods", nargs="+", default=["pointwise", "collocation"])
-    parser.add_argument("--fraction", type=float, default=0.7,
-                        help="payload as a fraction of the problem's pointwise capacity")
+    parser.add_argument(
+        "--fraction", type=float, default=0.7, help="payload as a fraction of the problem's pointwise capacity"
+    )
     args = parser.parse_args(argv)
 
     rows = []
@@ -69,29 +88,40 @@ def main(argv: list[str] | None = None) -> None:
         problem = dlcc.load_problem(PROBLEMS / f"{name}.toml")
         reference = dlcc.solve(problem, method="pointwise")
         payload = args.fraction * reference.payload
-        print(f"{problem.name}: payload {payload:.4g} kg ({args.fraction:g} x the pointwise "
-              f"{reference.payload:.4g} kg at T = {problem.trajectory.duration:g} s), "
-              f"R_p = {problem.constraints.deflection:g} m", flush=True)
+        print(
+            f"{problem.name}: payload {payload:.4g} kg ({args.fraction:g} x the pointwise "
+            f"{reference.payload:.4g} kg at T = {problem.trajectory.duration:g} s), "
+            f"R_p = {problem.constraints.deflection:g} m",
+            flush=True,
+        )
         robust = problem.with_values({"scenarios": stiffness_scenarios(problem)})
         for method in args.methods:
             for study, call in (
-                    ("fastest", lambda: fastest(problem, payload, method=method)),
-                    ("size_motors", lambda: size_motors(problem, payload, method=method)),
-                    ("robust", lambda: dlcc.solve(robust, method=method))):
+                ("fastest", lambda: fastest(problem, payload, method=method)),
+                ("size_motors", lambda: size_motors(problem, payload, method=method)),
+                ("robust", lambda: dlcc.solve(robust, method=method)),
+            ):
                 rows.append(row(problem.name, study, method, call))
                 r = rows[-1]
-                print(f"  {r['study']:12s} {r['method']:12s} {r['seconds']:9.2f} s  {r['answer']:20s} "
-                      f"{r['evaluations']:3d}  {r['status']}", flush=True)
+                print(
+                    f"  {r['study']:12s} {r['method']:12s} {r['seconds']:9.2f} s  {r['answer']:20s} "
+                    f"{r['evaluations']:3d}  {r['status']}",
+                    flush=True,
+                )
 
     print()
-    print("Design studies, wall-clock times (noisy on a shared machine); evaluations: solves of "
-          "the search (robust: scenarios)")
+    print(
+        "Design studies, wall-clock times (noisy on a shared machine); evaluations: solves of "
+        "the search (robust: scenarios)"
+    )
     header = f"{'problem':18s} {'study':12s} {'method':12s} {'time, s':>9s}  {'answer':20s} {'evals':>5s}  status"
     print(header)
     print("-" * len(header))
     for r in rows:
-        print(f"{r['problem']:18s} {r['study']:12s} {r['method']:12s} {r['seconds']:9.2f}  "
-              f"{r['answer']:20s} {r['evaluations']:5d}  {r['status']}")
+        print(
+            f"{r['problem']:18s} {r['study']:12s} {r['method']:12s} {r['seconds']:9.2f}  "
+            f"{r['answer']:20s} {r['evaluations']:5d}  {r['status']}"
+        )
 
 
 if __name__ == "__main__":

@@ -42,8 +42,7 @@ def run(problem, values, method: str, nodes: int | None, workers: int, warm_star
         ``seconds`` (wall clock, s), ``rows`` (the sweep rows).
     """
     start = time.perf_counter()
-    rows = sweep(problem, {KEY: values}, method=method, nodes=nodes, workers=workers,
-                 warm_start=warm_start)
+    rows = sweep(problem, {KEY: values}, method=method, nodes=nodes, workers=workers, warm_start=warm_start)
     return {"seconds": time.perf_counter() - start, "rows": rows}
 
 
@@ -51,11 +50,16 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--problem", default=str(PROBLEM), help="problem file (TOML)")
     parser.add_argument("--method", default="collocation", choices=("collocation", "pointwise"))
-    parser.add_argument("--nodes", type=int, default=None,
-                        help="collocation intervals / pointwise samples (default: the problem's)")
+    parser.add_argument(
+        "--nodes", type=int, default=None, help="collocation intervals / pointwise samples (default: the problem's)"
+    )
     parser.add_argument("--points", type=int, default=16, help="number of R_p values")
-    parser.add_argument("--scheme", default=None, choices=("auto", "flat", "hermite-simpson", "radau"),
-                        help="collocation scheme (default: the problem's)")
+    parser.add_argument(
+        "--scheme",
+        default=None,
+        choices=("auto", "flat", "hermite-simpson", "radau"),
+        help="collocation scheme (default: the problem's)",
+    )
     args = parser.parse_args(argv)
 
     problem = load_problem(args.problem)
@@ -63,32 +67,40 @@ def main(argv: list[str] | None = None) -> None:
         problem = problem.with_values({"solver.scheme": args.scheme})
     values = np.linspace(0.005, 0.02, args.points)
     nodes = args.nodes or problem.solver.nodes
-    print(f"{problem.name}: {args.points}-point sweep of {KEY} = "
-          f"{values[0]:g} .. {values[-1]:g} m, method {args.method}, nodes {nodes}, "
-          f"scheme {problem.solver.scheme}")
+    print(
+        f"{problem.name}: {args.points}-point sweep of {KEY} = "
+        f"{values[0]:g} .. {values[-1]:g} m, method {args.method}, nodes {nodes}, "
+        f"scheme {problem.solver.scheme}"
+    )
 
     runs = {}
     for workers, warm_start in CONFIGS:
         runs[workers, warm_start] = run(problem, values, args.method, nodes, workers, warm_start)
         seconds = runs[workers, warm_start]["seconds"]
-        print(f"  done: {workers} worker(s), warm start {'on' if warm_start else 'off'}: "
-              f"{seconds:.1f} s", flush=True)
+        print(f"  done: {workers} worker(s), warm start {'on' if warm_start else 'off'}: {seconds:.1f} s", flush=True)
 
     baseline = runs[CONFIGS[0]]["seconds"]
     reference = [row["payload_kg"] for row in runs[CONFIGS[0]]["rows"]]
     print()
-    print(f"{'workers':>7}  {'warm start':>10}  {'solved':>6}  {'time (s)':>8}  "
-          f"{'points/s':>8}  {'speed-up':>8}  {'iterations':>10}  {'max |dm| (kg)':>13}")
+    print(
+        f"{'workers':>7}  {'warm start':>10}  {'solved':>6}  {'time (s)':>8}  "
+        f"{'points/s':>8}  {'speed-up':>8}  {'iterations':>10}  {'max |dm| (kg)':>13}"
+    )
     for (workers, warm_start), result in runs.items():
         rows = result["rows"]
         solved = sum(row["success"] for row in rows)
         iterations = sum(row["iterations"] for row in rows) / len(rows)
-        differences = [abs(row["payload_kg"] - ref) for row, ref in zip(rows, reference)
-                       if row["payload_kg"] is not None and ref is not None]
+        differences = [
+            abs(row["payload_kg"] - ref)
+            for row, ref in zip(rows, reference)
+            if row["payload_kg"] is not None and ref is not None
+        ]
         worst = max(differences) if differences else math.nan
-        print(f"{workers:>7}  {'on' if warm_start else 'off':>10}  {solved:>3}/{len(rows):<2}  "
-              f"{result['seconds']:>8.2f}  {len(rows) / result['seconds']:>8.3f}  "
-              f"{baseline / result['seconds']:>7.2f}x  {iterations:>10.1f}  {worst:>13.3g}")
+        print(
+            f"{workers:>7}  {'on' if warm_start else 'off':>10}  {solved:>3}/{len(rows):<2}  "
+            f"{result['seconds']:>8.2f}  {len(rows) / result['seconds']:>8.3f}  "
+            f"{baseline / result['seconds']:>7.2f}x  {iterations:>10.1f}  {worst:>13.3g}"
+        )
 
 
 if __name__ == "__main__":

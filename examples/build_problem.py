@@ -27,28 +27,43 @@ import dlcc
 def rod(mass: float, length: float) -> dlcc.Link:
     """A uniform slender rod along the DH x axis, its centre of mass half a length behind
     frame i: I_yy = I_zz = m l^2 / 12 (kg m^2) about the centre of mass."""
-    moment = round(mass * length ** 2 / 12.0, 4)
-    return dlcc.Link(mass=mass, com=(-length / 2.0, 0.0, 0.0),
-                     inertia=(0.0, moment, moment, 0.0, 0.0, 0.0))
+    moment = round(mass * length**2 / 12.0, 4)
+    return dlcc.Link(mass=mass, com=(-length / 2.0, 0.0, 0.0), inertia=(0.0, moment, moment, 0.0, 0.0, 0.0))
 
 
 def two_link() -> dlcc.Problem:
     """The two-link elastic arm of problems/two_link_elastic.toml, from numbers."""
-    limits = (-3.1416, 3.1416)                                   # rad
-    shoulder = dlcc.Joint(type="revolute", a=1.0, limits=limits, link=rod(1.0, 1.0),
-                          drive=dlcc.Drive(stiffness=2000.0, rotor_inertia=0.05,    # N m/rad, kg m^2
-                                           stall_torque=60.0, no_load_speed=8.0))   # N m, rad/s
-    elbow = dlcc.Joint(type="revolute", a=1.0, limits=limits, link=rod(1.0, 1.0),
-                       drive=dlcc.Drive(stiffness=2000.0, rotor_inertia=0.05,
-                                        stall_torque=30.0, no_load_speed=10.0))
+    limits = (-3.1416, 3.1416)  # rad
+    shoulder = dlcc.Joint(
+        type="revolute",
+        a=1.0,
+        limits=limits,
+        link=rod(1.0, 1.0),
+        drive=dlcc.Drive(
+            stiffness=2000.0,
+            rotor_inertia=0.05,  # N m/rad, kg m^2
+            stall_torque=60.0,
+            no_load_speed=8.0,
+        ),
+    )  # N m, rad/s
+    elbow = dlcc.Joint(
+        type="revolute",
+        a=1.0,
+        limits=limits,
+        link=rod(1.0, 1.0),
+        drive=dlcc.Drive(stiffness=2000.0, rotor_inertia=0.05, stall_torque=30.0, no_load_speed=10.0),
+    )
     return dlcc.Problem(
         name="two-link-elastic",
-        gravity=(0.0, -9.81, 0.0),                                # m/s^2, base frame
+        gravity=(0.0, -9.81, 0.0),  # m/s^2, base frame
         robot=dlcc.Robot(joints=(shoulder, elbow)),
-        payload=dlcc.Payload(tool=(0.0, 0.0, 0.0), experimental_mass=1.0),   # m, kg
-        trajectory=dlcc.Trajectory(duration=1.0, start=(-math.pi / 2, 0.0),  # s, rad
-                                   goal=(0.0, math.pi / 2)),
-        constraints=dlcc.Constraints(deflection=0.01, settle=True),          # m
+        payload=dlcc.Payload(tool=(0.0, 0.0, 0.0), experimental_mass=1.0),  # m, kg
+        trajectory=dlcc.Trajectory(
+            duration=1.0,
+            start=(-math.pi / 2, 0.0),  # s, rad
+            goal=(0.0, math.pi / 2),
+        ),
+        constraints=dlcc.Constraints(deflection=0.01, settle=True),  # m
     )
 
 
@@ -67,20 +82,24 @@ def main(argv=None) -> int:
     print(f"2 collocation payload (one flat NLP)   {result.payload:.6f} kg  ({result.status})")
 
     # a change is a new, validated problem: by its sections or by a key path
-    stronger = problem.replace(robot=dataclasses.replace(problem.robot, joints=(
-        problem.robot.joints[0],
-        dataclasses.replace(problem.robot.joints[1],
-                            drive=dataclasses.replace(problem.robot.joints[1].drive,
-                                                      stall_torque=36.0)))))
+    stronger = problem.replace(
+        robot=dataclasses.replace(
+            problem.robot,
+            joints=(
+                problem.robot.joints[0],
+                dataclasses.replace(
+                    problem.robot.joints[1], drive=dataclasses.replace(problem.robot.joints[1].drive, stall_torque=36.0)
+                ),
+            ),
+        )
+    )
     same = problem.with_values({"robot.joints[1].drive.stall_torque": 36.0})
     assert stronger == same
-    print(f"3 elbow stall torque 30 -> 36 N m      "
-          f"{dlcc.solve(stronger, **one_nlp).payload:.6f} kg")
+    print(f"3 elbow stall torque 30 -> 36 N m      {dlcc.solve(stronger, **one_nlp).payload:.6f} kg")
 
     deflections = [0.005, 0.02] if args.quick else [0.005, 0.01, 0.02]
     rows = dlcc.sweep(problem, {"constraints.deflection": deflections}, **one_nlp)
-    sweep = ", ".join(f"{row['constraints.deflection']:g} m: {row['payload_kg']:.4f} kg"
-                      for row in rows)
+    sweep = ", ".join(f"{row['constraints.deflection']:g} m: {row['payload_kg']:.4f} kg" for row in rows)
     print(f"4 sweep over R_p                       {sweep}")
 
     study = dlcc.fastest(problem, payload=0.3, method="pointwise", nodes=200)

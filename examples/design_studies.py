@@ -36,8 +36,12 @@ from dlcc import plots
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "two_link_elastic.toml"
-MOTORS = ["robot.joints[0].drive.stall_torque", "robot.joints[0].drive.no_load_speed",
-          "robot.joints[1].drive.stall_torque", "robot.joints[1].drive.no_load_speed"]
+MOTORS = [
+    "robot.joints[0].drive.stall_torque",
+    "robot.joints[0].drive.no_load_speed",
+    "robot.joints[1].drive.stall_torque",
+    "robot.joints[1].drive.no_load_speed",
+]
 FIGURES = ("fastest_front.png", "motor_sizing.png", "robust_scenarios.png")
 
 
@@ -45,9 +49,9 @@ def the_problem(quick: bool):
     """The two-link problem; ``--quick`` makes the joints rigid and the mesh coarse (fast)."""
     problem = dlcc.load_problem(PROBLEM)
     if quick:
-        problem = problem.with_values({"robot.joints[0].drive.stiffness": None,
-                                       "robot.joints[1].drive.stiffness": None,
-                                       "solver.nodes": 40})
+        problem = problem.with_values(
+            {"robot.joints[0].drive.stiffness": None, "robot.joints[1].drive.stiffness": None, "solver.nodes": 40}
+        )
     return problem
 
 
@@ -56,17 +60,23 @@ def stiffness_scenarios(problem, spread: float = 0.2) -> list:
 
     A rigid arm has no stiffness to vary; its scenarios vary the stall torques instead.
     """
-    keys = [f"robot.joints[{i}].drive.stiffness" for i, j in enumerate(problem.robot.joints)
-            if j.drive.stiffness is not None] or MOTORS[::2]
-    return [{"name": f"x {factor:g}", **{key: factor * problem.get_value(key) for key in keys}}
-            for factor in (1 - spread, 1 + spread)]
+    keys = [
+        f"robot.joints[{i}].drive.stiffness"
+        for i, j in enumerate(problem.robot.joints)
+        if j.drive.stiffness is not None
+    ] or MOTORS[::2]
+    return [
+        {"name": f"x {factor:g}", **{key: factor * problem.get_value(key) for key in keys}}
+        for factor in (1 - spread, 1 + spread)
+    ]
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="directory for the PNG figures")
-    parser.add_argument("--quick", action="store_true",
-                        help="rigid joints and 40 intervals: seconds instead of minutes")
+    parser.add_argument(
+        "--quick", action="store_true", help="rigid joints and 40 intervals: seconds instead of minutes"
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
     problem = the_problem(args.quick)
@@ -86,10 +96,18 @@ def main(argv=None) -> None:
     exact = dlcc.fastest(problem, payload, method="pointwise")
     searched = dlcc.fastest(problem, payload, initial_guess=reference)
     row("fastest payload asked", payload, "kg", "0.7 x collocation capacity")
-    row("fastest T, pointwise (exact)", exact.duration, "s",
-        f"m*(T) = {exact.capacity:.4g} kg, {len(exact.extra['windows'])} window(s)")
-    row("fastest T, collocation", searched.duration, "s",
-        f"m*(T) = {searched.capacity:.4g} kg after {len(searched.evaluations)} verified solves")
+    row(
+        "fastest T, pointwise (exact)",
+        exact.duration,
+        "s",
+        f"m*(T) = {exact.capacity:.4g} kg, {len(exact.extra['windows'])} window(s)",
+    )
+    row(
+        "fastest T, collocation",
+        searched.duration,
+        "s",
+        f"m*(T) = {searched.capacity:.4g} kg after {len(searched.evaluations)} verified solves",
+    )
     check = dlcc.solve(dlcc.studies.retimed(problem, searched.duration * 0.995))
     row("collocation m* at 0.995 T", check.payload, "kg", "below the payload asked: T is the shortest")
 
@@ -98,8 +116,12 @@ def main(argv=None) -> None:
     sized = dlcc.size_motors(problem, heavier, scale=MOTORS, initial_guess=reference)
     sized_exact = dlcc.size_motors(problem, heavier, scale=MOTORS, method="pointwise")
     row("sizing payload asked", heavier, "kg", "1.5 x collocation capacity")
-    row("motor factor s, collocation", sized.scale, "-",
-        f"binding {sized.binding.get('kind')} at t = {sized.binding.get('time_s') or 0:.3g} s")
+    row(
+        "motor factor s, collocation",
+        sized.scale,
+        "-",
+        f"binding {sized.binding.get('kind')} at t = {sized.binding.get('time_s') or 0:.3g} s",
+    )
     row("motor factor s, pointwise (exact)", sized_exact.scale, "-", sized_exact.status)
 
     # 4. robust capacity: one command for +-20 % stiffness
@@ -110,9 +132,13 @@ def main(argv=None) -> None:
     minimum = dlcc.solve(robust_problem, method="pointwise")
     for table, result in zip(tables, alone):
         row(f"scenario {table['name']}, alone", result.payload, "kg", result.status)
-    row("robust, one command", robust.payload, "kg",
+    row(
+        "robust, one command",
+        robust.payload,
+        "kg",
         f"<= min alone {min(r.payload for r in alone):.4g} kg; "
-        f"worst re-integrated cube excess {robust.verification['max_cube_violation_m']:.2g} m")
+        f"worst re-integrated cube excess {robust.verification['max_cube_violation_m']:.2g} m",
+    )
     row("robust, pointwise minimum", minimum.payload, "kg", "minimum of the scenarios' own")
 
     width = max(len(r[0]) for r in rows)

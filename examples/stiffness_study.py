@@ -42,18 +42,26 @@ from dlcc.trajectory import build_path
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
-SET_FILES = (("K1", "korayem2009_mobile.toml"),    # (5e4, 8e4, 4e4) N m/rad, stiff
-             ("K2", "korayem2009_mobile_k2.toml"),  # (5000, 8000, 4000), medium
-             ("K4", "korayem2009_mobile_k4.toml"))  # (3500, 5000, 3000), soft
-DRIVES = ("rail", "theta1", "theta2", "theta4")     # the paper's joint names
+SET_FILES = (
+    ("K1", "korayem2009_mobile.toml"),  # (5e4, 8e4, 4e4) N m/rad, stiff
+    ("K2", "korayem2009_mobile_k2.toml"),  # (5000, 8000, 4000), medium
+    ("K4", "korayem2009_mobile_k4.toml"),
+)  # (3500, 5000, 3000), soft
+DRIVES = ("rail", "theta1", "theta2", "theta4")  # the paper's joint names
 UNITS = ("m", "rad", "rad", "rad")
-TANK = 10.0                                         # kg, the petrol tank
-NODES = 200                                         # collocation intervals (full run)
+TANK = 10.0  # kg, the petrol tank
+NODES = 200  # collocation intervals (full run)
 QUICK_NODES = 20
-QUICK_DURATION = 1.0                                # s, the first second of eq. (3)
+QUICK_DURATION = 1.0  # s, the first second of eq. (3)
 
-FIGURES = ("fig09_trolley.png", "fig10_theta1.png", "fig11_theta2.png", "fig12_theta4.png",
-           "fig13_torques.png", "tool_deviation.png")
+FIGURES = (
+    "fig09_trolley.png",
+    "fig10_theta1.png",
+    "fig11_theta2.png",
+    "fig12_theta4.png",
+    "fig13_torques.png",
+    "tool_deviation.png",
+)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -72,13 +80,10 @@ def stiffness_sets(quick=False):
         stiffness removed, which makes those joints rigid).
     """
     sets = {name: dlcc.load_problem(PROBLEMS / file) for name, file in SET_FILES}
-    elastic = [i for i, joint in enumerate(sets["K1"].robot.joints)
-               if joint.drive.stiffness is not None]
-    sets["rigid"] = sets["K1"].with_values({f"robot.joints[{i}].drive.stiffness": None
-                                            for i in elastic})
+    elastic = [i for i, joint in enumerate(sets["K1"].robot.joints) if joint.drive.stiffness is not None]
+    sets["rigid"] = sets["K1"].with_values({f"robot.joints[{i}].drive.stiffness": None for i in elastic})
     if quick:
-        sets = {name: p.with_values({"trajectory.duration": QUICK_DURATION})
-                for name, p in sets.items()}
+        sets = {name: p.with_values({"trajectory.duration": QUICK_DURATION}) for name, p in sets.items()}
     return sets
 
 
@@ -107,8 +112,7 @@ def joint_response(problem, payload, samples):
     model = build_model(problem)
     path = build_path(problem, model)
     control = tracking_control(model, path, payload, problem.controller)
-    return dlcc.simulate(problem, payload=payload, control=control, samples=samples,
-                         rtol=1e-8, atol=1e-8)
+    return dlcc.simulate(problem, payload=payload, control=control, samples=samples, rtol=1e-8, atol=1e-8)
 
 
 def elastic_actuator_limit(problem, nodes):
@@ -134,8 +138,7 @@ def elastic_actuator_limit(problem, nodes):
     m_e = problem.payload.experimental_mass
     inverse = "elastic" if model.ne else "rigid"
     motion = motor_motion(model, path.evaluate(t), (0.0, m_e), inverse)
-    c_a, _, _, _ = actuator_coefficients(model, motion["u"][0], motion["u"][1],
-                                         motion["w"][0], motion["w"][1])
+    c_a, _, _, _ = actuator_coefficients(model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1])
     return float(np.min(c_a) * m_e)
 
 
@@ -181,8 +184,7 @@ def closed_loop_check(problem, result, payload):
 
     x0 = {"q": traj["q"][0], "theta": traj["theta"][0]}
     samples = round(problem.trajectory.duration * 200) + 1
-    sim = dlcc.simulate(problem, payload=payload, control=control, x0=x0, samples=samples,
-                        rtol=1e-8, atol=1e-8)
+    sim = dlcc.simulate(problem, payload=payload, control=control, x0=x0, samples=samples, rtol=1e-8, atol=1e-8)
     deviation = float(np.max(np.abs(sim.tool - sim.tool_desired)))
     lower, upper = model.envelope(sim.thetad)
     excess = float(np.max(np.maximum(sim.u - upper, lower - sim.u)))
@@ -258,7 +260,8 @@ def run(quick=False, payload=TANK):
             actuator=float(np.min(coeff["actuator"]) * m_e),
             accuracy=float(np.min(coeff["accuracy"]) * m_e),
             elastic_actuator=elastic_actuator_limit(problem, result.nodes),
-            run_time_s=time.perf_counter() - tick)
+            run_time_s=time.perf_counter() - tick,
+        )
         entry = pointwise[name]
         entry["elastic"] = min(entry["elastic_actuator"], entry["accuracy"])
 
@@ -282,8 +285,9 @@ def run(quick=False, payload=TANK):
         messages = [str(w.message) for w in caught] + list(result.get("warnings") or [])
         notes.update(f"{name}: {message}" for message in messages)
         candidate = result.extra.get("candidate_payload_kg")
-        entry = dict(result=result, candidate=np.nan if candidate is None else float(candidate),
-                     deviation=None, excess=None)
+        entry = dict(
+            result=result, candidate=np.nan if candidate is None else float(candidate), deviation=None, excess=None
+        )
         if not result.success and np.isfinite(entry["candidate"]):
             entry["deviation"], entry["excess"] = closed_loop_check(problem, result, entry["candidate"])
         entry["run_time_s"] = time.perf_counter() - tick
@@ -293,34 +297,50 @@ def run(quick=False, payload=TANK):
     # moving state): collocation must then agree with the pointwise algorithm using the
     # elastic inverse model, the exact torques of the elastic arm on that motion.
     tick = time.perf_counter()
-    exact = dlcc.solve(sets["K1"].with_values({"constraints.deflection": 0.0}),
-                       method="collocation", nodes=nodes)
-    exact_info = dict(result=exact, run_time_s=time.perf_counter() - tick,
-                      pointwise_elastic=pointwise["K1"]["elastic_actuator"])
+    exact = dlcc.solve(sets["K1"].with_values({"constraints.deflection": 0.0}), method="collocation", nodes=nodes)
+    exact_info = dict(
+        result=exact, run_time_s=time.perf_counter() - tick, pointwise_elastic=pointwise["K1"]["elastic_actuator"]
+    )
 
     rows = []
     for name, problem in sets.items():
         pw, co = pointwise[name], collocation[name]
         result = co["result"]
         ver = result.verification or {}
-        rows.append(dict(
-            set=name, stiffness=stiffness_label(problem),
-            pointwise=float(pw["result"].payload), binding=describe_binding(pw["result"].binding),
-            actuator=pw["actuator"], accuracy=pw["accuracy"], elastic=pw["elastic"],
-            pointwise_time=pw["run_time_s"],
-            verified=bool(result.success),
-            collocation=float(result.payload) if result.success else co["candidate"],
-            status=result.status, intervals=int(result.nodes),
-            collocation_binding=describe_binding(result.binding),
-            cube=ver.get("max_cube_violation_m"), envelope=ver.get("max_envelope_violation_nm"),
-            deviation=ver.get("max_deviation_m"),
-            closed_dev=co["deviation"], closed_env=co["excess"],
-            collocation_time=co["run_time_s"]))
+        rows.append(
+            dict(
+                set=name,
+                stiffness=stiffness_label(problem),
+                pointwise=float(pw["result"].payload),
+                binding=describe_binding(pw["result"].binding),
+                actuator=pw["actuator"],
+                accuracy=pw["accuracy"],
+                elastic=pw["elastic"],
+                pointwise_time=pw["run_time_s"],
+                verified=bool(result.success),
+                collocation=float(result.payload) if result.success else co["candidate"],
+                status=result.status,
+                intervals=int(result.nodes),
+                collocation_binding=describe_binding(result.binding),
+                cube=ver.get("max_cube_violation_m"),
+                envelope=ver.get("max_envelope_violation_nm"),
+                deviation=ver.get("max_deviation_m"),
+                closed_dev=co["deviation"],
+                closed_env=co["excess"],
+                collocation_time=co["run_time_s"],
+            )
+        )
     schemes = sorted({str(co["result"].extra.get("scheme", "-")) for co in collocation.values()})
-    info = dict(nodes=nodes, refine=refine, duration=duration, payload=payload, exact=exact_info,
-                schemes=", ".join(schemes),
-                r_p=sets["K1"].constraints.deflection,
-                m_e=sets["K1"].payload.experimental_mass)
+    info = dict(
+        nodes=nodes,
+        refine=refine,
+        duration=duration,
+        payload=payload,
+        exact=exact_info,
+        schemes=", ".join(schemes),
+        r_p=sets["K1"].constraints.deflection,
+        m_e=sets["K1"].payload.experimental_mass,
+    )
     return rows, sorted(notes), info, dict(sets=sets, responses=responses)
 
 
@@ -335,46 +355,58 @@ def print_responses(responses, payload):
         Their payload, kg.
     """
     rigid = responses["rigid"]
-    cut = min(1.0, 0.5 * float(rigid.t[-1]))      # s, past the catch-up transient
+    cut = min(1.0, 0.5 * float(rigid.t[-1]))  # s, past the catch-up transient
     print(f"Joint responses, {payload:g} kg, rigid-model torques + PD: max |q - q_rigid| and tool deviation")
-    head = (f"{'set':<6} {'rail (mm)':>10} {'theta1 (mrad)':>14} {'theta2 (mrad)':>14} "
-            f"{'theta4 (mrad)':>14} {'tool dev (m)':>13} {f'after {cut:g} s (m)':>15} {'time':>7}")
+    head = (
+        f"{'set':<6} {'rail (mm)':>10} {'theta1 (mrad)':>14} {'theta2 (mrad)':>14} "
+        f"{'theta4 (mrad)':>14} {'tool dev (m)':>13} {f'after {cut:g} s (m)':>15} {'time':>7}"
+    )
     print(head)
     print("-" * len(head))
     for name, sim in responses.items():
         diff = 1e3 * np.max(np.abs(sim.q - rigid.q), axis=0)
         dev = np.max(np.abs(sim.tool - sim.tool_desired), axis=1)
         late = dev[sim.t >= cut]
-        print(f"{name:<6} {diff[0]:>10.3f} {diff[1]:>14.3f} {diff[2]:>14.3f} {diff[3]:>14.3f} "
-              f"{dev.max():>13.4f} {late.max():>15.4f} {sim['run_time_s']:>6.1f}s")
+        print(
+            f"{name:<6} {diff[0]:>10.3f} {diff[1]:>14.3f} {diff[2]:>14.3f} {diff[3]:>14.3f} "
+            f"{dev.max():>13.4f} {late.max():>15.4f} {sim['run_time_s']:>6.1f}s"
+        )
     print("  tool dev: infinity norm; the first ~0.5 s is the catch-up from rest onto the moving path.")
     print()
 
 
 def print_tables(rows, notes, info):
     """Print the pointwise and the collocation table."""
-    print(f"DLCC of the oblique path (eq. 3, {info['duration']:g} s), R_p = {info['r_p']:g} m, "
-          f"m_e = {info['m_e']:g} kg")
+    print(
+        f"DLCC of the oblique path (eq. 3, {info['duration']:g} s), R_p = {info['r_p']:g} m, m_e = {info['m_e']:g} kg"
+    )
     print()
     print("Pointwise load-coefficient algorithm (kg)")
-    head = (f"{'set':<6} {'k (N m/rad)':<18} {'payload':>8}  {'binding':<30} {'actuator':>9} "
-            f"{'accuracy':>9} {'elastic inv.':>12} {'time':>7}")
+    head = (
+        f"{'set':<6} {'k (N m/rad)':<18} {'payload':>8}  {'binding':<30} {'actuator':>9} "
+        f"{'accuracy':>9} {'elastic inv.':>12} {'time':>7}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['set']:<6} {r['stiffness']:<18} {r['pointwise']:>8.2f}  {r['binding']:<30} "
-              f"{r['actuator']:>9.2f} {r['accuracy']:>9.2f} {r['elastic']:>12.2f} "
-              f"{r['pointwise_time']:>6.1f}s")
-    print("  payload: rigid inverse model (the paper's); actuator / accuracy: min_j c_a m_e and "
-          "min_j c_p m_e;\n  elastic inv.: the payload with the elastic (flatness) inverse model.")
+        print(
+            f"{r['set']:<6} {r['stiffness']:<18} {r['pointwise']:>8.2f}  {r['binding']:<30} "
+            f"{r['actuator']:>9.2f} {r['accuracy']:>9.2f} {r['elastic']:>12.2f} "
+            f"{r['pointwise_time']:>6.1f}s"
+        )
+    print(
+        "  payload: rigid inverse model (the paper's); actuator / accuracy: min_j c_a m_e and "
+        "min_j c_p m_e;\n  elastic inv.: the payload with the elastic (flatness) inverse model."
+    )
     print()
     refine = "mesh refined until verified" if info["refine"] else "no mesh refinement"
     print(f"Collocation, N = {info['nodes']} intervals ({info['schemes']}), {refine} (kg)")
-    head = (f"{'set':<6} {'payload':>8}  {'verified':<8}  {'status':<20} {'N':>5}  {'binding':<30} "
-            f"{'cube':>9} {'envelope':>9} {'max dev':>8} {'time':>7}")
+    head = (
+        f"{'set':<6} {'payload':>8}  {'verified':<8}  {'status':<20} {'N':>5}  {'binding':<30} "
+        f"{'cube':>9} {'envelope':>9} {'max dev':>8} {'time':>7}"
+    )
     print(head)
-    print(f"{'':<6} {'':>8}  {'':<8}  {'':<20} {'':>5}  {'':<30} {'(m)':>9} {'(N m)':>9} "
-          f"{'(m)':>8}")
+    print(f"{'':<6} {'':>8}  {'':<8}  {'':<20} {'':>5}  {'':<30} {'(m)':>9} {'(N m)':>9} {'(m)':>8}")
     print("-" * len(head))
 
     def num(value, fmt):
@@ -382,23 +414,31 @@ def print_tables(rows, notes, info):
 
     unverified = [r for r in rows if not r["verified"]]
     for r in rows:
-        print(f"{r['set']:<6} {num(r['collocation'], '8.2f')}  {'yes' if r['verified'] else 'NO':<8}  "
-              f"{r['status']:<20} {r['intervals']:>5}  {r['collocation_binding']:<30} "
-              f"{num(r['cube'], '9.2g')} {num(r['envelope'], '9.2g')} {num(r['deviation'], '8.4f')} "
-              f"{r['collocation_time']:>6.1f}s")
-    print("  cube / envelope: worst violation after re-integrating the optimal control "
-          "(the library's verification);\n  max dev: worst tool deviation there, infinity norm "
-          f"(R_p = {info['r_p']:g} m).")
+        print(
+            f"{r['set']:<6} {num(r['collocation'], '8.2f')}  {'yes' if r['verified'] else 'NO':<8}  "
+            f"{r['status']:<20} {r['intervals']:>5}  {r['collocation_binding']:<30} "
+            f"{num(r['cube'], '9.2g')} {num(r['envelope'], '9.2g')} {num(r['deviation'], '8.4f')} "
+            f"{r['collocation_time']:>6.1f}s"
+        )
+    print(
+        "  cube / envelope: worst violation after re-integrating the optimal control "
+        "(the library's verification);\n  max dev: worst tool deviation there, infinity norm "
+        f"(R_p = {info['r_p']:g} m)."
+    )
     for r in unverified:
-        print(f"  {r['set']}: UNVERIFIED NLP payload {num(r['collocation'], '.2f')} kg; with the file's "
-              f"PD closed around the optimal motion: max dev {num(r['closed_dev'], '.4f')} m, "
-              f"envelope excess {num(r['closed_env'], '.3g')} N m")
+        print(
+            f"  {r['set']}: UNVERIFIED NLP payload {num(r['collocation'], '.2f')} kg; with the file's "
+            f"PD closed around the optimal motion: max dev {num(r['closed_dev'], '.4f')} m, "
+            f"envelope excess {num(r['closed_env'], '.3g')} N m"
+        )
     exact = info["exact"]
     result = exact["result"]
     payload = f"{result.payload:.2f} kg" if result.success else f"failed ({result.status})"
-    print(f"  K1 with R_p = 0 (exact tracking): {payload}, {describe_binding(result.binding)}, "
-          f"{exact['run_time_s']:.1f} s;\n    pointwise actuator limit with the elastic inverse model: "
-          f"{exact['pointwise_elastic']:.2f} kg")
+    print(
+        f"  K1 with R_p = 0 (exact tracking): {payload}, {describe_binding(result.binding)}, "
+        f"{exact['run_time_s']:.1f} s;\n    pointwise actuator limit with the elastic inverse model: "
+        f"{exact['pointwise_elastic']:.2f} kg"
+    )
     for note in notes:
         print(f"  note: {note}")
 
@@ -414,23 +454,22 @@ def write_figures(data, out, payload):
     out.mkdir(parents=True, exist_ok=True)
     responses = data["responses"]
     styles = {"rigid": ("k-", 2.5), "K1": ("C0--", 1.5), "K2": ("C1-.", 1.5), "K4": ("C3:", 2.0)}
-    legend = {name: f"{name} = {stiffness_label(p)}" if name != "rigid" else "rigid"
-              for name, p in data["sets"].items()}
+    legend = {
+        name: f"{name} = {stiffness_label(p)}" if name != "rigid" else "rigid" for name, p in data["sets"].items()
+    }
     rigid = responses["rigid"]
 
     # Figs. 9-12: one drive per figure, all sets overlaid; below, the difference from
     # the rigid arm, which is where the stiffness shows (the curves above coincide).
     for j, (file, drive, unit) in enumerate(zip(FIGURES[:4], DRIVES, UNITS)):
-        fig, (ax, ax_diff) = plt.subplots(2, 1, figsize=(7, 6), sharex=True,
-                                          gridspec_kw={"height_ratios": [2, 1]})
+        fig, (ax, ax_diff) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
         scale, diff_unit = (1e3, "mm") if unit == "m" else (1e3, "mrad")
         for name, sim in responses.items():
             style, width = styles[name]
             ax.plot(sim.t, sim.q[:, j], style, lw=width, label=legend[name])
             if name != "rigid":
                 ax_diff.plot(sim.t, scale * (sim.q[:, j] - rigid.q[:, j]), style, lw=width)
-        ax.set(ylabel=f"{drive} ({unit})",
-               title=f"{drive} response, {payload:g} kg, rigid-model torques + PD")
+        ax.set(ylabel=f"{drive} ({unit})", title=f"{drive} response, {payload:g} kg, rigid-model torques + PD")
         ax.legend(fontsize=8)
         ax_diff.set(xlabel="t (s)", ylabel=f"minus rigid ({diff_unit})")
         fig.tight_layout()
@@ -450,10 +489,8 @@ def write_figures(data, out, payload):
         if name == "rigid":
             continue
         style, width = styles[name]
-        ax_diff.plot(sim.t, np.max(np.abs(sim.u[:, 1:] - rigid.u[:, 1:]), axis=1), style, lw=width,
-                     label=legend[name])
-    ax_diff.set(xlabel="t (s)", ylabel="max_j |u_j - u_j,rigid| (N m)",
-                title="Joint torques minus the rigid arm's")
+        ax_diff.plot(sim.t, np.max(np.abs(sim.u[:, 1:] - rigid.u[:, 1:]), axis=1), style, lw=width, label=legend[name])
+    ax_diff.set(xlabel="t (s)", ylabel="max_j |u_j - u_j,rigid| (N m)", title="Joint torques minus the rigid arm's")
     ax_diff.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / FIGURES[4], dpi=120)
@@ -464,11 +501,14 @@ def write_figures(data, out, payload):
     r_p = data["sets"]["K1"].constraints.deflection
     for name, sim in responses.items():
         style, width = styles[name]
-        ax.semilogy(sim.t, np.max(np.abs(sim.tool - sim.tool_desired), axis=1), style, lw=width,
-                    label=legend[name])
+        ax.semilogy(sim.t, np.max(np.abs(sim.tool - sim.tool_desired), axis=1), style, lw=width, label=legend[name])
     ax.axhline(r_p, color="0.4", lw=1, label=f"R_p = {r_p:g} m")
-    ax.set(xlabel="t (s)", ylabel="max_k |p_k - p_d,k| (m)", ylim=(1e-4, 0.5),
-           title=f"Tool deviation, {payload:g} kg (start: catching up with a moving path)")
+    ax.set(
+        xlabel="t (s)",
+        ylabel="max_k |p_k - p_d,k| (m)",
+        ylim=(1e-4, 0.5),
+        title=f"Tool deviation, {payload:g} kg (start: catching up with a moving path)",
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / FIGURES[5], dpi=120)
@@ -479,10 +519,12 @@ def main(argv=None):
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="directory for the PNG figures")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"first {QUICK_DURATION:g} s of the path, N = {QUICK_NODES} (smoke test)")
-    parser.add_argument("--payload", type=float, default=TANK,
-                        help="payload of the joint responses, kg (default: the 10 kg tank)")
+    parser.add_argument(
+        "--quick", action="store_true", help=f"first {QUICK_DURATION:g} s of the path, N = {QUICK_NODES} (smoke test)"
+    )
+    parser.add_argument(
+        "--payload", type=float, default=TANK, help="payload of the joint responses, kg (default: the 10 kg tank)"
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
     rows, notes, info, data = run(quick=args.quick, payload=args.payload)

@@ -41,12 +41,11 @@ from dlcc.trajectory import build_path
 ROOT = Path(__file__).resolve().parents[1]
 VALIDATION_FILE = ROOT / "problems" / "planar3r_validation.toml"
 SWING_FILE = ROOT / "problems" / "passive_swing_3r.toml"
-STEP = 0.01                     # s, the seed's RK4 step and our sampling grid
-FINE_STEP = 0.001               # s, output step of the adaptive swing
+STEP = 0.01  # s, the seed's RK4 step and our sampling grid
+FINE_STEP = 0.001  # s, output step of the adaptive swing
 SEED_ENERGY_BAND = (10.0, 28.0)  # J, the seed's reported "oscillation" of the swing energy
 
-FIGURES = ("3r_tool_paths.png", "3r_torques.png", "3r_energy_jerk.png",
-           "swing_energy.png", "swing_joints.png")
+FIGURES = ("3r_tool_paths.png", "3r_torques.png", "3r_energy_jerk.png", "swing_energy.png", "swing_joints.png")
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -100,26 +99,27 @@ def lagrange_torques(q, qd, qdd, lengths, com, masses, inertias, g):
     """
     q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
     count, n = q.shape
-    phi = np.cumsum(q, axis=1)                                 # absolute link angles
-    e = np.stack([np.cos(phi), np.sin(phi)], axis=-1)          # (K, n, 2) along each link
-    e_perp = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)    # d e / d phi
-    jac = np.zeros((count, n, n, 2))        # jac[:, k, i]   = d p_k / d q_i (COM k)
-    djac = np.zeros((count, n, n, n, 2))    # djac[:, k, i, p] = d^2 p_k / d q_i d q_p
+    phi = np.cumsum(q, axis=1)  # absolute link angles
+    e = np.stack([np.cos(phi), np.sin(phi)], axis=-1)  # (K, n, 2) along each link
+    e_perp = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)  # d e / d phi
+    jac = np.zeros((count, n, n, 2))  # jac[:, k, i]   = d p_k / d q_i (COM k)
+    djac = np.zeros((count, n, n, n, 2))  # djac[:, k, i, p] = d^2 p_k / d q_i d q_p
     for k in range(n):
-        arm = np.append(lengths[:k], com[k])    # lever of each link l <= k towards COM k
+        arm = np.append(lengths[:k], com[k])  # lever of each link l <= k towards COM k
         for i in range(k + 1):
-            jac[:, k, i] = np.einsum("l,kld->kd", arm[i:], e_perp[:, i:k + 1])
+            jac[:, k, i] = np.einsum("l,kld->kd", arm[i:], e_perp[:, i : k + 1])
             for p in range(k + 1):
                 lo = max(i, p)
-                djac[:, k, i, p] = -np.einsum("l,kld->kd", arm[lo:], e[:, lo:k + 1])
+                djac[:, k, i, p] = -np.einsum("l,kld->kd", arm[lo:], e[:, lo : k + 1])
     # rotational part: link k turns at sum_{l <= k} q'_l, so dw_k/dq'_i = 1 for i <= k
-    rot = np.array([[inertias[max(i, j):].sum() for j in range(n)] for i in range(n)])
+    rot = np.array([[inertias[max(i, j) :].sum() for j in range(n)] for i in range(n)])
     mass = np.einsum("k,xkid,xkjd->xij", masses, jac, jac) + rot
-    dmass = (np.einsum("k,xkipd,xkjd->xijp", masses, djac, jac)
-             + np.einsum("k,xkid,xkjpd->xijp", masses, jac, djac))    # dM_ij / dq_p
-    christoffel = dmass - 0.5 * np.transpose(dmass, (0, 3, 1, 2))      # dM_ij/dq_p - dM_jp/dq_i / 2
+    dmass = np.einsum("k,xkipd,xkjd->xijp", masses, djac, jac) + np.einsum(
+        "k,xkid,xkjpd->xijp", masses, jac, djac
+    )  # dM_ij / dq_p
+    christoffel = dmass - 0.5 * np.transpose(dmass, (0, 3, 1, 2))  # dM_ij/dq_p - dM_jp/dq_i / 2
     bias = np.einsum("xijp,xj,xp->xi", christoffel, qd, qd)
-    gravity = g * np.einsum("k,xki->xi", masses, jac[..., 1])          # dV/dq_i
+    gravity = g * np.einsum("k,xki->xi", masses, jac[..., 1])  # dV/dq_i
     return np.einsum("xij,xj->xi", mass, qdd) + bias + gravity
 
 
@@ -150,20 +150,17 @@ def seed_energy(q, qd, lengths, masses, g, printed=True):
     a1, a12, a123 = q[:, 0], q[:, 0] + q[:, 1], q.sum(axis=1)
     w1, w12, w123 = qd[:, 0], qd[:, 0] + qd[:, 1], qd.sum(axis=1)
     sign = -1.0 if printed else 1.0
-    vx1 = -w1 * l1 / 2 * np.sin(a1)                                          # 2.35
-    vy1 = w1 * l1 / 2 * np.cos(a1)                                           # 2.36
-    vx2 = -w1 * l1 * np.sin(a1) - w12 * l2 / 2 * np.sin(a12)                 # 2.37
-    vy2 = sign * w1 * l1 * np.cos(a1) + w12 * l2 / 2 * np.cos(a12)           # 2.38
-    vx3 = (-w1 * l1 * np.sin(a1) - w12 * l2 * np.sin(a12)
-           - w123 * l3 / 2 * np.sin(a123))                                   # 2.39
-    vy3 = (w1 * l1 * np.cos(a1) + w12 * l2 * np.cos(a12)
-           + sign * w123 * l3 / 2 * np.cos(a123))                            # 2.40
-    kinetic = 0.5 * (m1 * (vx1 ** 2 + vy1 ** 2) + m2 * (vx2 ** 2 + vy2 ** 2)
-                     + m3 * (vx3 ** 2 + vy3 ** 2))                           # 2.26
-    y1 = l1 / 2 * np.sin(a1)                                                 # 2.32
-    y2 = l1 * np.sin(a1) + l2 / 2 * np.sin(a12)                              # 2.33
-    y3 = l1 * np.sin(a1) + l2 * np.sin(a12) + l3 / 2 * np.sin(a123)          # 2.34
-    return kinetic + g * (m1 * y1 + m2 * y2 + m3 * y3)                       # + 2.27
+    vx1 = -w1 * l1 / 2 * np.sin(a1)  # 2.35
+    vy1 = w1 * l1 / 2 * np.cos(a1)  # 2.36
+    vx2 = -w1 * l1 * np.sin(a1) - w12 * l2 / 2 * np.sin(a12)  # 2.37
+    vy2 = sign * w1 * l1 * np.cos(a1) + w12 * l2 / 2 * np.cos(a12)  # 2.38
+    vx3 = -w1 * l1 * np.sin(a1) - w12 * l2 * np.sin(a12) - w123 * l3 / 2 * np.sin(a123)  # 2.39
+    vy3 = w1 * l1 * np.cos(a1) + w12 * l2 * np.cos(a12) + sign * w123 * l3 / 2 * np.cos(a123)  # 2.40
+    kinetic = 0.5 * (m1 * (vx1**2 + vy1**2) + m2 * (vx2**2 + vy2**2) + m3 * (vx3**2 + vy3**2))  # 2.26
+    y1 = l1 / 2 * np.sin(a1)  # 2.32
+    y2 = l1 * np.sin(a1) + l2 / 2 * np.sin(a12)  # 2.33
+    y3 = l1 * np.sin(a1) + l2 * np.sin(a12) + l3 / 2 * np.sin(a123)  # 2.34
+    return kinetic + g * (m1 * y1 + m2 * y2 + m3 * y3)  # + 2.27
 
 
 def feed_forward(model, path, duration, payload=0.0):
@@ -183,9 +180,11 @@ def feed_forward(model, path, duration, payload=0.0):
     callable
         ``u(t) -> (n,)`` in N m.
     """
+
     def control(t):
         q, q1, q2, _, _ = path.evaluate(np.array([min(max(float(t), 0.0), duration)]))
         return np.asarray(model.rigid_inverse(q[0], q1[0], q2[0], payload)).ravel()
+
     return control
 
 
@@ -249,13 +248,11 @@ def run(quick=False):
     control = feed_forward(model, path, duration)
     dynamic = {}
     for method in ("adaptive", "rk4"):
-        sim = dlcc.simulate(problem, payload=0.0, control=control, method=method, step=STEP,
-                            samples=t.size)
+        sim = dlcc.simulate(problem, payload=0.0, control=control, method=method, step=STEP, samples=t.size)
         dynamic[method] = sim
         label = "adaptive" if method == "adaptive" else f"RK4 h = {STEP:g} s"
         row("dynamic", f"tool path MSE ({label})", metrics.mse(sim.tool, desired), "m^2")
-        row("dynamic", f"tool path max error ({label})",
-            metrics.max_abs_error(sim.tool, desired), "m")
+        row("dynamic", f"tool path max error ({label})", metrics.max_abs_error(sim.tool, desired), "m")
         row("dynamic", f"joint max error ({label})", float(np.max(np.abs(sim.q - q))), "rad")
 
     # --- 4. Torque deviation ----------------------------------------------------------
@@ -270,8 +267,7 @@ def run(quick=False):
     dev_max, dev_rms = metrics.torque_deviation(u_ff, u_lagrange)
     row("torque", "RNEA vs Lagrange formula, max |dev|", float(dev_max.max()), "N m")
     row("torque", "RNEA vs Lagrange formula, RMS (worst joint)", float(dev_rms.max()), "N m")
-    no_inertia = problem.with_values({f"robot.joints[{i}].link.inertia": [0.0] * 6
-                                      for i in range(model.n)})
+    no_inertia = problem.with_values({f"robot.joints[{i}].link.inertia": [0.0] * 6 for i in range(model.n)})
     model_ni = build_model(no_inertia)
     u_ni = model_ni.map(model_ni.rigid_inverse, q, q1, q2, 0.0)
     ni_max, ni_rms = metrics.torque_deviation(u_ff, u_ni)
@@ -288,15 +284,12 @@ def run(quick=False):
     sim = dynamic["adaptive"]
     row("energy", "actuator energy int |u w| dt", metrics.actuator_energy(t, u_ff, q1), "J")
     row("energy", "net work int u w dt", metrics.net_work(t, u_ff, q1), "J")
-    row("energy", "change of mechanical energy (simulated)",
-        float(sim.energy[-1] - sim.energy[0]), "J")
+    row("energy", "change of mechanical energy (simulated)", float(sim.energy[-1] - sim.energy[0]), "J")
     # Smoothness: the integral of the squared jerk, from the path's analytic q''' and
     # from third differences of the simulated motion (which skip 1.5 steps at each end).
-    row("smoothness", "int |q'''|^2 dt (path, analytic)",
-        metrics.jerk_smoothness(t, jerk=q3), "rad^2/s^5")
-    row("smoothness", "int |q'''|^2 dt (simulated, 3rd differences)",
-        metrics.jerk_smoothness(t, q=sim.q), "rad^2/s^5")
-    peak_path = float(np.max(np.sum(q3 ** 2, axis=1)))
+    row("smoothness", "int |q'''|^2 dt (path, analytic)", metrics.jerk_smoothness(t, jerk=q3), "rad^2/s^5")
+    row("smoothness", "int |q'''|^2 dt (simulated, 3rd differences)", metrics.jerk_smoothness(t, q=sim.q), "rad^2/s^5")
+    peak_path = float(np.max(np.sum(q3**2, axis=1)))
     row("smoothness", "peak sum q'''^2 (path)", peak_path, "(rad/s^3)^2")
 
     # --- 6. DLCC, for reference ---------------------------------------------------------
@@ -312,8 +305,7 @@ def run(quick=False):
     row("dlcc", "binding joint / time", f"joints[{binding['joint']}] at t = {binding['time_s']:.2f} s", "")
     nodes = 10 if quick else 40
     for r_p, label in ((0.0, "R_p = 0, exact tracking"), (1e-3, "R_p = 1 mm")):
-        result = dlcc.solve(problem.with_values({"constraints.deflection": r_p}),
-                            method="collocation", nodes=nodes)
+        result = dlcc.solve(problem.with_values({"constraints.deflection": r_p}), method="collocation", nodes=nodes)
         shown = f"{result.payload:.6g}" if result.success else f"failed ({result.status})"
         row("dlcc", f"payload (collocation, {label})", shown, "kg")
 
@@ -330,14 +322,20 @@ def run(quick=False):
         tick = time.perf_counter()
         # the adaptive solution is sampled every millisecond (for the jerk below), RK4
         # returns its own 0.01 s steps
-        s = dlcc.simulate(swing, payload=0.0, control=None, t_final=t_swing, method=method,
-                          step=STEP, samples=round(t_swing / FINE_STEP) + 1)
+        s = dlcc.simulate(
+            swing,
+            payload=0.0,
+            control=None,
+            t_final=t_swing,
+            method=method,
+            step=STEP,
+            samples=round(t_swing / FINE_STEP) + 1,
+        )
         swings[method] = s
         label = "adaptive" if method == "adaptive" else f"RK4 h = {STEP:g} s"
         row("swing", f"energy min..max ({label})", f"{s.energy.min():.4f} .. {s.energy.max():.4f}", "J")
         row("swing", f"relative energy drift ({label})", relative_drift(s.energy), "-")
-        row("swing", f"max |q_j|, j = 1..3 ({label})",
-            " ".join(f"{v:.2f}" for v in np.abs(s.q).max(axis=0)), "rad")
+        row("swing", f"max |q_j|, j = 1..3 ({label})", " ".join(f"{v:.2f}" for v in np.abs(s.q).max(axis=0)), "rad")
         row("swing", f"run time ({label})", time.perf_counter() - tick, "s")
     exact = swings["adaptive"]
     s_lengths, _, s_masses, _ = planar_geometry(swing)
@@ -347,27 +345,40 @@ def run(quick=False):
     # "kinetic energy" is not the arm's, and T + V wanders although the motion is the same.
     e_fixed = seed_energy(exact.q, exact.qd, s_lengths, s_masses, s_g, printed=False)
     e_printed = seed_energy(exact.q, exact.qd, s_lengths, s_masses, s_g, printed=True)
-    row("swing", "eqs. 2.26-2.40 corrected vs dlcc energy, max |diff|",
-        float(np.max(np.abs(e_fixed - exact.energy))), "J")
-    row("swing", "eqs. 2.26-2.40 as printed, T + V min..max",
-        f"{e_printed.min():.2f} .. {e_printed.max():.2f}", "J")
+    row(
+        "swing",
+        "eqs. 2.26-2.40 corrected vs dlcc energy, max |diff|",
+        float(np.max(np.abs(e_fixed - exact.energy))),
+        "J",
+    )
+    row("swing", "eqs. 2.26-2.40 as printed, T + V min..max", f"{e_printed.min():.2f} .. {e_printed.max():.2f}", "J")
     # Jerk of the swing. Released from rest with no input, q''' = d(M^-1 g)/dt vanishes
     # at t = 0 (it is proportional to q'), so there is no "abrupt initiation". The
     # large values come from the whips of the light outer links; third differences do
     # not resolve them, so the peak grows as the sampling step shrinks.
     stride = round(STEP / FINE_STEP)
-    for step, t_s, q_s in ((STEP, exact.t[::stride], exact.q[::stride]),
-                           (FINE_STEP, exact.t, exact.q)):
+    for step, t_s, q_s in ((STEP, exact.t[::stride], exact.q[::stride]), (FINE_STEP, exact.t, exact.q)):
         peak, when, jerk2 = peak_squared_jerk(t_s, q_s)
         row("swing", f"peak sum q'''^2 (3rd differences, h = {step:g} s)", peak, "(rad/s^3)^2")
         row("swing", f"time of that peak (h = {step:g} s)", when, "s")
-    row("swing", f"first sum q'''^2 sample (t = {1.5 * FINE_STEP:g} s)", float(jerk2[0]),
-        "(rad/s^3)^2")
+    row("swing", f"first sum q'''^2 sample (t = {1.5 * FINE_STEP:g} s)", float(jerk2[0]), "(rad/s^3)^2")
 
     frames = [[np.asarray(f) for f in model.frames(qk)] for qk in q]
-    data = dict(t=t, q=q, q3=q3, desired=desired, tool_kin=tool_kin, dynamic=dynamic, frames=frames,
-                u_ff=u_ff, u_lagrange=u_lagrange, u_ni=u_ni, swings=swings,
-                e_printed=e_printed, limit=float(np.nanmax(model.torque_limit)))
+    data = dict(
+        t=t,
+        q=q,
+        q3=q3,
+        desired=desired,
+        tool_kin=tool_kin,
+        dynamic=dynamic,
+        frames=frames,
+        u_ff=u_ff,
+        u_lagrange=u_lagrange,
+        u_ni=u_ni,
+        swings=swings,
+        e_printed=e_printed,
+        limit=float(np.nanmax(model.torque_limit)),
+    )
     return rows, data
 
 
@@ -401,15 +412,15 @@ def write_figures(data, out):
         ax_path.plot(joints[:, 0], joints[:, 1], "o-", color="0.6", lw=1.5, ms=3)
     ax_path.plot(desired[:, 0], desired[:, 1], "k-", lw=4, alpha=0.25, label="desired line")
     ax_path.plot(data["tool_kin"][:, 0], data["tool_kin"][:, 1], "C0--", label="kinematic: FK(q(t))")
-    ax_path.plot(dyn["adaptive"].tool[:, 0], dyn["adaptive"].tool[:, 1], "C1:", lw=2,
-                 label="dynamic: simulated (adaptive)")
+    ax_path.plot(
+        dyn["adaptive"].tool[:, 0], dyn["adaptive"].tool[:, 1], "C1:", lw=2, label="dynamic: simulated (adaptive)"
+    )
     ax_path.set(xlabel="x (m)", ylabel="y (m)", title="Arm and tool path", aspect="equal")
     ax_path.legend(fontsize=8, loc="lower left")
     for key, style, label in (("adaptive", "C1-", "adaptive"), ("rk4", "C2-", f"RK4, h = {STEP:g} s")):
         err = metrics.path_errors(dyn[key].tool, desired)
         ax_err.semilogy(t, np.maximum(err, 1e-18), style, label=label)
-    ax_err.semilogy(t, np.maximum(metrics.path_errors(data["tool_kin"], desired), 1e-18), "C0--",
-                    label="kinematic")
+    ax_err.semilogy(t, np.maximum(metrics.path_errors(data["tool_kin"], desired), 1e-18), "C0--", label="kinematic")
     ax_err.set(xlabel="t (s)", ylabel="|p - p_d| (m)", title="Tool error, dynamic vs kinematic")
     ax_err.legend(fontsize=8)
     fig.tight_layout()
@@ -450,14 +461,19 @@ def write_figures(data, out):
     fig, (ax, ax_printed) = plt.subplots(1, 2, figsize=(12, 4.2))
     ax.axhspan(*SEED_ENERGY_BAND, color="0.9", label="seed: 'oscillates between 10 J and 28 J'")
     ax.plot(swings["rk4"].t, swings["rk4"].energy, "C3-", lw=1, label=f"RK4, h = {STEP:g} s")
-    ax.plot(swings["adaptive"].t, swings["adaptive"].energy, "C0-", lw=2.5,
-            label=f"adaptive (DOP853): {swings['adaptive'].energy[0]:.2f} J, constant")
+    ax.plot(
+        swings["adaptive"].t,
+        swings["adaptive"].energy,
+        "C0-",
+        lw=2.5,
+        label=f"adaptive (DOP853): {swings['adaptive'].energy[0]:.2f} J, constant",
+    )
     ax.set(xlabel="t (s)", ylabel="total energy T + V (J)", title="Passive swing (Table 3.3)")
     ax.legend(fontsize=8, loc="lower left")
-    ax_printed.plot(swings["adaptive"].t, data["e_printed"], "C2-", lw=0.8,
-                    label="T + V from eqs. 2.38/2.40 as printed")
-    ax_printed.plot(swings["adaptive"].t, swings["adaptive"].energy, "C0-", lw=2,
-                    label="T + V, consistent model")
+    ax_printed.plot(
+        swings["adaptive"].t, data["e_printed"], "C2-", lw=0.8, label="T + V from eqs. 2.38/2.40 as printed"
+    )
+    ax_printed.plot(swings["adaptive"].t, swings["adaptive"].energy, "C0-", lw=2, label="T + V, consistent model")
     ax_printed.set(xlabel="t (s)", ylabel="J", title="Same motion, printed velocity equations")
     ax_printed.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
@@ -468,8 +484,7 @@ def write_figures(data, out):
     for j in range(3):
         ax.plot(swings["adaptive"].t, swings["adaptive"].q[:, j], f"C{j}-", label=f"joints[{j}]")
         ax.plot(swings["rk4"].t, swings["rk4"].q[:, j], f"C{j}:", lw=1)
-    ax.set(xlabel="t (s)", ylabel="joint angle (rad)",
-           title="Passive swing: adaptive (solid) vs RK4 0.01 s (dotted)")
+    ax.set(xlabel="t (s)", ylabel="joint angle (rad)", title="Passive swing: adaptive (solid) vs RK4 0.01 s (dotted)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "swing_joints.png", dpi=120)

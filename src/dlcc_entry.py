@@ -48,8 +48,9 @@ def main() -> int:
         signal.signal(signal.SIGINT, interrupted)
     # the heavy imports (CasADi, NumPy, SciPy, matplotlib): Ctrl-C ends the process at once
     from dlcc.cli import main as command
+
     if default:
-        signal.signal(signal.SIGINT, signal.default_int_handler)    # dlcc.cli installs its own
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # dlcc.cli installs its own
     try:
         code = command()
     except KeyboardInterrupt:
@@ -59,7 +60,7 @@ def main() -> int:
             interrupted()
         raise
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-        signal.signal(signal.SIGINT, interrupted)       # the clean-up: no traceback either
+        signal.signal(signal.SIGINT, interrupted)  # the clean-up: no traceback either
     return finish(code)
 
 

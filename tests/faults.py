@@ -65,8 +65,8 @@ def process_table() -> dict[int, tuple[int, str, str, int]]:
             cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        name = stat[stat.index("(") + 1:stat.rindex(")")]
-        fields = stat[stat.rindex(")") + 2:].split()
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2 :].split()
         table[int(entry)] = (int(fields[1]), name, cmdline, int(fields[19]))
     return table
 
@@ -108,8 +108,9 @@ class FaultInjector:
         self.rng = random.Random(seed)
         self.faults: list[Fault] = []
 
-    def run(self, command, kind: str, ready=None, jitter_s: float = 0.3, env=None, cwd=None,
-            timeout_s: float = 120.0) -> Run:
+    def run(
+        self, command, kind: str, ready=None, jitter_s: float = 0.3, env=None, cwd=None, timeout_s: float = 120.0
+    ) -> Run:
         """Run ``command``; once ``ready()`` is true (default at once) and a delay drawn
         uniformly in ``[0, jitter_s]`` s has passed, SIGKILL one process of ``kind``
         (:data:`KINDS`; the first to appear when none runs yet). Waits for the
@@ -147,8 +148,9 @@ class FaultInjector:
                 self.finish(proc, seen)
             out.seek(0)
             err.seek(0)
-            return Run(proc.returncode, out.read().decode(errors="replace"), err.read().decode(errors="replace"),
-                       fault, seen)
+            return Run(
+                proc.returncode, out.read().decode(errors="replace"), err.read().decode(errors="replace"), fault, seen
+            )
 
     @staticmethod
     def finish(proc: subprocess.Popen, seen: dict, wait_s: float = 30.0) -> None:
@@ -182,7 +184,7 @@ def _group(pid: int, started: int) -> int | None:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    fields = stat[stat.rindex(")") + 2:].split()
+    fields = stat[stat.rindex(")") + 2 :].split()
     if fields[0] == "Z" or int(fields[19]) != started:
         return None
     return int(fields[2])

@@ -56,8 +56,9 @@ def _default_sigint():
 def dlcc_process(*args, **kwargs) -> subprocess.Popen:
     """``python -m dlcc ARGS`` with this worktree first on the path and SIGINT at its default."""
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    return subprocess.Popen([sys.executable, "-m", "dlcc", *args], env=env, cwd=ROOT,
-                            preexec_fn=_default_sigint, **kwargs)
+    return subprocess.Popen(
+        [sys.executable, "-m", "dlcc", *args], env=env, cwd=ROOT, preexec_fn=_default_sigint, **kwargs
+    )
 
 
 def run_dlcc(*args, timeout=120):
@@ -88,8 +89,10 @@ def error_line(err: str) -> str:
 
 # ------------------------------------------------------------------ sizes of memory
 
-@pytest.mark.parametrize("text, expected", [("2 GiB", 2 * 2 ** 30), ("500 MB", 500 * 10 ** 6),
-                                            ("1.5kib", 1536), (4096, 4096), ("1e3 B", 1000)])
+
+@pytest.mark.parametrize(
+    "text, expected", [("2 GiB", 2 * 2**30), ("500 MB", 500 * 10**6), ("1.5kib", 1536), (4096, 4096), ("1e3 B", 1000)]
+)
 def test_memory_sizes(text, expected):
     assert parse_memory(text) == expected
 
@@ -116,10 +119,14 @@ def test_largest_mesh_that_fits_max_memory(tmp_path):
     # two-link, Hermite-Simpson: nv = 1 + 8 + 2 + 4 = 15 variables at each of 2 N + 1 points;
     # 10 kB N_v (2 N + 1) <= 100 MB  <=>  N <= (1e8 / 1e4 / 15 - 1) / 2 = 332.8
     assert BYTES_PER_VARIABLE == 10000
-    problem = dlcc.load_problem(variant(tmp_path, "capped", solver__max_memory="100 MB",
-                                        solver__nodes=1000, solver__scheme="hermite-simpson"))
-    with pytest.raises(ProblemError, match=r"more than solver\.max_memory \(95\.4 MiB\); "
-                                           r"at most 332 collocation intervals fit \(got 1000\)"):
+    problem = dlcc.load_problem(
+        variant(tmp_path, "capped", solver__max_memory="100 MB", solver__nodes=1000, solver__scheme="hermite-simpson")
+    )
+    with pytest.raises(
+        ProblemError,
+        match=r"more than solver\.max_memory \(95\.4 MiB\); "
+        r"at most 332 collocation intervals fit \(got 1000\)",
+    ):
         dlcc.solve(problem)
 
 
@@ -130,15 +137,18 @@ def peak_rss(nodes: int) -> int:
     The peak is Linux's VmHWM, reset after the imports (``/proc/self/clear_refs``): the
     kernel's ``ru_maxrss`` of a child keeps the size of the forked parent (pytest itself).
     """
-    script = ("import dlcc\n"
-              "open('/proc/self/clear_refs', 'w').write('5')\n"
-              f"dlcc.solve(dlcc.load_problem({str(TWO_LINK)!r}), nodes={nodes}, refine=False, "
-              "max_iter=3, sensitivities=False, scheme='hermite-simpson')\n"
-              "status = open('/proc/self/status').read().split('VmHWM:')[1].split()\n"
-              "print(int(status[0]) * 1024)\n")
+    script = (
+        "import dlcc\n"
+        "open('/proc/self/clear_refs', 'w').write('5')\n"
+        f"dlcc.solve(dlcc.load_problem({str(TWO_LINK)!r}), nodes={nodes}, refine=False, "
+        "max_iter=3, sensitivities=False, scheme='hermite-simpson')\n"
+        "status = open('/proc/self/status').read().split('VmHWM:')[1].split()\n"
+        "print(int(status[0]) * 1024)\n"
+    )
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
-                         check=True, timeout=120).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True, timeout=120
+    ).stdout
     return int(out.split()[-1])
 
 
@@ -153,8 +163,11 @@ def test_pointwise_samples_refused(tmp_path):
     path = variant(tmp_path, "samples", solver__nodes=100_000_000, solver__method="pointwise")
     code, out, err, _ = run_dlcc("solve", str(path))
     assert code == 2 and out == ""
-    assert re.search(r"solver\.nodes: 100000000 pointwise samples need about .* at most \d+ pointwise "
-                     r"samples fit", only_line(err))
+    assert re.search(
+        r"solver\.nodes: 100000000 pointwise samples need about .* at most \d+ pointwise "
+        r"samples fit",
+        only_line(err),
+    )
 
 
 def test_simulate_steps_refused(tmp_path):
@@ -167,6 +180,7 @@ def test_simulate_steps_refused(tmp_path):
 
 
 # ------------------------------------------------------------------ wall clock
+
 
 def assert_carried(problem, payload, result):
     """``result.control`` carries ``payload`` kg: re-simulated with DOP853 (not the CVODES
@@ -187,7 +201,7 @@ def test_time_limit_stops_the_solve(tmp_path):
     result = dlcc.solve(problem, max_time=2.0)
     elapsed = time.monotonic() - start
     assert result.status == "time_limit" and not result.success and math.isnan(result.payload)
-    assert elapsed < 2.0 + 2.0 * 0.5 + 1.5           # one iteration, the grace, the packaging
+    assert elapsed < 2.0 + 2.0 * 0.5 + 1.5  # one iteration, the grace, the packaging
     data = result.to_dict()
     assert data["payload_kg"] is None
     if "best_verified_payload_kg" in data:
@@ -250,10 +264,11 @@ def test_sweep_budget_leaves_points_for_a_resume(tmp_path):
 
 # ------------------------------------------------------------------ Ctrl-C
 
+
 def test_ctrl_c_during_ipopt_exits_130_in_a_second(tmp_path):
     path = variant(tmp_path, "big", solver__nodes=1500)
     proc = dlcc_process("solve", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(6.0)                          # model, transcription, then IPOPT iterations
+    time.sleep(6.0)  # model, transcription, then IPOPT iterations
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
     sent = time.monotonic()
@@ -280,7 +295,7 @@ def test_ctrl_c_in_python_api_raises_keyboard_interrupt(tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_sweep_keeps_rows_and_resumes(tmp_path):
-    path = variant(tmp_path, "sweep", solver__nodes=100, solver__refine=False)   # ~0.4 s a point
+    path = variant(tmp_path, "sweep", solver__nodes=100, solver__refine=False)  # ~0.4 s a point
     out = tmp_path / "rows.csv"
     args = ("sweep", str(path), "--vary", "constraints.deflection=0.01:0.02:4", "--out", str(out))
     proc = dlcc_process(*args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -296,12 +311,13 @@ def test_ctrl_c_sweep_keeps_rows_and_resumes(tmp_path):
     assert 2 <= len(kept) < 5 and out.read_text().endswith("\n")
     code, stdout, _, _ = run_dlcc(*args)
     lines = out.read_text().splitlines()
-    assert lines[:len(kept)] == kept and len(lines) == 5
+    assert lines[: len(kept)] == kept and len(lines) == 5
     assert len({line.split(",")[0] for line in lines[1:]}) == 4
     assert "sweep: 4 points" in stdout and code in (0, 1)
 
 
 # ------------------------------------------------------------------ degenerate problems
+
 
 def test_cube_that_never_binds_hanging_start_is_unbounded(tmp_path):
     # hanging straight down, the payload adds no torque: staying at rest carries any payload
@@ -318,8 +334,9 @@ def test_cube_that_never_binds_is_the_static_holding_capacity(tmp_path):
     # shoulder 9.81 (0.5 + 1.5 + 2 m), elbow 9.81 (0.5 + m):
     # m* = min((60 - 19.62) / 19.62, (30 - 4.905) / 9.81)
     with pytest.warns(ProblemWarning, match="R_p is 50 of the arm's reach 2 m"):
-        problem = dlcc.load_problem(variant(tmp_path, "level", constraints__deflection=100.0,
-                                            trajectory__start=[0.0, 0.0]))
+        problem = dlcc.load_problem(
+            variant(tmp_path, "level", constraints__deflection=100.0, trajectory__start=[0.0, 0.0])
+        )
     result = dlcc.solve(problem)
     expected = min((60.0 - G * 2.0) / (2.0 * G), (30.0 - G * 0.5) / G)
     assert result.success and result.status == "static_hold"
@@ -331,8 +348,7 @@ def test_cube_that_never_binds_is_the_static_holding_capacity(tmp_path):
 
 def test_unbounded_payload_is_reported_fast(tmp_path):
     # no gravity and no motion: no torque depends on the payload
-    path = variant(tmp_path, "still", problem__gravity=[0.0, 0.0, 0.0],
-                   trajectory__goal=[-1.5707963267948966, 0.0])
+    path = variant(tmp_path, "still", problem__gravity=[0.0, 0.0, 0.0], trajectory__goal=[-1.5707963267948966, 0.0])
     code, out, err, seconds = run_dlcc("solve", str(path), "--json", "-")
     assert code == 1 and seconds < 20
     assert json.loads(out)["status"] == "unbounded"
@@ -366,6 +382,7 @@ def test_very_short_duration_answers_quickly(tmp_path):
 
 # ------------------------------------------------------------------ quiet libraries
 
+
 def test_native_output_stays_quiet_and_becomes_a_warning(tmp_path):
     # 2e4 s on 10 intervals: CVODES runs out of steps inside every interval
     path = variant(tmp_path, "mxstep", trajectory__duration=2e4, solver__nodes=10)
@@ -380,6 +397,7 @@ def test_native_output_stays_quiet_and_becomes_a_warning(tmp_path):
 
 
 # ------------------------------------------------------------------ progress
+
 
 def test_progress_events_follow_the_refinements():
     events = []
@@ -414,6 +432,6 @@ def test_progress_on_a_terminal_only(tmp_path):
     out = proc.communicate(timeout=120)[0]
     os.close(master)
     assert proc.returncode == 0
-    assert json.loads(out)["success"] is True          # stdout is the JSON and nothing else
+    assert json.loads(out)["success"] is True  # stdout is the JSON and nothing else
     assert re.search(rb"mesh \d+ intervals: payload [0-9.]+ kg, worst violation", shown)
     assert b"IPOPT iterations" in shown

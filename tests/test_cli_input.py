@@ -21,12 +21,17 @@ def two_link() -> dict:
     link = {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]}
     return {
         "problem": {"name": "two-link", "gravity": [0.0, -9.81, 0.0]},
-        "robot": {"joints": [
-            {"type": "revolute", "a": 1.0, "link": dict(link),
-             "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
-                       "stall_torque": 60.0, "no_load_speed": 8.0}},
-            {"type": "revolute", "a": 1.0, "link": dict(link), "drive": {"torque_limit": 10.0}},
-        ]},
+        "robot": {
+            "joints": [
+                {
+                    "type": "revolute",
+                    "a": 1.0,
+                    "link": dict(link),
+                    "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 60.0, "no_load_speed": 8.0},
+                },
+                {"type": "revolute", "a": 1.0, "link": dict(link), "drive": {"torque_limit": 10.0}},
+            ]
+        },
         "trajectory": {"duration": 1.0, "start": [-1.5708, 0.0], "goal": [0.0, 1.5708]},
     }
 
@@ -50,8 +55,9 @@ def bad(tmp_path) -> Path:
 def run(*args, cwd=None):
     env = dict(os.environ)
     env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-m", "dlcc", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "dlcc", *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd, timeout=120
+    )
 
 
 def assert_one_error_line(proc, *fragments):
@@ -67,6 +73,7 @@ def assert_one_error_line(proc, *fragments):
 # --------------------------------------------------------------------------
 # through a real process
 # --------------------------------------------------------------------------
+
 
 def test_check_valid_problem(good):
     proc = run("check", good)
@@ -114,6 +121,7 @@ def test_triangle_warning_is_one_line(tmp_path):
 # in process (fast), with the library calls replaced
 # --------------------------------------------------------------------------
 
+
 def main(capsys, *args):
     """Run the command in this process; return (exit code, stdout, stderr lines)."""
     code = cli.main([str(a) for a in args])
@@ -137,47 +145,73 @@ def test_check_not_toml(tmp_path, capsys):
 
 def test_check_unreachable_task_path(tmp_path, capsys):
     data = two_link()
-    data["trajectory"] = {"duration": 1.0, "space": "task", "shape": "line",
-                          "from": [1.5, 0.5, 0.0], "to": [5.0, 0.5, 0.0]}
+    data["trajectory"] = {
+        "duration": 1.0,
+        "space": "task",
+        "shape": "line",
+        "from": [1.5, 0.5, 0.0],
+        "to": [5.0, 0.5, 0.0],
+    }
     path = tmp_path / "far.toml"
     path.write_text(tomli_w.dumps(data))
     assert_usage(capsys, ["check", path], "far.toml", "trajectory")
 
 
-@pytest.mark.parametrize("vary", ["solver.nodes", "a=1:2", "=0:1:2", "constraints.deflection=0:x:3",
-                                  "constraints.deflection=0:0.1:2.5",
-                                  "constraints.deflection=0:0.1:0",
-                                  "constraints.deflection=0:inf:3"])
+@pytest.mark.parametrize(
+    "vary",
+    [
+        "solver.nodes",
+        "a=1:2",
+        "=0:1:2",
+        "constraints.deflection=0:x:3",
+        "constraints.deflection=0:0.1:2.5",
+        "constraints.deflection=0:0.1:0",
+        "constraints.deflection=0:inf:3",
+    ],
+)
 def test_sweep_bad_vary_syntax(good, capsys, vary):
     assert_usage(capsys, ["sweep", good, "--vary", vary], "--vary")
 
 
 def test_sweep_unknown_key_path(good, capsys):
-    assert_usage(capsys, ["sweep", good, "--vary", "constraints.deflektion=0:0.1:3"],
-                 "good.toml", "constraints.deflektion", "deflection")
+    assert_usage(
+        capsys,
+        ["sweep", good, "--vary", "constraints.deflektion=0:0.1:3"],
+        "good.toml",
+        "constraints.deflektion",
+        "deflection",
+    )
 
 
 def test_sweep_bad_value(good, capsys):
-    assert_usage(capsys, ["sweep", good, "--vary", "constraints.deflection=-1:1:3"],
-                 "good.toml", "constraints.deflection", ">= 0")
+    assert_usage(
+        capsys,
+        ["sweep", good, "--vary", "constraints.deflection=-1:1:3"],
+        "good.toml",
+        "constraints.deflection",
+        ">= 0",
+    )
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["frobnicate"], "invalid choice"),
-    ([], "required"),
-    (["check"], "PROBLEM.toml"),
-    (["check", "x.toml", "--bogus"], "--bogus"),
-    (["solve", "x.toml", "--method", "magic"], "--method"),
-    (["solve", "x.toml", "--nodes", "1"], "--nodes"),
-    (["solve", "x.toml", "--nodes", "ten"], "--nodes"),
-    (["simulate", "x.toml"], "--payload"),
-    (["simulate", "x.toml", "--payload", "nan"], "--payload"),
-    (["simulate", "x.toml", "--payload", "-1"], "--payload"),
-    (["sweep", "x.toml"], "--vary"),
-    (["sweep", "x.toml", "--vary", "a=0:1:2", "--workers", "0"], "--workers"),
-    (["sweep", "x.toml", "--vary", "a=0:1:2", "--scheme", "euler"], "--scheme"),
-    (["plot", "x.csv"], "--out"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["frobnicate"], "invalid choice"),
+        ([], "required"),
+        (["check"], "PROBLEM.toml"),
+        (["check", "x.toml", "--bogus"], "--bogus"),
+        (["solve", "x.toml", "--method", "magic"], "--method"),
+        (["solve", "x.toml", "--nodes", "1"], "--nodes"),
+        (["solve", "x.toml", "--nodes", "ten"], "--nodes"),
+        (["simulate", "x.toml"], "--payload"),
+        (["simulate", "x.toml", "--payload", "nan"], "--payload"),
+        (["simulate", "x.toml", "--payload", "-1"], "--payload"),
+        (["sweep", "x.toml"], "--vary"),
+        (["sweep", "x.toml", "--vary", "a=0:1:2", "--workers", "0"], "--workers"),
+        (["sweep", "x.toml", "--vary", "a=0:1:2", "--scheme", "euler"], "--scheme"),
+        (["plot", "x.csv"], "--out"),
+    ],
+)
 def test_usage_errors(capsys, args, fragment):
     assert_usage(capsys, args, fragment)
 
@@ -185,8 +219,7 @@ def test_usage_errors(capsys, args, fragment):
 @pytest.mark.parametrize("command", ["solve", "simulate", "sweep", "check"])
 def test_missing_problem_file(tmp_path, capsys, command):
     args = [command, tmp_path / "none.toml"]
-    args += {"simulate": ["--payload", "1"], "sweep": ["--vary", "solver.nodes=2:4:2"]}.get(
-        command, [])
+    args += {"simulate": ["--payload", "1"], "sweep": ["--vary", "solver.nodes=2:4:2"]}.get(command, [])
     assert_usage(capsys, args, "none.toml", "not found")
 
 
@@ -227,15 +260,21 @@ class FakeResult:
         return f"{self.method}: payload {self.payload} kg"
 
     def to_dict(self):
-        return {"method": self.method, "success": self.success, "status": self.status,
-                "payload_kg": np.float64(self.payload), "nodes": np.int64(10),
-                "binding": {"kind": "envelope", "joint": 0, "time_s": float("nan")}}
+        return {
+            "method": self.method,
+            "success": self.success,
+            "status": self.status,
+            "payload_kg": np.float64(self.payload),
+            "nodes": np.int64(10),
+            "binding": {"kind": "envelope", "joint": 0, "time_s": float("nan")},
+        }
 
 
 def _fake_solve(calls, fail=()):
     def solve(problem, method, nodes, mode):
         calls.append((method, nodes, mode))
         return FakeResult(method, success=method not in fail)
+
     return solve
 
 
@@ -272,9 +311,20 @@ def test_sweep_passes_linspace_grid(good, tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(cli, "sweep", sweep)
     out = tmp_path / "sweep.csv"
-    code = cli.main(["sweep", str(good), "--vary", "constraints.deflection=0:0.02:3",
-                     "--vary", "robot.joints[0].drive.stiffness=1e3:1e4:2",
-                     "--workers", "2", "--out", str(out)])
+    code = cli.main(
+        [
+            "sweep",
+            str(good),
+            "--vary",
+            "constraints.deflection=0:0.02:3",
+            "--vary",
+            "robot.joints[0].drive.stiffness=1e3:1e4:2",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 1
     np.testing.assert_allclose(seen["vary"]["constraints.deflection"], [0.0, 0.01, 0.02])
     np.testing.assert_allclose(seen["vary"]["robot.joints[0].drive.stiffness"], [1e3, 1e4])
@@ -284,8 +334,7 @@ def test_sweep_passes_linspace_grid(good, tmp_path, capsys, monkeypatch):
 
 
 def test_sweep_duplicate_vary(good, capsys):
-    code = cli.main(["sweep", str(good), "--vary", "solver.nodes=10:20:2",
-                     "--vary", "solver.nodes=10:30:3"])
+    code = cli.main(["sweep", str(good), "--vary", "solver.nodes=10:20:2", "--vary", "solver.nodes=10:30:3"])
     assert code == 2
     assert "given twice" in capsys.readouterr().err
 
@@ -320,8 +369,7 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
 
 def test_temporary_name_keeps_extension(tmp_path):
     names = []
-    cli._atomic_write(str(tmp_path / "fig.png"),
-                      lambda tmp: (names.append(tmp), Path(tmp).write_bytes(b"x")))
+    cli._atomic_write(str(tmp_path / "fig.png"), lambda tmp: (names.append(tmp), Path(tmp).write_bytes(b"x")))
     assert names[0].endswith(".png") and os.path.dirname(names[0]) == str(tmp_path)
 
 
@@ -331,8 +379,10 @@ def test_a_reader_that_leaves_early_gets_no_internal_error():
     import subprocess
     import sys
 
-    command = (f'"{sys.executable}" -m dlcc solve "{Path(__file__).resolve().parent.parent}'
-               '/problems/two_link_elastic.toml" --method pointwise | true; exit ${PIPESTATUS[0]}')
+    command = (
+        f'"{sys.executable}" -m dlcc solve "{Path(__file__).resolve().parent.parent}'
+        '/problems/two_link_elastic.toml" --method pointwise | true; exit ${PIPESTATUS[0]}'
+    )
     run = subprocess.run(["bash", "-c", command], capture_output=True, text=True, timeout=120)
     assert "internal" not in run.stderr and "Traceback" not in run.stderr, run.stderr
     assert run.returncode == 0, (run.returncode, run.stderr)

@@ -36,24 +36,27 @@ G = 9.81
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 TWO_LINK = PROBLEMS / "two_link_elastic.toml"
 
+
 # ------------------------------------------------------------------ problems
-def make_problem(joints, trajectory, *, gravity, deflection=0.0, settle=False, nodes=40,
-                 name="collocation-test", **solver):
+def make_problem(
+    joints, trajectory, *, gravity, deflection=0.0, settle=False, nodes=40, name="collocation-test", **solver
+):
     """A validated problem from ``[[robot.joints]]`` tables and a ``[trajectory]`` table."""
-    return dlcc.problem_from_dict({
-        "problem": {"name": name, "gravity": list(gravity)},
-        "robot": {"joints": joints},
-        "payload": {"experimental_mass": 1.0},
-        "trajectory": trajectory,
-        "constraints": {"deflection": deflection, "settle": settle},
-        "solver": {"method": "collocation", "nodes": nodes, **solver},
-    })
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": name, "gravity": list(gravity)},
+            "robot": {"joints": joints},
+            "payload": {"experimental_mass": 1.0},
+            "trajectory": trajectory,
+            "constraints": {"deflection": deflection, "settle": settle},
+            "solver": {"method": "collocation", "nodes": nodes, **solver},
+        }
+    )
 
 
 def drive(stall, speed, rotor, stiffness=None, friction=0.0):
     """A ``drive`` table; ``stiffness=None`` is a rigid joint."""
-    out = {"rotor_inertia": rotor, "friction": friction, "stall_torque": stall,
-           "no_load_speed": speed}
+    out = {"rotor_inertia": rotor, "friction": friction, "stall_torque": stall, "no_load_speed": speed}
     if stiffness is not None:
         out["stiffness"] = stiffness
     return out
@@ -62,8 +65,7 @@ def drive(stall, speed, rotor, stiffness=None, friction=0.0):
 LIFT = {"mass": 1.0, "rotor": 0.5, "stall": 100.0, "speed": 2.0, "stroke": 0.5, "duration": 1.0}
 
 
-def lift_problem(*, stiffness=None, stall=LIFT["stall"], path="quintic", stroke=LIFT["stroke"],
-                 **options):
+def lift_problem(*, stiffness=None, stall=LIFT["stall"], path="quintic", stroke=LIFT["stroke"], **options):
     """Vertical prismatic lift (gravity along -z, the joint's axis), a point link of 1 kg.
 
     ``path="quintic"``: joint-space quintic from 0 to ``stroke`` m. ``path="nonic"``: the
@@ -71,44 +73,53 @@ def lift_problem(*, stiffness=None, stall=LIFT["stall"], path="quintic", stroke=
     ``s = t / T``, rest to rest with zero derivatives up to the fourth at both ends (what an
     elastic joint starting from equilibrium can follow exactly).
     """
-    joint = {"type": "prismatic", "link": {"mass": LIFT["mass"]},
-             "drive": drive(stall, LIFT["speed"], LIFT["rotor"], stiffness)}
+    joint = {
+        "type": "prismatic",
+        "link": {"mass": LIFT["mass"]},
+        "drive": drive(stall, LIFT["speed"], LIFT["rotor"], stiffness),
+    }
     T = LIFT["duration"]
     if path == "quintic":
         trajectory = {"duration": T, "space": "joint", "start": [0.0], "goal": [stroke]}
     else:
         z = [0.0] * 10
         for k, c in NONIC.items():
-            z[k] = stroke * c / T ** k
-        trajectory = {"duration": T, "space": "task", "shape": "polynomial",
-                      "x": [0.0], "y": [0.0], "z": z}
+            z[k] = stroke * c / T**k
+        trajectory = {"duration": T, "space": "task", "shape": "polynomial", "x": [0.0], "y": [0.0], "z": z}
     return make_problem([joint], trajectory, gravity=(0.0, 0.0, -G), name="lift", **options)
 
 
 PENDULUM = {"mass": 1.0, "length": 1.0, "rotor": 0.1, "stall": 40.0, "speed": 6.0}
 
 
-def pendulum_problem(*, start=-1.2, goal=0.4, stiffness=None, stall=PENDULUM["stall"],
-                     speed=PENDULUM["speed"], duration=1.0, **options):
+def pendulum_problem(
+    *, start=-1.2, goal=0.4, stiffness=None, stall=PENDULUM["stall"], speed=PENDULUM["speed"], duration=1.0, **options
+):
     """One revolute joint in the vertical xy plane: a uniform rod, the payload at its tip."""
     L, mass = PENDULUM["length"], PENDULUM["mass"]
-    rod = mass * L ** 2 / 12.0
-    joint = {"type": "revolute", "a": L,
-             "link": {"mass": mass, "com": [-L / 2, 0.0, 0.0], "inertia": [0.0, rod, rod, 0.0, 0.0, 0.0]},
-             "drive": drive(stall, speed, PENDULUM["rotor"], stiffness)}
+    rod = mass * L**2 / 12.0
+    joint = {
+        "type": "revolute",
+        "a": L,
+        "link": {"mass": mass, "com": [-L / 2, 0.0, 0.0], "inertia": [0.0, rod, rod, 0.0, 0.0, 0.0]},
+        "drive": drive(stall, speed, PENDULUM["rotor"], stiffness),
+    }
     trajectory = {"duration": duration, "space": "joint", "start": [start], "goal": [goal]}
     return make_problem([joint], trajectory, gravity=(0.0, -G, 0.0), name="pendulum", **options)
 
 
-def planar_2r_problem(*, stiffness=(None, None), rotor=(0.05, 0.05), start=(-1.2, 0.3),
-                      goal=(0.4, 1.2), **options):
+def planar_2r_problem(*, stiffness=(None, None), rotor=(0.05, 0.05), start=(-1.2, 0.3), goal=(0.4, 1.2), **options):
     """Planar 2R of uniform 1 kg, 1 m rods in the vertical xy plane (60 / 30 N m drives)."""
     joints = []
     for i, (stall, speed) in enumerate(((60.0, 8.0), (30.0, 10.0))):
-        joints.append({"type": "revolute", "a": 1.0,
-                       "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
-                                "inertia": [0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0]},
-                       "drive": drive(stall, speed, rotor[i], stiffness[i])})
+        joints.append(
+            {
+                "type": "revolute",
+                "a": 1.0,
+                "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0]},
+                "drive": drive(stall, speed, rotor[i], stiffness[i]),
+            }
+        )
     trajectory = {"duration": 1.0, "space": "joint", "start": list(start), "goal": list(goal)}
     return make_problem(joints, trajectory, gravity=(0.0, -G, 0.0), name="planar-2r", **options)
 
@@ -140,7 +151,7 @@ def polynomial_law(coefficients, stroke, duration, t):
         for k, c in coefficients.items():
             if k >= order:
                 value = value + c * math.perm(k, order) * s ** (k - order)
-        out.append(stroke * value / duration ** order)
+        out.append(stroke * value / duration**order)
     return out
 
 
@@ -170,8 +181,9 @@ def continuous_minimum(bound_at, duration, samples=20001):
     values = bound_at(t)
     k = int(np.argmin(values))
     lo, hi = t[max(k - 1, 0)], t[min(k + 1, samples - 1)]
-    best = minimize_scalar(lambda s: float(bound_at(np.array([s]))[0]), bounds=(lo, hi),
-                           method="bounded", options={"xatol": 1e-12})
+    best = minimize_scalar(
+        lambda s: float(bound_at(np.array([s]))[0]), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12}
+    )
     return min(float(values[k]), float(best.fun))
 
 
@@ -195,8 +207,9 @@ def lift_exact_payload(stiffness=None, path="quintic", stall=LIFT["stall"]):
     def bound_at(t):
         u0, w0 = motion(t, 0.0)
         u_one, w_one = motion(t, 1.0)
-        return affine_bound(u0[:, None], (u_one - u0)[:, None], w0[:, None], (w_one - w0)[:, None],
-                            stall, LIFT["speed"])
+        return affine_bound(
+            u0[:, None], (u_one - u0)[:, None], w0[:, None], (w_one - w0)[:, None], stall, LIFT["speed"]
+        )
 
     return continuous_minimum(bound_at, LIFT["duration"])
 
@@ -208,10 +221,11 @@ def pendulum_exact_payload(start=-1.2, goal=0.4, duration=1.0):
 
     def bound_at(t):
         q, q1, q2 = (x[:, 0] for x in quintic_joint(start, goal, duration, t))
-        u0 = (ml * L ** 2 / 3 + jr) * q2 + ml * L / 2 * G * np.cos(q)
-        u1 = L ** 2 * q2 + L * G * np.cos(q)
-        return affine_bound(u0[:, None], u1[:, None], q1[:, None], np.zeros((q1.size, 1)),
-                            PENDULUM["stall"], PENDULUM["speed"])
+        u0 = (ml * L**2 / 3 + jr) * q2 + ml * L / 2 * G * np.cos(q)
+        u1 = L**2 * q2 + L * G * np.cos(q)
+        return affine_bound(
+            u0[:, None], u1[:, None], q1[:, None], np.zeros((q1.size, 1)), PENDULUM["stall"], PENDULUM["speed"]
+        )
 
     return continuous_minimum(bound_at, duration)
 
@@ -288,13 +302,14 @@ def test_rigid_planar_2r_exact_tracking_matches_pinocchio(scheme, pinocchio_mode
     rotor = np.array([j.drive.rotor_inertia for j in robot.joints])
     stall = np.array([j.drive.stall_torque for j in robot.joints])
     speed = np.array([j.drive.no_load_speed for j in robot.joints])
-    models = [pinocchio_model(robot, problem.gravity, payload_mass=m, payload=problem.payload)[:2]
-              for m in (0.0, 1.0)]
+    models = [pinocchio_model(robot, problem.gravity, payload_mass=m, payload=problem.payload)[:2] for m in (0.0, 1.0)]
 
     def bound_at(t):
         q, qd, qdd = quintic_joint(start, goal, 1.0, t)
-        u = [np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, qd, qdd)]) + rotor * qdd
-             for model, data in models]
+        u = [
+            np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, qd, qdd)]) + rotor * qdd
+            for model, data in models
+        ]
         return affine_bound(u[0], u[1] - u[0], qd, np.zeros_like(qd), stall, speed)
 
     exact = continuous_minimum(bound_at, 1.0, samples=4001)
@@ -315,21 +330,24 @@ def test_rigid_deflection_to_zero_approaches_exact():
 
 
 # ----------------------------------------------------- elastic, exact tracking
-@pytest.mark.parametrize("scheme, degree", [("hermite-simpson", 3), ("radau", 3), ("radau", 5)],
-                         ids=["hermite-simpson", "radau-3", "radau-5"])
+@pytest.mark.parametrize(
+    "scheme, degree",
+    [("hermite-simpson", 3), ("radau", 3), ("radau", 5)],
+    ids=["hermite-simpson", "radau-3", "radau-5"],
+)
 def test_elastic_exact_tracking_matches_pointwise_elastic(scheme, degree):
     """Elastic lift (k = 2e3 N/m, 10 Hz) on the rest-to-rest nonic, R_p = 0: the pointwise
     payload with ``inverse_model="elastic"`` equals the closed form (flatness), and the
     collocation payload at N = 40 and 80 agrees with it within 2e-3."""
     k = 2.0e3
     exact = lift_exact_payload(stiffness=k, path="nonic")
-    pointwise = dlcc.solve(lift_problem(stiffness=k, path="nonic", nodes=4001), method="pointwise",
-                           inverse_model="elastic")
+    pointwise = dlcc.solve(
+        lift_problem(stiffness=k, path="nonic", nodes=4001), method="pointwise", inverse_model="elastic"
+    )
     assert pointwise.success
     assert relative(pointwise.payload, exact) < 1e-5
     for nodes in (40, 80):
-        result = solve(lift_problem(stiffness=k, path="nonic", nodes=nodes), scheme=scheme,
-                       degree=degree)
+        result = solve(lift_problem(stiffness=k, path="nonic", nodes=nodes), scheme=scheme, degree=degree)
         assert result.success, (nodes, result.status)
         assert relative(result.payload, pointwise.payload) < 2e-3, (nodes, result.payload, exact)
 
@@ -355,8 +373,9 @@ def test_elastic_deflection_to_zero_approaches_exact():
     the exact-tracking (flatness) payload, never below it, the gap shrinking."""
     k = 2.0e4
     exact = lift_exact_payload(stiffness=k, path="nonic")
-    payloads = [candidate(lift_problem(stiffness=k, path="nonic", nodes=80, deflection=rp))[0]
-                for rp in (1e-3, 1e-4, 1e-5)]
+    payloads = [
+        candidate(lift_problem(stiffness=k, path="nonic", nodes=80, deflection=rp))[0] for rp in (1e-3, 1e-4, 1e-5)
+    ]
     gaps = np.array(payloads) - exact
     assert np.all(gaps > -1e-4 * exact), gaps
     assert gaps[2] < 0.5 * gaps[1] and gaps[1] < 0.5 * gaps[0], gaps
@@ -395,8 +414,9 @@ def test_stiffness_to_infinity_tends_to_rigid():
     assert distances[1] < distances[0] / 5 and distances[2] < distances[1] / 5, distances
 
     m_rigid = candidate(pendulum_problem(deflection=0.005, nodes=40))[0]
-    gaps = [abs(candidate(pendulum_problem(stiffness=k, deflection=0.005, nodes=40))[0] - m_rigid)
-            for k in (3e2, 3e3, 3e4)]
+    gaps = [
+        abs(candidate(pendulum_problem(stiffness=k, deflection=0.005, nodes=40))[0] - m_rigid) for k in (3e2, 3e3, 3e4)
+    ]
     assert gaps[0] > gaps[1] > gaps[2], gaps
     assert gaps[-1] < 1e-3 * m_rigid, gaps
 
@@ -441,10 +461,10 @@ def test_point_to_point_at_least_tracking(stiffness, scheme):
     """The maximum-payload trajectory between the path's end poses (point-to-point, at rest
     at both ends) carries at least the tracking payload with settle (both verified). The
     pendulum has one joint: the flat check points have one row each."""
-    tracking = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, settle=True, nodes=40),
-                     scheme=scheme)
-    free = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, nodes=40), mode="point-to-point",
-                 scheme=scheme)
+    tracking = solve(pendulum_problem(stiffness=stiffness, deflection=0.005, settle=True, nodes=40), scheme=scheme)
+    free = solve(
+        pendulum_problem(stiffness=stiffness, deflection=0.005, nodes=40), mode="point-to-point", scheme=scheme
+    )
     assert free.extra["scheme"] == scheme
     assert tracking.success, tracking.status
     assert free.success, free.status
@@ -465,8 +485,9 @@ def test_static_pose_gives_static_capacity(scheme, stiffness):
     """A zero-velocity path (start = goal, settle) carries the static capacity: holding
     torque <= stall torque (pendulum above the horizontal, R_p = 1 cm; lift with R_p = 0)."""
     q0 = 0.3
-    result = solve(pendulum_problem(start=q0, goal=q0, stiffness=stiffness, deflection=0.01,
-                                    settle=True, nodes=20), scheme=scheme)
+    result = solve(
+        pendulum_problem(start=q0, goal=q0, stiffness=stiffness, deflection=0.01, settle=True, nodes=20), scheme=scheme
+    )
     assert result.success, result.status
     assert relative(result.payload, static_capacity(q0)) < 1e-4
     if scheme == "radau":
@@ -476,8 +497,9 @@ def test_static_pose_gives_static_capacity(scheme, stiffness):
         assert relative(lift.payload, LIFT["stall"] / G - LIFT["mass"]) < 1e-4
 
 
-@pytest.mark.parametrize("q0, settle", [(-0.3, True), (0.3, False), (-0.3, False)],
-                         ids=["below-settle", "above", "below"])
+@pytest.mark.parametrize(
+    "q0, settle", [(-0.3, True), (0.3, False), (-0.3, False)], ids=["below-settle", "above", "below"]
+)
 def test_static_pose_start_holds_the_payload(q0, settle):
     """A zero-velocity path cannot carry more than what the arm can hold at rest at the
     start (holding torque <= stall torque), whatever R_p allows later: below the horizontal
@@ -529,9 +551,13 @@ def check_sensitivities(problem, keys, step=1e-3, tolerance=0.02, **options):
         assert abs(sensitivity - fd) <= tolerance * abs(fd), (key, sensitivity, fd)
 
 
-SENSITIVITY_KEYS_1 = ("constraints.deflection", "robot.joints[0].drive.stall_torque",
-                      "robot.joints[0].drive.no_load_speed", "robot.joints[0].drive.stiffness",
-                      "trajectory.duration")
+SENSITIVITY_KEYS_1 = (
+    "constraints.deflection",
+    "robot.joints[0].drive.stall_torque",
+    "robot.joints[0].drive.no_load_speed",
+    "robot.joints[0].drive.stiffness",
+    "trajectory.duration",
+)
 
 
 def test_sensitivities_match_finite_differences():
@@ -544,9 +570,13 @@ def test_sensitivities_match_finite_differences():
 def test_sensitivities_match_finite_differences_two_link():
     """Reference problem, N = 100: dm*/dp for R_p, joint 2's tau_s and w_0, joint 1's k and T
     within 2 % of central finite differences."""
-    keys = ("constraints.deflection", "robot.joints[1].drive.stall_torque",
-            "robot.joints[1].drive.no_load_speed", "robot.joints[0].drive.stiffness",
-            "trajectory.duration")
+    keys = (
+        "constraints.deflection",
+        "robot.joints[1].drive.stall_torque",
+        "robot.joints[1].drive.no_load_speed",
+        "robot.joints[0].drive.stiffness",
+        "trajectory.duration",
+    )
     check_sensitivities(dlcc.load_problem(TWO_LINK), keys, nodes=100)
 
 
@@ -625,15 +655,17 @@ def test_infeasible_problem_fails_cleanly(tmp_path):
 
     path = tmp_path / "too_weak.toml"
     path.write_text(INFEASIBLE_TOML)
-    run = subprocess.run([sys.executable, "-m", "dlcc", "solve", str(path)], check=False,
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-m", "dlcc", "solve", str(path)], check=False, capture_output=True, text=True, timeout=300
+    )
     assert run.returncode == 1, (run.returncode, run.stdout, run.stderr)
     assert "Traceback" not in run.stderr
 
 
 # -------------------------------------------------------------- regularisation
-@pytest.mark.parametrize("problem", [elastic_pendulum, lambda: elastic_2r(nodes=80)],
-                         ids=["elastic-pendulum", "elastic-2r"])
+@pytest.mark.parametrize(
+    "problem", [elastic_pendulum, lambda: elastic_2r(nodes=80)], ids=["elastic-pendulum", "elastic-2r"]
+)
 def test_regularization_barely_moves_the_payload(problem):
     """The control-smoothness term changes m* by less than 1e-4 relative (1e-7 against 1e-8
     on the same mesh)."""

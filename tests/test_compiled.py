@@ -32,7 +32,7 @@ def hessian_like(name="h"):
     """A sparse symmetric output of two inputs, as the check-point Hessian is."""
     x = ca.SX.sym("x", 3)
     p = ca.SX.sym("p")
-    value = p * ca.sin(x[0]) * x[1] ** 2 + ca.exp(x[2] / (1 + p ** 2))
+    value = p * ca.sin(x[0]) * x[1] ** 2 + ca.exp(x[2] / (1 + p**2))
     return ca.Function(name, [x, p], [ca.hessian(value, x)[0]])
 
 
@@ -55,7 +55,7 @@ def test_a_library_is_built_once_and_a_later_call_loads_it(tmp_path, monkeypatch
         raise AssertionError("built again")
 
     monkeypatch.setattr(compiled_module, "_build", no_build)
-    again = compiled(hessian_like(), ["-O1"])          # rebuilt symbolically: the same key
+    again = compiled(hessian_like(), ["-O1"])  # rebuilt symbolically: the same key
     agree(function, again, np.random.default_rng(2))
     assert not list(tmp_path.glob("*.c")) and not list(tmp_path.glob("*.partial"))
 
@@ -83,7 +83,7 @@ def test_a_damaged_library_is_built_again(tmp_path, monkeypatch):
 
 def test_off_keeps_libraries_in_a_directory_of_the_process(tmp_path, monkeypatch):
     monkeypatch.setenv(compiled_module.CACHE_ENV, "off")
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))        # where the default would go
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # where the default would go
     directory = cache_directory()
     assert directory.name.startswith("dlcc_jit_")
     agree(hessian_like(), compiled(hessian_like(), ["-O1"]), np.random.default_rng(4))
@@ -108,7 +108,7 @@ def test_the_least_recently_used_libraries_go_past_the_size_limit(tmp_path, monk
     compiled(hessian_like("second"), ["-O1"])
     (first,), (second,) = tmp_path.glob("first-*.so"), tmp_path.glob("second-*.so")
     os.utime(second, (1.0e9, 1.0e9))
-    os.utime(first, (2.0e9, 2.0e9))          # used after the second
+    os.utime(first, (2.0e9, 2.0e9))  # used after the second
     monkeypatch.setattr(compiled_module, "MAX_CACHE_BYTES", 2 * max(first.stat().st_size, second.stat().st_size))
     compiled(hessian_like("third"), ["-O1"])
     assert sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so")) == ["first", "third"]
@@ -152,8 +152,9 @@ def test_the_compiled_reintegration_follows_the_virtual_machines(tmp_path, monke
     params = np.concatenate([coefficients.ravel(order="F"), [0.05, 0.3]])[:, None].repeat(3, axis=1)
     x0, _ = model.static_equilibrium(coefficients[:, 0], 0.3)
     for method in flat_verify.INTEGRATORS:
-        states = [np.asarray(v._step(method).mapaccum("chain", 3)(x0, params)[1])
-                  for v in (compiled_verifier, plain_verifier)]
+        states = [
+            np.asarray(v._step(method).mapaccum("chain", 3)(x0, params)[1]) for v in (compiled_verifier, plain_verifier)
+        ]
         # rounding differs (gcc against the virtual machine); CVODES' own tolerance is 1e-10
         np.testing.assert_allclose(states[0], states[1], rtol=1e-7, atol=1e-9)
 
@@ -179,7 +180,8 @@ def test_the_key_of_a_check_point_hessian_is_the_same_in_another_process(monkeyp
         "flat.JIT = False\n"
         f"model = build_model(dlcc.load_problem({str(TWO_LINK)!r}))\n"
         "hess = flat._inverse_rows(model, 'tracking', (0, 1), line_joints(model), model.torque_limit)[2]\n"
-        "print(library_key(hess, ['-O1']))\n")
+        "print(library_key(hess, ['-O1']))\n"
+    )
     there = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True)
     monkeypatch.setattr(flat, "JIT", False)
     model = build_model(dlcc.load_problem(TWO_LINK))
@@ -234,7 +236,7 @@ def test_ipopt_evaluates_the_compiled_rows_and_casadi_differentiates_the_plain_c
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     first = dlcc.solve(problem, scheme="flat")
     assert first.success, first.status
-    tr = list(flat._CACHE.values())[-1]      # the last NLP (after the dense-check round)
+    tr = list(flat._CACHE.values())[-1]  # the last NLP (after the dense-check round)
     solver = tr.nlp_solver.solver
     evaluated = {f.name(): f.class_name() for f in solver.get_function("nlp_g").find_functions()}
     assert evaluated.get("flat_point") == "External", evaluated
@@ -269,11 +271,12 @@ def test_parameter_multipliers_equal_ipopts_lam_p(monkeypatch):
     result = dlcc.solve(problem, scheme="flat")
     assert result.success, result.status
     tr, params, sol = seen["tr"], seen["params"], seen["sol"]
-    assert np.all(np.isnan(sol["lam_p"]))          # IPOPT was not asked for it
+    assert np.all(np.isnan(sol["lam_p"]))  # IPOPT was not asked for it
     options = {k: v for k, v in tr.nlp_solver._opts.items() if k != "iteration_callback"}
     check = ca.nlpsol("check", "ipopt", tr.nlp, {**options, "calc_lam_p": True})
-    again = check(x0=sol["x"], p=params, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
-                  lam_x0=sol["lam_x"], lam_g0=sol["lam_g"])
+    again = check(
+        x0=sol["x"], p=params, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, lam_x0=sol["lam_x"], lam_g0=sol["lam_g"]
+    )
     expected = np.asarray(again["lam_p"]).ravel()
     assert np.all(np.isfinite(expected)) and np.abs(expected).max() > 0
     mine = tr.parameter_multipliers(np.asarray(again["x"]).ravel(), params, np.asarray(again["lam_g"]).ravel())
@@ -301,7 +304,7 @@ def test_two_builds_of_the_same_library_at_once_compile_it_once(tmp_path, monkey
     def worker():
         try:
             results.append(compiled(hessian_like(), ["-O1"]))
-        except Exception as exc:        # reported below, not lost in the thread
+        except Exception as exc:  # reported below, not lost in the thread
             errors.append(exc)
 
     threads = [threading.Thread(target=worker) for _ in range(2)]
@@ -326,7 +329,7 @@ def test_a_build_held_too_long_by_another_process_is_not_waited_for(tmp_path, mo
     function = hessian_like()
     library = tmp_path / f"h-{library_key(function, ['-O1'])}.so"
     holder = os.open(library.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o600)
-    fcntl.flock(holder, fcntl.LOCK_EX)            # a build that never finishes
+    fcntl.flock(holder, fcntl.LOCK_EX)  # a build that never finishes
     try:
         start = time.monotonic()
         built = compiled(function, ["-O1"])
@@ -370,7 +373,7 @@ def test_a_build_past_the_deadline_stops_the_caller_and_completes_the_cache(tmp_
     monkeypatch.setattr(compiled_module, "_build", no_build)
     agree(function, compiled(hessian_like(), ["-O1"], Budget(60.0)), np.random.default_rng(9))
     assert library.exists()
-    for _ in range(50):              # the build removes the source, the log and the partial output
+    for _ in range(50):  # the build removes the source, the log and the partial output
         if sorted(p.suffix for p in cache.iterdir()) == [".json", ".lock", ".so"]:
             break
         time.sleep(0.1)
@@ -398,7 +401,7 @@ def test_ctrl_c_during_a_build_stops_gcc_and_leaves_nothing(tmp_path, monkeypatc
     finally:
         timer.cancel()
         budget._INTERRUPT.clear()
-    time.sleep(1.5)                  # a surviving compiler would have written its library by now
+    time.sleep(1.5)  # a surviving compiler would have written its library by now
     assert sorted(p.suffix for p in cache.iterdir()) == [".lock"]
 
 

@@ -24,14 +24,24 @@ from dlcc.solvers.collocation.setup import cube_axes_of, exact_tracking_guess, s
 from dlcc.trajectory import build_path
 
 TWO_LINK = Path(__file__).resolve().parent.parent / "problems" / "two_link_elastic.toml"
-CASES = [("hermite-simpson", 3, "tracking"), ("radau", 3, "tracking"), ("radau", 2, "tracking"),
-         ("hermite-simpson", 3, "point-to-point"), ("radau", 3, "point-to-point")]
+CASES = [
+    ("hermite-simpson", 3, "tracking"),
+    ("radau", 3, "tracking"),
+    ("radau", 2, "tracking"),
+    ("hermite-simpson", 3, "point-to-point"),
+    ("radau", 3, "point-to-point"),
+]
 
 
 def built_transcription(scheme_name, degree, mode, nodes=6):
     problem = dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.scheme": scheme_name, "solver.degree": degree, "solver.mode": mode,
-         "robot.joints[1].drive.torque_limit": 25.0})
+        {
+            "solver.scheme": scheme_name,
+            "solver.degree": degree,
+            "solver.mode": mode,
+            "robot.joints[1].drive.torque_limit": 25.0,
+        }
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     scheme = make_scheme(scheme_name, degree)
@@ -78,8 +88,13 @@ def test_flat_assembled_jacobian_and_hessian_match_automatic_differentiation(mod
     (uncompiled point functions, so that CasADi can differentiate through them)."""
     monkeypatch.setattr(flat, "JIT", False)
     problem = dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.mode": mode, "constraints.settle": settle, "solver.nodes": 8,
-         "robot.joints[1].drive.torque_limit": 25.0})
+        {
+            "solver.mode": mode,
+            "constraints.settle": settle,
+            "solver.nodes": 8,
+            "robot.joints[1].drive.torque_limit": 25.0,
+        }
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     duration = problem.trajectory.duration
@@ -97,8 +112,9 @@ def test_flat_assembled_jacobian_and_hessian_match_automatic_differentiation(mod
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
     reference_jac = ca.Function("reference_jac", [x, p], [ca.jacobian(g, x)])
-    reference_hess = ca.Function("reference_hess", [x, p, lam_f, lam_g],
-                                 [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])])
+    reference_hess = ca.Function(
+        "reference_hess", [x, p, lam_f, lam_g], [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])]
+    )
     rng = np.random.default_rng(11)
     for _ in range(3):
         w = w_guess * (1 + 0.1 * rng.standard_normal(w_guess.size)) + 0.05 * rng.standard_normal(w_guess.size)

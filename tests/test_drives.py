@@ -33,17 +33,35 @@ pin = pytest.importorskip("pinocchio")
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 UR5_URDF = "example-robot-data:ur_description/urdf/ur5_robot.urdf"
-UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-              "wrist_2_joint", "wrist_3_joint")
+UR5_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
 # motor: stall torque N m, no-load speed rad/s, rotor inertia kg m^2, friction N m s/rad
-UR5_MOTORS = ((4.0, 600.0, 3.0e-5, 2.0e-6), (4.0, 600.0, 3.0e-5, 0.0), (4.0, 600.0, 3.0e-5, 1.0e-6),
-              (1.0, 700.0, 8.0e-6, 0.0), (1.0, 700.0, 8.0e-6, 0.0), (1.0, 700.0, 8.0e-6, 5.0e-7))
+UR5_MOTORS = (
+    (4.0, 600.0, 3.0e-5, 2.0e-6),
+    (4.0, 600.0, 3.0e-5, 0.0),
+    (4.0, 600.0, 3.0e-5, 1.0e-6),
+    (1.0, 700.0, 8.0e-6, 0.0),
+    (1.0, 700.0, 8.0e-6, 0.0),
+    (1.0, 700.0, 8.0e-6, 5.0e-7),
+)
 # gear: ratio -, efficiency -, input inertia kg m^2
-UR5_GEARS = ((101.0, 0.8, 4.0e-6), (121.0, 0.75, 4.0e-6), (101.0, 0.8, 4.0e-6),
-             (81.0, 0.85, 1.0e-6), (81.0, 0.85, 1.0e-6), (51.0, 0.9, 1.0e-6))
-PUMA_G = (62.6111, 107.815, 53.7063, 76.0364, 71.923, 76.686)       # Corke's |G|
-PUMA_JM = (200e-6, 200e-6, 200e-6, 33e-6, 33e-6, 33e-6)            # kg m^2
-PUMA_B = (1.48e-3, 0.817e-3, 1.38e-3, 71.2e-6, 82.6e-6, 36.7e-6)   # N m s/rad, motor side
+UR5_GEARS = (
+    (101.0, 0.8, 4.0e-6),
+    (121.0, 0.75, 4.0e-6),
+    (101.0, 0.8, 4.0e-6),
+    (81.0, 0.85, 1.0e-6),
+    (81.0, 0.85, 1.0e-6),
+    (51.0, 0.9, 1.0e-6),
+)
+PUMA_G = (62.6111, 107.815, 53.7063, 76.0364, 71.923, 76.686)  # Corke's |G|
+PUMA_JM = (200e-6, 200e-6, 200e-6, 33e-6, 33e-6, 33e-6)  # kg m^2
+PUMA_B = (1.48e-3, 0.817e-3, 1.38e-3, 71.2e-6, 82.6e-6, 36.7e-6)  # N m s/rad, motor side
 GAUSS = 400
 
 
@@ -55,16 +73,26 @@ def ur5_data(ratings=None, cycle_time=None, nodes=161):
     for i, (name, motor, gear) in enumerate(zip(UR5_JOINTS, UR5_MOTORS, UR5_GEARS)):
         extra = (ratings or {}).get(i, {})
         drives[name] = {
-            "motor": {"stall_torque": motor[0], "no_load_speed": motor[1], "rotor_inertia": motor[2],
-                      "friction": motor[3], **extra.get("motor", {})},
+            "motor": {
+                "stall_torque": motor[0],
+                "no_load_speed": motor[1],
+                "rotor_inertia": motor[2],
+                "friction": motor[3],
+                **extra.get("motor", {}),
+            },
             "gear": {"ratio": gear[0], "efficiency": gear[1], "rotor_inertia": gear[2], **extra.get("gear", {})},
-            "torque_limit": 1.0e4}
+            "torque_limit": 1.0e4,
+        }
     data = {
         "problem": {"name": "ur5-drives", "gravity": [0.0, 0.0, -9.81]},
         "robot": {"urdf": UR5_URDF, "tip": "tool0", "drives": drives},
         "payload": {"tool": [0.0, 0.0, 0.05], "experimental_mass": 1.0},
-        "trajectory": {"duration": 0.8, "space": "joint", "start": [0.3, -1.4, 1.3, -1.4, -1.5708, -0.75],
-                       "goal": [0.1, -1.2, 1.0, -1.5, -1.5708, 0.75]},
+        "trajectory": {
+            "duration": 0.8,
+            "space": "joint",
+            "start": [0.3, -1.4, 1.3, -1.4, -1.5708, -0.75],
+            "goal": [0.1, -1.2, 1.0, -1.5, -1.5708, 0.75],
+        },
         "constraints": {"deflection": 0.0},
         "solver": {"method": "pointwise", "nodes": nodes, "inverse_model": "rigid"},
     }
@@ -81,9 +109,15 @@ def puma_data(ratings=None, cycle_time=None, nodes=151):
         extra = (ratings or {}).get(i, {})
         stall, speed = (1.6, 500.0) if i < 3 else (0.3, 600.0)
         joint["drive"] = {
-            "motor": {"stall_torque": stall, "no_load_speed": speed, "rotor_inertia": PUMA_JM[i],
-                      "friction": PUMA_B[i], **extra.get("motor", {})},
-            "gear": {"ratio": PUMA_G[i], "efficiency": 0.9, **extra.get("gear", {})}}
+            "motor": {
+                "stall_torque": stall,
+                "no_load_speed": speed,
+                "rotor_inertia": PUMA_JM[i],
+                "friction": PUMA_B[i],
+                **extra.get("motor", {}),
+            },
+            "gear": {"ratio": PUMA_G[i], "efficiency": 0.9, **extra.get("gear", {})},
+        }
     data["constraints"] = {"deflection": 0.0}
     data["solver"] = {"method": "pointwise", "nodes": nodes, "inverse_model": "rigid"}
     if cycle_time is not None:
@@ -95,10 +129,12 @@ def equivalents(drive: dict) -> dict:
     """The joint-side drive of a data-sheet drive table, computed here."""
     motor, gear = drive["motor"], drive.get("gear", {})
     ratio, eta = gear.get("ratio", 1.0), gear.get("efficiency", 1.0)
-    out = {"stall_torque": ratio * eta * motor["stall_torque"],
-           "no_load_speed": motor["no_load_speed"] / ratio,
-           "rotor_inertia": ratio * ratio * (motor.get("rotor_inertia", 0.0) + gear.get("rotor_inertia", 0.0)),
-           "friction": ratio * ratio * motor.get("friction", 0.0)}
+    out = {
+        "stall_torque": ratio * eta * motor["stall_torque"],
+        "no_load_speed": motor["no_load_speed"] / ratio,
+        "rotor_inertia": ratio * ratio * (motor.get("rotor_inertia", 0.0) + gear.get("rotor_inertia", 0.0)),
+        "friction": ratio * ratio * motor.get("friction", 0.0),
+    }
     if "rated_torque" in motor:
         out["rated_torque"] = ratio * eta * motor["rated_torque"]
     if "stiffness" in gear:
@@ -110,8 +146,11 @@ def equivalents(drive: dict) -> dict:
 
 def drive_tables(data) -> list:
     robot = data["robot"]
-    return [robot["drives"][name] for name in UR5_JOINTS] if "drives" in robot else \
-        [joint["drive"] for joint in robot["joints"]]
+    return (
+        [robot["drives"][name] for name in UR5_JOINTS]
+        if "drives" in robot
+        else [joint["drive"] for joint in robot["joints"]]
+    )
 
 
 # --------------------------------------------------------------------- the oracle
@@ -131,8 +170,10 @@ class Oracle:
         self.w_gauss = 0.5 * self.duration * weights
         self.t_samples = np.linspace(0.0, self.duration, int(problem.solver.nodes))
         self.q_goal = np.asarray(problem.trajectory.goal, dtype=float)
-        self.field = {name: np.array([d.get(name, 0.0) for d in self.drives]) for name in
-                      ("stall_torque", "no_load_speed", "rotor_inertia", "friction")}
+        self.field = {
+            name: np.array([d.get(name, 0.0) for d in self.drives])
+            for name in ("stall_torque", "no_load_speed", "rotor_inertia", "friction")
+        }
 
     def pinocchio(self, mass: float):
         if "drives" in self.data["robot"]:
@@ -142,19 +183,21 @@ class Oracle:
             frame = model.frames[model.getFrameId("tool0")]
             if mass:
                 tool = pin.SE3(np.eye(3), np.asarray(self.data["payload"]["tool"], dtype=float))
-                model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + \
-                    (frame.placement * tool).act(pin.Inertia(mass, np.zeros(3), np.zeros((3, 3))))
+                model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + (frame.placement * tool).act(
+                    pin.Inertia(mass, np.zeros(3), np.zeros((3, 3)))
+                )
             return model, model.createData()
-        model, data, _ = make_pinocchio_model(self.problem.robot, self.problem.gravity, mass,
-                                              Payload(tool=self.problem.payload.tool))
+        model, data, _ = make_pinocchio_model(
+            self.problem.robot, self.problem.gravity, mass, Payload(tool=self.problem.payload.tool)
+        )
         return model, data
 
     def path(self, t):
         start = np.asarray(self.problem.trajectory.start, dtype=float)
         tau = (np.asarray(t, dtype=float) / self.duration)[:, None]
-        s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
-        s1 = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / self.duration
-        s2 = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / self.duration ** 2
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        s1 = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.duration
+        s2 = (60 * tau - 180 * tau**2 + 120 * tau**3) / self.duration**2
         delta = self.q_goal - start
         return start + delta * s, delta * s1, delta * s2
 
@@ -175,22 +218,22 @@ class Oracle:
 
     def thermal(self, joint, rated):
         values = [self.mean(m, joint, 2, True) for m in (0.0, 1.0, 2.0)]
-        if values[0] > rated ** 2:
+        if values[0] > rated**2:
             return 0.0
         coefficients = np.polyfit([0.0, 1.0, 2.0], values, 2)
-        coefficients[-1] -= rated ** 2
+        coefficients[-1] -= rated**2
         roots = [r.real for r in np.roots(coefficients) if abs(r.imag) < 1e-12 and r.real >= 0]
         return max(roots)
 
     def average(self, joint, rated):
-        if self.mean(0.0, joint, 3, False) > rated ** 3:
+        if self.mean(0.0, joint, 3, False) > rated**3:
             return 0.0
         low, high = 0.0, 1.0
-        while self.mean(high, joint, 3, False) < rated ** 3:
+        while self.mean(high, joint, 3, False) < rated**3:
             low, high = high, 2 * high
         for _ in range(60):
             middle = 0.5 * (low + high)
-            low, high = (middle, high) if self.mean(middle, joint, 3, False) < rated ** 3 else (low, middle)
+            low, high = (middle, high) if self.mean(middle, joint, 3, False) < rated**3 else (low, middle)
         return 0.5 * (low + high)
 
     def peak(self, joint, limit):
@@ -233,7 +276,7 @@ def relative(a, b):
     return abs(a - b) / abs(b)
 
 
-ARMS = {"ur5": (ur5_data, 1), "puma560": (puma_data, 1)}       # builder, the joint that gets the rating
+ARMS = {"ur5": (ur5_data, 1), "puma560": (puma_data, 1)}  # builder, the joint that gets the rating
 
 
 def rated_case(arm, rule, cycle_time):
@@ -310,14 +353,15 @@ def test_a_path_faster_than_the_gears_input_speed_is_infeasible_naming_the_joint
     ``infeasible_without_payload``, the binding and a warning name the joint and the key."""
     oracle = Oracle(ur5_data())
     _, _, _, speed = oracle.no_load()
-    needed = UR5_GEARS[2][0] * speed[2]                               # rad/s at the gear input
+    needed = UR5_GEARS[2][0] * speed[2]  # rad/s at the gear input
     data = ur5_data(ratings={2: {"gear": {"max_input_speed": 0.9 * needed}}})
     result = dlcc.solve(dlcc.problem_from_dict(data), sensitivities=False)
     assert not result.success and result.status == "infeasible_without_payload"
     assert math.isnan(result.payload)
     assert result.binding["kind"] == "gear-input-speed" and result.binding["joint"] == 2
-    assert any("joints[2] (elbow_joint)" in w and "robot.drives.elbow_joint.gear.max_input_speed" in w
-               for w in result.warnings)
+    assert any(
+        "joints[2] (elbow_joint)" in w and "robot.drives.elbow_joint.gear.max_input_speed" in w for w in result.warnings
+    )
     # with room to spare the speed rule does not bind, and its utilization is N |w| / max_input_speed
     data = ur5_data(ratings={2: {"gear": {"max_input_speed": 2.0 * needed}}})
     result = dlcc.solve(dlcc.problem_from_dict(data), sensitivities=False)
@@ -341,9 +385,11 @@ def test_thermal_sensitivities_are_the_oracles_derivatives():
         oracle = Oracle(moved)
         return oracle.thermal(joint, oracle.drives[joint]["rated_torque"])
 
-    for name, value in ((f"{key}.motor.rated_torque", tables["motor"]["rated_torque"]),
-                        (f"{key}.gear.ratio", tables["gear"]["ratio"]),
-                        ("trajectory.cycle_time", 2.0)):
+    for name, value in (
+        (f"{key}.motor.rated_torque", tables["motor"]["rated_torque"]),
+        (f"{key}.gear.ratio", tables["gear"]["ratio"]),
+        ("trajectory.cycle_time", 2.0),
+    ):
         h = 1e-4 * value
         expected = (limit({name: value + h}) - limit({name: value - h})) / (2 * h)
         assert relative(result.sensitivities[name], expected) < 1e-4, (name, result.sensitivities[name], expected)
@@ -371,9 +417,14 @@ def elastic_two_link(rated=(24.0, 12.0), cycle_time=1.5):
     for joint, rating in zip(data["robot"]["joints"], rated):
         drive = joint["drive"]
         joint["drive"] = {
-            "motor": {"stall_torque": drive["stall_torque"] / 80.0, "no_load_speed": 100.0 * drive["no_load_speed"],
-                      "rotor_inertia": drive["rotor_inertia"] / 1e4 - 1e-6, "rated_torque": rating / 80.0},
-            "gear": {"ratio": 100.0, "efficiency": 0.8, "rotor_inertia": 1e-6, "stiffness": drive["stiffness"]}}
+            "motor": {
+                "stall_torque": drive["stall_torque"] / 80.0,
+                "no_load_speed": 100.0 * drive["no_load_speed"],
+                "rotor_inertia": drive["rotor_inertia"] / 1e4 - 1e-6,
+                "rated_torque": rating / 80.0,
+            },
+            "gear": {"ratio": 100.0, "efficiency": 0.8, "rotor_inertia": 1e-6, "stiffness": drive["stiffness"]},
+        }
     data["trajectory"]["cycle_time"] = cycle_time
     return data
 
@@ -401,8 +452,10 @@ def test_collocation_data_sheet_drives_give_the_joint_side_payload_bit_for_bit()
     """The flat solve of the elastic two-link arm from data sheets and from the joint-side values
     the test computes from them: the same payload to the bit."""
     data = elastic_two_link()
-    equivalent = {**data, "robot": {"joints": [{**joint, "drive": equivalents(joint["drive"])}
-                                               for joint in data["robot"]["joints"]]}}
+    equivalent = {
+        **data,
+        "robot": {"joints": [{**joint, "drive": equivalents(joint["drive"])} for joint in data["robot"]["joints"]]},
+    }
     a = dlcc.solve(dlcc.problem_from_dict(data), scheme="flat", sensitivities=False)
     b = dlcc.solve(dlcc.problem_from_dict(equivalent), scheme="flat", sensitivities=False)
     assert a.success and b.success and a.payload == b.payload
@@ -435,17 +488,23 @@ def test_a_data_sheet_problem_saves_and_loads_back_equal(tmp_path):
     assert dlcc.load_problem(path) == problem
 
 
-@pytest.mark.parametrize("change, key, value", [
-    ({"gear": {"ratio": 0.0}}, "robot.joints[0].drive.gear.ratio", "0.0"),
-    ({"gear": {"ratio": -100.0}}, "robot.joints[0].drive.gear.ratio", "-100.0"),
-    ({"gear": {"ratio": 100.0, "efficiency": 0.0}}, "robot.joints[0].drive.gear.efficiency", "0.0"),
-    ({"gear": {"ratio": 100.0, "efficiency": 1.2}}, "robot.joints[0].drive.gear.efficiency", "1.2"),
-    ({"gear": {"ratio": 100.0, "peak_torque": -5.0}}, "robot.joints[0].drive.gear.peak_torque", "-5.0"),
-    ({"gear": {"ratio": 100.0, "rated_torque": -1.0}}, "robot.joints[0].drive.gear.rated_torque", "-1.0"),
-    ({"motor": {"stall_torque": 0.7, "no_load_speed": 800.0, "rated_torque": -0.2}},
-     "robot.joints[0].drive.motor.rated_torque", "-0.2"),
-    ({"stall_torque": 60.0}, "robot.joints[0].drive.stall_torque", "60.0"),
-])
+@pytest.mark.parametrize(
+    "change, key, value",
+    [
+        ({"gear": {"ratio": 0.0}}, "robot.joints[0].drive.gear.ratio", "0.0"),
+        ({"gear": {"ratio": -100.0}}, "robot.joints[0].drive.gear.ratio", "-100.0"),
+        ({"gear": {"ratio": 100.0, "efficiency": 0.0}}, "robot.joints[0].drive.gear.efficiency", "0.0"),
+        ({"gear": {"ratio": 100.0, "efficiency": 1.2}}, "robot.joints[0].drive.gear.efficiency", "1.2"),
+        ({"gear": {"ratio": 100.0, "peak_torque": -5.0}}, "robot.joints[0].drive.gear.peak_torque", "-5.0"),
+        ({"gear": {"ratio": 100.0, "rated_torque": -1.0}}, "robot.joints[0].drive.gear.rated_torque", "-1.0"),
+        (
+            {"motor": {"stall_torque": 0.7, "no_load_speed": 800.0, "rated_torque": -0.2}},
+            "robot.joints[0].drive.motor.rated_torque",
+            "-0.2",
+        ),
+        ({"stall_torque": 60.0}, "robot.joints[0].drive.stall_torque", "60.0"),
+    ],
+)
 def test_bad_drive_tables_are_one_line_errors_naming_key_and_value(change, key, value):
     data = catalogue_problem()
     drive = data["robot"]["joints"][0]["drive"]
@@ -459,7 +518,7 @@ def test_bad_drive_tables_are_one_line_errors_naming_key_and_value(change, key, 
     message = str(info.value)
     assert "\n" not in message and key in message and f"(got {value})" in message
     if "stall_torque" in change:
-        assert "robot.joints[0].drive.motor" in message        # both forms named
+        assert "robot.joints[0].drive.motor" in message  # both forms named
 
 
 def test_a_negative_joint_side_rating_and_a_short_cycle_are_errors():
@@ -491,12 +550,15 @@ def test_a_bad_drive_file_is_exit_code_2_with_one_line(tmp_path, capsys):
     assert len(lines) == 1 and "gear.efficiency: must be in (0, 1] (got 1.5)" in lines[0], lines
 
 
-@pytest.mark.parametrize("change, key", [
-    ({"motor": {"no_load_speed": 8000.0}}, "robot.joints[0].drive.motor.no_load_speed"),
-    ({"motor": {"rotor_inertia": 12.0}}, "robot.joints[0].drive.motor.rotor_inertia"),
-    ({"gear": {"rotor_inertia": 3.0}}, "robot.joints[0].drive.gear.rotor_inertia"),
-    ({"gear": {"max_input_speed": 6000.0}}, "robot.joints[0].drive.gear.max_input_speed"),
-])
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        ({"motor": {"no_load_speed": 8000.0}}, "robot.joints[0].drive.motor.no_load_speed"),
+        ({"motor": {"rotor_inertia": 12.0}}, "robot.joints[0].drive.motor.rotor_inertia"),
+        ({"gear": {"rotor_inertia": 3.0}}, "robot.joints[0].drive.gear.rotor_inertia"),
+        ({"gear": {"max_input_speed": 6000.0}}, "robot.joints[0].drive.gear.max_input_speed"),
+    ],
+)
 def test_unit_slips_in_data_sheets_warn_naming_the_key(change, key):
     data = catalogue_problem()
     drive = data["robot"]["joints"][0]["drive"]
@@ -535,14 +597,46 @@ def test_size_scales_the_rated_torque_with_the_stall_torque():
 
 CATALOGUE = {
     "joints": [1, 2],
-    "motors": [{"name": "small", "mass": 0.6, "stall_torque": 1.2, "no_load_speed": 500.0,
-                "rotor_inertia": 1.5e-4, "rated_torque": 0.35, "friction": 1.0e-3},
-               {"name": "large", "mass": 1.4, "stall_torque": 2.4, "no_load_speed": 500.0,
-                "rotor_inertia": 3.0e-4, "rated_torque": 0.9, "friction": 1.0e-3}],
-    "gears": [{"name": "G80", "mass": 0.3, "ratio": 80.0, "efficiency": 0.8, "rotor_inertia": 2e-5,
-               "rated_torque": 45.0, "peak_torque": 120.0},
-              {"name": "G110", "mass": 0.5, "ratio": 110.0, "efficiency": 0.8, "rotor_inertia": 2e-5,
-               "rated_torque": 60.0, "peak_torque": 160.0}],
+    "motors": [
+        {
+            "name": "small",
+            "mass": 0.6,
+            "stall_torque": 1.2,
+            "no_load_speed": 500.0,
+            "rotor_inertia": 1.5e-4,
+            "rated_torque": 0.35,
+            "friction": 1.0e-3,
+        },
+        {
+            "name": "large",
+            "mass": 1.4,
+            "stall_torque": 2.4,
+            "no_load_speed": 500.0,
+            "rotor_inertia": 3.0e-4,
+            "rated_torque": 0.9,
+            "friction": 1.0e-3,
+        },
+    ],
+    "gears": [
+        {
+            "name": "G80",
+            "mass": 0.3,
+            "ratio": 80.0,
+            "efficiency": 0.8,
+            "rotor_inertia": 2e-5,
+            "rated_torque": 45.0,
+            "peak_torque": 120.0,
+        },
+        {
+            "name": "G110",
+            "mass": 0.5,
+            "ratio": 110.0,
+            "efficiency": 0.8,
+            "rotor_inertia": 2e-5,
+            "rated_torque": 60.0,
+            "peak_torque": 160.0,
+        },
+    ],
 }
 
 
@@ -606,15 +700,19 @@ def test_no_pair_that_carries_names_the_joint():
     assert any(w.startswith("joints[1]: no pair of the catalogue carries 50 kg") for w in result.warnings)
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda c: c["motors"][1].update(rated_torque=-0.2), "motors[1].rated_torque: must be > 0 (got -0.2)"),
-    (lambda c: c["gears"][0].pop("mass"), "gears[0].mass: expected a mass >= 0, kg (got None)"),
-    (lambda c: c["gears"][1].update(ratio=0.0), "gears[1].ratio: must be > 0 (got 0.0)"),
-    (lambda c: c["motors"][0].update(power=100.0), "motors[0].power: unknown key"),
-    (lambda c: c.update(joints=["knee"]), "joints: not a joint of the problem"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda c: c["motors"][1].update(rated_torque=-0.2), "motors[1].rated_torque: must be > 0 (got -0.2)"),
+        (lambda c: c["gears"][0].pop("mass"), "gears[0].mass: expected a mass >= 0, kg (got None)"),
+        (lambda c: c["gears"][1].update(ratio=0.0), "gears[1].ratio: must be > 0 (got 0.0)"),
+        (lambda c: c["motors"][0].update(power=100.0), "motors[0].power: unknown key"),
+        (lambda c: c.update(joints=["knee"]), "joints: not a joint of the problem"),
+    ],
+)
 def test_bad_catalogues_are_one_line_errors(change, message, tmp_path):
     import copy
+
     catalogue = copy.deepcopy(CATALOGUE)
     change(catalogue)
     with pytest.raises(ProblemError) as info:
@@ -624,6 +722,7 @@ def test_bad_catalogues_are_one_line_errors(change, message, tmp_path):
 
 def test_cli_size_with_a_catalogue(tmp_path, capsys):
     import json
+
     problem_path = tmp_path / "puma.toml"
     dlcc.save_problem(dlcc.problem_from_dict(puma_data(cycle_time=3.0)), problem_path)
     lines = [f"joints = {json.dumps(CATALOGUE['joints'])}"]
@@ -633,13 +732,33 @@ def test_cli_size_with_a_catalogue(tmp_path, capsys):
             lines += [f"{k} = {json.dumps(v)}" for k, v in entry.items()]
     catalogue = tmp_path / "catalogue.toml"
     catalogue.write_text("\n".join(lines) + "\n")
-    code = cli.main(["size", str(problem_path), "--payload", "2", "--catalogue", str(catalogue),
-                     "--json", str(tmp_path / "out.json")])
+    code = cli.main(
+        [
+            "size",
+            str(problem_path),
+            "--payload",
+            "2",
+            "--catalogue",
+            str(catalogue),
+            "--json",
+            str(tmp_path / "out.json"),
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 0 and "choice    joints[1]" in out
     assert json.loads((tmp_path / "out.json").read_text())["choice"][0]["joint"] == 1
-    code = cli.main(["size", str(problem_path), "--payload", "2", "--catalogue", str(catalogue),
-                     "--scale", "robot.joints[1].drive.motor.stall_torque"])
+    code = cli.main(
+        [
+            "size",
+            str(problem_path),
+            "--payload",
+            "2",
+            "--catalogue",
+            str(catalogue),
+            "--scale",
+            "robot.joints[1].drive.motor.stall_torque",
+        ]
+    )
     assert code == 2 and "--catalogue: not allowed with --scale" in capsys.readouterr().err
 
 
@@ -653,18 +772,20 @@ def test_flat_sensitivity_of_a_thermal_rating_is_the_difference_of_re_solves():
     assert result.success and result.binding["kind"] == "thermal"
     for key, h in (("robot.joints[0].drive.motor.rated_torque", 1e-3), ("trajectory.cycle_time", 1e-2)):
         value = problem.get_value(key)
-        up = dlcc.solve(problem.with_values({key: value + h}), scheme="flat", sensitivities=False,
-                        initial_guess=result)
-        down = dlcc.solve(problem.with_values({key: value - h}), scheme="flat", sensitivities=False,
-                          initial_guess=result)
+        up = dlcc.solve(problem.with_values({key: value + h}), scheme="flat", sensitivities=False, initial_guess=result)
+        down = dlcc.solve(
+            problem.with_values({key: value - h}), scheme="flat", sensitivities=False, initial_guess=result
+        )
         expected = (up.payload - down.payload) / (2 * h)
         assert relative(result.sensitivities[key], expected) < 2e-3, (key, result.sensitivities[key], expected)
 
 
 def test_scenarios_with_ratings_are_refused_by_the_robust_collocation():
     data = elastic_two_link()
-    data["scenarios"] = [{"robot.joints[0].drive.gear.stiffness": 1600.0},
-                         {"robot.joints[0].drive.gear.stiffness": 2400.0}]
+    data["scenarios"] = [
+        {"robot.joints[0].drive.gear.stiffness": 1600.0},
+        {"robot.joints[0].drive.gear.stiffness": 2400.0},
+    ]
     problem = dlcc.problem_from_dict(data)
     with pytest.raises(ProblemError, match="the robust collocation does not carry drive ratings"):
         dlcc.solve(problem)
@@ -675,7 +796,7 @@ def test_the_static_hold_meets_the_thermal_rating():
     rating below the stall torque bounds the held torque ``g(q_0; m)``, in closed form."""
     data = elastic_two_link(rated=(30.0, 1e3))
     data["constraints"] = {"deflection": 100.0}
-    data["trajectory"]["start"] = [0.0, 0.0]                       # the arm straight out
+    data["trajectory"]["start"] = [0.0, 0.0]  # the arm straight out
     problem = dlcc.problem_from_dict(data)
     result = dlcc.solve(problem, sensitivities=False)
     assert result.status == "static_hold" and result.binding["kind"] == "thermal"

@@ -44,13 +44,14 @@ HAS_GCC = shutil.which("gcc") is not None
 needs_gcc = pytest.mark.skipif(not HAS_GCC, reason="needs the C compiler gcc")
 needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process table in /proc")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-PNG_END = b"IEND\xaeB`\x82"          # the IEND chunk's type and CRC: the last 8 bytes of a PNG
+PNG_END = b"IEND\xaeB`\x82"  # the IEND chunk's type and CRC: the last 8 bytes of a PNG
 
 
 def small_problem():
     """The two-link arm, flat scheme, 20 intervals, no refinement: a solve of ~0.3 s."""
     return dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.nodes": 20, "solver.refine": False, "solver.scheme": "flat"})
+        {"solver.nodes": 20, "solver.refine": False, "solver.scheme": "flat"}
+    )
 
 
 def small_problem_file(folder: Path) -> Path:
@@ -72,6 +73,7 @@ def dlcc_command(*args) -> list[str]:
 
 
 # ------------------------------------------------------------ damaged compile cache
+
 
 def solve_from(cache: Path, monkeypatch) -> tuple[float, list[str]]:
     """Payload of :func:`small_problem` with ``cache`` as the compile cache and the
@@ -167,8 +169,7 @@ DAMAGES = {
 
 @needs_gcc
 @pytest.mark.parametrize("damage", list(DAMAGES))
-def test_a_damaged_cache_is_rebuilt_with_one_warning_and_the_same_payload(clean_cache, tmp_path, monkeypatch,
-                                                                          damage):
+def test_a_damaged_cache_is_rebuilt_with_one_warning_and_the_same_payload(clean_cache, tmp_path, monkeypatch, damage):
     source, clean_payload = clean_cache
     cache = tmp_path / "cache"
     shutil.copytree(source, cache)
@@ -209,8 +210,9 @@ def test_an_untried_sound_library_is_tried_once_and_keeps_the_verdict(clean_cach
 
 @needs_gcc
 @pytest.mark.parametrize("how", ["below a file", "read-only"])
-def test_a_cache_that_cannot_be_written_falls_back_to_a_temporary_one_with_a_warning(clean_cache, tmp_path,
-                                                                                      monkeypatch, how):
+def test_a_cache_that_cannot_be_written_falls_back_to_a_temporary_one_with_a_warning(
+    clean_cache, tmp_path, monkeypatch, how
+):
     if how == "read-only":
         if hasattr(os, "geteuid") and os.geteuid() == 0:
             pytest.skip("root writes into a read-only folder (the case 'below a file' covers root)")
@@ -231,8 +233,10 @@ def test_a_built_library_that_does_not_load_never_enters_the_cache(tmp_path, mon
     it, compiled() raises RuntimeError (the solvers then fall back to CasADi) and the cache
     holds neither the library nor a record."""
     script = tmp_path / "bad-gcc"
-    script.write_text('#!/bin/sh\n[ "$1" = --version ] && exec gcc --version\n'
-                      'while [ $# -gt 0 ]; do [ "$1" = -o ] && printf "not ELF" > "$2"; shift; done\n')
+    script.write_text(
+        '#!/bin/sh\n[ "$1" = --version ] && exec gcc --version\n'
+        'while [ $# -gt 0 ]; do [ "$1" = -o ] && printf "not ELF" > "$2"; shift; done\n'
+    )
     script.chmod(0o755)
     cache = tmp_path / "cache"
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(cache))
@@ -252,9 +256,15 @@ def test_the_issues_truncated_cache_solves_from_the_command_line(tmp_path):
     errors, payloads = [], []
     for name in ("clean", "truncated"):
         out = tmp_path / f"{name}.json"
-        run = subprocess.run(dlcc_command("solve", TWO_LINK, "--sensitivities", "none", "--json", out),
-                             check=False, capture_output=True, text=True, env=environment(cache), cwd=ROOT,
-                             timeout=300)
+        run = subprocess.run(
+            dlcc_command("solve", TWO_LINK, "--sensitivities", "none", "--json", out),
+            check=False,
+            capture_output=True,
+            text=True,
+            env=environment(cache),
+            cwd=ROOT,
+            timeout=300,
+        )
         assert run.returncode == 0, run.stderr
         errors.append(run.stderr)
         payloads.append(json.loads(out.read_text())["payload_kg"])
@@ -267,12 +277,20 @@ def test_the_issues_truncated_cache_solves_from_the_command_line(tmp_path):
 
 # ------------------------------------------------------------------- Ctrl-C
 
+
 def test_the_command_entry_imports_nothing_heavy():
     """The console script's module answers Ctrl-C before CasADi, NumPy or matplotlib load."""
-    script = ("import sys, dlcc_entry; print(sorted(m for m in ('dlcc', 'casadi', 'numpy', 'scipy', "
-              "'matplotlib') if m in sys.modules))")
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
-                         env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
+    script = (
+        "import sys, dlcc_entry; print(sorted(m for m in ('dlcc', 'casadi', 'numpy', 'scipy', "
+        "'matplotlib') if m in sys.modules))"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT / "src")),
+    )
     assert run.stdout.strip() == "[]"
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts["dlcc"] == "dlcc_entry:main"
@@ -288,8 +306,14 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, after, plot):
     figure = tmp_path / "out" / "result.png"
     figure.parent.mkdir()
     args = ["solve", TWO_LINK] + (["--plot", figure] if plot else [])
-    proc = subprocess.Popen(dlcc_command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
-                            env=environment(tmp_path / "cache"), start_new_session=True)
+    proc = subprocess.Popen(
+        dlcc_command(*args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        env=environment(tmp_path / "cache"),
+        start_new_session=True,
+    )
     try:
         time.sleep(after)
         assert proc.poll() is None, "the solve ended before the signal: choose a longer run"
@@ -332,14 +356,14 @@ def test_an_interrupt_inside_a_finalizer_is_raised_again_in_silence(capfd):
 
     class Dropped:
         def __del__(self):
-            raise KeyboardInterrupt          # what the handler raises there
+            raise KeyboardInterrupt  # what the handler raises there
 
     hook = sys.unraisablehook
     reached = []
     with pytest.raises(KeyboardInterrupt), budget.catch_interrupt():
-        Dropped()                            # finalized at once
-        for i in range(10 ** 7):             # ordinary code (~1 s), where it is raised again
-            if i == 10 ** 7 - 1:
+        Dropped()  # finalized at once
+        for i in range(10**7):  # ordinary code (~1 s), where it is raised again
+            if i == 10**7 - 1:
                 reached.append(i)
     assert reached == [] and sys.unraisablehook is hook
     assert capfd.readouterr().err == ""
@@ -354,8 +378,14 @@ def test_ctrl_c_while_the_figure_is_drawn_leaves_no_file(sweep_setup, tmp_path):
     shutil.copytree(warm, cache)
     out = tmp_path / "out"
     out.mkdir()
-    proc = subprocess.Popen(dlcc_command("solve", problem, "--plot", out / "result.png"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, cwd=ROOT, env=environment(cache), start_new_session=True)
+    proc = subprocess.Popen(
+        dlcc_command("solve", problem, "--plot", out / "result.png"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        env=environment(cache),
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 120
         while not any(out.iterdir()) and proc.poll() is None and time.monotonic() < deadline:
@@ -377,15 +407,29 @@ def test_ctrl_c_reaches_a_sweep_but_not_its_workers(tmp_path):
     """Ctrl-C to the group of ``dlcc sweep --workers 2`` while its workers import: the workers
     print nothing (SIGINT is blocked in them), the sweep stops them, exit 130 and one line."""
     problem = small_problem_file(tmp_path)
-    command = dlcc_command("sweep", problem, "--vary", "constraints.deflection=0.005:0.02:4", "--workers", "2",
-                           "--out", tmp_path / "rows.csv")
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
-                            env=environment(tmp_path / "cache"), start_new_session=True)
+    command = dlcc_command(
+        "sweep",
+        problem,
+        "--vary",
+        "constraints.deflection=0.005:0.02:4",
+        "--workers",
+        "2",
+        "--out",
+        tmp_path / "rows.csv",
+    )
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        env=environment(tmp_path / "cache"),
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while not victims("worker", proc) and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
-        time.sleep(0.3)                         # the workers are importing dlcc
+        time.sleep(0.3)  # the workers are importing dlcc
         assert proc.poll() is None, proc.communicate()
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=30)
@@ -397,6 +441,7 @@ def test_ctrl_c_reaches_a_sweep_but_not_its_workers(tmp_path):
 
 
 # ------------------------------------------------------------ tip-frame lengths
+
 
 class Collect:
     """A stand-in for the problem reader: collects the warnings' key paths and values."""
@@ -416,11 +461,20 @@ def test_check_tip_lengths_against_the_reach_in_closed_form():
     assert reach == pytest.approx(2.0) and unknown == []
     bound = 2.0
     reader = Collect()
-    check_tip_lengths(reader, problem.robot, reach, {
-        "payload.tool": [0.0, 0.0, 1.01 * bound], "tool.cog": [0.0, 0.99 * bound, 0.0],
-        "tool.tcp": [0.75 * bound, 0.0, 0.75 * bound]})      # |tcp| = 1.06 bound
+    check_tip_lengths(
+        reader,
+        problem.robot,
+        reach,
+        {
+            "payload.tool": [0.0, 0.0, 1.01 * bound],
+            "tool.cog": [0.0, 0.99 * bound, 0.0],
+            "tool.tcp": [0.75 * bound, 0.0, 0.75 * bound],
+        },
+    )  # |tcp| = 1.06 bound
     assert [(path, value) for path, _, value in reader.warnings] == [
-        ("payload.tool", [0.0, 0.0, 1.01 * bound]), ("tool.tcp", [0.75 * bound, 0.0, 0.75 * bound])]
+        ("payload.tool", [0.0, 0.0, 1.01 * bound]),
+        ("tool.tcp", [0.75 * bound, 0.0, 0.75 * bound]),
+    ]
     assert all("millimetres meant?" in what and "2 m" in what for _, what, _ in reader.warnings)
 
 
@@ -469,9 +523,15 @@ def sweep_setup(tmp_path_factory):
     problem = small_problem_file(folder)
     cache = folder / "cache"
     reference = folder / "reference.csv"
-    run = subprocess.run(dlcc_command("sweep", problem, "--vary", GRID, "--out", reference), check=False,
-                         capture_output=True,
-                         text=True, env=environment(cache), cwd=ROOT, timeout=300)
+    run = subprocess.run(
+        dlcc_command("sweep", problem, "--vary", GRID, "--out", reference),
+        check=False,
+        capture_output=True,
+        text=True,
+        env=environment(cache),
+        cwd=ROOT,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     return problem, cache, read_rows(reference)
 
@@ -485,8 +545,9 @@ def read_rows(path: Path) -> dict:
     values = [float(line["constraints.deflection"]) for line in lines]
     assert len(values) == len(set(values)), values
     assert all(len(line) == 9 and None not in line.values() for line in lines)
-    return {value: float(line["payload_kg"]) if line["success"] == "true" else None
-            for value, line in zip(values, lines)}
+    return {
+        value: float(line["payload_kg"]) if line["success"] == "true" else None for value, line in zip(values, lines)
+    }
 
 
 def assert_nothing_lost(folder: Path, rows_file: Path, reference: dict) -> dict:
@@ -545,14 +606,20 @@ def fault_round(injector, kind, workers, fresh, setup, folder: Path) -> dict:
     faulted = injector.run(command(workers), kind, ready=ready, jitter_s=0.3, env=environment(cache), cwd=ROOT)
     assert faulted.fault is not None, f"the sweep ended before the {kind} fault"
     kept = len(read_rows(rows_file)) if rows_file.exists() else 0
-    resumed = subprocess.run(command(1), check=False, capture_output=True, text=True, env=environment(cache), cwd=ROOT,
-                             timeout=300)
+    resumed = subprocess.run(
+        command(1), check=False, capture_output=True, text=True, env=environment(cache), cwd=ROOT, timeout=300
+    )
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert resumed.stdout.startswith(f"sweep: {len(GRID_VALUES)} points: ")
     rows = assert_nothing_lost(out, rows_file, reference)
     assert_cache_whole(cache)
-    return {"faults": 1, "kept": kept, "rows": len(rows), "lost": len(GRID_VALUES) - len(rows),
-            "after_rows": after_rows}
+    return {
+        "faults": 1,
+        "kept": kept,
+        "rows": len(rows),
+        "lost": len(GRID_VALUES) - len(rows),
+        "after_rows": after_rows,
+    }
 
 
 @needs_gcc
@@ -580,9 +647,11 @@ def test_many_faults_lose_no_row(sweep_setup, tmp_path):
                 totals[key] += counts[key]
             fault = injector.faults[0]
             faults.append((fault.name, counts["after_rows"], round(fault.at_s, 2), counts["kept"]))
-    print(f"fault injection: {totals['faults']} faults ({rounds} rounds of {', '.join(FAULTS)}), "
-          f"{totals['kept']} rows kept from the faulted runs, {totals['rows']} rows after the resumes, "
-          f"{totals['lost']} lost; (victim, rows awaited, s, rows kept): {faults}")
+    print(
+        f"fault injection: {totals['faults']} faults ({rounds} rounds of {', '.join(FAULTS)}), "
+        f"{totals['kept']} rows kept from the faulted runs, {totals['rows']} rows after the resumes, "
+        f"{totals['lost']} lost; (victim, rows awaited, s, rows kept): {faults}"
+    )
     assert totals["lost"] == 0
 
 
@@ -605,8 +674,14 @@ def complete_outputs(folder: Path) -> list[str]:
 
 @needs_gcc
 @needs_proc
-@pytest.mark.parametrize("moment", [pytest.param("any", marks=pytest.mark.slow), "figure temporary",
-                                    pytest.param("json written", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "moment",
+    [
+        pytest.param("any", marks=pytest.mark.slow),
+        "figure temporary",
+        pytest.param("json written", marks=pytest.mark.slow),
+    ],
+)
 def test_a_solve_killed_while_writing_leaves_no_half_written_json_or_png(sweep_setup, tmp_path, moment):
     """``dlcc solve --json --plot`` killed (SIGKILL) at a random moment, or just after a
     figure's temporary file appears, or after the JSON is in place: what is at the output
@@ -618,19 +693,23 @@ def test_a_solve_killed_while_writing_leaves_no_half_written_json_or_png(sweep_s
     out = tmp_path / "out"
     out.mkdir()
     command = dlcc_command("solve", problem, "--json", out / "result.json", "--plot", out / "result.png")
-    ready = {"any": None,
-             "figure temporary": lambda: any(p.name.startswith(".") for p in out.iterdir()),
-             "json written": lambda: (out / "result.json").exists()}[moment]
+    ready = {
+        "any": None,
+        "figure temporary": lambda: any(p.name.startswith(".") for p in out.iterdir()),
+        "json written": lambda: (out / "result.json").exists(),
+    }[moment]
     injector = FaultInjector(SEED + len(moment))
-    faulted = injector.run(command, "parent", ready=ready, jitter_s=3.0 if moment == "any" else 0.05,
-                           env=environment(cache), cwd=ROOT)
+    faulted = injector.run(
+        command, "parent", ready=ready, jitter_s=3.0 if moment == "any" else 0.05, env=environment(cache), cwd=ROOT
+    )
     assert faulted.fault is not None, "the solve ended before the fault"
     left = [p.name for p in out.iterdir() if p.name.startswith(".")]
-    assert all(".tmp." in name for name in left), left         # only the killed run's temporary
+    assert all(".tmp." in name for name in left), left  # only the killed run's temporary
     for path in out.iterdir():
         if not path.name.startswith("."):
             assert_complete(path)
-    again = subprocess.run(command, check=False, capture_output=True, text=True, env=environment(cache), cwd=ROOT,
-                           timeout=300)
+    again = subprocess.run(
+        command, check=False, capture_output=True, text=True, env=environment(cache), cwd=ROOT, timeout=300
+    )
     assert again.returncode == 0, again.stderr
     assert complete_outputs(out) == ["result-sensitivities.png", "result-utilization.png", "result.json", "result.png"]

@@ -34,7 +34,7 @@ TWO_LINK = PROBLEMS / "two_link_elastic.toml"
 
 def rod(mass=1.0, length=1.0):
     """A uniform slender rod along x of its frame (the frame sits at its far end)."""
-    inertia = mass * length ** 2 / 12
+    inertia = mass * length**2 / 12
     return {"mass": mass, "com": [-length / 2, 0.0, 0.0], "inertia": [0.0, inertia, inertia, 0.0, 0.0, 0.0]}
 
 
@@ -42,17 +42,24 @@ def three_link_problem(**solver):
     """Planar 3R elastic arm in the vertical plane (links 0.6 m, 0.5 m, 0.4 m)."""
     joints = []
     for a, mass, stall, speed in ((0.6, 1.0, 60.0, 8.0), (0.5, 0.8, 30.0, 10.0), (0.4, 0.5, 15.0, 12.0)):
-        joints.append({"type": "revolute", "a": a, "link": rod(mass, a),
-                       "drive": {"stiffness": 3000.0, "rotor_inertia": 0.03, "stall_torque": stall,
-                                 "no_load_speed": speed}})
-    return dlcc.problem_from_dict({
-        "problem": {"name": "three-link-elastic", "gravity": [0.0, -9.81, 0.0]},
-        "robot": {"joints": joints},
-        "payload": {"experimental_mass": 1.0},
-        "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.2, 0.3, 0.2], "goal": [0.2, 1.0, -0.4]},
-        "constraints": {"deflection": 0.01, "settle": True},
-        "solver": {"method": "collocation", **solver},
-    })
+        joints.append(
+            {
+                "type": "revolute",
+                "a": a,
+                "link": rod(mass, a),
+                "drive": {"stiffness": 3000.0, "rotor_inertia": 0.03, "stall_torque": stall, "no_load_speed": speed},
+            }
+        )
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": "three-link-elastic", "gravity": [0.0, -9.81, 0.0]},
+            "robot": {"joints": joints},
+            "payload": {"experimental_mass": 1.0},
+            "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.2, 0.3, 0.2], "goal": [0.2, 1.0, -0.4]},
+            "constraints": {"deflection": 0.01, "settle": True},
+            "solver": {"method": "collocation", **solver},
+        }
+    )
 
 
 def test_flat_inverse_with_symbolic_stiffness_matches_the_model():
@@ -104,7 +111,7 @@ def test_moved_models_rows_in_one_evaluation_equal_each_models_own(monkeypatch):
     assert len(moved) == 5 and any(abs(batched.sensitivities[k]) > 1e-3 for k in moved)
     assert list(batched.sensitivities) == list(one_by_one.sensitivities)
     for key, value in one_by_one.sensitivities.items():
-        if value is None:                      # undefined in the flat scheme (spring damping)
+        if value is None:  # undefined in the flat scheme (spring damping)
             assert batched.sensitivities[key] is None, key
         else:
             assert batched.sensitivities[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
@@ -148,7 +155,7 @@ def test_bdf_takes_over_when_the_adams_reintegration_fails_and_both_agree(monkey
     flat_verify._VERIFIERS.clear()
     assert bdf.success, bdf.status
     assert bdf.verification["integrator"].startswith("cvodes BDF")
-    assert bdf.payload == pytest.approx(adams.payload, rel=1e-12)      # the same spline, verified twice
+    assert bdf.payload == pytest.approx(adams.payload, rel=1e-12)  # the same spline, verified twice
     for key in ("max_deviation_m", "max_envelope_violation_nm"):
         assert bdf.verification[key] == pytest.approx(adams.verification[key], rel=1e-5, abs=1e-6), key
     assert bdf.verification["max_tracking_error_rad"] < 1e-6
@@ -192,7 +199,8 @@ def test_a_cube_the_spline_cannot_reach_fails_honestly():
     Within a 1 micrometre cube on four knot intervals (no refinement) no such spline
     exists: the solve must fail with no payload and a solver status."""
     problem = dlcc.load_problem(TWO_LINK).with_values(
-        {"constraints.deflection": 1e-6, "solver.nodes": 4, "solver.refine": False})
+        {"constraints.deflection": 1e-6, "solver.nodes": 4, "solver.refine": False}
+    )
     result = dlcc.solve(problem, scheme="flat")
     assert not result.success
     assert np.isnan(result.payload)
@@ -204,7 +212,8 @@ def test_spring_damping_is_rejected_in_one_line_naming_the_key():
     """Spring damping makes the arm not flat: the flat scheme refuses it, naming the key
     (from dlcc.solve and from the NLP itself)."""
     problem = dlcc.load_problem(TWO_LINK).with_values(
-        {"robot.joints[1].drive.damping": 0.5, "solver.nodes": 20, "solver.refine": False})
+        {"robot.joints[1].drive.damping": 0.5, "solver.nodes": 20, "solver.refine": False}
+    )
     with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.damping") as info:
         dlcc.solve(problem, scheme="flat")
     assert "\n" not in str(info.value)
@@ -213,8 +222,19 @@ def test_spring_damping_is_rejected_in_one_line_naming_the_key():
     breakpoints = np.linspace(0.0, 1.0, 5)
     z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
     with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.damping"):
-        FlatTranscription(model, breakpoints, uniform_checks(breakpoints), "tracking", True, (0, 1), (0, 1),
-                          scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit, {})
+        FlatTranscription(
+            model,
+            breakpoints,
+            uniform_checks(breakpoints),
+            "tracking",
+            True,
+            (0, 1),
+            (0, 1),
+            scales_of(model, problem, path, (z, m)),
+            (None, None),
+            model.torque_limit,
+            {},
+        )
 
 
 def test_the_first_interval_is_graded_and_halving_keeps_the_old_knots():
@@ -224,8 +244,8 @@ def test_the_first_interval_is_graded_and_halving_keeps_the_old_knots():
     b = flat_module.initial_breakpoints(10, end_at_rest=False)
     h = 0.1
     expected_start = h * 0.5 ** np.arange(flat_module.GRADING, 0, -1)
-    assert np.allclose(b[1:1 + flat_module.GRADING], expected_start)
-    assert np.allclose(b[1 + flat_module.GRADING:], np.linspace(h, 1.0, 10))
+    assert np.allclose(b[1 : 1 + flat_module.GRADING], expected_start)
+    assert np.allclose(b[1 + flat_module.GRADING :], np.linspace(h, 1.0, 10))
     both = flat_module.initial_breakpoints(10, end_at_rest=True)
     assert np.allclose(1.0 - both[::-1], both)
     marked = np.zeros(b.size - 1, dtype=bool)
@@ -249,14 +269,25 @@ def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert
     breakpoints = flat_module.initial_breakpoints(6, end_at_rest=True)
     checks = uniform_checks(breakpoints)
     z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
-    tr = FlatTranscription(model, breakpoints, checks, "tracking", False, (0, 1), (0, 1),
-                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit,
-                           {"print_level": 0, "sb": "yes"}, 1.0)
+    tr = FlatTranscription(
+        model,
+        breakpoints,
+        checks,
+        "tracking",
+        False,
+        (0, 1),
+        (0, 1),
+        scales_of(model, problem, path, (z, m)),
+        (None, None),
+        model.torque_limit,
+        {"print_level": 0, "sb": "yes"},
+        1.0,
+    )
     rng = np.random.default_rng(5)
     control = rng.standard_normal((breakpoints.size - 1 + 5, model.n))
     w = tr.pack(control, 0.3)
     linear = tr._linear_rows()
-    rows = linear[:(tr.N - 1) * 5 * model.n]
+    rows = linear[: (tr.N - 1) * 5 * model.n]
     relative = np.abs(rows @ w) / (abs(rows) @ np.abs(w))
     assert np.max(relative) < 1e-12, np.max(relative)
     back, m_back, pieces = tr.unpack(w)
@@ -265,7 +296,7 @@ def test_piece_derivatives_of_a_b_spline_satisfy_the_continuity_rows_and_convert
     y = (tr.basis @ w).reshape(tr.P, 5 * model.n + 1)
     spline = Spline(breakpoints, control, 1.0)
     for r, values in enumerate(spline.derivatives(checks)):
-        assert np.allclose(y[:, r * model.n:(r + 1) * model.n], values, rtol=1e-9, atol=1e-9 * np.abs(values).max())
+        assert np.allclose(y[:, r * model.n : (r + 1) * model.n], values, rtol=1e-9, atol=1e-9 * np.abs(values).max())
 
 
 def test_dense_rows_equal_the_envelope_and_cube_of_the_elastic_inverse():
@@ -278,9 +309,20 @@ def test_dense_rows_equal_the_envelope_and_cube_of_the_elastic_inverse():
     path = build_path(problem, model)
     breakpoints = flat_module.initial_breakpoints(6, end_at_rest=True)
     z, m, _ = exact_tracking_guess(model, path, np.linspace(0.0, 1.0, 9))
-    tr = FlatTranscription(model, breakpoints, uniform_checks(breakpoints), "tracking", False, (0, 1), (0, 1),
-                           scales_of(model, problem, path, (z, m)), (None, None), model.torque_limit,
-                           {"print_level": 0, "sb": "yes"}, 1.0)
+    tr = FlatTranscription(
+        model,
+        breakpoints,
+        uniform_checks(breakpoints),
+        "tracking",
+        False,
+        (0, 1),
+        (0, 1),
+        scales_of(model, problem, path, (z, m)),
+        (None, None),
+        model.torque_limit,
+        {"print_level": 0, "sb": "yes"},
+        1.0,
+    )
     rng = np.random.default_rng(11)
     control = 0.3 * rng.standard_normal((breakpoints.size - 1 + 5, model.n))
     params = tr.parameters(model, problem, path, 1.0)
@@ -387,7 +429,8 @@ def test_a_tight_limit_tolerance_makes_the_dense_check_hold_the_limits_between_c
     1.5e-6 at 4001 samples)."""
     limits = {f"robot.joints[{j}].limits": [-3.1416, 3.1416] for j in (0, 1)}
     problem = three_link_problem(nodes=20, refine=False, limit_tolerance=1e-6).with_values(
-        {**limits, "robot.joints[2].limits": [-0.55, 0.55]})
+        {**limits, "robot.joints[2].limits": [-0.55, 0.55]}
+    )
     result = dlcc.solve(problem, scheme="flat", sensitivities=False)
     assert result.success, result.status
     records = result.extra["refinements"]
@@ -410,9 +453,13 @@ def test_a_payload_that_rose_without_agreeing_is_dense_checked_before_refining()
     assert result.success, result.status
     records = result.extra["refinements"]
     meshes = [r["intervals"] for r in records]
-    rises = [i for i in range(1, len(records)) if records[i]["intervals"] > records[i - 1]["intervals"]
-             and records[i]["payload_kg"] > records[i - 1]["payload_kg"] * (1 + flat_module.AGREEMENT)]
-    assert rises, meshes                       # the case this test is about occurs
+    rises = [
+        i
+        for i in range(1, len(records))
+        if records[i]["intervals"] > records[i - 1]["intervals"]
+        and records[i]["payload_kg"] > records[i - 1]["payload_kg"] * (1 + flat_module.AGREEMENT)
+    ]
+    assert rises, meshes  # the case this test is about occurs
     i = rises[0]
     assert records[i + 1]["intervals"] == records[i]["intervals"]
     assert records[i + 1]["check_points"] > records[i]["check_points"]
@@ -522,7 +569,7 @@ def test_long_unstable_motion_verifies_interval_by_interval():
         sol = solve_ivp(rhs, (a, b), x0, method="DOP853", rtol=1e-10, atol=1e-12)
         assert sol.success
         planned = spline.derivatives(np.array([b]))[0][0]
-        assert np.max(np.abs(sol.y[:model.n, -1] - planned)) < 1e-6, (k, sol.y[:model.n, -1] - planned)
+        assert np.max(np.abs(sol.y[: model.n, -1] - planned)) < 1e-6, (k, sol.y[: model.n, -1] - planned)
 
 
 def test_auto_scheme_is_flat_where_it_applies_and_is_fast():
@@ -554,6 +601,7 @@ def test_knots_are_halved_on_infeasibility_only_when_the_path_leaves_the_cube():
     micrometre cube the path's own spline leaves (the path starts with jerk, the spline at
     rest) is worth finer knots: they are tried."""
     from test_collocation import pendulum_problem
+
     weak = dlcc.solve(pendulum_problem(stall=2.0, deflection=0.01, nodes=20), scheme="flat")
     assert not weak.success and "Infeasible" in weak.status
     assert len(weak.extra["refinements"]) == 1

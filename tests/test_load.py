@@ -30,28 +30,52 @@ pin = pytest.importorskip("pinocchio")
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 UR5_URDF = "example-robot-data:ur_description/urdf/ur5_robot.urdf"
-UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-              "wrist_2_joint", "wrist_3_joint")
+UR5_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
 # stall torque N m, no-load speed rad/s, rotor inertia kg m^2, friction N m s/rad
-UR5_DRIVES = ((150.0, 3.15, 0.6, 0.0), (150.0, 3.15, 0.6, 1.0), (150.0, 3.15, 0.6, 0.0),
-              (28.0, 3.2, 0.2, 0.0), (28.0, 3.2, 0.2, 0.0), (6.0, 6.0, 0.05, 0.1))
-GRIPPER = {"tcp": [0.0, 0.0, 0.15], "mass": 1.2, "cog": [0.005, -0.01, 0.06],
-           "inertia": [0.004, 0.0045, 0.002, 0.0002, 0.0, -0.0001]}
-ROD = [0.01, 0.6]                                 # cylinder radius, length, m
-ACROSS = [math.pi / 2, 0.0, 0.0]                  # rpy that lays the rod's z axis along -y
+UR5_DRIVES = (
+    (150.0, 3.15, 0.6, 0.0),
+    (150.0, 3.15, 0.6, 1.0),
+    (150.0, 3.15, 0.6, 0.0),
+    (28.0, 3.2, 0.2, 0.0),
+    (28.0, 3.2, 0.2, 0.0),
+    (6.0, 6.0, 0.05, 0.1),
+)
+GRIPPER = {
+    "tcp": [0.0, 0.0, 0.15],
+    "mass": 1.2,
+    "cog": [0.005, -0.01, 0.06],
+    "inertia": [0.004, 0.0045, 0.002, 0.0002, 0.0, -0.0001],
+}
+ROD = [0.01, 0.6]  # cylinder radius, length, m
+ACROSS = [math.pi / 2, 0.0, 0.0]  # rpy that lays the rod's z axis along -y
 
 
 def ur5_data(tool=None, payload=None, nodes=161, duration=0.8, **changes):
     """A UR5 problem: a quick turn of the wrist (wrist_3 by 1.5 rad) while the arm lifts a little."""
     data = {
         "problem": {"name": "ur5-load", "gravity": [0.0, 0.0, -9.81]},
-        "robot": {"urdf": UR5_URDF, "tip": "tool0",
-                  "drives": {name: {"stall_torque": s, "no_load_speed": w, "rotor_inertia": j, "friction": b}
-                             for name, (s, w, j, b) in zip(UR5_JOINTS, UR5_DRIVES)}},
+        "robot": {
+            "urdf": UR5_URDF,
+            "tip": "tool0",
+            "drives": {
+                name: {"stall_torque": s, "no_load_speed": w, "rotor_inertia": j, "friction": b}
+                for name, (s, w, j, b) in zip(UR5_JOINTS, UR5_DRIVES)
+            },
+        },
         "payload": {"experimental_mass": 1.0, **(payload or {})},
-        "trajectory": {"duration": duration, "space": "joint",
-                       "start": [0.3, -1.4, 1.3, -1.4, -1.5708, -0.75],
-                       "goal": [0.1, -1.5, 1.4, -1.5, -1.5708, 0.75]},
+        "trajectory": {
+            "duration": duration,
+            "space": "joint",
+            "start": [0.3, -1.4, 1.3, -1.4, -1.5708, -0.75],
+            "goal": [0.1, -1.5, 1.4, -1.5, -1.5708, 0.75],
+        },
         "constraints": {"deflection": 0.0},
         "solver": {"method": "pointwise", "nodes": nodes, "inverse_model": "rigid"},
     }
@@ -68,9 +92,9 @@ def quintic(problem, t):
     q1 = np.asarray(problem.trajectory.goal, dtype=float)
     duration = float(problem.trajectory.duration)
     tau = (np.asarray(t, dtype=float) / duration)[:, None]
-    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
-    s1 = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration
-    s2 = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    s1 = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
+    s2 = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
     return q0 + (q1 - q0) * s, (q1 - q0) * s1, (q1 - q0) * s2
 
 
@@ -103,12 +127,14 @@ def add_load(model, parent: int, tip: pin.SE3, tool: dict | None, payload: dict,
         ixx, iyy, izz, ixy, ixz, iyz = tool.get("inertia", [0.0] * 6)
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         model.inertias[parent] = model.inertias[parent] + tip.act(
-            pin_inertia(tool["mass"], tool.get("cog", [0.0] * 3), inertia))
+            pin_inertia(tool["mass"], tool.get("cog", [0.0] * 3), inertia)
+        )
     if mass:
         tcp = (tool or {}).get("tcp", payload.get("tool", [0.0] * 3))
         cog = payload.get("cog", tcp)
         model.inertias[parent] = model.inertias[parent] + tip.act(
-            pin_inertia(mass, cog, mass * pin_payload_inertia(payload)))
+            pin_inertia(mass, cog, mass * pin_payload_inertia(payload))
+        )
 
 
 def ur5_pinocchio(tool, payload, mass):
@@ -149,11 +175,14 @@ def relative(a: float, b: float) -> float:
 
 
 # --------------------------------------------------------------------- shapes
-@pytest.mark.parametrize("kind,dimensions,oracle", [
-    ("box", (0.3, 0.1, 0.05), lambda: pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.05)),
-    ("cylinder", (0.02, 0.6), lambda: pin.Inertia.FromCylinder(1.0, 0.02, 0.6)),
-    ("sphere", (0.07,), lambda: pin.Inertia.FromSphere(1.0, 0.07)),
-])
+@pytest.mark.parametrize(
+    "kind,dimensions,oracle",
+    [
+        ("box", (0.3, 0.1, 0.05), lambda: pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.05)),
+        ("cylinder", (0.02, 0.6), lambda: pin.Inertia.FromCylinder(1.0, 0.02, 0.6)),
+        ("sphere", (0.07,), lambda: pin.Inertia.FromSphere(1.0, 0.07)),
+    ],
+)
 def test_shape_inertia_per_kg_equals_pinocchios_solid(kind, dimensions, oracle):
     """A uniform box, cylinder (axis z) and sphere of 1 kg: Pinocchio's inertia about the centre."""
     assert np.allclose(shape_inertia_per_kg(kind, dimensions), oracle().inertia, rtol=1e-14, atol=0)
@@ -161,13 +190,20 @@ def test_shape_inertia_per_kg_equals_pinocchios_solid(kind, dimensions, oracle):
 
 # ---------------------------------------------------------- the model vs Pinocchio
 @pytest.mark.pinocchio
-@pytest.mark.parametrize("payload", [
-    {"cog": [0.02, -0.03, 0.2], "shape": {"cylinder": ROD}, "rpy": [0.3, -0.4, 1.1]},
-    {"cog": [0.0, 0.05, 0.12], "shape": {"box": [0.2, 0.1, 0.04]}, "rpy": [0.0, 0.0, 0.7]},
-    {"shape": {"sphere": 0.05}},
-    {"cog": [0.01, 0.0, 0.1], "inertia_per_kg": [0.01, 0.02, 0.025, 0.001, -0.002, 0.0005],
-     "rpy": [0.2, 0.1, -0.3]},
-], ids=["cylinder", "box", "sphere", "inertia_per_kg"])
+@pytest.mark.parametrize(
+    "payload",
+    [
+        {"cog": [0.02, -0.03, 0.2], "shape": {"cylinder": ROD}, "rpy": [0.3, -0.4, 1.1]},
+        {"cog": [0.0, 0.05, 0.12], "shape": {"box": [0.2, 0.1, 0.04]}, "rpy": [0.0, 0.0, 0.7]},
+        {"shape": {"sphere": 0.05}},
+        {
+            "cog": [0.01, 0.0, 0.1],
+            "inertia_per_kg": [0.01, 0.02, 0.025, 0.001, -0.002, 0.0005],
+            "rpy": [0.2, 0.1, -0.3],
+        },
+    ],
+    ids=["cylinder", "box", "sphere", "inertia_per_kg"],
+)
 def test_ur5_dynamics_with_tool_and_rigid_payload_match_pinocchio(payload):
     """Inverse dynamics and the tool point of the UR5 carrying a gripper and a shaped payload
     (cog off the tool point, axes turned by rpy) vs Pinocchio's own URDF model (1e-9)."""
@@ -189,8 +225,12 @@ def test_ur5_dynamics_with_tool_and_rigid_payload_match_pinocchio(payload):
 @pytest.mark.pinocchio
 def test_dh_arm_dynamics_with_tool_and_rigid_payload_match_pinocchio(puma560_robot, pinocchio_model):
     """The PUMA 560 (DH) with a tool and a box payload vs Pinocchio built from the DH table (1e-9)."""
-    tool = {"tcp": [0.0, 0.02, 0.12], "mass": 0.8, "cog": [0.0, 0.01, 0.05],
-            "inertia": [0.002, 0.0025, 0.001, 0.0, 0.0001, 0.0]}
+    tool = {
+        "tcp": [0.0, 0.02, 0.12],
+        "mass": 0.8,
+        "cog": [0.0, 0.01, 0.05],
+        "inertia": [0.002, 0.0025, 0.001, 0.0, 0.0001, 0.0],
+    }
     payload = {"cog": [0.03, 0.0, 0.15], "shape": {"box": [0.25, 0.08, 0.05]}, "rpy": [0.1, 0.5, -0.2]}
     problem = dlcc.load_problem(PROBLEMS / "puma560.toml").with_values({"tool": tool, "payload": payload})
     model = build_model(problem)
@@ -212,8 +252,7 @@ def test_dh_arm_dynamics_with_tool_and_rigid_payload_match_pinocchio(puma560_rob
 def ur5_pointwise_oracle(data) -> float:
     problem = dlcc.problem_from_dict(data)
     payload = {k: v for k, v in data["payload"].items() if k != "experimental_mass"}
-    return pinocchio_pointwise(problem, lambda mass: ur5_pinocchio(data.get("tool"), payload, mass),
-                               UR5_DRIVES)
+    return pinocchio_pointwise(problem, lambda mass: ur5_pinocchio(data.get("tool"), payload, mass), UR5_DRIVES)
 
 
 @pytest.mark.pinocchio
@@ -229,10 +268,10 @@ def test_rod_across_the_wrist_axis_carries_less_than_along_it_as_pinocchio_says(
         assert result.success, result.status
         expected = ur5_pointwise_oracle(data)
         assert relative(result.payload, expected) < 1e-3
-        assert relative(result.payload, expected) < 1e-8          # what it is: exact
+        assert relative(result.payload, expected) < 1e-8  # what it is: exact
         results[name] = result
     assert results["across"].payload < 0.8 * results["along"].payload
-    assert results["across"].binding["joint"] == 5                 # wrist_3 turns the rod
+    assert results["across"].binding["joint"] == 5  # wrist_3 turns the rod
     assert results["along"].binding["joint"] != 5
 
 
@@ -243,12 +282,12 @@ def test_rpy_turns_the_rod_along_into_the_rod_across():
     r, length = ROD
     side = (3 * r * r + length * length) / 12
     turned = ur5_data(GRIPPER, {"cog": [0.0, 0.0, 0.2], "shape": {"cylinder": ROD}, "rpy": ACROSS})
-    written = ur5_data(GRIPPER, {"cog": [0.0, 0.0, 0.2],
-                                 "inertia_per_kg": [side, 0.5 * r * r, side, 0.0, 0.0, 0.0]})
+    written = ur5_data(GRIPPER, {"cog": [0.0, 0.0, 0.2], "inertia_per_kg": [side, 0.5 * r * r, side, 0.0, 0.0, 0.0]})
     box = ur5_data(GRIPPER, {"cog": [0.0, 0.0, 0.2], "shape": {"box": [0.1, 0.1, 0.5]}, "rpy": ACROSS})
     box_turned = ur5_data(GRIPPER, {"cog": [0.0, 0.0, 0.2], "shape": {"box": [0.1, 0.5, 0.1]}})
-    payloads = [dlcc.solve(dlcc.problem_from_dict(d), sensitivities=False).payload
-                for d in (turned, written, box, box_turned)]
+    payloads = [
+        dlcc.solve(dlcc.problem_from_dict(d), sensitivities=False).payload for d in (turned, written, box, box_turned)
+    ]
     assert payloads[0] == pytest.approx(payloads[1], rel=1e-12)
     assert payloads[2] == pytest.approx(payloads[3], rel=1e-12)
     assert payloads[0] == pytest.approx(ur5_pointwise_oracle(turned), rel=1e-8)
@@ -258,17 +297,34 @@ def test_rpy_turns_the_rod_along_into_the_rod_across():
 def test_dh_arm_pointwise_payload_with_tool_and_cylinder_equals_pinocchios():
     """PUMA 560 (DH), its motion, a tool and a cylinder across tip x, rigid pointwise with
     R_p = 0 vs the payload from Pinocchio's RNEA (0.1 %, found 1e-9)."""
-    tool = {"tcp": [0.0, 0.0, 0.1], "mass": 1.5, "cog": [0.0, 0.0, 0.04],
-            "inertia": [0.003, 0.003, 0.0015, 0.0, 0.0, 0.0]}
-    payload = {"experimental_mass": 1.0, "cog": [0.0, 0.02, 0.18], "shape": {"cylinder": [0.02, 0.5]},
-               "rpy": [0.0, math.pi / 2, 0.0]}
-    problem = dlcc.load_problem(PROBLEMS / "puma560.toml").with_values({
-        "tool": tool, "payload": payload, "constraints.deflection": 0.0, "solver.method": "pointwise",
-        "solver.inverse_model": "rigid", "solver.nodes": 121})
+    tool = {
+        "tcp": [0.0, 0.0, 0.1],
+        "mass": 1.5,
+        "cog": [0.0, 0.0, 0.04],
+        "inertia": [0.003, 0.003, 0.0015, 0.0, 0.0, 0.0],
+    }
+    payload = {
+        "experimental_mass": 1.0,
+        "cog": [0.0, 0.02, 0.18],
+        "shape": {"cylinder": [0.02, 0.5]},
+        "rpy": [0.0, math.pi / 2, 0.0],
+    }
+    problem = dlcc.load_problem(PROBLEMS / "puma560.toml").with_values(
+        {
+            "tool": tool,
+            "payload": payload,
+            "constraints.deflection": 0.0,
+            "solver.method": "pointwise",
+            "solver.inverse_model": "rigid",
+            "solver.nodes": 121,
+        }
+    )
     result = dlcc.solve(problem, sensitivities=False)
     assert result.success, result.status
-    drives = [(j.drive.stall_torque, j.drive.no_load_speed, j.drive.rotor_inertia, j.drive.friction)
-              for j in problem.robot.joints]
+    drives = [
+        (j.drive.stall_torque, j.drive.no_load_speed, j.drive.rotor_inertia, j.drive.friction)
+        for j in problem.robot.joints
+    ]
     shape = {k: v for k, v in payload.items() if k != "experimental_mass"}
 
     def build(mass):
@@ -286,15 +342,15 @@ def test_dh_arm_pointwise_payload_with_tool_and_cylinder_equals_pinocchios():
 def test_old_payload_tool_means_tool_tcp_and_payload_cog_bit_for_bit():
     """payload.tool alone = tool.tcp = payload.cog: the same functions, instruction for instruction."""
     old = dlcc.problem_from_dict(ur5_data(None, {"tool": [0.01, -0.02, 0.05], "radius_of_gyration": 0.04}))
-    new = dlcc.problem_from_dict(ur5_data({"tcp": [0.01, -0.02, 0.05]},
-                                          {"cog": [0.01, -0.02, 0.05], "radius_of_gyration": 0.04}))
+    new = dlcc.problem_from_dict(
+        ur5_data({"tcp": [0.01, -0.02, 0.05]}, {"cog": [0.01, -0.02, 0.05], "radius_of_gyration": 0.04})
+    )
     implicit = dlcc.problem_from_dict(ur5_data({"tcp": [0.01, -0.02, 0.05]}, {"radius_of_gyration": 0.04}))
     assert old.tool == new.tool == implicit.tool
     assert old.payload == new.payload == implicit.payload
     a, b = build_model(old), model_from_robot(new.robot, new.gravity, new.payload, None, new.tool)
     for name in ("inverse_dynamics", "tool_position", "energy", "elastic_inverse"):
         assert getattr(a, name).serialize() == getattr(b, name).serialize(), name
-
 
 
 # ------------------------------------------------------------------ bad input
@@ -306,30 +362,37 @@ def load_error(tool=None, payload=None) -> str:
     return text
 
 
-@pytest.mark.parametrize("tool,payload,key,value", [
-    (None, {"shape": {"box": [0.1, 0.1, 0.1], "sphere": 0.05}}, "payload.shape", "box = [0.1, 0.1, 0.1]"),
-    (None, {"shape": {"box": [0.1, 0.0, 0.1]}}, "payload.shape.box[1]", "0.0"),
-    (None, {"shape": {"cylinder": [-0.01, 0.5]}}, "payload.shape.cylinder[0]", "-0.01"),
-    (None, {"shape": {"sphere": 0}}, "payload.shape.sphere", "0"),
-    (None, {"shape": {"cube": [0.1]}}, "payload.shape.cube", "[0.1]"),
-    (None, {"shape": {}}, "payload.shape", "{}"),
-    (None, {"shape": "box"}, "payload.shape", '"box"'),
-    (None, {"shape": {"box": [0.1, 0.1]}}, "payload.shape.box", "[0.1, 0.1]"),
-    (None, {"inertia_per_kg": [0.01, 0.01, 0.01, 0.02, 0.0, 0.0]}, "payload.inertia_per_kg", "0.02"),
-    (None, {"shape": {"sphere": 0.05}, "inertia_per_kg": [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]},
-     "payload.inertia_per_kg", "[0.01, 0.01, 0.01, 0.0, 0.0, 0.0]"),
-    (None, {"shape": {"sphere": 0.05}, "radius_of_gyration": 0.05}, "payload.radius_of_gyration", "0.05"),
-    (None, {"cog": [0.0, 0.1]}, "payload.cog", "[0.0, 0.1]"),
-    (None, {"rpy": [0.0, 0.1, 0.2, 0.3]}, "payload.rpy", "[0.0, 0.1, 0.2, 0.3]"),
-    (None, {"inertia_per_kg": [0.01, 0.01]}, "payload.inertia_per_kg", "[0.01, 0.01]"),
-    ({"tcp": [0.0, 0.0]}, None, "tool.tcp", "[0.0, 0.0]"),
-    ({"cog": [0.0, 0.0, 0.1, 0.0]}, None, "tool.cog", "[0.0, 0.0, 0.1, 0.0]"),
-    ({"mass": -1.0}, None, "tool.mass", "-1.0"),
-    ({"mass": 1.0, "inertia": [0.01, 0.01, 0.01, 0.0, 0.0, 0.02]}, None, "tool.inertia", "0.02"),
-    ({"mass": 1.0, "inertia": [0.01, 0.01, 0.01]}, None, "tool.inertia", "[0.01, 0.01, 0.01]"),
-    ({"mas": 1.0}, None, "tool.mas", "1.0"),
-    ({"tcp": [0.0, 0.0, 0.1]}, {"tool": [0.0, 0.0, 0.1]}, "payload.tool", "[0.0, 0.0, 0.1]"),
-])
+@pytest.mark.parametrize(
+    "tool,payload,key,value",
+    [
+        (None, {"shape": {"box": [0.1, 0.1, 0.1], "sphere": 0.05}}, "payload.shape", "box = [0.1, 0.1, 0.1]"),
+        (None, {"shape": {"box": [0.1, 0.0, 0.1]}}, "payload.shape.box[1]", "0.0"),
+        (None, {"shape": {"cylinder": [-0.01, 0.5]}}, "payload.shape.cylinder[0]", "-0.01"),
+        (None, {"shape": {"sphere": 0}}, "payload.shape.sphere", "0"),
+        (None, {"shape": {"cube": [0.1]}}, "payload.shape.cube", "[0.1]"),
+        (None, {"shape": {}}, "payload.shape", "{}"),
+        (None, {"shape": "box"}, "payload.shape", '"box"'),
+        (None, {"shape": {"box": [0.1, 0.1]}}, "payload.shape.box", "[0.1, 0.1]"),
+        (None, {"inertia_per_kg": [0.01, 0.01, 0.01, 0.02, 0.0, 0.0]}, "payload.inertia_per_kg", "0.02"),
+        (
+            None,
+            {"shape": {"sphere": 0.05}, "inertia_per_kg": [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]},
+            "payload.inertia_per_kg",
+            "[0.01, 0.01, 0.01, 0.0, 0.0, 0.0]",
+        ),
+        (None, {"shape": {"sphere": 0.05}, "radius_of_gyration": 0.05}, "payload.radius_of_gyration", "0.05"),
+        (None, {"cog": [0.0, 0.1]}, "payload.cog", "[0.0, 0.1]"),
+        (None, {"rpy": [0.0, 0.1, 0.2, 0.3]}, "payload.rpy", "[0.0, 0.1, 0.2, 0.3]"),
+        (None, {"inertia_per_kg": [0.01, 0.01]}, "payload.inertia_per_kg", "[0.01, 0.01]"),
+        ({"tcp": [0.0, 0.0]}, None, "tool.tcp", "[0.0, 0.0]"),
+        ({"cog": [0.0, 0.0, 0.1, 0.0]}, None, "tool.cog", "[0.0, 0.0, 0.1, 0.0]"),
+        ({"mass": -1.0}, None, "tool.mass", "-1.0"),
+        ({"mass": 1.0, "inertia": [0.01, 0.01, 0.01, 0.0, 0.0, 0.02]}, None, "tool.inertia", "0.02"),
+        ({"mass": 1.0, "inertia": [0.01, 0.01, 0.01]}, None, "tool.inertia", "[0.01, 0.01, 0.01]"),
+        ({"mas": 1.0}, None, "tool.mas", "1.0"),
+        ({"tcp": [0.0, 0.0, 0.1]}, {"tool": [0.0, 0.0, 0.1]}, "payload.tool", "[0.0, 0.0, 0.1]"),
+    ],
+)
 def test_bad_load_data_is_one_line_naming_the_key_and_the_value(tool, payload, key, value):
     text = load_error(tool, payload)
     assert f": {key}: " in text, text
@@ -351,8 +414,11 @@ def caught_warnings(tool=None, payload=None) -> list[str]:
         warnings.simplefilter("always")
         dlcc.problem_from_dict(ur5_data(tool, payload))
     # the free-tool warning (constraints.orientation, issue 35) is not about the load data
-    return [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)
-            and ": constraints.orientation: " not in str(w.message)]
+    return [
+        str(w.message)
+        for w in caught
+        if issubclass(w.category, ProblemWarning) and ": constraints.orientation: " not in str(w.message)
+    ]
 
 
 def test_unit_slips_in_the_load_data_warn_one_line_each():
@@ -413,13 +479,27 @@ def test_load_sensitivities_equal_differences_of_pinocchios_payload():
     assert result.success, result.status
     sens = result.sensitivities
     assert [k for k in sens if k.startswith(("tool.", "payload."))] == [
-        "tool.tcp[0]", "tool.tcp[1]", "tool.tcp[2]", "tool.mass", "tool.cog[0]", "tool.cog[1]",
-        "tool.cog[2]", "payload.cog[0]", "payload.cog[1]", "payload.cog[2]"]
+        "tool.tcp[0]",
+        "tool.tcp[1]",
+        "tool.tcp[2]",
+        "tool.mass",
+        "tool.cog[0]",
+        "tool.cog[1]",
+        "tool.cog[2]",
+        "payload.cog[0]",
+        "payload.cog[1]",
+        "payload.cog[2]",
+    ]
     for k in range(3):
         assert sens[f"tool.tcp[{k}]"] == 0.0
-    checked = {"tool.mass": ("tool", "mass", None, 1e-2), "tool.cog[0]": ("tool", "cog", 0, 1e-4),
-               "tool.cog[1]": ("tool", "cog", 1, 1e-4), "payload.cog[0]": ("payload", "cog", 0, 1e-4),
-               "payload.cog[1]": ("payload", "cog", 1, 1e-4), "payload.cog[2]": ("payload", "cog", 2, 1e-4)}
+    checked = {
+        "tool.mass": ("tool", "mass", None, 1e-2),
+        "tool.cog[0]": ("tool", "cog", 0, 1e-4),
+        "tool.cog[1]": ("tool", "cog", 1, 1e-4),
+        "payload.cog[0]": ("payload", "cog", 0, 1e-4),
+        "payload.cog[1]": ("payload", "cog", 1, 1e-4),
+        "payload.cog[2]": ("payload", "cog", 2, 1e-4),
+    }
     for key, (section, field, index, h) in checked.items():
         ends = []
         for sign in (1.0, -1.0):
@@ -439,17 +519,29 @@ def test_an_old_file_keeps_its_payload_tool_sensitivities():
     """A point payload at the tool point, no tool: the report's load keys are payload.tool[0..2]."""
     result = dlcc.solve(dlcc.problem_from_dict(ur5_data(None, {"tool": [0.0, 0.0, 0.05]})))
     assert [k for k in result.sensitivities if k.startswith(("tool.", "payload."))] == [
-        "payload.tool[0]", "payload.tool[1]", "payload.tool[2]"]
+        "payload.tool[0]",
+        "payload.tool[1]",
+        "payload.tool[2]",
+    ]
 
 
 def two_link_with_load(**solver):
     """problems/two_link_elastic.toml with a 50 g tool and a box payload off the tool point."""
-    return dlcc.load_problem(PROBLEMS / "two_link_elastic.toml").with_values({
-        "payload.tool": None,
-        "tool": {"tcp": [0.05, 0.0, 0.0], "mass": 0.05, "cog": [0.03, 0.0, 0.0],
-                 "inertia": [2e-5, 4e-5, 4e-5, 0.0, 0.0, 0.0]},
-        "payload.cog": [0.08, 0.02, 0.0], "payload.shape": {"box": [0.1, 0.04, 0.02]},
-        "payload.rpy": [0.0, 0.0, 0.4], **{f"solver.{k}": v for k, v in solver.items()}})
+    return dlcc.load_problem(PROBLEMS / "two_link_elastic.toml").with_values(
+        {
+            "payload.tool": None,
+            "tool": {
+                "tcp": [0.05, 0.0, 0.0],
+                "mass": 0.05,
+                "cog": [0.03, 0.0, 0.0],
+                "inertia": [2e-5, 4e-5, 4e-5, 0.0, 0.0, 0.0],
+            },
+            "payload.cog": [0.08, 0.02, 0.0],
+            "payload.shape": {"box": [0.1, 0.04, 0.02]},
+            "payload.rpy": [0.0, 0.0, 0.4],
+            **{f"solver.{k}": v for k, v in solver.items()},
+        }
+    )
 
 
 @pytest.mark.slow
@@ -460,6 +552,7 @@ def test_collocation_load_sensitivities_match_resolves(scheme, monkeypatch):
     from test_sensitivities import check_against_resolves
 
     from dlcc.solvers.collocation import flat
+
     monkeypatch.setattr(flat, "JIT", False)
     keys = ["tool.mass", "tool.cog[0]", "payload.cog[0]", "payload.cog[1]", "tool.tcp[0]"]
     result = check_against_resolves(two_link_with_load(), keys, nodes=40, refine=False, scheme=scheme)
@@ -482,8 +575,9 @@ def test_collocation_with_zero_deflection_equals_pointwise_with_a_tool_and_a_sha
     payload on the same points (Hermite-Simpson's 100 intervals: 201 uniform points), with the tool
     and the turned box on the elastic two-link arm."""
     problem = two_link_with_load(nodes=201).with_values({"constraints.deflection": 0.0})
-    collocation = dlcc.solve(problem, method="collocation", nodes=100, refine=False,
-                             scheme="hermite-simpson", sensitivities=False)
+    collocation = dlcc.solve(
+        problem, method="collocation", nodes=100, refine=False, scheme="hermite-simpson", sensitivities=False
+    )
     pointwise = dlcc.solve(problem, method="pointwise", inverse_model="elastic", sensitivities=False)
     assert collocation.success and pointwise.success
     assert collocation.payload == pytest.approx(pointwise.payload, rel=1e-9)

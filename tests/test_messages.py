@@ -35,12 +35,12 @@ def rigid_two_link() -> dict:
     """Planar 2R of 1 m, 1 kg rods in the vertical plane; joint 1 has the weaker drive."""
     return {
         "problem": {"name": "two-link-rigid", "gravity": [0.0, -9.81, 0.0]},
-        "robot": {"joints": [
-            {"type": "revolute", "a": 1.0, "link": copy.deepcopy(ROD),
-             "drive": {"torque_limit": 1000.0}},
-            {"type": "revolute", "a": 1.0, "link": copy.deepcopy(ROD),
-             "drive": {"torque_limit": 20.0}},
-        ]},
+        "robot": {
+            "joints": [
+                {"type": "revolute", "a": 1.0, "link": copy.deepcopy(ROD), "drive": {"torque_limit": 1000.0}},
+                {"type": "revolute", "a": 1.0, "link": copy.deepcopy(ROD), "drive": {"torque_limit": 20.0}},
+            ]
+        },
         "payload": {"experimental_mass": 1.0},
         "trajectory": {"duration": 1.0, "start": [-1.5, 0.0], "goal": [0.0, 1.5]},
         "solver": {"method": "pointwise", "nodes": 50},
@@ -105,12 +105,15 @@ def _mutate(data, key, value):
     node[parts[-1]] = value
 
 
-@pytest.mark.parametrize("key, value", [
-    ("robot.joints[0].limits", [-145.0, 145.0]),
-    ("robot.joints[1].alpha", 180.0),
-    ("robot.joints[0].offset", 90.0),
-    ("trajectory.goal", [0.0, 90.0]),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("robot.joints[0].limits", [-145.0, 145.0]),
+        ("robot.joints[1].alpha", 180.0),
+        ("robot.joints[0].offset", 90.0),
+        ("trajectory.goal", [0.0, 90.0]),
+    ],
+)
 def test_an_angle_beyond_two_pi_warns_once_in_check(tmp_path, capsys, key, value):
     data = rigid_two_link()
     _mutate(data, key, value)
@@ -186,8 +189,9 @@ def test_shipped_problems_raise_no_unit_slip():
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             load_problem(path)
-        slips = [str(w.message) for w in caught
-                 if issubclass(w.category, ProblemWarning) and "meant?" in str(w.message)]
+        slips = [
+            str(w.message) for w in caught if issubclass(w.category, ProblemWarning) and "meant?" in str(w.message)
+        ]
         assert slips == [], path
 
 
@@ -202,8 +206,13 @@ def test_solve_shows_the_unit_slip_too(tmp_path, capsys):
 
 def test_reach_error_names_the_reach_and_the_usual_keys(tmp_path, capsys):
     data = rigid_two_link()
-    data["trajectory"] = {"duration": 1.0, "space": "task", "shape": "line",
-                          "from": [2.5, 0.0, 0.0], "to": [3.0, 0.0, 0.0]}
+    data["trajectory"] = {
+        "duration": 1.0,
+        "space": "task",
+        "shape": "line",
+        "from": [2.5, 0.0, 0.0],
+        "to": [3.0, 0.0, 0.0],
+    }
     path = write(tmp_path, data)
     code, _, err = main(capsys, "check", path)
     assert code == 2 and len(err) == 1, err
@@ -234,8 +243,9 @@ def test_pointwise_summary_explains_the_coefficients(tmp_path, capsys):
 
 def test_collocation_summary_gives_the_exact_tracking_payload(capsys, tmp_path):
     out_json = tmp_path / "r.json"
-    code, out, _ = main(capsys, "solve", ROOT / "problems" / "two_link_elastic.toml",
-                        "--json", out_json, "--scheme", "hermite-simpson")
+    code, out, _ = main(
+        capsys, "solve", ROOT / "problems" / "two_link_elastic.toml", "--json", out_json, "--scheme", "hermite-simpson"
+    )
     assert code == 0
     data = json.loads(out_json.read_text())
     exact = data["exact_tracking_payload_kg"]
@@ -244,8 +254,9 @@ def test_collocation_summary_gives_the_exact_tracking_payload(capsys, tmp_path):
     line = line_starting(out, "exact")
     assert float(line.split()[1]) == pytest.approx(exact, rel=1e-5)
     assert "R_p = 0" in line
-    assert line_starting(out, "method").endswith(f"(tracking, hermite-simpson), nodes {data['nodes']} "
-                                                 "(refined from 100)")
+    assert line_starting(out, "method").endswith(
+        f"(tracking, hermite-simpson), nodes {data['nodes']} (refined from 100)"
+    )
     note = line_starting(out, "warning   joints[0]: natural frequency")
     assert note.endswith(f"the refined mesh of {data['nodes']} intervals verified")
 
@@ -262,14 +273,34 @@ def _fake_result(method, joint, types_):
     t = np.linspace(0.0, 1.0, 5)
     zeros = np.zeros((5, 3))
     return DLCCResult(
-        problem="arm", method=method, mode="tracking", success=True, status="solved",
-        payload=1.0, nodes=5, iterations=3, solve_time_s=0.1,
+        problem="arm",
+        method=method,
+        mode="tracking",
+        success=True,
+        status="solved",
+        payload=1.0,
+        nodes=5,
+        iterations=3,
+        solve_time_s=0.1,
         binding={"kind": "torque-speed", "joint": joint, "time_s": 0.5},
-        verification={"max_cube_violation_m": 0.0, "max_envelope_violation_nm": 0.5,
-                      "max_envelope_violation_joint": joint},
-        trajectory={"t": t, "q": zeros, "theta": zeros, "u": zeros, "upper": zeros + 1,
-                    "lower": zeros - 1, "tool": zeros, "tool_desired": zeros},
-        joint_labels=[f"joints[{i}]" for i in range(3)], joint_types=types_)
+        verification={
+            "max_cube_violation_m": 0.0,
+            "max_envelope_violation_nm": 0.5,
+            "max_envelope_violation_joint": joint,
+        },
+        trajectory={
+            "t": t,
+            "q": zeros,
+            "theta": zeros,
+            "u": zeros,
+            "upper": zeros + 1,
+            "lower": zeros - 1,
+            "tool": zeros,
+            "tool_desired": zeros,
+        },
+        joint_labels=[f"joints[{i}]" for i in range(3)],
+        joint_types=types_,
+    )
 
 
 @pytest.mark.parametrize("joint, unit", [(2, "N"), (0, "N m")])
@@ -286,16 +317,18 @@ def test_envelope_violation_in_the_joints_unit(tmp_path, capsys, monkeypatch, jo
 
 def test_resolution_note_only_when_it_mattered():
     args = ("joints[1]", 200.0, 191)
-    assert resolution_note(*args, [100], True, True, True) is None      # verified anyway
-    assert resolution_note(*args, [200], True, False, True) is None     # resolved
+    assert resolution_note(*args, [100], True, True, True) is None  # verified anyway
+    assert resolution_note(*args, [200], True, False, True) is None  # resolved
     refined = resolution_note(*args, [100, 150, 285], True, True, True)
-    assert refined.startswith("joints[1]: natural frequency sqrt(k/J_r) = 200 rad/s is not "
-                              "resolved by 100 intervals (about 191 would resolve it)")
+    assert refined.startswith(
+        "joints[1]: natural frequency sqrt(k/J_r) = 200 rad/s is not "
+        "resolved by 100 intervals (about 191 would resolve it)"
+    )
     assert refined.endswith("; the refined mesh of 285 intervals verified")
     assert resolution_note(*args, [100], True, False, False).endswith(
-        "the result did not verify at 100 intervals (refine = false)")
-    assert resolution_note(*args, [100, 150], False, False, True).endswith(
-        "the NLP did not converge at 150 intervals")
+        "the result did not verify at 100 intervals (refine = false)"
+    )
+    assert resolution_note(*args, [100, 150], False, False, True).endswith("the NLP did not converge at 150 intervals")
 
 
 def test_unrefined_coarse_mesh_says_it_did_not_verify(tmp_path, capsys):
@@ -313,8 +346,7 @@ def test_unrefined_coarse_mesh_says_it_did_not_verify(tmp_path, capsys):
 def test_both_methods_write_both_figures(tmp_path, capsys, monkeypatch):
     from dlcc import plots
 
-    monkeypatch.setattr(dlcc, "solve",
-                        lambda problem, method, **k: _fake_result(method, 0, ["revolute"] * 3))
+    monkeypatch.setattr(dlcc, "solve", lambda problem, method, **k: _fake_result(method, 0, ["revolute"] * 3))
     drawn = []
     original = plots.plot_result
 
@@ -349,10 +381,8 @@ def test_resumed_sweep_reports_kept_rows(tmp_path, capsys):
     assert code == 0 and out == [f"sweep: 2 points: 2 solved, 0 failed; rows in {csv_path}"]
     code, out, _ = main(capsys, *args)
     assert code == 0
-    assert out == [f"sweep: 2 points: 0 solved, 0 failed in this run, 2 kept from {csv_path} "
-                   "(2 solved, 0 failed)"]
+    assert out == [f"sweep: 2 points: 0 solved, 0 failed in this run, 2 kept from {csv_path} (2 solved, 0 failed)"]
     wider = ["sweep", path, "--vary", "robot.joints[1].drive.torque_limit=20:30:3", "--out", csv_path]
     code, out, _ = main(capsys, *wider)  # 20 and 30 N m are kept, 25 N m is new
     assert code == 0
-    assert out == [f"sweep: 3 points: 1 solved, 0 failed in this run, 2 kept from {csv_path} "
-                   "(2 solved, 0 failed)"]
+    assert out == [f"sweep: 3 points: 1 solved, 0 failed in this run, 2 kept from {csv_path} (2 solved, 0 failed)"]

@@ -6,10 +6,7 @@ import pytest
 from dlcc import metrics
 
 # Four repetitions of one commanded pose, m.
-ATTAINED = np.array([[1.0, 0.0, 0.0],
-                     [3.0, 0.0, 0.0],
-                     [2.0, 3.0, 0.0],
-                     [2.0, -3.0, 0.0]])
+ATTAINED = np.array([[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 3.0, 0.0], [2.0, -3.0, 0.0]])
 COMMANDED = np.array([-1.0, -4.0, 0.0])
 
 

@@ -52,8 +52,7 @@ def random_states(robot, count: int, seed: int):
 
 def with_drives(robot, **changes):
     """Copy of ``robot`` with the same changes applied to every drive."""
-    joints = tuple(dataclasses.replace(j, drive=dataclasses.replace(j.drive, **changes))
-                   for j in robot.joints)
+    joints = tuple(dataclasses.replace(j, drive=dataclasses.replace(j.drive, **changes)) for j in robot.joints)
     return dataclasses.replace(robot, joints=joints)
 
 
@@ -75,8 +74,13 @@ def rigid_case(request, planar_robot, puma560_robot, prismatic_robot):
         robot = puma560_robot(base_xyz=(0.1, -0.2, 0.6), base_rpy=(0.1, 0.2, -0.3))
     elif name == "planar3":
         # the second seed's 3-link table, stood up in a vertical plane
-        robot = planar_robot(3, lengths=(0.40, 0.35, 0.30), masses=(1.2, 1.0, 0.8),
-                             base_xyz=(0.0, 0.0, 0.2), base_rpy=(math.pi / 2, 0.0, 0.3))
+        robot = planar_robot(
+            3,
+            lengths=(0.40, 0.35, 0.30),
+            masses=(1.2, 1.0, 0.8),
+            base_xyz=(0.0, 0.0, 0.2),
+            base_rpy=(math.pi / 2, 0.0, 0.3),
+        )
     else:
         robot = prismatic_robot()
     return name, robot
@@ -99,10 +103,8 @@ def test_rigid_dynamics_match_pinocchio(rigid_case, gravity, mass, payload, pino
         m_dlcc = np.asarray(model.mass_matrix(q, mass))
         worst = max(worst, rel_err(m_dlcc, symmetric(pin.crba(pm, pd, q))))
         assert np.allclose(m_dlcc, m_dlcc.T, rtol=0, atol=1e-14)
-        worst = max(worst, rel_err(vec(model.gravity_torque(q, mass)),
-                                   pin.computeGeneralizedGravity(pm, pd, q)))
-        worst = max(worst, rel_err(vec(model.bias(q, qd, mass)),
-                                   pin.nonLinearEffects(pm, pd, q, qd)))
+        worst = max(worst, rel_err(vec(model.gravity_torque(q, mass)), pin.computeGeneralizedGravity(pm, pd, q)))
+        worst = max(worst, rel_err(vec(model.bias(q, qd, mass)), pin.nonLinearEffects(pm, pd, q, qd)))
     assert worst <= RTOL_PIN
 
 
@@ -114,9 +116,10 @@ def test_rigid_inverse_matches_pinocchio_with_armature(rigid_case, pinocchio_mod
     rng = np.random.default_rng(7)
     jr = rng.uniform(0.01, 0.5, robot.n)
     b = rng.uniform(0.0, 2.0, robot.n)
-    joints = tuple(dataclasses.replace(j, drive=Drive(stiffness=1e3 if i % 2 else None,
-                                                      rotor_inertia=jr[i], friction=b[i]))
-                   for i, j in enumerate(robot.joints))
+    joints = tuple(
+        dataclasses.replace(j, drive=Drive(stiffness=1e3 if i % 2 else None, rotor_inertia=jr[i], friction=b[i]))
+        for i, j in enumerate(robot.joints)
+    )
     robot = dataclasses.replace(robot, joints=joints)
     model = model_from_robot(robot, G_OBLIQUE, LOADED)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, 1.5, LOADED)
@@ -169,8 +172,7 @@ def test_affine_in_payload_mass(case, puma560_robot, prismatic_robot):
         "rigid_inverse": lambda m: vec(model.rigid_inverse(q, qd, qdd, m)),
         "residual": lambda m: vec(model.residual(x, xdot, u, m)),
         "energy": lambda m: vec(model.energy(x, m)),
-        "elastic_inverse": lambda m: np.concatenate(
-            [vec(v) for v in model.elastic_inverse(q, qd, qdd, q3, q4, m)]),
+        "elastic_inverse": lambda m: np.concatenate([vec(v) for v in model.elastic_inverse(q, qd, qdd, q3, q4, m)]),
     }
     for name, fn in evaluations.items():
         v0, v1 = fn(0.0), fn(1.0)
@@ -181,21 +183,28 @@ def test_affine_in_payload_mass(case, puma560_robot, prismatic_robot):
 # ----------------------------------------------------------------- closed forms
 def one_link(mass, com, inertia, length=1.0, joint_type="revolute", alpha=0.0):
     """One-joint robot (drive rigid, no rotor)."""
-    return Robot(joints=(Joint(type=joint_type, a=length if joint_type == "revolute" else 0.0,
-                               alpha=alpha, link=Link(mass, com, inertia)),))
+    return Robot(
+        joints=(
+            Joint(
+                type=joint_type,
+                a=length if joint_type == "revolute" else 0.0,
+                alpha=alpha,
+                link=Link(mass, com, inertia),
+            ),
+        )
+    )
 
 
 @pytest.mark.parametrize("payload_mass", [0.0, 1.7])
 def test_point_mass_pendulum(payload_mass):
     """Point mass on a massless rod: tau = m l^2 q'' + m g l cos q (q from horizontal)."""
     g, length, m_link = 9.81, 0.8, 2.0
-    robot = one_link(m_link, (0.0, 0.0, 0.0), (0.0,) * 6, length)   # point mass at the tip
+    robot = one_link(m_link, (0.0, 0.0, 0.0), (0.0,) * 6, length)  # point mass at the tip
     model = model_from_robot(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0)))
     mass = m_link + payload_mass
     for q, qd, qdd in random_states(robot, 10, seed=4):
-        expected = mass * length ** 2 * qdd[0] + mass * g * length * math.cos(q[0])
-        assert vec(model.inverse_dynamics(q, qd, qdd, payload_mass))[0] == pytest.approx(
-            expected, rel=1e-12, abs=1e-12)
+        expected = mass * length**2 * qdd[0] + mass * g * length * math.cos(q[0])
+        assert vec(model.inverse_dynamics(q, qd, qdd, payload_mass))[0] == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
 def test_point_mass_pendulum_as_payload():
@@ -204,34 +213,42 @@ def test_point_mass_pendulum_as_payload():
     robot = one_link(0.0, (0.0, 0.0, 0.0), (0.0,) * 6, length)
     model = model_from_robot(robot, (0.0, -g, 0.0), Payload(tool=(0.0, 0.0, 0.0), radius_of_gyration=rg))
     for q, qd, qdd in random_states(robot, 10, seed=5):
-        expected = m * (length ** 2 + rg ** 2) * qdd[0] + m * g * length * math.cos(q[0])
+        expected = m * (length**2 + rg**2) * qdd[0] + m * g * length * math.cos(q[0])
         assert vec(model.inverse_dynamics(q, qd, qdd, m))[0] == pytest.approx(expected, rel=1e-12)
 
 
 def test_uniform_rod_pendulum():
     """Uniform rod about its end: tau = (M l^2 / 3) q'' + M g (l/2) cos q."""
     g, length, mass = 9.82, 1.3, 2.4
-    i_rod = mass * length ** 2 / 12
+    i_rod = mass * length**2 / 12
     robot = one_link(mass, (-length / 2, 0.0, 0.0), (0.0, i_rod, i_rod, 0.0, 0.0, 0.0), length)
     model = model_from_robot(robot, (0.0, -g, 0.0), NO_LOAD)
     for q, qd, qdd in random_states(robot, 10, seed=6):
-        expected = mass * length ** 2 / 3 * qdd[0] + mass * g * length / 2 * math.cos(q[0])
+        expected = mass * length**2 / 3 * qdd[0] + mass * g * length / 2 * math.cos(q[0])
         assert vec(model.inverse_dynamics(q, qd, qdd, 0.0))[0] == pytest.approx(expected, rel=1e-12)
-        assert vec(model.mass_matrix(q, 0.0))[0] == pytest.approx(mass * length ** 2 / 3, rel=1e-12)
+        assert vec(model.mass_matrix(q, 0.0))[0] == pytest.approx(mass * length**2 / 3, rel=1e-12)
 
 
 @pytest.mark.parametrize("payload_mass", [0.0, 3.2])
 def test_vertical_prismatic_lift(payload_mass):
     """Vertical slide: tau = (m_link + m)(q'' + g), independent of q and q'."""
     g, m_link = 9.81, 4.0
-    robot = Robot(joints=(Joint(type="prismatic", theta=0.4, a=0.2, alpha=0.3, offset=0.1,
-                                link=Link(m_link, (0.1, -0.05, 0.2),
-                                          (0.1, 0.2, 0.15, 0.01, 0.0, -0.02))),))
+    robot = Robot(
+        joints=(
+            Joint(
+                type="prismatic",
+                theta=0.4,
+                a=0.2,
+                alpha=0.3,
+                offset=0.1,
+                link=Link(m_link, (0.1, -0.05, 0.2), (0.1, 0.2, 0.15, 0.01, 0.0, -0.02)),
+            ),
+        )
+    )
     model = model_from_robot(robot, (0.0, 0.0, -g), LOADED)
     for q, qd, qdd in random_states(robot, 10, seed=8):
         expected = (m_link + payload_mass) * (qdd[0] + g)
-        assert vec(model.inverse_dynamics(q, qd, qdd, payload_mass))[0] == pytest.approx(
-            expected, rel=1e-12)
+        assert vec(model.inverse_dynamics(q, qd, qdd, payload_mass))[0] == pytest.approx(expected, rel=1e-12)
         assert vec(model.tool_jacobian(q)) == pytest.approx([0.0, 0.0, 1.0], abs=1e-15)
 
 
@@ -260,16 +277,17 @@ def test_energy_matches_pinocchio(rigid_case, mass, payload, pinocchio_model):
     pin = pytest.importorskip("pinocchio")
     _, robot = rigid_case
     jr = np.linspace(0.1, 0.3, robot.n)
-    robot = dataclasses.replace(robot, joints=tuple(
-        dataclasses.replace(j, drive=Drive(rotor_inertia=jr[i])) for i, j in enumerate(robot.joints)))
+    robot = dataclasses.replace(
+        robot,
+        joints=tuple(dataclasses.replace(j, drive=Drive(rotor_inertia=jr[i])) for i, j in enumerate(robot.joints)),
+    )
     model = model_from_robot(robot, G_OBLIQUE, payload)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, mass, payload)
     for q, qd, _ in random_states(robot, 8, seed=9):
         kinetic = pin.computeKineticEnergy(pm, pd, q, qd)
         potential = pin.computePotentialEnergy(pm, pd, q)
-        expected = kinetic + potential + 0.5 * jr @ qd ** 2
-        assert vec(model.energy(model.state(q, qd=qd), mass))[0] == pytest.approx(
-            expected, rel=1e-10, abs=1e-10)
+        expected = kinetic + potential + 0.5 * jr @ qd**2
+        assert vec(model.energy(model.state(q, qd=qd), mass))[0] == pytest.approx(expected, rel=1e-10, abs=1e-10)
         # kinetic part is also 0.5 q'^T (M + J_r) q'
         m_full = np.asarray(model.mass_matrix(q, mass)) + np.diag(jr)
         assert 0.5 * qd @ m_full @ qd + potential == pytest.approx(expected, rel=1e-10)
@@ -279,8 +297,9 @@ def test_energy_matches_pinocchio(rigid_case, mass, payload, pinocchio_model):
 def test_energy_elastic_terms(prismatic_robot, pinocchio_model):
     """Elastic arm: link energy + rotors (0.5 J_r theta'^2, 0.5 J_r q'^2 rigid) + springs."""
     pin = pytest.importorskip("pinocchio")
-    robot = prismatic_robot(elastic=(True, False, True, True), stiffness=(800.0, None, 5e3, 300.0),
-                            rotor_inertia=(0.2, 0.07, 0.5, 0.03))
+    robot = prismatic_robot(
+        elastic=(True, False, True, True), stiffness=(800.0, None, 5e3, 300.0), rotor_inertia=(0.2, 0.07, 0.5, 0.03)
+    )
     model = model_from_robot(robot, G_OBLIQUE, LOADED)
     pm, pd, _ = pinocchio_model(robot, G_OBLIQUE, 1.1, LOADED)
     rng = np.random.default_rng(10)
@@ -291,7 +310,7 @@ def test_energy_elastic_terms(prismatic_robot, pinocchio_model):
         theta = q[e] + rng.normal(size=3) * 0.05
         thetad = qd[e] + rng.normal(size=3)
         link = pin.computeKineticEnergy(pm, pd, q, qd) + pin.computePotentialEnergy(pm, pd, q)
-        rotors = 0.5 * jr[1] * qd[1] ** 2 + 0.5 * jr[e] @ thetad ** 2
+        rotors = 0.5 * jr[1] * qd[1] ** 2 + 0.5 * jr[e] @ thetad**2
         springs = 0.5 * k @ (q[e] - theta) ** 2
         energy = vec(model.energy(model.state(q, theta, qd, thetad), 1.1))[0]
         assert energy == pytest.approx(link + rotors + springs, rel=1e-10)
@@ -301,12 +320,20 @@ def test_energy_elastic_terms(prismatic_robot, pinocchio_model):
 def mixed_models(planar_robot, puma560_robot, prismatic_robot, damping=0.0, friction=0.0):
     """Mixed rigid/elastic arms (elastic revolute and elastic prismatic joints)."""
     robots = [
-        planar_robot(3, elastic=(False, True, True), stiffness=(None, 500.0, 200.0),
-                     damping=damping, friction=friction, rotor_inertia=(0.03, 0.05, 0.02)),
-        puma560_robot(elastic=(True, True, True, False, False, True), friction=bool(friction),
-                      base_rpy=(0.0, 0.1, 0.2)),
-        prismatic_robot(elastic=(True, False, True, False), stiffness=(900.0, None, 4e3, None),
-                        rotor_inertia=(0.1, 0.02, 0.4, 0.01)),
+        planar_robot(
+            3,
+            elastic=(False, True, True),
+            stiffness=(None, 500.0, 200.0),
+            damping=damping,
+            friction=friction,
+            rotor_inertia=(0.03, 0.05, 0.02),
+        ),
+        puma560_robot(
+            elastic=(True, True, True, False, False, True), friction=bool(friction), base_rpy=(0.0, 0.1, 0.2)
+        ),
+        prismatic_robot(
+            elastic=(True, False, True, False), stiffness=(900.0, None, 4e3, None), rotor_inertia=(0.1, 0.02, 0.4, 0.01)
+        ),
     ]
     if damping:
         robots[1] = with_drives(robots[1], damping=damping)
@@ -323,11 +350,18 @@ def test_f_solves_residual(planar_robot, puma560_robot, prismatic_robot):
             u = rng.normal(size=model.n) * 20
             m = rng.uniform(0, 5)
             xdot = vec(model.f(x, u, m))
-            assert xdot[: model.n + model.ne] == pytest.approx(x[model.n + model.ne:], abs=0)
+            assert xdot[: model.n + model.ne] == pytest.approx(x[model.n + model.ne :], abs=0)
             r = vec(model.residual(x, xdot, u, m))
-            scale = np.linalg.norm(vec(model.inverse_dynamics(
-                x[: model.n], x[model.n + model.ne: 2 * model.n + model.ne],
-                xdot[model.n + model.ne: 2 * model.n + model.ne], m))) + np.linalg.norm(u)
+            scale = np.linalg.norm(
+                vec(
+                    model.inverse_dynamics(
+                        x[: model.n],
+                        x[model.n + model.ne : 2 * model.n + model.ne],
+                        xdot[model.n + model.ne : 2 * model.n + model.ne],
+                        m,
+                    )
+                )
+            ) + np.linalg.norm(u)
             assert np.linalg.norm(r) <= 1e-10 * scale
 
 
@@ -342,8 +376,7 @@ def test_static_equilibrium_is_rest(planar_robot, puma560_robot, prismatic_robot
             assert np.array_equal(q_, q) and not qd.any() and not thetad.any()
             g = vec(model.gravity_torque(q, m))
             assert u == pytest.approx(g, rel=1e-14)
-            assert theta == pytest.approx(q[model.elastic_index]
-                                          + g[model.elastic_index] / model.stiffness, rel=1e-14)
+            assert theta == pytest.approx(q[model.elastic_index] + g[model.elastic_index] / model.stiffness, rel=1e-14)
             xdot = vec(model.f(x, u, m))
             assert np.max(np.abs(xdot)) <= 1e-9 * max(1.0, np.max(np.abs(g)))
 
@@ -357,7 +390,7 @@ def test_rigid_inverse_inverts_f(rigid_case):
     for q, qd, qdd in random_states(robot, 6, seed=14):
         u = vec(model.rigid_inverse(q, qd, qdd, 1.3))
         xdot = vec(model.f(model.state(q, qd=qd), u, 1.3))
-        assert rel_err(xdot[model.n:], qdd) <= 1e-10
+        assert rel_err(xdot[model.n :], qdd) <= 1e-10
 
 
 def rigid_twin(robot):
@@ -391,25 +424,32 @@ def test_stiff_limit_trajectories_converge(planar_robot):
     q0 = np.array([-0.4, 0.6])
     duration = 0.6
     errors = []
-    rigid = model_from_robot(rigid_twin(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
-                                          rotor_inertia=0.05)), (0.0, -9.81, 0.0), NO_LOAD)
+    rigid = model_from_robot(
+        rigid_twin(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True, rotor_inertia=0.05)),
+        (0.0, -9.81, 0.0),
+        NO_LOAD,
+    )
     hold = vec(rigid.gravity_torque(q0, 0.0))
 
     def torque(t):
-        s = math.sin(math.pi * t / duration) ** 2      # zero value and slope at t = 0
-        return hold + np.array([3.0, -1.0]) * s ** 2
+        s = math.sin(math.pi * t / duration) ** 2  # zero value and slope at t = 0
+        return hold + np.array([3.0, -1.0]) * s**2
 
     def integrate(model, x0):
         f = model.f
-        sol = solve_ivp(lambda t, x: vec(f(x, torque(t), 0.0)), (0.0, duration), x0,
-                        method="DOP853", rtol=1e-10, atol=1e-10)
+        sol = solve_ivp(
+            lambda t, x: vec(f(x, torque(t), 0.0)), (0.0, duration), x0, method="DOP853", rtol=1e-10, atol=1e-10
+        )
         assert sol.success
         return sol.y[: model.n, -1]
 
     reference = integrate(rigid, rigid.state(q0))
     for k in (1e3, 1e4, 1e5):
-        model = model_from_robot(planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True,
-                                   stiffness=k, rotor_inertia=0.05), (0.0, -9.81, 0.0), NO_LOAD)
+        model = model_from_robot(
+            planar_robot(2, lengths=(0.6, 0.4), masses=(1.5, 0.8), elastic=True, stiffness=k, rotor_inertia=0.05),
+            (0.0, -9.81, 0.0),
+            NO_LOAD,
+        )
         x0, _ = model.static_equilibrium(q0, 0.0)
         errors.append(np.max(np.abs(integrate(model, x0) - reference)))
     assert errors[0] < 1e-3
@@ -423,8 +463,16 @@ def swing(model, x0, t_final, m=0.0):
     """Integrate the passive arm (u = 0) with DOP853, rtol = atol = 1e-11."""
     f = model.f
     u0 = np.zeros(model.n)
-    sol = solve_ivp(lambda t, x: vec(f(x, u0, m)), (0.0, t_final), x0, method="DOP853",
-                    rtol=1e-11, atol=1e-11, dense_output=False, t_eval=np.linspace(0, t_final, 201))
+    sol = solve_ivp(
+        lambda t, x: vec(f(x, u0, m)),
+        (0.0, t_final),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        dense_output=False,
+        t_eval=np.linspace(0, t_final, 201),
+    )
     assert sol.success
     energy = model.map(model.energy, sol.y.T, m).ravel()
     return sol, energy
@@ -438,18 +486,18 @@ def test_passive_three_link_swing_conserves_energy(planar_robot):
     sol, energy = swing(model, model.state(q0), 10.0)
     # initial energy: potential only, sum m g y_c
     a1, a2, a3 = np.cumsum(q0)
-    y = [0.5 * math.sin(a1), math.sin(a1) + 0.5 * math.sin(a2),
-         math.sin(a1) + math.sin(a2) + 0.5 * math.sin(a3)]
+    y = [0.5 * math.sin(a1), math.sin(a1) + 0.5 * math.sin(a2), math.sin(a1) + math.sin(a2) + 0.5 * math.sin(a3)]
     assert energy[0] == pytest.approx(9.82 * sum(y), rel=1e-14)
     drift = np.max(np.abs(energy - energy[0])) / abs(energy[0])
     assert drift <= 1e-6
-    assert np.ptp(sol.y[:3], axis=1).max() > 1.0       # it really swings
+    assert np.ptp(sol.y[:3], axis=1).max() > 1.0  # it really swings
 
 
 def test_passive_elastic_arm_conserves_energy(planar_robot):
     """Passive 3-link arm, one rigid joint with a rotor and two elastic joints (springs)."""
-    robot = planar_robot(3, elastic=(False, True, True), stiffness=(None, 300.0, 150.0),
-                         rotor_inertia=(0.02, 0.05, 0.03))
+    robot = planar_robot(
+        3, elastic=(False, True, True), stiffness=(None, 300.0, 150.0), rotor_inertia=(0.02, 0.05, 0.03)
+    )
     model = model_from_robot(robot, (0.0, -9.82, 0.0), LOADED)
     q0 = np.radians([30.0, -30.0, 45.0])
     x0 = model.state(q0, q0[model.elastic_index] + np.array([0.05, -0.08]))
@@ -457,15 +505,15 @@ def test_passive_elastic_arm_conserves_energy(planar_robot):
     drift = np.max(np.abs(energy - energy[0])) / abs(energy[0])
     assert drift <= 1e-6
     deflection = sol.y[model.elastic_index] - sol.y[3:5]
-    assert np.abs(deflection).max() > 0.01              # the springs work
+    assert np.abs(deflection).max() > 0.01  # the springs work
 
 
 # -------------------------------------------------------------- elastic inverse
 def polynomial_path(coefficients):
     """SX ``t`` and ``q(t)`` with its first four derivatives (ascending powers)."""
     t = ca.SX.sym("t")
-    c = np.asarray(coefficients, dtype=float)       # (degree + 1, n)
-    q = sum(ca.DM(c[j]) * t ** j for j in range(c.shape[0]))
+    c = np.asarray(coefficients, dtype=float)  # (degree + 1, n)
+    q = sum(ca.DM(c[j]) * t**j for j in range(c.shape[0]))
     derivs = [q]
     for _ in range(4):
         derivs.append(ca.jacobian(derivs[-1], t))
@@ -477,8 +525,13 @@ def test_elastic_inverse_satisfies_residual(case, planar_robot, puma560_robot, p
     """Along a polynomial q(t), (theta, theta', u) from elastic_inverse with the exact
     theta'' make the implicit dynamics vanish; theta' is the time derivative of theta."""
     if case == "planar":
-        robot = planar_robot(3, elastic=(True, False, True), stiffness=(400.0, None, 250.0),
-                             friction=0.3, rotor_inertia=(0.05, 0.02, 0.04))
+        robot = planar_robot(
+            3,
+            elastic=(True, False, True),
+            stiffness=(400.0, None, 250.0),
+            friction=0.3,
+            rotor_inertia=(0.05, 0.02, 0.04),
+        )
     elif case == "puma560":
         robot = puma560_robot(elastic=(True, True, True, False, True, False), friction=True)
     else:
@@ -541,8 +594,7 @@ def test_elastic_inverse_on_rigid_arm_is_rigid_inverse(rigid_case):
 # ----------------------------------------------------------- map and envelope
 def test_map_matches_pointwise(puma560_robot):
     """model.map: 2-D per-point rows, 1-D per-point scalars, constants broadcast."""
-    model = model_from_robot(puma560_robot(elastic=(True, False, True, False, False, False)),
-                  G_STANDARD, LOADED)
+    model = model_from_robot(puma560_robot(elastic=(True, False, True, False, False, False)), G_STANDARD, LOADED)
     rng = np.random.default_rng(19)
     count = 7
     qs, qds, qdds = rng.normal(size=(3, count, 6))
@@ -550,12 +602,12 @@ def test_map_matches_pointwise(puma560_robot):
     taus = model.map(model.inverse_dynamics, qs, qds, qdds, ms)
     assert taus.shape == (count, 6)
     for i in range(count):
-        assert taus[i] == pytest.approx(vec(model.inverse_dynamics(qs[i], qds[i], qdds[i], ms[i])),
-                                        rel=1e-14, abs=1e-12)
+        assert taus[i] == pytest.approx(
+            vec(model.inverse_dynamics(qs[i], qds[i], qdds[i], ms[i])), rel=1e-14, abs=1e-12
+        )
     const = model.map(model.inverse_dynamics, qs, qds[0], qdds, 2.0)
     for i in range(count):
-        assert const[i] == pytest.approx(vec(model.inverse_dynamics(qs[i], qds[0], qdds[i], 2.0)),
-                                         rel=1e-14, abs=1e-12)
+        assert const[i] == pytest.approx(vec(model.inverse_dynamics(qs[i], qds[0], qdds[i], 2.0)), rel=1e-14, abs=1e-12)
     xs = rng.normal(size=(count, model.nx))
     theta, thetad, u = model.map(model.elastic_inverse, qs, qds, qdds, qds, qdds, 1.0)
     assert theta.shape == (count, model.ne) and u.shape == (count, 6)
@@ -571,11 +623,15 @@ def test_envelope_line_and_cap(planar_robot):
     np.testing.assert_allclose(lower, [[-12.0, -12.0], [0.0, -12.0]], rtol=1e-15)
 
 
-@pytest.mark.parametrize("stall,speed,cap,upper,lower", [
-    (20.0, 4.0, None, [20.0, 10.0, -10.0], [-20.0, -30.0, -50.0]),
-    (None, None, 7.0, [7.0, 7.0, 7.0], [-7.0, -7.0, -7.0]),
-    (None, None, None, [np.inf] * 3, [-np.inf] * 3),
-], ids=["line", "cap", "unbounded"])
+@pytest.mark.parametrize(
+    "stall,speed,cap,upper,lower",
+    [
+        (20.0, 4.0, None, [20.0, 10.0, -10.0], [-20.0, -30.0, -50.0]),
+        (None, None, 7.0, [7.0, 7.0, 7.0], [-7.0, -7.0, -7.0]),
+        (None, None, None, [np.inf] * 3, [-np.inf] * 3),
+    ],
+    ids=["line", "cap", "unbounded"],
+)
 def test_envelope_cases(planar_robot, stall, speed, cap, upper, lower):
     """Line only, cap only, and no limit at all (infinite bounds)."""
     robot = planar_robot(1, stall_torque=stall, no_load_speed=speed, torque_limit=cap)
@@ -600,9 +656,10 @@ def test_buffered_call_equals_casadi_call_and_checks_sizes():
 
     x = ca.SX.sym("x", 3)
     k = ca.SX.sym("k", 2)
-    f = ca.Function("f", [x, k], [ca.vertcat(ca.sin(x[0]) * k[0], x[1] * x[2] + k[1]),
-                                  ca.jacobian(ca.vertcat(x[0] ** 2, 3.0), x)])
-    mapped = f.map("f_5", "serial", 5, [1], [])    # k shared by the 5 points
+    f = ca.Function(
+        "f", [x, k], [ca.vertcat(ca.sin(x[0]) * k[0], x[1] * x[2] + k[1]), ca.jacobian(ca.vertcat(x[0] ** 2, 3.0), x)]
+    )
+    mapped = f.map("f_5", "serial", 5, [1], [])  # k shared by the 5 points
     rng = np.random.default_rng(2)
     points, shared = rng.standard_normal((5, 3)), rng.standard_normal(2)
     first, second = numeric.call(mapped, [points, shared])

@@ -36,8 +36,14 @@ ROOT = Path(__file__).resolve().parents[1]
 TWO_LINK = ROOT / "problems" / "two_link_elastic.toml"
 UR5 = ROOT / "problems" / "ur5.toml"
 UR5_URDF = "ur_description/urdf/ur5_robot.urdf"
-UR_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-             "wrist_2_joint", "wrist_3_joint")
+UR_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
 
 
 def ur5_file() -> Path:
@@ -50,21 +56,27 @@ def ur5_file() -> Path:
 def urdf_efforts(path: Path) -> dict:
     """``<limit effort>`` of every joint, read from the file with the standard library."""
     root = ET.parse(path).getroot()
-    return {joint.get("name"): float(joint.find("limit").get("effort"))
-            for joint in root.iter("joint") if joint.find("limit") is not None}
+    return {
+        joint.get("name"): float(joint.find("limit").get("effort"))
+        for joint in root.iter("joint")
+        if joint.find("limit") is not None
+    }
 
 
-def ur5_problem(tmp_path: Path, drives: dict, trajectory: dict | None = None,
-                name: str = "ur5_new_user.toml") -> Path:
+def ur5_problem(tmp_path: Path, drives: dict, trajectory: dict | None = None, name: str = "ur5_new_user.toml") -> Path:
     """A UR5 problem file (rigid joints, pointwise, slow motion) with these drive tables."""
     ur5_file()
     data = {
         "problem": {"name": "ur5-new-user", "gravity": [0.0, 0.0, -9.81]},
         "robot": {"urdf": f"example-robot-data:{UR5_URDF}", "tip": "tool0", "drives": drives},
         "payload": {"tool": [0.0, 0.0, 0.05], "experimental_mass": 5.0},
-        "trajectory": trajectory or {"duration": 2.0, "space": "joint",
-                                     "start": [0.0, -1.0, 1.0, -1.5708, -1.5708, 0.0],
-                                     "goal": [0.2, -1.1, 1.1, -1.5708, -1.5708, 0.0]},
+        "trajectory": trajectory
+        or {
+            "duration": 2.0,
+            "space": "joint",
+            "start": [0.0, -1.0, 1.0, -1.5708, -1.5708, 0.0],
+            "goal": [0.2, -1.1, 1.1, -1.5708, -1.5708, 0.0],
+        },
         "solver": {"method": "pointwise", "nodes": 41},
     }
     path = tmp_path / name
@@ -73,9 +85,14 @@ def ur5_problem(tmp_path: Path, drives: dict, trajectory: dict | None = None,
 
 
 STRONG = {"torque_limit": 1000.0}
-ELBOW_ABOVE_EFFORT = {"shoulder_pan_joint": STRONG, "shoulder_lift_joint": STRONG,
-                      "elbow_joint": {"stall_torque": 300.0, "no_load_speed": 40.0},
-                      "wrist_1_joint": STRONG, "wrist_2_joint": STRONG, "wrist_3_joint": STRONG}
+ELBOW_ABOVE_EFFORT = {
+    "shoulder_pan_joint": STRONG,
+    "shoulder_lift_joint": STRONG,
+    "elbow_joint": {"stall_torque": 300.0, "no_load_speed": 40.0},
+    "wrist_1_joint": STRONG,
+    "wrist_2_joint": STRONG,
+    "wrist_3_joint": STRONG,
+}
 
 
 def load_warnings(path) -> tuple:
@@ -83,8 +100,11 @@ def load_warnings(path) -> tuple:
         warnings.simplefilter("always")
         problem = load_problem(path)
     # the free-tool warning (constraints.orientation, issue 35) is not about the drives
-    return problem, [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)
-                     and ": constraints.orientation: " not in str(w.message)]
+    return problem, [
+        str(w.message)
+        for w in caught
+        if issubclass(w.category, ProblemWarning) and ": constraints.orientation: " not in str(w.message)
+    ]
 
 
 # ------------------------------------------------------------------ 1. defaulted torque caps
@@ -103,7 +123,7 @@ def test_a_defaulted_cap_below_the_stall_torque_warns_once_by_key(tmp_path):
 
     stated = copy.deepcopy(ELBOW_ABOVE_EFFORT)
     stated["elbow_joint"]["torque_limit"] = effort
-    stated["wrist_1_joint"] = {"stall_torque": 20.0, "no_load_speed": 3.0}   # below its 28 N m
+    stated["wrist_1_joint"] = {"stall_torque": 20.0, "no_load_speed": 3.0}  # below its 28 N m
     problem, messages = load_warnings(ur5_problem(tmp_path, stated, name="stated.toml"))
     assert messages == []
     assert problem.robot.joints[2].drive.torque_limit_source is None
@@ -119,10 +139,8 @@ def test_the_binding_line_says_where_the_cap_came_from(tmp_path, capsys):
     assert result.success
     assert result.binding["kind"] == "torque-limit" and result.binding["joint"] == 2
     assert result.binding["source"] == "URDF <limit effort>"
-    assert "bound by  torque limit (URDF <limit effort>) of joints[2] (elbow_joint) at t =" \
-        in result.summary()
-    code, out = cli.main(["solve", str(default), "--json", "-", "--sensitivities", "none"]), \
-        capsys.readouterr().out
+    assert "bound by  torque limit (URDF <limit effort>) of joints[2] (elbow_joint) at t =" in result.summary()
+    code, out = cli.main(["solve", str(default), "--json", "-", "--sensitivities", "none"]), capsys.readouterr().out
     assert code == 0
     assert json.loads(out)["binding"]["source"] == "URDF <limit effort>"
 
@@ -142,11 +160,17 @@ def rigid_two_link(no_load_speed: float) -> dict:
     rod = {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0]}
     return {
         "problem": {"name": "too-fast", "gravity": [0.0, -9.81, 0.0]},
-        "robot": {"joints": [
-            {"type": "revolute", "a": 1.0, "link": dict(rod),
-             "drive": {"stall_torque": 1.0e5, "no_load_speed": no_load_speed}},
-            {"type": "revolute", "a": 1.0, "link": dict(rod), "drive": {"torque_limit": 1000.0}},
-        ]},
+        "robot": {
+            "joints": [
+                {
+                    "type": "revolute",
+                    "a": 1.0,
+                    "link": dict(rod),
+                    "drive": {"stall_torque": 1.0e5, "no_load_speed": no_load_speed},
+                },
+                {"type": "revolute", "a": 1.0, "link": dict(rod), "drive": {"torque_limit": 1000.0}},
+            ]
+        },
         "trajectory": {"duration": 1.0, "start": [-1.5, 0.0], "goal": [0.0, 1.5]},
         "solver": {"method": "pointwise", "nodes": 51},
     }
@@ -164,8 +188,7 @@ def test_pointwise_infeasible_names_the_joint_the_limit_and_the_instant():
     assert violation["speed"] == pytest.approx(1.875 * 1.5, rel=1e-9)
     assert violation["no_load_speed"] == 1.0
     assert result.binding == {"kind": "torque-speed", "joint": 0, "time_s": violation["time_s"]}
-    text = "torque-speed envelope of joints[0] at t = 0.5 s: motor speed 2.812 rad/s beyond its " \
-           "no-load speed 1 rad/s"
+    text = "torque-speed envelope of joints[0] at t = 0.5 s: motor speed 2.812 rad/s beyond its no-load speed 1 rad/s"
     assert text in violation["text"]
     assert any(text in line for line in result.summary().splitlines() if line.startswith("warning"))
 
@@ -182,9 +205,11 @@ def flatness_oracle(problem, pinocchio_model, t):
 
     def path(time_s):
         s = time_s / duration
-        return (q0 + (q1 - q0) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5),
-                (q1 - q0) * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration,
-                (q1 - q0) * (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2)
+        return (
+            q0 + (q1 - q0) * (10 * s**3 - 15 * s**4 + 6 * s**5),
+            (q1 - q0) * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration,
+            (q1 - q0) * (60 * s - 180 * s**2 + 120 * s**3) / duration**2,
+        )
 
     def tau(time_s):
         return np.array(pin.rnea(model, data, *path(time_s)))
@@ -197,7 +222,7 @@ def flatness_oracle(problem, pinocchio_model, t):
         q, qd, qdd = path(time_s)
         tau_0, tau_p, tau_m = tau(time_s), tau(time_s + h), tau(time_s - h)
         w.append(qd + (tau_p - tau_m) / (2 * h) / k)
-        u.append(jr * (qdd + (tau_p - 2 * tau_0 + tau_m) / h ** 2 / k) + tau_0)
+        u.append(jr * (qdd + (tau_p - 2 * tau_0 + tau_m) / h**2 / k) + tau_0)
     return np.array(u), np.array(w)
 
 
@@ -235,12 +260,19 @@ def test_exact_none_names_the_joint_the_limit_and_the_instant(tmp_path, capsys, 
 
 
 # ------------------------------------------------------------------ 5. names and degrees
-@pytest.mark.parametrize("alias, meant", [
-    ("base_joint", "shoulder_pan_joint"), ("base", "shoulder_pan_joint"),
-    ("shoulder_joint", "shoulder_lift_joint"), ("elbow", "elbow_joint"),
-    ("wrist1", "wrist_1_joint"), ("wrist_2", "wrist_2_joint"), ("Wrist 3", "wrist_3_joint"),
-    ("shouldr_pan_joint", "shoulder_pan_joint"),
-])
+@pytest.mark.parametrize(
+    "alias, meant",
+    [
+        ("base_joint", "shoulder_pan_joint"),
+        ("base", "shoulder_pan_joint"),
+        ("shoulder_joint", "shoulder_lift_joint"),
+        ("elbow", "elbow_joint"),
+        ("wrist1", "wrist_1_joint"),
+        ("wrist_2", "wrist_2_joint"),
+        ("Wrist 3", "wrist_3_joint"),
+        ("shouldr_pan_joint", "shoulder_pan_joint"),
+    ],
+)
 def test_a_drive_name_suggests_by_meaning_and_lists_the_chain(tmp_path, alias, meant):
     """UR names its axes base, shoulder, elbow, wrist 1-3 (the UR5 chain in this order, from
     its URDF): an alias suggests the joint meant, a misspelling the closest name, and
@@ -249,8 +281,7 @@ def test_a_drive_name_suggests_by_meaning_and_lists_the_chain(tmp_path, alias, m
     with pytest.raises(ProblemError) as error:
         load_problem(ur5_problem(tmp_path, drives))
     message = str(error.value)
-    assert re.search(rf"robot\.drives\.\"?{re.escape(alias)}\"?: no joint of that name in ur5_robot\.urdf",
-                     message)
+    assert re.search(rf"robot\.drives\.\"?{re.escape(alias)}\"?: no joint of that name in ur5_robot\.urdf", message)
     assert f"did you mean '{meant}'" in message
     assert f"(chain joints: {', '.join(UR_JOINTS)})" in message
 
@@ -261,9 +292,11 @@ def test_a_three_joint_chain_suggests_by_position(tmp_path):
     fold = Path(__file__).resolve().parent / "data" / "fold_lump.urdf"
     (tmp_path / "fold_lump.urdf").write_bytes(fold.read_bytes())
     for alias, meant in (("base_joint", "j1"), ("wrist", "j3")):
-        data = {"problem": {"name": "fold", "gravity": [0.0, 0.0, -9.81]},
-                "robot": {"urdf": "fold_lump.urdf", "tip": "tcp", "drives": {alias: STRONG}},
-                "trajectory": {"duration": 1.0, "start": [0.0, 0.0, 0.0], "goal": [0.1, 0.0, 0.1]}}
+        data = {
+            "problem": {"name": "fold", "gravity": [0.0, 0.0, -9.81]},
+            "robot": {"urdf": "fold_lump.urdf", "tip": "tcp", "drives": {alias: STRONG}},
+            "trajectory": {"duration": 1.0, "start": [0.0, 0.0, 0.0], "goal": [0.1, 0.0, 0.1]},
+        }
         with pytest.raises(ProblemError, match=rf"did you mean '{meant}' .*\(chain joints: j1, j2, j3\)"):
             problem_from_dict(data, source=str(tmp_path / "fold.toml"))
 
@@ -272,8 +305,12 @@ def test_a_three_joint_chain_suggests_by_position(tmp_path):
 def test_a_goal_outside_its_urdf_limit_asks_whether_degrees_were_meant(tmp_path, goal, hint):
     """The elbow's URDF limit is [-pi, pi]: 90 (as degrees, 1.571 rad) would fit, 1000
     (17.45 rad) would not."""
-    trajectory = {"duration": 2.0, "space": "joint", "start": [0.0, -1.0, 1.0, -1.5708, -1.5708, 0.0],
-                  "goal": [0.0, -1.0, goal, -1.5708, -1.5708, 0.0]}
+    trajectory = {
+        "duration": 2.0,
+        "space": "joint",
+        "start": [0.0, -1.0, 1.0, -1.5708, -1.5708, 0.0],
+        "goal": [0.0, -1.0, goal, -1.5708, -1.5708, 0.0],
+    }
     with pytest.raises(ProblemError) as error:
         load_problem(ur5_problem(tmp_path, ELBOW_ABOVE_EFFORT, trajectory))
     message = str(error.value)
@@ -285,8 +322,9 @@ def test_a_goal_outside_its_urdf_limit_asks_whether_degrees_were_meant(tmp_path,
 def test_grid_values_are_written_as_the_grid_states_them():
     """numpy.linspace(0.6, 1.8, 7) holds 1.2000000000000002; the grid holds the decimals the
     end points are written with, or as many as a step that does not terminate needs."""
-    assert any(repr(float(v)) not in ("0.6", "0.8", "1.0", "1.2", "1.4", "1.6", "1.8")
-               for v in np.linspace(0.6, 1.8, 7))
+    assert any(
+        repr(float(v)) not in ("0.6", "0.8", "1.0", "1.2", "1.4", "1.6", "1.8") for v in np.linspace(0.6, 1.8, 7)
+    )
     assert grid("0.6", "1.8", 7) == [0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8]
     assert grid("0.005", "0.02", 16)[4] == 0.009
     assert grid("1e4", "5e4", 5) == [1e4, 2e4, 3e4, 4e4, 5e4]
@@ -316,25 +354,39 @@ def test_a_cli_sweep_writes_and_resumes_the_grid_values(tmp_path, capsys):
     assert sorted(cells, key=float) == ["0.8", "1.0", "1.2", "1.4", "1.6", "1.8", "2.0"]
     assert capsys.readouterr().out.strip() == f"sweep: 7 points: 7 solved, 0 failed; rows in {out}"
     assert cli.main(args) == 0
-    assert capsys.readouterr().out.strip() == (f"sweep: 7 points: 0 solved, 0 failed in this run, 7 kept "
-                                               f"from {out} (7 solved, 0 failed)")
+    assert capsys.readouterr().out.strip() == (
+        f"sweep: 7 points: 0 solved, 0 failed in this run, 7 kept from {out} (7 solved, 0 failed)"
+    )
 
 
 def test_the_summary_counts_points_by_status():
     """Stopped by the time limit, or not started within it: "not solved (time limit)",
     apart from the failures, which are counted per status."""
+
     def row(success, status):
         return {"success": success, "status": status}
 
-    rows = SweepRows([row(True, "Solve_Succeeded"), row(True, "exact_tracking"),
-                      row(False, "verification_failed"), row(False, "Infeasible_Problem_Detected"),
-                      row(False, "Infeasible_Problem_Detected"), row(False, "time_limit")], total=8)
-    assert summary(rows) == ("sweep: 8 points: 2 solved, 3 failed (Infeasible_Problem_Detected: 2, "
-                             "verification_failed), 3 not solved (time limit); run again to resume")
+    rows = SweepRows(
+        [
+            row(True, "Solve_Succeeded"),
+            row(True, "exact_tracking"),
+            row(False, "verification_failed"),
+            row(False, "Infeasible_Problem_Detected"),
+            row(False, "Infeasible_Problem_Detected"),
+            row(False, "time_limit"),
+        ],
+        total=8,
+    )
+    assert summary(rows) == (
+        "sweep: 8 points: 2 solved, 3 failed (Infeasible_Problem_Detected: 2, "
+        "verification_failed), 3 not solved (time limit); run again to resume"
+    )
     kept = SweepRows([row(True, "ok"), row(False, "time_limit"), row(False, "unbounded")], kept=[0])
-    assert summary(kept, "rp.csv") == ("sweep: 3 points: 0 solved, 1 failed (unbounded), 1 not solved "
-                                       "(time limit) in this run, 1 kept from rp.csv (1 solved, 0 failed); "
-                                       "run again to resume")
+    assert summary(kept, "rp.csv") == (
+        "sweep: 3 points: 0 solved, 1 failed (unbounded), 1 not solved "
+        "(time limit) in this run, 1 kept from rp.csv (1 solved, 0 failed); "
+        "run again to resume"
+    )
 
 
 CALLS: list = []
@@ -344,8 +396,13 @@ def sleepy_solve(problem, method=None, initial_guess=None, max_time=None, **opti
     """Takes 0.4 s; records when it was called and the budget it was given."""
     CALLS.append((time.monotonic(), max_time))
     time.sleep(0.4)
-    return {"payload": 1.0, "success": True, "status": "Solve_Succeeded",
-            "binding": {"kind": None, "joint": None, "time_s": None}, "iterations": 1}
+    return {
+        "payload": 1.0,
+        "success": True,
+        "status": "Solve_Succeeded",
+        "binding": {"kind": None, "joint": None, "time_s": None},
+        "iterations": 1,
+    }
 
 
 def test_the_sweep_budget_holds(tmp_path):
@@ -355,23 +412,22 @@ def test_the_sweep_budget_holds(tmp_path):
     problem = load_problem(rigid_sweep_problem(tmp_path))
     CALLS.clear()
     start = time.monotonic()
-    rows = sweep(problem, {"trajectory.duration": grid("1.0", "1.9", 10)}, solve_fn=sleepy_solve,
-                 max_time=2.0)
+    rows = sweep(problem, {"trajectory.duration": grid("1.0", "1.9", 10)}, solve_fn=sleepy_solve, max_time=2.0)
     elapsed = time.monotonic() - start
     assert elapsed <= 2.0
     assert 2 <= len(rows) < 10 and rows.total == 10
-    deadline = CALLS[0][0] + 2.0          # the sweep's deadline is no later than its first call's + 2 s
+    deadline = CALLS[0][0] + 2.0  # the sweep's deadline is no later than its first call's + 2 s
     for called, budget in CALLS:
         assert budget is not None and called + 1.1 * budget + 0.5 <= deadline + 0.01
-    assert summary(rows).endswith(f"{len(rows)} solved, 0 failed, {10 - len(rows)} not solved "
-                                  "(time limit); run again to resume")
+    assert summary(rows).endswith(
+        f"{len(rows)} solved, 0 failed, {10 - len(rows)} not solved (time limit); run again to resume"
+    )
 
 
 def test_a_real_sweep_keeps_its_budget(tmp_path):
     """Verified collocation solves of the reference problem against a 3 s budget."""
     start = time.monotonic()
-    rows = sweep(load_problem(TWO_LINK), {"constraints.deflection": grid("0.005", "0.02", 6)},
-                 max_time=3.0)
+    rows = sweep(load_problem(TWO_LINK), {"constraints.deflection": grid("0.005", "0.02", 6)}, max_time=3.0)
     elapsed = time.monotonic() - start
     assert elapsed <= 3.0 * 1.03
     assert all(row["status"] != "time_limit" or not row["success"] for row in rows)
@@ -382,13 +438,29 @@ def test_ctrl_c_ends_a_parallel_sweep_with_one_line(tmp_path):
     parent ends them, and stderr holds ``error: interrupted`` and nothing else."""
     out = tmp_path / "rp.csv"
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    proc = subprocess.Popen([sys.executable, "-m", "dlcc", "sweep", str(TWO_LINK), "--vary",
-                             "constraints.deflection=0.005:0.02:8", "--workers", "2", "--out", str(out)],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "dlcc",
+            "sweep",
+            str(TWO_LINK),
+            "--vary",
+            "constraints.deflection=0.005:0.02:8",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     waited = time.monotonic()
-    while not out.exists() and time.monotonic() - waited < 60:    # the header: workers start now
+    while not out.exists() and time.monotonic() - waited < 60:  # the header: workers start now
         time.sleep(0.05)
     time.sleep(1.5)
     os.killpg(proc.pid, signal.SIGINT)
@@ -411,9 +483,14 @@ def small_problem(scheme: str):
     problem = load_problem(TWO_LINK)
     if scheme == "flat":
         return problem
-    return problem.with_values({"solver.scheme": scheme, "solver.nodes": 40,
-                                "robot.joints[0].drive.stiffness": None,
-                                "robot.joints[1].drive.stiffness": None})
+    return problem.with_values(
+        {
+            "solver.scheme": scheme,
+            "solver.nodes": 40,
+            "robot.joints[0].drive.stiffness": None,
+            "robot.joints[1].drive.stiffness": None,
+        }
+    )
 
 
 @pytest.mark.parametrize("scheme", ["flat", "hermite-simpson"])
@@ -449,8 +526,14 @@ def test_a_warm_start_whose_nlp_fails_falls_back_to_the_cold_start():
 def abandoning_solve(problem, method=None, initial_guess=None, **options):
     """Records whether it got a warm start; a warm start is always abandoned."""
     CALLS.append(initial_guess is not None)
-    return {"payload": 1.0, "success": True, "status": "Solve_Succeeded", "iterations": 1,
-            "binding": {}, "extra": {"warm_start": {"abandoned": "test"} if initial_guess else {}}}
+    return {
+        "payload": 1.0,
+        "success": True,
+        "status": "Solve_Succeeded",
+        "iterations": 1,
+        "binding": {},
+        "extra": {"warm_start": {"abandoned": "test"} if initial_guess else {}},
+    }
 
 
 def slow_warm_solve(problem, method=None, initial_guess=None, **options):
@@ -458,16 +541,16 @@ def slow_warm_solve(problem, method=None, initial_guess=None, **options):
     CALLS.append(initial_guess is not None)
     if initial_guess is not None:
         time.sleep(0.3)
-    return {"payload": 1.0, "success": True, "status": "Solve_Succeeded", "iterations": 1,
-            "binding": {}, "extra": {}}
+    return {"payload": 1.0, "success": True, "status": "Solve_Succeeded", "iterations": 1, "binding": {}, "extra": {}}
 
 
 @pytest.mark.parametrize("solve_fn", [abandoning_solve, slow_warm_solve])
 def test_a_sweep_stops_warm_starting_after_two_bad_warm_starts(tmp_path, solve_fn):
     """Abandoned by the solver, or slower than the cold start: after two, a worker solves cold."""
     CALLS.clear()
-    sweep(load_problem(rigid_sweep_problem(tmp_path)), {"trajectory.duration": grid("1.0", "1.5", 6)},
-          solve_fn=solve_fn)
+    sweep(
+        load_problem(rigid_sweep_problem(tmp_path)), {"trajectory.duration": grid("1.0", "1.5", 6)}, solve_fn=solve_fn
+    )
     assert CALLS == [False, True, True, False, False, False]
 
 
@@ -481,7 +564,7 @@ def test_a_warm_start_on_the_ur5_is_no_slower_than_a_cold_solve():
     problem = load_problem(UR5)
     first = dlcc.solve(problem.with_values({"trajectory.duration": 1.0}), sensitivities=False)
     variant = problem.with_values({"trajectory.duration": 1.2})
-    dlcc.solve(variant, sensitivities=False)                   # both timed with the NLP built
+    dlcc.solve(variant, sensitivities=False)  # both timed with the NLP built
     start = time.perf_counter()
     cold = dlcc.solve(variant, sensitivities=False)
     cold_s = time.perf_counter() - start
@@ -500,8 +583,9 @@ def test_a_study_reports_each_evaluation():
     events = []
     result = dlcc.fastest(load_problem(TWO_LINK), 0.3, method="pointwise", progress=events.append)
     shown = [e for e in events if e["stage"] == "evaluation"]
-    assert [(e["value"], e["payload_kg"], e["carries"]) for e in shown] == \
-        [(row["duration_s"], row["payload_kg"], row["carries"]) for row in result.evaluations]
+    assert [(e["value"], e["payload_kg"], e["carries"]) for e in shown] == [
+        (row["duration_s"], row["payload_kg"], row["carries"]) for row in result.evaluations
+    ]
     assert all(e["label"] == "T" and e["time_s"] >= 0 for e in shown)
 
 
@@ -524,11 +608,13 @@ def test_a_study_shows_its_progress_on_a_terminal(tmp_path, capfd, monkeypatch):
     monkeypatch.setattr(cli, "PROGRESS_DELAY_S", 0.0)
     monkeypatch.setattr(sys, "stderr", Terminal())
     out = tmp_path / "fastest.json"
-    code = cli.main(["fastest", str(TWO_LINK), "--payload", "0.3", "--method", "pointwise",
-                     "--json", str(out)])
+    code = cli.main(["fastest", str(TWO_LINK), "--payload", "0.3", "--method", "pointwise", "--json", str(out)])
     assert code == 0
-    shown = re.findall(r"T = ([0-9.]+) s: payload ([0-9.]+) kg, (carries|does not carry) 0\.3 kg "
-                       r"\([0-9.]+ s\)", capfd.readouterr().err)
+    shown = re.findall(
+        r"T = ([0-9.]+) s: payload ([0-9.]+) kg, (carries|does not carry) 0\.3 kg "
+        r"\([0-9.]+ s\)",
+        capfd.readouterr().err,
+    )
     evaluations = json.loads(out.read_text())["evaluations"]
     assert len(shown) == len(evaluations) > 0
     for (duration, payload, carries), row in zip(shown, evaluations):
@@ -544,21 +630,36 @@ def test_problem_from_dict_documents_its_dict_with_an_example_that_runs():
     from dlcc.problem import core
 
     doc = core.problem_from_dict.__doc__
-    for key in ('"problem"', '"robot"', '"trajectory"', '"payload"', '"constraints"', '"solver"',
-                "stall_torque", "no_load_speed", "m/s^2", "kg m^2", "Examples"):
+    for key in (
+        '"problem"',
+        '"robot"',
+        '"trajectory"',
+        '"payload"',
+        '"constraints"',
+        '"solver"',
+        "stall_torque",
+        "no_load_speed",
+        "m/s^2",
+        "kg m^2",
+        "Examples",
+    ):
         assert key in doc, key
     finder = doctest.DocTestFinder()
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
-    for test in finder.find(core.problem_from_dict, "problem_from_dict",
-                            globs={"problem_from_dict": problem_from_dict}):
+    for test in finder.find(
+        core.problem_from_dict, "problem_from_dict", globs={"problem_from_dict": problem_from_dict}
+    ):
         runner.run(test)
     outcome = runner.summarize(verbose=False)
     assert outcome.attempted >= 3 and outcome.failed == 0
 
 
 README = ROOT / "README.md"
-BLOCK_MARKER = re.compile(r"<!-- real output: (?P<command>.+?) -->\s*```[a-z]*\n(?P<block>.*?)```\s*"
-                          r"<!-- /real output -->", re.S)
+BLOCK_MARKER = re.compile(
+    r"<!-- real output: (?P<command>.+?) -->\s*```[a-z]*\n(?P<block>.*?)```\s*"
+    r"<!-- /real output -->",
+    re.S,
+)
 
 
 def readme_output_blocks() -> list:
@@ -592,19 +693,33 @@ def test_the_readme_output_is_what_the_command_prints(capsys, monkeypatch):
         assert code == 0, command
         payload = [line for line in block.splitlines() if line.startswith("payload")]
         assert payload, block
-        assert payload[0] in printed, f"{command}: the README says {payload[0]!r}, the run " \
+        assert payload[0] in printed, (
+            f"{command}: the README says {payload[0]!r}, the run "
             f"{next((line for line in printed if line.startswith('payload')), None)!r}"
+        )
 
 
 def synthetic_result(n: int, binding: dict) -> dlcc.DLCCResult:
     t = np.linspace(0.0, 1.0, 51)
     wave = np.outer(np.sin(np.pi * t), np.arange(1, n + 1))
     return dlcc.DLCCResult(
-        payload=18.4054, success=True, status="Solve_Succeeded", method="collocation",
-        binding=binding, joint_labels=None,
-        trajectory={"t": t, "q": wave, "theta": wave, "u": 100 * wave, "upper": 150 + 0 * wave,
-                    "lower": -150 + 0 * wave, "tool": np.zeros((t.size, 3)),
-                    "tool_desired": np.zeros((t.size, 3))})
+        payload=18.4054,
+        success=True,
+        status="Solve_Succeeded",
+        method="collocation",
+        binding=binding,
+        joint_labels=None,
+        trajectory={
+            "t": t,
+            "q": wave,
+            "theta": wave,
+            "u": 100 * wave,
+            "upper": 150 + 0 * wave,
+            "lower": -150 + 0 * wave,
+            "tool": np.zeros((t.size, 3)),
+            "tool_desired": np.zeros((t.size, 3)),
+        },
+    )
 
 
 def extent(artist, renderer):
@@ -622,10 +737,10 @@ def test_a_long_title_and_long_joint_names_fit_the_result_figure(tmp_path):
     title = extent(fig._suptitle, renderer)
     assert "(URDF <limit effort>)" in " ".join(fig._suptitle.get_text().split())
     assert title.x0 >= 0 and title.x1 <= fig.bbox.x1 and title.y1 <= fig.bbox.y1
-    labels = [extent(ax.yaxis.label, renderer) for ax in fig.axes[1:1 + problem.n]]
+    labels = [extent(ax.yaxis.label, renderer) for ax in fig.axes[1 : 1 + problem.n]]
     for upper, lower in zip(labels[:-1], labels[1:]):
-        assert lower.y1 <= upper.y0, (upper, lower)          # the label below ends before the next
-    for ax, box in zip(fig.axes[1:1 + problem.n], labels):
+        assert lower.y1 <= upper.y0, (upper, lower)  # the label below ends before the next
+    for ax, box in zip(fig.axes[1 : 1 + problem.n], labels):
         frame = extent(ax, renderer)
         assert frame.y0 - 2 <= box.y0 and box.y1 <= frame.y1 + 2
 
@@ -633,14 +748,20 @@ def test_a_long_title_and_long_joint_names_fit_the_result_figure(tmp_path):
 def test_the_tornado_chart_keeps_its_title_and_note_on_the_figure():
     """Key paths of a URDF robot push the axes right; the title is wrapped to the axes and
     the note on undefined elasticities goes on its own line, inside the figure."""
-    keys = [f"robot.drives.{name}.{field}" for name in UR_JOINTS
-            for field in ("stall_torque", "no_load_speed")]
-    result = {"problem": "ur10-pick-and-place-with-a-long-name", "method": "collocation",
-              "payload_kg": 17.15, "success": True,
-              "binding": {"kind": "torque-limit", "joint": 2, "time_s": 0.0, "source": "URDF <limit effort>"},
-              "joint_labels": [f"joints[{i}] ({name})" for i, name in enumerate(UR_JOINTS)],
-              "elasticities": {**{key: 1.0 / (i + 1) for i, key in enumerate(keys)},
-                               "payload.tool[0]": None, "payload.tool[1]": None}}
+    keys = [f"robot.drives.{name}.{field}" for name in UR_JOINTS for field in ("stall_torque", "no_load_speed")]
+    result = {
+        "problem": "ur10-pick-and-place-with-a-long-name",
+        "method": "collocation",
+        "payload_kg": 17.15,
+        "success": True,
+        "binding": {"kind": "torque-limit", "joint": 2, "time_s": 0.0, "source": "URDF <limit effort>"},
+        "joint_labels": [f"joints[{i}] ({name})" for i, name in enumerate(UR_JOINTS)],
+        "elasticities": {
+            **{key: 1.0 / (i + 1) for i, key in enumerate(keys)},
+            "payload.tool[0]": None,
+            "payload.tool[1]": None,
+        },
+    }
     result["sensitivities"] = dict(result["elasticities"])
     fig = plots.plot_sensitivities(result)
     fig.canvas.draw()
@@ -649,6 +770,5 @@ def test_the_tornado_chart_keeps_its_title_and_note_on_the_figure():
     assert ax.get_xlabel().endswith("\n2 undefined (null) not drawn")
     for artist in (ax.title, ax.xaxis.label):
         box = extent(artist, renderer)
-        assert box.x0 >= 0 and box.x1 <= fig.bbox.x1 and box.y0 >= 0 and box.y1 <= fig.bbox.y1, \
-            artist.get_text()
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.x1 and box.y0 >= 0 and box.y1 <= fig.bbox.y1, artist.get_text()
     assert "torque limit (URDF <limit effort>) of joints[2] (elbow_joint)" in " ".join(ax.get_title().split())

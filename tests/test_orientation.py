@@ -50,15 +50,24 @@ def three_link(orientation=None, deflection=0.01, scheme="flat", nodes=40, elast
         drive = {"rotor_inertia": 0.05, "stall_torque": ts, "no_load_speed": w0}
         if elastic:
             drive["stiffness"] = 2000.0
-        joints.append({"type": "revolute", "a": a, "alpha": 0.0, "d": 0.0, "limits": [-3.1416, 3.1416],
-                       "link": link(a, mass), "drive": drive})
-    data = {"problem": {"name": "three-link", "gravity": [0.0, -9.81, 0.0]},
-            "robot": {"joints": joints},
-            "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5708, 0.0, 0.0],
-                           "goal": [0.0, 1.5708, -1.0]},
-            "constraints": {"deflection": deflection, "settle": True},
-            "solver": {"method": "collocation", "mode": "tracking", "nodes": nodes, "scheme": scheme,
-                       **solver}}
+        joints.append(
+            {
+                "type": "revolute",
+                "a": a,
+                "alpha": 0.0,
+                "d": 0.0,
+                "limits": [-3.1416, 3.1416],
+                "link": link(a, mass),
+                "drive": drive,
+            }
+        )
+    data = {
+        "problem": {"name": "three-link", "gravity": [0.0, -9.81, 0.0]},
+        "robot": {"joints": joints},
+        "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5708, 0.0, 0.0], "goal": [0.0, 1.5708, -1.0]},
+        "constraints": {"deflection": deflection, "settle": True},
+        "solver": {"method": "collocation", "mode": "tracking", "nodes": nodes, "scheme": scheme, **solver},
+    }
     if orientation is not None:
         data["constraints"]["orientation"] = orientation
     return problem_from_dict(data)
@@ -71,8 +80,11 @@ def orientation_warnings(problem_or_path) -> list:
             problem_from_dict(problem_or_path)
         else:
             load_problem(problem_or_path)
-    return [str(w.message) for w in caught
-            if issubclass(w.category, ProblemWarning) and "constraints.orientation" in str(w.message)]
+    return [
+        str(w.message)
+        for w in caught
+        if issubclass(w.category, ProblemWarning) and "constraints.orientation" in str(w.message)
+    ]
 
 
 # ------------------------------------------------------------------ closed forms
@@ -130,10 +142,17 @@ def task_problem(orientation=None, frame=None):
     """The shipped UR5 on a 10 cm line in task space."""
     problem = load_problem(PROBLEMS / "ur5.toml")
     start = build_path(problem).tool_desired(0.0)
-    values = {"trajectory.start": None, "trajectory.goal": None, "trajectory.space": "task",
-              "trajectory.shape": "line", "trajectory.from": list(start),
-              "trajectory.to": list(start + [0.0, 0.1, 0.0]), "trajectory.ik_seed": [0.6, -1.2, 1.2, -1.5708, -1.5708, 0.0],
-              "constraints.orientation": orientation, "trajectory.orientation": frame}
+    values = {
+        "trajectory.start": None,
+        "trajectory.goal": None,
+        "trajectory.space": "task",
+        "trajectory.shape": "line",
+        "trajectory.from": list(start),
+        "trajectory.to": list(start + [0.0, 0.1, 0.0]),
+        "trajectory.ik_seed": [0.6, -1.2, 1.2, -1.5708, -1.5708, 0.0],
+        "constraints.orientation": orientation,
+        "trajectory.orientation": frame,
+    }
     return problem.with_values(values)
 
 
@@ -156,8 +175,11 @@ def test_task_path_frames():
     q = build_path(turned).evaluate(t)[0]
     frames = np.tile(rpy_rotation(rpy), (41, 1, 1))
     assert tool_angles(model, q, frames).max() < 1e-9
-    for frame, words in (({"rpy": [0.0, 1.0]}, "expected 3 numbers"), ({"xyz": [0, 0, 0]}, "unknown key"),
-                         ("end", 'must be "start"')):
+    for frame, words in (
+        ({"rpy": [0.0, 1.0]}, "expected 3 numbers"),
+        ({"xyz": [0, 0, 0]}, "unknown key"),
+        ("end", 'must be "start"'),
+    ):
         with pytest.raises(ProblemError) as info:
             task_problem(0.01, frame)
         assert "trajectory.orientation" in str(info.value) and words in str(info.value)
@@ -176,9 +198,12 @@ def test_free_tool_warning():
     # the tool's orientation follows from its position: a planar arm, a spatial 3R arm
     assert not orientation_warnings(PROBLEMS / "two_link_elastic.toml")
     puma = load_problem(PROBLEMS / "puma560.toml")
-    spatial = {**puma.data, "robot": {"joints": puma.data["robot"]["joints"][:3]},
-               "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0] * 3, "goal": [0.1] * 3},
-               "constraints": {"deflection": 0.005}}
+    spatial = {
+        **puma.data,
+        "robot": {"joints": puma.data["robot"]["joints"][:3]},
+        "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0] * 3, "goal": [0.1] * 3},
+        "constraints": {"deflection": 0.005},
+    }
     assert mobility(build_model(problem_from_dict(spatial)).chain, (0, 0, 0), [None] * 3) == (3, 3)
     assert not orientation_warnings(spatial)
     for name in ("ur5", "panda", "puma560"):
@@ -207,7 +232,8 @@ def test_bound_holds_and_sensitivity_matches_differences():
     ver = result.verification
     assert ver["max_orientation_angle_rad"] <= theta * (1 + problem.solver.cube_tolerance)
     assert ver["max_orientation_violation_rad"] == pytest.approx(
-        max(0.0, ver["max_orientation_angle_rad"] - theta), abs=1e-15)
+        max(0.0, ver["max_orientation_angle_rad"] - theta), abs=1e-15
+    )
     traj = result.trajectory
     planned = np.asarray(build_path(problem).evaluate(traj["t"])[0]).sum(axis=1)
     closed = np.abs(traj["q"].sum(axis=1) - planned)
@@ -285,15 +311,39 @@ def test_summary_json_and_plot_show_the_angle(tmp_path):
     angle = 0.05 * np.sin(np.pi * t)
     zeros = np.zeros((11, 3))
     result = DLCCResult(
-        payload=1.0, success=True, status="Solve_Succeeded", method="collocation", mode="tracking",
-        problem="three-link", binding={"kind": "orientation", "joint": None, "time_s": 0.5},
-        sensitivities={}, iterations=3, solve_time_s=1.0, nodes=10, warnings=[],
-        trajectory={"t": t, "q": zeros, "theta": zeros, "qd": zeros, "thetad": zeros, "u": zeros,
-                    "upper": zeros + 1, "lower": zeros - 1, "tool": zeros, "tool_desired": zeros,
-                    "tool_angle": angle},
-        verification={"max_cube_violation_m": 0.0, "max_envelope_violation_nm": 0.0,
-                      "max_orientation_angle_rad": 0.0499, "max_orientation_violation_rad": 0.0,
-                      "orientation_bound_rad": 0.05})
+        payload=1.0,
+        success=True,
+        status="Solve_Succeeded",
+        method="collocation",
+        mode="tracking",
+        problem="three-link",
+        binding={"kind": "orientation", "joint": None, "time_s": 0.5},
+        sensitivities={},
+        iterations=3,
+        solve_time_s=1.0,
+        nodes=10,
+        warnings=[],
+        trajectory={
+            "t": t,
+            "q": zeros,
+            "theta": zeros,
+            "qd": zeros,
+            "thetad": zeros,
+            "u": zeros,
+            "upper": zeros + 1,
+            "lower": zeros - 1,
+            "tool": zeros,
+            "tool_desired": zeros,
+            "tool_angle": angle,
+        },
+        verification={
+            "max_cube_violation_m": 0.0,
+            "max_envelope_violation_nm": 0.0,
+            "max_orientation_angle_rad": 0.0499,
+            "max_orientation_violation_rad": 0.0,
+            "orientation_bound_rad": 0.05,
+        },
+    )
     summary = result.summary()
     assert "bound by  orientation (tool) at t = 0.5 s" in summary
     assert "cube violation 0 m, tool angle 0.0499 rad (bound 0.05 rad)" in summary
@@ -345,6 +395,7 @@ def test_robust_single_scenario_is_the_nominal():
 # ------------------------------------------------------------------ URDF arms against Pinocchio
 pin = pytest.importorskip("pinocchio")
 
+
 def pinocchio_frames(problem, q):
     """The tool frame's rotation (of ``robot.tip``) from Pinocchio's own URDF parser and forward
     kinematics: joints of the chain set to ``q`` (K, n), the rest at their held values (fingers)."""
@@ -370,7 +421,7 @@ def quintic_positions(problem, t):
     start = np.asarray(problem.trajectory.start)
     goal = np.asarray(problem.trajectory.goal)
     s = np.asarray(t)[:, None] / problem.trajectory.duration
-    return start + (goal - start) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+    return start + (goal - start) * (10 * s**3 - 15 * s**4 + 6 * s**5)
 
 
 @pytest.mark.pinocchio
@@ -385,8 +436,9 @@ def test_tool_rotation_matches_pinocchio(name):
 
 @pytest.mark.slow
 @pytest.mark.pinocchio
-@pytest.mark.parametrize("name,scheme", [("ur5", "flat"), ("ur5", "hermite-simpson"),
-                                         ("panda", "flat"), ("panda", "hermite-simpson")])
+@pytest.mark.parametrize(
+    "name,scheme", [("ur5", "flat"), ("ur5", "hermite-simpson"), ("panda", "flat"), ("panda", "hermite-simpson")]
+)
 def test_solved_motion_keeps_the_bound_by_pinocchio(name, scheme):
     """The shipped problem (its bound) solved: Pinocchio's tool frames of the solved joints
     against Pinocchio's frames of the planned quintic joints stay within theta_p to the
@@ -423,15 +475,23 @@ def ur10(orientation=None, tool=0.1):
     settle, elastic base, shoulder and elbow, the base turning 1 rad; drives from the
     URDF's limits (base no-load speed 2.1 rad/s); 240 intervals, on which the bounded solve
     verifies without refinement."""
-    data = {"problem": {"name": "ur10-pick-and-place", "gravity": [0.0, 0.0, -9.81]},
-            "robot": {"urdf": "example-robot-data:ur_description/urdf/ur10_robot.urdf", "tip": "tool0",
-                      "drives": UR10_DRIVES},
-            "payload": {"tool": [0.0, 0.0, tool], "experimental_mass": 10.0},
-            "trajectory": {"duration": 1.0, "space": "joint",
-                           "start": [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
-                           "goal": [1.0, -1.2, 1.3, -1.67, -1.5708, 0.8]},
-            "constraints": {"deflection": 0.002, "settle": True},
-            "solver": {"method": "collocation", "mode": "tracking", "nodes": 240}}
+    data = {
+        "problem": {"name": "ur10-pick-and-place", "gravity": [0.0, 0.0, -9.81]},
+        "robot": {
+            "urdf": "example-robot-data:ur_description/urdf/ur10_robot.urdf",
+            "tip": "tool0",
+            "drives": UR10_DRIVES,
+        },
+        "payload": {"tool": [0.0, 0.0, tool], "experimental_mass": 10.0},
+        "trajectory": {
+            "duration": 1.0,
+            "space": "joint",
+            "start": [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+            "goal": [1.0, -1.2, 1.3, -1.67, -1.5708, 0.8],
+        },
+        "constraints": {"deflection": 0.002, "settle": True},
+        "solver": {"method": "collocation", "mode": "tracking", "nodes": 240},
+    }
     if orientation is not None:
         data["constraints"]["orientation"] = orientation
     with warnings.catch_warnings():

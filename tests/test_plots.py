@@ -22,14 +22,22 @@ PNG = b"\x89PNG\r\n\x1a\n"
 LINK = {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]}
 PROBLEM = {
     "problem": {"name": "two-link", "gravity": [0.0, -9.81, 0.0]},
-    "robot": {"joints": [
-        {"type": "revolute", "a": 1.0, "link": LINK,
-         "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 60.0,
-                   "no_load_speed": 8.0}},
-        {"type": "revolute", "a": 1.0, "link": LINK,
-         "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 30.0,
-                   "no_load_speed": 10.0}},
-    ]},
+    "robot": {
+        "joints": [
+            {
+                "type": "revolute",
+                "a": 1.0,
+                "link": LINK,
+                "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 60.0, "no_load_speed": 8.0},
+            },
+            {
+                "type": "revolute",
+                "a": 1.0,
+                "link": LINK,
+                "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 30.0, "no_load_speed": 10.0},
+            },
+        ]
+    },
     "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5, 0.0], "goal": [0.0, 1.5]},
     "constraints": {"deflection": 0.01},
 }
@@ -46,11 +54,18 @@ def trajectory():
     q = np.column_stack([np.sin(t), np.cos(t)])
     u = np.column_stack([10 * t, -5 * t])
     tool = np.column_stack([t, 2 * t, np.zeros_like(t)])
-    return {"t": t, "q": q, "theta": q + 0.01, "qd": np.gradient(q, t, axis=0),
-            "thetad": np.gradient(q, t, axis=0), "u": u,
-            "upper": np.column_stack([60 - t, 30 - t]),
-            "lower": np.column_stack([-60 - t, -30 - t]),
-            "tool": tool, "tool_desired": tool + 0.003 * np.sin(5 * t)[:, None]}
+    return {
+        "t": t,
+        "q": q,
+        "theta": q + 0.01,
+        "qd": np.gradient(q, t, axis=0),
+        "thetad": np.gradient(q, t, axis=0),
+        "u": u,
+        "upper": np.column_stack([60 - t, 30 - t]),
+        "lower": np.column_stack([-60 - t, -30 - t]),
+        "tool": tool,
+        "tool_desired": tool + 0.003 * np.sin(5 * t)[:, None],
+    }
 
 
 def lines_by_label(ax):
@@ -63,9 +78,14 @@ def legend_labels(ax):
 
 
 def test_plot_result_draws_the_trajectory_envelope_and_cube(problem, trajectory, tmp_path):
-    result = DLCCResult(payload=1.25, success=True, status="Solve_Succeeded", method="collocation",
-                        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
-                        trajectory=trajectory)
+    result = DLCCResult(
+        payload=1.25,
+        success=True,
+        status="Solve_Succeeded",
+        method="collocation",
+        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
+        trajectory=trajectory,
+    )
     path = tmp_path / "result.png"
     fig = plot_result(result, problem, path)
     assert isinstance(fig, Figure)
@@ -102,17 +122,21 @@ def test_plot_result_draws_the_trajectory_envelope_and_cube(problem, trajectory,
 
 def test_plot_result_rigid_joint_and_cube_binding(problem, trajectory):
     rigid = problem.with_values({"robot.joints[0].drive.stiffness": None})
-    result = DLCCResult(payload=0.5, success=True, status="ok", method="pointwise",
-                        binding={"kind": "cube", "joint": None, "time_s": 0.7},
-                        trajectory=trajectory)
+    result = DLCCResult(
+        payload=0.5,
+        success=True,
+        status="ok",
+        method="pointwise",
+        binding={"kind": "cube", "joint": None, "time_s": 0.7},
+        trajectory=trajectory,
+    )
     fig = plot_result(result, rigid, None)
     assert set(lines_by_label(fig.axes[0])) == {"q joints[0]", "q joints[1]", "theta joints[1]"}
     assert "binding: cube" in legend_labels(fig.axes[-1])
 
 
 def test_plot_result_without_trajectory_is_a_note(problem):
-    result = DLCCResult(payload=float("nan"), success=False, status="Infeasible",
-                        method="pointwise")
+    result = DLCCResult(payload=float("nan"), success=False, status="Infeasible", method="pointwise")
     fig = plot_result(result, problem, None)
     assert len(fig.axes) == 1
     assert "Infeasible" in fig.axes[0].texts[0].get_text()
@@ -131,8 +155,7 @@ def test_plot_simulation_draws_motion_torques_deviation_and_energy(problem, traj
     np.testing.assert_array_equal(torques["u joints[0]"].get_ydata(), trajectory["u"][:, 0])
     np.testing.assert_array_equal(torques["u joints[1]"].get_ydata(), trajectory["u"][:, 1])
     deviation = lines_by_label(fig.axes[2])
-    np.testing.assert_allclose(deviation["y"].get_ydata(),
-                               trajectory["tool"][:, 1] - trajectory["tool_desired"][:, 1])
+    np.testing.assert_allclose(deviation["y"].get_ydata(), trajectory["tool"][:, 1] - trajectory["tool_desired"][:, 1])
     assert list(deviation["+R_p"].get_ydata()) == [0.01, 0.01]
     np.testing.assert_array_equal(lines_by_label(fig.axes[3])["energy"].get_ydata(), energy)
     assert fig.axes[3].get_ylabel() == "energy (J)"
@@ -140,14 +163,10 @@ def test_plot_simulation_draws_motion_torques_deviation_and_energy(problem, traj
 
 def sweep_rows_1d():
     return [
-        {RP: 0.02, "payload_kg": 2.0, "success": True, "binding_kind": "torque-speed",
-         "binding_joint": 0},
-        {RP: 0.005, "payload_kg": 0.5, "success": True, "binding_kind": "cube",
-         "binding_joint": None},
-        {RP: 0.01, "payload_kg": None, "success": False, "binding_kind": None,
-         "binding_joint": None},
-        {RP: 0.015, "payload_kg": 1.5, "success": True, "binding_kind": "torque-speed",
-         "binding_joint": 0},
+        {RP: 0.02, "payload_kg": 2.0, "success": True, "binding_kind": "torque-speed", "binding_joint": 0},
+        {RP: 0.005, "payload_kg": 0.5, "success": True, "binding_kind": "cube", "binding_joint": None},
+        {RP: 0.01, "payload_kg": None, "success": False, "binding_kind": None, "binding_joint": None},
+        {RP: 0.015, "payload_kg": 1.5, "success": True, "binding_kind": "torque-speed", "binding_joint": 0},
     ]
 
 
@@ -175,9 +194,16 @@ def test_plot_sweep_two_keys_is_an_annotated_heatmap():
     for rp in (0.005, 0.01, 0.02):
         for k in (1000.0, 3000.0):
             ok = not (rp == 0.01 and k == 3000.0)
-            rows.append({RP: rp, K2: k, "payload_kg": rp * k if ok else None, "success": ok,
-                         "binding_kind": "torque-speed" if ok else None,
-                         "binding_joint": 1 if ok else None})
+            rows.append(
+                {
+                    RP: rp,
+                    K2: k,
+                    "payload_kg": rp * k if ok else None,
+                    "success": ok,
+                    "binding_kind": "torque-speed" if ok else None,
+                    "binding_joint": 1 if ok else None,
+                }
+            )
     fig = plot_sweep(rows, [RP, K2])
     assert len(fig.axes) == 2
     ax = fig.axes[0]
@@ -200,8 +226,9 @@ def test_plot_sweep_refuses_three_keys():
 
 def fake_solve(problem, method=None, initial_guess=None, **options):
     rp = problem.constraints.deflection
-    return DLCCResult(payload=100.0 * rp, success=True, status="ok",
-                      binding={"kind": "cube", "joint": None, "time_s": 0.5})
+    return DLCCResult(
+        payload=100.0 * rp, success=True, status="ok", binding={"kind": "cube", "joint": None, "time_s": 0.5}
+    )
 
 
 def test_plot_file_reads_a_sweep_csv(problem, tmp_path):
@@ -216,12 +243,24 @@ def test_plot_file_reads_a_sweep_csv(problem, tmp_path):
 
 
 def test_plot_file_reads_a_solve_json_as_a_summary(tmp_path):
-    main = DLCCResult(problem="two-link", method="collocation", mode="tracking", success=True,
-                      status="Solve_Succeeded", payload=1.5,
-                      binding={"kind": "torque-speed", "joint": 0, "time_s": 0.3}).to_dict()
-    main["cross_check"] = DLCCResult(problem="two-link", method="pointwise", mode="tracking",
-                                     success=False, status="infeasible", payload=float("nan"),
-                                     binding={}).to_dict()
+    main = DLCCResult(
+        problem="two-link",
+        method="collocation",
+        mode="tracking",
+        success=True,
+        status="Solve_Succeeded",
+        payload=1.5,
+        binding={"kind": "torque-speed", "joint": 0, "time_s": 0.3},
+    ).to_dict()
+    main["cross_check"] = DLCCResult(
+        problem="two-link",
+        method="pointwise",
+        mode="tracking",
+        success=False,
+        status="infeasible",
+        payload=float("nan"),
+        binding={},
+    ).to_dict()
     path = tmp_path / "result.json"
     path.write_text(json.dumps(main))
     out = tmp_path / "result.png"
@@ -244,10 +283,16 @@ def test_plot_file_rejects_other_json(tmp_path):
 
 
 # ---------------------------------------------------------------- issue 15
-PRISMATIC = {**PROBLEM, "robot": {"joints": [
-    PROBLEM["robot"]["joints"][0],
-    {**PROBLEM["robot"]["joints"][1], "type": "prismatic", "limits": [0.0, 0.5]}]},
-    "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5, 0.1], "goal": [0.0, 0.4]}}
+PRISMATIC = {
+    **PROBLEM,
+    "robot": {
+        "joints": [
+            PROBLEM["robot"]["joints"][0],
+            {**PROBLEM["robot"]["joints"][1], "type": "prismatic", "limits": [0.0, 0.5]},
+        ]
+    },
+    "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5, 0.1], "goal": [0.0, 0.4]},
+}
 
 
 def _documented_units():
@@ -268,37 +313,47 @@ def _documented_units():
 def test_sweep_axis_carries_the_documented_unit(joint_type):
     problem = problem_from_dict(PROBLEM if joint_type == "revolute" else PRISMATIC)
     tables = _documented_units()
-    keys = {f"robot.joints[1].drive.{field}": unit.split(" / ")[joint_type == "prismatic"]
-            for field, unit in tables["drive"].items()}
+    keys = {
+        f"robot.joints[1].drive.{field}": unit.split(" / ")[joint_type == "prismatic"]
+        for field, unit in tables["drive"].items()
+    }
     keys["constraints.deflection"] = tables["constraints"]["deflection"]
     keys["trajectory.duration"] = tables["trajectory"]["duration"]
     keys["robot.joints[1].link.mass"] = tables["link"]["mass"]
     keys["payload.experimental_mass"] = tables["payload"]["experimental_mass"]
     assert len(keys) == 12
     for key, unit in keys.items():
-        rows = [{key: value, "payload_kg": value, "success": True, "binding_kind": None,
-                 "binding_joint": None} for value in (1.0, 2.0)]
+        rows = [
+            {key: value, "payload_kg": value, "success": True, "binding_kind": None, "binding_joint": None}
+            for value in (1.0, 2.0)
+        ]
         ax = plot_sweep(rows, [key], problem=problem).axes[0]
         assert ax.get_xlabel() == f"{key} ({unit})"
         assert ax.get_title() == f"DLCC payload (kg) against {key}"
-    both = plot_sweep([{"robot.joints[1].drive.stall_torque": 1.0, "payload_kg": 1.0,
-                        "success": True}]).axes[0]
+    both = plot_sweep([{"robot.joints[1].drive.stall_torque": 1.0, "payload_kg": 1.0, "success": True}]).axes[0]
     assert both.get_xlabel() == "robot.joints[1].drive.stall_torque (N m or N)"
 
 
 def test_sweep_legend_and_axis_name_a_joint_alike():
     key = "robot.joints[1].drive.stall_torque"
-    rows = [{key: tau, "payload_kg": tau / 10, "success": True, "binding_kind": "torque-speed",
-             "binding_joint": 1} for tau in (10.0, 20.0)]
+    rows = [
+        {key: tau, "payload_kg": tau / 10, "success": True, "binding_kind": "torque-speed", "binding_joint": 1}
+        for tau in (10.0, 20.0)
+    ]
     ax = plot_sweep(rows, [key]).axes[0]
     named = re.findall(r"joints\[\d+\]", " ".join(legend_labels(ax)) + " " + ax.get_xlabel())
     assert set(named) == {"joints[1]"} and len(named) == 2
 
 
 def test_result_legends_sit_beside_their_axes(problem, trajectory):
-    result = DLCCResult(payload=1.0, success=True, status="ok", method="collocation",
-                        binding={"kind": "cube", "joint": None, "time_s": 0.4},
-                        trajectory=trajectory)
+    result = DLCCResult(
+        payload=1.0,
+        success=True,
+        status="ok",
+        method="collocation",
+        binding={"kind": "cube", "joint": None, "time_s": 0.4},
+        trajectory=trajectory,
+    )
     fig = plot_result(result, problem, None)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
@@ -309,16 +364,21 @@ def test_result_legends_sit_beside_their_axes(problem, trajectory):
             continue
         legends += 1
         box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
-        assert box.x0 >= frame.x1, ax.get_ylabel()          # right of the plotting area
-        assert box.x1 <= fig.bbox.x1 + 1.0                   # and still on the figure
+        assert box.x0 >= frame.x1, ax.get_ylabel()  # right of the plotting area
+        assert box.x1 <= fig.bbox.x1 + 1.0  # and still on the figure
     assert legends == len(fig.axes)
 
 
 def test_prismatic_panel_is_a_force_in_newtons(trajectory):
     problem = problem_from_dict(PRISMATIC)
-    result = DLCCResult(payload=1.0, success=True, status="ok", method="pointwise",
-                        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
-                        trajectory=trajectory)
+    result = DLCCResult(
+        payload=1.0,
+        success=True,
+        status="ok",
+        method="pointwise",
+        binding={"kind": "torque-speed", "joint": 1, "time_s": 0.4},
+        trajectory=trajectory,
+    )
     fig = plot_result(result, problem, None)
     assert fig.axes[1].get_ylabel() == "joints[0] torque (N m)"
     assert fig.axes[2].get_ylabel() == "joints[1] force (N)"

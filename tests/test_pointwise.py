@@ -28,25 +28,41 @@ HALF_PI = math.pi / 2
 # --------------------------------------------------------------------- helpers
 def joint(a, mass, *, alpha=0.0, d=0.0, com=None, inertia=None, kind="revolute", **drive):
     """One ``[[robot.joints]]`` table; default link: a uniform rod along x of frame i."""
-    rod = mass * a ** 2 / 12.0
-    link = {"mass": mass,
-            "com": list(com) if com is not None else [-a / 2.0, 0.0, 0.0],
-            "inertia": list(inertia) if inertia is not None else [0.0, rod, rod, 0.0, 0.0, 0.0]}
+    rod = mass * a**2 / 12.0
+    link = {
+        "mass": mass,
+        "com": list(com) if com is not None else [-a / 2.0, 0.0, 0.0],
+        "inertia": list(inertia) if inertia is not None else [0.0, rod, rod, 0.0, 0.0, 0.0],
+    }
     drive = {key: value for key, value in drive.items() if value is not None}
     return {"type": kind, "a": a, "alpha": alpha, "d": d, "link": link, "drive": drive}
 
 
-def make_problem(joints, start, goal, *, duration=1.0, gravity=(0.0, -G, 0.0), deflection=0.0,
-                 nodes=41, experimental_mass=1.0, tool=(0.0, 0.0, 0.0), radius_of_gyration=0.0,
-                 controller=None, **solver):
+def make_problem(
+    joints,
+    start,
+    goal,
+    *,
+    duration=1.0,
+    gravity=(0.0, -G, 0.0),
+    deflection=0.0,
+    nodes=41,
+    experimental_mass=1.0,
+    tool=(0.0, 0.0, 0.0),
+    radius_of_gyration=0.0,
+    controller=None,
+    **solver,
+):
     """A validated pointwise problem on a joint-space quintic."""
     data = {
         "problem": {"name": "pointwise-test", "gravity": list(gravity)},
         "robot": {"joints": joints},
-        "payload": {"tool": list(tool), "experimental_mass": experimental_mass,
-                    "radius_of_gyration": radius_of_gyration},
-        "trajectory": {"duration": duration, "space": "joint", "start": list(start),
-                       "goal": list(goal)},
+        "payload": {
+            "tool": list(tool),
+            "experimental_mass": experimental_mass,
+            "radius_of_gyration": radius_of_gyration,
+        },
+        "trajectory": {"duration": duration, "space": "joint", "start": list(start), "goal": list(goal)},
         "constraints": {"deflection": deflection},
         "solver": {"method": "pointwise", "nodes": nodes, **solver},
     }
@@ -59,9 +75,9 @@ def quintic(start, goal, duration, t):
     """``q = q_s + (q_g - q_s) (10 s^3 - 15 s^4 + 6 s^5)``, ``s = t / T``, and two derivatives."""
     s = np.asarray(t, dtype=float).reshape(-1, 1) / duration
     step = np.asarray(goal, dtype=float) - np.asarray(start, dtype=float)
-    q = np.asarray(start, dtype=float) + (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5) * step
-    qd = 30 * s ** 2 * (1 - s) ** 2 / duration * step
-    qdd = 60 * s * (1 - s) * (1 - 2 * s) / duration ** 2 * step
+    q = np.asarray(start, dtype=float) + (10 * s**3 - 15 * s**4 + 6 * s**5) * step
+    qd = 30 * s**2 * (1 - s) ** 2 / duration * step
+    qdd = 60 * s * (1 - s) * (1 - 2 * s) / duration**2 * step
     return q, qd, qdd
 
 
@@ -87,8 +103,7 @@ def largest_payload(u_n, u_e, m_e, lower, upper):
     """
     slope = (u_e - u_n) / m_e
     with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(slope > 0, (upper - u_n) / slope,
-                        np.where(slope < 0, (lower - u_n) / slope, np.inf))
+        room = np.where(slope > 0, (upper - u_n) / slope, np.where(slope < 0, (lower - u_n) / slope, np.inf))
     where = np.unravel_index(np.argmin(room), room.shape)
     return float(room[where]), where
 
@@ -119,13 +134,13 @@ def pin_model(joints, gravity, payload=0.0, tool=(0.0, 0.0, 0.0), radius_of_gyra
         ixx, iyy, izz, ixy, ixz, iyz = spec["link"]["inertia"]
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         com = rot @ np.asarray(spec["link"]["com"], dtype=float) + frame.translation
-        model.appendBodyToJoint(jid, pin.Inertia(spec["link"]["mass"], com, rot @ inertia @ rot.T),
-                                pin.SE3.Identity())
+        model.appendBodyToJoint(jid, pin.Inertia(spec["link"]["mass"], com, rot @ inertia @ rot.T), pin.SE3.Identity())
         placement, parent = frame, jid
     if payload:
         point = placement.rotation @ np.asarray(tool, dtype=float) + placement.translation
-        model.appendBodyToJoint(parent, pin.Inertia(payload, point, payload * radius_of_gyration ** 2
-                                                    * np.eye(3)), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            parent, pin.Inertia(payload, point, payload * radius_of_gyration**2 * np.eye(3)), pin.SE3.Identity()
+        )
     return model, model.createData()
 
 
@@ -143,11 +158,21 @@ def pin_motor_torque(joints, gravity, payload, q, qd, qdd, **payload_point):
 @pytest.mark.parametrize("cap, kind", [(None, "torque-speed"), (150.0, "torque-limit")])
 def test_vertical_prismatic_lift_matches_closed_form(cap, kind):
     mass, rotor, friction, stall, speed = 2.0, 0.5, 3.0, 400.0, 2.0
-    joints = [joint(0.0, mass, kind="prismatic", com=[0.0, 0.0, 0.1], inertia=[0.01] * 3 + [0.0] * 3,
-                    rotor_inertia=rotor, friction=friction, stall_torque=stall,
-                    no_load_speed=speed, torque_limit=cap)]
-    problem = make_problem(joints, [0.0], [0.6], duration=1.0, gravity=(0.0, 0.0, -G), nodes=201,
-                           experimental_mass=3.0)
+    joints = [
+        joint(
+            0.0,
+            mass,
+            kind="prismatic",
+            com=[0.0, 0.0, 0.1],
+            inertia=[0.01] * 3 + [0.0] * 3,
+            rotor_inertia=rotor,
+            friction=friction,
+            stall_torque=stall,
+            no_load_speed=speed,
+            torque_limit=cap,
+        )
+    ]
+    problem = make_problem(joints, [0.0], [0.6], duration=1.0, gravity=(0.0, 0.0, -G), nodes=201, experimental_mass=3.0)
     result = solve_pointwise(problem)
 
     t = np.linspace(0.0, 1.0, 201)
@@ -170,10 +195,14 @@ def test_vertical_prismatic_lift_matches_closed_form(cap, kind):
 @pytest.mark.parametrize("inverse_model, stiffness", [("rigid", None), ("elastic", 500.0)])
 def test_static_pose_gives_static_capacity(inverse_model, stiffness):
     stall = (50.0, 20.0)
-    joints = [joint(1.0, 3.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.2,
-                    stall_torque=stall[0], no_load_speed=5.0),
-              joint(0.8, 2.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.2,
-                    stall_torque=stall[1], no_load_speed=5.0)]
+    joints = [
+        joint(
+            1.0, 3.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.2, stall_torque=stall[0], no_load_speed=5.0
+        ),
+        joint(
+            0.8, 2.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.2, stall_torque=stall[1], no_load_speed=5.0
+        ),
+    ]
     pose = [0.4, -1.1]
     problem = make_problem(joints, pose, pose, nodes=11, inverse_model=inverse_model)
     result = solve_pointwise(problem)
@@ -181,7 +210,7 @@ def test_static_pose_gives_static_capacity(inverse_model, stiffness):
     c1, c12 = math.cos(pose[0]), math.cos(pose[0] + pose[1])
     elbow, com1, com2, tip = c1, 0.5 * c1, c1 + 0.4 * c12, c1 + 0.8 * c12
     holding = np.array([G * (3.0 * com1 + 2.0 * com2), G * 2.0 * (com2 - elbow)])
-    arm = np.array([tip, tip - elbow])        # horizontal lever of the payload about each joint
+    arm = np.array([tip, tip - elbow])  # horizontal lever of the payload about each joint
     capacity = (np.array(stall) - np.sign(arm) * holding) / (G * np.abs(arm))
 
     assert result.success
@@ -193,36 +222,78 @@ def test_static_pose_gives_static_capacity(inverse_model, stiffness):
 
 
 # ------------------------------------------------------------ Pinocchio oracle
-PLANAR_2R = [joint(1.0, 3.0, rotor_inertia=0.05, friction=0.1, stall_torque=250.0, no_load_speed=8.0),
-             joint(0.8, 2.0, rotor_inertia=0.05, friction=0.1, stall_torque=80.0, no_load_speed=10.0)]
-SPATIAL_3R = [joint(0.0, 4.0, alpha=HALF_PI, d=0.4, com=[0.0, -0.1, 0.02],
-                    inertia=[0.05, 0.04, 0.05, 0.001, 0.0, 0.002],
-                    rotor_inertia=0.02, friction=0.5, stall_torque=80.0, no_load_speed=6.0),
-              joint(0.6, 3.0, rotor_inertia=0.05, friction=0.3, stall_torque=160.0, no_load_speed=6.0,
-                    torque_limit=90.0),
-              joint(0.5, 2.0, rotor_inertia=0.03, friction=0.2, stall_torque=40.0, no_load_speed=8.0)]
+PLANAR_2R = [
+    joint(1.0, 3.0, rotor_inertia=0.05, friction=0.1, stall_torque=250.0, no_load_speed=8.0),
+    joint(0.8, 2.0, rotor_inertia=0.05, friction=0.1, stall_torque=80.0, no_load_speed=10.0),
+]
+SPATIAL_3R = [
+    joint(
+        0.0,
+        4.0,
+        alpha=HALF_PI,
+        d=0.4,
+        com=[0.0, -0.1, 0.02],
+        inertia=[0.05, 0.04, 0.05, 0.001, 0.0, 0.002],
+        rotor_inertia=0.02,
+        friction=0.5,
+        stall_torque=80.0,
+        no_load_speed=6.0,
+    ),
+    joint(0.6, 3.0, rotor_inertia=0.05, friction=0.3, stall_torque=160.0, no_load_speed=6.0, torque_limit=90.0),
+    joint(0.5, 2.0, rotor_inertia=0.03, friction=0.2, stall_torque=40.0, no_load_speed=8.0),
+]
 CASES = {
-    "planar-2R": dict(joints=PLANAR_2R, start=[-1.2, 0.3], goal=[0.6, 1.4], duration=1.0,
-                      gravity=(0.0, -G, 0.0), tool=(0.0, 0.0, 0.0), radius_of_gyration=0.0),
-    "spatial-3R": dict(joints=SPATIAL_3R, start=[0.0, -0.3, 0.5], goal=[1.2, 0.8, -0.4], duration=1.2,
-                       gravity=(0.0, 0.0, -G), tool=(0.05, 0.02, 0.01), radius_of_gyration=0.05),
+    "planar-2R": dict(
+        joints=PLANAR_2R,
+        start=[-1.2, 0.3],
+        goal=[0.6, 1.4],
+        duration=1.0,
+        gravity=(0.0, -G, 0.0),
+        tool=(0.0, 0.0, 0.0),
+        radius_of_gyration=0.0,
+    ),
+    "spatial-3R": dict(
+        joints=SPATIAL_3R,
+        start=[0.0, -0.3, 0.5],
+        goal=[1.2, 0.8, -0.4],
+        duration=1.2,
+        gravity=(0.0, 0.0, -G),
+        tool=(0.05, 0.02, 0.01),
+        radius_of_gyration=0.05,
+    ),
 }
 
 
 def case_problem(name, nodes=61, **options):
     case = CASES[name]
-    return make_problem(case["joints"], case["start"], case["goal"], duration=case["duration"],
-                        gravity=case["gravity"], tool=case["tool"],
-                        radius_of_gyration=case["radius_of_gyration"], nodes=nodes,
-                        experimental_mass=1.5, **options), case
+    return make_problem(
+        case["joints"],
+        case["start"],
+        case["goal"],
+        duration=case["duration"],
+        gravity=case["gravity"],
+        tool=case["tool"],
+        radius_of_gyration=case["radius_of_gyration"],
+        nodes=nodes,
+        experimental_mass=1.5,
+        **options,
+    ), case
 
 
 def case_motion(case, nodes, payload):
     """Samples, motor torques (Pinocchio) and envelope of a case at ``payload`` kg."""
     t = np.linspace(0.0, case["duration"], nodes)
     q, qd, qdd = quintic(case["start"], case["goal"], case["duration"], t)
-    u = pin_motor_torque(case["joints"], case["gravity"], payload, q, qd, qdd, tool=case["tool"],
-                         radius_of_gyration=case["radius_of_gyration"])
+    u = pin_motor_torque(
+        case["joints"],
+        case["gravity"],
+        payload,
+        q,
+        qd,
+        qdd,
+        tool=case["tool"],
+        radius_of_gyration=case["radius_of_gyration"],
+    )
     lower, upper = dc_envelope(case["joints"], qd)
     return t, q, qd, u, lower, upper
 
@@ -269,10 +340,28 @@ def test_binding_constraint_is_active_and_others_hold():
 
 # ------------------------------------------------------------ elastic inverse
 def elastic_2r(stiffness, **drive):
-    return [joint(1.0, 3.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.1, stall_torque=250.0,
-                  no_load_speed=8.0, **drive),
-            joint(0.8, 2.0, stiffness=stiffness, rotor_inertia=0.05, friction=0.1, stall_torque=80.0,
-                  no_load_speed=10.0, **drive)]
+    return [
+        joint(
+            1.0,
+            3.0,
+            stiffness=stiffness,
+            rotor_inertia=0.05,
+            friction=0.1,
+            stall_torque=250.0,
+            no_load_speed=8.0,
+            **drive,
+        ),
+        joint(
+            0.8,
+            2.0,
+            stiffness=stiffness,
+            rotor_inertia=0.05,
+            friction=0.1,
+            stall_torque=80.0,
+            no_load_speed=10.0,
+            **drive,
+        ),
+    ]
 
 
 def test_elastic_inverse_tends_to_rigid_as_stiffness_grows():
@@ -304,10 +393,10 @@ ACCURACY_START, ACCURACY_GOAL = [-HALF_PI, 0.0], [0.0, HALF_PI]
 
 def accuracy_joints():
     """Elastic planar 2R (unit rods) with motors strong enough that the cube binds."""
-    return [joint(1.0, 1.0, stiffness=2000.0, rotor_inertia=0.05, friction=0.1, stall_torque=3000.0,
-                  no_load_speed=20.0),
-            joint(1.0, 1.0, stiffness=2000.0, rotor_inertia=0.05, friction=0.1, stall_torque=1500.0,
-                  no_load_speed=20.0)]
+    return [
+        joint(1.0, 1.0, stiffness=2000.0, rotor_inertia=0.05, friction=0.1, stall_torque=3000.0, no_load_speed=20.0),
+        joint(1.0, 1.0, stiffness=2000.0, rotor_inertia=0.05, friction=0.1, stall_torque=1500.0, no_load_speed=20.0),
+    ]
 
 
 def independent_deviation(problem, payload, t, controller=None):
@@ -334,21 +423,26 @@ def independent_deviation(problem, payload, t, controller=None):
     assert sim.success
 
     def tip(q):
-        return np.stack([np.cos(q[:, 0]) + np.cos(q[:, 0] + q[:, 1]),
-                         np.sin(q[:, 0]) + np.sin(q[:, 0] + q[:, 1])], axis=1)
+        return np.stack(
+            [np.cos(q[:, 0]) + np.cos(q[:, 0] + q[:, 1]), np.sin(q[:, 0]) + np.sin(q[:, 0] + q[:, 1])], axis=1
+        )
 
     desired = tip(quintic(ACCURACY_START, ACCURACY_GOAL, 1.0, t)[0])
     return np.max(np.abs(tip(sim.q) - desired), axis=1), sim
 
 
 @pytest.mark.pinocchio
-@pytest.mark.parametrize("deflection, controller, interpolation", [
-    (0.0012, None, 0.15),
-    (0.01, {"kp": [2.0, 2.0], "kd": [1.0, 1.0]}, None),
-])
+@pytest.mark.parametrize(
+    "deflection, controller, interpolation",
+    [
+        (0.0012, None, 0.15),
+        (0.01, {"kp": [2.0, 2.0], "kd": [1.0, 1.0]}, None),
+    ],
+)
 def test_accuracy_coefficient_is_consistent(deflection, controller, interpolation):
-    problem = make_problem(accuracy_joints(), ACCURACY_START, ACCURACY_GOAL, deflection=deflection,
-                           nodes=51, controller=controller)
+    problem = make_problem(
+        accuracy_joints(), ACCURACY_START, ACCURACY_GOAL, deflection=deflection, nodes=51, controller=controller
+    )
     result = solve_pointwise(problem)
     t = result.trajectory["t"]
 
@@ -362,7 +456,7 @@ def test_accuracy_coefficient_is_consistent(deflection, controller, interpolatio
     assert np.allclose(result.deviations["experimental"], delta_e, rtol=0, atol=1e-9)
     coefficients = result.coefficients["accuracy"]
     assert np.all(np.isfinite(coefficients) == np.isfinite(c_p))
-    resolved = delta_e - delta_n > 1e-5          # c_p well above the integration noise
+    resolved = delta_e - delta_n > 1e-5  # c_p well above the integration noise
     assert np.allclose(coefficients[resolved], c_p[resolved], rtol=1e-5)
 
     j = int(np.argmin(c_p))
@@ -380,8 +474,9 @@ def test_accuracy_coefficient_is_consistent(deflection, controller, interpolatio
 @pytest.mark.slow
 def test_iterated_experimental_mass_reaches_the_cube():
     deflection = 0.0012
-    problem = make_problem(accuracy_joints(), ACCURACY_START, ACCURACY_GOAL, deflection=deflection,
-                           nodes=51, iterate=True)
+    problem = make_problem(
+        accuracy_joints(), ACCURACY_START, ACCURACY_GOAL, deflection=deflection, nodes=51, iterate=True
+    )
     result = solve_pointwise(problem)
     assert result.success and result.binding["kind"] == "cube"
     assert 1 < result.iterations <= 20
@@ -396,14 +491,16 @@ def test_iterated_experimental_mass_reaches_the_cube():
 # ------------------------------------------------------------ errors, statuses
 def test_point_to_point_mode_is_rejected():
     problem = make_problem(PLANAR_2R, [-1.2, 0.3], [0.6, 1.4], mode="point-to-point")
-    with pytest.raises(ProblemError, match=r"solver.mode: pointwise needs a prescribed path "
-                                           r"\(got 'point-to-point'\)"):
+    with pytest.raises(
+        ProblemError,
+        match=r"solver.mode: pointwise needs a prescribed path "
+        r"\(got 'point-to-point'\)",
+    ):
         solve_pointwise(problem)
 
 
 def test_elastic_inverse_rejects_spring_damping():
-    problem = make_problem(elastic_2r(500.0, damping=0.3), [-1.2, 0.3], [0.6, 1.4],
-                           inverse_model="elastic")
+    problem = make_problem(elastic_2r(500.0, damping=0.3), [-1.2, 0.3], [0.6, 1.4], inverse_model="elastic")
     with pytest.raises(ProblemError, match=r"robot\.joints\[0\]\.drive\.damping"):
         solve_pointwise(problem)
     assert solve_pointwise(problem.with_values({"solver.inverse_model": "rigid"})).success
@@ -433,8 +530,10 @@ def test_rigid_arm_on_a_rest_to_rest_path_is_not_limited_by_accuracy():
 
 
 def test_infeasible_without_payload():
-    weak = [joint(1.0, 3.0, stall_torque=10.0, no_load_speed=8.0),
-            joint(0.8, 2.0, stall_torque=40.0, no_load_speed=10.0)]
+    weak = [
+        joint(1.0, 3.0, stall_torque=10.0, no_load_speed=8.0),
+        joint(0.8, 2.0, stall_torque=40.0, no_load_speed=10.0),
+    ]
     result = solve_pointwise(make_problem(weak, [-1.2, 0.3], [0.6, 1.4]))
     assert not result.success and result.status == "infeasible_without_payload"
     assert math.isnan(result.payload)

@@ -30,16 +30,13 @@ def two_link() -> dict:
                     "type": "revolute",
                     "a": 1.0,
                     "limits": [-3.2, 3.2],
-                    "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
-                             "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
-                    "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
-                              "stall_torque": 60.0, "no_load_speed": 8.0},
+                    "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
+                    "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 60.0, "no_load_speed": 8.0},
                 },
                 {
                     "type": "revolute",
                     "a": 1.0,
-                    "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
-                             "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
+                    "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
                     "drive": {"torque_limit": 10.0},
                 },
             ]
@@ -52,14 +49,23 @@ def full_problem() -> dict:
     """The 2-joint problem with every optional table present."""
     data = two_link()
     data["robot"]["base"] = {"xyz": [0.0, 0.0, 0.5], "rpy": [0.0, 0.0, 0.1]}
-    data["payload"] = {"tool": [0.1, 0.0, 0.0], "experimental_mass": 2.0,
-                       "radius_of_gyration": 0.05}
+    data["payload"] = {"tool": [0.1, 0.0, 0.0], "experimental_mass": 2.0, "radius_of_gyration": 0.05}
     data["constraints"] = {"deflection": 0.01, "settle": True}
     data["controller"] = {"kp": [100.0, 50.0], "kd": [5.0, 2.0]}
-    data["solver"] = {"method": "pointwise", "mode": "tracking", "nodes": 40,
-                      "inverse_model": "elastic", "scheme": "radau", "degree": 3,
-                      "iterate": True, "refine": False, "nlp_solver": "ipopt",
-                      "max_iter": 200, "tolerance": 1e-6, "regularization": 0.0}
+    data["solver"] = {
+        "method": "pointwise",
+        "mode": "tracking",
+        "nodes": 40,
+        "inverse_model": "elastic",
+        "scheme": "radau",
+        "degree": 3,
+        "iterate": True,
+        "refine": False,
+        "nlp_solver": "ipopt",
+        "max_iter": 200,
+        "tolerance": 1e-6,
+        "regularization": 0.0,
+    }
     return data
 
 
@@ -71,8 +77,7 @@ def task(shape: str) -> dict:
     elif shape == "line":
         trajectory.update({"from": [1.0, 0.5, 0.0], "to": [1.2, 0.8, 0.0], "timing": "linear"})
     else:
-        trajectory.update(center=[1.0, 0.5, 0.0], radius=0.2, normal=[0.0, 0.0, 1.0],
-                          turns=0.5, start_angle=0.3)
+        trajectory.update(center=[1.0, 0.5, 0.0], radius=0.2, normal=[0.0, 0.0, 1.0], turns=0.5, start_angle=0.3)
     data["trajectory"] = trajectory
     return data
 
@@ -95,6 +100,7 @@ def joint(data, i=0):
 # --------------------------------------------------------------------------
 # valid input
 # --------------------------------------------------------------------------
+
 
 def test_minimal_file_loads_with_defaults(tmp_path, data):
     del data["problem"]["name"]
@@ -170,8 +176,7 @@ def test_task_space_shapes(shape):
 
 
 def test_task_point_to_point_without_shape(data):
-    data["trajectory"] = {"duration": 1.0, "space": "task",
-                          "start": [1.0, 0.5, 0.0], "goal": [0.5, 1.0, 0.0]}
+    data["trajectory"] = {"duration": 1.0, "space": "task", "start": [1.0, 0.5, 0.0], "goal": [0.5, 1.0, 0.0]}
     data["solver"] = {"mode": "point-to-point"}
     problem = problem_from_dict(data)
     assert problem.trajectory.shape is None and problem.trajectory.goal == (0.5, 1.0, 0.0)
@@ -218,6 +223,7 @@ def test_none_means_absent_in_dicts(data):
 # file-level errors
 # --------------------------------------------------------------------------
 
+
 def test_missing_file(tmp_path):
     path = tmp_path / "nope.toml"
     with pytest.raises(ProblemError, match=r"nope\.toml: file not found"):
@@ -229,14 +235,17 @@ def test_folder_is_not_a_file(tmp_path):
         load_problem(tmp_path)
 
 
-@pytest.mark.parametrize("content, match", [
-    (b"", "empty"),
-    (b"   \n\n", "empty"),
-    (b"# only a comment\n", "no tables"),
-    (b"[robot\nx = 1", "not a valid TOML file.*line"),
-    (b"a = = 1", "not a valid TOML file"),
-    (b"\xff\xfe\x00binary", "UTF-8"),
-])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        (b"", "empty"),
+        (b"   \n\n", "empty"),
+        (b"# only a comment\n", "no tables"),
+        (b"[robot\nx = 1", "not a valid TOML file.*line"),
+        (b"a = = 1", "not a valid TOML file"),
+        (b"\xff\xfe\x00binary", "UTF-8"),
+    ],
+)
 def test_unreadable_files(tmp_path, content, match):
     path = tmp_path / "broken.toml"
     path.write_bytes(content)
@@ -255,12 +264,14 @@ def test_not_a_path():
 # key-level errors: every one names the file, the key path and the value
 # --------------------------------------------------------------------------
 
+
 def _set(path, value):
     def mutate(data):
         node = data
         for key in path[:-1]:
             node = node[key]
         node[path[-1]] = value
+
     return mutate
 
 
@@ -270,6 +281,7 @@ def _delete(path):
         for key in path[:-1]:
             node = node[key]
         del node[path[-1]]
+
     return mutate
 
 
@@ -279,12 +291,14 @@ J1 = ("robot", "joints", 1)
 BAD = [
     # unknown keys, with a suggestion
     ("unknown-top", _set(("solvr",), {"nodes": 3}), "solvr", "did you mean 'solver'"),
-    ("unknown-link", _set(J0 + ("link", "mas"), 1.0), "robot.joints[0].link.mas",
-     "did you mean 'mass'"),
-    ("unknown-drive", _set(J1 + ("drive", "stifness"), 1.0), "robot.joints[1].drive.stifness",
-     "did you mean 'stiffness'"),
-    ("unknown-trajectory", _set(("trajectory", "durration"), 1.0), "trajectory.durration",
-     "did you mean 'duration'"),
+    ("unknown-link", _set(J0 + ("link", "mas"), 1.0), "robot.joints[0].link.mas", "did you mean 'mass'"),
+    (
+        "unknown-drive",
+        _set(J1 + ("drive", "stifness"), 1.0),
+        "robot.joints[1].drive.stifness",
+        "did you mean 'stiffness'",
+    ),
+    ("unknown-trajectory", _set(("trajectory", "durration"), 1.0), "trajectory.durration", "did you mean 'duration'"),
     ("unknown-far", _set(("problem", "zzzzzz"), 1), "problem.zzzzzz", "valid keys"),
     # missing required keys
     ("missing-robot", _delete(("robot",)), "robot", "missing required key"),
@@ -293,114 +307,107 @@ BAD = [
     ("missing-joints", _delete(("robot", "joints")), "robot.joints", "missing required key"),
     ("missing-type", _delete(J0 + ("type",)), "robot.joints[0].type", "missing required key"),
     ("missing-link", _delete(J1 + ("link",)), "robot.joints[1].link", "missing required key"),
-    ("missing-mass", _delete(J0 + ("link", "mass")), "robot.joints[0].link.mass",
-     "missing required key"),
+    ("missing-mass", _delete(J0 + ("link", "mass")), "robot.joints[0].link.mass", "missing required key"),
     ("missing-drive", _delete(J1 + ("drive",)), "robot.joints[1].drive", "missing required key"),
-    ("missing-duration", _delete(("trajectory", "duration")), "trajectory.duration",
-     "missing required key"),
+    ("missing-duration", _delete(("trajectory", "duration")), "trajectory.duration", "missing required key"),
     ("missing-goal", _delete(("trajectory", "goal")), "trajectory.goal", "missing required key"),
     # wrong types
-    ("string-mass", _set(J0 + ("link", "mass"), "heavy"), "robot.joints[0].link.mass",
-     "expected a number"),
+    ("string-mass", _set(J0 + ("link", "mass"), "heavy"), "robot.joints[0].link.mass", "expected a number"),
     ("bool-number", _set(J0 + ("a",), True), "robot.joints[0].a", "expected a number"),
-    ("table-as-number", _set(("trajectory", "duration"), {"s": 1}), "trajectory.duration",
-     "expected a number"),
+    ("table-as-number", _set(("trajectory", "duration"), {"s": 1}), "trajectory.duration", "expected a number"),
     ("number-as-table", _set(J0 + ("link",), 3.0), "robot.joints[0].link", "expected a table"),
-    ("joints-table", _set(("robot", "joints"), {"type": "revolute"}), "robot.joints",
-     "array of tables"),
+    ("joints-table", _set(("robot", "joints"), {"type": "revolute"}), "robot.joints", "array of tables"),
     ("joint-not-table", _set(("robot", "joints", 1), 5), "robot.joints[1]", "expected a table"),
     ("string-vector", _set(("problem", "gravity"), "down"), "problem.gravity", "list of 3"),
     ("int-name", _set(("problem", "name"), 5), "problem.name", "string"),
     ("float-nodes", _set(("solver",), {"nodes": 2.5}), "solver.nodes", "expected an integer"),
     ("bool-nodes", _set(("solver",), {"nodes": True}), "solver.nodes", "expected an integer"),
-    ("string-settle", _set(("constraints",), {"settle": "yes"}), "constraints.settle",
-     "true or false"),
+    ("string-settle", _set(("constraints",), {"settle": "yes"}), "constraints.settle", "true or false"),
     # NaN and infinities
-    ("nan-com", _set(J0 + ("link", "com"), [0.0, math.nan, 0.0]), "robot.joints[0].link.com[1]",
-     "finite"),
-    ("inf-gravity", _set(("problem", "gravity"), [0.0, 0.0, -math.inf]), "problem.gravity[2]",
-     "finite"),
-    ("inf-stiffness", _set(J0 + ("drive", "stiffness"), math.inf),
-     "robot.joints[0].drive.stiffness", "finite"),
+    ("nan-com", _set(J0 + ("link", "com"), [0.0, math.nan, 0.0]), "robot.joints[0].link.com[1]", "finite"),
+    ("inf-gravity", _set(("problem", "gravity"), [0.0, 0.0, -math.inf]), "problem.gravity[2]", "finite"),
+    ("inf-stiffness", _set(J0 + ("drive", "stiffness"), math.inf), "robot.joints[0].drive.stiffness", "finite"),
     ("huge-int", _set(J0 + ("a",), 10**400), "robot.joints[0].a", "out of range"),
     # non-physical values
     ("negative-mass", _set(J0 + ("link", "mass"), -1.0), "robot.joints[0].link.mass", ">= 0"),
     ("zero-duration", _set(("trajectory", "duration"), 0), "trajectory.duration", "> 0"),
     ("negative-duration", _set(("trajectory", "duration"), -1.0), "trajectory.duration", "> 0"),
-    ("zero-speed", _set(J0 + ("drive", "no_load_speed"), 0.0),
-     "robot.joints[0].drive.no_load_speed", "> 0"),
-    ("negative-stall", _set(J0 + ("drive", "stall_torque"), -5.0),
-     "robot.joints[0].drive.stall_torque", "> 0"),
-    ("zero-limit", _set(J1 + ("drive", "torque_limit"), 0.0),
-     "robot.joints[1].drive.torque_limit", "> 0"),
-    ("negative-rotor", _set(J0 + ("drive", "rotor_inertia"), -0.1),
-     "robot.joints[0].drive.rotor_inertia", ">= 0"),
-    ("zero-stiffness", _set(J0 + ("drive", "stiffness"), 0.0),
-     "robot.joints[0].drive.stiffness", "> 0"),
-    ("negative-damping", _set(J0 + ("drive", "damping"), -1.0),
-     "robot.joints[0].drive.damping", ">= 0"),
-    ("negative-friction", _set(J0 + ("drive", "friction"), -1.0),
-     "robot.joints[0].drive.friction", ">= 0"),
-    ("not-psd", _set(J0 + ("link", "inertia"), [1.0, 1.0, 1.0, 2.0, 0.0, 0.0]),
-     "robot.joints[0].link.inertia", "positive semidefinite"),
-    ("negative-moment", _set(J0 + ("link", "inertia"), [-0.1, 0.1, 0.1, 0.0, 0.0, 0.0]),
-     "robot.joints[0].link.inertia", "positive semidefinite"),
-    ("negative-deflection", _set(("constraints",), {"deflection": -0.01}),
-     "constraints.deflection", ">= 0"),
-    ("zero-experimental-mass", _set(("payload",), {"experimental_mass": 0.0}),
-     "payload.experimental_mass", "> 0"),
-    ("negative-gyration", _set(("payload",), {"radius_of_gyration": -1}),
-     "payload.radius_of_gyration", ">= 0"),
+    ("zero-speed", _set(J0 + ("drive", "no_load_speed"), 0.0), "robot.joints[0].drive.no_load_speed", "> 0"),
+    ("negative-stall", _set(J0 + ("drive", "stall_torque"), -5.0), "robot.joints[0].drive.stall_torque", "> 0"),
+    ("zero-limit", _set(J1 + ("drive", "torque_limit"), 0.0), "robot.joints[1].drive.torque_limit", "> 0"),
+    ("negative-rotor", _set(J0 + ("drive", "rotor_inertia"), -0.1), "robot.joints[0].drive.rotor_inertia", ">= 0"),
+    ("zero-stiffness", _set(J0 + ("drive", "stiffness"), 0.0), "robot.joints[0].drive.stiffness", "> 0"),
+    ("negative-damping", _set(J0 + ("drive", "damping"), -1.0), "robot.joints[0].drive.damping", ">= 0"),
+    ("negative-friction", _set(J0 + ("drive", "friction"), -1.0), "robot.joints[0].drive.friction", ">= 0"),
+    (
+        "not-psd",
+        _set(J0 + ("link", "inertia"), [1.0, 1.0, 1.0, 2.0, 0.0, 0.0]),
+        "robot.joints[0].link.inertia",
+        "positive semidefinite",
+    ),
+    (
+        "negative-moment",
+        _set(J0 + ("link", "inertia"), [-0.1, 0.1, 0.1, 0.0, 0.0, 0.0]),
+        "robot.joints[0].link.inertia",
+        "positive semidefinite",
+    ),
+    ("negative-deflection", _set(("constraints",), {"deflection": -0.01}), "constraints.deflection", ">= 0"),
+    ("zero-experimental-mass", _set(("payload",), {"experimental_mass": 0.0}), "payload.experimental_mass", "> 0"),
+    ("negative-gyration", _set(("payload",), {"radius_of_gyration": -1}), "payload.radius_of_gyration", ">= 0"),
     ("nodes-one", _set(("solver",), {"nodes": 1}), "solver.nodes", ">= 2"),
     ("negative-gain", _set(("controller",), {"kp": [1.0, -1.0]}), "controller.kp[1]", ">= 0"),
     # list lengths
-    ("short-com", _set(J0 + ("link", "com"), [0.0, 0.0]), "robot.joints[0].link.com",
-     "expected 3 numbers, found 2"),
-    ("short-inertia", _set(J0 + ("link", "inertia"), [0.1] * 5), "robot.joints[0].link.inertia",
-     "expected 6 numbers"),
-    ("long-gravity", _set(("problem", "gravity"), [0.0] * 4), "problem.gravity",
-     "expected 3 numbers"),
-    ("long-start", _set(("trajectory", "start"), [0.0] * 3), "trajectory.start",
-     "expected 2 numbers"),
-    ("short-seed", _set(("trajectory", "ik_seed"), [0.0]), "trajectory.ik_seed",
-     "expected 2 numbers"),
-    ("long-limits", _set(J0 + ("limits",), [-1.0, 0.0, 1.0]), "robot.joints[0].limits",
-     "expected 2 numbers"),
-    ("reversed-limits", _set(J0 + ("limits",), [1.0, -1.0]), "robot.joints[0].limits",
-     "lower < upper"),
+    ("short-com", _set(J0 + ("link", "com"), [0.0, 0.0]), "robot.joints[0].link.com", "expected 3 numbers, found 2"),
+    ("short-inertia", _set(J0 + ("link", "inertia"), [0.1] * 5), "robot.joints[0].link.inertia", "expected 6 numbers"),
+    ("long-gravity", _set(("problem", "gravity"), [0.0] * 4), "problem.gravity", "expected 3 numbers"),
+    ("long-start", _set(("trajectory", "start"), [0.0] * 3), "trajectory.start", "expected 2 numbers"),
+    ("short-seed", _set(("trajectory", "ik_seed"), [0.0]), "trajectory.ik_seed", "expected 2 numbers"),
+    ("long-limits", _set(J0 + ("limits",), [-1.0, 0.0, 1.0]), "robot.joints[0].limits", "expected 2 numbers"),
+    ("reversed-limits", _set(J0 + ("limits",), [1.0, -1.0]), "robot.joints[0].limits", "lower < upper"),
     ("short-kd", _set(("controller",), {"kd": [1.0]}), "controller.kd", "expected 2 numbers"),
-    ("short-base", _set(("robot", "base"), {"xyz": [0.0]}), "robot.base.xyz",
-     "expected 3 numbers"),
-    ("start-outside-limits", _set(("trajectory", "start"), [-4.0, 0.0]), "trajectory.start[0]",
-     "outside robot.joints[0].limits"),
+    ("short-base", _set(("robot", "base"), {"xyz": [0.0]}), "robot.base.xyz", "expected 3 numbers"),
+    (
+        "start-outside-limits",
+        _set(("trajectory", "start"), [-4.0, 0.0]),
+        "trajectory.start[0]",
+        "outside robot.joints[0].limits",
+    ),
     # enumerations
-    ("bad-type", _set(J0 + ("type",), "spherical"), "robot.joints[0].type",
-     '"revolute" or "prismatic"'),
+    ("bad-type", _set(J0 + ("type",), "spherical"), "robot.joints[0].type", '"revolute" or "prismatic"'),
     ("bad-space", _set(("trajectory", "space"), "cartesian"), "trajectory.space", '"joint"'),
     ("bad-timing", _set(("trajectory", "timing"), "cubic"), "trajectory.timing", '"quintic"'),
     ("bad-method", _set(("solver",), {"method": "magic"}), "solver.method", '"collocation"'),
     ("bad-mode", _set(("solver",), {"mode": "p2p"}), "solver.mode", '"point-to-point"'),
-    ("bad-inverse", _set(("solver",), {"inverse_model": "flex"}), "solver.inverse_model",
-     '"rigid"'),
+    ("bad-inverse", _set(("solver",), {"inverse_model": "flex"}), "solver.inverse_model", '"rigid"'),
     ("bad-scheme", _set(("solver",), {"scheme": "euler"}), "solver.scheme", '"radau"'),
     ("bad-nlp", _set(("solver",), {"nlp_solver": "snopt"}), "solver.nlp_solver", '"ipopt"'),
     # drives
-    ("drive-without-limits", _set(J0 + ("drive",), {"stiffness": 100.0}),
-     "robot.joints[0].drive", "stall_torque and no_load_speed"),
-    ("drive-stall-only", _set(J1 + ("drive",), {"stall_torque": 5.0}),
-     "robot.joints[1].drive.no_load_speed", "missing required key"),
-    ("drive-speed-only", _set(J1 + ("drive",), {"no_load_speed": 5.0, "torque_limit": 3.0}),
-     "robot.joints[1].drive.stall_torque", "missing required key"),
+    (
+        "drive-without-limits",
+        _set(J0 + ("drive",), {"stiffness": 100.0}),
+        "robot.joints[0].drive",
+        "stall_torque and no_load_speed",
+    ),
+    (
+        "drive-stall-only",
+        _set(J1 + ("drive",), {"stall_torque": 5.0}),
+        "robot.joints[1].drive.no_load_speed",
+        "missing required key",
+    ),
+    (
+        "drive-speed-only",
+        _set(J1 + ("drive",), {"no_load_speed": 5.0, "torque_limit": 3.0}),
+        "robot.joints[1].drive.stall_torque",
+        "missing required key",
+    ),
     # joints
     ("no-joints", _set(("robot", "joints"), []), "robot.joints", "at least one joint"),
     ("theta-on-revolute", _set(J0 + ("theta",), 0.3), "robot.joints[0].theta", "offset"),
-    ("shape-in-joint-space", _set(("trajectory", "shape"), "line"), "trajectory.shape",
-     'space = "task"'),
+    ("shape-in-joint-space", _set(("trajectory", "shape"), "line"), "trajectory.shape", 'space = "task"'),
 ]
 
 
-@pytest.mark.parametrize("mutate, key_path, what", [case[1:] for case in BAD],
-                         ids=[case[0] for case in BAD])
+@pytest.mark.parametrize("mutate, key_path, what", [case[1:] for case in BAD], ids=[case[0] for case in BAD])
 def test_bad_input_names_file_key_and_value(tmp_path, data, mutate, key_path, what):
     mutate(data)
     path = write(tmp_path, data, "bad.toml") if _toml_safe(data) else None
@@ -448,14 +455,12 @@ def test_top_level_not_a_table():
 TASK_BAD = [
     ("polynomial", _delete(("trajectory", "z")), "trajectory.z", "missing required key"),
     ("polynomial", _set(("trajectory", "x"), []), "trajectory.x", "non-empty list"),
-    ("polynomial", _set(("trajectory", "radius"), 1.0), "trajectory.radius",
-     'not used by shape = "polynomial"'),
+    ("polynomial", _set(("trajectory", "radius"), 1.0), "trajectory.radius", 'not used by shape = "polynomial"'),
     ("line", _delete(("trajectory", "to")), "trajectory.to", "missing required key"),
     ("line", _set(("trajectory", "from"), [0.0, 1.0]), "trajectory.from", "expected 3 numbers"),
     ("circle", _set(("trajectory", "radius"), 0.0), "trajectory.radius", "> 0"),
     ("circle", _delete(("trajectory", "center")), "trajectory.center", "missing required key"),
-    ("circle", _set(("trajectory", "normal"), [0.0, 0.0, 0.0]), "trajectory.normal",
-     "non-zero"),
+    ("circle", _set(("trajectory", "normal"), [0.0, 0.0, 0.0]), "trajectory.normal", "non-zero"),
     ("circle", _set(("trajectory", "turns"), 0.0), "trajectory.turns", "> 0"),
     ("circle", _set(("trajectory", "shape"), "spiral"), "trajectory.shape", '"circle"'),
     ("circle", _delete(("trajectory", "shape")), "trajectory.shape", "missing required key"),
@@ -478,15 +483,18 @@ def test_bad_task_space(shape, mutate, key_path, what):
 # with_values
 # --------------------------------------------------------------------------
 
+
 def test_with_values_returns_new_validated_problem(data):
     problem = problem_from_dict(data, source="arm.toml")
-    variant = problem.with_values({
-        "constraints.deflection": 0.02,
-        "robot.joints[1].drive.stiffness": 5e3,
-        "trajectory.start[0]": 0.1,
-        "payload.experimental_mass": 3,
-        "solver.nodes": 20,
-    })
+    variant = problem.with_values(
+        {
+            "constraints.deflection": 0.02,
+            "robot.joints[1].drive.stiffness": 5e3,
+            "trajectory.start[0]": 0.1,
+            "payload.experimental_mass": 3,
+            "solver.nodes": 20,
+        }
+    )
     assert isinstance(variant, Problem) and variant is not problem
     assert variant.constraints.deflection == 0.02
     assert variant.robot.joints[1].drive.elastic
@@ -501,9 +509,13 @@ def test_with_values_returns_new_validated_problem(data):
 
 def test_with_values_accepts_numpy_and_integral_float_nodes(data):
     problem = problem_from_dict(data)
-    variant = problem.with_values({"solver.nodes": np.float64(30.0),
-                                   "robot.joints[0].drive.stiffness": np.float64(1e4),
-                                   "problem.gravity": np.array([0.0, 0.0, -9.81])})
+    variant = problem.with_values(
+        {
+            "solver.nodes": np.float64(30.0),
+            "robot.joints[0].drive.stiffness": np.float64(1e4),
+            "problem.gravity": np.array([0.0, 0.0, -9.81]),
+        }
+    )
     assert variant.solver.nodes == 30 and type(variant.solver.nodes) is int
     assert variant.robot.joints[0].drive.stiffness == 1e4
     assert variant.gravity == (0.0, 0.0, -9.81)
@@ -523,23 +535,28 @@ def test_with_values_from_alias():
     assert variant.with_values({"trajectory.from[2]": 0.1}).trajectory.from_ == (1.1, 0.5, 0.1)
 
 
-@pytest.mark.parametrize("values, match", [
-    ({"constraints.deflection": -1.0}, r"constraints\.deflection: must be >= 0 \(got -1\.0\)"),
-    ({"robot.joints[0].link.mass": float("nan")}, r"robot\.joints\[0\]\.link\.mass: must be"),
-    ({"solver.nodes": 2.5}, r"solver\.nodes: expected an integer"),
-    ({"robot.joints[1].drive.stifness": 1.0}, "did you mean 'stiffness'"),
-    ({"robot.joints[2].drive.stiffness": 1.0}, r"index out of range, robot\.joints has 2 items"),
-    ({"trajectory.start[5]": 1.0}, "index out of range"),
-    ({"solvr.nodes": 3}, "unknown key path, did you mean 'solver'"),
-    ({"trajectory.duration[0]": 1.0}, "not a list"),
-    ({"trajectory.ik_seed[0]": 1.0}, "not set"),
-    ({"robot..joints": 1.0}, "malformed key path"),
-    ({"robot.joints[x]": 1.0}, "malformed key path"),
-    ({"": 1.0}, "non-empty string"),
-    ({"trajectory.space": "task"}, r"trajectory\.start: expected 3 numbers"),
-    ({"trajectory.space": "task", "trajectory.start": None, "trajectory.goal": None},
-     r"trajectory\.shape: missing required key"),
-])
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"constraints.deflection": -1.0}, r"constraints\.deflection: must be >= 0 \(got -1\.0\)"),
+        ({"robot.joints[0].link.mass": float("nan")}, r"robot\.joints\[0\]\.link\.mass: must be"),
+        ({"solver.nodes": 2.5}, r"solver\.nodes: expected an integer"),
+        ({"robot.joints[1].drive.stifness": 1.0}, "did you mean 'stiffness'"),
+        ({"robot.joints[2].drive.stiffness": 1.0}, r"index out of range, robot\.joints has 2 items"),
+        ({"trajectory.start[5]": 1.0}, "index out of range"),
+        ({"solvr.nodes": 3}, "unknown key path, did you mean 'solver'"),
+        ({"trajectory.duration[0]": 1.0}, "not a list"),
+        ({"trajectory.ik_seed[0]": 1.0}, "not set"),
+        ({"robot..joints": 1.0}, "malformed key path"),
+        ({"robot.joints[x]": 1.0}, "malformed key path"),
+        ({"": 1.0}, "non-empty string"),
+        ({"trajectory.space": "task"}, r"trajectory\.start: expected 3 numbers"),
+        (
+            {"trajectory.space": "task", "trajectory.start": None, "trajectory.goal": None},
+            r"trajectory\.shape: missing required key",
+        ),
+    ],
+)
 def test_with_values_rejects_bad_values_and_paths(data, values, match):
     problem = problem_from_dict(data, source="arm.toml")
     with pytest.raises(ProblemError, match=match) as info:
@@ -560,6 +577,7 @@ def test_get_value(data):
 # property: the loader returns a valid Problem or raises ProblemError
 # --------------------------------------------------------------------------
 
+
 def _slots(node, prefix=()):
     """Every (path) to a dict key or list item in a nested structure."""
     items = node.items() if isinstance(node, dict) else enumerate(node)
@@ -572,8 +590,7 @@ def _slots(node, prefix=()):
 def _tables(node, prefix=()):
     if isinstance(node, dict):
         yield prefix
-    items = node.items() if isinstance(node, dict) else enumerate(node) \
-        if isinstance(node, list) else ()
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
     for key, value in items:
         if isinstance(value, (dict, list)):
             yield from _tables(value, prefix + (key,))
@@ -588,19 +605,31 @@ def _get(node, path):
 ANY_VALUE = st.one_of(
     st.none(),
     st.booleans(),
-    st.integers(min_value=-10**500, max_value=10**500),
+    st.integers(min_value=-(10**500), max_value=10**500),
     st.floats(allow_nan=True, allow_infinity=True),
     st.text(max_size=6),
-    st.sampled_from(["revolute", "prismatic", "task", "joint", "line", "circle",
-                     "polynomial", "point-to-point", "pointwise", "linear"]),
+    st.sampled_from(
+        [
+            "revolute",
+            "prismatic",
+            "task",
+            "joint",
+            "line",
+            "circle",
+            "polynomial",
+            "point-to-point",
+            "pointwise",
+            "linear",
+        ]
+    ),
     st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=7),
     st.lists(st.integers(-3, 3), max_size=7),
     st.dictionaries(st.text(max_size=4), st.integers(-2, 2), max_size=3),
-    st.lists(st.dictionaries(st.sampled_from(["type", "link", "drive", "mass"]),
-                             st.integers(0, 2), max_size=3), max_size=2),
+    st.lists(
+        st.dictionaries(st.sampled_from(["type", "link", "drive", "mass"]), st.integers(0, 2), max_size=3), max_size=2
+    ),
 )
-BASES = [two_link, full_problem, lambda: task("polynomial"), lambda: task("line"),
-         lambda: task("circle")]
+BASES = [two_link, full_problem, lambda: task("polynomial"), lambda: task("line"), lambda: task("circle")]
 
 
 def _mutate(data, draw):
@@ -619,9 +648,8 @@ def _mutate(data, draw):
             table = _get(data, draw(st.sampled_from(list(_tables(data)))))
             table[draw(st.text(min_size=1, max_size=8))] = draw(ANY_VALUE)
         elif operation == "truncate" and isinstance(parent[key], list):
-            parent[key] = parent[key][:draw(st.integers(0, max(0, len(parent[key]) - 1)))]
-        elif operation == "negate" and isinstance(parent[key], (int, float)) \
-                and not isinstance(parent[key], bool):
+            parent[key] = parent[key][: draw(st.integers(0, max(0, len(parent[key]) - 1)))]
+        elif operation == "negate" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
             parent[key] = -parent[key]
 
 
@@ -657,7 +685,7 @@ def test_absurd_link_sizes_do_not_overflow_the_plausibility_checks():
     """A centre of mass 1e102 m out (found by the property test below) makes the link's
     size cubed overflow a float: the problem is built, not an OverflowError raised."""
     problem = problem_from_dict(two_link(), source="mutant.toml")
-    assert _check_outcome(lambda: problem.with_values({"robot.joints[0].link.com": [0.0, 0.0, 2.821901547061181e+102]}))
+    assert _check_outcome(lambda: problem.with_values({"robot.joints[0].link.com": [0.0, 0.0, 2.821901547061181e102]}))
     assert _check_outcome(lambda: problem.with_values({"robot.joints[0].link.com": [0.0, 0.0, 1e150]}))
 
 
@@ -666,8 +694,7 @@ def test_absurd_link_sizes_do_not_overflow_the_plausibility_checks():
 def test_with_values_gives_problem_or_problem_error(data):
     base = data.draw(st.sampled_from(BASES))()
     problem = problem_from_dict(base, source="mutant.toml")
-    slots = [".".join(str(k) for k in path).replace(".0", "[0]").replace(".1", "[1]")
-             for path in _slots(base)]
+    slots = [".".join(str(k) for k in path).replace(".0", "[0]").replace(".1", "[1]") for path in _slots(base)]
     key_path = data.draw(st.one_of(st.sampled_from(slots), st.text(max_size=12)))
     value = data.draw(ANY_VALUE)
     _check_outcome(lambda: problem.with_values({key_path: value}))

@@ -39,23 +39,30 @@ def write_toml(data: dict, path: Path) -> Path:
 
 
 def rod(mass: float, length: float) -> dlcc.Link:
-    moment = round(mass * length ** 2 / 12.0, 4)
+    moment = round(mass * length**2 / 12.0, 4)
     return dlcc.Link(mass=mass, com=(-length / 2, 0.0, 0.0), inertia=(0.0, moment, moment, 0, 0, 0))
 
 
 def two_link_in_python() -> dlcc.Problem:
     """problems/two_link_elastic.toml, written from its numbers."""
     joints = tuple(
-        dlcc.Joint(type="revolute", a=1.0, limits=(-3.1416, 3.1416), link=rod(1.0, 1.0),
-                   drive=dlcc.Drive(stiffness=2000.0, rotor_inertia=0.05, stall_torque=stall,
-                                    no_load_speed=speed))
-        for stall, speed in ((60.0, 8.0), (30.0, 10.0)))
+        dlcc.Joint(
+            type="revolute",
+            a=1.0,
+            limits=(-3.1416, 3.1416),
+            link=rod(1.0, 1.0),
+            drive=dlcc.Drive(stiffness=2000.0, rotor_inertia=0.05, stall_torque=stall, no_load_speed=speed),
+        )
+        for stall, speed in ((60.0, 8.0), (30.0, 10.0))
+    )
     return dlcc.Problem(
-        name="two-link-elastic", gravity=(0.0, -9.81, 0.0), robot=dlcc.Robot(joints=joints),
+        name="two-link-elastic",
+        gravity=(0.0, -9.81, 0.0),
+        robot=dlcc.Robot(joints=joints),
         payload=dlcc.Payload(tool=(0.0, 0.0, 0.0), experimental_mass=1.0),
-        trajectory=dlcc.Trajectory(duration=1.0, start=(-1.5707963267948966, 0.0),
-                                   goal=(0.0, 1.5707963267948966)),
-        constraints=dlcc.Constraints(deflection=0.01, settle=True))
+        trajectory=dlcc.Trajectory(duration=1.0, start=(-1.5707963267948966, 0.0), goal=(0.0, 1.5707963267948966)),
+        constraints=dlcc.Constraints(deflection=0.01, settle=True),
+    )
 
 
 # ------------------------------------------------------------------ the issue's example
@@ -97,7 +104,7 @@ def test_shipped_problems_round_trip(path, tmp_path):
     saved = dlcc.save_problem(problem, tmp_path / path.name)
     assert load(saved) == problem
     assert tomllib.loads(saved.read_text()) == problem.to_dict()
-    assert [p.name for p in tmp_path.iterdir()] == [path.name]     # no temporary file left
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary file left
 
 
 def test_to_dict_is_a_copy():
@@ -114,17 +121,22 @@ def test_urdf_problem_round_trips_from_another_folder(tmp_path, monkeypatch):
     folder = tmp_path / "cell"
     folder.mkdir()
     (folder / "fold_lump.urdf").write_bytes((ROOT / "tests" / "data" / "fold_lump.urdf").read_bytes())
-    data = {"problem": {"name": "fold-lump"},
-            "robot": {"urdf": "fold_lump.urdf", "tip": "tcp", "hold": {"finger": 0.4},
-                      "drives": {"j2": {"stiffness": 5000.0, "rotor_inertia": 0.5,
-                                        "stall_torque": 250.0, "no_load_speed": 2.0}}},
-            "trajectory": {"duration": 1.0, "start": [0.0, 0.0, 0.0], "goal": [0.8, 0.1, 1.0]}}
+    data = {
+        "problem": {"name": "fold-lump"},
+        "robot": {
+            "urdf": "fold_lump.urdf",
+            "tip": "tcp",
+            "hold": {"finger": 0.4},
+            "drives": {"j2": {"stiffness": 5000.0, "rotor_inertia": 0.5, "stall_torque": 250.0, "no_load_speed": 2.0}},
+        },
+        "trajectory": {"duration": 1.0, "start": [0.0, 0.0, 0.0], "goal": [0.8, 0.1, 1.0]},
+    }
     problem = load(write_toml(data, folder / "arm.toml"))
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
     assert dlcc.problem_from_dict(problem.to_dict()) == problem
-    assert problem.to_dict()["robot"]["hold"] == {"finger": 0.4}     # the twin follows it
+    assert problem.to_dict()["robot"]["hold"] == {"finger": 0.4}  # the twin follows it
     assert load(dlcc.save_problem(problem, elsewhere / "copy.toml")) == problem
     assert load(dlcc.save_problem(problem, folder / "copy.toml")) == problem
     assert tomllib.loads((folder / "copy.toml").read_text())["robot"]["urdf"] == "fold_lump.urdf"
@@ -188,25 +200,34 @@ def test_any_sequence_of_replace_and_with_values_ends_where_the_file_does(tmp_pa
 
 
 # ------------------------------------------------------------------ sections validate
-@pytest.mark.parametrize("build, message", [
-    (lambda: dlcc.Link(mass=-1.0), "link.mass: must be >= 0 (got -1.0)"),
-    (lambda: dlcc.Link(mass=1.0, com=(0.0, 0.0)), "link.com: expected 3 numbers, found 2"),
-    (lambda: dlcc.Link(mass=1.0, inertia=(1.0, 1.0, 1.0, 5.0, 0.0, 0.0)),
-     "link.inertia: inertia is not positive semidefinite"),
-    (lambda: dlcc.Drive(stall_torque=10.0), "drive.no_load_speed: missing required key"),
-    (lambda: dlcc.Drive(stiffness=-5.0), "drive.stiffness: must be > 0 (got -5.0)"),
-    (lambda: dlcc.Drive(rotor_inertia=float("nan")), "drive.rotor_inertia: must be a finite number"),
-    (lambda: dlcc.Joint(type="spherical", link=dlcc.Link(mass=1.0), drive=dlcc.Drive(torque_limit=1.0)),
-     'joint.type: must be "revolute" or "prismatic"'),
-    (lambda: dlcc.Trajectory(duration=0.0, start=(0.0,), goal=(1.0,)), "trajectory.duration: must be > 0"),
-    (lambda: dlcc.Trajectory(duration=1.0, start=(0.0, 1.0), goal=(1.0,)),
-     "trajectory.goal: expected 2 numbers, found 1"),
-    (lambda: dlcc.Constraints(deflection=-0.1), "constraints.deflection: must be >= 0"),
-    (lambda: dlcc.Solver(nodes=1), "solver.nodes: must be >= 2 (got 1)"),
-    (lambda: dlcc.Solver(scheme="euler"), "solver.scheme: must be"),
-    (lambda: dlcc.Payload(experimental_mass=0.0), "payload.experimental_mass: must be > 0"),
-    (lambda: dlcc.Robot(joints=()), "robot.joints: at least one joint is required"),
-])
+@pytest.mark.parametrize(
+    "build, message",
+    [
+        (lambda: dlcc.Link(mass=-1.0), "link.mass: must be >= 0 (got -1.0)"),
+        (lambda: dlcc.Link(mass=1.0, com=(0.0, 0.0)), "link.com: expected 3 numbers, found 2"),
+        (
+            lambda: dlcc.Link(mass=1.0, inertia=(1.0, 1.0, 1.0, 5.0, 0.0, 0.0)),
+            "link.inertia: inertia is not positive semidefinite",
+        ),
+        (lambda: dlcc.Drive(stall_torque=10.0), "drive.no_load_speed: missing required key"),
+        (lambda: dlcc.Drive(stiffness=-5.0), "drive.stiffness: must be > 0 (got -5.0)"),
+        (lambda: dlcc.Drive(rotor_inertia=float("nan")), "drive.rotor_inertia: must be a finite number"),
+        (
+            lambda: dlcc.Joint(type="spherical", link=dlcc.Link(mass=1.0), drive=dlcc.Drive(torque_limit=1.0)),
+            'joint.type: must be "revolute" or "prismatic"',
+        ),
+        (lambda: dlcc.Trajectory(duration=0.0, start=(0.0,), goal=(1.0,)), "trajectory.duration: must be > 0"),
+        (
+            lambda: dlcc.Trajectory(duration=1.0, start=(0.0, 1.0), goal=(1.0,)),
+            "trajectory.goal: expected 2 numbers, found 1",
+        ),
+        (lambda: dlcc.Constraints(deflection=-0.1), "constraints.deflection: must be >= 0"),
+        (lambda: dlcc.Solver(nodes=1), "solver.nodes: must be >= 2 (got 1)"),
+        (lambda: dlcc.Solver(scheme="euler"), "solver.scheme: must be"),
+        (lambda: dlcc.Payload(experimental_mass=0.0), "payload.experimental_mass: must be > 0"),
+        (lambda: dlcc.Robot(joints=()), "robot.joints: at least one joint is required"),
+    ],
+)
 def test_sections_validate_on_construction_with_the_readers_line(build, message):
     with pytest.raises(dlcc.ProblemError) as caught:
         build()
@@ -225,14 +246,14 @@ def test_sections_store_normalised_values():
     assert link.com == (0.0, 0.0, 1.0) and isinstance(link.mass, float)
     assert link == dlcc.Link(mass=2.0, com=(0.0, 0.0, 1.0))
     import numpy as np
+
     assert dlcc.Link(mass=np.float64(2.0), com=np.array([0.0, 0.0, 1.0])) == link
 
 
 def test_problem_level_rules_name_the_key_in_the_problem():
     problem = two_link_in_python()
     three = dataclasses.replace(problem.trajectory, start=(0.0, 0.0, 0.0), goal=(0.0, 0.0, 1.0))
-    with pytest.raises(dlcc.ProblemError,
-                       match=r"^two-link-elastic: trajectory.start: expected 2 numbers, found 3"):
+    with pytest.raises(dlcc.ProblemError, match=r"^two-link-elastic: trajectory.start: expected 2 numbers, found 3"):
         problem.replace(trajectory=three)
     with pytest.raises(dlcc.ProblemError, match=r"trajectory.goal\[1\]: outside robot.joints\[1\].limits"):
         problem.with_values({"trajectory.goal[1]": 4.0})
@@ -258,8 +279,9 @@ def test_warnings_come_once_from_the_problem():
         problem.replace(robot=robot)
     texts = [str(w.message) for w in caught if issubclass(w.category, dlcc.ProblemWarning)]
     assert len(texts) == 1
-    assert texts[0].startswith("two-link-elastic: robot.joints[0].link.inertia: inertia violates "
-                               "the triangle inequality")
+    assert texts[0].startswith(
+        "two-link-elastic: robot.joints[0].link.inertia: inertia violates the triangle inequality"
+    )
 
 
 def test_tool_point_is_written_once_and_a_conflict_is_named():
@@ -275,8 +297,11 @@ def test_tool_point_is_written_once_and_a_conflict_is_named():
     assert gripper.to_dict()["tool"] == {"tcp": [0.0, 0.0, 0.1], "mass": 0.5}
     moved = gripper.with_values({"tool.tcp[2]": 0.2})
     assert moved.payload.cog == (0.0, 0.0, 0.2)
-    with pytest.raises(dlcc.ProblemError, match=r"^two-link-elastic: payload.tool: the old name of "
-                                                r"tool.tcp, and the two differ"):
+    with pytest.raises(
+        dlcc.ProblemError,
+        match=r"^two-link-elastic: payload.tool: the old name of "
+        r"tool.tcp, and the two differ",
+    ):
         old.replace(tool=dlcc.Tool(tcp=(0.0, 0.0, 0.3)))
     with pytest.raises(dlcc.ProblemError, match=r"^payload.shape.box\[1\]: must be > 0"):
         dlcc.Payload(shape=("box", (0.1, 0.0, 0.1)))
@@ -291,13 +316,18 @@ def test_robot_from_urdf_equals_the_shipped_file():
     drives = {name: dlcc.Drive(**table) for name, table in tables["drives"].items()}
     robot = dlcc.Robot.from_urdf(tables["urdf"], tip=tables["tip"], drives=drives)
     assert robot == from_file.robot
-    built = dlcc.Problem(name=from_file.name, gravity=from_file.gravity, robot=robot,
-                         payload=from_file.payload, trajectory=from_file.trajectory,
-                         constraints=from_file.constraints, solver=from_file.solver)
+    built = dlcc.Problem(
+        name=from_file.name,
+        gravity=from_file.gravity,
+        robot=robot,
+        payload=from_file.payload,
+        trajectory=from_file.trajectory,
+        constraints=from_file.constraints,
+        solver=from_file.solver,
+    )
     assert built == from_file
     with pytest.raises(dlcc.ProblemError, match=r"^robot.drives.base_joint: no joint of that name"):
-        dlcc.Robot.from_urdf(tables["urdf"], tip=tables["tip"],
-                             drives={"base_joint": {"stiffness": 1.0}})
+        dlcc.Robot.from_urdf(tables["urdf"], tip=tables["tip"], drives={"base_joint": {"stiffness": 1.0}})
 
 
 @pytest.mark.filterwarnings("ignore::dlcc.ProblemWarning")
@@ -305,8 +335,11 @@ def test_urdf_joint_limits_come_from_the_file():
     problem = load(ROOT / "problems" / "ur5.toml")
     joints = list(problem.robot.joints)
     joints[0] = dataclasses.replace(joints[0], limits=(-1.0, 1.0))
-    with pytest.raises(dlcc.ProblemError, match=r"robot.joints\[0\].limits: a URDF joint's type "
-                                                r"and limits come from its file"):
+    with pytest.raises(
+        dlcc.ProblemError,
+        match=r"robot.joints\[0\].limits: a URDF joint's type "
+        r"and limits come from its file",
+    ):
         problem.replace(robot=dataclasses.replace(problem.robot, joints=tuple(joints)))
     drive = dataclasses.replace(joints[1].drive, stiffness=7000.0)
     joints = list(problem.robot.joints)
@@ -318,12 +351,19 @@ def test_urdf_joint_limits_come_from_the_file():
 # ------------------------------------------------------------------ the rest downstream
 def test_scenarios_built_in_python_are_the_files():
     problem = load(TWO_LINK)
-    scenarios = (dlcc.Scenario(name="soft", values=(("robot.joints[0].drive.stiffness", 1600.0),)),
-                 dlcc.Scenario(values={"robot.joints[0].drive.stiffness": 2400.0}))
+    scenarios = (
+        dlcc.Scenario(name="soft", values=(("robot.joints[0].drive.stiffness", 1600.0),)),
+        dlcc.Scenario(values={"robot.joints[0].drive.stiffness": 2400.0}),
+    )
     robust = problem.replace(scenarios=scenarios)
-    expected = problem.with_values({"scenarios": [
-        {"name": "soft", "robot.joints[0].drive.stiffness": 1600.0},
-        {"robot.joints[0].drive.stiffness": 2400.0}]})
+    expected = problem.with_values(
+        {
+            "scenarios": [
+                {"name": "soft", "robot.joints[0].drive.stiffness": 1600.0},
+                {"robot.joints[0].drive.stiffness": 2400.0},
+            ]
+        }
+    )
     assert robust == expected
     stiffness = [v.robot.joints[0].drive.stiffness for v in robust.scenario_problems()]
     assert stiffness == [1600.0, 2400.0]
@@ -332,6 +372,7 @@ def test_scenarios_built_in_python_are_the_files():
 def test_sensitivity_variants_follow_replace():
     """The report's variants derive from the sections: a replaced R_p is the R_p they see."""
     from dlcc import sensitivity
+
     problem = load(TWO_LINK)
     replaced = problem.replace(constraints=dataclasses.replace(problem.constraints, deflection=0.02))
     other, _, _ = sensitivity.variant(replaced, "trajectory.duration", 1.01)
@@ -342,7 +383,7 @@ def test_sensitivity_variants_follow_replace():
 def test_get_value_reads_the_sections():
     problem = load(TWO_LINK).replace(constraints=dlcc.Constraints(deflection=0.03))
     assert problem.get_value("constraints.deflection") == 0.03
-    assert problem.get_value("constraints.settle") is None           # at its default
+    assert problem.get_value("constraints.settle") is None  # at its default
     assert problem.get_value("robot.joints[1].drive.stall_torque") == 30.0
 
 
@@ -367,9 +408,14 @@ def test_model_imports_nothing_from_problem():
 def test_tutorial_example_runs(tmp_path):
     import subprocess
     import sys
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "build_problem.py"), "--quick",
-                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300,
-                          cwd=ROOT)
+
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "build_problem.py"), "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "read back equal  True" in proc.stdout
     assert load(tmp_path / "two_link.toml") == two_link_in_python()

@@ -37,51 +37,81 @@ PUMA = PROBLEMS / "puma560.toml"
 
 
 # ------------------------------------------------------------------ problems
-ARM = {"a": 0.5, "mass": 1.0, "com_distance": 0.25, "izz": 0.02, "rotor": 0.05, "cap": 10.0,
-       "stroke": 1.0, "duration": 1.0}
+ARM = {
+    "a": 0.5,
+    "mass": 1.0,
+    "com_distance": 0.25,
+    "izz": 0.02,
+    "rotor": 0.05,
+    "cap": 10.0,
+    "stroke": 1.0,
+    "duration": 1.0,
+}
 
 
 def horizontal_arm(friction=0.1, method="pointwise", nodes=201, **solver):
     """Rigid one-joint arm, axis along gravity (no gravity torque), torque cap only."""
-    return dlcc.problem_from_dict({
-        "problem": {"name": "horizontal-arm", "gravity": [0.0, 0.0, -9.81]},
-        "robot": {"joints": [{
-            "type": "revolute", "a": ARM["a"],
-            "link": {"mass": ARM["mass"], "com": [ARM["com_distance"] - ARM["a"], 0.0, 0.0],
-                     "inertia": [0.0, ARM["izz"], ARM["izz"], 0.0, 0.0, 0.0]},
-            "drive": {"rotor_inertia": ARM["rotor"], "friction": friction,
-                      "torque_limit": ARM["cap"]}}]},
-        "payload": {"tool": [0.0, 0.0, 0.0], "experimental_mass": 1.0},
-        "trajectory": {"duration": ARM["duration"], "space": "joint", "start": [0.0],
-                       "goal": [ARM["stroke"]]},
-        "constraints": {"deflection": 0.0},
-        "solver": {"method": method, "nodes": nodes, **solver},
-    })
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": "horizontal-arm", "gravity": [0.0, 0.0, -9.81]},
+            "robot": {
+                "joints": [
+                    {
+                        "type": "revolute",
+                        "a": ARM["a"],
+                        "link": {
+                            "mass": ARM["mass"],
+                            "com": [ARM["com_distance"] - ARM["a"], 0.0, 0.0],
+                            "inertia": [0.0, ARM["izz"], ARM["izz"], 0.0, 0.0, 0.0],
+                        },
+                        "drive": {"rotor_inertia": ARM["rotor"], "friction": friction, "torque_limit": ARM["cap"]},
+                    }
+                ]
+            },
+            "payload": {"tool": [0.0, 0.0, 0.0], "experimental_mass": 1.0},
+            "trajectory": {"duration": ARM["duration"], "space": "joint", "start": [0.0], "goal": [ARM["stroke"]]},
+            "constraints": {"deflection": 0.0},
+            "solver": {"method": method, "nodes": nodes, **solver},
+        }
+    )
 
 
 def elastic_arm(**solver):
     """Elastic one-joint arm in the horizontal plane with a torque cap, friction, damping and
     an offset tool, R_p = 5 mm: every kind of parameter is active."""
     solver = {"nodes": 30, "refine": False, "tolerance": 1e-10, **solver}
-    return dlcc.problem_from_dict({
-        "problem": {"name": "elastic-arm", "gravity": [0.0, 0.0, -9.81]},
-        "robot": {"joints": [{
-            "type": "revolute", "a": 0.5,
-            "link": {"mass": 1.0, "com": [-0.25, 0.0, 0.0], "inertia": [0.0, 0.02, 0.02, 0.0, 0.0, 0.0]},
-            "drive": {"rotor_inertia": 0.1, "friction": 0.2, "torque_limit": 12.0,
-                      "stiffness": 300.0, "damping": 0.5}}]},
-        "payload": {"tool": [0.0, 0.0, 0.0]},
-        "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5707963267948966], "goal": [0.0]},
-        "constraints": {"deflection": 0.005, "settle": True},
-        "solver": solver,
-    })
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": "elastic-arm", "gravity": [0.0, 0.0, -9.81]},
+            "robot": {
+                "joints": [
+                    {
+                        "type": "revolute",
+                        "a": 0.5,
+                        "link": {"mass": 1.0, "com": [-0.25, 0.0, 0.0], "inertia": [0.0, 0.02, 0.02, 0.0, 0.0, 0.0]},
+                        "drive": {
+                            "rotor_inertia": 0.1,
+                            "friction": 0.2,
+                            "torque_limit": 12.0,
+                            "stiffness": 300.0,
+                            "damping": 0.5,
+                        },
+                    }
+                ]
+            },
+            "payload": {"tool": [0.0, 0.0, 0.0]},
+            "trajectory": {"duration": 1.0, "space": "joint", "start": [-1.5707963267948966], "goal": [0.0]},
+            "constraints": {"deflection": 0.005, "settle": True},
+            "solver": solver,
+        }
+    )
 
 
 def quintic(t, duration=ARM["duration"], stroke=ARM["stroke"]):
     """``q'`` and ``q''`` of ``stroke (10 s^3 - 15 s^4 + 6 s^5)``, ``s = t / T``."""
     s = np.asarray(t) / duration
-    qd = stroke * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration
-    qdd = stroke * (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2
+    qd = stroke * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    qdd = stroke * (60 * s - 180 * s**2 + 120 * s**3) / duration**2
     return qd, qdd
 
 
@@ -159,7 +189,7 @@ def closed_form(problem, times):
         "robot.joints[0].drive.torque_limit": 1.0 / (L2 * qdd[j]),
         "robot.joints[0].drive.rotor_inertia": -1.0 / L2,
         "robot.joints[0].drive.friction": -qd[j] / (L2 * qdd[j]),
-        "robot.joints[0].link.mass": -ARM["com_distance"] ** 2 / L2,
+        "robot.joints[0].link.mass": -(ARM["com_distance"] ** 2) / L2,
         "payload.tool[0]": -2.0 * m * (ARM["a"] + tool[0]) / L2,
         "payload.tool[1]": -2.0 * m * tool[1] / L2,
         "payload.tool[2]": 0.0,
@@ -203,26 +233,40 @@ def test_a_kink_is_null_with_a_reason():
     assert "kink" in notes["robot.joints[0].drive.friction"]
     assert result.elasticities["robot.joints[0].drive.friction"] is None
     _, expected = closed_form(problem, np.linspace(0.0, ARM["duration"], 201))
-    for key in ("robot.joints[0].drive.torque_limit", "robot.joints[0].drive.rotor_inertia",
-                "robot.joints[0].link.mass"):
+    for key in (
+        "robot.joints[0].drive.torque_limit",
+        "robot.joints[0].drive.rotor_inertia",
+        "robot.joints[0].link.mass",
+    ):
         assert result.sensitivities[key] == pytest.approx(expected[key], rel=1e-6), key
 
 
 def test_units_follow_the_joint_type():
     """The report's units come from the one unit table: N, m/s, kg, N s/m on a prismatic
     joint, N m, rad/s, kg m^2 on a revolute one; dm*/dp is in kg per that unit."""
-    lift = dlcc.problem_from_dict({
-        "problem": {"name": "lift", "gravity": [0.0, 0.0, -9.81]},
-        "robot": {"joints": [
-            {"type": "revolute", "a": 0.2, "link": {"mass": 1.0},
-             "drive": {"rotor_inertia": 0.1, "stall_torque": 50.0, "no_load_speed": 5.0}},
-            {"type": "prismatic", "link": {"mass": 1.0},
-             "drive": {"rotor_inertia": 0.5, "friction": 1.0, "stall_torque": 100.0,
-                       "no_load_speed": 2.0}}]},
-        "payload": {"experimental_mass": 1.0},
-        "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0, 0.0], "goal": [0.5, 0.3]},
-        "solver": {"method": "pointwise", "nodes": 50},
-    })
+    lift = dlcc.problem_from_dict(
+        {
+            "problem": {"name": "lift", "gravity": [0.0, 0.0, -9.81]},
+            "robot": {
+                "joints": [
+                    {
+                        "type": "revolute",
+                        "a": 0.2,
+                        "link": {"mass": 1.0},
+                        "drive": {"rotor_inertia": 0.1, "stall_torque": 50.0, "no_load_speed": 5.0},
+                    },
+                    {
+                        "type": "prismatic",
+                        "link": {"mass": 1.0},
+                        "drive": {"rotor_inertia": 0.5, "friction": 1.0, "stall_torque": 100.0, "no_load_speed": 2.0},
+                    },
+                ]
+            },
+            "payload": {"experimental_mass": 1.0},
+            "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0, 0.0], "goal": [0.5, 0.3]},
+            "solver": {"method": "pointwise", "nodes": 50},
+        }
+    )
     result = dlcc.solve(lift)
     assert result.success, result.status
     units = result.extra["parameter_units"]
@@ -255,19 +299,28 @@ def test_collocation_sensitivities_match_resolves_two_link(scheme, monkeypatch):
     and duration; and a torque cap on joint 2 that binds. Flat: damping is not defined
     (the scheme needs zero damping) and says so."""
     from dlcc.solvers.collocation import flat
-    monkeypatch.setattr(flat, "JIT", False)     # every re-solved variant is a new model: no compiling
+
+    monkeypatch.setattr(flat, "JIT", False)  # every re-solved variant is a new model: no compiling
     problem = dlcc.load_problem(TWO_LINK)
-    keys = ["robot.joints[0].drive.rotor_inertia", "robot.joints[1].drive.rotor_inertia",
-            "robot.joints[1].drive.friction", "robot.joints[0].link.mass",
-            "robot.joints[1].link.mass", "payload.tool[0]", "payload.tool[1]", "trajectory.duration"]
+    keys = [
+        "robot.joints[0].drive.rotor_inertia",
+        "robot.joints[1].drive.rotor_inertia",
+        "robot.joints[1].drive.friction",
+        "robot.joints[0].link.mass",
+        "robot.joints[1].link.mass",
+        "payload.tool[0]",
+        "payload.tool[1]",
+        "trajectory.duration",
+    ]
     result = check_against_resolves(problem, keys, nodes=40, refine=False, scheme=scheme)
     assert result.extra["scheme"] == scheme
     if scheme == "flat":
         assert result.sensitivities["robot.joints[0].drive.damping"] is None
         assert "zero spring damping" in result.extra["sensitivity_notes"]["robot.joints[0].drive.damping"]
     capped = problem.with_values({"robot.joints[1].drive.torque_limit": 12.0})
-    result = check_against_resolves(capped, ["robot.joints[1].drive.torque_limit"], nodes=40, refine=False,
-                                    scheme=scheme)
+    result = check_against_resolves(
+        capped, ["robot.joints[1].drive.torque_limit"], nodes=40, refine=False, scheme=scheme
+    )
     assert result.sensitivities["robot.joints[1].drive.torque_limit"] > 0
 
 
@@ -278,8 +331,9 @@ def test_pointwise_sensitivities_match_resolves_two_link():
     result = check_against_resolves(problem, method="pointwise")
     assert "R_p = 0" in result.extra["sensitivity_notes"]["constraints.deflection"]
     elastic = problem.with_values({"solver.inverse_model": "elastic"})
-    result = check_against_resolves(elastic, ["robot.joints[0].drive.stiffness",
-                                              "robot.joints[1].link.mass"], method="pointwise")
+    result = check_against_resolves(
+        elastic, ["robot.joints[0].drive.stiffness", "robot.joints[1].link.mass"], method="pointwise"
+    )
     assert "damping" in result.extra["sensitivity_notes"]["robot.joints[0].drive.damping"]
 
 
@@ -299,16 +353,28 @@ def test_pointwise_accuracy_binding_gives_only_the_deflection():
 def test_exact_tracking_sensitivities_match_resolves_two_link():
     """Two-link with R_p = 0 (exact tracking, N = 60 uniform): k, J_r, B, link masses, tool, T."""
     problem = dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.0})
-    keys = ["robot.joints[0].drive.stiffness", "robot.joints[0].drive.rotor_inertia",
-            "robot.joints[0].drive.friction", "robot.joints[1].link.mass", "payload.tool[0]",
-            "trajectory.duration"]
+    keys = [
+        "robot.joints[0].drive.stiffness",
+        "robot.joints[0].drive.rotor_inertia",
+        "robot.joints[0].drive.friction",
+        "robot.joints[1].link.mass",
+        "payload.tool[0]",
+        "trajectory.duration",
+    ]
     check_against_resolves(problem, keys, nodes=60, refine=False)
 
 
-PUMA_KEYS = ["robot.joints[1].drive.stall_torque", "robot.joints[1].drive.rotor_inertia",
-             "robot.joints[1].drive.friction", "robot.joints[3].drive.rotor_inertia",
-             "robot.joints[4].drive.friction", "robot.joints[1].link.mass",
-             "robot.joints[2].link.mass", "payload.tool[2]", "trajectory.duration"]
+PUMA_KEYS = [
+    "robot.joints[1].drive.stall_torque",
+    "robot.joints[1].drive.rotor_inertia",
+    "robot.joints[1].drive.friction",
+    "robot.joints[3].drive.rotor_inertia",
+    "robot.joints[4].drive.friction",
+    "robot.joints[1].link.mass",
+    "robot.joints[2].link.mass",
+    "payload.tool[2]",
+    "trajectory.duration",
+]
 
 
 @pytest.mark.slow
@@ -327,8 +393,7 @@ def test_collocation_sensitivities_match_resolves_puma560():
 def test_pointwise_sensitivities_match_resolves_puma560():
     """problems/puma560.toml, pointwise with R_p = 0 and no orientation bound (the actuator
     limit, no accuracy simulation): every parameter."""
-    problem = dlcc.load_problem(PUMA).with_values({"constraints.deflection": 0.0,
-                                                   "constraints.orientation": None})
+    problem = dlcc.load_problem(PUMA).with_values({"constraints.deflection": 0.0, "constraints.orientation": None})
     check_against_resolves(problem, method="pointwise")
 
 
@@ -345,8 +410,7 @@ def test_cli_ranks_the_table_and_writes_elasticities(tmp_path, capsys):
     JSON elasticities are (p / m*) dm*/dp; ``none`` prints no table; a bad value exits 2."""
     problem = write_problem(tmp_path)
     out = tmp_path / "r.json"
-    code = cli.main(["solve", str(problem), "--method", "pointwise", "--json", str(out),
-                     "--sensitivities", "top", "3"])
+    code = cli.main(["solve", str(problem), "--method", "pointwise", "--json", str(out), "--sensitivities", "top", "3"])
     assert code == 0
     text = capsys.readouterr().out
     data = json.loads(out.read_text())
@@ -354,10 +418,12 @@ def test_cli_ranks_the_table_and_writes_elasticities(tmp_path, capsys):
     for key, slope in data["sensitivities"].items():
         if slope is not None:
             assert data["elasticities"][key] == pytest.approx(
-                data["parameter_values"][key] / payload * slope, rel=1e-12, abs=1e-15)
-    ranking = sorted((k for k, e in data["elasticities"].items() if e is not None),
-                     key=lambda k: -abs(data["elasticities"][k]))
-    table = text[text.index("sensitivities (top 3"):].splitlines()[2:5]
+                data["parameter_values"][key] / payload * slope, rel=1e-12, abs=1e-15
+            )
+    ranking = sorted(
+        (k for k, e in data["elasticities"].items() if e is not None), key=lambda k: -abs(data["elasticities"][k])
+    )
+    table = text[text.index("sensitivities (top 3") :].splitlines()[2:5]
     assert [line.split()[0] for line in table] == ranking[:3]
     first = data["elasticities"][ranking[0]]
     assert f"{first:+.4f}" in table[0]
@@ -374,8 +440,23 @@ def test_tornado_chart_draws_the_elasticities(tmp_path, capsys):
     the top, the binding constraint in the title; a non-JSON file exits 2."""
     problem = write_problem(tmp_path)
     out = tmp_path / "r.json"
-    assert cli.main(["solve", str(problem), "--method", "pointwise", "--json", str(out),
-                     "--sensitivities", "none", "--plot", str(tmp_path / "r.png")]) == 0
+    assert (
+        cli.main(
+            [
+                "solve",
+                str(problem),
+                "--method",
+                "pointwise",
+                "--json",
+                str(out),
+                "--sensitivities",
+                "none",
+                "--plot",
+                str(tmp_path / "r.png"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "r-sensitivities.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     png = tmp_path / "t.png"
     assert cli.main(["plot", str(out), "--kind", "sensitivities", "--out", str(png)]) == 0

@@ -32,20 +32,18 @@ def test_ipopt_option_of_the_wrong_type_is_rejected():
 
 def test_ipopt_table_reaches_ipopt(tmp_path):
     """IPOPT's own iteration limit from the table: it stops, and no payload is reported."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.ipopt.max_iter": 2,
-                                                      "solver.refine": False})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.ipopt.max_iter": 2, "solver.refine": False})
     result = dlcc.solve(problem)
     assert not result.success
     assert result.status == "Maximum_Iterations_Exceeded"
-    assert result.payload != result.payload      # nan
+    assert result.payload != result.payload  # nan
 
 
 def test_cli_rejects_a_bad_ipopt_option_with_exit_2(tmp_path):
     text = TWO_LINK.read_text() + "\n[solver.ipopt]\nnot_an_option = 3\n"
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "dlcc", "check", str(path)],
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "dlcc", "check", str(path)], capture_output=True, text=True)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "solver.ipopt.not_an_option" in lines[0] and str(path) in lines[0]
@@ -54,8 +52,7 @@ def test_cli_rejects_a_bad_ipopt_option_with_exit_2(tmp_path):
 def test_max_refinements_bounds_the_refinement():
     """Hermite-Simpson on the two-link problem needs ~285 intervals to verify: with no
     refinement allowed, 100 intervals end unverified after one solve."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_refinements": 0,
-                                                      "solver.scheme": "hermite-simpson"})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.max_refinements": 0, "solver.scheme": "hermite-simpson"})
     result = dlcc.solve(problem)
     assert len(result.extra["refinements"]) == 1
     assert result.status == "verification_failed" and not result.success
@@ -63,14 +60,19 @@ def test_max_refinements_bounds_the_refinement():
 
 def test_looser_envelope_tolerance_is_used_by_the_verification():
     """Loosening the tolerance past the unrefined mesh's worst violation lets it verify."""
-    strict = dlcc.solve(dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.refine": False, "solver.scheme": "hermite-simpson"}))
-    worst = strict.verification["max_envelope_violation_nm"] / 30.0   # smallest stall torque
+    strict = dlcc.solve(
+        dlcc.load_problem(TWO_LINK).with_values({"solver.refine": False, "solver.scheme": "hermite-simpson"})
+    )
+    worst = strict.verification["max_envelope_violation_nm"] / 30.0  # smallest stall torque
     cube = strict.verification["max_cube_violation_m"] / 0.01
     loose = dlcc.load_problem(TWO_LINK).with_values(
-        {"solver.refine": False, "solver.scheme": "hermite-simpson",
-         "solver.envelope_tolerance": 2 * worst + 1e-6,
-         "solver.cube_tolerance": 2 * cube + 1e-6})
+        {
+            "solver.refine": False,
+            "solver.scheme": "hermite-simpson",
+            "solver.envelope_tolerance": 2 * worst + 1e-6,
+            "solver.cube_tolerance": 2 * cube + 1e-6,
+        }
+    )
     result = dlcc.solve(loose)
     assert not strict.success and result.success
     assert result.verification["max_violation_ratio"] <= 1.0

@@ -30,53 +30,75 @@ from dlcc.trajectory import build_path
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LINK = ROOT / "problems" / "two_link_elastic.toml"
 G = 9.81
-STALL_KEYS = ["robot.joints[0].drive.stall_torque", "robot.joints[0].drive.no_load_speed",
-              "robot.joints[1].drive.stall_torque", "robot.joints[1].drive.no_load_speed"]
+STALL_KEYS = [
+    "robot.joints[0].drive.stall_torque",
+    "robot.joints[0].drive.no_load_speed",
+    "robot.joints[1].drive.stall_torque",
+    "robot.joints[1].drive.no_load_speed",
+]
 
 
 def link_problem(cap=20.0, rotor=0.1, mass=2.0, length=0.8, swing=1.2, nodes=201):
     """One rigid link turning about a vertical axis (no gravity torque), a capped motor."""
-    inertia = mass * length ** 2 / 12
-    return dlcc.problem_from_dict({
-        "problem": {"name": "swung-link", "gravity": [0.0, 0.0, -G]},
-        "robot": {"joints": [{
-            "type": "revolute", "a": length,
-            "link": {"mass": mass, "com": [-length / 2, 0.0, 0.0],
-                     "inertia": [0.0, inertia, inertia, 0.0, 0.0, 0.0]},
-            "drive": {"rotor_inertia": rotor, "torque_limit": cap}}]},
-        "payload": {"tool": [0.0, 0.0, 0.0]},
-        "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0], "goal": [swing]},
-        "constraints": {"deflection": 0.0},
-        "solver": {"method": "pointwise", "nodes": nodes},
-    })
+    inertia = mass * length**2 / 12
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": "swung-link", "gravity": [0.0, 0.0, -G]},
+            "robot": {
+                "joints": [
+                    {
+                        "type": "revolute",
+                        "a": length,
+                        "link": {
+                            "mass": mass,
+                            "com": [-length / 2, 0.0, 0.0],
+                            "inertia": [0.0, inertia, inertia, 0.0, 0.0, 0.0],
+                        },
+                        "drive": {"rotor_inertia": rotor, "torque_limit": cap},
+                    }
+                ]
+            },
+            "payload": {"tool": [0.0, 0.0, 0.0]},
+            "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0], "goal": [swing]},
+            "constraints": {"deflection": 0.0},
+            "solver": {"method": "pointwise", "nodes": nodes},
+        }
+    )
 
 
 def held_arm_problem(stall=(60.0, 30.0), speed=(8.0, 10.0)):
     """Rigid planar 2R of 1 m, 1 kg rods held outstretched (q = 0) in a vertical plane."""
     rod = {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0]}
-    joints = [{"type": "revolute", "a": 1.0, "link": rod,
-               "drive": {"stall_torque": s, "no_load_speed": w, "rotor_inertia": 0.05}}
-              for s, w in zip(stall, speed)]
-    return dlcc.problem_from_dict({
-        "problem": {"name": "held-arm", "gravity": [0.0, -G, 0.0]},
-        "robot": {"joints": joints},
-        "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0, 0.0], "goal": [0.0, 0.0]},
-        "constraints": {"deflection": 0.0},
-        "solver": {"method": "pointwise", "nodes": 11},
-    })
+    joints = [
+        {
+            "type": "revolute",
+            "a": 1.0,
+            "link": rod,
+            "drive": {"stall_torque": s, "no_load_speed": w, "rotor_inertia": 0.05},
+        }
+        for s, w in zip(stall, speed)
+    ]
+    return dlcc.problem_from_dict(
+        {
+            "problem": {"name": "held-arm", "gravity": [0.0, -G, 0.0]},
+            "robot": {"joints": joints},
+            "trajectory": {"duration": 1.0, "space": "joint", "start": [0.0, 0.0], "goal": [0.0, 0.0]},
+            "constraints": {"deflection": 0.0},
+            "solver": {"method": "pointwise", "nodes": 11},
+        }
+    )
 
 
 def quintic_peak_acceleration(nodes: int) -> float:
     """max |s''(tau_j)| of s = 10 tau^3 - 15 tau^4 + 6 tau^5 on the pointwise samples."""
     tau = np.linspace(0.0, 1.0, nodes)
-    return float(np.max(np.abs(60 * tau - 180 * tau ** 2 + 120 * tau ** 3)))
+    return float(np.max(np.abs(60 * tau - 180 * tau**2 + 120 * tau**3)))
 
 
 @pytest.fixture(scope="module")
 def two_link_exact():
     """The shipped two-link problem with R_p = 0: the pointwise actuator limit alone."""
-    return dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.0,
-                                                    "solver.method": "pointwise"})
+    return dlcc.load_problem(TWO_LINK).with_values({"constraints.deflection": 0.0, "solver.method": "pointwise"})
 
 
 # ----------------------------------------------------------------------------- fastest
@@ -84,7 +106,7 @@ def two_link_exact():
 def test_fastest_swung_link_closed_form(payload):
     """u = (m l^2 / 3 + J_r + m_p l^2) q'' <= cap: T* = sqrt(swing s''_max J / cap)."""
     problem = link_problem()
-    inertia = 2.0 * 0.8 ** 2 / 3 + 0.1 + payload * 0.8 ** 2
+    inertia = 2.0 * 0.8**2 / 3 + 0.1 + payload * 0.8**2
     expected = math.sqrt(1.2 * quintic_peak_acceleration(201) * inertia / 20.0)
     result = fastest(problem, payload)
     assert result.success, result.status
@@ -117,10 +139,11 @@ def test_fastest_point_to_point_is_bang_bang():
     over the first and last interval: m*(T) is short by about 1 / N, checked to 1 %;
     the round trip through ``dlcc.solve`` is checked to 0.5 %.
     """
-    problem = link_problem().with_values({"solver.method": "collocation", "solver.nodes": 400,
-                                          "solver.mode": "point-to-point"})
+    problem = link_problem().with_values(
+        {"solver.method": "collocation", "solver.nodes": 400, "solver.mode": "point-to-point"}
+    )
     payload = 3.0
-    inertia = 2.0 * 0.8 ** 2 / 3 + 0.1 + payload * 0.8 ** 2
+    inertia = 2.0 * 0.8**2 / 3 + 0.1 + payload * 0.8**2
     result = fastest(problem, payload)
     assert result.success, result.status
     assert result.duration == pytest.approx(2 * math.sqrt(1.2 * inertia / 20.0), rel=1e-2)
@@ -136,7 +159,8 @@ def test_fastest_point_to_point_is_bang_bang():
 def test_fastest_round_trip_pointwise_six_joints(name, factor):
     """PUMA 560 (DH, elastic) and UR5 (URDF, rigid): m* at T = factor T_0, back to T."""
     problem = dlcc.load_problem(ROOT / "problems" / f"{name}.toml").with_values(
-        {"constraints.deflection": 0.0, "solver.method": "pointwise"})
+        {"constraints.deflection": 0.0, "solver.method": "pointwise"}
+    )
     duration = factor * problem.trajectory.duration
     capacity = dlcc.solve(retimed(problem, duration)).payload
     result = fastest(problem, capacity)
@@ -149,7 +173,8 @@ def test_fastest_light_payload_far_from_the_fitted_range():
     """UR5 with 3 kg (a third of its capacity): the answer lies far from the durations the
     row polynomials are interpolated on, where rounding in their high powers must not count."""
     problem = dlcc.load_problem(ROOT / "problems" / "ur5.toml").with_values(
-        {"constraints.deflection": 0.0, "solver.method": "pointwise"})
+        {"constraints.deflection": 0.0, "solver.method": "pointwise"}
+    )
     result = fastest(problem, 3.0)
     assert result.success, (result.status, result.warnings)
     assert result.duration < problem.trajectory.duration
@@ -171,8 +196,7 @@ def test_fastest_holding_bound_collocation():
 
     Outstretched, the shoulder holds g (0.5 + 1.5 + 2 m) <= 60 N m: m <= 60 / (2 g) - 1.
     """
-    problem = held_arm_problem().with_values({"solver.method": "collocation",
-                                              "constraints.deflection": 0.01})
+    problem = held_arm_problem().with_values({"solver.method": "collocation", "constraints.deflection": 0.01})
     bound = 60.0 / (2 * G) - 1.0
     result = fastest(problem, bound * 1.01)
     assert not result.success and result.status == "no_duration_carries_payload"
@@ -216,10 +240,12 @@ def test_size_motors_round_trip_pointwise(two_link_exact, target):
 def test_size_motors_default_keys_and_bad_keys(two_link_exact):
     default = size_motors(two_link_exact, 0.3)
     assert default.scaled_keys == STALL_KEYS
-    for bad, words in (("robot.joints[0].drive.stiffness", "not a motor field"),
-                       ("robot.joints[0].drive.torque_limit", "does not set"),
-                       ("robot.joints[7].drive.stall_torque", "index out of range"),
-                       ("trajectory.duration", "not a motor field")):
+    for bad, words in (
+        ("robot.joints[0].drive.stiffness", "not a motor field"),
+        ("robot.joints[0].drive.torque_limit", "does not set"),
+        ("robot.joints[7].drive.stall_torque", "index out of range"),
+        ("trajectory.duration", "not a motor field"),
+    ):
         with pytest.raises(dlcc.ProblemError) as info:
             size_motors(two_link_exact, 0.3, scale=[bad])
         message = str(info.value)
@@ -234,8 +260,7 @@ def test_size_motors_cannot_fix_the_cube():
     """Driven by the rigid-model torques the elastic arm lags by the spring's change of
     deflection, about (14.7 N m / 2000 N m/rad) x 2 m = 15 mm, whatever the motors: a
     0.4 mm cube is left with no load, so no factor carries any payload."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.method": "pointwise",
-                                                       "constraints.deflection": 0.0004})
+    problem = dlcc.load_problem(TWO_LINK).with_values({"solver.method": "pointwise", "constraints.deflection": 0.0004})
     result = size_motors(problem, 0.3)
     assert not result.success and result.status == "no_scale_carries_payload"
     assert any("whatever the motors" in w for w in result.warnings)
@@ -243,10 +268,18 @@ def test_size_motors_cannot_fix_the_cube():
 
 def test_retimed_polynomial_follows_the_same_curve():
     """A task polynomial in absolute time, retimed to 2 T: p_2T(2 t) = p_T(t)."""
-    problem = dlcc.load_problem(TWO_LINK).with_values({
-        "trajectory.space": "task", "trajectory.start": None, "trajectory.goal": None,
-        "trajectory.shape": "polynomial", "trajectory.x": [1.2, 0.3, -0.2],
-        "trajectory.y": [0.5, 0.0, 0.4, -0.1], "trajectory.z": [0.0], "trajectory.ik_seed": [-0.5, 1.0]})
+    problem = dlcc.load_problem(TWO_LINK).with_values(
+        {
+            "trajectory.space": "task",
+            "trajectory.start": None,
+            "trajectory.goal": None,
+            "trajectory.shape": "polynomial",
+            "trajectory.x": [1.2, 0.3, -0.2],
+            "trajectory.y": [0.5, 0.0, 0.4, -0.1],
+            "trajectory.z": [0.0],
+            "trajectory.ik_seed": [-0.5, 1.0],
+        }
+    )
     slower = retimed(problem, 2.0)
     t = np.linspace(0.0, 1.0, 11)
     original = build_path(problem).tool_desired(t)
@@ -266,38 +299,42 @@ def test_carrying_set_of_hand_made_rows():
     assert windows[1] == [pytest.approx(2.0), pytest.approx(3.0)]
     alone = _RowPolynomials(quartic[None, :], np.ones(1)).carrying_set()
     assert alone[-1] == [pytest.approx(4.0), math.inf]
-    never = _RowPolynomials(np.array([[1.0, 0.0, 1.0]]), np.ones(1)).carrying_set()   # 1 + z^2 > 0
+    never = _RowPolynomials(np.array([[1.0, 0.0, 1.0]]), np.ones(1)).carrying_set()  # 1 + z^2 > 0
     assert never == []
 
 
 # ----------------------------------------------------------------------------- scenarios
 def test_scenario_tables_are_validated():
     problem = dlcc.load_problem(TWO_LINK)
-    robust = problem.with_values({"scenarios": [{"name": "soft", "robot.joints[0].drive.stiffness": 1600.0},
-                                                {}]})
+    robust = problem.with_values({"scenarios": [{"name": "soft", "robot.joints[0].drive.stiffness": 1600.0}, {}]})
     variants = robust.scenario_problems()
     assert [s.name for s in robust.scenarios] == ["soft", "scenarios[1]"]
     assert variants[0].robot.joints[0].drive.stiffness == 1600.0
     assert variants[1].robot == problem.robot
-    for tables, words in (([{"robot.joints[0].drive.stiffness": -1.0}], "scenarios[0]: robot.joints[0]"),
-                          ([{"solver.nodes": 10}], "cannot change solver"),
-                          ([{"trajectory.duration": 2.0}], "cannot change trajectory.duration"),
-                          ([{"robot.joints[1].drive.stall_torque": 20.0}, {"robot..x": 1}], "scenarios[1]"),
-                          ([3.0], "expected a table"),
-                          ({"a": 1}, "expected an array of tables")):
+    for tables, words in (
+        ([{"robot.joints[0].drive.stiffness": -1.0}], "scenarios[0]: robot.joints[0]"),
+        ([{"solver.nodes": 10}], "cannot change solver"),
+        ([{"trajectory.duration": 2.0}], "cannot change trajectory.duration"),
+        ([{"robot.joints[1].drive.stall_torque": 20.0}, {"robot..x": 1}], "scenarios[1]"),
+        ([3.0], "expected a table"),
+        ({"a": 1}, "expected an array of tables"),
+    ):
         with pytest.raises(dlcc.ProblemError) as info:
             problem.with_values({"scenarios": tables})
         assert words in str(info.value) and "\n" not in str(info.value)
 
 
 def test_pointwise_robust_is_the_minimum(two_link_exact):
-    tables = [{"name": "weak shoulder", "robot.joints[0].drive.stall_torque": 50.0},
-              {"name": "weak elbow", "robot.joints[1].drive.stall_torque": 24.0},
-              {"name": "nominal"}]
+    tables = [
+        {"name": "weak shoulder", "robot.joints[0].drive.stall_torque": 50.0},
+        {"name": "weak elbow", "robot.joints[1].drive.stall_torque": 24.0},
+        {"name": "nominal"},
+    ]
     robust = two_link_exact.with_values({"scenarios": tables})
     result = dlcc.solve(robust)
-    alone = [dlcc.solve(two_link_exact.with_values({k: v for k, v in t.items() if k != "name"})).payload
-             for t in tables]
+    alone = [
+        dlcc.solve(two_link_exact.with_values({k: v for k, v in t.items() if k != "name"})).payload for t in tables
+    ]
     assert result.success
     assert result.payload == pytest.approx(min(alone), rel=1e-12)
     assert "MINIMUM" in result.warnings[0]
@@ -308,8 +345,9 @@ def test_pointwise_robust_is_the_minimum(two_link_exact):
 
 def rigid_two_link():
     problem = dlcc.load_problem(TWO_LINK)
-    return problem.with_values({"robot.joints[0].drive.stiffness": None,
-                                "robot.joints[1].drive.stiffness": None, "solver.nodes": 60})
+    return problem.with_values(
+        {"robot.joints[0].drive.stiffness": None, "robot.joints[1].drive.stiffness": None, "solver.nodes": 60}
+    )
 
 
 def test_robust_collocation_one_scenario_is_the_nominal():
@@ -368,11 +406,15 @@ def test_robust_solve_keeps_its_time_limit(tmp_path):
     result = dlcc.solve(robust, max_time=1.0)
     elapsed = time.monotonic() - start
     assert result.status == "time_limit" and not result.success and math.isnan(result.payload)
-    assert elapsed < 1.0 + 0.5 + 10.0                   # the budget, the grace, building the NLP
+    assert elapsed < 1.0 + 0.5 + 10.0  # the budget, the grace, building the NLP
     path = tmp_path / "robust.toml"
     dlcc.save_problem(robust, path)
-    proc = subprocess.run([sys.executable, "-m", "dlcc", "solve", str(path), "--max-time", "1",
-                           "--json", "-"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "dlcc", "solve", str(path), "--max-time", "1", "--json", "-"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1, proc.stderr
     assert json.loads(proc.stdout)["status"] == "time_limit"
 
@@ -381,8 +423,7 @@ def test_robust_solve_keeps_its_time_limit(tmp_path):
 def test_robust_collocation_stiffness_scenarios():
     """+-20 % joint stiffness: one command for both carries at most what each carries alone."""
     problem = dlcc.load_problem(TWO_LINK)
-    tables = [{"robot.joints[0].drive.stiffness": k, "robot.joints[1].drive.stiffness": k}
-              for k in (1600.0, 2400.0)]
+    tables = [{"robot.joints[0].drive.stiffness": k, "robot.joints[1].drive.stiffness": k} for k in (1600.0, 2400.0)]
     robust = dlcc.solve(problem.with_values({"scenarios": tables}))
     alone = [dlcc.solve(problem.with_values(t)).payload for t in tables]
     assert robust.success, robust.status
@@ -432,11 +473,20 @@ def test_cli_fastest_and_size(tmp_path, capsys, two_link_exact):
     capacity = dlcc.solve(two_link_exact).payload
     out = tmp_path / "fastest.json"
     figure = tmp_path / "front.png"
-    assert main(["fastest", str(path), "--payload", repr(capacity), "--json", str(out),
-                 "--plot", str(figure)]) == 0
+    assert main(["fastest", str(path), "--payload", repr(capacity), "--json", str(out), "--plot", str(figure)]) == 0
     data = json.loads(out.read_text())
-    for key in ("problem", "method", "mode", "success", "status", "payload_kg", "binding",
-                "verification", "duration_s", "scale"):
+    for key in (
+        "problem",
+        "method",
+        "mode",
+        "success",
+        "status",
+        "payload_kg",
+        "binding",
+        "verification",
+        "duration_s",
+        "scale",
+    ):
         assert key in data
     assert data["duration_s"] == pytest.approx(1.0, rel=1e-5)
     assert figure.stat().st_size > 0
@@ -452,14 +502,17 @@ def test_cli_fastest_and_size(tmp_path, capsys, two_link_exact):
 
 
 def test_cli_solve_with_scenarios(tmp_path, capsys):
-    path = exact_file(tmp_path, '\n[[scenarios]]\nname = "weak"\n"robot.joints[0].drive.stall_torque" = 50.0\n'
-                                '\n[[scenarios]]\n')
+    path = exact_file(
+        tmp_path, '\n[[scenarios]]\nname = "weak"\n"robot.joints[0].drive.stall_torque" = 50.0\n\n[[scenarios]]\n'
+    )
     assert main(["solve", str(path), "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert [entry["name"] for entry in data["scenarios"]] == ["weak", "scenarios[1]"]
     rigid = tmp_path / "rigid.toml"
-    rigid.write_text(TWO_LINK.read_text().replace("stiffness = 2000.0, ", "").replace("nodes = 100", "nodes = 40")
-                     + '\n[[scenarios]]\n"robot.joints[1].drive.stall_torque" = 27.0\n\n[[scenarios]]\n')
+    rigid.write_text(
+        TWO_LINK.read_text().replace("stiffness = 2000.0, ", "").replace("nodes = 100", "nodes = 40")
+        + '\n[[scenarios]]\n"robot.joints[1].drive.stall_torque" = 27.0\n\n[[scenarios]]\n'
+    )
     figure = tmp_path / "scenarios.png"
     assert main(["solve", str(rigid), "--plot", str(figure), "--json", str(tmp_path / "r.json")]) == 0
     assert figure.stat().st_size > 0

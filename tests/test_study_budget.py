@@ -20,12 +20,16 @@ def test_fastest_stops_at_its_budget_without_an_answer():
     elapsed = time.monotonic() - start
     assert result.status == "time_limit" and not result.success
     assert math.isnan(result.duration) and math.isnan(result.payload)
-    assert elapsed < 1.0 + 6.0          # the running solve's grace and packaging
+    assert elapsed < 1.0 + 6.0  # the running solve's grace and packaging
 
 
 def test_size_command_with_a_budget_exits_1_with_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "dlcc", "size", str(TWO_LINK), "--payload", "0.6",
-                           "--max-time", "1"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "dlcc", "size", str(TWO_LINK), "--payload", "0.6", "--max-time", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()
     assert lines == ["error: not solved: time_limit"]

@@ -29,21 +29,33 @@ K2 = "robot.joints[1].drive.stiffness"
 
 PROBLEM = {
     "problem": {"name": "two-link-elastic", "gravity": [0.0, -9.81, 0.0]},
-    "robot": {"joints": [
-        {"type": "revolute", "a": 1.0, "alpha": 0.0, "d": 0.0,
-         "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
-                  "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
-         "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
-                   "stall_torque": 60.0, "no_load_speed": 8.0}},
-        {"type": "revolute", "a": 1.0, "alpha": 0.0, "d": 0.0,
-         "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0],
-                  "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
-         "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05,
-                   "stall_torque": 30.0, "no_load_speed": 10.0}},
-    ]},
+    "robot": {
+        "joints": [
+            {
+                "type": "revolute",
+                "a": 1.0,
+                "alpha": 0.0,
+                "d": 0.0,
+                "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
+                "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 60.0, "no_load_speed": 8.0},
+            },
+            {
+                "type": "revolute",
+                "a": 1.0,
+                "alpha": 0.0,
+                "d": 0.0,
+                "link": {"mass": 1.0, "com": [-0.5, 0.0, 0.0], "inertia": [0.0, 0.0833, 0.0833, 0.0, 0.0, 0.0]},
+                "drive": {"stiffness": 2000.0, "rotor_inertia": 0.05, "stall_torque": 30.0, "no_load_speed": 10.0},
+            },
+        ]
+    },
     "payload": {"tool": [0.0, 0.0, 0.0], "experimental_mass": 1.0},
-    "trajectory": {"duration": 1.0, "space": "joint",
-                   "start": [-1.5707963267948966, 0.0], "goal": [0.0, 1.5707963267948966]},
+    "trajectory": {
+        "duration": 1.0,
+        "space": "joint",
+        "start": [-1.5707963267948966, 0.0],
+        "goal": [0.0, 1.5707963267948966],
+    },
     "constraints": {"deflection": 0.01},
     "solver": {"method": "pointwise", "nodes": 20},
 }
@@ -54,29 +66,40 @@ def problem():
     return problem_from_dict(PROBLEM)
 
 
-def fake_solve(problem, method=None, initial_guess=None, log=None, fail_at=None,
-               unsolved_at=None, interrupt_after=None, **options):
+def fake_solve(
+    problem, method=None, initial_guess=None, log=None, fail_at=None, unsolved_at=None, interrupt_after=None, **options
+):
     """Payload ``100 R_p + k_2 / 1000`` kg; logs the call and the guess's point."""
     point = [problem.constraints.deflection, problem.robot.joints[1].drive.stiffness]
     if log is not None:
         if interrupt_after is not None and len(read_log(log)) >= interrupt_after:
             raise KeyboardInterrupt
         guess = None if initial_guess is None else initial_guess["point"]
-        entry = {"point": point, "guess": guess, "pid": os.getpid(), "method": method,
-                 "nodes": options.get("nodes")}
+        entry = {"point": point, "guess": guess, "pid": os.getpid(), "method": method, "nodes": options.get("nodes")}
         with open(log, "a", encoding="utf-8") as handle:
             handle.write(json.dumps(entry) + "\n")
     if fail_at is not None and point[0] == fail_at:
         raise RuntimeError("boom\nsecond line")
     if unsolved_at is not None and point[0] == unsolved_at:
-        return DLCCResult(payload=float("nan"), success=False, status="Infeasible_Problem_Detected",
-                          binding={}, iterations=3, point=point)
+        return DLCCResult(
+            payload=float("nan"),
+            success=False,
+            status="Infeasible_Problem_Detected",
+            binding={},
+            iterations=3,
+            point=point,
+        )
     joint = 1 if point[0] >= 0.01 else None
     kind = "torque-speed" if joint is not None else "cube"
-    return DLCCResult(payload=100.0 * point[0] + point[1] / 1000.0, success=True,
-                      status="Solve_Succeeded",
-                      binding={"kind": kind, "joint": joint, "time_s": 0.25},
-                      iterations=7, solve_time_s=1e-3, point=point)
+    return DLCCResult(
+        payload=100.0 * point[0] + point[1] / 1000.0,
+        success=True,
+        status="Solve_Succeeded",
+        binding={"kind": kind, "joint": joint, "time_s": 0.25},
+        iterations=7,
+        solve_time_s=1e-3,
+        point=point,
+    )
 
 
 def read_log(path):
@@ -109,8 +132,7 @@ def test_grid_rows_in_product_order_and_neighbours_warm_start(problem, tmp_path)
     log = tmp_path / "log.jsonl"
     rps = [0.005, 0.01, 0.015]
     ks = [1000.0, 2000.0, 3000.0, 4000.0]
-    rows = sweep(problem, {RP: rps, K2: ks}, method="pointwise", nodes=12,
-                 solve_fn=fake_solve, log=str(log))
+    rows = sweep(problem, {RP: rps, K2: ks}, method="pointwise", nodes=12, solve_fn=fake_solve, log=str(log))
     assert [(row[RP], row[K2]) for row in rows] == list(itertools.product(rps, ks))
     assert all(row["success"] for row in rows)
     assert rows[0]["payload_kg"] == pytest.approx(100 * 0.005 + 1.0)
@@ -136,8 +158,7 @@ def test_failing_points_are_rows_and_do_not_abort(problem, tmp_path):
     log = tmp_path / "log.jsonl"
     out = tmp_path / "sweep.csv"
     rps = [0.005, 0.01, 0.015, 0.02]
-    rows = sweep(problem, {RP: rps}, out=out, solve_fn=fake_solve, log=str(log),
-                 fail_at=0.01, unsolved_at=0.015)
+    rows = sweep(problem, {RP: rps}, out=out, solve_fn=fake_solve, log=str(log), fail_at=0.01, unsolved_at=0.015)
     assert [row["success"] for row in rows] == [True, False, False, True]
     assert rows[1]["status"] == "error: RuntimeError: boom second line"
     assert rows[1]["payload_kg"] is None
@@ -151,8 +172,7 @@ def test_bad_key_path_or_value_raises_before_anything_runs(problem, tmp_path):
     log = tmp_path / "log.jsonl"
     out = tmp_path / "sweep.csv"
     with pytest.raises(ProblemError, match="constraints.deflektion"):
-        sweep(problem, {"constraints.deflektion": [0.01]}, out=out, solve_fn=fake_solve,
-              log=str(log))
+        sweep(problem, {"constraints.deflektion": [0.01]}, out=out, solve_fn=fake_solve, log=str(log))
     with pytest.raises(ProblemError, match="deflection"):
         sweep(problem, {RP: [0.01, -0.01]}, out=out, solve_fn=fake_solve, log=str(log))
     with pytest.raises(ProblemError, match="twice"):
@@ -170,14 +190,18 @@ def test_bad_key_path_or_value_raises_before_anything_runs(problem, tmp_path):
 def test_csv_rows_stream_and_read_back_typed(problem, tmp_path):
     out = tmp_path / "sweep.csv"
     goals = [[0.0, 1.5], [0.1, 1.4]]
-    rows = sweep(problem, {RP: [0.005, 0.02], "trajectory.goal": goals,
-                           "solver.inverse_model": ["rigid", "elastic"]},
-                 out=out, solve_fn=fake_solve)
+    rows = sweep(
+        problem,
+        {RP: [0.005, 0.02], "trajectory.goal": goals, "solver.inverse_model": ["rigid", "elastic"]},
+        out=out,
+        solve_fn=fake_solve,
+    )
     lines = csv_lines(out)
     assert lines[0] == [RP, "trajectory.goal", "solver.inverse_model", *RESULT_COLUMNS]
     assert len(lines) == 9
     keys, back = read_csv(out)
     assert keys == [RP, "trajectory.goal", "solver.inverse_model"]
+
     def point(row):
         return row[RP], json.dumps(row["trajectory.goal"]), row["solver.inverse_model"]
 
@@ -209,8 +233,7 @@ def test_resume_after_interrupt_and_half_written_line(problem, tmp_path):
         assert handle.read().endswith(b"\n")
     lines = csv_lines(out)
     assert lines[0] == [RP, K2, *RESULT_COLUMNS]
-    assert sorted((float(a), float(b)) for a, b, *_ in lines[1:]) == \
-        sorted(itertools.product(*vary.values()))
+    assert sorted((float(a), float(b)) for a, b, *_ in lines[1:]) == sorted(itertools.product(*vary.values()))
     assert all(row["success"] for row in rows)
     grid = list(itertools.product(*vary.values()))
     assert {grid[position] for position in rows.kept} == finished  # read back, not solved
@@ -225,7 +248,8 @@ def test_resume_after_interrupt_and_half_written_line(problem, tmp_path):
 def test_resume_after_process_killed_mid_sweep(problem, tmp_path):
     out = tmp_path / "sweep.csv"
     script = tmp_path / "killed.py"
-    script.write_text(textwrap.dedent(f"""
+    script.write_text(
+        textwrap.dedent(f"""
         import os
         from dlcc.problem import problem_from_dict
         from dlcc.result import DLCCResult
@@ -242,15 +266,14 @@ def test_resume_after_process_killed_mid_sweep(problem, tmp_path):
         problem = problem_from_dict({PROBLEM!r})
         sweep(problem, {{{RP!r}: [0.005, 0.01, 0.015, 0.02, 0.025]}}, out={str(out)!r},
               solve_fn=dying_solve)
-    """))
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, timeout=60,
-                          check=False)
+    """)
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, timeout=60, check=False)
     assert done.returncode == 9, done.stderr.decode()
     assert len(csv_lines(out)) == 1 + 3
 
     log = tmp_path / "log.jsonl"
-    rows = sweep(problem, {RP: [0.005, 0.01, 0.015, 0.02, 0.025]}, out=out,
-                 solve_fn=fake_solve, log=str(log))
+    rows = sweep(problem, {RP: [0.005, 0.01, 0.015, 0.02, 0.025]}, out=out, solve_fn=fake_solve, log=str(log))
     assert [call["point"][0] for call in read_log(log)] == [0.02, 0.025]
     assert [row[RP] for row in rows] == [0.005, 0.01, 0.015, 0.02, 0.025]
     assert [row["payload_kg"] for row in rows[:3]] == [1.0, 1.0, 1.0]
@@ -303,21 +326,22 @@ def test_dask_local_cluster_gives_the_same_rows(problem, tmp_path):
     serial = sweep(problem, vary, solve_fn=fake_solve)
     log = tmp_path / "log.jsonl"
     out = tmp_path / "sweep.csv"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
-        rows = sweep(problem, vary, scheduler=cluster.scheduler_address, out=out,
-                     solve_fn=fake_solve, log=str(log))
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        rows = sweep(problem, vary, scheduler=cluster.scheduler_address, out=out, solve_fn=fake_solve, log=str(log))
     assert without_time(rows) == without_time(serial)
     assert len(read_log(log)) == 8
     assert len(csv_lines(out)) == 1 + 8
     assert sum(call["guess"] is None for call in read_log(log)) == 2
 
 
-@pytest.mark.skipif(importlib.util.find_spec("dlcc.solvers.pointwise") is None,
-                    reason="the pointwise solver (dlcc.solvers.pointwise) is not there yet")
+@pytest.mark.skipif(
+    importlib.util.find_spec("dlcc.solvers.pointwise") is None,
+    reason="the pointwise solver (dlcc.solvers.pointwise) is not there yet",
+)
 def test_real_pointwise_sweep_end_to_end(problem, tmp_path):
-    rigid = problem.with_values({"robot.joints[0].drive.stiffness": None,
-                                 "robot.joints[1].drive.stiffness": None})
+    rigid = problem.with_values({"robot.joints[0].drive.stiffness": None, "robot.joints[1].drive.stiffness": None})
     vary = {"robot.joints[0].drive.stall_torque": [60.0, 70.0, 80.0]}
     out = tmp_path / "sweep.csv"
     rows = sweep(rigid, vary, method="pointwise", nodes=10, out=out)
@@ -341,10 +365,25 @@ def test_cli_sweep_scheme_sets_every_point(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text(tomli_w.dumps(data))
     out = tmp_path / "rows.csv"
-    done = subprocess.run([sys.executable, "-m", "dlcc", "sweep", str(path), "--vary",
-                           "constraints.deflection=0.01:0.02:2", "--scheme", "hermite-simpson",
-                           "--out", str(out)], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 1, done.stderr          # not every point verified
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dlcc",
+            "sweep",
+            str(path),
+            "--vary",
+            "constraints.deflection=0.01:0.02:2",
+            "--scheme",
+            "hermite-simpson",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 1, done.stderr  # not every point verified
     keys, rows = read_csv(out)
     assert keys == ["constraints.deflection"] and len(rows) == 2
     first = rows[0]

@@ -9,7 +9,7 @@ import pytest
 
 from dlcc.model import build_model
 from dlcc.problem import Drive, Joint, Link, Problem, ProblemError, Robot, Solver, Trajectory
-from dlcc.trajectory import (analytic_ik_2r, analytic_ik_3r, build_path, quintic)
+from dlcc.trajectory import analytic_ik_2r, analytic_ik_3r, build_path, quintic
 
 FD_STEP = 1e-3
 FD_RELATIVE = 1e-6
@@ -20,35 +20,47 @@ def _link(length):
     return Link(mass=1.0, com=(-length / 2, 0.0, 0.0), inertia=(0.01, 0.1, 0.1, 0.0, 0.0, 0.0))
 
 
-MOTOR = Drive(torque_limit=100.0)      # N m (N): paths need no motors, a problem does
+MOTOR = Drive(torque_limit=100.0)  # N m (N): paths need no motors, a problem does
 
 
 def planar_robot(lengths, limits=None):
-    return Robot(joints=tuple(Joint(type="revolute", a=length, link=_link(length), drive=MOTOR,
-                                    limits=None if limits is None else limits[i])
-                              for i, length in enumerate(lengths)))
+    return Robot(
+        joints=tuple(
+            Joint(
+                type="revolute", a=length, link=_link(length), drive=MOTOR, limits=None if limits is None else limits[i]
+            )
+            for i, length in enumerate(lengths)
+        )
+    )
 
 
 def spatial_robot():
     """R-R-R-P arm: base yaw, shoulder, wrist pitch, telescopic tool (prismatic)."""
-    return Robot(base_xyz=(0.05, -0.02, 0.0), joints=(
-        Joint(type="revolute", d=0.5, alpha=math.pi / 2, link=_link(0.1), drive=MOTOR),
-        Joint(type="revolute", a=0.6, link=_link(0.6), drive=MOTOR),
-        Joint(type="revolute", alpha=math.pi / 2, offset=math.pi / 2, link=_link(0.1), drive=MOTOR),
-        Joint(type="prismatic", offset=0.3, limits=(-0.3, 0.6), link=_link(0.1), drive=MOTOR),
-    ))
+    return Robot(
+        base_xyz=(0.05, -0.02, 0.0),
+        joints=(
+            Joint(type="revolute", d=0.5, alpha=math.pi / 2, link=_link(0.1), drive=MOTOR),
+            Joint(type="revolute", a=0.6, link=_link(0.6), drive=MOTOR),
+            Joint(type="revolute", alpha=math.pi / 2, offset=math.pi / 2, link=_link(0.1), drive=MOTOR),
+            Joint(type="prismatic", offset=0.3, limits=(-0.3, 0.6), link=_link(0.1), drive=MOTOR),
+        ),
+    )
 
 
 def task(robot, source="test.toml", mode="tracking", **trajectory):
     trajectory.setdefault("duration", 1.0)
-    return Problem(robot=robot, gravity=(0.0, -9.81, 0.0), source=source,
-                   trajectory=Trajectory(space="task", **trajectory), solver=Solver(mode=mode))
+    return Problem(
+        robot=robot,
+        gravity=(0.0, -9.81, 0.0),
+        source=source,
+        trajectory=Trajectory(space="task", **trajectory),
+        solver=Solver(mode=mode),
+    )
 
 
 def five_point_derivative(function, t, h=FD_STEP):
     """Fourth-order central difference of ``function`` (K, ...) at times ``t``."""
-    return (function(t - 2 * h) - 8 * function(t - h) + 8 * function(t + h)
-            - function(t + 2 * h)) / (12 * h)
+    return (function(t - 2 * h) - 8 * function(t - h) + 8 * function(t + h) - function(t + 2 * h)) / (12 * h)
 
 
 def assert_derivatives_consistent(path, t):
@@ -78,7 +90,7 @@ def chain_rule(model):
     n = model.n
     t = ca.SX.sym("t")
     qs = [ca.SX.sym(f"q{k}", n) for k in range(5)]
-    q_of_t = sum(qs[k] * t ** k / math.factorial(k) for k in range(5))
+    q_of_t = sum(qs[k] * t**k / math.factorial(k) for k in range(5))
     p = model.tool_position(q_of_t)
     out = [p]
     for _ in range(4):
@@ -95,10 +107,12 @@ def assert_tracks_desired(path, model, t):
     for k in range(1, 5):
         scale = max(np.abs(p_d[k]).max(), 1.0)
         assert np.abs(rates[k] - p_d[k]).max() <= 1e-8 * scale, k
+
     # d/dt [J(q) q1] by finite differences of the returned q, q1 equals p_d''
     def velocity(s):
         qs, q1s = path.evaluate(s)[:2]
         return np.einsum("kij,kj->ki", jacobians(model, qs), q1s)
+
     inner = t[2:-2]
     fd = five_point_derivative(velocity, inner)
     assert np.abs(fd - p_d[2][2:-2]).max() <= FD_RELATIVE * max(np.abs(p_d[2]).max(), 1.0)
@@ -114,7 +128,7 @@ def test_quintic_boundary_conditions_and_closed_form():
     np.testing.assert_allclose([v[0] for v in s[:3]], [0.0, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose([v[1] for v in s[:3]], [1.0, 0.0, 0.0], atol=1e-15)
     tau = np.linspace(0.0, 1.0, 7)
-    np.testing.assert_allclose(quintic(tau)[0], 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5)
+    np.testing.assert_allclose(quintic(tau)[0], 10 * tau**3 - 15 * tau**4 + 6 * tau**5)
     np.testing.assert_allclose(quintic(0.5)[0], 0.5)
     inner = np.linspace(0.1, 0.9, 9)
     for k in range(4):
@@ -125,8 +139,7 @@ def test_quintic_boundary_conditions_and_closed_form():
 def test_joint_quintic_path():
     robot = planar_robot([1.0, 0.8])
     start, goal = np.array([-1.5708, 0.0]), np.array([0.0, 1.5708])
-    problem = Problem(robot=robot, trajectory=Trajectory(duration=2.0, start=tuple(start),
-                                                         goal=tuple(goal)))
+    problem = Problem(robot=robot, trajectory=Trajectory(duration=2.0, start=tuple(start), goal=tuple(goal)))
     model = build_model(problem)
     path = build_path(problem, model)
     assert path.duration == 2.0 and path.space == "joint"
@@ -179,8 +192,9 @@ def test_analytic_ik_3r_round_trip():
 
 # ------------------------------------------------------------- planar 2R
 def test_planar_2r_line_analytic_equals_numerical():
-    problem = task(planar_robot([1.0, 0.8]), shape="line", from_=(1.2, 0.3, 0.0),
-                   to=(0.4, 1.1, 0.0), ik_seed=(0.0, 1.0))
+    problem = task(
+        planar_robot([1.0, 0.8]), shape="line", from_=(1.2, 0.3, 0.0), to=(0.4, 1.1, 0.0), ik_seed=(0.0, 1.0)
+    )
     model = build_model(problem)
     analytic = build_path(problem, model)
     numerical = build_path(problem, model, ik="numerical")
@@ -196,9 +210,17 @@ def test_planar_2r_line_analytic_equals_numerical():
 
 
 def test_planar_2r_elbow_from_seed_and_full_turns():
-    problem = task(planar_robot([1.0, 0.8]), shape="circle", center=(0.0, 0.0, 0.0), radius=1.2,
-                   normal=(0.0, 0.0, 1.0), turns=2.0, start_angle=0.5, ik_seed=(0.0, -1.0),
-                   duration=2.0)
+    problem = task(
+        planar_robot([1.0, 0.8]),
+        shape="circle",
+        center=(0.0, 0.0, 0.0),
+        radius=1.2,
+        normal=(0.0, 0.0, 1.0),
+        turns=2.0,
+        start_angle=0.5,
+        ik_seed=(0.0, -1.0),
+        duration=2.0,
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     t = np.linspace(0.0, 2.0, 801)
@@ -212,8 +234,15 @@ def test_planar_2r_elbow_from_seed_and_full_turns():
 
 # ------------------------------------------------------------- planar 3R
 def test_planar_3r_redundant_circle_minimum_norm():
-    problem = task(planar_robot([0.6, 0.5, 0.4]), shape="circle", center=(0.8, 0.3, 0.0),
-                   radius=0.2, normal=(0.0, 0.0, 1.0), timing="quintic", ik_seed=(0.1, 0.6, 0.5))
+    problem = task(
+        planar_robot([0.6, 0.5, 0.4]),
+        shape="circle",
+        center=(0.8, 0.3, 0.0),
+        radius=0.2,
+        normal=(0.0, 0.0, 1.0),
+        timing="quintic",
+        ik_seed=(0.1, 0.6, 0.5),
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     assert path.ik == "numerical"
@@ -235,20 +264,32 @@ def test_planar_3r_redundant_circle_minimum_norm():
 
 # ------------------------------------------------------------- spatial 4R/P
 def test_spatial_arm_with_prismatic_joint_polynomial_path():
-    problem = task(spatial_robot(), shape="polynomial", x=(0.58, -0.55), y=(0.25, 0.42),
-                   z=(0.835, -0.15, 0.03), ik_seed=(0.4, 0.5, 0.3, 0.1))
+    problem = task(
+        spatial_robot(),
+        shape="polynomial",
+        x=(0.58, -0.55),
+        y=(0.25, 0.42),
+        z=(0.835, -0.15, 0.03),
+        ik_seed=(0.4, 0.5, 0.3, 0.1),
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     t = np.linspace(0.0, 1.0, 41)
     p = path.tool_desired(t)
-    np.testing.assert_allclose(p[:, 2], 0.835 - 0.15 * t + 0.03 * t ** 2)
+    np.testing.assert_allclose(p[:, 2], 0.835 - 0.15 * t + 0.03 * t**2)
     assert_tracks_desired(path, model, t)
     assert_derivatives_consistent(path, t[2:-2])
 
 
 def test_spatial_arm_line_linear_timing():
-    problem = task(spatial_robot(), shape="line", from_=(0.71, 0.43, 1.07), to=(0.47, 0.64, 0.89),
-                   timing="linear", ik_seed=(0.6, 0.5, 0.3, 0.1))
+    problem = task(
+        spatial_robot(),
+        shape="line",
+        from_=(0.71, 0.43, 1.07),
+        to=(0.47, 0.64, 0.89),
+        timing="linear",
+        ik_seed=(0.6, 0.5, 0.3, 0.1),
+    )
     model = build_model(problem)
     path = build_path(problem, model)
     t = np.linspace(0.0, 1.0, 21)
@@ -264,34 +305,47 @@ def _reported(error):
     return np.array([float(v) for v in match.group(1).split(",")]), float(match.group(2))
 
 
-@pytest.mark.parametrize("lengths, ik", [((1.0, 0.8), "auto"), ((1.0, 0.8), "numerical"),
-                                         ((0.6, 0.5, 0.7), "auto")])
+@pytest.mark.parametrize("lengths, ik", [((1.0, 0.8), "auto"), ((1.0, 0.8), "numerical"), ((0.6, 0.5, 0.7), "auto")])
 def test_unreachable_line_names_time_and_point(lengths, ik):
-    problem = task(planar_robot(lengths), shape="line", from_=(1.0, 0.5, 0.0), to=(2.0, 1.0, 0.0),
-                   timing="linear", ik_seed=(0.0, 1.0, 0.5)[:len(lengths)])
+    problem = task(
+        planar_robot(lengths),
+        shape="line",
+        from_=(1.0, 0.5, 0.0),
+        to=(2.0, 1.0, 0.0),
+        timing="linear",
+        ik_seed=(0.0, 1.0, 0.5)[: len(lengths)],
+    )
     with pytest.raises(ProblemError, match=r"^test\.toml: trajectory: .* is out of reach: ") as error:
         build_path(problem, ik=ik)
     point, time = _reported(error)
     reach = sum(lengths)
-    expected = np.roots([1.25, 2.5, 1.25 - reach ** 2]).max()
+    expected = np.roots([1.25, 2.5, 1.25 - reach**2]).max()
     assert abs(time - expected) < 1e-5
     np.testing.assert_allclose(point, [1.0 + time, 0.5 + 0.5 * time, 0.0], atol=1e-5)
 
 
 def test_motion_out_of_the_arm_plane_is_unreachable():
-    problem = task(planar_robot([1.0, 0.8]), shape="line", from_=(1.0, 0.5, 0.0),
-                   to=(1.0, 0.5, 0.3), ik_seed=(0.0, 1.0))
+    problem = task(
+        planar_robot([1.0, 0.8]), shape="line", from_=(1.0, 0.5, 0.0), to=(1.0, 0.5, 0.3), ik_seed=(0.0, 1.0)
+    )
     with pytest.raises(ProblemError, match="out of reach"):
         build_path(problem)
-    off_plane = task(planar_robot([1.0, 0.8]), shape="line", from_=(1.0, 0.5, 0.2),
-                     to=(1.2, 0.5, 0.2), ik_seed=(0.0, 1.0))
+    off_plane = task(
+        planar_robot([1.0, 0.8]), shape="line", from_=(1.0, 0.5, 0.2), to=(1.2, 0.5, 0.2), ik_seed=(0.0, 1.0)
+    )
     with pytest.raises(ProblemError, match=r"at t = 0\.0 s is out of reach"):
         build_path(off_plane)
 
 
 def test_singular_crossing_raises():
-    problem = task(planar_robot([1.0, 1.0]), shape="line", from_=(0.5, 0.0, 0.0),
-                   to=(-0.5, 0.0, 0.0), timing="linear", ik_seed=(0.0, 2.5))
+    problem = task(
+        planar_robot([1.0, 1.0]),
+        shape="line",
+        from_=(0.5, 0.0, 0.0),
+        to=(-0.5, 0.0, 0.0),
+        timing="linear",
+        ik_seed=(0.0, 2.5),
+    )
     for ik in ("auto", "numerical"):
         with pytest.raises(ProblemError, match="singular") as error:
             build_path(problem, ik=ik)
@@ -301,19 +355,18 @@ def test_singular_crossing_raises():
 
 def test_joint_limit_violation_raises():
     robot = planar_robot([1.0, 0.8], limits=[(-3.0, 3.0), (0.0, 3.0)])
-    problem = task(robot, shape="line", from_=(1.2, 0.3, 0.0), to=(0.4, 1.1, 0.0),
-                   ik_seed=(0.0, 1.0))
+    problem = task(robot, shape="line", from_=(1.2, 0.3, 0.0), to=(0.4, 1.1, 0.0), ik_seed=(0.0, 1.0))
     path = build_path(problem)
     q = path.evaluate(np.linspace(0, 1, 201))[0]
     tight = planar_robot([1.0, 0.8], limits=[(-3.0, 3.0), (0.0, 0.5 * (q[:, 1].min() + q[:, 1].max()))])
     with pytest.raises(ProblemError, match=r"needs q\[1\] = .* outside robot\.joints\[1\]\.limits"):
-        build_path(task(tight, shape="line", from_=(1.2, 0.3, 0.0), to=(0.4, 1.1, 0.0),
-                        ik_seed=(0.0, 1.0)))
+        build_path(task(tight, shape="line", from_=(1.2, 0.3, 0.0), to=(0.4, 1.1, 0.0), ik_seed=(0.0, 1.0)))
 
 
 def test_task_path_without_shape_is_the_line_from_start_to_goal():
-    problem = task(planar_robot([1.0, 0.8]), start=(1.2, 0.3, 0.0), goal=(0.4, 1.1, 0.0),
-                   ik_seed=(0.0, 1.0), mode="point-to-point")
+    problem = task(
+        planar_robot([1.0, 0.8]), start=(1.2, 0.3, 0.0), goal=(0.4, 1.1, 0.0), ik_seed=(0.0, 1.0), mode="point-to-point"
+    )
     path = build_path(problem)
     p = path.tool_desired(np.array([0.0, 0.5, 1.0]))
     np.testing.assert_allclose(p, [[1.2, 0.3, 0.0], [0.8, 0.7, 0.0], [0.4, 1.1, 0.0]], atol=1e-15)

@@ -35,14 +35,21 @@ GRAVITY = (0.4, -0.7, -9.81)
 
 # name: (file, tip, hold given to dlcc, chain joints, every held joint for the oracle)
 ROBOTS = {
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0", {},
-            ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-             "wrist_2_joint", "wrist_3_joint"), {}),
-    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp", {"panda_finger_joint1": 0.03},
-              tuple(f"panda_joint{i}" for i in range(1, 8)),
-              {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03}),
-    "fold_lump": (FOLD, "tcp", {"finger": 0.4}, ("j1", "j2", "j3"),
-                  {"finger": 0.4, "finger_twin": -0.4}),
+    "ur5": (
+        "ur_description/urdf/ur5_robot.urdf",
+        "tool0",
+        {},
+        ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"),
+        {},
+    ),
+    "panda": (
+        "panda_description/urdf/panda.urdf",
+        "panda_hand_tcp",
+        {"panda_finger_joint1": 0.03},
+        tuple(f"panda_joint{i}" for i in range(1, 8)),
+        {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03},
+    ),
+    "fold_lump": (FOLD, "tcp", {"finger": 0.4}, ("j1", "j2", "j3"), {"finger": 0.4, "finger_twin": -0.4}),
 }
 
 
@@ -57,8 +64,9 @@ def robot_file(name: str) -> Path:
         pytest.skip("example-robot-data is not installed (pip install '.[robots]')")
 
 
-def pinocchio_oracle(path: Path, tip: str, chain: tuple, held: dict, mass: float,
-                     tool=(0.0, 0.0, 0.0), radius_of_gyration: float = 0.0):
+def pinocchio_oracle(
+    path: Path, tip: str, chain: tuple, held: dict, mass: float, tool=(0.0, 0.0, 0.0), radius_of_gyration: float = 0.0
+):
     """Reduced Pinocchio model of the chain, payload on the tip frame's parent joint."""
     full = pin.buildModelFromUrdf(str(path))
     reference = pin.neutral(full)
@@ -76,9 +84,8 @@ def pinocchio_oracle(path: Path, tip: str, chain: tuple, held: dict, mass: float
     fid = model.getFrameId(tip)
     frame = model.frames[fid]
     lever = frame.placement.act(np.asarray(tool, dtype=float))
-    inertia = mass * radius_of_gyration ** 2 * np.eye(3)
-    model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
-        mass, lever, inertia)
+    inertia = mass * radius_of_gyration**2 * np.eye(3)
+    model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(mass, lever, inertia)
     return model, model.createData(), fid
 
 
@@ -89,7 +96,7 @@ def pin_configuration(model, q) -> np.ndarray:
         joint = model.joints[jid]
         value = q[joint.idx_v]
         if joint.nq == 2:
-            out[joint.idx_q:joint.idx_q + 2] = (math.cos(value), math.sin(value))
+            out[joint.idx_q : joint.idx_q + 2] = (math.cos(value), math.sin(value))
         else:
             out[joint.idx_q] = value
     return out
@@ -106,8 +113,7 @@ def dlcc_model(name: str, payload_tool=(0.0, 0.0, 0.0), radius_of_gyration: floa
     _, tip, hold, chain, _ = ROBOTS[name]
     robot = read_urdf(robot_file(name), tip, hold)
     assert robot.names == chain
-    return Model(robot.chain, [Drive(torque_limit=1.0)] * len(chain), payload_tool, GRAVITY,
-                 radius_of_gyration)
+    return Model(robot.chain, [Drive(torque_limit=1.0)] * len(chain), payload_tool, GRAVITY, radius_of_gyration)
 
 
 def random_states(n: int, count: int, seed: int, prismatic=()):
@@ -122,8 +128,9 @@ def random_states(n: int, count: int, seed: int, prismatic=()):
 # ------------------------------------------------------------ vs Pinocchio
 @pytest.mark.pinocchio
 @pytest.mark.parametrize("name", list(ROBOTS))
-@pytest.mark.parametrize("mass,tool,rg", [(0.0, (0.0, 0.0, 0.0), 0.0), (2.5, (0.03, -0.02, 0.1), 0.05)],
-                         ids=["no-load", "load"])
+@pytest.mark.parametrize(
+    "mass,tool,rg", [(0.0, (0.0, 0.0, 0.0), 0.0), (2.5, (0.03, -0.02, 0.1), 0.05)], ids=["no-load", "load"]
+)
 def test_dynamics_match_pinocchio(name, mass, tool, rg):
     """Inverse dynamics, mass matrix, gravity and the tool point vs Pinocchio (1e-9)."""
     path = robot_file(name)
@@ -134,16 +141,19 @@ def test_dynamics_match_pinocchio(name, mass, tool, rg):
     worst = 0.0
     for q, qd, qdd in random_states(model.n, 10, seed=4, prismatic=prismatic):
         qp = pin_configuration(pm, q)
-        worst = max(worst, rel_err(np.asarray(model.inverse_dynamics(q, qd, qdd, mass)).ravel(),
-                                   pin.rnea(pm, pd, qp, qd, qdd)))
+        worst = max(
+            worst, rel_err(np.asarray(model.inverse_dynamics(q, qd, qdd, mass)).ravel(), pin.rnea(pm, pd, qp, qd, qdd))
+        )
         crba = pin.crba(pm, pd, qp)
         crba = np.triu(crba) + np.triu(crba, 1).T
         worst = max(worst, rel_err(np.asarray(model.mass_matrix(q, mass)), crba))
-        worst = max(worst, rel_err(np.asarray(model.gravity_torque(q, mass)).ravel(),
-                                   pin.computeGeneralizedGravity(pm, pd, qp)))
+        worst = max(
+            worst, rel_err(np.asarray(model.gravity_torque(q, mass)).ravel(), pin.computeGeneralizedGravity(pm, pd, qp))
+        )
         pin.framesForwardKinematics(pm, pd, qp)
-        worst = max(worst, rel_err(np.asarray(model.tool_position(q)).ravel(),
-                                   pd.oMf[fid].act(np.asarray(tool, dtype=float))))
+        worst = max(
+            worst, rel_err(np.asarray(model.tool_position(q)).ravel(), pd.oMf[fid].act(np.asarray(tool, dtype=float)))
+        )
     assert worst <= RTOL_PIN
 
 
@@ -152,8 +162,10 @@ def test_joint_data_from_the_urdf():
     robot = read_urdf(FOLD, "tcp", {"finger": 0.4})
     assert robot.root == "world" and robot.tip == "tcp"
     assert [(j.name, j.urdf_type, j.kind) for j in robot.joints] == [
-        ("j1", "revolute", "revolute"), ("j2", "prismatic", "prismatic"),
-        ("j3", "continuous", "revolute")]
+        ("j1", "revolute", "revolute"),
+        ("j2", "prismatic", "prismatic"),
+        ("j3", "continuous", "revolute"),
+    ]
     assert [j.limits for j in robot.joints] == [(-2.5, 2.5), (-0.2, 0.3), None]
     assert [j.effort for j in robot.joints] == [60.0, 200.0, 20.0]
     assert np.allclose(robot.chain.joints[1].axis, np.array([0.0, 1.0, 1.0]) / math.sqrt(2.0))
@@ -173,11 +185,12 @@ def test_lumped_masses():
 
 
 # ------------------------------------------------------- problem files
-def urdf_problem(tmp_path: Path, robot: str, extra: str = "", trajectory: str | None = None,
-                 name: str = "arm.toml") -> Path:
+def urdf_problem(
+    tmp_path: Path, robot: str, extra: str = "", trajectory: str | None = None, name: str = "arm.toml"
+) -> Path:
     """A problem file next to a copy of the test URDF (relative path)."""
     (tmp_path / "fold_lump.urdf").write_bytes(FOLD.read_bytes())
-    trajectory = trajectory or 'start = [0.0, 0.0, 0.0]\ngoal = [0.8, 0.1, 1.0]'
+    trajectory = trajectory or "start = [0.0, 0.0, 0.0]\ngoal = [0.8, 0.1, 1.0]"
     text = f"""
 [problem]
 name = "fold-lump"
@@ -223,8 +236,13 @@ def test_problem_file_fills_the_joints(tmp_path):
     assert robot.joints[0].limits == (-2.5, 2.5) and robot.joints[2].limits is None
     assert robot.joints[0].drive.torque_limit == 60.0 and not robot.joints[0].drive.elastic
     drive = robot.joints[1].drive
-    assert (drive.stiffness, drive.rotor_inertia, drive.stall_torque, drive.no_load_speed,
-            drive.torque_limit) == (5000.0, 0.5, 250.0, 2.0, 200.0)
+    assert (drive.stiffness, drive.rotor_inertia, drive.stall_torque, drive.no_load_speed, drive.torque_limit) == (
+        5000.0,
+        0.5,
+        250.0,
+        2.0,
+        200.0,
+    )
     model = build_model(problem)
     assert model.drive_keys == ["robot.drives.j1", "robot.drives.j2", "robot.drives.j3"]
     assert list(model.elastic) == [False, True, False]
@@ -235,25 +253,27 @@ def test_drive_key_paths(tmp_path):
     problem = load_problem(urdf_problem(tmp_path, ROBOT_OK, DRIVES_OK))
     assert problem.get_value("robot.drives.j2.stiffness") == 5000.0
     assert problem.get_value("robot.drives.j3.stiffness") is None
-    variant = problem.with_values({"robot.drives.j2.stiffness": 8000.0,
-                                   "robot.drives.j3.torque_limit": 7.5,
-                                   "robot.hold.finger": -0.2})
+    variant = problem.with_values(
+        {"robot.drives.j2.stiffness": 8000.0, "robot.drives.j3.torque_limit": 7.5, "robot.hold.finger": -0.2}
+    )
     assert variant.robot.joints[1].drive.stiffness == 8000.0
     assert variant.robot.joints[2].drive.torque_limit == 7.5
     assert dict(variant.robot.hold)["finger_twin"] == pytest.approx(0.2)
     assert problem.robot.joints[1].drive.stiffness == 5000.0
     with pytest.raises(ProblemError, match=r"robot\.drives\.j2\.stiffness.*> 0"):
         problem.with_values({"robot.drives.j2.stiffness": -1.0})
-    with pytest.raises(ProblemError, match=r"robot\.joints\[1\]\.drive\.stiffness: a URDF robot "
-                       r".*robot\.drives\.NAME \(chain joints: j1, j2, j3\)"):
+    with pytest.raises(
+        ProblemError,
+        match=r"robot\.joints\[1\]\.drive\.stiffness: a URDF robot "
+        r".*robot\.drives\.NAME \(chain joints: j1, j2, j3\)",
+    ):
         problem.with_values({"robot.joints[1].drive.stiffness": 1.0})
 
 
 def test_sweep_over_a_drive_key_path(tmp_path):
     """A sweep varies robot.drives.NAME.FIELD; a larger cap never lowers the rigid payload."""
     problem = load_problem(urdf_problem(tmp_path, ROBOT_OK))
-    rows = dlcc.sweep(problem, vary={"robot.drives.j1.torque_limit": [30.0, 60.0, 120.0]},
-                      method="pointwise", nodes=21)
+    rows = dlcc.sweep(problem, vary={"robot.drives.j1.torque_limit": [30.0, 60.0, 120.0]}, method="pointwise", nodes=21)
     assert [row["success"] for row in rows] == [True, True, True]
     payloads = [row["payload_kg"] for row in rows]
     assert payloads[0] <= payloads[1] <= payloads[2]
@@ -303,9 +323,9 @@ def quintic(q0, q1, duration, t):
     """Rest-to-rest quintic q, q', q'' at times t (closed form)."""
     s = t[:, None] / duration
     dq = (np.asarray(q1) - np.asarray(q0))[None, :]
-    q = q0 + dq * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
-    qd = dq * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration
-    qdd = dq * (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2
+    q = q0 + dq * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    qd = dq * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    qdd = dq * (60 * s - 180 * s**2 + 120 * s**3) / duration**2
     return q, qd, qdd
 
 
@@ -341,8 +361,7 @@ def test_rigid_pointwise_payload_matches_pinocchio(name):
     tool = problem.payload.tool
     trajectory = problem.trajectory
     t = np.linspace(0.0, trajectory.duration, count)
-    q, qd, qdd = quintic(np.array(trajectory.start), np.array(trajectory.goal),
-                         trajectory.duration, t)
+    q, qd, qdd = quintic(np.array(trajectory.start), np.array(trajectory.goal), trajectory.duration, t)
     torques = []
     for mass in (0.0, 1.0):
         pm, pd, _ = pinocchio_oracle(path, tip, chain, held, mass, tool)
@@ -405,48 +424,110 @@ ZERO_AXIS = """<robot name="x"><link name="a"/>
 <link name="b"/></robot>"""
 
 BAD_CASES = {
-    "missing-file": ('urdf = "nowhere.urdf"\ntip = "tcp"', "", None,
-                     ("robot.urdf", "not found", "nowhere.urdf")),
-    "not-xml": ('urdf = "broken.urdf"\ntip = "tcp"', "", None,
-                ("robot.urdf", "broken.urdf", "well-formed")),
-    "inertia-attribute": ('urdf = "noinertia.urdf"\ntip = "b"', "", "start = [0.0]\ngoal = [0.5]",
-                          ("robot.urdf", "noinertia.urdf", '<link name="b">', "iyz")),
-    "zero-axis": ('urdf = "zeroaxis.urdf"\ntip = "b"', "", "start = [0.0]\ngoal = [0.5]",
-                  ("robot.urdf", '<joint name="j">', "<axis xyz>", "[0.0, 0.0, 0.0]")),
-    "unknown-tip": ('urdf = "fold_lump.urdf"\ntip = "tcpp"', "", None,
-                    ("robot.tip", "no link", "tcpp", "did you mean 'tcp'")),
-    "no-movable-joint": ('urdf = "fold_lump.urdf"\ntip = "base_link"', "", None,
-                         ("robot.tip", "no chain", "world", "base_link")),
-    "two-roots": ('urdf = "tworoots.urdf"\ntip = "c"', "", "start = [0.0]\ngoal = [0.5]",
-                  ("robot.tip", "no chain", "island")),
-    "floating-on-chain": ('urdf = "floating.urdf"\ntip = "c"', "", "start = [0.0]\ngoal = [0.5]",
-                          ('<joint name="free">', "floating")),
-    "drive-off-chain": (ROBOT_OK, "[robot.drives.finger]\ntorque_limit = 3.0", None,
-                        ("robot.drives.finger", "not a joint of the chain", "j1, j2, j3",
-                         "held")),
-    "drive-fixed": (ROBOT_OK, "[robot.drives.flange]\ntorque_limit = 3.0", None,
-                    ("robot.drives.flange", "not a joint of the chain", "fixed joint")),
-    "drive-unknown": (ROBOT_OK, "[robot.drives.j4]\ntorque_limit = 3.0", None,
-                      ("robot.drives.j4", "no joint of that name", "chain joints: j1, j2, j3", "3.0")),
-    "start-length": (ROBOT_OK, "", "start = [0.0, 0.0]\ngoal = [0.8, 0.1, 1.0]",
-                     ("trajectory.start", "expected 3 numbers, found 2")),
-    "goal-outside-urdf-limit": (ROBOT_OK, "", "start = [0.0, 0.0, 0.0]\ngoal = [3.0, 0.1, 1.0]",
-                                ("trajectory.goal[0]", "<limit> of j1", "3.0")),
-    "dh-and-urdf": (ROBOT_OK + '\njoints = [{ type = "revolute", link = { mass = 1.0 }, '
-                    'drive = { torque_limit = 1.0 } }]', "", None,
-                    ("robot.urdf", "not both", "fold_lump.urdf")),
-    "tip-without-urdf": ('tip = "tcp"\njoints = [{ type = "revolute", link = { mass = 1.0 }, '
-                         'drive = { torque_limit = 1.0 } }]', "", "start = [0.0]\ngoal = [0.5]",
-                         ("robot.tip", "only used with robot.urdf")),
-    "hold-unknown": ('urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { fingr = 0.1 }', "", None,
-                     ("robot.hold.fingr", "no joint", "did you mean 'finger'")),
-    "hold-on-chain": ('urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { j2 = 0.1 }', "", None,
-                      ("robot.hold.j2", "on the chain")),
-    "hold-outside-limit": ('urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { finger = 2.0 }', "", None,
-                           ("robot.hold.finger", "outside", "2.0")),
-    "robot-data-file": ('urdf = "example-robot-data:ur_description/urdf/ur55_robot.urdf"\n'
-                        'tip = "tool0"', "", None,
-                        ("robot.urdf", "no such file", "ur55_robot.urdf")),
+    "missing-file": ('urdf = "nowhere.urdf"\ntip = "tcp"', "", None, ("robot.urdf", "not found", "nowhere.urdf")),
+    "not-xml": ('urdf = "broken.urdf"\ntip = "tcp"', "", None, ("robot.urdf", "broken.urdf", "well-formed")),
+    "inertia-attribute": (
+        'urdf = "noinertia.urdf"\ntip = "b"',
+        "",
+        "start = [0.0]\ngoal = [0.5]",
+        ("robot.urdf", "noinertia.urdf", '<link name="b">', "iyz"),
+    ),
+    "zero-axis": (
+        'urdf = "zeroaxis.urdf"\ntip = "b"',
+        "",
+        "start = [0.0]\ngoal = [0.5]",
+        ("robot.urdf", '<joint name="j">', "<axis xyz>", "[0.0, 0.0, 0.0]"),
+    ),
+    "unknown-tip": (
+        'urdf = "fold_lump.urdf"\ntip = "tcpp"',
+        "",
+        None,
+        ("robot.tip", "no link", "tcpp", "did you mean 'tcp'"),
+    ),
+    "no-movable-joint": (
+        'urdf = "fold_lump.urdf"\ntip = "base_link"',
+        "",
+        None,
+        ("robot.tip", "no chain", "world", "base_link"),
+    ),
+    "two-roots": (
+        'urdf = "tworoots.urdf"\ntip = "c"',
+        "",
+        "start = [0.0]\ngoal = [0.5]",
+        ("robot.tip", "no chain", "island"),
+    ),
+    "floating-on-chain": (
+        'urdf = "floating.urdf"\ntip = "c"',
+        "",
+        "start = [0.0]\ngoal = [0.5]",
+        ('<joint name="free">', "floating"),
+    ),
+    "drive-off-chain": (
+        ROBOT_OK,
+        "[robot.drives.finger]\ntorque_limit = 3.0",
+        None,
+        ("robot.drives.finger", "not a joint of the chain", "j1, j2, j3", "held"),
+    ),
+    "drive-fixed": (
+        ROBOT_OK,
+        "[robot.drives.flange]\ntorque_limit = 3.0",
+        None,
+        ("robot.drives.flange", "not a joint of the chain", "fixed joint"),
+    ),
+    "drive-unknown": (
+        ROBOT_OK,
+        "[robot.drives.j4]\ntorque_limit = 3.0",
+        None,
+        ("robot.drives.j4", "no joint of that name", "chain joints: j1, j2, j3", "3.0"),
+    ),
+    "start-length": (
+        ROBOT_OK,
+        "",
+        "start = [0.0, 0.0]\ngoal = [0.8, 0.1, 1.0]",
+        ("trajectory.start", "expected 3 numbers, found 2"),
+    ),
+    "goal-outside-urdf-limit": (
+        ROBOT_OK,
+        "",
+        "start = [0.0, 0.0, 0.0]\ngoal = [3.0, 0.1, 1.0]",
+        ("trajectory.goal[0]", "<limit> of j1", "3.0"),
+    ),
+    "dh-and-urdf": (
+        ROBOT_OK + '\njoints = [{ type = "revolute", link = { mass = 1.0 }, drive = { torque_limit = 1.0 } }]',
+        "",
+        None,
+        ("robot.urdf", "not both", "fold_lump.urdf"),
+    ),
+    "tip-without-urdf": (
+        'tip = "tcp"\njoints = [{ type = "revolute", link = { mass = 1.0 }, drive = { torque_limit = 1.0 } }]',
+        "",
+        "start = [0.0]\ngoal = [0.5]",
+        ("robot.tip", "only used with robot.urdf"),
+    ),
+    "hold-unknown": (
+        'urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { fingr = 0.1 }',
+        "",
+        None,
+        ("robot.hold.fingr", "no joint", "did you mean 'finger'"),
+    ),
+    "hold-on-chain": (
+        'urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { j2 = 0.1 }',
+        "",
+        None,
+        ("robot.hold.j2", "on the chain"),
+    ),
+    "hold-outside-limit": (
+        'urdf = "fold_lump.urdf"\ntip = "tcp"\nhold = { finger = 2.0 }',
+        "",
+        None,
+        ("robot.hold.finger", "outside", "2.0"),
+    ),
+    "robot-data-file": (
+        'urdf = "example-robot-data:ur_description/urdf/ur55_robot.urdf"\ntip = "tool0"',
+        "",
+        None,
+        ("robot.urdf", "no such file", "ur55_robot.urdf"),
+    ),
 }
 
 
@@ -466,14 +547,14 @@ def test_bad_input_is_one_line(tmp_path, capsys, case):
 
 def test_robot_data_not_installed(tmp_path, capsys, monkeypatch):
     """Without example-robot-data the line names the robots extra."""
+
     def missing(name):
         raise importlib.metadata.PackageNotFoundError(name)
 
     monkeypatch.setattr(urdf, "_DATA_DIR", {})
     monkeypatch.setattr(importlib.metadata, "distribution", missing)
     monkeypatch.setitem(sys.modules, "example_robot_data", None)
-    path = urdf_problem(tmp_path, 'urdf = "example-robot-data:ur_description/urdf/ur5_robot.urdf"\n'
-                        'tip = "tool0"')
+    path = urdf_problem(tmp_path, 'urdf = "example-robot-data:ur_description/urdf/ur5_robot.urdf"\ntip = "tool0"')
     assert_bad_input(capsys, path, "robot.urdf", "not installed", "dlcc[robots]")
 
 
@@ -484,12 +565,10 @@ def test_check_prints_the_chain(capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "panda_link0 -> panda_hand_tcp" in out
-    assert ("joints[3] (panda_joint4) revolute   [-3.072, -0.0698] rad, "
-            "elastic k = 10000 N m/rad") in out
+    assert ("joints[3] (panda_joint4) revolute   [-3.072, -0.0698] rad, elastic k = 10000 N m/rad") in out
     assert "reach: " in out
     assert "tau_s = 12 N m, w_0 = 2.61 rad/s" in out
     assert "held: panda_finger_joint1 = 0.02 m, panda_finger_joint2 = 0.02 m" in out
     # the URDF's link masses: 0.629769 (link0, static) + the moving ones
-    moving = (4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522
-              + 0.73 + 0.015 + 0.015)
+    moving = 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 + 0.735522 + 0.73 + 0.015 + 0.015
     assert f"mass: {moving:.6g} kg moving" in out

@@ -44,9 +44,19 @@ ROD_LOAD = {"cog": [0.0, 0.0, 0.2], "shape": {"cylinder": ROD}, "rpy": [math.pi 
 def test_torque_speed_share_closed_form():
     """tau_s = 10 N m, w_0 = 5 rad/s: the line gives 10 (1 - w / 5) forwards, -10 (1 + w / 5) backwards."""
     ts, w0 = np.array([10.0]), np.array([5.0])
-    cases = [((5.0, 0.0), 0.5), ((6.0, 2.0), 1.0), ((3.0, 2.0), 0.5), ((-14.0, 2.0), 1.0),
-             ((-7.0, 2.0), 0.5), ((0.0, 1.0), 0.0), ((8.0, 2.0), 8.0 / 6.0), ((1.0, 5.0), math.inf),
-             ((0.0, 6.0), math.inf), ((-1.0, 6.0), math.inf), ((-5.0, 6.0), 5.0 / 22.0)]
+    cases = [
+        ((5.0, 0.0), 0.5),
+        ((6.0, 2.0), 1.0),
+        ((3.0, 2.0), 0.5),
+        ((-14.0, 2.0), 1.0),
+        ((-7.0, 2.0), 0.5),
+        ((0.0, 1.0), 0.0),
+        ((8.0, 2.0), 8.0 / 6.0),
+        ((1.0, 5.0), math.inf),
+        ((0.0, 6.0), math.inf),
+        ((-1.0, 6.0), math.inf),
+        ((-5.0, 6.0), 5.0 / 22.0),
+    ]
     for (u, w), expected in cases:
         share = torque_speed_share(np.array([[u]]), np.array([[w]]), ts, w0)[0, 0]
         assert share == pytest.approx(expected, rel=1e-14), (u, w)
@@ -67,7 +77,7 @@ def test_utilization_equals_the_shares_of_pinocchios_torques():
     pm, pd = ur5_pinocchio(GRIPPER, ROD_LOAD, mass)
     stall, speed, rotor, friction = (np.array(c) for c in zip(*UR5_DRIVES))
     u = np.array([pin.rnea(pm, pd, *s) for s in zip(q, qd, qdd)]) + rotor * qdd + friction * qd
-    cap = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])            # the URDF's <limit effort>
+    cap = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])  # the URDF's <limit effort>
     envelope = np.where(u >= 0, u / (stall - stall / speed * qd), u / (-stall - stall / speed * qd))
     expected = {"envelope": envelope, "speed": np.abs(qd) / speed, "torque_limit": np.abs(u) / cap}
     keys = [c.key for c in table.columns]
@@ -111,17 +121,20 @@ def test_utilization_of_an_elastic_arm_tracks_it_through_the_flatness_inverse():
     table = utilization(problem, pointwise.payload, samples=201)
     j, _, share, _ = table.binding()
     assert j == pointwise.binding["joint"] and share == pytest.approx(1.0, abs=1e-9)
-    collocation = dlcc.solve(problem, method="collocation", scheme="hermite-simpson", nodes=100,
-                             refine=False, sensitivities=False)
+    collocation = dlcc.solve(
+        problem, method="collocation", scheme="hermite-simpson", nodes=100, refine=False, sensitivities=False
+    )
     assert collocation.utilization.binding()[2] == pytest.approx(1.0, abs=1e-9)
-    assert collocation.to_dict()["utilization"]["joints"][j]["envelope"]["percent"] == \
-        pytest.approx(100.0, abs=1e-7)
+    assert collocation.to_dict()["utilization"]["joints"][j]["envelope"]["percent"] == pytest.approx(100.0, abs=1e-7)
 
 
 def test_bad_utilization_input_is_one_line():
     problem = dlcc.problem_from_dict(ur5_data(GRIPPER, ROD_LOAD))
-    for call in (lambda: utilization(problem, -1.0), lambda: utilization(problem, 1.0, samples=1),
-                 lambda: utilization(problem.with_values({"solver.mode": "point-to-point"}), 1.0)):
+    for call in (
+        lambda: utilization(problem, -1.0),
+        lambda: utilization(problem, 1.0, samples=1),
+        lambda: utilization(problem.with_values({"solver.mode": "point-to-point"}), 1.0),
+    ):
         with pytest.raises(ProblemError) as caught:
             call()
         assert "\n" not in str(caught.value)
@@ -138,7 +151,7 @@ def rod_file(tmp_path):
     tomli_w = pytest.importorskip("tomli_w")
     path = tmp_path / "rod.toml"
     data = ur5_data(GRIPPER, ROD_LOAD)
-    data.setdefault("constraints", {})["orientation"] = 0.01    # rad: the UR5's tool is not free
+    data.setdefault("constraints", {})["orientation"] = 0.01  # rad: the UR5's tool is not free
     path.write_bytes(tomli_w.dumps(data).encode())
     return path
 
@@ -149,8 +162,23 @@ def test_cli_utilization_exit_codes_json_and_bar_chart(rod_file, tmp_path, capsy
     m = dlcc.solve(dlcc.load_problem(rod_file), sensitivities=False).payload
     out = tmp_path / "u.json"
     png = tmp_path / "u.png"
-    assert cli.main(["utilization", str(rod_file), "--payload", str(0.9 * m), "--samples", "161",
-                     "--json", str(out), "--plot", str(png)]) == 0
+    assert (
+        cli.main(
+            [
+                "utilization",
+                str(rod_file),
+                "--payload",
+                str(0.9 * m),
+                "--samples",
+                "161",
+                "--json",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     assert "verdict: fits" in captured.out and captured.err == ""
     data = json.loads(out.read_text())
@@ -164,7 +192,7 @@ def test_cli_utilization_exit_codes_json_and_bar_chart(rod_file, tmp_path, capsy
     bars = [p for p in fig.axes[0].patches if p.get_visible()]
     heights = sorted(b.get_height() for b in bars)
     assert np.allclose(heights, sorted(100.0 * table.shares[np.isfinite(table.shares)]))
-    assert any(b.get_hatch() for b in bars)                          # the overloaded bar
+    assert any(b.get_hatch() for b in bars)  # the overloaded bar
 
 
 def test_cli_solve_plot_writes_the_utilization_chart(rod_file, tmp_path, capsys):
@@ -216,10 +244,12 @@ def test_load_diagram_on_a_dask_cluster_equals_one_process(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
     problem = dlcc.problem_from_dict(ur5_data(GRIPPER, ROD_LOAD, nodes=41))
     serial = load_diagram(problem, lz=[0.1, 0.2], lxy=[0.0, 0.1])
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
-        remote = load_diagram(problem, lz=[0.1, 0.2], lxy=[0.0, 0.1], scheduler=cluster.scheduler_address,
-                              out=tmp_path / "d.csv")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        remote = load_diagram(
+            problem, lz=[0.1, 0.2], lxy=[0.0, 0.1], scheduler=cluster.scheduler_address, out=tmp_path / "d.csv"
+        )
     assert np.array_equal(serial.payload, remote.payload)
     assert len((tmp_path / "d.csv").read_text().splitlines()) == 1 + 4
 
@@ -236,16 +266,34 @@ def test_cli_diagram_writes_csv_json_and_level_lines(rod_file, tmp_path, capsys)
     """dlcc diagram: the grid table, the CSV, the JSON grid and a figure whose level lines lie within
     the range of m*; a bad range is exit 2."""
     out, png, js = tmp_path / "d.csv", tmp_path / "d.png", tmp_path / "d.json"
-    assert cli.main(["diagram", str(rod_file), "--lz", "0.1:0.3:3", "--lxy", "0:0.1:3", "--nodes", "41",
-                     "--out", str(out), "--plot", str(png), "--json", str(js)]) == 0
+    assert (
+        cli.main(
+            [
+                "diagram",
+                str(rod_file),
+                "--lz",
+                "0.1:0.3:3",
+                "--lxy",
+                "0:0.1:3",
+                "--nodes",
+                "41",
+                "--out",
+                str(out),
+                "--plot",
+                str(png),
+                "--json",
+                str(js),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert text.splitlines()[0].startswith("load diagram of ur5-load (pointwise)")
     grid = json.loads(js.read_text())
     payload = np.array(grid["payload_kg"])
     assert payload.shape == (3, 3) and grid["lz_m"] == pytest.approx([0.1, 0.2, 0.3])
     assert len(out.read_text().splitlines()) == 1 + 9 and png.stat().st_size > 0
-    diagram = load_diagram(dlcc.load_problem(rod_file), lz=grid["lz_m"], lxy=grid["lxy_m"], nodes=41,
-                           out=out)
+    diagram = load_diagram(dlcc.load_problem(rod_file), lz=grid["lz_m"], lxy=grid["lxy_m"], nodes=41, out=out)
     fig = plots_load.plot_load_diagram(diagram)
     contour = [c for c in fig.axes[0].collections if hasattr(c, "levels")]
     levels = np.asarray(contour[-1].levels, dtype=float)
@@ -264,9 +312,10 @@ def test_the_gripper_problem_loads_without_warnings(capsys):
     assert problem.tool.mass == 0.9 and problem.payload.cog == problem.tool.tcp
     assert problem.payload.shape == ("box", (0.16, 0.08, 0.05))
     assert cli.main(["check", str(PROBLEMS / "ur5_gripper.toml")]) == 0
-    assert ("load: tool point [0, 0, 0.15] m, tool 0.9 kg at [0, 0, 0.055] m; payload cog "
-            "[0, 0, 0.15] m, a box 0.16 x 0.08 x 0.05 m turned by rpy [0, 0, 1.5708] rad") in \
-        capsys.readouterr().out
+    assert (
+        "load: tool point [0, 0, 0.15] m, tool 0.9 kg at [0, 0, 0.055] m; payload cog "
+        "[0, 0, 0.15] m, a box 0.16 x 0.08 x 0.05 m turned by rpy [0, 0, 1.5708] rad"
+    ) in capsys.readouterr().out
 
 
 @pytest.mark.slow
@@ -277,8 +326,7 @@ def test_gripper_diagram_by_collocation_holds_the_wrists_static_rating():
     (closed form, 1e-4). (The shipped file bounds the tool's orientation, which makes the
     motion itself bind below that.)"""
     with pytest.warns(dlcc.ProblemWarning, match="constraints.orientation: not set"):
-        problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml").with_values(
-            {"constraints.orientation": None})
+        problem = dlcc.load_problem(PROBLEMS / "ur5_gripper.toml").with_values({"constraints.orientation": None})
     diagram = load_diagram(problem, lz=[0.0, 0.3], lxy=[0.2])
     assert diagram.complete
     assert np.allclose(diagram.payload[:, 0], 28.0 / (9.81 * 0.2), rtol=1e-4)

@@ -2,8 +2,21 @@
 
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.problem import (
-    Constraints, Controller, Drive, Joint, Link, Payload, Problem, Robot, Scenario, Solver,
-    Tool, Trajectory, load_problem, problem_from_dict, save_problem,
+    Constraints,
+    Controller,
+    Drive,
+    Joint,
+    Link,
+    Payload,
+    Problem,
+    Robot,
+    Scenario,
+    Solver,
+    Tool,
+    Trajectory,
+    load_problem,
+    problem_from_dict,
+    save_problem,
 )
 from dlcc.load_diagram import LoadDiagram, load_diagram
 from dlcc.result import DLCCResult

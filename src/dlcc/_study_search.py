@@ -23,17 +23,17 @@ MOTOR_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
 ``motor.no_load_speed`` of a drive from data sheets)."""
 CATALOGUE_MOTOR_FIELDS = ("motor.stall_torque", "motor.no_load_speed")
 
-EXACT_MARGIN = 1e-7          # the exact answer is moved this far (relative) into the carrying set
-CARRY_TOLERANCE = 1e-9       # a capacity this close (relative) below the payload still carries it
-MONOTONE_TOLERANCE = 2e-3    # relative drop of m* between evaluated points reported as not monotone
-SATURATION = 1e-3            # relative gain of m* per step below which it has stopped growing
+EXACT_MARGIN = 1e-7  # the exact answer is moved this far (relative) into the carrying set
+CARRY_TOLERANCE = 1e-9  # a capacity this close (relative) below the payload still carries it
+MONOTONE_TOLERANCE = 2e-3  # relative drop of m* between evaluated points reported as not monotone
+SATURATION = 1e-3  # relative gain of m* per step below which it has stopped growing
 COLLOCATION_TOLERANCE = 1e-3
-POINTWISE_TOLERANCE = 1e-4   # search on full pointwise solves (accuracy part), relative
+POINTWISE_TOLERANCE = 1e-4  # search on full pointwise solves (accuracy part), relative
 MAX_EVALUATIONS = 24
-MAX_DURATION_FACTOR = 16.0   # searches on solves go up to this factor of their first duration
+MAX_DURATION_FACTOR = 16.0  # searches on solves go up to this factor of their first duration
 MAX_SCALE_FACTOR = 1024.0
-FRONT_POINTS = 41            # exact pointwise front drawn from half to twice the answer
-NOISE = 1e-9                 # polynomial coefficients below this fraction of a row's largest are zero
+FRONT_POINTS = 41  # exact pointwise front drawn from half to twice the answer
+NOISE = 1e-9  # polynomial coefficients below this fraction of a row's largest are zero
 _DRIVE_KEY = re.compile(r"^(robot\.joints\[\d+\]\.drive|robot\.drives\.[^.\[\]]+)\.((?:motor\.)?[a-z_]+)$")
 
 
@@ -62,9 +62,11 @@ class StudyResult(DLCCResult):
     """
 
     def __repr__(self) -> str:
-        return (f"StudyResult(study={self.get('study')!r}, success={self.get('success')!r}, "
-                f"status={self.get('status')!r}, duration={self.get('duration')!r}, "
-                f"scale={self.get('scale')!r})")
+        return (
+            f"StudyResult(study={self.get('study')!r}, success={self.get('success')!r}, "
+            f"status={self.get('status')!r}, duration={self.get('duration')!r}, "
+            f"scale={self.get('scale')!r})"
+        )
 
     def to_dict(self) -> dict:
         """The stable solve keys plus ``study``, ``duration_s``, ``scale``, ``capacity_kg``
@@ -75,11 +77,14 @@ class StudyResult(DLCCResult):
         out["duration_s"] = _finite(self.get("duration")) if ok else None
         out["scale"] = _finite(self.get("scale")) if ok else None
         out["capacity_kg"] = _finite(self.get("capacity")) if ok else None
-        out["evaluations"] = [{k: (_finite(v) if isinstance(v, float) else v) for k, v in e.items()}
-                              for e in self.get("evaluations") or []]
+        out["evaluations"] = [
+            {k: (_finite(v) if isinstance(v, float) else v) for k, v in e.items()}
+            for e in self.get("evaluations") or []
+        ]
         if self.get("study") == "size_catalogue":
-            out["choice"] = [{k: (_finite(v) if isinstance(v, float) else v) for k, v in c.items()}
-                             for c in self.get("choice") or []]
+            out["choice"] = [
+                {k: (_finite(v) if isinstance(v, float) else v) for k, v in c.items()} for c in self.get("choice") or []
+            ]
             out["catalogue_mass_kg"] = _finite(self.get("catalogue_mass_kg")) if ok else None
         return out
 
@@ -93,8 +98,10 @@ class StudyResult(DLCCResult):
             elif study == "size_catalogue":
                 for c in self.get("choice") or []:
                     gear = f" + gear {c['gear']}" if c.get("gear") else ""
-                    lines.append(f"choice    {c['label']}: motor {c['motor']}{gear}, {c['mass_kg']:.4g} kg "
-                                 f"(carries {c['limit_kg']:.6g} kg on the path)")
+                    lines.append(
+                        f"choice    {c['label']}: motor {c['motor']}{gear}, {c['mass_kg']:.4g} kg "
+                        f"(carries {c['limit_kg']:.6g} kg on the path)"
+                    )
                 lines.append(f"mass      {self.get('catalogue_mass_kg', math.nan):.6g} kg of motors and gears")
             else:
                 keys = ", ".join(self.get("scaled_keys") or [])
@@ -104,11 +111,14 @@ class StudyResult(DLCCResult):
         else:
             lines.append(f"answer    none ({self.get('status')})")
         if study == "size_catalogue":
-            lines.append(f"searched  {len(self.get('evaluations') or [])} pair(s) x joint(s) on the path "
-                         f"and 1 verified solve, {self.get('study_time_s', 0.0):.3g} s")
+            lines.append(
+                f"searched  {len(self.get('evaluations') or [])} pair(s) x joint(s) on the path "
+                f"and 1 verified solve, {self.get('study_time_s', 0.0):.3g} s"
+            )
         else:
-            lines.append(f"searched  {len(self.get('evaluations') or [])} solve(s), "
-                         f"{self.get('study_time_s', 0.0):.3g} s")
+            lines.append(
+                f"searched  {len(self.get('evaluations') or [])} solve(s), {self.get('study_time_s', 0.0):.3g} s"
+            )
         return "\n".join(lines) + "\n" + super().summary()
 
 
@@ -137,7 +147,7 @@ def retimed(problem, duration: float):
         ratio = trajectory.duration / float(duration)
         for axis in ("x", "y", "z"):
             coefficients = getattr(trajectory, axis)
-            values[f"trajectory.{axis}"] = [c * ratio ** k for k, c in enumerate(coefficients)]
+            values[f"trajectory.{axis}"] = [c * ratio**k for k, c in enumerate(coefficients)]
     return problem.with_values(values)
 
 
@@ -184,15 +194,18 @@ def check_motor_keys(problem, keys) -> list[str]:
     for key in keys:
         match = _DRIVE_KEY.match(key) if isinstance(key, str) else None
         if match is None or match.group(2) not in MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS:
-            raise ProblemError(f"{label}: {key}: not a motor field to scale; expected "
-                               f"robot.joints[i].drive.FIELD with FIELD one of "
-                               f"{', '.join(MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS)} (got {key!r})")
+            raise ProblemError(
+                f"{label}: {key}: not a motor field to scale; expected "
+                f"robot.joints[i].drive.FIELD with FIELD one of "
+                f"{', '.join(MOTOR_FIELDS + CATALOGUE_MOTOR_FIELDS)} (got {key!r})"
+            )
         if key in seen:
             raise ProblemError(f"{label}: {key}: named twice (got {key!r})")
         seen.add(key)
         if problem.get_value(key) is None:
-            raise ProblemError(f"{label}: {key}: the problem does not set this field, "
-                               f"so there is nothing to scale (got nothing)")
+            raise ProblemError(
+                f"{label}: {key}: the problem does not set this field, so there is nothing to scale (got nothing)"
+            )
     return keys
 
 
@@ -206,10 +219,12 @@ def scaled_motors(problem, keys, factor: float):
     values = {key: factor * float(problem.get_value(key)) for key in keys}
     if problem.scenarios:
         values["scenarios"] = [
-            {"name": scenario.name,
-             **{key: factor * float(value) if key in values else value
-                for key, value in scenario.values}}
-            for scenario in problem.scenarios]
+            {
+                "name": scenario.name,
+                **{key: factor * float(value) if key in values else value for key, value in scenario.values},
+            }
+            for scenario in problem.scenarios
+        ]
     return problem.with_values(values)
 
 
@@ -268,8 +283,7 @@ class _Study:
         TimeLimit
             The study's budget is spent.
         """
-        variant = retimed(self.problem, x) if self.kind == "fastest" else \
-            scaled_motors(self.problem, self.keys, x)
+        variant = retimed(self.problem, x) if self.kind == "fastest" else scaled_motors(self.problem, self.keys, x)
         if self.deadline is None:
             return variant
         left = self.deadline - time.perf_counter()
@@ -285,14 +299,30 @@ class _Study:
         carries = ok and capacity >= self.payload * (1 - CARRY_TOLERANCE)
         evaluation = _Evaluation(float(x), capacity, carries, result, slope, exact)
         self.evaluations.append(evaluation)
-        self._rows.append({("duration_s" if self.kind == "fastest" else "scale"): float(x),
-                           "payload_kg": capacity if ok else None, "carries": carries,
-                           "success": ok, "status": str(result.get("status")),
-                           "time_s": time.perf_counter() - started, "exact": exact})
+        self._rows.append(
+            {
+                ("duration_s" if self.kind == "fastest" else "scale"): float(x),
+                "payload_kg": capacity if ok else None,
+                "carries": carries,
+                "success": ok,
+                "status": str(result.get("status")),
+                "time_s": time.perf_counter() - started,
+                "exact": exact,
+            }
+        )
         if self.progress is not None:
-            self.progress({"stage": "evaluation", "study": self.kind, "label": self.label,
-                           "unit": self.unit, "value": float(x), "requested_kg": self.payload,
-                           **self._rows[-1], "elapsed_s": time.perf_counter() - self.started})
+            self.progress(
+                {
+                    "stage": "evaluation",
+                    "study": self.kind,
+                    "label": self.label,
+                    "unit": self.unit,
+                    "value": float(x),
+                    "requested_kg": self.payload,
+                    **self._rows[-1],
+                    "elapsed_s": time.perf_counter() - self.started,
+                }
+            )
         return evaluation
 
     def check_monotone(self) -> None:
@@ -305,62 +335,92 @@ class _Study:
                     f"m*({self.label}) is not monotone on the evaluated points: "
                     f"{a.capacity:.6g} kg at {self.label} = {a.x:.6g}{self.unit} but "
                     f"{b.capacity:.6g} kg at {b.x:.6g}{self.unit}; the search assumes it increases, "
-                    f"so a smaller {self.label} that carries the payload may exist below the bracket")
+                    f"so a smaller {self.label} that carries the payload may exist below the bracket"
+                )
                 return
 
     def finish(self, outcome: _Outcome, start: float) -> StudyResult:
         """The study result from the search's outcome."""
         self.check_monotone()
-        failed = [e for e in self.evaluations if not e.result.get("success")
-                  and e.result.get("status") not in _NOT_CARRIED_STATUSES]
+        failed = [
+            e
+            for e in self.evaluations
+            if not e.result.get("success") and e.result.get("status") not in _NOT_CARRIED_STATUSES
+        ]
         if failed:
             shown = ", ".join(f"{e.x:.6g}{self.unit} ({e.result.get('status')})" for e in failed[:4])
-            self.warnings.append(f"{len(failed)} solve(s) failed and were taken as not carrying the "
-                                 f"payload: {self.label} = {shown}")
+            self.warnings.append(
+                f"{len(failed)} solve(s) failed and were taken as not carrying the payload: {self.label} = {shown}"
+            )
         best = outcome.best
         success = outcome.status == "found" and best is not None and best.carries
         if best is None:
-            best = max(self.evaluations, key=lambda e: (math.isfinite(e.capacity), e.capacity),
-                       default=None)
-        base = dict(best.result) if best is not None else {
-            "method": self.method, "mode": self.problem.solver.mode, "problem": self.problem.name,
-            "binding": {"kind": None, "joint": None, "time_s": None}, "trajectory": {},
-            "verification": {}, "sensitivities": {}, "iterations": 0, "nodes": 0}
+            best = max(self.evaluations, key=lambda e: (math.isfinite(e.capacity), e.capacity), default=None)
+        base = (
+            dict(best.result)
+            if best is not None
+            else {
+                "method": self.method,
+                "mode": self.problem.solver.mode,
+                "problem": self.problem.name,
+                "binding": {"kind": None, "joint": None, "time_s": None},
+                "trajectory": {},
+                "verification": {},
+                "sensitivities": {},
+                "iterations": 0,
+                "nodes": 0,
+            }
+        )
         result = StudyResult(base)
         iterations = sum(int(e.result.get("iterations", 0) or 0) for e in self.evaluations)
         x = best.x if success else math.nan
         extra = dict(result.get("extra") or {})
         extra.update(self.extra)
         result.update(
-            study=self.kind, success=success,
+            study=self.kind,
+            success=success,
             status=(best.result.get("status") if success else outcome.status),
-            payload=self.payload if success else math.nan, requested_payload=self.payload,
+            payload=self.payload if success else math.nan,
+            requested_payload=self.payload,
             duration=(x if self.kind == "fastest" else float(self.problem.trajectory.duration)),
             scale=(x if self.kind == "size_motors" else 1.0),
             capacity=best.capacity if success else math.nan,
-            evaluations=list(self._rows), iterations=iterations,
-            scaled_keys=list(self.keys), study_time_s=time.perf_counter() - start,
+            evaluations=list(self._rows),
+            iterations=iterations,
+            scaled_keys=list(self.keys),
+            study_time_s=time.perf_counter() - start,
             solve_time_s=time.perf_counter() - start,
-            warnings=list(result.get("warnings") or []) + self.warnings, extra=extra)
+            warnings=list(result.get("warnings") or []) + self.warnings,
+            extra=extra,
+        )
         if success and self.method == "collocation":
             slope = best.slope
             sens = result.get("sensitivities") or {}
             name = "duration_sensitivities" if self.kind == "fastest" else "scale_sensitivities"
             if slope is not None and slope > 0:
-                extra[name] = {k: -float(v) / slope for k, v in sens.items()
-                               if not (self.kind == "fastest" and k == "trajectory.duration")}
+                extra[name] = {
+                    k: -float(v) / slope
+                    for k, v in sens.items()
+                    if not (self.kind == "fastest" and k == "trajectory.duration")
+                }
         if not success:
             result["binding"] = {"kind": None, "joint": None, "time_s": None}
         return result
 
 
-_NOT_CARRIED_STATUSES = ("infeasible_without_payload", "Infeasible_Problem_Detected",
-                         "no_duration_carries_payload", "no_scale_carries_payload")
+_NOT_CARRIED_STATUSES = (
+    "infeasible_without_payload",
+    "Infeasible_Problem_Detected",
+    "no_duration_carries_payload",
+    "no_scale_carries_payload",
+)
 
 
 def _search_note(tolerance: float, slope: str) -> str:
-    return (f"bracketed search on verified solves: Newton steps with dm*/d{'T' if 'duration' in slope else 's'} "
-            f"from the sensitivities of {slope}, else secant or halving, to a bracket of {tolerance:g}")
+    return (
+        f"bracketed search on verified solves: Newton steps with dm*/d{'T' if 'duration' in slope else 's'} "
+        f"from the sensitivities of {slope}, else secant or halving, to a bracket of {tolerance:g}"
+    )
 
 
 def _finite(value):
@@ -381,8 +441,12 @@ def _configured(problem, method, options):
 
 def _check_payload(problem, payload) -> float:
     label = problem.source or problem.name
-    if isinstance(payload, bool) or not isinstance(payload, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(float(payload)) or float(payload) < 0:
+    if (
+        isinstance(payload, bool)
+        or not isinstance(payload, (int, float, np.floating, np.integer))
+        or not math.isfinite(float(payload))
+        or float(payload) < 0
+    ):
         raise ProblemError(f"{label}: payload: must be a finite mass >= 0 kg (got {payload!r})")
     return float(payload)
 
@@ -405,8 +469,11 @@ def _holding_limit(problem, goal: bool) -> float:
             g0 = np.asarray(model.gravity_torque(q, 0.0)).ravel()
             g1 = np.asarray(model.gravity_torque(q, 1.0)).ravel() - g0
             with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(np.abs(g1) > 1e-12 * np.nan_to_num(cap, nan=1.0),
-                                (np.nan_to_num(cap, nan=np.inf) - np.sign(g1) * g0) / np.abs(g1), np.inf)
+                room = np.where(
+                    np.abs(g1) > 1e-12 * np.nan_to_num(cap, nan=1.0),
+                    (np.nan_to_num(cap, nan=np.inf) - np.sign(g1) * g0) / np.abs(g1),
+                    np.inf,
+                )
             limits.append(float(np.min(room)))
     return max(0.0, min(limits)) if limits else math.inf
 
@@ -417,8 +484,16 @@ def _scenario_list(problem) -> list:
 
 
 # --------------------------------------------------------------------------- search on solves
-def _search(study: _Study, evaluate, x0: float, tolerance: float, upper: float, lower: float,
-            initial_guess=None, none_status: str = "none_carries") -> _Outcome:
+def _search(
+    study: _Study,
+    evaluate,
+    x0: float,
+    tolerance: float,
+    upper: float,
+    lower: float,
+    initial_guess=None,
+    none_status: str = "none_carries",
+) -> _Outcome:
     """Smallest ``x`` with m*(x) >= payload, for m* increasing in ``x`` (checked afterwards).
 
     ``evaluate(x, guess)`` returns an :class:`_Evaluation` (recorded by the study).
@@ -443,8 +518,9 @@ def _search(study: _Study, evaluate, x0: float, tolerance: float, upper: float, 
             step = _newton(hi, payload, aim=1.5)
             x = min(max(step, hi.x / 4), hi.x * (1 - 2 * tolerance)) if step is not None else hi.x / 2
             if x < lower:
-                study.warnings.append(f"every {study.label} down to {hi.x:.6g}{study.unit} carries "
-                                      f"the payload: no smallest value")
+                study.warnings.append(
+                    f"every {study.label} down to {hi.x:.6g}{study.unit} carries the payload: no smallest value"
+                )
                 return _Outcome("search_failed", None)
             current = evaluate(x, guess_near(x))
         else:
@@ -452,17 +528,23 @@ def _search(study: _Study, evaluate, x0: float, tolerance: float, upper: float, 
             x = min(max(step, lo.x * (1 + 2 * tolerance)), lo.x * 4) if step is not None else lo.x * 2
             if x > upper * (1 + 1e-12):
                 if lo.x >= upper * (1 - 1e-12):
-                    study.warnings.append(f"no {study.label} up to {upper:.6g}{study.unit} carries "
-                                          f"the payload (searched from {x0:.6g}{study.unit})")
+                    study.warnings.append(
+                        f"no {study.label} up to {upper:.6g}{study.unit} carries "
+                        f"the payload (searched from {x0:.6g}{study.unit})"
+                    )
                     return _Outcome(none_status, None)
                 x = upper
             current = evaluate(x, guess_near(x))
             if not current.carries and _saturated(study, current):
-                level = (f"{current.capacity:.6g} kg" if math.isfinite(current.capacity)
-                         else f"no payload ({current.result.get('status')})")
+                level = (
+                    f"{current.capacity:.6g} kg"
+                    if math.isfinite(current.capacity)
+                    else f"no payload ({current.result.get('status')})"
+                )
                 study.warnings.append(
                     f"m*({study.label}) has stopped growing at {level} ({study.label} = "
-                    f"{current.x:.6g}{study.unit}), below the payload")
+                    f"{current.x:.6g}{study.unit}), below the payload"
+                )
                 return _Outcome(none_status, None)
         if current.carries:
             hi = current if hi is None or current.x < hi.x else hi
@@ -472,12 +554,13 @@ def _search(study: _Study, evaluate, x0: float, tolerance: float, upper: float, 
     # shrink the bracket
     while hi.x / lo.x - 1 > tolerance:
         if len(study.evaluations) >= MAX_EVALUATIONS:
-            study.warnings.append(f"the bracket [{lo.x:.6g}, {hi.x:.6g}]{study.unit} did not close to "
-                                  f"{tolerance:g} within {MAX_EVALUATIONS} evaluations")
+            study.warnings.append(
+                f"the bracket [{lo.x:.6g}, {hi.x:.6g}]{study.unit} did not close to "
+                f"{tolerance:g} within {MAX_EVALUATIONS} evaluations"
+            )
             return _Outcome("search_failed", None)
         # Newton from the end nearer the root, else the secant, else the geometric middle
-        ends = sorted((e for e in (lo, hi) if math.isfinite(e.capacity)),
-                      key=lambda e: abs(e.capacity - payload))
+        ends = sorted((e for e in (lo, hi) if math.isfinite(e.capacity)), key=lambda e: abs(e.capacity - payload))
         x = next((step for step in (_newton(e, payload, aim=1.0) for e in ends) if step is not None), None)
         if x is None and len(ends) == 2 and hi.capacity > lo.capacity:
             x = lo.x + (payload - lo.capacity) * (hi.x - lo.x) / (hi.capacity - lo.capacity)
@@ -507,11 +590,11 @@ def _saturated(study: _Study, current: _Evaluation) -> bool:
 
     A solve infeasible even without payload counts as m* = 0 here.
     """
+
     def level(e):
         return 0.0 if e.result.get("status") in _NOT_CARRIED_STATUSES else e.capacity
 
-    below = sorted((e for e in study.evaluations if e.x < current.x and math.isfinite(level(e))),
-                   key=lambda e: e.x)
+    below = sorted((e for e in study.evaluations if e.x < current.x and math.isfinite(level(e))), key=lambda e: e.x)
     if len(below) < 2 or not math.isfinite(level(current)):
         return False
     gain = level(current) - level(below[-1])
@@ -521,8 +604,7 @@ def _saturated(study: _Study, current: _Evaluation) -> bool:
 def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(duration)
-    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False,
-                   **study.solve_options())
+    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False, **study.solve_options())
     slope = (result.get("sensitivities") or {}).get("trajectory.duration")
     return study.record(duration, result, started, slope=slope)
 
@@ -564,8 +646,8 @@ def _retimed_guess(guess, duration: float):
         # rows: x = (q, theta_e, q', theta_e') (2 na), then ``controls`` rows of u, then a (na)
         block = np.array(block, dtype=float, copy=True)
         na = (block.shape[0] - controls) // 3
-        block[na:2 * na] *= ratio
-        block[2 * na + controls:] *= ratio ** 2
+        block[na : 2 * na] *= ratio
+        block[2 * na + controls :] *= ratio**2
         return block
 
     if name == "_collocation":

@@ -9,8 +9,18 @@ import time
 
 import numpy as np
 
-from dlcc._study_search import (CARRY_TOLERANCE, EXACT_MARGIN, FRONT_POINTS, MAX_DURATION_FACTOR, MOTOR_FIELDS,
-                                NOISE, _Outcome, _scenario_list, _search, _Study)
+from dlcc._study_search import (
+    CARRY_TOLERANCE,
+    EXACT_MARGIN,
+    FRONT_POINTS,
+    MAX_DURATION_FACTOR,
+    MOTOR_FIELDS,
+    NOISE,
+    _Outcome,
+    _scenario_list,
+    _search,
+    _Study,
+)
 from dlcc.model import build_model
 from dlcc.model.drives import cycle_mean, sample_weights
 from dlcc.model.envelope import envelope_rows
@@ -27,34 +37,42 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     windows = rows.carrying_set()
     study.extra["windows"] = [[_duration(t0, b), _duration(t0, a)] for a, b in reversed(windows)]
     if not windows:
-        study.warnings.append("the exact actuator limit: no duration carries the payload "
-                              "(at no load or with it, some sample leaves the envelope at every T)")
+        study.warnings.append(
+            "the exact actuator limit: no duration carries the payload "
+            "(at no load or with it, some sample leaves the envelope at every T)"
+        )
         return _Outcome("no_duration_carries_payload")
     top = windows[-1][1]
     if math.isinf(top):
-        study.warnings.append("the payload is carried at every duration, however short: the path "
-                              "has no motion that loads the motors")
+        study.warnings.append(
+            "the payload is carried at every duration, however short: the path has no motion that loads the motors"
+        )
         return _Outcome("search_failed")
     if len(windows) > 1:
         study.warnings.append(
             f"m*(T) is not monotone: the actuators carry the payload on {len(windows)} separate "
             f"duration windows ({_show_windows(study.extra['windows'])}); the fastest is the start of "
-            f"the first")
+            f"the first"
+        )
     duration = t0 / (top * (1 - EXACT_MARGIN))
     grid = np.geomspace(duration / 2, duration * 2, FRONT_POINTS)
     blocks = [_duration_rows(variant, 1.0) for variant in _scenario_list(problem)]
-    study.extra["front"] = {"duration_s": grid.tolist(),
-                            "payload_kg": _RowPolynomials.capacity(blocks, t0 / grid).tolist(),
-                            "label": "actuator limit (exact, pointwise)"}
+    study.extra["front"] = {
+        "duration_s": grid.tolist(),
+        "payload_kg": _RowPolynomials.capacity(blocks, t0 / grid).tolist(),
+        "label": "actuator limit (exact, pointwise)",
+    }
     started = time.perf_counter()
-    evaluation = study.record(duration, solve(study.variant(duration), sensitivities=False), started,
-                              exact=True)
+    evaluation = study.record(duration, solve(study.variant(duration), sensitivities=False), started, exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
     if evaluation.result.get("status") == "simulation_failed" or not _accuracy_applies(problem):
-        study.warnings.append(f"the pointwise solve at the exact actuator limit T = {duration:.9g} s "
-                              f"does not carry the payload ({evaluation.result.get('status')})")
+        study.warnings.append(
+            f"the pointwise solve at the exact actuator limit T = {duration:.9g} s "
+            f"does not carry the payload ({evaluation.result.get('status')})"
+        )
         return _Outcome("search_failed")
+
     # the accuracy coefficient binds: search upwards from the actuator limit on full solves
     def evaluate(x, guess):
         begun = time.perf_counter()
@@ -63,9 +81,15 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     def evaluate_first(x, guess):
         return evaluation if x == duration else evaluate(x, guess)
 
-    return _search(study, evaluate_first, duration, tolerance,
-                   upper=min(_duration(t0, windows[0][0]), MAX_DURATION_FACTOR * duration),
-                   lower=duration, none_status="no_duration_carries_payload")
+    return _search(
+        study,
+        evaluate_first,
+        duration,
+        tolerance,
+        upper=min(_duration(t0, windows[0][0]), MAX_DURATION_FACTOR * duration),
+        lower=duration,
+        none_status="no_duration_carries_payload",
+    )
 
 
 def _size_pointwise(study: _Study) -> _Outcome:
@@ -73,42 +97,51 @@ def _size_pointwise(study: _Study) -> _Outcome:
     windows = rows.carrying_set()
     study.extra["windows"] = [[a, b] for a, b in windows]
     if not windows:
-        study.warnings.append("no scale of the named fields keeps every sample inside the envelope "
-                              "with the payload (the unscaled drives or fields limit it)")
+        study.warnings.append(
+            "no scale of the named fields keeps every sample inside the envelope "
+            "with the payload (the unscaled drives or fields limit it)"
+        )
         return _Outcome("no_scale_carries_payload")
     bottom = windows[0][0]
     if bottom <= 0:
-        study.warnings.append("the payload is carried however small the scaled fields are: they "
-                              "do not limit it")
+        study.warnings.append("the payload is carried however small the scaled fields are: they do not limit it")
         return _Outcome("search_failed")
     if len(windows) > 1:
         study.warnings.append(
             f"m*(s) is not monotone: the payload is carried on {len(windows)} separate windows of "
-            f"the scale ({_show_windows(study.extra['windows'])}); the smallest is the start of the first")
+            f"the scale ({_show_windows(study.extra['windows'])}); the smallest is the start of the first"
+        )
     factor = bottom * (1 + EXACT_MARGIN)
     if not build_model(study.problem).ratings.any:
         # the front reads every row as affine in the payload, which the cycle ratings are not
         grid = np.geomspace(factor / 2, factor * 2, FRONT_POINTS)
         blocks = [_scale_rows(variant, 1.0, study.keys) for variant in _scenario_list(study.problem)]
-        study.extra["front"] = {"scale": grid.tolist(),
-                                "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
-                                "label": "actuator limit (exact, pointwise)"}
+        study.extra["front"] = {
+            "scale": grid.tolist(),
+            "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
+            "label": "actuator limit (exact, pointwise)",
+        }
     started = time.perf_counter()
-    evaluation = study.record(factor, solve(study.variant(factor), sensitivities=False), started,
-                              exact=True)
+    evaluation = study.record(factor, solve(study.variant(factor), sensitivities=False), started, exact=True)
     if evaluation.carries:
         return _Outcome("found", evaluation)
     if _accuracy_applies(study.problem):
         accuracy = np.asarray((evaluation.result.get("coefficients") or {}).get("accuracy", []), dtype=float)
-        limit = float(np.nanmin(accuracy)) * float(evaluation.result.get("experimental_mass_kg") or math.nan) \
-            if accuracy.size else math.nan
+        limit = (
+            float(np.nanmin(accuracy)) * float(evaluation.result.get("experimental_mass_kg") or math.nan)
+            if accuracy.size
+            else math.nan
+        )
         if limit < study.payload * (1 - CARRY_TOLERANCE):
             study.warnings.append(
                 f"the accuracy cube limits the payload to {max(limit, 0.0):.6g} kg whatever the motors "
-                f"(the pointwise accuracy coefficient does not depend on them)")
+                f"(the pointwise accuracy coefficient does not depend on them)"
+            )
             return _Outcome("no_scale_carries_payload")
-    study.warnings.append(f"the pointwise solve at the exact actuator limit s = {factor:.9g} does not "
-                          f"carry the payload ({evaluation.result.get('status')})")
+    study.warnings.append(
+        f"the pointwise solve at the exact actuator limit s = {factor:.9g} does not "
+        f"carry the payload ({evaluation.result.get('status')})"
+    )
     return _Outcome("search_failed")
 
 
@@ -185,14 +218,15 @@ class _RowPolynomials:
         coefficients, scales = [], []
         vander = np.vander(nodes, degree + 1, increasing=True)
         for rows_at, keep in blocks:
-            values = np.array([weight(z) * rows_at(z)[keep] for z in nodes])      # (d + 1, R)
-            coeffs = np.linalg.solve(vander, values).T                             # (R, d + 1)
+            values = np.array([weight(z) * rows_at(z)[keep] for z in nodes])  # (d + 1, R)
+            coeffs = np.linalg.solve(vander, values).T  # (R, d + 1)
             predicted = coeffs @ (check ** np.arange(degree + 1))
             actual = weight(check) * rows_at(check)[keep]
             magnitude = np.maximum(np.abs(values).max(axis=0), np.abs(actual))
             if np.any(np.abs(predicted - actual) > 1e-7 * np.maximum(magnitude, 1e-9)):
-                raise RuntimeError("the envelope rows are not polynomial in the study's variable "
-                                   "(is the path timed uniformly?)")
+                raise RuntimeError(
+                    "the envelope rows are not polynomial in the study's variable (is the path timed uniformly?)"
+                )
             coefficients.append(coeffs)
             scales.append(np.maximum(magnitude, 1e-300))
         return cls(np.vstack(coefficients), np.concatenate(scales))
@@ -220,11 +254,10 @@ class _RowPolynomials:
             companion[:, 1:, :-1] = np.eye(k - 1)[None] if k > 1 else 0.0
             companion[:, :, -1] = -c[idx, :k] / lead[:, None]
             eig = np.linalg.eigvals(companion)
-            real = np.where(np.abs(eig.imag) <= 1e-9 * np.maximum(np.abs(eig.real), 1e-300),
-                            eig.real, np.nan)
+            real = np.where(np.abs(eig.imag) <= 1e-9 * np.maximum(np.abs(eig.real), 1e-300), eig.real, np.nan)
             real = np.where(real > 0, real, np.nan)
             roots[idx, :k] = np.sort(real, axis=1)
-        roots = np.sort(roots, axis=1)                                   # nan last
+        roots = np.sort(roots, axis=1)  # nan last
         # the sign of each row between its own roots
         bounds = np.concatenate([np.zeros((count, 1)), roots, np.full((count, 1), np.nan)], axis=1)
         lows, highs = bounds[:, :-1], bounds[:, 1:]
@@ -282,10 +315,11 @@ def _duration_rows(problem, payload: float):
     inverse = problem.solver.inverse_model
 
     def rows_at(r):
-        scaled = tuple(s * r ** k for k, s in enumerate(samples))
+        scaled = tuple(s * r**k for k, s in enumerate(samples))
         motion = motor_motion(model, scaled, (0.0, payload), inverse)
-        return _row_values(model.stall_torque, model.no_load_speed, model.torque_limit,
-                           motion["u"], motion["w"]).ravel()
+        return _row_values(
+            model.stall_torque, model.no_load_speed, model.torque_limit, motion["u"], motion["w"]
+        ).ravel()
 
     return rows_at, _kept_rows(model, t.size)
 
@@ -317,8 +351,7 @@ def _scale_rows(problem, payload: float, keys):
         rows = _row_values(*fields, motion["u"], motion["w"])
         if rated is None:
             return rows.ravel()
-        return np.concatenate([rows.reshape(2, -1), rated[0](np.where(scaled["rated_torque"], s, 1.0))],
-                              axis=1).ravel()
+        return np.concatenate([rows.reshape(2, -1), rated[0](np.where(scaled["rated_torque"], s, 1.0))], axis=1).ravel()
 
     return rows_at, kept
 
@@ -337,12 +370,21 @@ def _rating_rows(problem, model, path, t, samples, motion, masses):
         hold = np.asarray(model.gravity_torque(q_goal, float(mass))).ravel()
         rms = np.sqrt(cycle_mean(weights, motion["u"][k], hold, cycle - duration, cycle, 2))
         cube = np.cbrt(cycle_mean(weights, tau, hold, cycle - duration, cycle, 3))
-        instant = np.concatenate([np.stack([tau, -tau], axis=1) - ratings.peak,
-                                  np.stack([motion["w"][k], -motion["w"][k]], axis=1) - ratings.speed], axis=1)
+        instant = np.concatenate(
+            [
+                np.stack([tau, -tau], axis=1) - ratings.peak,
+                np.stack([motion["w"][k], -motion["w"][k]], axis=1) - ratings.speed,
+            ],
+            axis=1,
+        )
         blocks.append((rms, cube, instant.ravel()))
 
     def rows(scale):
-        return np.array([np.concatenate([rms - scale * ratings.thermal, cube - ratings.average, instant])
-                         for rms, cube, instant in blocks])
+        return np.array(
+            [
+                np.concatenate([rms - scale * ratings.thermal, cube - ratings.average, instant])
+                for rms, cube, instant in blocks
+            ]
+        )
 
     return rows, ~np.isnan(rows(np.ones(model.n)))

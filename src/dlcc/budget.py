@@ -41,7 +41,7 @@ from dlcc.problem import ProblemError
 _INTERRUPT = threading.Event()
 _STATE = {"native_depth": 0, "verbose": False, "handler_depth": 0}
 try:
-    _LIBC = ctypes.CDLL(None)            # fflush(NULL): C stdio buffers before fds are swapped
+    _LIBC = ctypes.CDLL(None)  # fflush(NULL): C stdio buffers before fds are swapped
 except OSError:
     _LIBC = None
 
@@ -53,6 +53,7 @@ class TimeLimit(Exception):
 # ---------------------------------------------------------------------------
 # Ctrl-C
 # ---------------------------------------------------------------------------
+
 
 def interrupted() -> bool:
     """True once SIGINT arrived under :func:`catch_interrupt`."""
@@ -106,8 +107,10 @@ def catch_interrupt() -> Iterator[None]:
         finally:
             _STATE["handler_depth"] -= 1
         return
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
         yield
         return
     _INTERRUPT.clear()
@@ -158,6 +161,7 @@ def raise_if_interrupted() -> None:
 # Wall clock and progress
 # ---------------------------------------------------------------------------
 
+
 class Budget:
     """Wall-clock budget and progress hook of one solve.
 
@@ -195,8 +199,11 @@ class Budget:
         (its message says what was under way, ``during``, when given)."""
         raise_if_interrupted()
         if time.monotonic() >= self.deadline:
-            raise TimeLimit(f"solver.max_time = {self.max_time:g} s spent" if during is None
-                            else f"the time limit came while {during}")
+            raise TimeLimit(
+                f"solver.max_time = {self.max_time:g} s spent"
+                if during is None
+                else f"the time limit came while {during}"
+            )
 
     def report(self, **event) -> None:
         """Hand one progress event (``stage`` plus its numbers) to the hook."""
@@ -210,6 +217,7 @@ UNLIMITED = Budget()
 # ---------------------------------------------------------------------------
 # Native calls: interrupt-aware and quiet
 # ---------------------------------------------------------------------------
+
 
 def set_verbose(verbose: bool) -> None:
     """Let the native libraries print (``dlcc --verbose``) or keep them quiet (default)."""
@@ -235,8 +243,10 @@ def describe_native(text: str) -> str | None:
     if "mxstep" in text or "CV_TOO_MUCH_WORK" in text:
         at = re.search(r"At t = ([-+0-9.eE]+)", text)
         where = f" (at local time {at.group(1)})" if at else ""
-        return ("CVODES took its maximum number of steps before the end of an interval"
-                f"{where}: the motion is too long or too stiff to re-integrate")
+        return (
+            "CVODES took its maximum number of steps before the end of an interval"
+            f"{where}: the motion is too long or too stiff to re-integrate"
+        )
     warning = re.search(r'WARNING\("(.*?)"\)', text)
     if warning:
         return "CasADi warned: " + warning.group(1)
@@ -307,7 +317,7 @@ def spring_periods(model, duration: float) -> float:
 
 def format_bytes(size: float) -> str:
     """``1.5 GiB``-style text of a size in bytes."""
-    for unit, scale in (("TiB", 2 ** 40), ("GiB", 2 ** 30), ("MiB", 2 ** 20), ("KiB", 2 ** 10)):
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
         if size >= scale:
             return f"{size / scale:.3g} {unit}"
     return f"{size:.0f} B"
@@ -331,7 +341,7 @@ def available_memory() -> int:
     if not found:
         with contextlib.suppress(OSError, ValueError, AttributeError):
             found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    return max(min(found), 0) if found else 2 ** 62
+    return max(min(found), 0) if found else 2**62
 
 
 def memory_limit(problem) -> tuple[int, str]:
@@ -343,8 +353,9 @@ def memory_limit(problem) -> tuple[int, str]:
     return available, "the available memory"
 
 
-def require_fits(bytes_of: Callable[[int], float], size: int, limit: tuple[int, str],
-                 where: str, what: str, detail: str = "") -> None:
+def require_fits(
+    bytes_of: Callable[[int], float], size: int, limit: tuple[int, str], where: str, what: str, detail: str = ""
+) -> None:
     """Refuse ``size`` when ``bytes_of(size)`` exceeds ``limit``, in one line.
 
     Parameters
@@ -381,5 +392,7 @@ def require_fits(bytes_of: Callable[[int], float], size: int, limit: tuple[int, 
             high = middle
     fits = f"at most {low} {what} fit" if low > 0 else f"not even one of the {what} fits"
     detail = f" ({detail})" if detail else ""
-    raise ProblemError(f"{where}: {size} {what}{detail} need about {format_bytes(need)}, more than "
-                       f"{origin} ({format_bytes(allowed)}); {fits} (got {size})")
+    raise ProblemError(
+        f"{where}: {size} {what}{detail} need about {format_bytes(need)}, more than "
+        f"{origin} ({format_bytes(allowed)}); {fits} (got {size})"
+    )

@@ -53,8 +53,10 @@ from dlcc.problem import ProblemError, ProblemWarning, problem_from_dict
 from dlcc.problem.schema import Gear, Motor, plain
 from dlcc.trajectory import build_path
 
-_PART_KEYS = {"motors": tuple(f.name for f in dataclasses.fields(Motor)),
-              "gears": tuple(f.name for f in dataclasses.fields(Gear))}
+_PART_KEYS = {
+    "motors": tuple(f.name for f in dataclasses.fields(Motor)),
+    "gears": tuple(f.name for f in dataclasses.fields(Gear)),
+}
 
 
 @dataclass(frozen=True)
@@ -127,16 +129,18 @@ def catalogue_from_dict(data: Mapping, label: str = "<catalogue>") -> Catalogue:
         raise ProblemError(f"{label}: expected tables [[motors]] and [[gears]] (got {data!r})")
     for key in data:
         if key not in ("motors", "gears", "joints"):
-            raise ProblemError(f"{label}: {key}: unknown key, valid keys: motors, gears, joints "
-                               f"(got {data[key]!r})")
+            raise ProblemError(f"{label}: {key}: unknown key, valid keys: motors, gears, joints (got {data[key]!r})")
     motors = _candidates(data, "motors", Motor, label)
     if not motors:
         raise ProblemError(f"{label}: motors: missing required key (at least one [[motors]] table)")
     gears = _candidates(data, "gears", Gear, label) if data.get("gears") is not None else ()
     joints = data.get("joints")
     if joints is not None:
-        if not isinstance(joints, list) or not joints or \
-                not all(isinstance(j, (str, int)) and not isinstance(j, bool) for j in joints):
+        if (
+            not isinstance(joints, list)
+            or not joints
+            or not all(isinstance(j, (str, int)) and not isinstance(j, bool) for j in joints)
+        ):
             raise ProblemError(f"{label}: joints: expected a list of joint names or indices (got {joints!r})")
         joints = tuple(joints)
     return Catalogue(motors=motors, gears=gears, joints=joints, source=label)
@@ -155,8 +159,10 @@ def _candidates(data: Mapping, key: str, section, label: str) -> tuple:
             raise ProblemError(f"{label}: {where}: expected a table (got {table!r})")
         for name in table:
             if name not in ("name", "mass") + _PART_KEYS[key]:
-                raise ProblemError(f"{label}: {where}.{name}: unknown key, valid keys: name, mass, "
-                                   f"{', '.join(_PART_KEYS[key])} (got {table[name]!r})")
+                raise ProblemError(
+                    f"{label}: {where}.{name}: unknown key, valid keys: name, mass, "
+                    f"{', '.join(_PART_KEYS[key])} (got {table[name]!r})"
+                )
         name = table.get("name")
         if not isinstance(name, str) or not name.strip():
             raise ProblemError(f"{label}: {where}.name: expected a non-empty string (got {name!r})")
@@ -172,8 +178,7 @@ def _candidates(data: Mapping, key: str, section, label: str) -> tuple:
         except ProblemError as exc:
             text = str(exc)
             prefix = f"{section.__name__.lower()}."
-            raise ProblemError(f"{label}: {where}.{text[len(prefix):] if text.startswith(prefix) else text}") \
-                from None
+            raise ProblemError(f"{label}: {where}.{text[len(prefix) :] if text.startswith(prefix) else text}") from None
         out.append(Candidate(name=name, mass=float(mass), part=part))
     return tuple(out)
 
@@ -214,7 +219,7 @@ def with_drives(problem, drives: Mapping):
         else:
             data["robot"].setdefault("drives", {})[problem.robot.joints[i].name] = table
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ProblemWarning)     # the problem warned of its own values already
+        warnings.simplefilter("ignore", ProblemWarning)  # the problem warned of its own values already
         return problem_from_dict(data, source=problem.source)
 
 
@@ -237,8 +242,9 @@ def pair_limits(problem, catalogue: Catalogue, joints) -> list:
         try:
             variant = with_drives(problem, {i: (motor.part, None if gear is None else gear.part) for i in joints})
         except ProblemError as exc:
-            raise ProblemError(f"{catalogue.source}: motor {motor.name}"
-                               f"{'' if gear is None else ' with gear ' + gear.name}: {exc}") from None
+            raise ProblemError(
+                f"{catalogue.source}: motor {motor.name}{'' if gear is None else ' with gear ' + gear.name}: {exc}"
+            ) from None
         model = build_model(variant)
         path = build_path(variant, model)
         duration = float(path.duration)
@@ -250,12 +256,27 @@ def pair_limits(problem, catalogue: Catalogue, joints) -> list:
         else:
             inverse = "elastic" if model.ne and is_flat(model) else "rigid"
         motion = motor_motion(model, samples, (0.0, 1.0), inverse)
-        limits = joint_limits(model, samples, sample_weights(t), motion, (0.0, 1.0), path.evaluate(duration)[0],
-                              duration, variant.trajectory.cycle)
+        limits = joint_limits(
+            model,
+            samples,
+            sample_weights(t),
+            motion,
+            (0.0, 1.0),
+            path.evaluate(duration)[0],
+            duration,
+            variant.trajectory.cycle,
+        )
         mass = motor.mass + (gear.mass if gear is not None else 0.0)
         for i in joints:
-            rows.append({"joint": int(i), "motor": motor.name, "gear": None if gear is None else gear.name,
-                         "mass_kg": mass, "limit_kg": float(limits[i])})
+            rows.append(
+                {
+                    "joint": int(i),
+                    "motor": motor.name,
+                    "gear": None if gear is None else gear.name,
+                    "mass_kg": mass,
+                    "limit_kg": float(limits[i]),
+                }
+            )
     return rows
 
 
@@ -285,6 +306,8 @@ def choose(problem, catalogue: Catalogue, payload: float) -> tuple:
             continue
         best = max(own, key=lambda r: r["limit_kg"])
         gear = f" + gear {best['gear']}" if best["gear"] else ""
-        missing.append(f"{joint_label(problem, i)}: no pair of the catalogue carries {payload:g} kg (the best, "
-                       f"motor {best['motor']}{gear}, carries {max(best['limit_kg'], 0.0):.6g} kg on the path)")
+        missing.append(
+            f"{joint_label(problem, i)}: no pair of the catalogue carries {payload:g} kg (the best, "
+            f"motor {best['motor']}{gear}, carries {max(best['limit_kg'], 0.0):.6g} kg on the path)"
+        )
     return choice, rows, missing

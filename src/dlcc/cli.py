@@ -54,8 +54,8 @@ EXIT_FAILED = 1
 EXIT_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130
-INTERRUPT_GRACE_S = 1.0      # after Ctrl-C, the solvers' own checks get this long to stop
-PROGRESS_DELAY_S = 2.0       # progress shows for solves that run longer than this
+INTERRUPT_GRACE_S = 1.0  # after Ctrl-C, the solvers' own checks get this long to stop
+PROGRESS_DELAY_S = 2.0  # progress shows for solves that run longer than this
 
 
 class UsageError(Exception):
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
         except Exception as exc:  # noqa: BLE001 - the command must never print a traceback
-            if caused_by_interrupt(exc):     # e.g. an extension module's import, interrupted
+            if caused_by_interrupt(exc):  # e.g. an extension module's import, interrupted
                 _error("interrupted")
                 return EXIT_INTERRUPTED
             _error(f"internal: {type(exc).__name__}: {exc}")
@@ -174,9 +174,14 @@ class _Progress:
 
     def __init__(self, label: str):
         self.stream = os.fdopen(os.dup(2), "w", buffering=1)
-        self.bar = tqdm(desc=label, unit=" it", file=self.stream, delay=PROGRESS_DELAY_S,
-                        leave=False,
-                        bar_format="{desc}: {n_fmt} IPOPT iterations [{elapsed}]{postfix}")
+        self.bar = tqdm(
+            desc=label,
+            unit=" it",
+            file=self.stream,
+            delay=PROGRESS_DELAY_S,
+            leave=False,
+            bar_format="{desc}: {n_fmt} IPOPT iterations [{elapsed}]{postfix}",
+        )
         self.pending: list[str] = []
 
     def __call__(self, event: dict) -> None:
@@ -186,9 +191,12 @@ class _Progress:
             self.bar.update(1)
         elif stage == "refinement":
             ratio = event.get("max_violation_ratio")
-            self._line(f"mesh {event['intervals']} intervals: payload {event['payload_kg']:.6g} kg, "
-                       f"worst violation {ratio:.3g} x tolerance, {event['status']}"
-                       + (", verified" if event.get("verified") else ""), event["elapsed_s"])
+            self._line(
+                f"mesh {event['intervals']} intervals: payload {event['payload_kg']:.6g} kg, "
+                f"worst violation {ratio:.3g} x tolerance, {event['status']}"
+                + (", verified" if event.get("verified") else ""),
+                event["elapsed_s"],
+            )
         elif stage == "simulation":
             self._line(f"accuracy simulation with {event['payload_kg']:.6g} kg", event["elapsed_s"])
         elif stage == "evaluation":
@@ -213,8 +221,11 @@ def evaluation_line(event: dict) -> str:
     ``"s = 0.5: not solved (Infeasible_Problem_Detected), does not carry 3 kg (2.1 s)"``.
     """
     value = f"{event['label']} = {event['value']:.6g}{event['unit']}"
-    payload = f"payload {event['payload_kg']:.6g} kg" if event.get("payload_kg") is not None else \
-        f"not solved ({event.get('status')})"
+    payload = (
+        f"payload {event['payload_kg']:.6g} kg"
+        if event.get("payload_kg") is not None
+        else f"not solved ({event.get('status')})"
+    )
     carries = "carries" if event.get("carries") else "does not carry"
     return f"{value}: {payload}, {carries} {event['requested_kg']:.6g} kg ({event['time_s']:.3g} s)"
 
@@ -238,112 +249,179 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dlcc",
         description="Dynamic load carrying capacity of elastic-joint robot arms.",
     )
-    parser.add_argument("--verbose", action="store_true",
-                        help="let IPOPT, CVODES and CasADi print their own messages")
+    parser.add_argument("--verbose", action="store_true", help="let IPOPT, CVODES and CasADi print their own messages")
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
-                        help="let IPOPT, CVODES and CasADi print their own messages")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
-                                     parser_class=_Parser)
+    common.add_argument(
+        "--verbose",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="let IPOPT, CVODES and CasADi print their own messages",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
 
-    solve = commands.add_parser("solve", help="compute the DLCC of a problem file", parents=[common],
-                                description="Compute the dynamic load carrying capacity.")
+    solve = commands.add_parser(
+        "solve",
+        help="compute the DLCC of a problem file",
+        parents=[common],
+        description="Compute the dynamic load carrying capacity.",
+    )
     solve.add_argument("problem", metavar="PROBLEM.toml")
-    solve.add_argument("--method", choices=("collocation", "pointwise", "both"),
-                       help="default: [solver].method; 'both' runs pointwise then collocation")
-    solve.add_argument("--nodes", type=_integer(2), metavar="N",
-                       help="collocation intervals or pointwise samples (>= 2)")
+    solve.add_argument(
+        "--method",
+        choices=("collocation", "pointwise", "both"),
+        help="default: [solver].method; 'both' runs pointwise then collocation",
+    )
+    solve.add_argument(
+        "--nodes", type=_integer(2), metavar="N", help="collocation intervals or pointwise samples (>= 2)"
+    )
     solve.add_argument("--mode", choices=("tracking", "point-to-point"))
-    solve.add_argument("--scheme", choices=SCHEMES,
-                       help="collocation scheme (default: [solver].scheme, 'auto': flat where it "
-                            "applies and is fast, else hermite-simpson)")
+    solve.add_argument(
+        "--scheme",
+        choices=SCHEMES,
+        help="collocation scheme (default: [solver].scheme, 'auto': flat where it "
+        "applies and is fast, else hermite-simpson)",
+    )
     solve.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
-    solve.add_argument("--plot", metavar="FILE",
-                       help="write a figure of the result; with --method both, FILE is the "
-                            "collocation figure and FILE with a '-pointwise' suffix before its "
-                            "extension the pointwise one (result.png, result-pointwise.png); a "
-                            "solved result's tornado chart of the elasticities goes to "
-                            "FILE-sensitivities.EXT and its utilization bar chart to "
-                            "FILE-utilization.EXT")
-    solve.add_argument("--sensitivities", nargs="+", default=["top", "8"], metavar="all|top N|none",
-                       help="ranked sensitivity table: every parameter, the N with the largest "
-                            "|elasticity| (default top 8), or none")
-    solve.add_argument("--max-time", type=_seconds, metavar="S",
-                       help="wall-clock budget, s (overrides solver.max_time)")
+    solve.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="write a figure of the result; with --method both, FILE is the "
+        "collocation figure and FILE with a '-pointwise' suffix before its "
+        "extension the pointwise one (result.png, result-pointwise.png); a "
+        "solved result's tornado chart of the elasticities goes to "
+        "FILE-sensitivities.EXT and its utilization bar chart to "
+        "FILE-utilization.EXT",
+    )
+    solve.add_argument(
+        "--sensitivities",
+        nargs="+",
+        default=["top", "8"],
+        metavar="all|top N|none",
+        help="ranked sensitivity table: every parameter, the N with the largest |elasticity| (default top 8), or none",
+    )
+    solve.add_argument(
+        "--max-time", type=_seconds, metavar="S", help="wall-clock budget, s (overrides solver.max_time)"
+    )
     solve.set_defaults(run=_run_solve)
 
     fastest = commands.add_parser(
-        "fastest", parents=[common], help="the shortest duration that carries a payload",
+        "fastest",
+        parents=[common],
+        help="the shortest duration that carries a payload",
         description="The shortest duration T (s) whose motion still carries the payload: the "
-                    "path timed uniformly by T (tracking) or the time-optimal free motion "
-                    "(point-to-point).")
+        "path timed uniformly by T (tracking) or the time-optimal free motion "
+        "(point-to-point).",
+    )
     _study_arguments(fastest)
     fastest.set_defaults(run=_run_fastest)
 
     size = commands.add_parser(
-        "size", parents=[common], help="the smallest motors that carry a payload",
+        "size",
+        parents=[common],
+        help="the smallest motors that carry a payload",
         description="The smallest common factor s on some drive fields (stall torques, no-load "
-                    "speeds, torque limits) that carries the payload; s < 1: oversized motors.")
+        "speeds, torque limits) that carries the payload; s < 1: oversized motors.",
+    )
     _study_arguments(size)
-    size.add_argument("--scale", nargs="+", action="extend", metavar="KEY",
-                      help="key paths of the drive fields to scale together, e.g. "
-                           "robot.joints[0].drive.stall_torque (default: every stall torque, "
-                           "no-load speed and torque limit the problem sets; a stall torque's "
-                           "rated torque scales with it)")
-    size.add_argument("--catalogue", metavar="FILE",
-                      help="a TOML file of candidate motors and gears ([[motors]], [[gears]], each "
-                           "with a name and a mass in kg): the lightest pair per joint that carries "
-                           "the payload (not with --scale)")
+    size.add_argument(
+        "--scale",
+        nargs="+",
+        action="extend",
+        metavar="KEY",
+        help="key paths of the drive fields to scale together, e.g. "
+        "robot.joints[0].drive.stall_torque (default: every stall torque, "
+        "no-load speed and torque limit the problem sets; a stall torque's "
+        "rated torque scales with it)",
+    )
+    size.add_argument(
+        "--catalogue",
+        metavar="FILE",
+        help="a TOML file of candidate motors and gears ([[motors]], [[gears]], each "
+        "with a name and a mass in kg): the lightest pair per joint that carries "
+        "the payload (not with --scale)",
+    )
     size.set_defaults(run=_run_size)
 
-    simulate = commands.add_parser("simulate", help="integrate the arm carrying a payload", parents=[common],
-                                   description="Forward-simulate the arm (zero motor torque).")
+    simulate = commands.add_parser(
+        "simulate",
+        help="integrate the arm carrying a payload",
+        parents=[common],
+        description="Forward-simulate the arm (zero motor torque).",
+    )
     simulate.add_argument("problem", metavar="PROBLEM.toml")
-    simulate.add_argument("--payload", type=_mass, required=True, metavar="KG",
-                          help="payload mass, kg")
+    simulate.add_argument("--payload", type=_mass, required=True, metavar="KG", help="payload mass, kg")
     simulate.add_argument("--plot", metavar="FILE", help="write a figure of the simulation")
     simulate.set_defaults(run=_run_simulate)
 
-    sweep = commands.add_parser("sweep", help="vary problem values over a grid", parents=[common],
-                                description="Solve a grid of problem variants; resumable.")
+    sweep = commands.add_parser(
+        "sweep",
+        help="vary problem values over a grid",
+        parents=[common],
+        description="Solve a grid of problem variants; resumable.",
+    )
     sweep.add_argument("problem", metavar="PROBLEM.toml")
-    sweep.add_argument("--vary", type=_vary, action="append", required=True,
-                       metavar="KEY=START:STOP:COUNT",
-                       help="key path and linspace range; several make a grid")
+    sweep.add_argument(
+        "--vary",
+        type=_vary,
+        action="append",
+        required=True,
+        metavar="KEY=START:STOP:COUNT",
+        help="key path and linspace range; several make a grid",
+    )
     sweep.add_argument("--workers", type=_integer(1), metavar="N", help="local worker processes")
     sweep.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
     sweep.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point")
     sweep.add_argument("--method", choices=("collocation", "pointwise"))
     sweep.add_argument("--nodes", type=_integer(2), metavar="N")
-    sweep.add_argument("--scheme", choices=SCHEMES,
-                       help="collocation scheme of every point (default: [solver].scheme); "
-                            "hermite-simpson gains most from warm starts")
-    sweep.add_argument("--max-time", type=_seconds, metavar="S",
-                       help="wall-clock budget of the whole sweep, s; unsolved points resume later")
+    sweep.add_argument(
+        "--scheme",
+        choices=SCHEMES,
+        help="collocation scheme of every point (default: [solver].scheme); "
+        "hermite-simpson gains most from warm starts",
+    )
+    sweep.add_argument(
+        "--max-time",
+        type=_seconds,
+        metavar="S",
+        help="wall-clock budget of the whole sweep, s; unsolved points resume later",
+    )
     sweep.set_defaults(run=_run_sweep)
 
     usage = commands.add_parser(
-        "utilization", parents=[common], help="per-axis utilization of a payload on the path",
+        "utilization",
+        parents=[common],
+        help="per-axis utilization of a payload on the path",
         description="How much of each joint's limits (torque-speed envelope, no-load speed, torque "
-                    "cap) the prescribed motion uses with a payload, tracked exactly; exit 0 when "
-                    "every axis is within 100 %%, 1 when one is not.")
+        "cap) the prescribed motion uses with a payload, tracked exactly; exit 0 when "
+        "every axis is within 100 %%, 1 when one is not.",
+    )
     usage.add_argument("problem", metavar="PROBLEM.toml")
     usage.add_argument("--payload", type=_mass, required=True, metavar="KG", help="payload mass, kg")
-    usage.add_argument("--samples", type=_integer(2), default=SAMPLES, metavar="N",
-                       help=f"uniform samples of the motion, ends included (default {SAMPLES})")
+    usage.add_argument(
+        "--samples",
+        type=_integer(2),
+        default=SAMPLES,
+        metavar="N",
+        help=f"uniform samples of the motion, ends included (default {SAMPLES})",
+    )
     usage.add_argument("--json", metavar="FILE", help="write the table as JSON ('-': stdout)")
     usage.add_argument("--plot", metavar="FILE", help="write the bar chart")
     usage.set_defaults(run=_run_utilization)
 
     diagram = commands.add_parser(
-        "diagram", parents=[common], help="load diagram: m* over the payload's cog offsets",
+        "diagram",
+        parents=[common],
+        help="load diagram: m* over the payload's cog offsets",
         description="m* over a grid of payload centre-of-mass offsets in the tip frame, at "
-                    "(L_xy, 0, L_z): L_z along the tip z axis, L_xy along tip x; resumable.")
+        "(L_xy, 0, L_z): L_z along the tip z axis, L_xy along tip x; resumable.",
+    )
     diagram.add_argument("problem", metavar="PROBLEM.toml")
-    diagram.add_argument("--lz", type=_offsets, required=True, metavar="START:STOP:COUNT",
-                         help="L_z values, m (linspace)")
-    diagram.add_argument("--lxy", type=_offsets, required=True, metavar="START:STOP:COUNT",
-                         help="L_xy values, m (linspace)")
+    diagram.add_argument(
+        "--lz", type=_offsets, required=True, metavar="START:STOP:COUNT", help="L_z values, m (linspace)"
+    )
+    diagram.add_argument(
+        "--lxy", type=_offsets, required=True, metavar="START:STOP:COUNT", help="L_xy values, m (linspace)"
+    )
     diagram.add_argument("--out", metavar="FILE", help="CSV file, one row per finished point (resumes)")
     diagram.add_argument("--plot", metavar="FILE", help="write the diagram (level lines of m*)")
     diagram.add_argument("--json", metavar="FILE", help="write the grid as JSON ('-': stdout)")
@@ -352,22 +430,37 @@ def build_parser() -> argparse.ArgumentParser:
     diagram.add_argument("--scheme", choices=SCHEMES, help="collocation scheme of every point")
     diagram.add_argument("--workers", type=_integer(1), metavar="N", help="local worker processes")
     diagram.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
-    diagram.add_argument("--max-time", type=_seconds, metavar="S",
-                         help="wall-clock budget of the whole diagram, s; unsolved points resume later")
+    diagram.add_argument(
+        "--max-time",
+        type=_seconds,
+        metavar="S",
+        help="wall-clock budget of the whole diagram, s; unsolved points resume later",
+    )
     diagram.set_defaults(run=_run_diagram)
 
-    check = commands.add_parser("check", help="validate a problem file and its model", parents=[common],
-                                description="Validate the file and build the model.")
+    check = commands.add_parser(
+        "check",
+        help="validate a problem file and its model",
+        parents=[common],
+        description="Validate the file and build the model.",
+    )
     check.add_argument("problem", metavar="PROBLEM.toml")
     check.set_defaults(run=_run_check)
 
-    plot = commands.add_parser("plot", help="plot a saved result", parents=[common],
-                               description="Plot a RESULT.csv (sweep) or RESULT.json (solve).")
+    plot = commands.add_parser(
+        "plot",
+        help="plot a saved result",
+        parents=[common],
+        description="Plot a RESULT.csv (sweep) or RESULT.json (solve).",
+    )
     plot.add_argument("result", metavar="RESULT.csv|RESULT.json")
     plot.add_argument("--out", metavar="FILE.png", required=True)
-    plot.add_argument("--kind", choices=("summary", "sensitivities"), default="summary",
-                      help="for a RESULT.json: the payload bars (default) or the tornado chart "
-                           "of the elasticities")
+    plot.add_argument(
+        "--kind",
+        choices=("summary", "sensitivities"),
+        default="summary",
+        help="for a RESULT.json: the payload bars (default) or the tornado chart of the elasticities",
+    )
     plot.set_defaults(run=_run_plot)
     return parser
 
@@ -405,8 +498,7 @@ def _run_solve(args: argparse.Namespace) -> int:
             print(table(result, top), file=out)
         data = result.to_dict()
         data["cross_check"] = cross.to_dict()
-        failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result))
-                  if not r.success]
+        failed = [(name, r) for name, r in (("pointwise", cross), ("collocation", result)) if not r.success]
     else:
         result = solve(method)
         print(result.summary(), file=out)
@@ -424,12 +516,12 @@ def _run_solve(args: argparse.Namespace) -> int:
             _atomic_write(args.json, lambda tmp: _write_text(tmp, text))
     drawable = (getattr(result, "trajectory", None) or {}).get("t") is not None
     if args.plot and drawable:
-        figure = plots.plot_scenarios if problem.scenarios and result.get("method") == "collocation" \
-            else plots.plot_result
+        figure = (
+            plots.plot_scenarios if problem.scenarios and result.get("method") == "collocation" else plots.plot_result
+        )
         _atomic_write(args.plot, lambda tmp: figure(result, problem, tmp))
         if method == "both" and (getattr(cross, "trajectory", None) or {}).get("t") is not None:
-            _atomic_write(pointwise_plot_path(args.plot),
-                          lambda tmp: plots.plot_result(cross, problem, tmp))
+            _atomic_write(pointwise_plot_path(args.plot), lambda tmp: plots.plot_result(cross, problem, tmp))
         if result.get("utilization") is not None:
             bars = plots_load.utilization_path(args.plot)
             _atomic_write(bars, lambda tmp: plots_load.plot_utilization(result["utilization"], tmp))
@@ -459,16 +551,21 @@ def pointwise_plot_path(path: str) -> str:
 def _study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", metavar="PROBLEM.toml")
     parser.add_argument("--payload", type=_mass, required=True, metavar="KG", help="payload mass, kg")
-    parser.add_argument("--method", choices=("collocation", "pointwise"),
-                        help="default: [solver].method")
-    parser.add_argument("--nodes", type=_integer(2), metavar="N",
-                        help="collocation intervals or pointwise samples (>= 2)")
+    parser.add_argument("--method", choices=("collocation", "pointwise"), help="default: [solver].method")
+    parser.add_argument(
+        "--nodes", type=_integer(2), metavar="N", help="collocation intervals or pointwise samples (>= 2)"
+    )
     parser.add_argument("--mode", choices=("tracking", "point-to-point"))
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON ('-': stdout)")
-    parser.add_argument("--plot", metavar="FILE",
-                        help="write the payload against the searched variable, the answer marked")
-    parser.add_argument("--max-time", type=_seconds, metavar="S",
-                        help="wall-clock budget of the whole search, s (overrides solver.max_time)")
+    parser.add_argument(
+        "--plot", metavar="FILE", help="write the payload against the searched variable, the answer marked"
+    )
+    parser.add_argument(
+        "--max-time",
+        type=_seconds,
+        metavar="S",
+        help="wall-clock budget of the whole search, s (overrides solver.max_time)",
+    )
 
 
 def rating_fields(drive, units) -> list[str]:
@@ -478,14 +575,19 @@ def rating_fields(drive, units) -> list[str]:
         out.append(f"rated {drive.rated_torque:g} {units['force']}")
     gear = drive.gear
     if gear is not None:
-        for name, label, unit in (("rated_torque", "gear rated", units["force"]),
-                                  ("peak_torque", "gear peak", units["force"]),
-                                  ("max_input_speed", "input <=", "rad/s")):
+        for name, label, unit in (
+            ("rated_torque", "gear rated", units["force"]),
+            ("peak_torque", "gear peak", units["force"]),
+            ("max_input_speed", "input <=", "rad/s"),
+        ):
             if getattr(gear, name) is not None:
                 out.append(f"{label} {getattr(gear, name):g} {unit}")
     if drive.motor is not None:
-        out.append("from motor" + (f" and gear (N = {gear.ratio:g}, eta = {gear.efficiency:g})" if gear else "")
-                   + " data sheets")
+        out.append(
+            "from motor"
+            + (f" and gear (N = {gear.ratio:g}, eta = {gear.efficiency:g})" if gear else "")
+            + " data sheets"
+        )
     return out
 
 
@@ -499,8 +601,12 @@ def _run_size(args: argparse.Namespace) -> int:
     if args.catalogue is not None and args.plot:
         raise UsageError("argument --plot: not available with --catalogue (the choice is a table: see --json)")
     catalogue = load_catalogue(args.catalogue) if args.catalogue is not None else None
-    return _run_study(args, lambda problem, options: studies.size_motors(
-        problem, args.payload, scale=args.scale, catalogue=catalogue, **options))
+    return _run_study(
+        args,
+        lambda problem, options: studies.size_motors(
+            problem, args.payload, scale=args.scale, catalogue=catalogue, **options
+        ),
+    )
 
 
 def _run_study_shown(args: argparse.Namespace, run: Callable, problem, options: dict):
@@ -513,9 +619,16 @@ def _run_study(args: argparse.Namespace, run: Callable) -> int:
     problem = load_problem(args.problem)
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
-    options = {key: value for key, value in (("method", args.method), ("nodes", args.nodes),
-                                             ("mode", args.mode), ("max_time", args.max_time))
-               if value is not None}
+    options = {
+        key: value
+        for key, value in (
+            ("method", args.method),
+            ("nodes", args.nodes),
+            ("mode", args.mode),
+            ("max_time", args.max_time),
+        )
+        if value is not None
+    }
     if args.command == "size" and args.scale:
         studies.check_motor_keys(problem, args.scale)
     result = _run_study_shown(args, run, problem, options)
@@ -552,8 +665,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     if energy is not None and len(energy):
         energy = np.asarray(energy, dtype=float)
         drift = np.max(np.abs(energy - energy[0]))
-        print(f"energy: {energy[0]:.6g} J at start, {energy[-1]:.6g} J at end, "
-              f"max drift {drift:.3g} J")
+        print(f"energy: {energy[0]:.6g} J at start, {energy[-1]:.6g} J at end, max drift {drift:.3g} J")
     if args.plot:
         _atomic_write(args.plot, lambda tmp: plots.plot_simulation(sim, problem, tmp))
     return EXIT_OK
@@ -609,9 +721,18 @@ def _run_diagram(args: argparse.Namespace) -> int:
         _check_output(path, flag)
     if args.scheme is not None:
         problem = problem.with_values({"solver.scheme": args.scheme})
-    diagram = load_diagram(problem, lz=args.lz, lxy=args.lxy, method=args.method, nodes=args.nodes,
-                           workers=args.workers, scheduler=args.scheduler, out=args.out,
-                           progress=sys.stderr.isatty(), max_time=args.max_time)
+    diagram = load_diagram(
+        problem,
+        lz=args.lz,
+        lxy=args.lxy,
+        method=args.method,
+        nodes=args.nodes,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        out=args.out,
+        progress=sys.stderr.isatty(),
+        max_time=args.max_time,
+    )
     out = sys.stderr if args.json == "-" else sys.stdout
     print(diagram.table(), file=out)
     if args.json:
@@ -666,15 +787,22 @@ def _describe(problem: Problem) -> str:
     robot = problem.robot
     description = robot.description
     if description is not None:
-        lines.append(f"robot: {description.robot_name} from {robot.urdf_path}, chain "
-                     f"{description.root} -> {description.tip}")
-        lines.append(f"mass: {description.moving_mass:.6g} kg moving (held links included), "
-                     f"{description.total_mass:.6g} kg in the file")
+        lines.append(
+            f"robot: {description.robot_name} from {robot.urdf_path}, chain {description.root} -> {description.tip}"
+        )
+        lines.append(
+            f"mass: {description.moving_mass:.6g} kg moving (held links included), "
+            f"{description.total_mass:.6g} kg in the file"
+        )
         if description.hold:
             kinds = dict(description.joint_types)
-            lines.append("held: " + ", ".join(
-                f"{name} = {value:g} {'m' if kinds[name] == 'prismatic' else 'rad'}"
-                for name, value in description.hold))
+            lines.append(
+                "held: "
+                + ", ".join(
+                    f"{name} = {value:g} {'m' if kinds[name] == 'prismatic' else 'rad'}"
+                    for name, value in description.hold
+                )
+            )
         types = [j.urdf_type for j in description.joints]
     else:
         mass = sum(joint.link.mass for joint in robot.joints)
@@ -685,8 +813,10 @@ def _describe(problem: Problem) -> str:
     width = max(len(label) for label in labels)
     for i, joint in enumerate(robot.joints):
         drive = joint.drive
-        units = {quantity: joint_unit(joint.type, quantity)
-                 for quantity in ("position", "speed", "force", "stiffness", "damping", "inertia")}
+        units = {
+            quantity: joint_unit(joint.type, quantity)
+            for quantity in ("position", "speed", "force", "stiffness", "damping", "inertia")
+        }
         text = f"  {labels[i]:{width}s} {types[i]:10s}"
         if joint.limits is not None:
             text += f" [{joint.limits[0]:.4g}, {joint.limits[1]:.4g}] {units['position']}"
@@ -707,8 +837,9 @@ def _describe(problem: Problem) -> str:
         if drive.friction:
             fields.append(f"B = {drive.friction:g} {units['damping']}")
         if drive.stall_torque is not None:
-            fields.append(f"tau_s = {drive.stall_torque:g} {units['force']}, "
-                          f"w_0 = {drive.no_load_speed:g} {units['speed']}")
+            fields.append(
+                f"tau_s = {drive.stall_torque:g} {units['force']}, w_0 = {drive.no_load_speed:g} {units['speed']}"
+            )
         if drive.torque_limit is not None:
             source = f" ({drive.torque_limit_source})" if drive.torque_limit_source else ""
             fields.append(f"|u| <= {drive.torque_limit:g} {units['force']}{source}")
@@ -721,8 +852,10 @@ def _describe(problem: Problem) -> str:
     lines.append(f"reach: {'at least ' if unknown else ''}{reach:.4g} m ({reach_terms(robot)})")
     trajectory = problem.trajectory
     path = trajectory.space if trajectory.shape is None else f"{trajectory.space}, {trajectory.shape}"
-    lines.append(f"duration: {trajectory.duration:g} s ({path})" +
-                 (f", cycle {trajectory.cycle_time:g} s" if trajectory.cycle_time is not None else ""))
+    lines.append(
+        f"duration: {trajectory.duration:g} s ({path})"
+        + (f", cycle {trajectory.cycle_time:g} s" if trajectory.cycle_time is not None else "")
+    )
     lines.append(f"R_p: {problem.constraints.deflection:g} m")
     if problem.constraints.orientation is not None:
         lines.append(f"tool orientation: within {problem.constraints.orientation:g} rad of the desired frame")
@@ -750,8 +883,7 @@ def _sensitivity_rows(words: list) -> int | None:
             count = -1
         if count >= 1:
             return count
-    raise UsageError(f"argument --sensitivities: expected all, none or top N with N >= 1 "
-                     f"(got {text!r})")
+    raise UsageError(f"argument --sensitivities: expected all, none or top N with N >= 1 (got {text!r})")
 
 
 def _integer(low: int) -> Callable[[str], int]:
@@ -800,7 +932,8 @@ def _vary(text: str) -> tuple:
         count = int(parts[2])
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"START and STOP must be numbers and COUNT an integer (got {text!r})") from None
+            f"START and STOP must be numbers and COUNT an integer (got {text!r})"
+        ) from None
     if not (math.isfinite(start) and math.isfinite(stop)):
         raise argparse.ArgumentTypeError(f"START and STOP must be finite (got {text!r})")
     if count < 1:
@@ -820,7 +953,8 @@ def _offsets(text: str) -> np.ndarray:
         start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected START:STOP:COUNT, numbers in m and an integer (got {text!r})") from None
+            f"expected START:STOP:COUNT, numbers in m and an integer (got {text!r})"
+        ) from None
     if not (math.isfinite(start) and math.isfinite(stop)) or count < 1:
         raise argparse.ArgumentTypeError(f"START and STOP must be finite and COUNT >= 1 (got {text!r})")
     if count > 1 and start == stop:
@@ -881,7 +1015,7 @@ def _remove_abandoned(folder: str, root: str, ext: str) -> None:
     for name in names:
         if not (name.startswith(prefix) and name.endswith(suffix)):
             continue
-        pid = name[len(prefix):-len(suffix)].split(".", 1)[0]
+        pid = name[len(prefix) : -len(suffix)].split(".", 1)[0]
         if not pid.isdigit() or _running(int(pid)):
             continue
         with contextlib.suppress(OSError):

@@ -10,11 +10,23 @@ from __future__ import annotations
 
 import re
 
-REVOLUTE_UNITS = {"position": "rad", "speed": "rad/s", "force": "N m", "stiffness": "N m/rad",
-                  "damping": "N m s/rad", "inertia": "kg m^2"}
+REVOLUTE_UNITS = {
+    "position": "rad",
+    "speed": "rad/s",
+    "force": "N m",
+    "stiffness": "N m/rad",
+    "damping": "N m s/rad",
+    "inertia": "kg m^2",
+}
 """Units of a revolute joint's quantities."""
-PRISMATIC_UNITS = {"position": "m", "speed": "m/s", "force": "N", "stiffness": "N/m",
-                   "damping": "N s/m", "inertia": "kg"}
+PRISMATIC_UNITS = {
+    "position": "m",
+    "speed": "m/s",
+    "force": "N",
+    "stiffness": "N/m",
+    "damping": "N s/m",
+    "inertia": "kg",
+}
 """Units of a prismatic joint's quantities."""
 
 KEY_UNITS = {
@@ -100,8 +112,7 @@ or ``"pose"`` (a joint value in joint space, a tool point in m otherwise)."""
 
 _JOINT_KEY = re.compile(r"^robot\.joints\[(\d+)\]\.(.+)$")
 _DRIVE_KEY = re.compile(r"^robot\.drives\.([^.]+)\.(.+)$")
-_PER_JOINT = ("trajectory.start", "trajectory.goal", "trajectory.ik_seed", "controller.kp",
-              "controller.kd")
+_PER_JOINT = ("trajectory.start", "trajectory.goal", "trajectory.ik_seed", "controller.kp", "controller.kd")
 _INDEXED = re.compile(r"^(.*?)\[(\d+)\]$")
 
 
@@ -222,11 +233,16 @@ def binding_text(kind: str | None, joint, labels=None, source: str | None = None
     """
     if not kind:
         return "unknown"
-    what = {"torque-speed": "torque-speed envelope", "torque-limit": "torque limit",
-            "joint-limit": "joint limit", "cube": "accuracy cube",
-            "thermal": "thermal (RMS torque) rating", "gear-peak": "gear peak torque",
-            "gear-average": "gear rated (average) torque",
-            "gear-input-speed": "gear input speed limit"}.get(kind, kind)
+    what = {
+        "torque-speed": "torque-speed envelope",
+        "torque-limit": "torque limit",
+        "joint-limit": "joint limit",
+        "cube": "accuracy cube",
+        "thermal": "thermal (RMS torque) rating",
+        "gear-peak": "gear peak torque",
+        "gear-average": "gear rated (average) torque",
+        "gear-input-speed": "gear input speed limit",
+    }.get(kind, kind)
     if source and not source.startswith("robot."):
         what += f" ({source})"
     if joint is None:
@@ -261,23 +277,24 @@ def violation_text(violation: dict, labels=None, types=None) -> str:
     at = f" at t = {float(violation['time_s']):.4g} s" if violation.get("time_s") is not None else ""
     head = binding_text(kind, joint, labels, violation.get("source")) + at
     if kind == "cube":
-        return (head + f": tool deviation {violation['deviation']:.4g} m beyond R_p = "
-                f"{violation['allowed']:.4g} m")
+        return head + f": tool deviation {violation['deviation']:.4g} m beyond R_p = {violation['allowed']:.4g} m"
     if kind == "orientation":
-        return (head + f": tool angle {violation['deviation']:.4g} rad beyond theta_p = "
-                f"{violation['allowed']:.4g} rad")
-    kind_of = types[int(joint)] if types is not None and joint is not None and \
-        0 <= int(joint) < len(types) else None
+        return head + f": tool angle {violation['deviation']:.4g} rad beyond theta_p = {violation['allowed']:.4g} rad"
+    kind_of = types[int(joint)] if types is not None and joint is not None and 0 <= int(joint) < len(types) else None
     force, speed = joint_unit(kind_of, "force"), joint_unit(kind_of, "speed")
     u, w, allowed = violation["torque"], violation["speed"], violation["allowed"]
     w0 = violation.get("no_load_speed")
     if kind == "torque-limit":
         return head + f": torque {u:.4g} {force} beyond its torque limit {abs(allowed):.4g} {force}"
     if w0 is not None and abs(w) > w0:
-        return (head + f": motor speed {abs(w):.4g} {speed} beyond its no-load speed {w0:.4g} {speed} "
-                f"(torque {u:.4g} {force}, the line allows {allowed:.4g} {force} there)")
-    return (head + f": torque {u:.4g} {force} beyond the {allowed:.4g} {force} the torque-speed line "
-            f"allows at motor speed {w:.4g} {speed}")
+        return (
+            head + f": motor speed {abs(w):.4g} {speed} beyond its no-load speed {w0:.4g} {speed} "
+            f"(torque {u:.4g} {force}, the line allows {allowed:.4g} {force} there)"
+        )
+    return (
+        head + f": torque {u:.4g} {force} beyond the {allowed:.4g} {force} the torque-speed line "
+        f"allows at motor speed {w:.4g} {speed}"
+    )
 
 
 def violation_entry(violation: dict | None, problem) -> dict | None:
@@ -291,8 +308,14 @@ def violation_entry(violation: dict | None, problem) -> dict | None:
         entry["source"] = problem.robot.joints[int(joint)].drive.torque_limit_source
     entry["text"] = violation_text(entry, joint_labels(problem), [j.type for j in problem.robot.joints])
     return entry
-RATING_FIELDS = {"thermal": "rated_torque", "gear-peak": "gear.peak_torque",
-                 "gear-average": "gear.rated_torque", "gear-input-speed": "gear.max_input_speed"}
+
+
+RATING_FIELDS = {
+    "thermal": "rated_torque",
+    "gear-peak": "gear.peak_torque",
+    "gear-average": "gear.rated_torque",
+    "gear-input-speed": "gear.max_input_speed",
+}
 """The drive field (below the drive's key) that each rating rule of DESIGN section 12 reads;
 the thermal rating of a drive from data sheets is ``motor.rated_torque``."""
 
@@ -312,8 +335,9 @@ def rating_of_key(key: str) -> str | None:
     ``...drive.gear.peak_torque``: ``"gear-peak"``, ...), or None."""
     for kind in ("gear-peak", "gear-average", "gear-input-speed", "thermal"):
         field = RATING_FIELDS[kind]
-        if key.endswith("." + field) and (kind != "thermal" or not key.endswith((".gear.rated_torque",
-                                                                                 ".motor.rated_torque"))):
+        if key.endswith("." + field) and (
+            kind != "thermal" or not key.endswith((".gear.rated_torque", ".motor.rated_torque"))
+        ):
             return kind
     return None
 

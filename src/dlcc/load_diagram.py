@@ -76,8 +76,10 @@ class LoadDiagram:
 
     def table(self) -> str:
         """m* (kg) with ``L_z`` down the rows and ``L_xy`` across, m; ``-`` where not solved."""
-        head = (f"load diagram of {self.problem} ({self.method}): m* (kg) by the payload's centre of "
-                "mass, L_z along the tip z axis (rows) and L_xy along tip x (columns), m")
+        head = (
+            f"load diagram of {self.problem} ({self.method}): m* (kg) by the payload's centre of "
+            "mass, L_z along the tip z axis (rows) and L_xy along tip x (columns), m"
+        )
         cells = [["L_z \\ L_xy"] + [f"{v:g}" for v in self.lxy]]
         for i, lz in enumerate(self.lz):
             cells.append([f"{lz:g}"] + ["-" if not math.isfinite(m) else f"{m:.4g}" for m in self.payload[i]])
@@ -91,14 +93,19 @@ class LoadDiagram:
     def to_dict(self) -> dict:
         """JSON-able: ``problem``, ``method``, ``lz_m``, ``lxy_m``, ``payload_kg`` (rows of L_z,
         null where not solved), ``status`` and ``binding`` (the same layout)."""
+
         def finite(value):
             return float(value) if math.isfinite(value) else None
 
-        return {"problem": self.problem, "method": self.method,
-                "lz_m": [float(v) for v in self.lz], "lxy_m": [float(v) for v in self.lxy],
-                "payload_kg": [[finite(m) for m in row] for row in self.payload],
-                "status": [list(row) for row in self.status],
-                "binding": [list(row) for row in self.binding]}
+        return {
+            "problem": self.problem,
+            "method": self.method,
+            "lz_m": [float(v) for v in self.lz],
+            "lxy_m": [float(v) for v in self.lxy],
+            "payload_kg": [[finite(m) for m in row] for row in self.payload],
+            "status": [list(row) for row in self.status],
+            "binding": [list(row) for row in self.binding],
+        }
 
 
 def _values(name: str, values, label: str) -> np.ndarray:
@@ -112,9 +119,19 @@ def _values(name: str, values, label: str) -> np.ndarray:
     return array
 
 
-def load_diagram(problem, lz: Sequence[float], lxy: Sequence[float], method: str | None = None,
-                 nodes: int | None = None, workers: int | None = 1, scheduler=None, out=None,
-                 progress: bool = False, max_time: float | None = None, **solver_options) -> LoadDiagram:
+def load_diagram(
+    problem,
+    lz: Sequence[float],
+    lxy: Sequence[float],
+    method: str | None = None,
+    nodes: int | None = None,
+    workers: int | None = 1,
+    scheduler=None,
+    out=None,
+    progress: bool = False,
+    max_time: float | None = None,
+    **solver_options,
+) -> LoadDiagram:
     """m* over the payload's centre of mass at ``(L_xy, 0, L_z)`` in the tip frame.
 
     Parameters
@@ -144,9 +161,18 @@ def load_diagram(problem, lz: Sequence[float], lxy: Sequence[float], method: str
     lz = _values("lz", lz, label)
     lxy = _values("lxy", lxy, label)
     base = problem.with_values({"payload.cog": [0.0, 0.0, 0.0]})
-    rows = sweep(base, vary={LZ_KEY: lz.tolist(), LXY_KEY: lxy.tolist()}, method=method, nodes=nodes,
-                 workers=workers, scheduler=scheduler, out=out, progress=progress, max_time=max_time,
-                 **solver_options)
+    rows = sweep(
+        base,
+        vary={LZ_KEY: lz.tolist(), LXY_KEY: lxy.tolist()},
+        method=method,
+        nodes=nodes,
+        workers=workers,
+        scheduler=scheduler,
+        out=out,
+        progress=progress,
+        max_time=max_time,
+        **solver_options,
+    )
     payload = np.full((lz.size, lxy.size), np.nan)
     status = np.full((lz.size, lxy.size), None, dtype=object)
     binding = np.full((lz.size, lxy.size), None, dtype=object)
@@ -158,5 +184,13 @@ def load_diagram(problem, lz: Sequence[float], lxy: Sequence[float], method: str
         if row.get("success") and row.get("payload_kg") is not None:
             payload[i, j] = float(row["payload_kg"])
             binding[i, j] = binding_text(row.get("binding_kind"), row.get("binding_joint"), labels)
-    return LoadDiagram(problem=problem.name, method=method or problem.solver.method, lz=lz, lxy=lxy,
-                       payload=payload, status=status, binding=binding, rows=list(rows))
+    return LoadDiagram(
+        problem=problem.name,
+        method=method or problem.solver.method,
+        lz=lz,
+        lxy=lxy,
+        payload=payload,
+        status=status,
+        binding=binding,
+        rows=list(rows),
+    )

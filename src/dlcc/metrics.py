@@ -27,8 +27,7 @@ def _points(values, name: str) -> np.ndarray:
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] == 0:
-        raise ValueError(f"{name}: expected an array of shape (K,) or (K, d) with K >= 1, "
-                         f"got shape {np.shape(values)}")
+        raise ValueError(f"{name}: expected an array of shape (K,) or (K, d) with K >= 1, got shape {np.shape(values)}")
     return arr
 
 
@@ -235,7 +234,7 @@ def sse(actual, desired) -> float:
 
 
 def sse_variation(actual, desired) -> float:
-    """"Variation" of a path: the SSE per residual degree of freedom.
+    """ "Variation" of a path: the SSE per residual degree of freedom.
 
     ``Variation = SSE / (n_k - 2)``, with ``n_k`` the number of samples
     (Korayem & Heidari 2009, eq. 20). The printed equation is garbled; only
@@ -313,7 +312,7 @@ def torque_deviation(torque_a, torque_b):
     """
     a, b = _pair(torque_a, torque_b, ("torque_a", "torque_b"))
     diff = a - b
-    return np.max(np.abs(diff), axis=0), np.sqrt(np.mean(diff ** 2, axis=0))
+    return np.max(np.abs(diff), axis=0), np.sqrt(np.mean(diff**2, axis=0))
 
 
 # ----------------------------------------------------------------- energy
@@ -407,7 +406,7 @@ def third_difference(q, step: float) -> np.ndarray:
     if not step > 0.0:
         raise ValueError(f"step: expected a positive grid spacing, s (got {step!r})")
     diff = pos[3:] - 3.0 * pos[2:-1] + 3.0 * pos[1:-2] - pos[:-3]
-    return diff / step ** 3
+    return diff / step**3
 
 
 def jerk_smoothness(t, jerk=None, q=None, per_joint: bool = False, rtol: float = 1e-6):
@@ -458,5 +457,5 @@ def jerk_smoothness(t, jerk=None, q=None, per_joint: bool = False, rtol: float =
             raise ValueError("q: at least 5 samples are needed (2 jerk midpoints)")
         values = third_difference(pos, step)
         times = times[:-3] + 1.5 * step
-    total = _trapezoid(values ** 2, times)
+    total = _trapezoid(values**2, times)
     return total if per_joint else float(np.sum(total))

@@ -19,7 +19,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dlcc.labels import (
-    axis_label, binding_text, force_unit, joint_label, joint_labels, joint_unit, label_from,
+    axis_label,
+    binding_text,
+    force_unit,
+    joint_label,
+    joint_labels,
+    joint_unit,
+    label_from,
 )
 from dlcc.model import build_model
 from dlcc.sensitivity import ranked
@@ -77,8 +83,14 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         fig = _figure(7.0, 2.5)
         ax = fig.add_subplot()
         ax.set_axis_off()
-        ax.text(0.5, 0.5, _fit(f"{_headline(result, problem)}\n(no trajectory to plot)", 7.0, 10.0),
-                ha="center", va="center", transform=ax.transAxes)
+        ax.text(
+            0.5,
+            0.5,
+            _fit(f"{_headline(result, problem)}\n(no trajectory to plot)", 7.0, 10.0),
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+        )
         return _save(fig, path)
 
     t = np.asarray(trajectory["t"], dtype=float)
@@ -103,15 +115,15 @@ def plot_result(result, problem, path: str | os.PathLike | None = None) -> Figur
         if lower is not None:
             ax.plot(t, lower[:, i], color="C3", linestyle=":", label="lower limit")
         # a named joint's label is longer than its panel is high: wrapped onto lines that fit
-        ax.set_ylabel(_fit(f"{joint_label(problem, i)} {_effort(problem, i)} ({force_unit(problem, i)})",
-                           _PANEL_IN - 0.3, 10.0))
+        ax.set_ylabel(
+            _fit(f"{joint_label(problem, i)} {_effort(problem, i)} ({force_unit(problem, i)})", _PANEL_IN - 0.3, 10.0)
+        )
         if binding.get("joint") == i:
             _mark_binding(ax, binding)
         ax.legend(fontsize="small", **_OUTSIDE)
 
     deviation_ax = axes[n + 1]
-    _plot_deviation(deviation_ax, t, trajectory.get("tool"), trajectory.get("tool_desired"),
-                    problem)
+    _plot_deviation(deviation_ax, t, trajectory.get("tool"), trajectory.get("tool_desired"), problem)
     if binding.get("kind") and binding.get("joint") is None and binding.get("kind") != "orientation":
         _mark_binding(deviation_ax, binding)
         deviation_ax.legend(fontsize="small", **_OUTSIDE)
@@ -174,8 +186,9 @@ def plot_simulation(sim, problem, path: str | os.PathLike | None = None) -> Figu
     return _save(fig, path)
 
 
-def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
-               path: str | os.PathLike | None = None, problem=None) -> Figure:
+def plot_sweep(
+    rows: Sequence[Mapping], keys: Sequence[str] | None = None, path: str | os.PathLike | None = None, problem=None
+) -> Figure:
     """Figure of a sweep: payload against the varied parameter(s).
 
     Parameters
@@ -222,8 +235,7 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str] | None = None,
         return _save(_sweep_line(rows, keys[0], problem), path)
     if len(keys) == 2:
         return _save(_sweep_heatmap(rows, keys, problem), path)
-    raise ValueError(f"a sweep figure shows one or two varied keys (got {len(keys)}: "
-                     f"{', '.join(keys)})")
+    raise ValueError(f"a sweep figure shows one or two varied keys (got {len(keys)}: {', '.join(keys)})")
 
 
 def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int | None = None) -> Figure:
@@ -278,11 +290,19 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
     ax.set_yticks(y, [r[0] for r in rows], fontsize="small")
     ax.axvline(0.0, color="k", linewidth=0.8)
     for yi, v in zip(y, values):
-        ax.annotate(f"{v:+.3g}", (v, yi), xytext=(4 if v >= 0 else -4, 0), textcoords="offset points",
-                    ha="left" if v >= 0 else "right", va="center", fontsize="x-small")
+        ax.annotate(
+            f"{v:+.3g}",
+            (v, yi),
+            xytext=(4 if v >= 0 else -4, 0),
+            textcoords="offset points",
+            ha="left" if v >= 0 else "right",
+            va="center",
+            fontsize="x-small",
+        )
     span = max(float(np.max(np.abs(values))), 1e-12)
-    ax.set_xlim(-1.25 * span if np.any(values < 0) else -0.05 * span,
-                1.25 * span if np.any(values > 0) else 0.05 * span)
+    ax.set_xlim(
+        -1.25 * span if np.any(values < 0) else -0.05 * span, 1.25 * span if np.any(values > 0) else 0.05 * span
+    )
     label = "elasticity (p / m*) dm*/dp (% payload per % parameter)"
     if undefined:
         label += f"\n{undefined} undefined (null) not drawn"
@@ -300,8 +320,7 @@ def sensitivity_path(path: str | os.PathLike) -> str:
     return f"{root}-sensitivities{ext or '.png'}"
 
 
-def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None,
-              kind: str = "summary") -> Figure:
+def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None, kind: str = "summary") -> Figure:
     """Draw a saved result: a sweep CSV or a ``dlcc solve --json`` file.
 
     Parameters
@@ -384,15 +403,20 @@ def plot_study(result, problem, path: str | os.PathLike | None = None) -> Figure
     points = [e for e in (_get(result, "evaluations") or []) if e.get("payload_kg") is not None]
     if points:
         points.sort(key=lambda e: e[key])
-        ax.plot([e[key] for e in points], [e["payload_kg"] for e in points], "o", color="C1",
-                label="evaluated solves")
+        ax.plot([e[key] for e in points], [e["payload_kg"] for e in points], "o", color="C1", label="evaluated solves")
     requested = _get(result, "requested_payload")
     if requested is not None:
         ax.axhline(float(requested), color="C3", linestyle="--", label=f"payload {requested:.4g} kg")
     answer = _get(result, "duration" if study == "fastest" else "scale")
     if _get(result, "success") and answer is not None and math.isfinite(answer):
-        ax.plot([answer], [float(_get(result, "capacity"))], "*", color="C3", markersize=14,
-                label=f"{'fastest' if study == 'fastest' else 'smallest'}: {answer:.5g}")
+        ax.plot(
+            [answer],
+            [float(_get(result, "capacity"))],
+            "*",
+            color="C3",
+            markersize=14,
+            label=f"{'fastest' if study == 'fastest' else 'smallest'}: {answer:.5g}",
+        )
         ax.axvline(answer, color="C3", linewidth=0.8)
     title = f"{problem.name}: {'fastest motion' if study == 'fastest' else 'motor sizing'}"
     if not _get(result, "success"):
@@ -432,8 +456,7 @@ def plot_scenarios(result, problem, path: str | os.PathLike | None = None) -> Fi
     axes = fig.subplots(3, 1, sharex=True, squeeze=False)[:, 0]
     fig.suptitle(_fit(_headline(result, problem) + f", {len(problem.scenarios)} scenarios", 8.0, 12.0))
     if payload is None or not math.isfinite(float(payload)):
-        axes[0].text(0.5, 0.5, "(no command to re-integrate)", ha="center", va="center",
-                     transform=axes[0].transAxes)
+        axes[0].text(0.5, 0.5, "(no command to re-integrate)", ha="center", va="center", transform=axes[0].transAxes)
         return _save(fig, path)
     duration = float(problem.trajectory.duration)
     t = np.linspace(0.0, duration, 401)
@@ -466,6 +489,7 @@ def plot_scenarios(result, problem, path: str | os.PathLike | None = None) -> Fi
 # ---------------------------------------------------------------------------
 # Pieces
 # ---------------------------------------------------------------------------
+
 
 def _figure(width: float, height: float) -> Figure:
     # imported here: matplotlib takes 0.4 s to import, which every dlcc command paid
@@ -501,7 +525,7 @@ def _headline(result, problem) -> str:
         text = f"{problem.name}: {method}, not solved ({_get(result, 'status')})"
     binding = _get(result, "binding") or {}
     if binding.get("kind"):
-        text += (f", bound by the {binding_text(binding.get('kind'), binding.get('joint'), joint_labels(problem), binding.get('source'))}")
+        text += f", bound by the {binding_text(binding.get('kind'), binding.get('joint'), joint_labels(problem), binding.get('source'))}"
     return text
 
 
@@ -523,8 +547,9 @@ def _fit(text: str, width_in: float, fontsize_pt: float) -> str:
     for line in text.split("\n"):
         if len(line) > chars:
             line = line.replace(", bound by ", ",\nbound by ", 1)
-        lines.extend(textwrap.fill(part, chars, break_long_words=False, break_on_hyphens=False)
-                     for part in line.split("\n"))
+        lines.extend(
+            textwrap.fill(part, chars, break_long_words=False, break_on_hyphens=False) for part in line.split("\n")
+        )
     return "\n".join(lines)
 
 
@@ -559,8 +584,7 @@ def _plot_positions(ax, t, trajectory: Mapping, problem) -> None:
         if q is not None:
             ax.plot(t, q[:, i], color=f"C{i}", label=f"q {joint_label(problem, i)}")
         if theta is not None and problem.robot.joints[i].drive.elastic:
-            ax.plot(t, theta[:, i], color=f"C{i}", linestyle="--",
-                    label=f"theta {joint_label(problem, i)}")
+            ax.plot(t, theta[:, i], color=f"C{i}", linestyle="--", label=f"theta {joint_label(problem, i)}")
     units = sorted({_position_unit(problem, i) for i in range(problem.n)}, reverse=True)
     ax.set_ylabel(f"position ({', '.join(units)})")
     ax.legend(fontsize="small", **_OUTSIDE)
@@ -601,8 +625,7 @@ def _mark_binding(ax, binding: Mapping) -> None:
     time_s = binding.get("time_s")
     if time_s is None or not math.isfinite(float(time_s)):
         return
-    ax.axvline(float(time_s), color="0.4", linestyle="-.", linewidth=1.0,
-               label=f"binding: {binding.get('kind')}")
+    ax.axvline(float(time_s), color="0.4", linestyle="-.", linewidth=1.0, label=f"binding: {binding.get('kind')}")
 
 
 def _is_number(value) -> bool:
@@ -632,8 +655,7 @@ def _sweep_line(rows: list, key: str, problem=None) -> Figure:
 
     groups: dict = {}
     for xi, yi, row in zip(x, y, rows):
-        label = "failed" if math.isnan(yi) else _binding_label(row.get("binding_kind"),
-                                                                 row.get("binding_joint"))
+        label = "failed" if math.isnan(yi) else _binding_label(row.get("binding_kind"), row.get("binding_joint"))
         groups.setdefault(label, []).append((xi, 0.0 if math.isnan(yi) else yi))
     for index, (label, points) in enumerate(sorted(groups.items(), key=lambda g: g[0] == "failed")):
         xs, ys = zip(*points)
@@ -681,15 +703,20 @@ def _sweep_heatmap(rows: list, keys: list, problem=None) -> Figure:
             notes[j, i] = f"{payload[j, i]:.3g}\n{code}".strip()
     image = ax.imshow(payload, origin="lower", aspect="auto", cmap="viridis")
     for (j, i), text in sorted(notes.items()):
-        ax.text(i, j, text, ha="center", va="center", fontsize="x-small",
-                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.6,
-                      "linewidth": 0})
+        ax.text(
+            i,
+            j,
+            text,
+            ha="center",
+            va="center",
+            fontsize="x-small",
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.6, "linewidth": 0},
+        )
     ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], rotation=30, ha="right")
     ax.set_yticks(range(len(ys)), [_tick(v) for v in ys])
     ax.set_xlabel(axis_label(keys[0], problem))
     ax.set_ylabel(axis_label(keys[1], problem))
-    ax.set_title(_fit(f"DLCC payload (kg) over {keys[0]} and {keys[1]}\n(cells: payload kg, binding)",
-                      7.0, 12.0))
+    ax.set_title(_fit(f"DLCC payload (kg) over {keys[0]} and {keys[1]}\n(cells: payload kg, binding)", 7.0, 12.0))
     fig.colorbar(image, ax=ax, label="payload (kg)")
     return fig
 
@@ -704,11 +731,9 @@ def _solve_entries(data, label: str) -> list:
         if isinstance(data.get("cross_check"), Mapping):
             entries.append(data["cross_check"])
         return entries
-    if isinstance(data, list) and data and all(isinstance(e, Mapping) and "payload_kg" in e
-                                               for e in data):
+    if isinstance(data, list) and data and all(isinstance(e, Mapping) and "payload_kg" in e for e in data):
         return list(data)
-    if isinstance(data, Mapping) and data and all(isinstance(e, Mapping) and "payload_kg" in e
-                                                  for e in data.values()):
+    if isinstance(data, Mapping) and data and all(isinstance(e, Mapping) and "payload_kg" in e for e in data.values()):
         return list(data.values())
     raise ValueError(f"{label}: not a 'dlcc solve --json' file (no payload_kg)")
 
@@ -733,9 +758,15 @@ def _summary_bars(entries: list, label: str) -> Figure:
                 text += f"\nat t = {float(time_s):.3g} s"
         else:
             text = f"failed\n{entry.get('status')}"
-        ax.annotate(text, (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                    xytext=(0, 4), textcoords="offset points", ha="center", va="bottom",
-                    fontsize="small")
+        ax.annotate(
+            text,
+            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+            xytext=(0, 4),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize="small",
+        )
     ax.set_xticks(range(len(entries)), names)
     ax.set_ylabel("payload (kg)")
     ax.set_ylim(0.0, max(heights + [1e-9]) * 1.35)

@@ -66,8 +66,9 @@ def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
         x = np.arange(n) + (c - (count - 1) / 2) * width
         heights = np.where(np.isinf(shares[:, c]), top, shares[:, c])
         over = shares[:, c] > 100.0 * (1.0 + 1e-6)
-        bars = ax.bar(x, np.nan_to_num(heights, nan=0.0), width, label=column.title,
-                      color=COLUMN_COLOURS[c % len(COLUMN_COLOURS)])
+        bars = ax.bar(
+            x, np.nan_to_num(heights, nan=0.0), width, label=column.title, color=COLUMN_COLOURS[c % len(COLUMN_COLOURS)]
+        )
         for bar, share, is_over, height in zip(bars, shares[:, c], over, heights):
             if np.isnan(share):
                 bar.set_visible(False)
@@ -77,8 +78,15 @@ def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
                 bar.set_linewidth(1.5)
                 bar.set_hatch("//")
             text = "inf" if np.isinf(share) else f"{share:.1f}" if 95.0 <= share <= 105.0 else f"{share:.0f}"
-            ax.annotate(text, (bar.get_x() + bar.get_width() / 2, min(height, top)), ha="center",
-                        va="bottom", fontsize="x-small", xytext=(0, 1), textcoords="offset points")
+            ax.annotate(
+                text,
+                (bar.get_x() + bar.get_width() / 2, min(height, top)),
+                ha="center",
+                va="bottom",
+                fontsize="x-small",
+                xytext=(0, 1),
+                textcoords="offset points",
+            )
     ax.axhline(100.0, color="black", linestyle="--", linewidth=1.0)
     ax.set_ylim(0.0, top * 1.06)
     ax.set_xticks(np.arange(n))
@@ -86,8 +94,9 @@ def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
     ax.set_ylabel("largest share along the motion (%)")
     ax.legend(loc="upper left", fontsize="small", ncols=count)
     verdict = "fits" if table.fits else "overloaded"
-    ax.set_title(f"{table.problem}: utilization at {table.payload_kg:.4g} kg, {verdict}\n({table.motion})",
-                 fontsize="medium")
+    ax.set_title(
+        f"{table.problem}: utilization at {table.payload_kg:.4g} kg, {verdict}\n({table.motion})", fontsize="medium"
+    )
     return save(fig, path)
 
 
@@ -134,30 +143,38 @@ def plot_load_diagram(diagram, path: str | os.PathLike | None = None) -> Figure:
         kinds = sorted({b for b in binding.ravel() if b is not None})
         for k, kind in enumerate(kinds):
             at = np.array([[b == kind for b in row] for row in binding])
-            ax.plot(xx[at], yy[at], "o", markersize=4, color=COLUMN_COLOURS[k % len(COLUMN_COLOURS)],
-                    label=f"bound by the {kind}")
+            ax.plot(
+                xx[at],
+                yy[at],
+                "o",
+                markersize=4,
+                color=COLUMN_COLOURS[k % len(COLUMN_COLOURS)],
+                label=f"bound by the {kind}",
+            )
         for xi, yi, m in zip(xx.ravel(), yy.ravel(), grid.ravel()):
             if np.isfinite(m):
-                ax.annotate(f"{m:.3g}", (xi, yi), xytext=(3, 3), textcoords="offset points",
-                            fontsize="xx-small", color="0.3")
+                ax.annotate(
+                    f"{m:.3g}", (xi, yi), xytext=(3, 3), textcoords="offset points", fontsize="xx-small", color="0.3"
+                )
         if np.any(~np.isfinite(grid)):
-            ax.plot(xx[~np.isfinite(grid)], yy[~np.isfinite(grid)], "x", color=OVER_COLOUR,
-                    label="not solved")
+            ax.plot(xx[~np.isfinite(grid)], yy[~np.isfinite(grid)], "x", color=OVER_COLOUR, label="not solved")
         ax.set_xlabel("L_xy: payload cog off the tip z axis, along tip x (m)")
         ax.set_ylabel("L_z: payload cog along the tip z axis (m)")
         pad_x, pad_y = 0.04 * np.ptp(x), 0.04 * np.ptp(y)
         ax.set_xlim(x.min() - pad_x, x.max() + pad_x)
         ax.set_ylim(y.min() - pad_y, y.max() + pad_y)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="x-small", ncols=1,
-                  frameon=False)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="x-small", ncols=1, frameon=False)
     else:
         along_z = lz.size >= lxy.size
         offsets = lz if along_z else lxy
         values = payload[:, 0] if along_z else payload[0, :]
         order = np.argsort(offsets)
         ax.plot(offsets[order], values[order], "o-", color="black")
-        ax.set_xlabel("L_z: payload cog along the tip z axis (m)" if along_z else
-                      "L_xy: payload cog off the tip z axis, along tip x (m)")
+        ax.set_xlabel(
+            "L_z: payload cog along the tip z axis (m)"
+            if along_z
+            else "L_xy: payload cog off the tip z axis, along tip x (m)"
+        )
         ax.set_ylabel("m* (kg)")
         fixed = lxy[0] if along_z else lz[0]
         title += f", {'L_xy' if along_z else 'L_z'} = {fixed:g} m"

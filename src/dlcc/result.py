@@ -72,8 +72,10 @@ class DLCCResult(OptimizeResult):
 
     def __repr__(self) -> str:
         payload = self.get("payload")
-        return (f"DLCCResult(method={self.get('method')!r}, success={self.get('success')!r}, "
-                f"status={self.get('status')!r}, payload={payload!r})")
+        return (
+            f"DLCCResult(method={self.get('method')!r}, success={self.get('success')!r}, "
+            f"status={self.get('status')!r}, payload={payload!r})"
+        )
 
     def control(self, t):
         """Motor torques at time(s) ``t`` (s), interpolated as the scheme implies.
@@ -115,8 +117,11 @@ class DLCCResult(OptimizeResult):
             "verification": {
                 "max_cube_violation_m": _num(verification.get("max_cube_violation_m")),
                 "max_envelope_violation_nm": _num(verification.get("max_envelope_violation_nm")),
-                **{k: _jsonable(v) for k, v in verification.items()
-                   if k not in ("max_cube_violation_m", "max_envelope_violation_nm")},
+                **{
+                    k: _jsonable(v)
+                    for k, v in verification.items()
+                    if k not in ("max_cube_violation_m", "max_envelope_violation_nm")
+                },
             },
             "sensitivities": {k: _num(v) for k, v in (self.get("sensitivities") or {}).items()},
             "elasticities": {k: _num(v) for k, v in (self.get("elasticities") or {}).items()},
@@ -174,8 +179,7 @@ class DLCCResult(OptimizeResult):
         iterations = self.get("iterations")
         if iterations:
             noun = "fixed-point iteration" if self.get("method") == "pointwise" else "IPOPT iteration"
-            lines.append(f"solver    {_count(iterations, noun)}, "
-                         f"{self.get('solve_time_s', 0):.3g} s")
+            lines.append(f"solver    {_count(iterations, noun)}, {self.get('solve_time_s', 0):.3g} s")
         for w in self.get("warnings") or []:
             lines.append(f"warning   {w}")
         return "\n".join(lines)
@@ -205,8 +209,10 @@ class DLCCResult(OptimizeResult):
         if exact == -math.inf:
             violation = (self.get("extra") or {}).get("violation_without_payload") or {}
             where = f": {violation['text']}" if violation.get("text") else ""
-            return (f"exact     none: the motors leave their envelope with no payload when the tool "
-                    f"follows the path exactly (R_p = 0){where}; {why}")
+            return (
+                f"exact     none: the motors leave their envelope with no payload when the tool "
+                f"follows the path exactly (R_p = 0){where}; {why}"
+            )
         if not math.isfinite(exact):
             return f"exact     unbounded with the tool exactly on the path (R_p = 0); {why}"
         return f"exact     {exact:.6g} kg with the tool exactly on the path (R_p = 0); {why}"
@@ -216,17 +222,30 @@ class DLCCResult(OptimizeResult):
         if not coefficients:
             return []
         meaning = {
-            "actuator": ("c_a", "actuator coefficient: every motor stays in its envelope up to "
-                         "c_a x m_e (inf: no torque grows with the load)"),
-            "accuracy": ("c_p", "accuracy coefficient: the tool stays in the R_p cube up to "
-                         "c_p x m_e (inf: the load never pushes it out, or R_p = 0)"),
-            "cycle": ("c_c", "cycle coefficient: the thermal and gear-average ratings hold over the "
-                      "cycle up to c_c x m_e"),
+            "actuator": (
+                "c_a",
+                "actuator coefficient: every motor stays in its envelope up to "
+                "c_a x m_e (inf: no torque grows with the load)",
+            ),
+            "accuracy": (
+                "c_p",
+                "accuracy coefficient: the tool stays in the R_p cube up to "
+                "c_p x m_e (inf: the load never pushes it out, or R_p = 0)",
+            ),
+            "cycle": (
+                "c_c",
+                "cycle coefficient: the thermal and gear-average ratings hold over the cycle up to c_c x m_e",
+            ),
         }
         if (self.get("verification") or {}).get("orientation_bound_rad"):
-            meaning["accuracy"] = ("c_p", ("accuracy coefficient: the tool stays in the R_p cube and within "
-                                           "theta_p of its desired frame up to c_p x m_e (inf: the load never "
-                                           "pushes it out)"))
+            meaning["accuracy"] = (
+                "c_p",
+                (
+                    "accuracy coefficient: the tool stays in the R_p cube and within "
+                    "theta_p of its desired frame up to c_p x m_e (inf: the load never "
+                    "pushes it out)"
+                ),
+            )
         lines = []
         for name in ("actuator", "accuracy", "cycle"):
             label, text = meaning[name]

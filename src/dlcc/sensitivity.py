@@ -47,9 +47,9 @@ from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.problem.schema import trusted_sections
 from dlcc.trajectory import build_path
 
-TIE_TOLERANCE = 1e-6        # relative: two binding pieces closer than this are a kink
-CENTRAL_STEP = 1e-5         # relative step of the central differences (smooth parameters)
-AFFINE_STEP = 1e-3          # relative step (floor: 1e-3 units) for the affine parameters
+TIE_TOLERANCE = 1e-6  # relative: two binding pieces closer than this are a kink
+CENTRAL_STEP = 1e-5  # relative step of the central differences (smooth parameters)
+AFFINE_STEP = 1e-3  # relative step (floor: 1e-3 units) for the affine parameters
 # the dynamics (residual, inverse models, holding torques) are affine in these
 AFFINE_FIELDS = ("rotor_inertia", "friction", "damping", "mass")
 # these change only the envelope rows, not the motion
@@ -121,10 +121,16 @@ def parameters(problem, model, report: bool = True) -> "OrderedDict[str, tuple]"
         if j in elastic:
             fields += [("stiffness", model.stiffness[elastic[j]]), ("damping", model.damping[elastic[j]])]
         fields += [("rotor_inertia", model.rotor_inertia[j]), ("friction", model.friction[j])]
-        fields += [(name, value[j]) for name, value in (
-            ("rated_torque", ratings.thermal), ("gear.rated_torque", ratings.average),
-            ("gear.peak_torque", ratings.peak), ("gear.max_input_speed", ratings.max_input_speed))
-            if np.isfinite(value[j])]
+        fields += [
+            (name, value[j])
+            for name, value in (
+                ("rated_torque", ratings.thermal),
+                ("gear.rated_torque", ratings.average),
+                ("gear.peak_torque", ratings.peak),
+                ("gear.max_input_speed", ratings.max_input_speed),
+            )
+            if np.isfinite(value[j])
+        ]
         for name, value in fields:
             values[f"{key}.{name}"] = float(value)
     if problem.robot.urdf is None:
@@ -142,8 +148,7 @@ def catalogue_fields(drive) -> OrderedDict:
     ``motor.FIELD`` / ``gear.FIELD`` that enters the model, and ``torque_limit``,
     ``damping`` where they apply."""
     motor, gear = drive.motor, drive.gear
-    fields = OrderedDict([("motor.stall_torque", motor.stall_torque),
-                          ("motor.no_load_speed", motor.no_load_speed)])
+    fields = OrderedDict([("motor.stall_torque", motor.stall_torque), ("motor.no_load_speed", motor.no_load_speed)])
     if drive.torque_limit is not None:
         fields["torque_limit"] = drive.torque_limit
     if motor.rated_torque is not None:
@@ -191,33 +196,38 @@ def catalogue_form(problem, values: dict, notes: dict) -> tuple:
         motor, gear = drive.motor, drive.gear
         ratio = 1.0 if gear is None else float(gear.ratio)
         eta = 1.0 if gear is None else float(gear.efficiency)
-        inner = {name: values.pop(f"{key}.{name}") for name in
-                 ("stall_torque", "no_load_speed", "rotor_inertia", "friction", "stiffness", "rated_torque")
-                 if f"{key}.{name}" in values}
+        inner = {
+            name: values.pop(f"{key}.{name}")
+            for name in ("stall_torque", "no_load_speed", "rotor_inertia", "friction", "stiffness", "rated_torque")
+            if f"{key}.{name}" in values
+        }
         why = {name: notes.pop(f"{key}.{name}", None) for name in inner}
         speed_key = f"{key}.gear.max_input_speed"
-        terms = {"motor.stall_torque": [(ratio * eta, "stall_torque")],
-                 "motor.no_load_speed": [(1.0 / ratio, "no_load_speed")],
-                 "motor.rated_torque": [(ratio * eta, "rated_torque")],
-                 "motor.rotor_inertia": [(ratio * ratio, "rotor_inertia")],
-                 "motor.friction": [(ratio * ratio, "friction")]}
+        terms = {
+            "motor.stall_torque": [(ratio * eta, "stall_torque")],
+            "motor.no_load_speed": [(1.0 / ratio, "no_load_speed")],
+            "motor.rated_torque": [(ratio * eta, "rated_torque")],
+            "motor.rotor_inertia": [(ratio * ratio, "rotor_inertia")],
+            "motor.friction": [(ratio * ratio, "friction")],
+        }
         if gear is not None:
             rated_m = motor.rated_torque or 0.0
-            terms["gear.ratio"] = [(eta * motor.stall_torque, "stall_torque"),
-                                   (-motor.no_load_speed / ratio ** 2, "no_load_speed"),
-                                   (2.0 * ratio * (motor.rotor_inertia + gear.rotor_inertia), "rotor_inertia"),
-                                   (2.0 * ratio * motor.friction, "friction"),
-                                   (eta * rated_m, "rated_torque")]
+            terms["gear.ratio"] = [
+                (eta * motor.stall_torque, "stall_torque"),
+                (-motor.no_load_speed / ratio**2, "no_load_speed"),
+                (2.0 * ratio * (motor.rotor_inertia + gear.rotor_inertia), "rotor_inertia"),
+                (2.0 * ratio * motor.friction, "friction"),
+                (eta * rated_m, "rated_torque"),
+            ]
             if speed_key in values:
                 terms["gear.ratio"].append((-float(gear.max_input_speed) / ratio, speed_key))
-            terms["gear.efficiency"] = [(ratio * motor.stall_torque, "stall_torque"),
-                                        (ratio * rated_m, "rated_torque")]
+            terms["gear.efficiency"] = [(ratio * motor.stall_torque, "stall_torque"), (ratio * rated_m, "rated_torque")]
             terms["gear.rotor_inertia"] = [(ratio * ratio, "rotor_inertia")]
             terms["gear.stiffness"] = [(1.0, "stiffness")]
         for name in catalogue_fields(drive):
             needed = [(c, source) for c, source in terms.get(name, ()) if c != 0.0]
             if not needed or any(source not in inner and source != speed_key for _, source in needed):
-                continue                 # not computed (a solve without the full report)
+                continue  # not computed (a solve without the full report)
             total, note = 0.0, None
             for coefficient, source in needed:
                 value = values.get(source) if source == speed_key else inner[source]
@@ -302,8 +312,7 @@ def _new_variant(problem, key: str, value: float):
     changes = {key: value}
     if key.startswith("tool.tcp["):
         # the tool point alone: the payload's centre of mass stays (its default follows the tcp)
-        changes["payload.cog"] = list(problem.payload.cog if problem.payload.cog is not None
-                                      else problem.tool.tcp)
+        changes["payload.cog"] = list(problem.payload.cog if problem.payload.cog is not None else problem.tool.tcp)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ProblemWarning)
         other = problem.with_values(changes)
@@ -343,8 +352,9 @@ def _inner_variant_model(problem, joint: int, name: str, value: float):
     model_key = (repr(robot), tuple(problem.gravity), repr(problem.tool), repr(problem.payload))
     model = _MODEL_CACHE.get(model_key)
     if model is None:
-        model = _MODEL_CACHE[model_key] = model_from_robot(robot, problem.gravity, problem.payload,
-                                                           problem.source, problem.tool)
+        model = _MODEL_CACHE[model_key] = model_from_robot(
+            robot, problem.gravity, problem.payload, problem.source, problem.tool
+        )
         while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
             _MODEL_CACHE.popitem(last=False)
     return model
@@ -425,18 +435,23 @@ def affine_binding(model, path, times, inverse_model, extra=None, cycle_time=Non
     for j, r, i in sorted(tied.tolist(), key=lambda c: limit[tuple(c)]):
         if any(p["row"] == r and p["joint"] == i and abs(p["sample"] - j) <= 1 for p in pieces):
             continue
-        pieces.append({"sample": int(j), "row": int(r), "joint": int(i), "kind": CONSTRAINT_KINDS[r],
-                       "time_s": float(times[j])})
+        pieces.append(
+            {"sample": int(j), "row": int(r), "joint": int(i), "kind": CONSTRAINT_KINDS[r], "time_s": float(times[j])}
+        )
     if extra is not None:
         for j in np.flatnonzero(extra <= best * (1 + TIE_TOLERANCE) + 1e-300):
             if not any(p["row"] is None and abs(p["sample"] - j) <= 1 for p in pieces):
-                pieces.append({"sample": int(j), "row": None, "joint": None, "kind": "cube",
-                               "time_s": float(times[j])})
+                pieces.append({"sample": int(j), "row": None, "joint": None, "kind": "cube", "time_s": float(times[j])})
     for value, piece in sorted(rated, key=lambda item: item[0]):
         if value > best * (1 + TIE_TOLERANCE) + 1e-300:
             continue
-        if any(p["row"] == piece["row"] and p["joint"] == piece["joint"] and p.get("sign") == piece.get("sign")
-               and (piece["sample"] is None or abs(p["sample"] - piece["sample"]) <= 1) for p in pieces):
+        if any(
+            p["row"] == piece["row"]
+            and p["joint"] == piece["joint"]
+            and p.get("sign") == piece.get("sign")
+            and (piece["sample"] is None or abs(p["sample"] - piece["sample"]) <= 1)
+            for p in pieces
+        ):
             continue
         pieces.append({**piece, "m": best})
     return best, pieces
@@ -456,21 +471,48 @@ def rating_pieces(model, path, times, inverse_model, cycle_time=None, weights=No
     cycle_time = duration if cycle_time is None else float(cycle_time)
     weights = sample_weights(times) if weights is None else np.asarray(weights, dtype=float)
     motion = motor_motion(model, samples, (0.0, 1.0), inverse_model)
-    (c_i, kinds, joints, _), cycle = rating_limits(model, samples, weights, motion, (0.0, 1.0),
-                                                   path.evaluate(duration)[0], duration, cycle_time)
-    common = {"weights": weights / duration, "cycle_time": cycle_time}      # weights per second of T
+    (c_i, kinds, joints, _), cycle = rating_limits(
+        model, samples, weights, motion, (0.0, 1.0), path.evaluate(duration)[0], duration, cycle_time
+    )
+    common = {"weights": weights / duration, "cycle_time": cycle_time}  # weights per second of T
     out = []
     for j in np.flatnonzero(np.isfinite(c_i)):
         kind, joint = kinds[j], int(joints[j])
-        values = (motion["w"] if kind == "gear-input-speed" else
-                  [model.map(model.inverse_dynamics, *samples[:3], m) for m in (0.0, 1.0)])
+        values = (
+            motion["w"]
+            if kind == "gear-input-speed"
+            else [model.map(model.inverse_dynamics, *samples[:3], m) for m in (0.0, 1.0)]
+        )
         sign = 1.0 if values[1][j, joint] - values[0][j, joint] >= 0 else -1.0
-        out.append((float(c_i[j]), {"sample": int(j), "row": kind, "joint": joint, "kind": kind,
-                                     "time_s": float(times[j]), "sign": sign, **common}))
+        out.append(
+            (
+                float(c_i[j]),
+                {
+                    "sample": int(j),
+                    "row": kind,
+                    "joint": joint,
+                    "kind": kind,
+                    "time_s": float(times[j]),
+                    "sign": sign,
+                    **common,
+                },
+            )
+        )
     for entry in cycle:
         if math.isfinite(entry["c"]):
-            out.append((float(entry["c"]), {"sample": None, "row": entry["kind"], "joint": int(entry["joint"]),
-                                            "kind": entry["kind"], "time_s": None, **common}))
+            out.append(
+                (
+                    float(entry["c"]),
+                    {
+                        "sample": None,
+                        "row": entry["kind"],
+                        "joint": int(entry["joint"]),
+                        "kind": entry["kind"],
+                        "time_s": None,
+                        **common,
+                    },
+                )
+            )
     return out
 
 
@@ -484,7 +526,7 @@ def _rating_value(model, path, times, inverse_model, piece, cycle_time=None):
     limit = float(model.ratings.limits(kind)[i])
     if piece["sample"] is not None:
         j = piece["sample"]
-        local = path.evaluate(times[j:j + 1])
+        local = path.evaluate(times[j : j + 1])
         if kind == "gear-input-speed":
             motion = motor_motion(model, local, (0.0, 1.0), inverse_model)
             v_n, v_1 = motion["w"][0][0, i], motion["w"][1][0, i] - motion["w"][0][0, i]
@@ -504,13 +546,13 @@ def _rating_value(model, path, times, inverse_model, piece, cycle_time=None):
         motion = motor_motion(model, samples, (0.0, 1.0), inverse_model)
         a, b = motion["u"][0][:, i], motion["u"][1][:, i] - motion["u"][0][:, i]
         value = a + m * b
-        residual = (weights @ value ** 2 + dwell * (h0 + m * h1) ** 2) / cycle_time - limit ** 2
+        residual = (weights @ value**2 + dwell * (h0 + m * h1) ** 2) / cycle_time - limit**2
         slope = 2.0 * (weights @ (value * b) + dwell * (h0 + m * h1) * h1) / cycle_time
     else:
         tau = [model.map(model.inverse_dynamics, *samples[:3], mass) for mass in (0.0, 1.0)]
         a, b = tau[0][:, i], tau[1][:, i] - tau[0][:, i]
         value, held = a + m * b, h0 + m * h1
-        residual = (weights @ np.abs(value) ** 3 + dwell * abs(held) ** 3) / cycle_time - limit ** 3
+        residual = (weights @ np.abs(value) ** 3 + dwell * abs(held) ** 3) / cycle_time - limit**3
         slope = 3.0 * (weights @ (np.abs(value) * value * b) + dwell * abs(held) * held * h1) / cycle_time
     return float(slope * m - residual), float(slope)
 
@@ -523,7 +565,7 @@ def _piece_value(model, path, times, inverse_model, piece, rows=None, motion=Non
         return _rating_value(model, path, times, inverse_model, piece, cycle_time)
     j = piece["sample"]
     if motion is None:
-        motion = _motion_per_kg(model, path.evaluate(times[j:j + 1]), inverse_model)
+        motion = _motion_per_kg(model, path.evaluate(times[j : j + 1]), inverse_model)
     u_n, u_1, w_n, w_1 = motion
     a_u, a_w, b = model.envelope_rows if rows is None else rows
     r, i = piece["row"], piece["joint"]
@@ -565,9 +607,12 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
     values, notes = {}, {}
     duration = float(problem.trajectory.duration)
     fractions = np.asarray(times, dtype=float) / duration
-    motions = [None if p["kind"] in RATING_KINDS else
-               _motion_per_kg(model, path.evaluate(times[p["sample"]:p["sample"] + 1]), inverse_model)
-               for p in pieces]
+    motions = [
+        None
+        if p["kind"] in RATING_KINDS
+        else _motion_per_kg(model, path.evaluate(times[p["sample"] : p["sample"] + 1]), inverse_model)
+        for p in pieces
+    ]
     base = [_piece_value(model, path, times, inverse_model, p, motion=mo) for p, mo in zip(pieces, motions)]
     flat = inverse_model == "elastic"
     drive_of = {key: j for j, key in enumerate(model.drive_keys)}
@@ -580,11 +625,27 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
             continue
         h, central = step_of(key, value)
         if not central and value > h and any(p["kind"] in RATING_KINDS and p["sample"] is None for p in pieces):
-            central = True               # a cycle mean is not affine in the dynamics' constants
+            central = True  # a cycle mean is not affine in the dynamics' constants
         name = field_of(key)
         try:
-            slopes = _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces,
-                                   motions, base, key, name, value, h, central, drive_of, m)
+            slopes = _piece_slopes(
+                problem,
+                model,
+                path,
+                times,
+                fractions,
+                inverse_model,
+                pieces,
+                motions,
+                base,
+                key,
+                name,
+                value,
+                h,
+                central,
+                drive_of,
+                m,
+            )
         except ProblemError as exc:
             values[key], notes[key] = None, invalid_variant(key, exc)
             continue
@@ -600,27 +661,50 @@ def invalid_variant(key: str, exc: Exception) -> str:
     return f"{key} moved by a step is not a valid problem: {' '.join(str(exc).split())}"
 
 
-def _piece_slopes(problem, model, path, times, fractions, inverse_model, pieces, motions, base,
-                  key, name, value, h, central, drive_of, m):
+def _piece_slopes(
+    problem,
+    model,
+    path,
+    times,
+    fractions,
+    inverse_model,
+    pieces,
+    motions,
+    base,
+    key,
+    name,
+    value,
+    h,
+    central,
+    drive_of,
+    m,
+):
     """dm/dp of every tied piece for one parameter (differences of N and D)."""
     slopes = []
     for piece, motion, (numer, denom) in zip(pieces, motions, base):
         ends = []
-        for point in ((value + h, value - h) if central else (value + h,)):
+        for point in (value + h, value - h) if central else (value + h,):
             if name in ENVELOPE_FIELDS and piece["kind"] in RATING_KINDS:
-                ends.append((numer, denom))          # the envelope's fields are in no rating rule
+                ends.append((numer, denom))  # the envelope's fields are in no rating rule
                 continue
             if name in ENVELOPE_FIELDS:
                 drive = {f: getattr(model, f).copy() for f in ENVELOPE_FIELDS}
                 drive[name][drive_of[key.rsplit(".", 1)[0]]] = point
-                rows = envelope_rows(drive["stall_torque"], drive["no_load_speed"],
-                                     drive["torque_limit"])
+                rows = envelope_rows(drive["stall_torque"], drive["no_load_speed"], drive["torque_limit"])
                 ends.append(_piece_value(model, path, times, inverse_model, piece, rows, motion))
                 continue
             other, other_model, other_path = variant(problem, key, point)
             other_times = fractions * float(other.trajectory.duration)
-            ends.append(_piece_value(other_model, other_path or path, other_times,
-                                     inverse_model, piece, cycle_time=other.trajectory.cycle))
+            ends.append(
+                _piece_value(
+                    other_model,
+                    other_path or path,
+                    other_times,
+                    inverse_model,
+                    piece,
+                    cycle_time=other.trajectory.cycle,
+                )
+            )
         if central:
             d_numer = (ends[0][0] - ends[1][0]) / (2 * h)
             d_denom = (ends[0][1] - ends[1][1]) / (2 * h)
@@ -693,10 +777,13 @@ def complete(problem, model, payload, sensitivities, notes):
             notes.setdefault(key, "elasticity (p / m*) dm*/dp: not defined for m* = 0")
         else:
             elasticities[key] = float(value) / payload * slope + 0.0
-    return {"sensitivities": dict(ordered), "elasticities": dict(elasticities),
-            "notes": {k: v for k, v in notes.items() if k in ordered},
-            "values": {k: params[k][0] for k in ordered if k in params},
-            "units": {k: params[k][1] for k in ordered if k in params}}
+    return {
+        "sensitivities": dict(ordered),
+        "elasticities": dict(elasticities),
+        "notes": {k: v for k, v in notes.items() if k in ordered},
+        "values": {k: params[k][0] for k in ordered if k in params},
+        "units": {k: params[k][1] for k in ordered if k in params},
+    }
 
 
 def undefined(problem, model, reason: str) -> tuple:
@@ -717,8 +804,7 @@ def ranked(result, top: int | None = None) -> list:
     values = extra.get("parameter_values") or {}
     units = extra.get("parameter_units") or {}
     notes = extra.get("sensitivity_notes") or {}
-    rows = [(key, values.get(key), units.get(key, ""), sens.get(key), elast.get(key), notes.get(key))
-            for key in sens]
+    rows = [(key, values.get(key), units.get(key, ""), sens.get(key), elast.get(key), notes.get(key)) for key in sens]
     rows.sort(key=lambda r: (r[4] is None, -abs(r[4]) if r[4] is not None else 0.0))
     return rows[:top] if top is not None else rows
 
@@ -733,8 +819,10 @@ def table(result, top: int | None = 8) -> str:
     if not rows:
         return "sensitivities: none"
     total = len(result.get("sensitivities") or {})
-    head = f"sensitivities ({'all ' + str(total) if top is None or top >= total else f'top {len(rows)} of {total}'}" \
-           ", largest |elasticity| first; elasticity = (p / m*) dm*/dp)"
+    head = (
+        f"sensitivities ({'all ' + str(total) if top is None or top >= total else f'top {len(rows)} of {total}'}"
+        ", largest |elasticity| first; elasticity = (p / m*) dm*/dp)"
+    )
 
     def num(x):
         return "-" if x is None else f"{x:.4g}"
@@ -759,6 +847,12 @@ def result_fields(report=None) -> tuple:
     and ``parameter_units``."""
     if report is None:
         return {}, {}, {"sensitivity_notes": {}, "parameter_values": {}, "parameter_units": {}}
-    return (report["sensitivities"], report["elasticities"],
-            {"sensitivity_notes": report["notes"], "parameter_values": report["values"],
-             "parameter_units": report["units"]})
+    return (
+        report["sensitivities"],
+        report["elasticities"],
+        {
+            "sensitivity_notes": report["notes"],
+            "parameter_values": report["values"],
+            "parameter_units": report["units"],
+        },
+    )

@@ -33,8 +33,10 @@ class SimulationResult(OptimizeResult):
     """
 
     def __repr__(self) -> str:
-        return (f"SimulationResult(method={self.get('method')!r}, payload={self.get('payload')!r}, "
-                f"samples={len(self.get('t', []))}, success={self.get('success')!r})")
+        return (
+            f"SimulationResult(method={self.get('method')!r}, payload={self.get('payload')!r}, "
+            f"samples={len(self.get('t', []))}, success={self.get('success')!r})"
+        )
 
 
 def _as_control(control, n: int):
@@ -74,7 +76,6 @@ def initial_state(problem, model, payload: float, x0=None) -> np.ndarray:
     if "q" in x0:
         q = np.asarray(x0["q"], dtype=float)
     else:
-
         q = np.asarray(build_path(problem, model).start_pose(), dtype=float)
     x_eq, _ = model.static_equilibrium(q, payload)
     _, theta_e, _, _ = model.split(x_eq)
@@ -100,9 +101,19 @@ def sample_bytes(model) -> int:
     return 8 * 4 * (1 + 2 * model.nx + 12 * model.n + 12)
 
 
-def simulate(problem, payload: float = 0.0, control=None, t_final: float | None = None,
-             x0=None, method: str = "adaptive", step: float = 0.01, samples: int | None = None,
-             rtol: float = 1e-10, atol: float = 1e-10, budget=UNLIMITED) -> SimulationResult:
+def simulate(
+    problem,
+    payload: float = 0.0,
+    control=None,
+    t_final: float | None = None,
+    x0=None,
+    method: str = "adaptive",
+    step: float = 0.01,
+    samples: int | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    budget=UNLIMITED,
+) -> SimulationResult:
     """Integrate the arm of ``problem`` carrying ``payload`` kg under ``control``.
 
     Parameters
@@ -166,8 +177,13 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
         if not step > 0:
             raise ProblemError(f"step: must be > 0 s (got {step!r})")
         count = int(round(t_final / step))
-        require_fits(lambda k: per_sample * (k + 1), count, memory_limit(problem), where,
-                     f"RK4 steps of {step:g} s over {t_final:g} s")
+        require_fits(
+            lambda k: per_sample * (k + 1),
+            count,
+            memory_limit(problem),
+            where,
+            f"RK4 steps of {step:g} s over {t_final:g} s",
+        )
         t = np.linspace(0.0, count * step, count + 1)
         xs = np.empty((count + 1, model.nx))
         xs[0] = x_start
@@ -181,25 +197,26 @@ def simulate(problem, payload: float = 0.0, control=None, t_final: float | None 
         nfev = 4 * count
         success, message = bool(np.all(np.isfinite(xs))), "fixed-step RK4"
     elif method == "adaptive":
-        samples = samples or max(201, int(min(round(t_final * 1000), 2 ** 62)) + 1)
-        require_fits(lambda k: per_sample * k, samples, memory_limit(problem), where,
-                     f"output samples over {t_final:g} s")
+        samples = samples or max(201, int(min(round(t_final * 1000), 2**62)) + 1)
+        require_fits(
+            lambda k: per_sample * k, samples, memory_limit(problem), where, f"output samples over {t_final:g} s"
+        )
         t = np.linspace(0.0, t_final, samples)
-        cuts = np.unique(np.concatenate([[0.0], breakpoints[(breakpoints > 0) & (breakpoints < t_final)],
-                                         [t_final]]))
+        cuts = np.unique(np.concatenate([[0.0], breakpoints[(breakpoints > 0) & (breakpoints < t_final)], [t_final]]))
         xs = np.full((samples, model.nx), np.nan)
         x_now = x_start
         success, message = True, "ok"
         for a, b in zip(cuts[:-1], cuts[1:]):
             last = b == cuts[-1]
             mask = (t >= a) & ((t <= b) if last else (t < b))
-            sol = solve_ivp(rhs, (a, b), x_now, method="DOP853", rtol=rtol, atol=atol,
-                            t_eval=t[mask], dense_output=True)
+            sol = solve_ivp(
+                rhs, (a, b), x_now, method="DOP853", rtol=rtol, atol=atol, t_eval=t[mask], dense_output=True
+            )
             nfev += sol.nfev
             if sol.status != 0:
                 success, message = False, sol.message
                 break
-            if mask.any():           # a segment between close breakpoints may hold no sample
+            if mask.any():  # a segment between close breakpoints may hold no sample
                 xs[mask] = sol.y.T
             x_now = sol.sol(b)
         else:
@@ -217,12 +234,23 @@ def _package(problem, model, t, xs, u, payload, method, success, message, nfev):
     energy = model.map(model.energy, xs, payload).ravel()
     tool_desired = None
     try:
-
         tool_desired = build_path(problem, model).tool_desired(np.clip(t, 0, problem.trajectory.duration))
     except (ImportError, ProblemError):
         tool_desired = None
     return SimulationResult(
-        t=t, x=xs, q=q, theta=model.full_motor(q, theta_e), qd=qd,
-        thetad=model.full_motor(qd, thetad_e), u=u, tool=tool, tool_desired=tool_desired,
-        energy=energy, payload=float(payload), method=method, success=success,
-        message=message, nfev=nfev)
+        t=t,
+        x=xs,
+        q=q,
+        theta=model.full_motor(q, theta_e),
+        qd=qd,
+        thetad=model.full_motor(qd, thetad_e),
+        u=u,
+        tool=tool,
+        tool_desired=tool_desired,
+        energy=energy,
+        payload=float(payload),
+        method=method,
+        success=success,
+        message=message,
+        nfev=nfev,
+    )

@@ -55,11 +55,29 @@ import math
 import os
 import time
 
-from dlcc._study_search import (CARRY_TOLERANCE, COLLOCATION_TOLERANCE, MAX_DURATION_FACTOR, MAX_SCALE_FACTOR,
-                                MOTOR_FIELDS, POINTWISE_TOLERANCE, StudyResult, _check_payload, _configured,
-                                _holding_limit, _Outcome, _search, _search_note, _solve_at_duration,
-                                _solve_at_scale, _Study, check_motor_keys, motor_fields, retimed, scaled_motors,
-                                with_rated)
+from dlcc._study_search import (
+    CARRY_TOLERANCE,
+    COLLOCATION_TOLERANCE,
+    MAX_DURATION_FACTOR,
+    MAX_SCALE_FACTOR,
+    MOTOR_FIELDS,
+    POINTWISE_TOLERANCE,
+    StudyResult,
+    _check_payload,
+    _configured,
+    _holding_limit,
+    _Outcome,
+    _search,
+    _search_note,
+    _solve_at_duration,
+    _solve_at_scale,
+    _Study,
+    check_motor_keys,
+    motor_fields,
+    retimed,
+    scaled_motors,
+    with_rated,
+)
 from dlcc._study_sets import _accuracy_applies, _fastest_pointwise, _size_pointwise
 from dlcc.budget import TimeLimit
 from dlcc.catalogue import Catalogue, catalogue_from_dict, choose, load_catalogue, with_drives
@@ -68,13 +86,29 @@ from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.solvers import solve
 
-__all__ = ["MOTOR_FIELDS", "StudyResult", "check_motor_keys", "fastest", "motor_fields", "retimed",
-           "scaled_motors", "size_motors"]
+__all__ = [
+    "MOTOR_FIELDS",
+    "StudyResult",
+    "check_motor_keys",
+    "fastest",
+    "motor_fields",
+    "retimed",
+    "scaled_motors",
+    "size_motors",
+]
 
 
 # --------------------------------------------------------------------------- public studies
-def fastest(problem, payload: float, method: str | None = None, *, tolerance: float | None = None,
-            initial_guess=None, progress=None, **solver_options) -> StudyResult:
+def fastest(
+    problem,
+    payload: float,
+    method: str | None = None,
+    *,
+    tolerance: float | None = None,
+    initial_guess=None,
+    progress=None,
+    **solver_options,
+) -> StudyResult:
     """The shortest duration T (s) whose motion still carries ``payload`` kg.
 
     Parameters
@@ -121,8 +155,7 @@ def fastest(problem, payload: float, method: str | None = None, *, tolerance: fl
     start = time.perf_counter()
     problem, method = _configured(problem, method, solver_options)
     payload = _check_payload(problem, payload)
-    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start),
-                   progress=progress)
+    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
     try:
         outcome = _fastest(study, tolerance, initial_guess)
     except TimeLimit:
@@ -138,25 +171,37 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
     longest = MAX_DURATION_FACTOR * t0 if cycle is None else min(MAX_DURATION_FACTOR * t0, float(cycle))
     if method == "pointwise" and build_model(problem).ratings.any:
         if mode != "tracking":
-            raise ProblemError(f"{problem.source or problem.name}: solver.mode: pointwise needs a "
-                               f"prescribed path (got {mode!r})")
+            raise ProblemError(
+                f"{problem.source or problem.name}: solver.mode: pointwise needs a prescribed path (got {mode!r})"
+            )
         # the cycle means are not polynomials in 1 / T: a bracketed search on pointwise solves
-        study.extra["search"] = ("bracketed search on pointwise solves (the drive ratings' cycle means are "
-                                 "not polynomials in 1 / T)")
+        study.extra["search"] = (
+            "bracketed search on pointwise solves (the drive ratings' cycle means are not polynomials in 1 / T)"
+        )
 
         def evaluate(x, guess):
             begun = time.perf_counter()
             return study.record(x, solve(study.variant(x), sensitivities=False), begun)
 
-        return _search(study, evaluate, t0, tolerance or POINTWISE_TOLERANCE, upper=longest, lower=t0 / 4096,
-                       none_status="no_duration_carries_payload")
+        return _search(
+            study,
+            evaluate,
+            t0,
+            tolerance or POINTWISE_TOLERANCE,
+            upper=longest,
+            lower=t0 / 4096,
+            none_status="no_duration_carries_payload",
+        )
     if method == "pointwise":
         if mode != "tracking":
-            raise ProblemError(f"{problem.source or problem.name}: solver.mode: pointwise needs a "
-                               f"prescribed path (got {mode!r})")
-        study.extra["search"] = ("exact set of the pointwise envelope rows, polynomials in 1 / T"
-                                 + ("; then a bracketed search on pointwise solves if the accuracy "
-                                    "coefficient binds" if _accuracy_applies(problem) else ""))
+            raise ProblemError(
+                f"{problem.source or problem.name}: solver.mode: pointwise needs a prescribed path (got {mode!r})"
+            )
+        study.extra["search"] = "exact set of the pointwise envelope rows, polynomials in 1 / T" + (
+            "; then a bracketed search on pointwise solves if the accuracy coefficient binds"
+            if _accuracy_applies(problem)
+            else ""
+        )
         outcome = _fastest_pointwise(study, tolerance or POINTWISE_TOLERANCE)
     else:
         bound = _holding_limit(problem, goal=mode == "point-to-point")
@@ -164,23 +209,41 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
             study.warnings.append(
                 f"the payload exceeds the {bound:.6g} kg the motors can hold at rest at the "
                 f"{'start or goal' if mode == 'point-to-point' else 'start'} pose, which every "
-                f"motion must do: no duration carries it")
+                f"motion must do: no duration carries it"
+            )
             outcome = _Outcome("no_duration_carries_payload")
         else:
             study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "trajectory.duration")
             if mode == "point-to-point":
-                study.extra["search"] += ("; point-to-point: m*(T) is non-decreasing in T (a longer "
-                                          "motion may wait at the start), so the bracket is exact")
-            outcome = _search(study, lambda x, guess: _solve_at_duration(study, x, guess), t0,
-                              tolerance or COLLOCATION_TOLERANCE, upper=longest,
-                              lower=t0 / 4096, initial_guess=initial_guess,
-                              none_status="no_duration_carries_payload")
+                study.extra["search"] += (
+                    "; point-to-point: m*(T) is non-decreasing in T (a longer "
+                    "motion may wait at the start), so the bracket is exact"
+                )
+            outcome = _search(
+                study,
+                lambda x, guess: _solve_at_duration(study, x, guess),
+                t0,
+                tolerance or COLLOCATION_TOLERANCE,
+                upper=longest,
+                lower=t0 / 4096,
+                initial_guess=initial_guess,
+                none_status="no_duration_carries_payload",
+            )
     return outcome
 
 
-def size_motors(problem, payload: float, scale=None, method: str | None = None, *,
-                tolerance: float | None = None, initial_guess=None, progress=None,
-                catalogue=None, **solver_options) -> StudyResult:
+def size_motors(
+    problem,
+    payload: float,
+    scale=None,
+    method: str | None = None,
+    *,
+    tolerance: float | None = None,
+    initial_guess=None,
+    progress=None,
+    catalogue=None,
+    **solver_options,
+) -> StudyResult:
     """The smallest common factor s on some drive fields whose motors carry ``payload`` kg,
     or with ``catalogue`` the lightest motor and gear per joint that carry it.
 
@@ -243,12 +306,13 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
     payload = _check_payload(problem, payload)
     if catalogue is not None:
         if scale is not None:
-            raise ProblemError(f"{problem.source or problem.name}: scale: a catalogue sizes the drives by "
-                               f"picking motors and gears, not by a scale: give one of them (got {scale!r})")
+            raise ProblemError(
+                f"{problem.source or problem.name}: scale: a catalogue sizes the drives by "
+                f"picking motors and gears, not by a scale: give one of them (got {scale!r})"
+            )
         return _size_catalogue(problem, payload, catalogue, start)
     keys = with_rated(problem, check_motor_keys(problem, motor_fields(problem) if scale is None else scale))
-    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start),
-                   progress=progress)
+    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
     study.keys = keys
     try:
         if method == "pointwise":
@@ -256,10 +320,16 @@ def size_motors(problem, payload: float, scale=None, method: str | None = None, 
             outcome = _size_pointwise(study)
         else:
             study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
-            outcome = _search(study, lambda x, guess: _solve_at_scale(study, x, guess), 1.0,
-                              tolerance or COLLOCATION_TOLERANCE, upper=MAX_SCALE_FACTOR,
-                              lower=1.0 / MAX_SCALE_FACTOR, initial_guess=initial_guess,
-                              none_status="no_scale_carries_payload")
+            outcome = _search(
+                study,
+                lambda x, guess: _solve_at_scale(study, x, guess),
+                1.0,
+                tolerance or COLLOCATION_TOLERANCE,
+                upper=MAX_SCALE_FACTOR,
+                lower=1.0 / MAX_SCALE_FACTOR,
+                initial_guess=initial_guess,
+                none_status="no_scale_carries_payload",
+            )
     except TimeLimit:
         outcome = _Outcome("time_limit")
     return study.finish(outcome, start)
@@ -276,36 +346,67 @@ def _size_catalogue(problem, payload: float, catalogue, start: float) -> StudyRe
     final, status, success = None, "no_pair_carries_payload", False
     if not missing:
         parts = {c.name: c.part for c in catalogue.motors + catalogue.gears}
-        sized = with_drives(problem, {i: (parts[row["motor"]], None if row["gear"] is None else parts[row["gear"]])
-                                      for i, row in choice.items()})
+        sized = with_drives(
+            problem,
+            {
+                i: (parts[row["motor"]], None if row["gear"] is None else parts[row["gear"]])
+                for i, row in choice.items()
+            },
+        )
         final = solve(sized)
         success = bool(final.get("success")) and final["payload"] >= payload * (1 - CARRY_TOLERANCE)
         if success:
             status = final["status"]
         else:
             got = f"{final['payload']:.6g} kg" if final.get("success") else f"no payload ({final.get('status')})"
-            notes.append(f"the verified {final.get('method')} solve with the chosen pairs carries {got}, not "
-                         f"{payload:g} kg (the pairs were rated on the path tracked exactly)")
-    base = dict(final) if final is not None else {
-        "method": problem.solver.method, "mode": problem.solver.mode, "problem": problem.name,
-        "binding": {"kind": None, "joint": None, "time_s": None}, "trajectory": {}, "verification": {},
-        "sensitivities": {}, "iterations": 0, "nodes": 0}
+            notes.append(
+                f"the verified {final.get('method')} solve with the chosen pairs carries {got}, not "
+                f"{payload:g} kg (the pairs were rated on the path tracked exactly)"
+            )
+    base = (
+        dict(final)
+        if final is not None
+        else {
+            "method": problem.solver.method,
+            "mode": problem.solver.mode,
+            "problem": problem.name,
+            "binding": {"kind": None, "joint": None, "time_s": None},
+            "trajectory": {},
+            "verification": {},
+            "sensitivities": {},
+            "iterations": 0,
+            "nodes": 0,
+        }
+    )
     result = StudyResult(base)
-    chosen = [{"joint": i, "label": joint_label(problem, i), **{k: row[k] for k in ("motor", "gear", "mass_kg",
-                                                                                   "limit_kg")}}
-              for i, row in sorted(choice.items())]
+    chosen = [
+        {"joint": i, "label": joint_label(problem, i), **{k: row[k] for k in ("motor", "gear", "mass_kg", "limit_kg")}}
+        for i, row in sorted(choice.items())
+    ]
     extra = dict(result.get("extra") or {})
-    extra["search"] = ("every motor and gear pair of the catalogue rated on every joint to size, on the path "
-                       "tracked exactly (each joint's limit depends on its own drive), the lightest carrying "
-                       "pair per joint, then one verified solve with them")
+    extra["search"] = (
+        "every motor and gear pair of the catalogue rated on every joint to size, on the path "
+        "tracked exactly (each joint's limit depends on its own drive), the lightest carrying "
+        "pair per joint, then one verified solve with them"
+    )
     result.update(
-        study="size_catalogue", success=success, status=status, payload=payload if success else math.nan,
-        requested_payload=payload, duration=float(problem.trajectory.duration), scale=math.nan,
-        capacity=float(final["payload"]) if success else math.nan, choice=chosen if not missing else [],
+        study="size_catalogue",
+        success=success,
+        status=status,
+        payload=payload if success else math.nan,
+        requested_payload=payload,
+        duration=float(problem.trajectory.duration),
+        scale=math.nan,
+        capacity=float(final["payload"]) if success else math.nan,
+        choice=chosen if not missing else [],
         catalogue_mass_kg=float(sum(row["mass_kg"] for row in chosen)) if not missing else math.nan,
-        evaluations=rows, scaled_keys=[], study_time_s=time.perf_counter() - start,
+        evaluations=rows,
+        scaled_keys=[],
+        study_time_s=time.perf_counter() - start,
         solve_time_s=time.perf_counter() - start,
-        warnings=list(result.get("warnings") or []) + notes, extra=extra)
+        warnings=list(result.get("warnings") or []) + notes,
+        extra=extra,
+    )
     if not success:
         result["binding"] = {"kind": None, "joint": None, "time_s": None}
     return result

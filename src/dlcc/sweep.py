@@ -36,8 +36,16 @@ from dlcc.problem import ProblemError
 from dlcc.solvers import solve
 from dlcc.solvers.collocation.driver import GRACE_FRACTION, GRACE_MIN_S
 
-RESULT_COLUMNS = ("payload_kg", "success", "status", "binding_kind", "binding_joint",
-                  "binding_time_s", "iterations", "time_s")
+RESULT_COLUMNS = (
+    "payload_kg",
+    "success",
+    "status",
+    "binding_kind",
+    "binding_joint",
+    "binding_time_s",
+    "iterations",
+    "time_s",
+)
 """Columns after the varied key paths, in this order."""
 
 _FLOAT_COLUMNS = ("payload_kg", "binding_time_s", "time_s")
@@ -58,11 +66,20 @@ _WORKER_QUEUE = None
 _DASK_QUEUES: dict = {}
 
 
-def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
-          nodes: int | None = None, workers: int | None = 1, scheduler=None,
-          out: str | os.PathLike | None = None, progress: bool = False,
-          warm_start: bool = True, solve_fn: Callable | None = None,
-          max_time: float | None = None, **solver_options) -> list[dict]:
+def sweep(
+    problem,
+    vary: Mapping[str, Sequence],
+    method: str | None = None,
+    nodes: int | None = None,
+    workers: int | None = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
+    progress: bool = False,
+    warm_start: bool = True,
+    solve_fn: Callable | None = None,
+    max_time: float | None = None,
+    **solver_options,
+) -> list[dict]:
     """Solve the DLCC at every point of a grid of problem values.
 
     Parameters
@@ -160,18 +177,21 @@ def sweep(problem, vary: Mapping[str, Sequence], method: str | None = None,
 
     kept = tuple(rows)
     shape = [len(axis) for axis in axes]
-    todo = [(position, grid[position]) for position in _snake_positions(shape)
-            if position not in rows]
-    options = {"method": method, "nodes": nodes, "warm_start": bool(warm_start),
-               "solve_fn": solve_fn, "solver_options": dict(solver_options),
-               "deadline": time.time() + float(max_time) if max_time else None}
+    todo = [(position, grid[position]) for position in _snake_positions(shape) if position not in rows]
+    options = {
+        "method": method,
+        "nodes": nodes,
+        "warm_start": bool(warm_start),
+        "solve_fn": solve_fn,
+        "solver_options": dict(solver_options),
+        "deadline": time.time() + float(max_time) if max_time else None,
+    }
 
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(grid), initial=len(rows), desc="sweep", unit="point",
-                   file=sys.stderr)
+        bar = tqdm(total=len(grid), initial=len(rows), desc="sweep", unit="point", file=sys.stderr)
     fd = _open_append(out) if out is not None and todo else None
 
     def record(position: int, row: dict, persist: bool = True) -> None:
@@ -264,8 +284,11 @@ def _counts(rows, not_started: int = 0) -> str:
             failed[status] = failed.get(status, 0) + 1
     text = f"{solved} solved, {sum(failed.values())} failed"
     if failed:
-        text += " (" + ", ".join(status if count == 1 else f"{status}: {count}"
-                                 for status, count in sorted(failed.items())) + ")"
+        text += (
+            " ("
+            + ", ".join(status if count == 1 else f"{status}: {count}" for status, count in sorted(failed.items()))
+            + ")"
+        )
     if timed_out:
         text += f", {timed_out} not solved (time limit)"
     return text
@@ -352,7 +375,7 @@ def read_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
             raw = handle.read()
     except OSError as exc:
         raise ProblemError(f"{label}: cannot read the file: {exc.strerror or exc}") from None
-    header, rows = _parse_csv(raw[:raw.rfind(b"\n") + 1], label)
+    header, rows = _parse_csv(raw[: raw.rfind(b"\n") + 1], label)
     if header is None:
         raise ProblemError(f"{label}: not a sweep CSV file (no header line)")
     missing = [column for column in RESULT_COLUMNS if column not in header]
@@ -365,19 +388,18 @@ def read_csv(path: str | os.PathLike) -> tuple[list[str], list[dict]]:
 # Grid
 # ---------------------------------------------------------------------------
 
+
 def _check_vary(vary: Any, label: str) -> tuple[list[str], list[list]]:
     if not isinstance(vary, Mapping) or not vary:
         raise ProblemError(f"{label}: vary: give at least one key path and its values")
     keys, axes = [], []
     for key, values in vary.items():
         if not isinstance(key, str) or not key:
-            raise ProblemError(f"{label}: vary: a key path must be a non-empty string "
-                               f"(got {key!r})")
+            raise ProblemError(f"{label}: vary: a key path must be a non-empty string (got {key!r})")
         if hasattr(values, "tolist"):
             values = values.tolist()
         if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, range)):
-            raise ProblemError(f"{label}: {key}: expected a list of values to sweep "
-                               f"(got {values!r})")
+            raise ProblemError(f"{label}: {key}: expected a list of values to sweep (got {values!r})")
         values = [_plain(value) for value in values]
         if not values:
             raise ProblemError(f"{label}: {key}: no values to sweep")
@@ -386,8 +408,10 @@ def _check_vary(vary: Any, label: str) -> tuple[list[str], list[list]]:
             try:
                 text = _format_value(value)
             except TypeError:
-                raise ProblemError(f"{label}: {key}: value {value!r} cannot be written to "
-                                   "a CSV cell (use numbers, booleans, strings or lists)") from None
+                raise ProblemError(
+                    f"{label}: {key}: value {value!r} cannot be written to "
+                    "a CSV cell (use numbers, booleans, strings or lists)"
+                ) from None
             if text in seen:
                 raise ProblemError(f"{label}: {key}: value {text} is given twice")
             seen.add(text)
@@ -410,6 +434,7 @@ def _snake_positions(shape: list[int]) -> list[int]:
     Consecutive entries differ by one step in exactly one index: the inner
     indices run forwards and backwards alternately.
     """
+
     def walk(sizes):
         if not sizes:
             return [()]
@@ -456,8 +481,8 @@ def _point_key(values) -> tuple:
 # Solving
 # ---------------------------------------------------------------------------
 
-def _solve_chunk(problem, keys: list[str], points: list, options: dict,
-                 report: Callable | None = None) -> list:
+
+def _solve_chunk(problem, keys: list[str], points: list, options: dict, report: Callable | None = None) -> list:
     """Solve ``points`` (``(position, values)`` pairs) in order, warm-starting each.
 
     Runs in a worker (process, Dask task) or in the caller. ``report`` is
@@ -529,7 +554,7 @@ def _solve_point(problem, keys, values, options, guess, solve_fn, extra=None) ->
         if options["nodes"] is not None:
             kwargs["nodes"] = options["nodes"]
         if solve_fn is solve:
-            kwargs.setdefault("sensitivities", False)    # a row holds no sensitivities
+            kwargs.setdefault("sensitivities", False)  # a row holds no sensitivities
         result = solve_fn(point, method=options["method"], initial_guess=guess, **kwargs)
         row.update(_result_columns(result))
     except Exception as exc:  # noqa: BLE001 - a failing point is a row, never an abort
@@ -562,8 +587,15 @@ def _result_columns(result) -> dict:
 
 
 def _failure_columns(status: str) -> dict:
-    return {"payload_kg": None, "success": False, "status": status, "binding_kind": None,
-            "binding_joint": None, "binding_time_s": None, "iterations": 0}
+    return {
+        "payload_kg": None,
+        "success": False,
+        "status": status,
+        "binding_kind": None,
+        "binding_joint": None,
+        "binding_time_s": None,
+        "iterations": 0,
+    }
 
 
 def _finite(value) -> float | None:
@@ -576,6 +608,7 @@ def _finite(value) -> float | None:
 # ---------------------------------------------------------------------------
 # Backends
 # ---------------------------------------------------------------------------
+
 
 def _init_worker(queue) -> None:
     # Ctrl-C reaches the whole process group: the parent alone handles it and ends the workers
@@ -646,19 +679,18 @@ def _collect(futures: dict, drain: Callable[[], list], record: Callable, keys: l
         record(position, row)
 
 
-
 def _run_processes(problem, keys, chunks: list, options: dict, record: Callable) -> None:
     context = multiprocessing.get_context("spawn")
     queue = context.Queue()
-    executor = ProcessPoolExecutor(max_workers=len(chunks), mp_context=context,
-                                   initializer=_init_worker, initargs=(queue,))
+    executor = ProcessPoolExecutor(
+        max_workers=len(chunks), mp_context=context, initializer=_init_worker, initargs=(queue,)
+    )
     finished = False
     try:
         futures = {}
-        with sigint_blocked_for_children():       # Ctrl-C: this process stops the workers
+        with sigint_blocked_for_children():  # Ctrl-C: this process stops the workers
             for chunk in chunks:
-                future = executor.submit(_solve_chunk, problem, keys, chunk, options,
-                                         _report_to_worker_queue)
+                future = executor.submit(_solve_chunk, problem, keys, chunk, options, _report_to_worker_queue)
                 futures[future] = chunk
         _collect(futures, lambda: _drain(queue), record, keys)
         finished = True
@@ -670,8 +702,7 @@ def _run_processes(problem, keys, chunks: list, options: dict, record: Callable)
         queue.close()
 
 
-def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,
-              record: Callable) -> None:
+def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int, record: Callable) -> None:
     from distributed import Client, LocalCluster, Queue
 
     cluster = None
@@ -679,8 +710,7 @@ def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,
     futures = {}
     try:
         if client is None and scheduler == "local":
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                   dashboard_address=None)
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
             client = Client(cluster)
         elif client is None:
             try:
@@ -692,8 +722,7 @@ def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,
         queue = Queue(client=client)
         report = functools.partial(_report_to_dask_queue, queue.name)
         for chunk in chunks:
-            future = client.submit(_solve_chunk, problem, keys, chunk, options, report,
-                                   pure=False)
+            future = client.submit(_solve_chunk, problem, keys, chunk, options, report, pure=False)
             futures[future] = chunk
         _collect(futures, lambda: queue.get(batch=True), record, keys)
     finally:
@@ -708,6 +737,7 @@ def _run_dask(problem, keys, todo: list, options: dict, scheduler, workers: int,
 # ---------------------------------------------------------------------------
 # CSV
 # ---------------------------------------------------------------------------
+
 
 def _format_value(value: Any) -> str:
     """One cell: JSON for numbers, booleans and lists; strings as they are."""
@@ -790,8 +820,7 @@ def _parse_csv(raw: bytes, label: str) -> tuple[list[str] | None, list[dict]]:
         if not cells:
             continue
         if len(cells) != len(header):
-            raise ProblemError(f"{label}: line {number}: expected {len(header)} fields, "
-                               f"found {len(cells)}")
+            raise ProblemError(f"{label}: line {number}: expected {len(header)} fields, found {len(cells)}")
         try:
             rows.append(_typed_row(dict(zip(header, cells))))
         except ValueError as exc:
@@ -817,8 +846,10 @@ def _prepare_csv(path, columns: list[str]) -> tuple[list[str], list[dict]]:
     complete = raw.rfind(b"\n") + 1
     header, rows = _parse_csv(raw[:complete], label)
     if header is not None and sorted(header) != sorted(columns):
-        raise ProblemError(f"{label}: the header does not match this sweep: expected columns "
-                           f"{','.join(columns)}, found {','.join(header)}")
+        raise ProblemError(
+            f"{label}: the header does not match this sweep: expected columns "
+            f"{','.join(columns)}, found {','.join(header)}"
+        )
     try:
         if complete < len(raw):
             os.truncate(path, complete)
@@ -845,8 +876,7 @@ def _open_append(path) -> int:
         os.makedirs(folder, exist_ok=True)
         return os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
     except OSError as exc:
-        raise ProblemError(f"{os.fspath(path)}: cannot write the file: "
-                           f"{exc.strerror or exc}") from None
+        raise ProblemError(f"{os.fspath(path)}: cannot write the file: {exc.strerror or exc}") from None
 
 
 def _write_line(fd: int, line: str) -> None:

@@ -82,8 +82,7 @@ def peak(shares: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _envelope(model, problem, motion):
-    return peak(torque_speed_share(motion["u"], motion["w"], model.stall_torque, model.no_load_speed),
-                motion["t"])
+    return peak(torque_speed_share(motion["u"], motion["w"], model.stall_torque, model.no_load_speed), motion["t"])
 
 
 def _speed(model, problem, motion):
@@ -103,12 +102,23 @@ def _rating_values(model, problem, motion) -> dict:
         tau = motion.get("tau_out")
         tau = np.full_like(np.asarray(motion["u"], dtype=float), np.nan) if tau is None else tau
         q_goal = motion.get("q_goal")
-        hold = np.full(n, np.nan) if q_goal is None else \
-            np.asarray(model.gravity_torque(q_goal, float(motion.get("payload", 0.0)))).ravel()
+        hold = (
+            np.full(n, np.nan)
+            if q_goal is None
+            else np.asarray(model.gravity_torque(q_goal, float(motion.get("payload", 0.0)))).ravel()
+        )
         t = np.asarray(motion["t"], dtype=float)
         duration = float(t[-1] - t[0])
-        motion["rating_values"] = values_of(model.ratings, sample_weights(t), motion["u"], tau, motion["w"],
-                                            hold, problem.trajectory.cycle - duration, problem.trajectory.cycle)
+        motion["rating_values"] = values_of(
+            model.ratings,
+            sample_weights(t),
+            motion["u"],
+            tau,
+            motion["w"],
+            hold,
+            problem.trajectory.cycle - duration,
+            problem.trajectory.cycle,
+        )
     return motion["rating_values"]
 
 
@@ -117,6 +127,7 @@ def _mean_rating(kind):
         if not model.ratings.joints(kind):
             return np.full(model.n, np.nan), np.full(model.n, np.nan)
         return _rating_values(model, problem, motion)[kind] / model.ratings.limits(kind), np.full(model.n, np.nan)
+
     return evaluate
 
 
@@ -129,6 +140,7 @@ def _peak_rating(kind, key):
             return np.full(model.n, np.nan), np.full(model.n, np.nan)
         with np.errstate(invalid="ignore"):
             return peak(np.abs(np.asarray(values, dtype=float)) / model.ratings.limits(kind), motion["t"])
+
     return evaluate
 
 
@@ -171,15 +183,17 @@ COLUMNS = (
 RATING_COLUMNS = (
     Column("thermal", "thermal (RMS)", "its rated (RMS) torque", _mean_rating("thermal")),
     Column("gear_peak", "gear peak", "its gear's peak torque", _peak_rating("gear-peak", "tau_out")),
-    Column("gear_average", "gear average", "its gear's rated (average) torque",
-           _mean_rating("gear-average")),
-    Column("input_speed", "input speed", "its gear's input speed limit",
-           _peak_rating("gear-input-speed", "w")),
+    Column("gear_average", "gear average", "its gear's rated (average) torque", _mean_rating("gear-average")),
+    Column("input_speed", "input speed", "its gear's input speed limit", _peak_rating("gear-input-speed", "w")),
 )
 """The columns of the drive ratings (DESIGN section 12), after :data:`COLUMNS` in a table
 whose problem has that rating on some joint."""
-_RATING_OF_COLUMN = {"thermal": "thermal", "gear_peak": "gear-peak", "gear_average": "gear-average",
-                     "input_speed": "gear-input-speed"}
+_RATING_OF_COLUMN = {
+    "thermal": "thermal",
+    "gear_peak": "gear-peak",
+    "gear_average": "gear-average",
+    "input_speed": "gear-input-speed",
+}
 
 
 def columns_of(model) -> tuple:
@@ -244,8 +258,15 @@ class Utilization:
         for j, label in enumerate(self.joints):
             c, share, time_s = self.worst(j)
             if c is not None and share > 1.0 + TOLERANCE:
-                rows.append({"joint": j, "label": label, "limit": self.columns[c].key,
-                             "percent": 100.0 * share, "time_s": _finite(time_s)})
+                rows.append(
+                    {
+                        "joint": j,
+                        "label": label,
+                        "limit": self.columns[c].key,
+                        "percent": 100.0 * share,
+                        "time_s": _finite(time_s),
+                    }
+                )
         return sorted(rows, key=lambda r: -r["percent"])
 
     @property
@@ -260,8 +281,12 @@ class Utilization:
             if j is None:
                 return "fits: no axis has a limit"
             return f"fits: every axis within 100 % (largest: {self._share_text(j, c, share, time_s)})"
-        parts = [self._share_text(r["joint"], [col.key for col in self.columns].index(r["limit"]),
-                                  r["percent"] / 100.0, r["time_s"]) for r in self.overloaded()]
+        parts = [
+            self._share_text(
+                r["joint"], [col.key for col in self.columns].index(r["limit"]), r["percent"] / 100.0, r["time_s"]
+            )
+            for r in self.overloaded()
+        ]
         return "overloaded: " + "; ".join(parts)
 
     def _share_text(self, j: int, c: int, share: float, time_s) -> str:
@@ -270,8 +295,10 @@ class Utilization:
 
     def table(self) -> str:
         """The text table: one row per joint, the largest share of each limit and its instant."""
-        head = (f"utilization at {self.payload_kg:.6g} kg ({self.motion}, {self.samples} samples): "
-                "the largest share of each limit along the motion")
+        head = (
+            f"utilization at {self.payload_kg:.6g} kg ({self.motion}, {self.samples} samples): "
+            "the largest share of each limit along the motion"
+        )
         cells = [("joint",) + tuple(c.title for c in self.columns)]
         for j, label in enumerate(self.joints):
             row = [label]
@@ -306,13 +333,22 @@ class Utilization:
             row = {"joint": label}
             for c, column in enumerate(self.columns):
                 share = self.shares[j, c]
-                row[column.key] = None if np.isnan(share) else {
-                    "percent": _finite(100.0 * share), "time_s": _finite(self.times[j, c])}
+                row[column.key] = (
+                    None
+                    if np.isnan(share)
+                    else {"percent": _finite(100.0 * share), "time_s": _finite(self.times[j, c])}
+                )
             joints.append(row)
-        return {"problem": self.problem, "payload_kg": _finite(self.payload_kg), "motion": self.motion,
-                "samples": int(self.samples), "fits": bool(self.fits),
-                "columns": {c.key: c.limit for c in self.columns}, "joints": joints,
-                "overloaded": self.overloaded()}
+        return {
+            "problem": self.problem,
+            "payload_kg": _finite(self.payload_kg),
+            "motion": self.motion,
+            "samples": int(self.samples),
+            "fits": bool(self.fits),
+            "columns": {c.key: c.limit for c in self.columns},
+            "joints": joints,
+            "overloaded": self.overloaded(),
+        }
 
 
 def _percent(share: float) -> str:
@@ -326,17 +362,23 @@ def _finite(value):
     return value if math.isfinite(value) else None
 
 
-def utilization_of(model, problem, motion: dict, payload: float, description: str,
-                   columns=None) -> Utilization:
+def utilization_of(model, problem, motion: dict, payload: float, description: str, columns=None) -> Utilization:
     """The :class:`Utilization` of a motion (``motion`` as :class:`Column` describes it);
     ``columns`` default :func:`columns_of` the model."""
     columns = columns_of(model) if columns is None else columns
     evaluated = [column.evaluate(model, problem, motion) for column in columns]
     shares = np.stack([share for share, _ in evaluated], axis=1)
     times = np.stack([time_s for _, time_s in evaluated], axis=1)
-    return Utilization(problem=problem.name, payload_kg=float(payload), motion=description,
-                       joints=tuple(joint_labels(problem)), columns=tuple(columns), shares=shares,
-                       times=times, samples=int(np.asarray(motion["t"]).size))
+    return Utilization(
+        problem=problem.name,
+        payload_kg=float(payload),
+        motion=description,
+        joints=tuple(joint_labels(problem)),
+        columns=tuple(columns),
+        shares=shares,
+        times=times,
+        samples=int(np.asarray(motion["t"]).size),
+    )
 
 
 def utilization(problem, payload: float, samples: int = SAMPLES) -> Utilization:
@@ -370,8 +412,10 @@ def utilization(problem, payload: float, samples: int = SAMPLES) -> Utilization:
     if int(samples) < 2:
         raise ProblemError(f"{where}samples: at least 2 (got {samples!r})")
     if problem.solver.mode != "tracking":
-        raise ProblemError(f"{where}solver.mode: utilization follows the prescribed path, which "
-                           f"a point-to-point problem does not have (got {problem.solver.mode!r})")
+        raise ProblemError(
+            f"{where}solver.mode: utilization follows the prescribed path, which "
+            f"a point-to-point problem does not have (got {problem.solver.mode!r})"
+        )
     model = build_model(problem)
     if model.ne:
         require_flat(model, "utilization (exact tracking of the path)", problem.source)
@@ -380,11 +424,22 @@ def utilization(problem, payload: float, samples: int = SAMPLES) -> Utilization:
     derivatives = path.evaluate(t)
     motion = motor_motion(model, derivatives, (float(payload),), "elastic" if model.ne else "rigid")
     tau = model.map(model.inverse_dynamics, *derivatives[:3], float(payload)) if model.ratings.any else None
-    return utilization_of(model, problem, {"t": t, "q": derivatives[0], "qd": derivatives[1],
-                                           "u": motion["u"][0], "w": motion["w"][0], "tau_out": tau,
-                                           "q_goal": path.evaluate(float(path.duration))[0],
-                                           "payload": float(payload)},
-                          payload, "exact tracking of the prescribed path")
+    return utilization_of(
+        model,
+        problem,
+        {
+            "t": t,
+            "q": derivatives[0],
+            "qd": derivatives[1],
+            "u": motion["u"][0],
+            "w": motion["w"][0],
+            "tau_out": tau,
+            "q_goal": path.evaluate(float(path.duration))[0],
+            "payload": float(payload),
+        },
+        payload,
+        "exact tracking of the prescribed path",
+    )
 
 
 def attach(problem, result) -> None:
@@ -400,12 +455,19 @@ def attach(problem, result) -> None:
     u = np.asarray(trajectory["u"], dtype=float)
     if u.ndim != 2 or u.shape[1] != problem.n:
         return
-    motion = {"t": np.asarray(trajectory["t"], dtype=float), "q": trajectory.get("q"),
-              "qd": trajectory.get("qd"), "u": u, "w": np.asarray(trajectory["thetad"], dtype=float),
-              "tau_out": trajectory.get("tau_out"), "payload": float(result["payload"])}
+    motion = {
+        "t": np.asarray(trajectory["t"], dtype=float),
+        "q": trajectory.get("q"),
+        "qd": trajectory.get("qd"),
+        "u": u,
+        "w": np.asarray(trajectory["thetad"], dtype=float),
+        "tau_out": trajectory.get("tau_out"),
+        "payload": float(result["payload"]),
+    }
     model = build_model(problem)
     if model.ratings.cycle:
         path = build_path(problem, model)
         motion["q_goal"] = path.evaluate(float(path.duration))[0]
-    result["utilization"] = utilization_of(model, problem, motion, result["payload"],
-                                           f"the {result.get('method')} solution's motion at m*")
+    result["utilization"] = utilization_of(
+        model, problem, motion, result["payload"], f"the {result.get('method')} solution's motion at m*"
+    )

@@ -146,8 +146,7 @@ def chain_from_dh(robot) -> Chain:
         if joint.type == "revolute":
             g = homogeneous(np.eye(3), [0.0, 0.0, joint.d]) @ homogeneous(np.eye(3), [joint.a, 0.0, 0.0])
         else:
-            g = (homogeneous(rot_z(joint.theta), [0.0, 0.0, joint.d])
-                 @ homogeneous(np.eye(3), [joint.a, 0.0, 0.0]))
+            g = homogeneous(rot_z(joint.theta), [0.0, 0.0, joint.d]) @ homogeneous(np.eye(3), [joint.a, 0.0, 0.0])
         g = g @ homogeneous(rot_x(joint.alpha), [0.0, 0.0, 0.0])
         rot, trans = g[:3, :3], g[:3, 3]
         com_body = rot @ np.asarray(joint.link.com, dtype=float) + trans

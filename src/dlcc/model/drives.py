@@ -44,8 +44,7 @@ CYCLE_KINDS = ("thermal", "gear-average")
 """The rules on integrals over the cycle."""
 INSTANT_KINDS = ("gear-peak", "gear-input-speed")
 """The rules at every instant."""
-EQUIVALENT_FIELDS = ("stiffness", "rotor_inertia", "friction", "stall_torque", "no_load_speed",
-                     "rated_torque")
+EQUIVALENT_FIELDS = ("stiffness", "rotor_inertia", "friction", "stall_torque", "no_load_speed", "rated_torque")
 """Joint-side drive fields a motor (and gear) table determines."""
 
 
@@ -114,8 +113,12 @@ class Ratings:
 
     def limits(self, kind: str) -> np.ndarray:
         """The limit array of a rule of :data:`RATING_KINDS` (N m or rad/s)."""
-        return {"thermal": self.thermal, "gear-peak": self.peak, "gear-average": self.average,
-                "gear-input-speed": self.speed}[kind]
+        return {
+            "thermal": self.thermal,
+            "gear-peak": self.peak,
+            "gear-average": self.average,
+            "gear-input-speed": self.speed,
+        }[kind]
 
     def joints(self, kind: str) -> tuple:
         """The joints that have the rule ``kind``."""
@@ -133,22 +136,26 @@ class Ratings:
 
     def key(self) -> tuple:
         """The ratings as a hashable tuple (part of a cached NLP's key)."""
-        return tuple(tuple(np.nan_to_num(a, nan=-1.0)) for a in (self.thermal, self.peak, self.average,
-                                                                  self.speed))
+        return tuple(tuple(np.nan_to_num(a, nan=-1.0)) for a in (self.thermal, self.peak, self.average, self.speed))
 
 
 def ratings_of(drives) -> Ratings:
     """The :class:`Ratings` of a list of drives (``rated_torque`` and ``gear`` where they have them)."""
+
     def opt(values):
         return np.array([math.nan if v is None else float(v) for v in values], dtype=float)
 
     gears = [getattr(d, "gear", None) for d in drives]
     ratio = np.array([1.0 if g is None else float(g.ratio) for g in gears])
     max_input = opt(None if g is None else g.max_input_speed for g in gears)
-    return Ratings(thermal=opt(getattr(d, "rated_torque", None) for d in drives),
-                   peak=opt(None if g is None else g.peak_torque for g in gears),
-                   average=opt(None if g is None else g.rated_torque for g in gears),
-                   speed=max_input / ratio, ratio=ratio, max_input_speed=max_input)
+    return Ratings(
+        thermal=opt(getattr(d, "rated_torque", None) for d in drives),
+        peak=opt(None if g is None else g.peak_torque for g in gears),
+        average=opt(None if g is None else g.rated_torque for g in gears),
+        speed=max_input / ratio,
+        ratio=ratio,
+        max_input_speed=max_input,
+    )
 
 
 def gear_torque(u, w, wd, rotor_inertia, friction):
@@ -181,13 +188,13 @@ def sample_weights(t) -> np.ndarray:
         return weights
     end = count if count % 2 == 1 else count - 3
     if end >= 3:
-        h1, h2 = t[1:end:2] - t[0:end - 1:2], t[2:end:2] - t[1:end:2]
+        h1, h2 = t[1:end:2] - t[0 : end - 1 : 2], t[2:end:2] - t[1:end:2]
         span = h1 + h2
-        weights[0:end - 1:2] += span / 6.0 * (2.0 - h2 / h1)
-        weights[1:end:2] += span ** 3 / (6.0 * h1 * h2)
+        weights[0 : end - 1 : 2] += span / 6.0 * (2.0 - h2 / h1)
+        weights[1:end:2] += span**3 / (6.0 * h1 * h2)
         weights[2:end:2] += span / 6.0 * (2.0 - h1 / h2)
     if end != count:
-        weights[count - 4:] += _interpolatory(t[count - 4:])
+        weights[count - 4 :] += _interpolatory(t[count - 4 :])
     return weights
 
 
@@ -223,7 +230,7 @@ def mesh_weights(fractions: np.ndarray, local: np.ndarray, duration: float) -> n
     widths = np.diff(fractions) * float(duration)
     weights = np.zeros(widths.size * d + 1)
     for k, h in enumerate(widths):
-        weights[k * d:k * d + d + 1] += h * local_w
+        weights[k * d : k * d + d + 1] += h * local_w
     return weights
 
 
@@ -251,8 +258,9 @@ def cycle_mean(weights, values, hold, dwell: float, cycle_time: float, power: in
         N^p m^p (the RMS is its square root, the cube mean its cube root).
     """
     values = np.abs(np.asarray(values, dtype=float)) ** power
-    return (np.asarray(weights, dtype=float) @ values + dwell * np.abs(np.asarray(hold, dtype=float)) ** power) \
-        / float(cycle_time)
+    return (np.asarray(weights, dtype=float) @ values + dwell * np.abs(np.asarray(hold, dtype=float)) ** power) / float(
+        cycle_time
+    )
 
 
 def instant_coefficients(ratings: Ratings, tau_n, tau_e, w_n, w_e):
@@ -285,8 +293,10 @@ def instant_coefficients(ratings: Ratings, tau_n, tau_e, w_n, w_e):
     kinds: list = [None] * count
     joints = np.zeros(count, dtype=int)
     violated = np.zeros(count, dtype=bool)
-    for kind, limit, v_n, v_e in (("gear-peak", ratings.peak, tau_n, tau_e),
-                                  ("gear-input-speed", ratings.speed, w_n, w_e)):
+    for kind, limit, v_n, v_e in (
+        ("gear-peak", ratings.peak, tau_n, tau_e),
+        ("gear-input-speed", ratings.speed, w_n, w_e),
+    ):
         if not np.isfinite(limit).any():
             continue
         c, bad = _rule_limits(limit, v_n, v_e)
@@ -349,8 +359,7 @@ def joint_limits(model, samples, weights, motion, masses, q_goal, duration: floa
     if model.ratings.any:
         q, q1, q2 = samples[:3]
         tau = [model.map(model.inverse_dynamics, q, q1, q2, float(m)) for m in masses]
-        for limit, v_n, v_e in ((model.ratings.peak, tau[0], tau[1]),
-                                (model.ratings.speed, w_n, w_e)):
+        for limit, v_n, v_e in ((model.ratings.peak, tau[0], tau[1]), (model.ratings.speed, w_n, w_e)):
             if np.isfinite(limit).any():
                 out = np.minimum(out, _rule_limits(limit, v_n, v_e)[0].min(axis=(0, 1)))
         _, cycle = rating_limits(model, samples, weights, motion, masses, q_goal, duration, cycle_time)
@@ -359,8 +368,9 @@ def joint_limits(model, samples, weights, motion, masses, q_goal, duration: floa
     return out
 
 
-def cycle_coefficients(ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n, hold_e,
-                       dwell: float, cycle_time: float) -> list:
+def cycle_coefficients(
+    ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n, hold_e, dwell: float, cycle_time: float
+) -> list:
     """Largest load coefficient of each joint's thermal and gear-average rule.
 
     With ``u(c) = u_n + c u_1`` (and the holding torque likewise) the mean square
@@ -396,11 +406,14 @@ def cycle_coefficients(ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n
     out = []
     for j in ratings.joints("thermal"):
         rated = float(ratings.thermal[j])
-        a, b = np.asarray(u_n, dtype=float)[:, j], np.asarray(u_e, dtype=float)[:, j] - np.asarray(u_n, dtype=float)[:, j]
+        a, b = (
+            np.asarray(u_n, dtype=float)[:, j],
+            np.asarray(u_e, dtype=float)[:, j] - np.asarray(u_n, dtype=float)[:, j],
+        )
         h0, h1 = float(hold_n[j]), float(hold_e[j]) - float(hold_n[j])
         quad = (weights @ (b * b) + dwell * h1 * h1) / cycle_time
         lin = 2.0 * (weights @ (a * b) + dwell * h0 * h1) / cycle_time
-        room = rated * rated - (weights @ (a * a) + dwell * h0 * h0) / cycle_time    # R^2 - MS(0)
+        room = rated * rated - (weights @ (a * a) + dwell * h0 * h0) / cycle_time  # R^2 - MS(0)
         violated = room < -1e-12 * rated * rated
         if violated:
             c = 0.0
@@ -413,13 +426,16 @@ def cycle_coefficients(ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n
         out.append({"kind": "thermal", "joint": j, "c": float(c), "violated": bool(violated)})
     for j in ratings.joints("gear-average"):
         rated = float(ratings.average[j])
-        a, b = np.asarray(tau_n, dtype=float)[:, j], np.asarray(tau_e, dtype=float)[:, j] - np.asarray(tau_n, dtype=float)[:, j]
+        a, b = (
+            np.asarray(tau_n, dtype=float)[:, j],
+            np.asarray(tau_e, dtype=float)[:, j] - np.asarray(tau_n, dtype=float)[:, j],
+        )
         h0, h1 = float(hold_n[j]), float(hold_e[j]) - float(hold_n[j])
 
         def excess(c, a=a, b=b, h0=h0, h1=h1, rated=rated):
-            return (weights @ np.abs(a + c * b) ** 3 + dwell * abs(h0 + c * h1) ** 3) / cycle_time - rated ** 3
+            return (weights @ np.abs(a + c * b) ** 3 + dwell * abs(h0 + c * h1) ** 3) / cycle_time - rated**3
 
-        scale = rated ** 3
+        scale = rated**3
         first = excess(0.0)
         if first > 1e-12 * scale:
             out.append({"kind": "gear-average", "joint": j, "c": 0.0, "violated": True})
@@ -430,8 +446,11 @@ def cycle_coefficients(ratings: Ratings, weights, u_n, u_e, tau_n, tau_e, hold_n
         low, high = 0.0, 1.0
         while excess(high) <= 0.0 and high < 1e300:
             low, high = high, 2.0 * high
-        c = math.inf if excess(high) <= 0.0 else \
-            brentq(excess, low, high, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+        c = (
+            math.inf
+            if excess(high) <= 0.0
+            else brentq(excess, low, high, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+        )
         out.append({"kind": "gear-average", "joint": j, "c": float(c), "violated": False})
     return out
 
@@ -467,13 +486,24 @@ def rating_limits(model, samples, weights, motion, masses, q_goal, duration: flo
     tau = [model.map(model.inverse_dynamics, q, q1, q2, float(m)) for m in masses]
     hold = [np.asarray(model.gravity_torque(np.asarray(q_goal, dtype=float), float(m))).ravel() for m in masses]
     instant = instant_coefficients(model.ratings, tau[0], tau[1], motion["w"][0], motion["w"][1])
-    cycle = cycle_coefficients(model.ratings, weights, motion["u"][0], motion["u"][1], tau[0], tau[1],
-                               hold[0], hold[1], cycle_time - duration, cycle_time)
+    cycle = cycle_coefficients(
+        model.ratings,
+        weights,
+        motion["u"][0],
+        motion["u"][1],
+        tau[0],
+        tau[1],
+        hold[0],
+        hold[1],
+        cycle_time - duration,
+        cycle_time,
+    )
     return instant, cycle
 
 
-def rating_values(model, samples, weights, motion_u, motion_w, mass, q_goal, duration: float,
-                  cycle_time: float) -> dict:
+def rating_values(
+    model, samples, weights, motion_u, motion_w, mass, q_goal, duration: float, cycle_time: float
+) -> dict:
     """Each rating rule's value along a motion tracked exactly, against its limit.
 
     Returns
@@ -497,7 +527,9 @@ def values_of(ratings: Ratings, weights, u, tau, w, hold, dwell: float, cycle_ti
     rms = np.sqrt(cycle_mean(weights, u, hold, dwell, cycle_time, 2))
     cube = np.cbrt(cycle_mean(weights, tau, hold, dwell, cycle_time, 3))
     mask = {kind: np.isfinite(ratings.limits(kind)) for kind in RATING_KINDS}
-    return {"thermal": np.where(mask["thermal"], rms, np.nan),
-            "gear-peak": np.where(mask["gear-peak"], np.abs(tau).max(axis=0), np.nan),
-            "gear-average": np.where(mask["gear-average"], cube, np.nan),
-            "gear-input-speed": np.where(mask["gear-input-speed"], np.abs(w).max(axis=0), np.nan)}
+    return {
+        "thermal": np.where(mask["thermal"], rms, np.nan),
+        "gear-peak": np.where(mask["gear-peak"], np.abs(tau).max(axis=0), np.nan),
+        "gear-average": np.where(mask["gear-average"], cube, np.nan),
+        "gear-input-speed": np.where(mask["gear-input-speed"], np.abs(w).max(axis=0), np.nan),
+    }

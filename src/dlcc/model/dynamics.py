@@ -124,8 +124,17 @@ class Model:
     ``elastic_inverse(q, q1, q2, q3, q4, m) -> (theta, thetad, u)``.
     """
 
-    def __init__(self, chain: Chain, drives, tool, gravity, radius_of_gyration: float = 0.0,
-                 source: str | None = None, drive_keys=None, load: TipLoad | None = None):
+    def __init__(
+        self,
+        chain: Chain,
+        drives,
+        tool,
+        gravity,
+        radius_of_gyration: float = 0.0,
+        source: str | None = None,
+        drive_keys=None,
+        load: TipLoad | None = None,
+    ):
         self.chain = chain
         self.load = point_load(tool, radius_of_gyration) if load is None else load
         self.gravity = np.asarray(gravity, dtype=float)
@@ -134,8 +143,7 @@ class Model:
         drives = list(drives)
         if len(drives) != n:
             raise ValueError(f"Model: {len(drives)} drives for a chain of {n} joints")
-        self.drive_keys = list(drive_keys) if drive_keys is not None else \
-            [f"robot.joints[{i}].drive" for i in range(n)]
+        self.drive_keys = list(drive_keys) if drive_keys is not None else [f"robot.joints[{i}].drive" for i in range(n)]
         self.elastic = np.array([d.elastic for d in drives], dtype=bool)
         self.elastic_index = np.flatnonzero(self.elastic)
         self.rigid_index = np.flatnonzero(~self.elastic)
@@ -159,7 +167,8 @@ class Model:
                 where = f"{source}: " if source else ""
                 raise ProblemError(
                     f"{where}{self.drive_keys[i]}.rotor_inertia: an elastic joint needs a "
-                    f"positive rotor inertia, kg m^2 (got {self.rotor_inertia[i]!r})")
+                    f"positive rotor inertia, kg m^2 (got {self.rotor_inertia[i]!r})"
+                )
         self.tool = np.asarray(self.load.tcp, dtype=float)
         self.tool_body = (self.chain.tip @ np.append(self.tool, 1.0))[:3]
         self._build()
@@ -202,14 +211,13 @@ class Model:
         chain_bodies = [joint.body for joint in self.chain.joints]
         if self.load.has_tool:
             last, tool = chain_bodies[-1], self.load.tool_body(self.chain.tip)
-            chain_bodies[-1] = Body(last.mass + tool.mass, last.first_moment + tool.first_moment,
-                                    last.inertia_origin + tool.inertia_origin)
-        bodies = [[ca.SX(b.mass), ca.SX(ca.DM(b.first_moment)), ca.SX(ca.DM(b.inertia_origin))]
-                  for b in chain_bodies]
+            chain_bodies[-1] = Body(
+                last.mass + tool.mass, last.first_moment + tool.first_moment, last.inertia_origin + tool.inertia_origin
+            )
+        bodies = [[ca.SX(b.mass), ca.SX(ca.DM(b.first_moment)), ca.SX(ca.DM(b.inertia_origin))] for b in chain_bodies]
         unit = self.load.payload_body(self.chain.tip)
         last = bodies[-1]
-        bodies[-1] = [last[0] + m, last[1] + m * ca.DM(unit.first_moment),
-                      last[2] + m * ca.DM(unit.inertia_origin)]
+        bodies[-1] = [last[0] + m, last[1] + m * ca.DM(unit.first_moment), last[2] + m * ca.DM(unit.inertia_origin)]
         return bodies
 
     def _rnea(self, q, qd, qdd, m, relative):
@@ -261,8 +269,9 @@ class Model:
         m = ca.SX.sym("m")
         world, velocities, relative = self._kinematics(q, qd)
         tau = self._rnea(q, qd, qdd, m, relative)
-        self.inverse_dynamics = ca.Function("inverse_dynamics", [q, qd, qdd, m], [tau],
-                                            ["q", "qd", "qdd", "m"], ["tau"])
+        self.inverse_dynamics = ca.Function(
+            "inverse_dynamics", [q, qd, qdd, m], [tau], ["q", "qd", "qdd", "m"], ["tau"]
+        )
         mass = ca.jacobian(tau, qdd)
         zero = ca.SX.zeros(n)
         bias = ca.substitute(tau, qdd, zero)
@@ -280,8 +289,7 @@ class Model:
         tool = pos_n + rot_n @ ca.DM(self.tool_body)
         self.tool_position = ca.Function("tool_position", [q], [tool], ["q"], ["p"])
         self.tool_jacobian = ca.Function("tool_jacobian", [q], [ca.jacobian(tool, q)], ["q"], ["J"])
-        self.tool_rotation = ca.Function("tool_rotation", [q], [rot_n @ ca.DM(self.chain.tip[:3, :3])],
-                                         ["q"], ["R"])
+        self.tool_rotation = ca.Function("tool_rotation", [q], [rot_n @ ca.DM(self.chain.tip[:3, :3])], ["q"], ["R"])
 
         # elastic model
         theta = ca.SX.sym("theta", ne)
@@ -304,17 +312,20 @@ class Model:
         qde = ca.DM(e_sel.T) @ qd
         spring_k = k_sym * (qe - theta) + d * (qde - thetad)
         r_link = tau + ca.DM(rigid) * (jr * qdd + b * qd - u) + ca.DM(e_sel) @ spring_k
-        r_motor = (ca.DM(self.rotor_inertia[self.elastic_index]) * thetadd
-                   + ca.DM(self.friction[self.elastic_index]) * thetad - spring_k
-                   - ca.DM(e_sel.T) @ u)
+        r_motor = (
+            ca.DM(self.rotor_inertia[self.elastic_index]) * thetadd
+            + ca.DM(self.friction[self.elastic_index]) * thetad
+            - spring_k
+            - ca.DM(e_sel.T) @ u
+        )
         residual_k = ca.substitute(ca.vertcat(r_link, r_motor), xdot, xdot_sym)
         self.residual_stiffness = ca.Function(
-            "residual_stiffness", [x, xdot_sym, u, m, k_sym], [residual_k],
-            ["x", "xdot", "u", "m", "k"], ["r"])
+            "residual_stiffness", [x, xdot_sym, u, m, k_sym], [residual_k], ["x", "xdot", "u", "m", "k"], ["r"]
+        )
         residual = ca.substitute(ca.vertcat(r_link, r_motor), k_sym, k)
         self.residual = ca.Function(
-            "residual", [x, xdot_sym, u, m],
-            [ca.substitute(residual, xdot, xdot_sym)], ["x", "xdot", "u", "m"], ["r"])
+            "residual", [x, xdot_sym, u, m], [ca.substitute(residual, xdot, xdot_sym)], ["x", "xdot", "u", "m"], ["r"]
+        )
         self._residual_expr = (x, xdot, u, m, residual)
 
         motor_speed = ca.SX(qd)
@@ -331,18 +342,18 @@ class Model:
         bodies = self._bodies(m)
         g = ca.DM(self.gravity)
         for (rot, pos), (omega, vel), (mass_i, first, inertia) in zip(world, velocities, bodies):
-            kinetic += 0.5 * (mass_i * ca.dot(vel, vel) + 2 * ca.dot(vel, ca.cross(omega, first))
-                              + ca.dot(omega, inertia @ omega))
+            kinetic += 0.5 * (
+                mass_i * ca.dot(vel, vel) + 2 * ca.dot(vel, ca.cross(omega, first)) + ca.dot(omega, inertia @ omega)
+            )
             potential -= ca.dot(g, mass_i * pos + rot @ first)
-        kinetic += 0.5 * ca.sum1(ca.DM(self.rotor_inertia * rigid) * qd ** 2)
-        kinetic += 0.5 * ca.sum1(ca.DM(self.rotor_inertia[self.elastic_index]) * thetad ** 2)
+        kinetic += 0.5 * ca.sum1(ca.DM(self.rotor_inertia * rigid) * qd**2)
+        kinetic += 0.5 * ca.sum1(ca.DM(self.rotor_inertia[self.elastic_index]) * thetad**2)
         potential += 0.5 * ca.sum1(k * (qe - theta) ** 2)
         self.energy = ca.Function("energy", [x, m], [kinetic + potential], ["x", "m"], ["E"])
 
         # rigid-model inverse: every joint as if rigid, rotor inertia and friction included
         u_rigid = tau + jr * qdd + b * qd
-        self.rigid_inverse = ca.Function("rigid_inverse", [q, qd, qdd, m], [u_rigid],
-                                         ["q", "qd", "qdd", "m"], ["u"])
+        self.rigid_inverse = ca.Function("rigid_inverse", [q, qd, qdd, m], [u_rigid], ["q", "qd", "qdd", "m"], ["u"])
 
         # elastic (flatness) inverse, spring damping assumed zero on elastic joints
         q3 = ca.SX.sym("q3", n)
@@ -354,18 +365,26 @@ class Model:
         thd = qde + dtau_e / k
         thdd = ca.DM(e_sel.T) @ qdd + ddtau_e / k
         u_el = tau + ca.DM(rigid) * (jr * qdd + b * qd)
-        u_el = u_el + ca.DM(e_sel) @ (ca.DM(self.rotor_inertia[self.elastic_index]) * thdd
-                                     + ca.DM(self.friction[self.elastic_index]) * thd)
+        u_el = u_el + ca.DM(e_sel) @ (
+            ca.DM(self.rotor_inertia[self.elastic_index]) * thdd + ca.DM(self.friction[self.elastic_index]) * thd
+        )
         self.elastic_inverse = ca.Function(
-            "elastic_inverse", [q, qd, qdd, q3, q4, m], [th, thd, u_el],
-            ["q", "q1", "q2", "q3", "q4", "m"], ["theta", "thetad", "u"])
+            "elastic_inverse",
+            [q, qd, qdd, q3, q4, m],
+            [th, thd, u_el],
+            ["q", "q1", "q2", "q3", "q4", "m"],
+            ["theta", "thetad", "u"],
+        )
         self.elastic_inverse_full = ca.Function(
-            "elastic_inverse_full", [q, qd, qdd, q3, q4, m], [th, thd, thdd, u_el],
-            ["q", "q1", "q2", "q3", "q4", "m"], ["theta", "thetad", "thetadd", "u"])
+            "elastic_inverse_full",
+            [q, qd, qdd, q3, q4, m],
+            [th, thd, thdd, u_el],
+            ["q", "q1", "q2", "q3", "q4", "m"],
+            ["theta", "thetad", "thetadd", "u"],
+        )
 
         self._f = None
-        self._symbols = dict(q=q, qd=qd, qdd=qdd, m=m, theta=theta, thetad=thetad,
-                             thetadd=thetadd, u=u, x=x, tau=tau)
+        self._symbols = dict(q=q, qd=qd, qdd=qdd, m=m, theta=theta, thetad=thetad, thetadd=thetadd, u=u, x=x, tau=tau)
 
     # ---------------------------------------------------------------- forward
     @property
@@ -380,8 +399,7 @@ class Model:
             a_mat = ca.jacobian(residual, acc)
             r0 = ca.substitute(residual, acc, ca.SX.zeros(acc.shape[0]))
             sol = -_spd_solve(a_mat, r0)
-            self._f = ca.Function("f", [x, u, m], [ca.vertcat(s["qd"], s["thetad"], sol)],
-                                  ["x", "u", "m"], ["xdot"])
+            self._f = ca.Function("f", [x, u, m], [ca.vertcat(s["qd"], s["thetad"], sol)], ["x", "u", "m"], ["xdot"])
         return self._f
 
     # ----------------------------------------------------------------- helpers
@@ -389,7 +407,7 @@ class Model:
         """``(q, theta_e, qd, thetad_e)`` from states ``x`` of shape (nx,) or (K, nx)."""
         x = np.asarray(x, dtype=float)
         n, ne = self.n, self.ne
-        return (x[..., :n], x[..., n:n + ne], x[..., n + ne:2 * n + ne], x[..., 2 * n + ne:])
+        return (x[..., :n], x[..., n : n + ne], x[..., n + ne : 2 * n + ne], x[..., 2 * n + ne :])
 
     def state(self, q, theta_e=None, qd=None, thetad_e=None) -> np.ndarray:
         """Assemble ``x`` from its parts (missing velocities are zero)."""
@@ -484,9 +502,16 @@ def model_from_robot(robot, gravity, payload, source: str | None = None, tool=No
     else:
         chain = chain_from_dh(robot)
     load = tip_load(payload, tool)
-    return Model(chain, [j.drive for j in robot.joints], load.tcp, gravity,
-                 payload.radius_of_gyration, source=source,
-                 drive_keys=[robot.drive_key(i) for i in range(robot.n)], load=load)
+    return Model(
+        chain,
+        [j.drive for j in robot.joints],
+        load.tcp,
+        gravity,
+        payload.radius_of_gyration,
+        source=source,
+        drive_keys=[robot.drive_key(i) for i in range(robot.n)],
+        load=load,
+    )
 
 
 def build_model(problem) -> Model:
@@ -494,8 +519,7 @@ def build_model(problem) -> Model:
     key = (repr(problem.robot), tuple(problem.gravity), repr(problem.tool), repr(problem.payload))
     model = _CACHE.get(key)
     if model is None:
-        model = model_from_robot(problem.robot, problem.gravity, problem.payload, problem.source,
-                                 problem.tool)
+        model = model_from_robot(problem.robot, problem.gravity, problem.payload, problem.source, problem.tool)
         if len(_CACHE) > 64:
             _CACHE.clear()
         _CACHE[key] = model

@@ -154,9 +154,14 @@ def worst_violation(stall_torque, no_load_speed, torque_limit, u, w, t) -> dict 
         return None
     bound = b[r, j] - np.nan_to_num(a_w[r, j]) * w[k, j]
     w0, cap = float(np.asarray(no_load_speed, dtype=float)[j]), float(np.asarray(torque_limit, dtype=float)[j])
-    return {"kind": CONSTRAINT_KINDS[r], "joint": int(j), "time_s": float(np.asarray(t)[k]),
-            "torque": float(u[k, j]), "speed": float(w[k, j]),
-            "allowed": float(bound if a_u[r, j] > 0 else -bound),
-            "no_load_speed": w0 if np.isfinite(w0) else None,
-            "torque_limit": cap if np.isfinite(cap) else None,
-            "excess": float(excess[k, r, j])}
+    return {
+        "kind": CONSTRAINT_KINDS[r],
+        "joint": int(j),
+        "time_s": float(np.asarray(t)[k]),
+        "torque": float(u[k, j]),
+        "speed": float(w[k, j]),
+        "allowed": float(bound if a_u[r, j] > 0 else -bound),
+        "no_load_speed": w0 if np.isfinite(w0) else None,
+        "torque_limit": cap if np.isfinite(cap) else None,
+        "excess": float(excess[k, r, j]),
+    }

@@ -22,8 +22,7 @@ from dlcc.model.dynamics import time_derivative
 from dlcc.model.envelope import CONSTRAINT_KINDS
 from dlcc.errors import ProblemError
 
-__all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "flat_inverse", "is_flat", "motor_motion",
-           "require_flat"]
+__all__ = ["CONSTRAINT_KINDS", "actuator_coefficients", "flat_inverse", "is_flat", "motor_motion", "require_flat"]
 
 
 def is_flat(model) -> bool:
@@ -48,7 +47,8 @@ def require_flat(model, what: str, source: str | None = None) -> None:
         if model.damping[j] != 0:
             raise ProblemError(
                 f"{where}{model.drive_keys[i]}.damping: {what} assumes zero spring damping "
-                f"(got {float(model.damping[j])!r})")
+                f"(got {float(model.damping[j])!r})"
+            )
 
 
 def motor_motion(model, samples, masses, inverse_model: str = "rigid") -> dict:
@@ -89,8 +89,12 @@ def motor_motion(model, samples, masses, inverse_model: str = "rigid") -> dict:
         u = model.map(model.rigid_inverse, stack[0], stack[1], stack[2], mass)
         theta, thetad = stack[0], stack[1]
     shape = (p, count, n)
-    return {"u": u.reshape(shape), "w": thetad.reshape(shape), "thetad": thetad.reshape(shape),
-            "theta": theta.reshape(shape)}
+    return {
+        "u": u.reshape(shape),
+        "w": thetad.reshape(shape),
+        "thetad": thetad.reshape(shape),
+        "theta": theta.reshape(shape),
+    }
 
 
 def actuator_coefficients(model, u_n, u_e, w_n, w_e):
@@ -138,8 +142,8 @@ def actuator_coefficients(model, u_n, u_e, w_n, w_e):
     return c_a, kind, joint, violated.reshape(violated.shape[0], -1).any(axis=1)
 
 
-_INVERSES: OrderedDict = OrderedDict()        # least recently used first
-_INVERSES_KEPT = 64     # a sensitivity report asks for one per model variant (25 on the PUMA 560)
+_INVERSES: OrderedDict = OrderedDict()  # least recently used first
+_INVERSES_KEPT = 64  # a sensitivity report asks for one per model variant (25 on the PUMA 560)
 
 
 def flat_inverse(model) -> ca.Function:
@@ -174,12 +178,20 @@ def flat_inverse(model) -> ca.Function:
     rigid = ca.DM((~model.elastic).astype(float))
     jr, b = ca.DM(model.rotor_inertia), ca.DM(model.friction)
     e = model.elastic_index
-    u = tau + rigid * (jr * q2 + b * q1) + ca.DM(e_sel) @ (
-        ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
+    u = (
+        tau
+        + rigid * (jr * q2 + b * q1)
+        + ca.DM(e_sel) @ (ca.DM(model.rotor_inertia[e]) * thetadd_e + ca.DM(model.friction[e]) * thetad_e)
+    )
     w = q1 + ca.DM(e_sel) @ (thetad_e - sel @ q1)
     wd = q2 + ca.DM(e_sel) @ (thetadd_e - sel @ q2)
-    fn = ca.Function("flat_inverse", [q, q1, q2, q3, q4, m, k], [theta_e, w, u, wd],
-                     ["q", "q1", "q2", "q3", "q4", "m", "k"], ["theta_e", "w", "u", "wd"])
+    fn = ca.Function(
+        "flat_inverse",
+        [q, q1, q2, q3, q4, m, k],
+        [theta_e, w, u, wd],
+        ["q", "q1", "q2", "q3", "q4", "m", "k"],
+        ["theta_e", "w", "u", "wd"],
+    )
     _INVERSES[id(model)] = (model, fn)
     while len(_INVERSES) > _INVERSES_KEPT:
         _INVERSES.popitem(last=False)

@@ -175,15 +175,27 @@ def tip_load(payload, tool=None) -> TipLoad:
         tcp = np.asarray(tool.tcp, dtype=float)
         mass, cog, inertia = float(tool.mass), np.asarray(tool.cog, dtype=float), inertia_matrix(tool.inertia)
     payload_cog = tcp if getattr(payload, "cog", None) is None else np.asarray(payload.cog, dtype=float)
-    return TipLoad(tcp=tcp, tool_mass=mass, tool_cog=cog, tool_inertia=inertia,
-                   payload_cog=payload_cog, payload_inertia_per_kg=payload_inertia_per_kg(payload))
+    return TipLoad(
+        tcp=tcp,
+        tool_mass=mass,
+        tool_cog=cog,
+        tool_inertia=inertia,
+        payload_cog=payload_cog,
+        payload_inertia_per_kg=payload_inertia_per_kg(payload),
+    )
 
 
 def point_load(tool_point, radius_of_gyration: float = 0.0) -> TipLoad:
     """A payload point at ``tool_point`` (m, tip frame) with inertia ``m r^2 I``, no tool."""
     tcp = np.asarray(tool_point, dtype=float)
-    return TipLoad(tcp=tcp, tool_mass=0.0, tool_cog=np.zeros(3), tool_inertia=np.zeros((3, 3)),
-                   payload_cog=tcp, payload_inertia_per_kg=float(radius_of_gyration) ** 2 * np.eye(3))
+    return TipLoad(
+        tcp=tcp,
+        tool_mass=0.0,
+        tool_cog=np.zeros(3),
+        tool_inertia=np.zeros((3, 3)),
+        payload_cog=tcp,
+        payload_inertia_per_kg=float(radius_of_gyration) ** 2 * np.eye(3),
+    )
 
 
 def describe_load(tool, payload) -> str:
@@ -192,6 +204,7 @@ def describe_load(tool, payload) -> str:
     ``tool`` and ``payload`` are the problem's sections (:func:`tip_load`);
     lengths in m, angles in rad, all in the tip frame.
     """
+
     def vector(values) -> str:
         return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 

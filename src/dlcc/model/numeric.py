@@ -70,7 +70,8 @@ def _dense(function: ca.Function) -> bool:
     if found is None or found[0] is not function:
         if len(_DENSE) >= 512:
             _DENSE.clear()
-        dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and \
-            all(function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+        dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and all(
+            function.sparsity_out(i).is_dense() for i in range(function.n_out())
+        )
         found = _DENSE[id(function)] = (function, dense)
     return found[1]

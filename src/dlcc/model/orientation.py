@@ -179,8 +179,7 @@ def orientation_free(chain, tool, limits) -> bool:
 def turning_directions(model, limits) -> np.ndarray:
     """Orthonormal world directions the tool frame can turn about, (3, r): the range of
     ``J_w`` over sampled poses (coordinate axes where the others never turn)."""
-    stacked = np.hstack([frame_jacobian(model.chain, model.tool, q)[3:]
-                         for q in sample_poses(model.chain, limits)])
+    stacked = np.hstack([frame_jacobian(model.chain, model.tool, q)[3:] for q in sample_poses(model.chain, limits)])
     u, sigma, _ = np.linalg.svd(stacked)
     rank = int(np.sum(sigma > 1e-9 * max(sigma[0], 1e-300))) if sigma.size else 0
     zero_rows = np.abs(stacked).max(axis=1) <= 1e-12 * max(np.abs(stacked).max(), 1e-300)

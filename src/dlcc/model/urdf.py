@@ -128,8 +128,7 @@ class UrdfRobot:
         """The entries of ``hold`` a ``robot.hold`` table must state: those that differ
         from their default (0, or a mimic joint's position from its leader's), rad or m."""
         held = dict(hold)
-        mimics = {name: (leader, multiplier, offset) for name, leader, multiplier, offset
-                  in self.mimics}
+        mimics = {name: (leader, multiplier, offset) for name, leader, multiplier, offset in self.mimics}
         given = {}
         for name, value in held.items():
             if name in mimics:
@@ -166,8 +165,7 @@ def robot_data_dir(label: str, key: str = "robot.urdf") -> Path:
         return found
     folder = _find_robot_data()
     if folder is None:
-        raise ProblemError(f"{label}: {key}: the robot data example-robot-data are not installed; "
-                           f"{_INSTALL_HINT}")
+        raise ProblemError(f"{label}: {key}: the robot data example-robot-data are not installed; {_INSTALL_HINT}")
     _DATA_DIR["robots"] = folder
     return folder
 
@@ -184,8 +182,8 @@ def _find_robot_data() -> Path | None:
         for file in distribution.files or ():
             parts = file.parts
             for k in range(len(parts) - 2):
-                if parts[k:k + 3] == ("share", "example-robot-data", "robots"):
-                    folder = Path(distribution.locate_file(Path(*parts[:k + 3])))
+                if parts[k : k + 3] == ("share", "example-robot-data", "robots"):
+                    folder = Path(distribution.locate_file(Path(*parts[: k + 3])))
                     if folder.is_dir():
                         return folder
     try:
@@ -217,7 +215,7 @@ def resolve_urdf_path(value: str, folder: Path | None, label: str, key: str = "r
         The file does not exist, or the robot data are not installed.
     """
     if value.startswith(ROBOT_DATA_PREFIX):
-        inner = value[len(ROBOT_DATA_PREFIX):].lstrip("/")
+        inner = value[len(ROBOT_DATA_PREFIX) :].lstrip("/")
         root = robot_data_dir(label, key)
         path = root / inner
         if not inner or not path.is_file():
@@ -226,8 +224,7 @@ def resolve_urdf_path(value: str, folder: Path | None, label: str, key: str = "r
                 stem = Path(inner).name
                 found = sorted(str(p.relative_to(root)) for p in root.glob(f"*/*/{stem}"))
                 hint = f", did you mean '{ROBOT_DATA_PREFIX}{found[0]}'?" if found else ""
-            raise ProblemError(f"{label}: {key}: no such file in example-robot-data "
-                               f"({root}){hint} (got {value!r})")
+            raise ProblemError(f"{label}: {key}: no such file in example-robot-data ({root}){hint} (got {value!r})")
         return path
     path = Path(value)
     if not path.is_absolute():
@@ -241,8 +238,9 @@ def resolve_urdf_path(value: str, folder: Path | None, label: str, key: str = "r
 _CACHE: dict = {}
 
 
-def read_urdf(path: str | os.PathLike, tip: str, hold=None, base=None, label: str | None = None,
-              key: str = "robot.urdf") -> UrdfRobot:
+def read_urdf(
+    path: str | os.PathLike, tip: str, hold=None, base=None, label: str | None = None, key: str = "robot.urdf"
+) -> UrdfRobot:
     """Read the chain from a URDF file's root link to ``tip``.
 
     Parameters
@@ -277,8 +275,7 @@ def read_urdf(path: str | os.PathLike, tip: str, hold=None, base=None, label: st
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ProblemError(f"{label}: {key}: cannot read the URDF file {path}: "
-                           f"{exc.strerror or exc}") from None
+        raise ProblemError(f"{label}: {key}: cannot read the URDF file {path}: {exc.strerror or exc}") from None
     hold = dict(hold or {})
     base = np.eye(4) if base is None else np.asarray(base, dtype=float)
     digest = hashlib.sha256(raw).hexdigest()
@@ -352,12 +349,15 @@ class _Reader:
         try:
             import yourdfpy  # noqa: PLC0415 - optional dependency (the robots extra)
         except ImportError:
-            raise ProblemError(f"{label}: {key}: reading URDF files needs yourdfpy; "
-                               f"{_INSTALL_HINT}") from None
+            raise ProblemError(f"{label}: {key}: reading URDF files needs yourdfpy; {_INSTALL_HINT}") from None
         try:
-            self.urdf = yourdfpy.URDF.load(io.BytesIO(raw), build_scene_graph=False,
-                                           build_collision_scene_graph=False, load_meshes=False,
-                                           load_collision_meshes=False)
+            self.urdf = yourdfpy.URDF.load(
+                io.BytesIO(raw),
+                build_scene_graph=False,
+                build_collision_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
         except (ValueError, TypeError, KeyError, AttributeError, IndexError) as exc:
             raise self.error(f"malformed URDF ({type(exc).__name__}: {exc})") from None
         self.links = {link.name: link for link in self.urdf.robot.links}
@@ -373,8 +373,9 @@ class _Reader:
         try:
             from lxml import etree  # noqa: PLC0415 - installed with yourdfpy
         except ImportError:
-            raise ProblemError(f"{self.label}: {self.key}: reading URDF files needs yourdfpy; "
-                               f"{_INSTALL_HINT}") from None
+            raise ProblemError(
+                f"{self.label}: {self.key}: reading URDF files needs yourdfpy; {_INSTALL_HINT}"
+            ) from None
         try:
             root = etree.fromstring(raw, parser=etree.XMLParser(remove_comments=True))
         except etree.XMLSyntaxError as exc:
@@ -425,15 +426,16 @@ class _Reader:
         parent_joint = {}
         for joint in self.joints.values():
             if joint.child in parent_joint:
-                raise self.error(f"link {joint.child!r} is the child of two joints "
-                                 f"({parent_joint[joint.child].name!r}, {joint.name!r})")
+                raise self.error(
+                    f"link {joint.child!r} is the child of two joints "
+                    f"({parent_joint[joint.child].name!r}, {joint.name!r})"
+                )
             parent_joint[joint.child] = joint
         roots = [name for name in self.links if name not in parent_joint]
         if tip not in self.links:
             close = difflib.get_close_matches(tip, list(self.links), n=1, cutoff=0.6)
             hint = f", did you mean '{close[0]}'?" if close else ""
-            raise ProblemError(f"{self.label}: robot.tip: no link of that name in {self.path}"
-                               f"{hint} (got {tip!r})")
+            raise ProblemError(f"{self.label}: robot.tip: no link of that name in {self.path}{hint} (got {tip!r})")
         path, link, seen = [], tip, {tip}
         while link in parent_joint:
             joint = parent_joint[link]
@@ -448,41 +450,63 @@ class _Reader:
             raise ProblemError(
                 f"{self.label}: robot.tip: no chain from the root link to {tip!r} in {self.path}: "
                 f"the file has {len(roots)} root links ({', '.join(map(repr, roots[:4]))}), "
-                f"{tip!r} hangs from {root!r} (got {tip!r})")
+                f"{tip!r} hangs from {root!r} (got {tip!r})"
+            )
         for joint in path:
             if joint.type in ("floating", "planar"):
-                raise self.error(f"a {joint.type} joint on the chain from {root!r} to {tip!r} "
-                                 "(chain joints are revolute, continuous, prismatic or fixed)",
-                                 f'<joint name="{joint.name}">')
+                raise self.error(
+                    f"a {joint.type} joint on the chain from {root!r} to {tip!r} "
+                    "(chain joints are revolute, continuous, prismatic or fixed)",
+                    f'<joint name="{joint.name}">',
+                )
             if joint.type in MOVING_TYPES and joint.mimic is not None:
-                raise self.error(f"a mimic joint on the chain from {root!r} to {tip!r} is not "
-                                 "supported", f'<joint name="{joint.name}">')
+                raise self.error(
+                    f"a mimic joint on the chain from {root!r} to {tip!r} is not supported",
+                    f'<joint name="{joint.name}">',
+                )
         for joint in self.joints.values():
             if joint.type in MOVING_TYPES:
                 self._check_axis(joint)
         chain_joints = [j for j in path if j.type in MOVING_TYPES]
         if not chain_joints:
-            raise ProblemError(f"{self.label}: robot.tip: no chain from the root link {root!r} to "
-                               f"{tip!r} in {self.path}: no revolute, continuous or prismatic joint "
-                               f"between them (got {tip!r})")
+            raise ProblemError(
+                f"{self.label}: robot.tip: no chain from the root link {root!r} to "
+                f"{tip!r} in {self.path}: no revolute, continuous or prismatic joint "
+                f"between them (got {tip!r})"
+            )
         on_chain = {j.name for j in chain_joints}
         held = self._held_positions(hold, on_chain)
         joints = tuple(self._chain_joint(j) for j in chain_joints)
         chain, moving_mass, total_mass = self._assemble(root, tip, on_chain, held, base)
-        return UrdfRobot(path=str(self.path), sha256=self.digest, robot_name=self.urdf.robot.name,
-                         root=root, tip=tip, chain=chain, joints=joints,
-                         hold=tuple(sorted(held.items())), mimics=self._mimics(on_chain),
-                         joint_types=tuple((j.name, j.type) for j in self.joints.values()),
-                         moving_mass=moving_mass,
-                         total_mass=total_mass)
+        return UrdfRobot(
+            path=str(self.path),
+            sha256=self.digest,
+            robot_name=self.urdf.robot.name,
+            root=root,
+            tip=tip,
+            chain=chain,
+            joints=joints,
+            hold=tuple(sorted(held.items())),
+            mimics=self._mimics(on_chain),
+            joint_types=tuple((j.name, j.type) for j in self.joints.values()),
+            moving_mass=moving_mass,
+            total_mass=total_mass,
+        )
 
     def _mimics(self, on_chain: set) -> tuple:
-        return tuple((joint.name, joint.mimic.joint,
-                      1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier),
-                      0.0 if joint.mimic.offset is None else float(joint.mimic.offset))
-                     for joint in self.joints.values()
-                     if joint.type in MOVING_TYPES and joint.name not in on_chain
-                     and joint.mimic is not None and joint.mimic.joint in self.joints)
+        return tuple(
+            (
+                joint.name,
+                joint.mimic.joint,
+                1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier),
+                0.0 if joint.mimic.offset is None else float(joint.mimic.offset),
+            )
+            for joint in self.joints.values()
+            if joint.type in MOVING_TYPES
+            and joint.name not in on_chain
+            and joint.mimic is not None
+            and joint.mimic.joint in self.joints
+        )
 
     def _held_positions(self, hold: dict, on_chain: set) -> dict:
         for name, value in hold.items():
@@ -491,17 +515,16 @@ class _Reader:
             if joint is None:
                 close = difflib.get_close_matches(name, list(self.joints), n=1, cutoff=0.6)
                 hint = f", did you mean '{close[0]}'?" if close else ""
-                raise ProblemError(f"{where}: no joint of that name in {self.path}{hint} "
-                                   f"(got {value!r})")
+                raise ProblemError(f"{where}: no joint of that name in {self.path}{hint} (got {value!r})")
             if name in on_chain:
-                raise ProblemError(f"{where}: a joint on the chain moves with the trajectory; "
-                                   f"hold is for joints off the chain (got {value!r})")
+                raise ProblemError(
+                    f"{where}: a joint on the chain moves with the trajectory; "
+                    f"hold is for joints off the chain (got {value!r})"
+                )
             if joint.type not in MOVING_TYPES:
-                raise ProblemError(f"{where}: a {joint.type} joint has no position to hold "
-                                   f"(got {value!r})")
+                raise ProblemError(f"{where}: a {joint.type} joint has no position to hold (got {value!r})")
         held = {}
-        mimics = {name: (leader, multiplier, offset)
-                  for name, leader, multiplier, offset in self._mimics(on_chain)}
+        mimics = {name: (leader, multiplier, offset) for name, leader, multiplier, offset in self._mimics(on_chain)}
         for joint in self.joints.values():
             if joint.type not in MOVING_TYPES or joint.name in on_chain:
                 continue
@@ -510,26 +533,36 @@ class _Reader:
             elif joint.name in mimics:
                 leader, multiplier, offset = mimics[joint.name]
                 if leader in on_chain:
-                    raise self.error(f"follows the chain joint {leader!r} (mimic) but hangs off the "
-                                     "chain, so its link cannot be held rigidly",
-                                     f'<joint name="{joint.name}">')
+                    raise self.error(
+                        f"follows the chain joint {leader!r} (mimic) but hangs off the "
+                        "chain, so its link cannot be held rigidly",
+                        f'<joint name="{joint.name}">',
+                    )
                 value = multiplier * float(hold.get(leader, 0.0)) + offset
             else:
                 value = 0.0
             limit = joint.limit
-            if joint.type != "continuous" and limit is not None and limit.lower is not None \
-                    and limit.upper is not None and not limit.lower <= value <= limit.upper:
-                raise ProblemError(f"{self.label}: robot.hold.{joint.name}: outside the joint's "
-                                   f"<limit> [{limit.lower:g}, {limit.upper:g}] in {self.path} "
-                                   f"(got {value!r})")
+            if (
+                joint.type != "continuous"
+                and limit is not None
+                and limit.lower is not None
+                and limit.upper is not None
+                and not limit.lower <= value <= limit.upper
+            ):
+                raise ProblemError(
+                    f"{self.label}: robot.hold.{joint.name}: outside the joint's "
+                    f"<limit> [{limit.lower:g}, {limit.upper:g}] in {self.path} "
+                    f"(got {value!r})"
+                )
             held[joint.name] = value
         return held
 
     def _check_axis(self, joint) -> None:
         axis = np.asarray(joint.axis, dtype=float)
         if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) == 0:
-            raise self.error(f"<axis xyz> must be a non-zero vector (got {axis.tolist()})",
-                             f'<joint name="{joint.name}">')
+            raise self.error(
+                f"<axis xyz> must be a non-zero vector (got {axis.tolist()})", f'<joint name="{joint.name}">'
+            )
 
     def _chain_joint(self, joint) -> UrdfJoint:
         where = f'<joint name="{joint.name}">'
@@ -541,15 +574,19 @@ class _Reader:
                 lower = 0.0 if limit.lower is None else float(limit.lower)
                 upper = 0.0 if limit.upper is None else float(limit.upper)
                 if not lower < upper:
-                    raise self.error(f"<limit> needs lower < upper (got lower {lower:g}, "
-                                     f"upper {upper:g})", where)
+                    raise self.error(f"<limit> needs lower < upper (got lower {lower:g}, upper {upper:g})", where)
                 limits = (lower, upper)
             if effort is not None and not (np.isfinite(effort) and effort >= 0):
                 raise self.error(f"<limit effort> must be >= 0 (got {effort!r})", where)
         kind = "prismatic" if joint.type == "prismatic" else "revolute"
-        return UrdfJoint(name=joint.name, urdf_type=joint.type, kind=kind, limits=limits,
-                         effort=None if effort is None else float(effort),
-                         velocity=None if velocity is None else float(velocity))
+        return UrdfJoint(
+            name=joint.name,
+            urdf_type=joint.type,
+            kind=kind,
+            limits=limits,
+            effort=None if effort is None else float(effort),
+            velocity=None if velocity is None else float(velocity),
+        )
 
     def _link_body(self, link, placement: np.ndarray) -> Body | None:
         """The link's inertia about the origin of the frame ``placement`` maps it into."""
@@ -595,8 +632,7 @@ class _Reader:
                     bodies.append([])
                     owner[joint.child] = (len(fixed) - 1, np.eye(4))
                 else:
-                    owner[joint.child] = (body_index, placement @ origin
-                                          @ _motion(joint, held.get(joint.name, 0.0)))
+                    owner[joint.child] = (body_index, placement @ origin @ _motion(joint, held.get(joint.name, 0.0)))
                 stack.append(joint.child)
         order = sorted(index, key=index.get)
         joints = []
@@ -606,11 +642,13 @@ class _Reader:
             parts = bodies[index[name]]
             mass = sum(b.mass for b in parts)
             moving_mass += mass
-            body = Body(float(mass), sum((b.first_moment for b in parts), np.zeros(3)),
-                        sum((b.inertia_origin for b in parts), np.zeros((3, 3))))
+            body = Body(
+                float(mass),
+                sum((b.first_moment for b in parts), np.zeros(3)),
+                sum((b.inertia_origin for b in parts), np.zeros((3, 3))),
+            )
             kind = "prismatic" if joint.type == "prismatic" else "revolute"
-            joints.append(ChainJoint(_snap_rotation(transform), _snap(_unit(joint.axis)), kind,
-                                     0.0, body))
+            joints.append(ChainJoint(_snap_rotation(transform), _snap(_unit(joint.axis)), kind, 0.0, body))
         tip_frame = _snap_rotation(owner[tip][1])
         offsets = tuple(np.eye(4) for _ in joints[:-1]) + (tip_frame,)
         return Chain(tuple(joints), tip_frame, offsets), float(moving_mass), float(total_mass)

@@ -10,13 +10,36 @@ points :func:`load_problem` and :func:`problem_from_dict`; ``writer`` holds
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.problem.core import Problem, load_problem, problem_from_dict
 from dlcc.problem.schema import (
-    Constraints, Controller, Drive, Joint, Link, Payload, Robot, Scenario, Solver, Tool,
+    Constraints,
+    Controller,
+    Drive,
+    Joint,
+    Link,
+    Payload,
+    Robot,
+    Scenario,
+    Solver,
+    Tool,
     Trajectory,
 )
 from dlcc.problem.writer import save_problem
 
 __all__ = [
-    "Constraints", "Controller", "Drive", "Joint", "Link", "Payload", "Problem", "ProblemError",
-    "ProblemWarning", "Robot", "Scenario", "Solver", "Tool", "Trajectory", "load_problem",
-    "problem_from_dict", "save_problem",
+    "Constraints",
+    "Controller",
+    "Drive",
+    "Joint",
+    "Link",
+    "Payload",
+    "Problem",
+    "ProblemError",
+    "ProblemWarning",
+    "Robot",
+    "Scenario",
+    "Solver",
+    "Tool",
+    "Trajectory",
+    "load_problem",
+    "problem_from_dict",
+    "save_problem",
 ]

@@ -16,12 +16,33 @@ from typing import Any
 from dlcc.problem.keypaths import _format_path, _name_hint, _parse_path, _plain, _set_path, _show
 from dlcc.problem.plausibility import check_units
 from dlcc.problem.reader import (
-    _Reader, _read_constraints, _read_controller, _read_payload, _read_robot, _read_scenarios,
-    _read_solver, _read_tool, _read_trajectory, check_orientation, require_motors,
+    _Reader,
+    _read_constraints,
+    _read_controller,
+    _read_payload,
+    _read_robot,
+    _read_scenarios,
+    _read_solver,
+    _read_tool,
+    _read_trajectory,
+    check_orientation,
+    require_motors,
 )
 from dlcc.problem.schema import (
-    _PROBLEM_KEYS, _TOP_KEYS, _TRUSTED, Constraints, Controller, Payload, ProblemError,
-    ProblemWarning, Robot, Solver, Tool, Trajectory, plain, trusted_sections,
+    _PROBLEM_KEYS,
+    _TOP_KEYS,
+    _TRUSTED,
+    Constraints,
+    Controller,
+    Payload,
+    ProblemError,
+    ProblemWarning,
+    Robot,
+    Solver,
+    Tool,
+    Trajectory,
+    plain,
+    trusted_sections,
 )
 
 
@@ -110,8 +131,7 @@ class Problem:
 
     @functools.cached_property
     def _tables(self) -> dict:
-        tables: dict = {"problem": {"name": self.name, "gravity": plain(self.gravity)},
-                        "robot": plain(self.robot)}
+        tables: dict = {"problem": {"name": self.name, "gravity": plain(self.gravity)}, "robot": plain(self.robot)}
         tool, payload = _load_tables(self.tool, self.payload, self.source or self.name)
         if tool:
             tables["tool"] = tool
@@ -123,8 +143,7 @@ class Problem:
             if table:
                 tables[key] = table
         if self.scenarios:
-            tables["scenarios"] = [_scenario_table(scenario, i)
-                                   for i, scenario in enumerate(self.scenarios)]
+            tables["scenarios"] = [_scenario_table(scenario, i) for i, scenario in enumerate(self.scenarios)]
         return tables
 
     def replace(self, **changes: Any) -> "Problem":
@@ -182,12 +201,12 @@ class Problem:
         label = self.source or _name_hint({"problem": {"name": self.name}}) or "<dict>"
         data = self.to_dict()
         for key_path, value in values.items():
-            if self.robot.urdf is not None and isinstance(key_path, str) \
-                    and key_path.startswith("robot.joints"):
+            if self.robot.urdf is not None and isinstance(key_path, str) and key_path.startswith("robot.joints"):
                 raise ProblemError(
                     f"{label}: {key_path}: a URDF robot has no robot.joints table; its drives "
                     f"are robot.drives.NAME (chain joints: {', '.join(self.robot.names)}) "
-                    f"(got {_show(_plain(value))})")
+                    f"(got {_show(_plain(value))})"
+                )
             self._set_value(data, key_path, value, label)
         return problem_from_dict(data, source=self.source, label=label)
 
@@ -211,7 +230,7 @@ class Problem:
             if not isinstance(value, (tuple, list)):
                 continue
             node: Any = data
-            for key in tokens[:position - 1]:
+            for key in tokens[: position - 1]:
                 if isinstance(key, int):
                     node = node[key] if isinstance(node, list) and key < len(node) else None
                 elif isinstance(node, dict):
@@ -308,7 +327,8 @@ def _load_tables(tool: Tool, payload: Payload, label: str) -> tuple:
                 f"{label}: payload.tool: the old name of tool.tcp, and the two differ (tool.tcp = "
                 f"{_show(list(tcp))}): change the tool point with "
                 f"with_values({{'tool.tcp': [...]}}), or give both the same point "
-                f"(got {_show(list(point))})")
+                f"(got {_show(list(point))})"
+            )
         tcp = point
     payload_table.pop("tool", None)
     if payload.cog is not None and tuple(payload.cog) == tcp:
@@ -387,8 +407,7 @@ def load_problem(path: str | os.PathLike) -> Problem:
     return problem_from_dict(data, source=label)
 
 
-def problem_from_dict(data: Mapping[str, Any], source: str | None = None,
-                      label: str | None = None) -> Problem:
+def problem_from_dict(data: Mapping[str, Any], source: str | None = None, label: str | None = None) -> Problem:
     """Validate a problem given as nested dicts: the tables of a problem file.
 
     ``data`` has the structure ``tomllib`` gives a problem file
@@ -524,8 +543,7 @@ def _read_problem(data: Mapping[str, Any], source: str | None, label: str) -> Pr
     )
     if not scenarios:
         return nominal
-    variants = tuple(_scenario_problem(nominal, i, scenario, label)
-                     for i, scenario in enumerate(scenarios))
+    variants = tuple(_scenario_problem(nominal, i, scenario, label) for i, scenario in enumerate(scenarios))
     return dataclasses.replace(nominal, scenarios=scenarios, variants=variants)
 
 
@@ -561,15 +579,15 @@ def _scenario_problem(nominal: Problem, index: int, scenario, label: str) -> Pro
     changed = [_format_path(_parse_path(key, where)) for key, _ in scenario.values]
     for item in caught:
         text = str(item.message)
-        path = text[len(where) + 2:].split(":", 1)[0] if text.startswith(where + ": ") else ""
-        if not issubclass(item.category, ProblemWarning) or \
-                any(key.startswith(path) or path.startswith(key) for key in changed):
+        path = text[len(where) + 2 :].split(":", 1)[0] if text.startswith(where + ": ") else ""
+        if not issubclass(item.category, ProblemWarning) or any(
+            key.startswith(path) or path.startswith(key) for key in changed
+        ):
             warnings.warn(text, item.category, stacklevel=4)
     for i, (given, joint) in enumerate(zip(nominal.robot.joints, problem.robot.joints)):
         if given.drive.elastic != joint.drive.elastic:
             raise ProblemError(
                 f"{where}: robot.joints[{i}].drive.stiffness: a scenario keeps each joint elastic "
-                f"or rigid as in the nominal problem (got {_show(joint.drive.stiffness)})")
+                f"or rigid as in the nominal problem (got {_show(joint.drive.stiffness)})"
+            )
     return problem
-
-

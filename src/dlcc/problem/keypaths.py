@@ -45,7 +45,7 @@ def _show(value: Any) -> str:
     """Format a value TOML-like, short enough for a one-line message."""
     text = _format(value, depth=0)
     if len(text) > _SHOW_LIMIT:
-        text = text[:_SHOW_LIMIT - 3] + "..."
+        text = text[: _SHOW_LIMIT - 3] + "..."
     return text
 
 
@@ -99,8 +99,9 @@ def _parse_path(key_path: Any, label: str) -> list:
     for part in key_path.split("."):
         match = _TOKEN.match(part)
         if match is None:
-            raise ProblemError(f"{label}: {_quote(key_path)}: malformed key path "
-                               "(expected like robot.joints[1].drive.stiffness)")
+            raise ProblemError(
+                f"{label}: {_quote(key_path)}: malformed key path (expected like robot.joints[1].drive.stiffness)"
+            )
         tokens.append(match.group(1))
         tokens.extend(int(index) for index in re.findall(r"\[(\d+)\]", match.group(2)))
     if tokens and tokens[0] == "trajectory" and len(tokens) > 1 and tokens[1] == "from_":
@@ -114,8 +115,13 @@ def _set_path(data: dict, key_path: str, value: Any, label: str) -> None:
         hint = difflib.get_close_matches(tokens[0], _TOP_KEYS, n=1, cutoff=0.6)
         extra = f", did you mean '{hint[0]}'?" if hint else ""
         raise ProblemError(f"{label}: {key_path}: unknown key path{extra} (got {_show(value)})")
-    if tokens[0] == "solver" and len(tokens) == 2 and tokens[1] in _SOLVER_INTEGERS \
-            and isinstance(value, float) and value.is_integer():
+    if (
+        tokens[0] == "solver"
+        and len(tokens) == 2
+        and tokens[1] in _SOLVER_INTEGERS
+        and isinstance(value, float)
+        and value.is_integer()
+    ):
         value = int(value)
     node: Any = data
     for position, token in enumerate(tokens):
@@ -125,16 +131,16 @@ def _set_path(data: dict, key_path: str, value: Any, label: str) -> None:
             if not isinstance(node, list):
                 raise ProblemError(f"{label}: {key_path}: {done} is not a list (got {_show(value)})")
             if token >= len(node):
-                raise ProblemError(f"{label}: {key_path}: index out of range, {done} has "
-                                   f"{len(node)} items (got {token})")
+                raise ProblemError(
+                    f"{label}: {key_path}: index out of range, {done} has {len(node)} items (got {token})"
+                )
             if last:
                 node[token] = value
             else:
                 node = node[token]
             continue
         if not isinstance(node, dict):
-            raise ProblemError(f"{label}: {key_path}: {token} is not inside a table "
-                               f"(got {_show(value)})")
+            raise ProblemError(f"{label}: {key_path}: {token} is not inside a table (got {_show(value)})")
         if last:
             if value is None:
                 node.pop(token, None)
@@ -143,8 +149,9 @@ def _set_path(data: dict, key_path: str, value: Any, label: str) -> None:
         else:
             if node.get(token) is None:
                 if isinstance(tokens[position + 1], int):
-                    raise ProblemError(f"{label}: {key_path}: {token} is not set, "
-                                       f"so it has no items (got {_show(value)})")
+                    raise ProblemError(
+                        f"{label}: {key_path}: {token} is not set, so it has no items (got {_show(value)})"
+                    )
                 node[token] = {}
             node = node[token]
 

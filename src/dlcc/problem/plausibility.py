@@ -90,8 +90,9 @@ def joint_strokes(robot: Robot, trajectory: Trajectory | None = None) -> list[fl
     return strokes
 
 
-def arm_reach(robot: Robot, payload: Payload | None = None,
-              trajectory: Trajectory | None = None) -> tuple[float, list[int]]:
+def arm_reach(
+    robot: Robot, payload: Payload | None = None, trajectory: Trajectory | None = None
+) -> tuple[float, list[int]]:
     """Upper bound on the tool's distance from the base, m.
 
     ``reach = sum_i (|a_i| + |d_i| + s_i) + |tool|`` with ``s_i`` the stroke
@@ -137,8 +138,9 @@ def reach_terms(robot: Robot, tool: bool = True) -> str:
     return terms + " and |tool|" if tool else terms
 
 
-def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
-                constraints: Constraints, tool: Tool | None = None) -> None:
+def check_units(
+    reader, robot: Robot, payload: Payload, trajectory: Trajectory, constraints: Constraints, tool: Tool | None = None
+) -> None:
     """Warn (``reader.warn``, one line each) about values probably in the wrong unit.
 
     Parameters
@@ -160,9 +162,12 @@ def check_units(reader, robot: Robot, payload: Payload, trajectory: Trajectory,
     reach, unknown = arm_reach(robot, payload, trajectory)
     r_p = constraints.deflection
     if not unknown and reach > 0 and r_p > RP_REACH_FRACTION * reach:
-        reader.warn("constraints.deflection",
-                    f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m "
-                    f"({reach_terms(robot)}); R_p is in m (millimetres meant?)", r_p)
+        reader.warn(
+            "constraints.deflection",
+            f"R_p is {r_p / reach:.3g} of the arm's reach {reach:.4g} m "
+            f"({reach_terms(robot)}); R_p is in m (millimetres meant?)",
+            r_p,
+        )
     _check_links(reader, robot, reach)
 
 
@@ -193,9 +198,13 @@ def check_tip_lengths(reader, robot: Robot, reach: float | None, lengths) -> Non
             continue
         norm = math.sqrt(sum(float(v) ** 2 for v in value))
         if norm > TIP_REACH_FRACTION * reach:
-            reader.warn(key, f"|{key}| = {norm:.4g} m is {norm / reach:.3g} times the arm's reach "
-                             f"without the tool, {reach:.4g} m ({reach_terms(robot, tool=False)}); "
-                             "lengths in the tip frame are in m (millimetres meant?)", list(value))
+            reader.warn(
+                key,
+                f"|{key}| = {norm:.4g} m is {norm / reach:.3g} times the arm's reach "
+                f"without the tool, {reach:.4g} m ({reach_terms(robot, tool=False)}); "
+                "lengths in the tip frame are in m (millimetres meant?)",
+                list(value),
+            )
 
 
 def _check_angles(reader, robot: Robot, trajectory: Trajectory) -> None:
@@ -216,8 +225,12 @@ def _check_angles(reader, robot: Robot, trajectory: Trajectory) -> None:
         for key, value in angles:
             if beyond(value):
                 reader.warn(f"{path}.{key}", hint, value)
-        if robot.urdf is None and joint.type == "revolute" and joint.limits is not None \
-                and any(map(beyond, joint.limits)):
+        if (
+            robot.urdf is None
+            and joint.type == "revolute"
+            and joint.limits is not None
+            and any(map(beyond, joint.limits))
+        ):
             reader.warn(f"{path}.limits", hint, list(joint.limits))
     revolute = [i for i, joint in enumerate(robot.joints) if joint.type == "revolute"]
     keys = ("start", "goal", "ik_seed") if trajectory.space == "joint" else ("ik_seed",)
@@ -233,26 +246,34 @@ def _check_links(reader, robot: Robot, reach: float) -> None:
         link = joint.link
         if link.mass <= 0:
             continue
-        size = max(abs(joint.a) + abs(joint.d) + (stroke or 0.0),
-                   math.sqrt(sum(v * v for v in link.com)), LINK_SIZE_FLOOR * reach)
-        size = min(size, 1e100)        # absurd sizes would overflow size ** 3
+        size = max(
+            abs(joint.a) + abs(joint.d) + (stroke or 0.0),
+            math.sqrt(sum(v * v for v in link.com)),
+            LINK_SIZE_FLOOR * reach,
+        )
+        size = min(size, 1e100)  # absurd sizes would overflow size ** 3
         if size <= 0:
             continue
         span = 2.0 * size
         ixx, iyy, izz, ixy, ixz, iyz = link.inertia
         moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
-        bound = link.mass * span ** 2
+        bound = link.mass * span**2
         if moments[-1] > bound:
-            reader.warn(f"robot.joints[{i}].link.inertia",
-                        f"a principal moment of {moments[-1]:.4g} kg m^2 exceeds mass * (2 L)^2 = "
-                        f"{bound:.4g} kg m^2 for a link of size L = {size:.4g} m (kg mm^2 or "
-                        "g m^2 meant?)", list(link.inertia))
-        heaviest = STEEL_DENSITY * span ** 3
+            reader.warn(
+                f"robot.joints[{i}].link.inertia",
+                f"a principal moment of {moments[-1]:.4g} kg m^2 exceeds mass * (2 L)^2 = "
+                f"{bound:.4g} kg m^2 for a link of size L = {size:.4g} m (kg mm^2 or "
+                "g m^2 meant?)",
+                list(link.inertia),
+            )
+        heaviest = STEEL_DENSITY * span**3
         if link.mass > heaviest:
-            reader.warn(f"robot.joints[{i}].link.mass",
-                        f"heavier than a solid steel cube of edge 2 L = {span:.4g} m "
-                        f"({heaviest:.4g} kg) for a link of size L = {size:.4g} m (grams meant?)",
-                        link.mass)
+            reader.warn(
+                f"robot.joints[{i}].link.mass",
+                f"heavier than a solid steel cube of edge 2 L = {span:.4g} m "
+                f"({heaviest:.4g} kg) for a link of size L = {size:.4g} m (grams meant?)",
+                link.mass,
+            )
 
 
 def tip_lengths(tool: Tool | None, payload: Payload) -> dict:
@@ -294,23 +315,28 @@ def check_load_inertias(reader, reach: float, tool: Tool | None, payload: Payloa
         cog, tcp = np.asarray(tool.cog, dtype=float), np.asarray(tool.tcp, dtype=float)
         size = max(float(np.linalg.norm(cog)), float(np.linalg.norm(tcp - cog)), TOOL_SIZE_FLOOR)
         ixx, iyy, izz, ixy, ixz, iyz = tool.inertia
-        largest = float(np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz],
-                                                     [ixz, iyz, izz]]))[-1])
-        bound = tool.mass * size ** 2
+        largest = float(np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))[-1])
+        bound = tool.mass * size**2
         if largest > bound:
-            reader.warn("tool.inertia",
-                        f"a principal moment of {largest:.4g} kg m^2 exceeds mass * L^2 = {bound:.4g} "
-                        f"kg m^2 for a tool of size L = {size:.4g} m (the larger of |cog| and "
-                        "|tcp - cog|); inertia is in kg m^2 (g cm^2 or kgf cm s^2 meant?)",
-                        list(tool.inertia))
+            reader.warn(
+                "tool.inertia",
+                f"a principal moment of {largest:.4g} kg m^2 exceeds mass * L^2 = {bound:.4g} "
+                f"kg m^2 for a tool of size L = {size:.4g} m (the larger of |cog| and "
+                "|tcp - cog|); inertia is in kg m^2 (g cm^2 or kgf cm s^2 meant?)",
+                list(tool.inertia),
+            )
     if payload.shape is not None:
-        return                          # a shape's dimensions are checked as lengths
+        return  # a shape's dimensions are checked as lengths
     largest = float(np.linalg.eigvalsh(payload_inertia_per_kg(payload))[-1])
-    if largest > reach ** 2:
+    if largest > reach**2:
         if payload.inertia_per_kg is not None:
             key, value = "payload.inertia_per_kg", list(payload.inertia_per_kg)
         else:
             key, value = "payload.radius_of_gyration", payload.radius_of_gyration
-        reader.warn(key, f"a radius of gyration of {math.sqrt(largest):.4g} m, more than the arm's "
-                    f"reach {reach:.4g} m; the inertia per kg is in m^2 and a radius of gyration "
-                    "in m (cm^2, mm^2 or mm meant?)", value)
+        reader.warn(
+            key,
+            f"a radius of gyration of {math.sqrt(largest):.4g} m, more than the arm's "
+            f"reach {reach:.4g} m; the inertia per kg is in m^2 and a radius of gyration "
+            "in m (cm^2, mm^2 or mm meant?)",
+            value,
+        )

@@ -22,18 +22,60 @@ from dlcc.model.orientation import orientation_free
 from dlcc.model.urdf import read_urdf, resolve_urdf_path
 from dlcc.problem.keypaths import _format_path, _join, _key_text, _parse_path, _show
 from dlcc.problem.schema import (
-    _BASE_KEYS, _CONSTRAINT_KEYS, _CONTROLLER_KEYS, _DRIVE_KEYS, _GEAR_KEYS, _JOINT_KEYS, _LINK_KEYS,
-    _MOTOR_KEYS, _ORIENTATION_KEYS, _PAYLOAD_KEYS, _ROBOT_KEYS, _SCENARIO_FIXED, _SHAPE_KEYS,
-    _SOLVER_BOOLEANS, _SOLVER_CHOICES, _SOLVER_INTEGERS, _SOLVER_KEYS, _SOLVER_LIMITS, _TOOL_KEYS,
-    _TRAJECTORY_KEYS, _URDF_ONLY_KEYS, Constraints, Controller, Drive, Gear, Joint, Link, Motor,
-    Payload, ProblemError, ProblemWarning, Robot, Scenario, Solver, Tool, Trajectory, plain,
+    _BASE_KEYS,
+    _CONSTRAINT_KEYS,
+    _CONTROLLER_KEYS,
+    _DRIVE_KEYS,
+    _GEAR_KEYS,
+    _JOINT_KEYS,
+    _LINK_KEYS,
+    _MOTOR_KEYS,
+    _ORIENTATION_KEYS,
+    _PAYLOAD_KEYS,
+    _ROBOT_KEYS,
+    _SCENARIO_FIXED,
+    _SHAPE_KEYS,
+    _SOLVER_BOOLEANS,
+    _SOLVER_CHOICES,
+    _SOLVER_INTEGERS,
+    _SOLVER_KEYS,
+    _SOLVER_LIMITS,
+    _TOOL_KEYS,
+    _TRAJECTORY_KEYS,
+    _URDF_ONLY_KEYS,
+    Constraints,
+    Controller,
+    Drive,
+    Gear,
+    Joint,
+    Link,
+    Motor,
+    Payload,
+    ProblemError,
+    ProblemWarning,
+    Robot,
+    Scenario,
+    Solver,
+    Tool,
+    Trajectory,
+    plain,
     trusted_sections,
 )
 
 _REQUIRED = object()
-URDF_EFFORT = "URDF <limit effort>"     # Drive.torque_limit_source of a cap the drive table did not set
-_MEMORY_UNITS = {"": 1, "b": 1, "kb": 10 ** 3, "mb": 10 ** 6, "gb": 10 ** 9, "tb": 10 ** 12,
-                 "kib": 2 ** 10, "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+URDF_EFFORT = "URDF <limit effort>"  # Drive.torque_limit_source of a cap the drive table did not set
+_MEMORY_UNITS = {
+    "": 1,
+    "b": 1,
+    "kb": 10**3,
+    "mb": 10**6,
+    "gb": 10**9,
+    "tb": 10**12,
+    "kib": 2**10,
+    "mib": 2**20,
+    "gib": 2**30,
+    "tib": 2**40,
+}
 
 
 def parse_memory(value) -> int:
@@ -48,22 +90,20 @@ def parse_memory(value) -> int:
         Not a positive size.
     """
     if isinstance(value, bool):
-        raise ValueError("expected a size in bytes or a string such as \"2 GiB\"")
+        raise ValueError('expected a size in bytes or a string such as "2 GiB"')
     if isinstance(value, (int, float)):
         number, unit = float(value), ""
     elif isinstance(value, str):
         match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z]*)\s*", value)
         if match is None or match.group(2).lower() not in _MEMORY_UNITS:
-            raise ValueError("expected a size such as \"2 GiB\", \"500 MB\" or a number of bytes")
+            raise ValueError('expected a size such as "2 GiB", "500 MB" or a number of bytes')
         number, unit = float(match.group(1)), match.group(2).lower()
     else:
-        raise ValueError("expected a size in bytes or a string such as \"2 GiB\"")
+        raise ValueError('expected a size in bytes or a string such as "2 GiB"')
     size = number * _MEMORY_UNITS[unit]
     if not math.isfinite(size) or size < 1:
         raise ValueError("must be a positive size")
     return int(size)
-
-
 
 
 def _read_robot(reader: "_Reader", value: Any, folder: Path | None = None) -> Robot:
@@ -77,8 +117,9 @@ def _read_robot(reader: "_Reader", value: Any, folder: Path | None = None) -> Ro
     joints = table.get("joints")
     if table.get("urdf") is not None:
         if joints is not None:
-            raise reader.error("robot.urdf", "a robot is either [[robot.joints]] (DH) or "
-                               "robot.urdf, not both", table["urdf"])
+            raise reader.error(
+                "robot.urdf", "a robot is either [[robot.joints]] (DH) or robot.urdf, not both", table["urdf"]
+            )
         return _read_urdf_robot(reader, table, base_xyz, base_rpy, folder)
     if joints is None:
         raise reader.error("robot.joints", "missing required key ([[robot.joints]] or robot.urdf)")
@@ -93,8 +134,7 @@ def _read_robot(reader: "_Reader", value: Any, folder: Path | None = None) -> Ro
     return Robot(joints=parsed, base_xyz=base_xyz, base_rpy=base_rpy)
 
 
-def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rpy: tuple,
-                     folder: Path | None) -> Robot:
+def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rpy: tuple, folder: Path | None) -> Robot:
     """``robot.urdf`` + ``robot.tip`` (+ ``robot.hold``, ``[robot.drives.NAME]``)."""
     urdf = reader.string(table, "robot", "urdf", None)
     if table.get("tip") is None:
@@ -103,8 +143,7 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
     hold = {}
     if table.get("hold") is not None:
         raw_hold = reader.mapping(table["hold"], "robot.hold")
-        hold = {str(name): reader.as_number(v, f"robot.hold.{_key_text(name)}")
-                for name, v in raw_hold.items()}
+        hold = {str(name): reader.as_number(v, f"robot.hold.{_key_text(name)}") for name, v in raw_hold.items()}
     drives = {}
     if table.get("drives") is not None:
         drives = dict(reader.mapping(table["drives"], "robot.drives"))
@@ -119,10 +158,8 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
         where = f"robot.drives.{_key_text(name)}"
         chain = f"the chain from {description.root!r} to {tip!r} (chain joints: {', '.join(names)})"
         if name not in types:
-            raise reader.error(where, f"no joint of that name in {path.name}{_joint_hint(str(name), names)}",
-                               value)
-        what = "a fixed joint has no drive" if types[name] == "fixed" else \
-            "held (robot.hold), not driven"
+            raise reader.error(where, f"no joint of that name in {path.name}{_joint_hint(str(name), names)}", value)
+        what = "a fixed joint has no drive" if types[name] == "fixed" else "held (robot.hold), not driven"
         raise reader.error(where, f"not a joint of {chain}: {what}", value)
     joints = []
     for urdf_joint in description.joints:
@@ -131,9 +168,12 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
         value = drives.get(urdf_joint.name)
         if value is None:
             if effort is None:
-                raise reader.error(where, f"missing required key: joint {urdf_joint.name} has no "
-                                   "<limit effort> in the URDF, so it needs a drive table "
-                                   "(torque_limit, or stall_torque and no_load_speed)")
+                raise reader.error(
+                    where,
+                    f"missing required key: joint {urdf_joint.name} has no "
+                    "<limit effort> in the URDF, so it needs a drive table "
+                    "(torque_limit, or stall_torque and no_load_speed)",
+                )
             drive = Drive(torque_limit=effort, torque_limit_source=URDF_EFFORT)
         else:
             drive = _read_drive(reader, value, where, default_torque_limit=effort)
@@ -141,19 +181,29 @@ def _read_urdf_robot(reader: "_Reader", table: Mapping, base_xyz: tuple, base_rp
                 drive = dataclasses.replace(drive, torque_limit_source=URDF_EFFORT)
                 if drive.stall_torque is not None and effort < drive.stall_torque:
                     unit = joint_unit(urdf_joint.kind, "force")
-                    reader.warn(f"{where}.torque_limit",
-                                f"not set, so it is the URDF's <limit effort> = {effort:g} {unit}, "
-                                f"below stall_torque = {drive.stall_torque:g} {unit}: this cap binds "
-                                "before the torque-speed line does (set torque_limit to keep or "
-                                "change it)", effort)
-        joints.append(Joint(type=urdf_joint.kind, limits=urdf_joint.limits, drive=drive,
-                            name=urdf_joint.name))
-    return Robot(joints=tuple(joints), base_xyz=base_xyz, base_rpy=base_rpy, urdf=urdf,
-                 urdf_path=str(path), urdf_sha256=description.sha256, tip=tip,
-                 hold=description.hold, description=description)
+                    reader.warn(
+                        f"{where}.torque_limit",
+                        f"not set, so it is the URDF's <limit effort> = {effort:g} {unit}, "
+                        f"below stall_torque = {drive.stall_torque:g} {unit}: this cap binds "
+                        "before the torque-speed line does (set torque_limit to keep or "
+                        "change it)",
+                        effort,
+                    )
+        joints.append(Joint(type=urdf_joint.kind, limits=urdf_joint.limits, drive=drive, name=urdf_joint.name))
+    return Robot(
+        joints=tuple(joints),
+        base_xyz=base_xyz,
+        base_rpy=base_rpy,
+        urdf=urdf,
+        urdf_path=str(path),
+        urdf_sha256=description.sha256,
+        tip=tip,
+        hold=description.hold,
+        description=description,
+    )
 
 
-_ALIAS_POSITIONS = {"base": 0, "shoulder": 1, "elbow": 2}   # where the alias sits on a 6-joint arm
+_ALIAS_POSITIONS = {"base": 0, "shoulder": 1, "elbow": 2}  # where the alias sits on a 6-joint arm
 
 
 def _joint_hint(name: str, names: tuple) -> str:
@@ -201,14 +251,16 @@ def _read_joint(reader: "_Reader", value: Any, path: str) -> Joint:
     table = reader.table(value, path, _JOINT_KEYS, required=("type", "link", "drive"))
     kind = reader.choice(table, path, "type", ("revolute", "prismatic"))
     if kind == "revolute" and table.get("theta") is not None:
-        raise reader.error(f"{path}.theta", "theta is the variable of a revolute joint; "
-                           "use offset for a constant shift", table["theta"])
+        raise reader.error(
+            f"{path}.theta",
+            "theta is the variable of a revolute joint; use offset for a constant shift",
+            table["theta"],
+        )
     limits = None
     if table.get("limits") is not None:
         limits = reader.vector(table, path, "limits", 2)
         if not limits[0] < limits[1]:
-            raise reader.error(f"{path}.limits", "needs [lower, upper] with lower < upper",
-                               table["limits"])
+            raise reader.error(f"{path}.limits", "needs [lower, upper] with lower < upper", table["limits"])
     return Joint(
         type=kind,
         a=reader.number(table, path, "a", 0.0),
@@ -240,12 +292,16 @@ def _check_inertia(reader: "_Reader", path: str, inertia: tuple, raw: Any) -> No
     moments = np.linalg.eigvalsh(tensor)
     tol = 1e-9
     if moments[0] < -tol:
-        raise reader.error(path, "inertia is not positive semidefinite "
-                           f"(smallest principal moment {moments[0] * scale:.6g})", raw)
+        raise reader.error(
+            path, f"inertia is not positive semidefinite (smallest principal moment {moments[0] * scale:.6g})", raw
+        )
     half_trace = 0.5 * float(np.sum(moments))
     if moments[-1] > half_trace + tol:
-        reader.warn(path, "inertia violates the triangle inequality "
-                    "(a principal moment exceeds the sum of the other two); accepted", raw)
+        reader.warn(
+            path,
+            "inertia violates the triangle inequality (a principal moment exceeds the sum of the other two); accepted",
+            raw,
+        )
 
 
 def require_motors(reader: "_Reader", robot: Robot, table: Mapping) -> None:
@@ -258,12 +314,12 @@ def require_motors(reader: "_Reader", robot: Robot, table: Mapping) -> None:
                 raw = table["joints"][i]["drive"]
             else:
                 raw = (table.get("drives") or {}).get(joint.name)
-            raise reader.error(robot.drive_key(i), "a drive needs stall_torque and no_load_speed, "
-                               "or torque_limit, or all three", raw)
+            raise reader.error(
+                robot.drive_key(i), "a drive needs stall_torque and no_load_speed, or torque_limit, or all three", raw
+            )
 
 
-def _read_drive(reader: "_Reader", value: Any, path: str,
-                default_torque_limit: float | None = None) -> Drive:
+def _read_drive(reader: "_Reader", value: Any, path: str, default_torque_limit: float | None = None) -> Drive:
     table = reader.table(value, path, _DRIVE_KEYS)
     if table.get("motor") is not None or table.get("gear") is not None:
         return _read_catalogue_drive(reader, table, path, default_torque_limit)
@@ -271,15 +327,17 @@ def _read_drive(reader: "_Reader", value: Any, path: str,
     speed = reader.number(table, path, "no_load_speed", None, bound=">0")
     limit = reader.number(table, path, "torque_limit", default_torque_limit, bound=">0")
     if stall is not None and speed is None:
-        raise reader.error(f"{path}.no_load_speed",
-                           "missing required key (stall_torque is given)")
+        raise reader.error(f"{path}.no_load_speed", "missing required key (stall_torque is given)")
     if speed is not None and stall is None:
-        raise reader.error(f"{path}.stall_torque",
-                           "missing required key (no_load_speed is given)")
+        raise reader.error(f"{path}.stall_torque", "missing required key (no_load_speed is given)")
     if speed is not None and speed > JOINT_SPEED_SLIP:
-        reader.warn(f"{path}.no_load_speed", f"above {JOINT_SPEED_SLIP:g} rad/s on the joint side: is it "
-                    "in rpm, or the motor's speed? (1 rpm = 0.10472 rad/s; a motor-side speed belongs "
-                    "in drive.motor)", speed)
+        reader.warn(
+            f"{path}.no_load_speed",
+            f"above {JOINT_SPEED_SLIP:g} rad/s on the joint side: is it "
+            "in rpm, or the motor's speed? (1 rpm = 0.10472 rad/s; a motor-side speed belongs "
+            "in drive.motor)",
+            speed,
+        )
     return Drive(
         stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
         rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
@@ -292,26 +350,37 @@ def _read_drive(reader: "_Reader", value: Any, path: str,
     )
 
 
-def _read_catalogue_drive(reader: "_Reader", table: Mapping, path: str,
-                          default_torque_limit: float | None) -> Drive:
+def _read_catalogue_drive(reader: "_Reader", table: Mapping, path: str, default_torque_limit: float | None) -> Drive:
     """A drive from its ``motor`` (and ``gear``) data sheets; its joint-side fields are their
     equivalents (:func:`dlcc.model.drives.joint_side`)."""
     if table.get("motor") is None:
-        raise reader.error(f"{path}.gear", f"a gear needs its motor: give {path}.motor too (or the "
-                           "joint-side fields without a gear table)", table["gear"])
+        raise reader.error(
+            f"{path}.gear",
+            f"a gear needs its motor: give {path}.motor too (or the joint-side fields without a gear table)",
+            table["gear"],
+        )
     for key in EQUIVALENT_FIELDS:
         if table.get(key) is not None:
-            raise reader.error(f"{path}.{key}", f"given with {path}.motor: a drive is joint-side values "
-                               "or motor and gear tables, not both", table[key])
+            raise reader.error(
+                f"{path}.{key}",
+                f"given with {path}.motor: a drive is joint-side values or motor and gear tables, not both",
+                table[key],
+            )
     motor = _read_motor(reader, table["motor"], f"{path}.motor")
     gear = None if table.get("gear") is None else _read_gear(reader, table["gear"], f"{path}.gear")
     if gear is not None and gear.max_input_speed is not None and gear.max_input_speed > MOTOR_SPEED_SLIP:
-        reader.warn(f"{path}.gear.max_input_speed", f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? "
-                    "(1 rpm = 0.10472 rad/s)", gear.max_input_speed)
-    return Drive(**joint_side(motor, gear),
-                 damping=reader.number(table, path, "damping", 0.0, bound=">=0"),
-                 torque_limit=reader.number(table, path, "torque_limit", default_torque_limit, bound=">0"),
-                 motor=motor, gear=gear)
+        reader.warn(
+            f"{path}.gear.max_input_speed",
+            f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? (1 rpm = 0.10472 rad/s)",
+            gear.max_input_speed,
+        )
+    return Drive(
+        **joint_side(motor, gear),
+        damping=reader.number(table, path, "damping", 0.0, bound=">=0"),
+        torque_limit=reader.number(table, path, "torque_limit", default_torque_limit, bound=">0"),
+        motor=motor,
+        gear=gear,
+    )
 
 
 MOTOR_SPEED_SLIP = 2000.0
@@ -327,14 +396,19 @@ warning (g cm^2 suspected)."""
 def _read_motor(reader: "_Reader", value: Any, path: str) -> Motor:
     """``drive.motor``: the motor side, N m, rad/s, kg m^2, N m s/rad."""
     table = reader.table(value, path, _MOTOR_KEYS, required=("stall_torque", "no_load_speed"))
-    motor = Motor(stall_torque=reader.number(table, path, "stall_torque", bound=">0"),
-                  no_load_speed=reader.number(table, path, "no_load_speed", bound=">0"),
-                  rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
-                  rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
-                  friction=reader.number(table, path, "friction", 0.0, bound=">=0"))
+    motor = Motor(
+        stall_torque=reader.number(table, path, "stall_torque", bound=">0"),
+        no_load_speed=reader.number(table, path, "no_load_speed", bound=">0"),
+        rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
+        rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
+        friction=reader.number(table, path, "friction", 0.0, bound=">=0"),
+    )
     if motor.no_load_speed > MOTOR_SPEED_SLIP:
-        reader.warn(f"{path}.no_load_speed", f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? "
-                    "(1 rpm = 0.10472 rad/s)", motor.no_load_speed)
+        reader.warn(
+            f"{path}.no_load_speed",
+            f"above {MOTOR_SPEED_SLIP:g} rad/s: is it in rpm? (1 rpm = 0.10472 rad/s)",
+            motor.no_load_speed,
+        )
     _check_rotor_inertia(reader, f"{path}.rotor_inertia", motor.rotor_inertia)
     return motor
 
@@ -346,20 +420,26 @@ def _read_gear(reader: "_Reader", value: Any, path: str) -> Gear:
     efficiency = reader.number(table, path, "efficiency", 1.0)
     if not 0.0 < efficiency <= 1.0:
         raise reader.error(f"{path}.efficiency", "must be in (0, 1]", table["efficiency"])
-    gear = Gear(ratio=reader.number(table, path, "ratio", bound=">0"), efficiency=efficiency,
-                rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
-                stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
-                rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
-                peak_torque=reader.number(table, path, "peak_torque", None, bound=">0"),
-                max_input_speed=reader.number(table, path, "max_input_speed", None, bound=">0"))
+    gear = Gear(
+        ratio=reader.number(table, path, "ratio", bound=">0"),
+        efficiency=efficiency,
+        rotor_inertia=reader.number(table, path, "rotor_inertia", 0.0, bound=">=0"),
+        stiffness=reader.number(table, path, "stiffness", None, bound=">0"),
+        rated_torque=reader.number(table, path, "rated_torque", None, bound=">0"),
+        peak_torque=reader.number(table, path, "peak_torque", None, bound=">0"),
+        max_input_speed=reader.number(table, path, "max_input_speed", None, bound=">0"),
+    )
     _check_rotor_inertia(reader, f"{path}.rotor_inertia", gear.rotor_inertia)
     return gear
 
 
 def _check_rotor_inertia(reader: "_Reader", path: str, inertia: float) -> None:
     if inertia > ROTOR_INERTIA_SLIP:
-        reader.warn(path, f"above {ROTOR_INERTIA_SLIP:g} kg m^2 for a motor rotor: is it in g cm^2? "
-                    "(1 g cm^2 = 1e-7 kg m^2)", inertia)
+        reader.warn(
+            path,
+            f"above {ROTOR_INERTIA_SLIP:g} kg m^2 for a motor rotor: is it in g cm^2? (1 g cm^2 = 1e-7 kg m^2)",
+            inertia,
+        )
 
 
 def _read_tool(reader: "_Reader", value: Any, payload: Any) -> Tool:
@@ -372,13 +452,21 @@ def _read_tool(reader: "_Reader", value: Any, payload: Any) -> Tool:
     path = "tool"
     table = reader.table(value, path, _TOOL_KEYS)
     if old is not None and table.get("tcp") is not None:
-        raise reader.error("payload.tool", "the old name of tool.tcp, and tool.tcp is given too: "
-                           "keep tool.tcp (the point the path refers to) and payload.cog", payload["tool"])
+        raise reader.error(
+            "payload.tool",
+            "the old name of tool.tcp, and tool.tcp is given too: "
+            "keep tool.tcp (the point the path refers to) and payload.cog",
+            payload["tool"],
+        )
     tcp = reader.vector(table, path, "tcp", 3, old if old is not None else (0.0, 0.0, 0.0))
     inertia = reader.vector(table, path, "inertia", 6, (0.0,) * 6)
     _check_inertia(reader, "tool.inertia", inertia, table.get("inertia"))
-    return Tool(tcp=tcp, mass=reader.number(table, path, "mass", 0.0, bound=">=0"),
-                cog=reader.vector(table, path, "cog", 3, (0.0, 0.0, 0.0)), inertia=inertia)
+    return Tool(
+        tcp=tcp,
+        mass=reader.number(table, path, "mass", 0.0, bound=">=0"),
+        cog=reader.vector(table, path, "cog", 3, (0.0, 0.0, 0.0)),
+        inertia=inertia,
+    )
 
 
 def _read_payload(reader: "_Reader", value: Any, tool: Tool | None = None) -> Payload:
@@ -390,19 +478,32 @@ def _read_payload(reader: "_Reader", value: Any, tool: Tool | None = None) -> Pa
     table = reader.table(value, path, _PAYLOAD_KEYS)
     shape = _read_shape(reader, table.get("shape"))
     per_kg = reader.vector(table, path, "inertia_per_kg", 6, None)
-    given = [key for key, v in (("shape", shape), ("inertia_per_kg", per_kg),
-                                ("radius_of_gyration", table.get("radius_of_gyration")))
-             if v is not None and v != 0]
+    given = [
+        key
+        for key, v in (
+            ("shape", shape),
+            ("inertia_per_kg", per_kg),
+            ("radius_of_gyration", table.get("radius_of_gyration")),
+        )
+        if v is not None and v != 0
+    ]
     if len(given) > 1:
-        raise reader.error(f"{path}.{given[1]}", f"given with payload.{given[0]}: the payload's inertia "
-                           "is a shape's, inertia_per_kg or a radius_of_gyration, one of them",
-                           table[given[1]])
+        raise reader.error(
+            f"{path}.{given[1]}",
+            f"given with payload.{given[0]}: the payload's inertia "
+            "is a shape's, inertia_per_kg or a radius_of_gyration, one of them",
+            table[given[1]],
+        )
     if per_kg is not None:
         _check_inertia(reader, f"{path}.inertia_per_kg", per_kg, table["inertia_per_kg"])
     rpy = reader.vector(table, path, "rpy", 3, (0.0, 0.0, 0.0))
     if shape is None and per_kg is None and any(rpy):
-        reader.warn(f"{path}.rpy", "turns nothing: the payload has no shape or inertia_per_kg "
-                    "(a point or a radius of gyration is the same in every axes)", list(rpy))
+        reader.warn(
+            f"{path}.rpy",
+            "turns nothing: the payload has no shape or inertia_per_kg "
+            "(a point or a radius of gyration is the same in every axes)",
+            list(rpy),
+        )
     return Payload(
         tool=tool.tcp,
         experimental_mass=reader.number(table, path, "experimental_mass", 1.0, bound=">0"),
@@ -449,8 +550,7 @@ def _read_solver(reader: "_Reader", value: Any) -> Solver:
     for key in _SOLVER_BOOLEANS:
         values[key] = reader.boolean(table, path, key, getattr(defaults, key))
     values["tolerance"] = reader.number(table, path, "tolerance", defaults.tolerance, bound=">0")
-    values["regularization"] = reader.number(table, path, "regularization",
-                                             defaults.regularization, bound=">=0")
+    values["regularization"] = reader.number(table, path, "regularization", defaults.regularization, bound=">=0")
     for key in ("cube_tolerance", "envelope_tolerance", "goal_tolerance", "limit_tolerance"):
         values[key] = reader.number(table, path, key, getattr(defaults, key), bound=">0")
     values["max_time"] = reader.number(table, path, "max_time", None, bound=">0")
@@ -474,18 +574,24 @@ def _read_ipopt(reader: "_Reader", value: Any, path: str) -> tuple:
         if isinstance(option, bool) or not isinstance(option, (int, float, str)):
             raise reader.error(f"{path}.{name}", "an IPOPT option is a number or a string", option)
         try:
-            ca.nlpsol("check", "ipopt", {"x": probe, "f": probe ** 2},
-                      {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", name: option}})
+            ca.nlpsol(
+                "check",
+                "ipopt",
+                {"x": probe, "f": probe**2},
+                {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", name: option}},
+            )
         except RuntimeError as exc:
             reason = str(exc).strip().splitlines()[-1]
-            what = "no such IPOPT option" if "No such IPOPT option" in reason else \
-                "IPOPT rejects this value (" + reason.split(":")[-1].strip() + ")"
+            what = (
+                "no such IPOPT option"
+                if "No such IPOPT option" in reason
+                else "IPOPT rejects this value (" + reason.split(":")[-1].strip() + ")"
+            )
             raise reader.error(f"{path}.{name}", what, option) from None
     return tuple(sorted((str(k), v) for k, v in value.items()))
 
 
-def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
-                     solver: Solver | None) -> Trajectory:
+def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None, solver: Solver | None) -> Trajectory:
     """The ``[trajectory]`` table; without ``robot`` (a :class:`Trajectory` alone) the joint
     vectors may have any common length and no limits apply, without ``solver`` a task
     path may be start and goal alone (point-to-point)."""
@@ -494,14 +600,19 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
     if robot is not None:
         n = robot.n
     else:
-        first = next((table.get(key) for key in ("ik_seed", "start", "goal")
-                      if isinstance(table.get(key), (list, tuple))), ())
+        first = next(
+            (table.get(key) for key in ("ik_seed", "start", "goal") if isinstance(table.get(key), (list, tuple))), ()
+        )
         n = len(first)
     duration = reader.number(table, path, "duration", bound=">0")
     cycle_time = reader.number(table, path, "cycle_time", None, bound=">0")
     if cycle_time is not None and cycle_time < duration:
-        raise reader.error(f"{path}.cycle_time", f"shorter than the motion (trajectory.duration = "
-                           f"{duration:g} s): the cycle holds the goal pose after the motion", cycle_time)
+        raise reader.error(
+            f"{path}.cycle_time",
+            f"shorter than the motion (trajectory.duration = "
+            f"{duration:g} s): the cycle holds the goal pose after the motion",
+            cycle_time,
+        )
     space = reader.choice(table, path, "space", ("joint", "task"), "joint")
     timing = reader.choice(table, path, "timing", ("quintic", "linear"), "quintic")
     ik_seed = reader.vector(table, path, "ik_seed", n, None)
@@ -511,21 +622,35 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
     if space == "joint":
         for key in ("shape", "orientation", *all_shape_keys):
             if table.get(key) is not None:
-                what = 'only used with space = "task" (joint-space paths take the desired tool ' \
-                    'frames from the planned joints)' if key == "orientation" else 'only used with space = "task"'
+                what = (
+                    'only used with space = "task" (joint-space paths take the desired tool '
+                    "frames from the planned joints)"
+                    if key == "orientation"
+                    else 'only used with space = "task"'
+                )
                 raise reader.error(f"{path}.{key}", what, table[key])
         start = reader.vector(table, path, "start", n)
         goal = reader.vector(table, path, "goal", n)
         for key, pose in (("start", start), ("goal", goal)):
             for i, joint in enumerate(robot.joints if robot is not None else ()):
                 if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
-                    degrees = joint.type == "revolute" and \
-                        joint.limits[0] <= math.radians(pose[i]) <= joint.limits[1]
-                    raise reader.error(f"{path}.{key}[{i}]", f"outside {robot.limits_name(i)} "
-                                       f"{_show(list(joint.limits))} {joint_unit(joint.type, 'position')}"
-                                       + (" (degrees meant?)" if degrees else ""), pose[i])
-        return Trajectory(duration=duration, space=space, start=start, goal=goal,
-                          timing=timing, ik_seed=ik_seed, cycle_time=cycle_time)
+                    degrees = joint.type == "revolute" and joint.limits[0] <= math.radians(pose[i]) <= joint.limits[1]
+                    raise reader.error(
+                        f"{path}.{key}[{i}]",
+                        f"outside {robot.limits_name(i)} "
+                        f"{_show(list(joint.limits))} {joint_unit(joint.type, 'position')}"
+                        + (" (degrees meant?)" if degrees else ""),
+                        pose[i],
+                    )
+        return Trajectory(
+            duration=duration,
+            space=space,
+            start=start,
+            goal=goal,
+            timing=timing,
+            ik_seed=ik_seed,
+            cycle_time=cycle_time,
+        )
 
     start = reader.vector(table, path, "start", 3, None)
     goal = reader.vector(table, path, "goal", 3, None)
@@ -533,8 +658,7 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
     if shape is None:
         point_to_point = solver is None or solver.mode == "point-to-point"
         if not point_to_point or start is None or goal is None:
-            raise reader.error(f"{path}.shape", 'missing required key for space = "task" '
-                               '(polynomial, line or circle)')
+            raise reader.error(f"{path}.shape", 'missing required key for space = "task" (polynomial, line or circle)')
     else:
         for key in all_shape_keys:
             if key not in _SHAPE_KEYS[shape] and table.get(key) is not None:
@@ -555,8 +679,17 @@ def _read_trajectory(reader: "_Reader", value: Any, robot: Robot | None,
         fields["turns"] = reader.number(table, path, "turns", 1.0, bound=">0")
         fields["start_angle"] = reader.number(table, path, "start_angle", 0.0)
     fields["orientation"] = _read_orientation(reader, table.get("orientation"), f"{path}.orientation")
-    return Trajectory(duration=duration, space=space, start=start, goal=goal, shape=shape,
-                      timing=timing, ik_seed=ik_seed, cycle_time=cycle_time, **fields)
+    return Trajectory(
+        duration=duration,
+        space=space,
+        start=start,
+        goal=goal,
+        shape=shape,
+        timing=timing,
+        ik_seed=ik_seed,
+        cycle_time=cycle_time,
+        **fields,
+    )
 
 
 def _read_orientation(reader: _Reader, value: Any, path: str) -> str | tuple | None:
@@ -564,8 +697,7 @@ def _read_orientation(reader: _Reader, value: Any, path: str) -> str | tuple | N
     if value is None or value == "start":
         return value
     if not isinstance(value, Mapping):
-        raise reader.error(path, 'must be "start" or a table { rpy = [roll, pitch, yaw] } (rad, '
-                           'world frame)', value)
+        raise reader.error(path, 'must be "start" or a table { rpy = [roll, pitch, yaw] } (rad, world frame)', value)
     table = reader.table(value, path, _ORIENTATION_KEYS, required=("rpy",))
     return reader.vector(table, path, "rpy", 3)
 
@@ -577,8 +709,11 @@ def _read_constraints(reader: "_Reader", value: Any) -> Constraints:
     table = reader.table(value, path, _CONSTRAINT_KEYS)
     orientation = reader.number(table, path, "orientation", None, bound=">=0")
     if orientation is not None and orientation > math.pi:
-        raise reader.error(f"{path}.orientation", "must be at most pi rad (no two frames are further "
-                           "apart; degrees?)", table["orientation"])
+        raise reader.error(
+            f"{path}.orientation",
+            "must be at most pi rad (no two frames are further apart; degrees?)",
+            table["orientation"],
+        )
     return Constraints(
         deflection=reader.number(table, path, "deflection", 0.0, bound=">=0"),
         settle=reader.boolean(table, path, "settle", False),
@@ -595,10 +730,14 @@ def check_orientation(reader: _Reader, robot: Robot, payload: Payload, constrain
     chain = robot.description.chain if robot.urdf is not None else chain_from_dh(robot)
     if not orientation_free(chain, payload.tool, [joint.limits for joint in robot.joints]):
         return
-    warnings.warn(f"{reader.label}: constraints.orientation: not set, so the solver may turn the tool "
-                  "(and the part in it) any way that helps the payload: this arm's tool orientation is "
-                  "not fixed by the tool point, which the cube alone bounds; set the largest angle to the "
-                  "desired tool frame, rad (got nothing)", ProblemWarning, stacklevel=4)
+    warnings.warn(
+        f"{reader.label}: constraints.orientation: not set, so the solver may turn the tool "
+        "(and the part in it) any way that helps the payload: this arm's tool orientation is "
+        "not fixed by the tool point, which the cube alone bounds; set the largest angle to the "
+        "desired tool frame, rad (got nothing)",
+        ProblemWarning,
+        stacklevel=4,
+    )
 
 
 def _read_controller(reader: "_Reader", value: Any, n: int) -> Controller | None:
@@ -643,8 +782,7 @@ def _read_scenarios(reader: "_Reader", value: Any) -> tuple:
                 raise ProblemError(f"{exc} (got {_show(item)})") from None
             canonical = _format_path(tokens)
             for fixed, why in _SCENARIO_FIXED.items():
-                if canonical == fixed or canonical.startswith(fixed + ".") or \
-                        canonical.startswith(fixed + "["):
+                if canonical == fixed or canonical.startswith(fixed + ".") or canonical.startswith(fixed + "["):
                     raise reader.error(f"{path}.{key}", f"a scenario cannot change {fixed}: {why}", item)
             if item is None:
                 continue
@@ -745,20 +883,32 @@ def _validated_robot(reader: "_Reader", robot: Robot, table: Mapping) -> Robot:
         where = f"robot.joints[{i}]"
         if robot.urdf is None:
             if joint.name is not None:
-                raise reader.error(f"{where}.name", "a DH joint has no name (a URDF robot's "
-                                   "joints take theirs from the file)", joint.name)
+                raise reader.error(
+                    f"{where}.name",
+                    "a DH joint has no name (a URDF robot's joints take theirs from the file)",
+                    joint.name,
+                )
             continue
         if i >= checked.n or joint.name != checked.joints[i].name:
-            raise reader.error(where, f"not the chain of {Path(str(checked.urdf_path)).name} "
-                               f"(chain joints: {', '.join(checked.names)})", joint.name)
+            raise reader.error(
+                where,
+                f"not the chain of {Path(str(checked.urdf_path)).name} (chain joints: {', '.join(checked.names)})",
+                joint.name,
+            )
         for key in ("type", "limits"):
             if getattr(joint, key) != getattr(checked.joints[i], key):
-                raise reader.error(f"{where}.{key}", "a URDF joint's type and limits come from "
-                                   f"its file ({_show(plain(getattr(checked.joints[i], key)))})",
-                                   plain(getattr(joint, key)))
+                raise reader.error(
+                    f"{where}.{key}",
+                    "a URDF joint's type and limits come from "
+                    f"its file ({_show(plain(getattr(checked.joints[i], key)))})",
+                    plain(getattr(joint, key)),
+                )
     if robot.urdf is not None and robot.joints and len(robot.joints) != checked.n:
-        raise reader.error("robot.joints", f"the chain of {Path(str(checked.urdf_path)).name} has "
-                           f"{checked.n} joints ({', '.join(checked.names)})", len(robot.joints))
+        raise reader.error(
+            "robot.joints",
+            f"the chain of {Path(str(checked.urdf_path)).name} has {checked.n} joints ({', '.join(checked.names)})",
+            len(robot.joints),
+        )
     return checked
 
 
@@ -785,8 +935,7 @@ class _Reader:
         return f"{self.label}: " if self.label else ""
 
     def warn(self, path: str, what: str, value: Any) -> None:
-        warnings.warn(f"{self.prefix}{path}: {what} (got {_show(value)})",
-                      ProblemWarning, stacklevel=5)
+        warnings.warn(f"{self.prefix}{path}: {what} (got {_show(value)})", ProblemWarning, stacklevel=5)
 
     def mapping(self, value: Any, path: str) -> Mapping:
         """A table with names of the user's choosing as keys (``robot.hold``, ``robot.drives``)."""
@@ -800,8 +949,11 @@ class _Reader:
         for key in value:
             if key not in allowed:
                 hint = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
-                what = f"unknown key, did you mean '{hint[0]}'?" if hint else \
-                    "unknown key, valid keys: " + ", ".join(allowed)
+                what = (
+                    f"unknown key, did you mean '{hint[0]}'?"
+                    if hint
+                    else "unknown key, valid keys: " + ", ".join(allowed)
+                )
                 raise self.error(_join(path, _key_text(key)), what, value[key])
         for key in required:
             if value.get(key) is None:
@@ -823,8 +975,9 @@ class _Reader:
             raise self.error(path, "must be >= 0", value)
         return number
 
-    def number(self, table: Mapping, path: str, key: str, default: Any = _REQUIRED,
-               bound: str | None = None) -> float | None:
+    def number(
+        self, table: Mapping, path: str, key: str, default: Any = _REQUIRED, bound: str | None = None
+    ) -> float | None:
         value = table.get(key)
         if value is None:
             if default is _REQUIRED:
@@ -832,8 +985,9 @@ class _Reader:
             return default
         return self.as_number(value, _join(path, key), bound)
 
-    def integer(self, table: Mapping, path: str, key: str, default: int,
-                low: int | None = None, high: int | None = None) -> int:
+    def integer(
+        self, table: Mapping, path: str, key: str, default: int, low: int | None = None, high: int | None = None
+    ) -> int:
         value = table.get(key)
         if value is None:
             return default
@@ -862,8 +1016,7 @@ class _Reader:
             raise self.error(_join(path, key), "expected a non-empty string", value)
         return value
 
-    def choice(self, table: Mapping, path: str, key: str, options: tuple,
-               default: Any = _REQUIRED) -> str | None:
+    def choice(self, table: Mapping, path: str, key: str, options: tuple, default: Any = _REQUIRED) -> str | None:
         value = table.get(key)
         where = _join(path, key)
         if value is None:
@@ -875,8 +1028,9 @@ class _Reader:
             raise self.error(where, f"must be {allowed}", value)
         return value
 
-    def vector(self, table: Mapping, path: str, key: str, length: int,
-               default: Any = _REQUIRED, bound: str | None = None) -> tuple | None:
+    def vector(
+        self, table: Mapping, path: str, key: str, length: int, default: Any = _REQUIRED, bound: str | None = None
+    ) -> tuple | None:
         value = table.get(key)
         where = _join(path, key)
         if value is None:
@@ -897,5 +1051,3 @@ class _Reader:
         if not isinstance(value, (list, tuple)) or not value:
             raise self.error(where, "expected a non-empty list of numbers", value)
         return tuple(self.as_number(v, f"{where}[{i}]") for i, v in enumerate(value))
-
-

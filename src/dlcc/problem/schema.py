@@ -25,9 +25,25 @@ from typing import Any
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.model.urdf import ROBOT_DATA_PREFIX
 
-__all__ = ["Constraints", "Controller", "Drive", "Gear", "Joint", "Link", "Motor", "Payload",
-           "ProblemError", "ProblemWarning", "Robot", "Scenario", "Solver", "Tool", "Trajectory", "plain",
-           "trusted_sections"]
+__all__ = [
+    "Constraints",
+    "Controller",
+    "Drive",
+    "Gear",
+    "Joint",
+    "Link",
+    "Motor",
+    "Payload",
+    "ProblemError",
+    "ProblemWarning",
+    "Robot",
+    "Scenario",
+    "Solver",
+    "Tool",
+    "Trajectory",
+    "plain",
+    "trusted_sections",
+]
 
 _TRUSTED = contextvars.ContextVar("dlcc_problem_trusted", default=False)
 
@@ -80,7 +96,8 @@ class _Section:
     def __post_init__(self) -> None:
         if _TRUSTED.get():
             return
-        from dlcc.problem.reader import validated      # the reader imports this module
+        from dlcc.problem.reader import validated  # the reader imports this module
+
         checked = validated(self)
         for item in dataclasses.fields(self):
             object.__setattr__(self, item.name, getattr(checked, item.name))
@@ -374,8 +391,15 @@ class Robot(_Section):
         return f"robot.drives.{self.joints[i].name}"
 
     @classmethod
-    def from_urdf(cls, urdf, tip: str, drives: Mapping | None = None, hold: Mapping | None = None,
-                  base_xyz=(0.0, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0)) -> "Robot":
+    def from_urdf(
+        cls,
+        urdf,
+        tip: str,
+        drives: Mapping | None = None,
+        hold: Mapping | None = None,
+        base_xyz=(0.0, 0.0, 0.0),
+        base_rpy=(0.0, 0.0, 0.0),
+    ) -> "Robot":
         """The chain of a URDF file from its root link to ``tip``.
 
         Parameters
@@ -403,7 +427,8 @@ class Robot(_Section):
         ProblemError
             One line naming the key (``robot.tip``, ``robot.drives.NAME.FIELD``, ...).
         """
-        from dlcc.problem.reader import read_robot_table   # the reader imports this module
+        from dlcc.problem.reader import read_robot_table  # the reader imports this module
+
         table: dict = {"urdf": str(urdf), "tip": tip}
         if drives:
             table["drives"] = {name: plain(drive) for name, drive in drives.items()}
@@ -419,8 +444,11 @@ class Robot(_Section):
         ``<limit effort>``, ``Drive.torque_limit_source``, is not written). A URDF file given relative to a
         problem file is written as its absolute path, so the table stands on its own."""
         table: dict = {}
-        base = {key: list(value) for key, value in (("xyz", self.base_xyz), ("rpy", self.base_rpy))
-                if tuple(value) != (0.0, 0.0, 0.0)}
+        base = {
+            key: list(value)
+            for key, value in (("xyz", self.base_xyz), ("rpy", self.base_rpy))
+            if tuple(value) != (0.0, 0.0, 0.0)
+        }
         if base:
             table["base"] = base
         if self.urdf is None:
@@ -429,15 +457,18 @@ class Robot(_Section):
         package = self.urdf.startswith(ROBOT_DATA_PREFIX)
         table["urdf"] = self.urdf if package or self.urdf_path is None else self.urdf_path
         table["tip"] = self.tip
-        hold = {name: value for name, value in self.hold if value != 0.0} \
-            if self.description is None else self.description.given_hold(self.hold)
+        hold = (
+            {name: value for name, value in self.hold if value != 0.0}
+            if self.description is None
+            else self.description.given_hold(self.hold)
+        )
         if hold:
             table["hold"] = hold
         drives = {}
         for joint in self.joints:
             drive = joint.drive.to_dict()
             if joint.drive.torque_limit_source is not None:
-                del drive["torque_limit"]           # the URDF's <limit effort>, not stated
+                del drive["torque_limit"]  # the URDF's <limit effort>, not stated
             if drive:
                 drives[joint.name] = drive
         if drives:
@@ -767,42 +798,69 @@ class Scenario(_Section):
 
 
 # Keys each table accepts (the reader rejects any other).
-_TOP_KEYS = ("problem", "robot", "tool", "payload", "trajectory", "constraints", "controller", "solver",
-             "scenarios")
+_TOP_KEYS = ("problem", "robot", "tool", "payload", "trajectory", "constraints", "controller", "solver", "scenarios")
 # Key paths a scenario may not change: one NLP with one horizon serves every scenario.
-_SCENARIO_FIXED = {"solver": "one solver serves every scenario",
-                   "scenarios": "scenarios do not nest",
-                   "trajectory.duration": "every scenario shares the one motor command's horizon",
-                   "problem.name": "the scenarios belong to one problem"}
+_SCENARIO_FIXED = {
+    "solver": "one solver serves every scenario",
+    "scenarios": "scenarios do not nest",
+    "trajectory.duration": "every scenario shares the one motor command's horizon",
+    "problem.name": "the scenarios belong to one problem",
+}
 _PROBLEM_KEYS = ("name", "gravity")
 _ROBOT_KEYS = ("base", "joints", "urdf", "tip", "hold", "drives")
 _URDF_ONLY_KEYS = ("tip", "hold", "drives")
 _BASE_KEYS = ("xyz", "rpy")
 _JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "drive")
 _LINK_KEYS = ("mass", "com", "inertia")
-_DRIVE_KEYS = ("stiffness", "rotor_inertia", "damping", "friction",
-               "stall_torque", "no_load_speed", "torque_limit", "rated_torque", "motor", "gear")
+_DRIVE_KEYS = (
+    "stiffness",
+    "rotor_inertia",
+    "damping",
+    "friction",
+    "stall_torque",
+    "no_load_speed",
+    "torque_limit",
+    "rated_torque",
+    "motor",
+    "gear",
+)
 _MOTOR_KEYS = ("stall_torque", "no_load_speed", "rotor_inertia", "rated_torque", "friction")
-_GEAR_KEYS = ("ratio", "efficiency", "rotor_inertia", "stiffness", "rated_torque", "peak_torque",
-              "max_input_speed")
-_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration", "cog", "shape",
-                 "inertia_per_kg", "rpy")
+_GEAR_KEYS = ("ratio", "efficiency", "rotor_inertia", "stiffness", "rated_torque", "peak_torque", "max_input_speed")
+_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration", "cog", "shape", "inertia_per_kg", "rpy")
 _TOOL_KEYS = ("tcp", "mass", "cog", "inertia")
 _SHAPE_KEYS = {
     "polynomial": ("x", "y", "z"),
     "line": ("from", "to"),
     "circle": ("center", "radius", "normal", "turns", "start_angle"),
 }
-_TRAJECTORY_KEYS = ("duration", "space", "start", "goal", "shape", "timing", "ik_seed",
-                    "x", "y", "z", "from", "to", "center", "radius", "normal", "turns",
-                    "start_angle", "orientation", "cycle_time")
+_TRAJECTORY_KEYS = (
+    "duration",
+    "space",
+    "start",
+    "goal",
+    "shape",
+    "timing",
+    "ik_seed",
+    "x",
+    "y",
+    "z",
+    "from",
+    "to",
+    "center",
+    "radius",
+    "normal",
+    "turns",
+    "start_angle",
+    "orientation",
+    "cycle_time",
+)
 _ORIENTATION_KEYS = ("rpy",)
 _CONSTRAINT_KEYS = ("deflection", "settle", "orientation")
 _CONTROLLER_KEYS = ("kp", "kd")
 _SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
 _SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")
 _SOLVER_BOOLEANS = ("iterate", "refine")
-SCHEMES = ("auto", "flat", "hermite-simpson", "radau")    # solver.scheme, also the CLI's --scheme
+SCHEMES = ("auto", "flat", "hermite-simpson", "radau")  # solver.scheme, also the CLI's --scheme
 _SOLVER_CHOICES = {
     "method": ("collocation", "pointwise"),
     "mode": ("tracking", "point-to-point"),

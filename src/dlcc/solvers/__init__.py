@@ -72,22 +72,30 @@ def solve(problem, method: str | None = None, **options):
     method = problem.solver.method
     if method not in METHODS:
         raise ProblemError(f"solver.method: must be one of {', '.join(METHODS)} (got {method!r})")
-    if problem.scenarios and method == "collocation" and any(
-            _rated(joint.drive) for variant in (problem, *problem.scenario_problems())
-            for joint in variant.robot.joints):
+    if (
+        problem.scenarios
+        and method == "collocation"
+        and any(
+            _rated(joint.drive) for variant in (problem, *problem.scenario_problems()) for joint in variant.robot.joints
+        )
+    ):
         where = f"{problem.source or problem.name}: "
-        raise ProblemError(f"{where}scenarios: the robust collocation does not carry drive ratings (rated_torque, "
-                           "gear tables) yet: solve the scenarios one by one, or with method = 'pointwise' "
-                           "(got a problem with both)")
+        raise ProblemError(
+            f"{where}scenarios: the robust collocation does not carry drive ratings (rated_torque, "
+            "gear tables) yet: solve the scenarios one by one, or with method = 'pointwise' "
+            "(got a problem with both)"
+        )
     with catch_interrupt():
         if problem.scenarios:
-            result = _pointwise_minimum(problem, report, progress) if method == "pointwise" else \
-                solve_robust(problem, initial_guess=initial_guess, progress=progress)
+            result = (
+                _pointwise_minimum(problem, report, progress)
+                if method == "pointwise"
+                else solve_robust(problem, initial_guess=initial_guess, progress=progress)
+            )
         elif method == "pointwise":
             result = solve_pointwise(problem, sensitivities=report, progress=progress)
         else:
-            result = solve_collocation(problem, initial_guess=initial_guess, sensitivities=report,
-                                       progress=progress)
+            result = solve_collocation(problem, initial_guess=initial_guess, sensitivities=report, progress=progress)
     result["joint_labels"] = joint_labels(problem)
     result["joint_types"] = [joint.type for joint in problem.robot.joints]
     result["binding"] = with_cap_source(problem, result.get("binding"))
@@ -108,44 +116,54 @@ def with_cap_source(problem, binding):
     j = int(binding["joint"])
     if not 0 <= j < problem.n:
         return binding
-    source = problem.robot.joints[j].drive.torque_limit_source or \
-        f"{problem.robot.drive_key(j)}.torque_limit"
+    source = problem.robot.joints[j].drive.torque_limit_source or f"{problem.robot.drive_key(j)}.torque_limit"
     return {**binding, "source": source}
+
+
 def _rated(drive) -> bool:
     """Whether a drive has a rating of DESIGN section 12 (thermal, or a gear's)."""
     gear = drive.gear
-    return drive.rated_torque is not None or (gear is not None and any(
-        value is not None for value in (gear.rated_torque, gear.peak_torque, gear.max_input_speed)))
+    return drive.rated_torque is not None or (
+        gear is not None
+        and any(value is not None for value in (gear.rated_torque, gear.peak_torque, gear.max_input_speed))
+    )
 
 
 def _pointwise_minimum(problem, sensitivities: bool, progress) -> DLCCResult:
     """The smallest pointwise capacity over the scenarios (each with its own torques)."""
-    results = [solve_pointwise(variant, sensitivities=sensitivities, progress=progress)
-               for variant in problem.scenario_problems()]
+    results = [
+        solve_pointwise(variant, sensitivities=sensitivities, progress=progress)
+        for variant in problem.scenario_problems()
+    ]
     table = []
     for scenario, result in zip(problem.scenarios, results):
         verification = result.get("verification") or {}
-        table.append({"name": scenario.name, "values": dict(scenario.values),
-                      "payload_kg": result["payload"] if result["success"] else None,
-                      "success": bool(result["success"]), "status": result["status"],
-                      "binding": result["binding"],
-                      "verification": {k: verification.get(k) for k in
-                                       ("max_cube_violation_m", "max_envelope_violation_nm")}})
+        table.append(
+            {
+                "name": scenario.name,
+                "values": dict(scenario.values),
+                "payload_kg": result["payload"] if result["success"] else None,
+                "success": bool(result["success"]),
+                "status": result["status"],
+                "binding": result["binding"],
+                "verification": {k: verification.get(k) for k in ("max_cube_violation_m", "max_envelope_violation_nm")},
+            }
+        )
     failed = [i for i, r in enumerate(results) if not r["success"]]
     pick = failed[0] if failed else min(range(len(results)), key=lambda i: results[i]["payload"])
     chosen = results[pick]
     names = [s.name for s in problem.scenarios]
-    note = (f"pointwise with [[scenarios]]: the payload is the MINIMUM of the {len(results)} scenarios' "
-            f"own pointwise capacities (each tracks the path with its own feed-forward torques, not "
-            f"one shared command; collocation gives the one-command capacity); "
-            + (f"scenario {names[pick]} failed ({chosen['status']})" if failed else
-               f"scenario {names[pick]} limits it"))
+    note = (
+        f"pointwise with [[scenarios]]: the payload is the MINIMUM of the {len(results)} scenarios' "
+        f"own pointwise capacities (each tracks the path with its own feed-forward torques, not "
+        f"one shared command; collocation gives the one-command capacity); "
+        + (f"scenario {names[pick]} failed ({chosen['status']})" if failed else f"scenario {names[pick]} limits it")
+    )
     out = DLCCResult(chosen)
     out["payload"] = chosen["payload"] if not failed else math.nan
     out["success"] = not failed
     out["binding"] = {**(chosen.get("binding") or {}), "scenario": pick}
     out["warnings"] = [note] + list(chosen.get("warnings") or [])
-    out["extra"] = {**(chosen.get("extra") or {}), "robust": "minimum over scenarios (pointwise)",
-                    "scenarios": table}
+    out["extra"] = {**(chosen.get("extra") or {}), "robust": "minimum over scenarios (pointwise)", "scenarios": table}
     out["solve_time_s"] = sum(float(r.get("solve_time_s") or 0.0) for r in results)
     return out

@@ -28,7 +28,12 @@ import time
 import numpy as np
 
 from dlcc.budget import (
-    MAX_SPRING_PERIODS, Budget, TimeLimit, memory_limit, require_fits, spring_periods,
+    MAX_SPRING_PERIODS,
+    Budget,
+    TimeLimit,
+    memory_limit,
+    require_fits,
+    spring_periods,
 )
 from dlcc.labels import binding_text, joint_label, rating_key, violation_entry
 from dlcc.model import build_model
@@ -39,8 +44,14 @@ from dlcc.model.orientation import angle_entry, orientation_report, tool_angles
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import (
-    KINEMATIC_PREFIXES, affine_binding, affine_sensitivities, complete, describe, parameters,
-    result_fields, undefined,
+    KINEMATIC_PREFIXES,
+    affine_binding,
+    affine_sensitivities,
+    complete,
+    describe,
+    parameters,
+    result_fields,
+    undefined,
 )
 from dlcc.simulate import sample_bytes, simulate
 from dlcc.trajectory import build_path
@@ -121,8 +132,13 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     model = build_model(problem)
     inverse_model = problem.solver.inverse_model
     _check_problem(problem, model, inverse_model)
-    require_fits(lambda k: pointwise_bytes(model, k), int(problem.solver.nodes), memory_limit(problem),
-                 f"{problem.source or problem.name}: solver.nodes", "pointwise samples")
+    require_fits(
+        lambda k: pointwise_bytes(model, k),
+        int(problem.solver.nodes),
+        memory_limit(problem),
+        f"{problem.source or problem.name}: solver.nodes",
+        "pointwise samples",
+    )
     own_path = path is not None
     if path is None:
         path = build_path(problem, model)
@@ -135,24 +151,32 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     orientation_applies = theta is not None and theta > 0
     accuracy_applies = r_p > 0 or orientation_applies
     if r_p <= 0 and orientation_applies:
-        warnings.append("constraints.deflection = 0: the accuracy cube is not applied (the orientation "
-                        "bound is)")
+        warnings.append("constraints.deflection = 0: the accuracy cube is not applied (the orientation bound is)")
     elif r_p <= 0:
-        warnings.append("constraints.deflection = 0: the accuracy constraint is not applied "
-                        "(c_p = inf), the payload is limited by the actuators only")
+        warnings.append(
+            "constraints.deflection = 0: the accuracy constraint is not applied "
+            "(c_p = inf), the payload is limited by the actuators only"
+        )
     if theta == 0:
-        warnings.append("constraints.orientation = 0: the orientation extrapolation needs a positive bound; "
-                        "not applied")
+        warnings.append(
+            "constraints.orientation = 0: the orientation extrapolation needs a positive bound; not applied"
+        )
     if problem.constraints.settle:
-        warnings.append("constraints.settle: not applied by the pointwise algorithm "
-                        "(it has no end-of-motion condition)")
+        warnings.append(
+            "constraints.settle: not applied by the pointwise algorithm (it has no end-of-motion condition)"
+        )
 
     periods = spring_periods(model, duration)
     if accuracy_applies and periods > MAX_SPRING_PERIODS:
-        return _stopped(problem, budget, inverse_model, "unverifiable",
-                        f"trajectory.duration = {duration:g} s spans {periods:.3g} periods of the "
-                        f"fastest spring mode; the accuracy simulation follows at most "
-                        f"{MAX_SPRING_PERIODS:.0e}, so the accuracy coefficient cannot be computed")
+        return _stopped(
+            problem,
+            budget,
+            inverse_model,
+            "unverifiable",
+            f"trajectory.duration = {duration:g} s spans {periods:.3g} periods of the "
+            f"fastest spring mode; the accuracy simulation follows at most "
+            f"{MAX_SPRING_PERIODS:.0e}, so the accuracy coefficient cannot be computed",
+        )
     tick = time.perf_counter()
     samples = path.evaluate(t)
     actuator_time = time.perf_counter() - tick
@@ -182,13 +206,21 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         tick = time.perf_counter()
         motion = motor_motion(model, samples, (0.0, m_e), inverse_model)
         c_a, kind_a, joint_a, violated_a = actuator_coefficients(
-            model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1])
+            model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1]
+        )
         kinds_a = [CONSTRAINT_KINDS[k] for k in kind_a]
         cycle = []
         if rated:
             (c_i, kinds_i, joint_i, violated_i), cycle = rating_limits(
-                model, samples, weights, motion, (0.0, m_e), path.evaluate(duration)[0], duration,
-                problem.trajectory.cycle)
+                model,
+                samples,
+                weights,
+                motion,
+                (0.0, m_e),
+                path.evaluate(duration)[0],
+                duration,
+                problem.trajectory.cycle,
+            )
             tighter = c_i < c_a
             c_a = np.where(tighter, c_i, c_a)
             joint_a = np.where(tighter, joint_i, joint_a)
@@ -225,8 +257,10 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         if abs(m_load - m_e) <= FIXED_POINT_TOLERANCE * m_load:
             break
         if iterations >= MAX_ITERATIONS:
-            warnings.append(f"solver.iterate: no fixed point after {MAX_ITERATIONS} iterations "
-                            f"(last m_e {m_e:.9g} kg, m_load {m_load:.9g} kg)")
+            warnings.append(
+                f"solver.iterate: no fixed point after {MAX_ITERATIONS} iterations "
+                f"(last m_e {m_e:.9g} kg, m_load {m_load:.9g} kg)"
+            )
             break
         m_e = m_load
 
@@ -247,8 +281,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
             worst = min(cycle, key=lambda e: e["c"])
             binding = {"kind": worst["kind"], "joint": int(worst["joint"]), "time_s": None}
         elif c_a[j] <= c_p[j]:
-            binding = {"kind": kinds_a[j], "joint": int(joint_a[j]),
-                       "time_s": float(t[j])}
+            binding = {"kind": kinds_a[j], "joint": int(joint_a[j]), "time_s": float(t[j])}
         else:
             binding = {"kind": "orientation" if turned[j] else "cube", "joint": None, "time_s": float(t[j])}
     if infeasible:
@@ -261,15 +294,21 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     unloaded = {}
     if status == "infeasible_without_payload":
         # shown = 0: the motion above is the unloaded one
-        violation = worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
-                                    u, motion["w"][0], t)
-        for kind, violated, spread, allowed in (("cube", violated_cube, delta_n, r_p),
-                                                ("orientation", violated_o, phi_n, theta)):
+        violation = worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit, u, motion["w"][0], t)
+        for kind, violated, spread, allowed in (
+            ("cube", violated_cube, delta_n, r_p),
+            ("orientation", violated_o, phi_n, theta),
+        ):
             if np.any(violated):
                 k = int(np.argmax(spread))
-                row = {"kind": kind, "joint": None, "time_s": float(t[k]),
-                       "deviation": float(spread[k]), "allowed": allowed,
-                       "excess": float(spread[k] / allowed - 1.0)}
+                row = {
+                    "kind": kind,
+                    "joint": None,
+                    "time_s": float(t[k]),
+                    "deviation": float(spread[k]),
+                    "allowed": allowed,
+                    "excess": float(spread[k] / allowed - 1.0),
+                }
                 if violation is None or row["excess"] > violation["excess"]:
                     violation = row
         if violation is not None:
@@ -282,8 +321,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     if accuracy_applies and failure is None:
         cached = deviations.get(shown)
         try:
-            delta, sim = cached if cached is not None else \
-                tool_deviation(problem, model, path, t, shown, budget)
+            delta, sim = cached if cached is not None else tool_deviation(problem, model, path, t, shown, budget)
         except TimeLimit:
             return _stopped(problem, budget, inverse_model, "time_limit", _SPENT.format(budget.max_time))
         tool = sim.tool
@@ -302,8 +340,7 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
     verification = {
         "max_cube_violation_m": max_cube,
         "max_envelope_violation_nm": worst,
-        "max_envelope_violation_joint":
-            int(np.argmax(envelope_violation.max(axis=0))) if worst > 0 else None,
+        "max_envelope_violation_joint": int(np.argmax(envelope_violation.max(axis=0))) if worst > 0 else None,
         "tool": "simulated" if accuracy_applies and failure is None else "path",
         **turned_fields,
     }
@@ -314,9 +351,23 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
 
     report = None
     if success and sensitivities:
-        report = complete(problem, model, m_load, *_sensitivities(
-            problem, model, path, t, inverse_model, c_p * m_e if accuracy_applies else None,
-            np.where(turned, phi_e - phi_n, delta_e - delta_n), m_e, own_path, turned))
+        report = complete(
+            problem,
+            model,
+            m_load,
+            *_sensitivities(
+                problem,
+                model,
+                path,
+                t,
+                inverse_model,
+                c_p * m_e if accuracy_applies else None,
+                np.where(turned, phi_e - phi_n, delta_e - delta_n),
+                m_e,
+                own_path,
+                turned,
+            ),
+        )
     sens, elasticities, sens_extra = result_fields(report)
 
     return DLCCResult(
@@ -330,25 +381,40 @@ def solve_pointwise(problem, *, path=None, sensitivities: bool = True, progress=
         sensitivities=sens,
         elasticities=elasticities,
         trajectory={
-            "t": t, "q": samples[0], "theta": motion["theta"][0], "qd": samples[1],
-            "thetad": motion["thetad"][0], "u": u, "upper": upper, "lower": lower,
-            "tool": tool, "tool_desired": tool_desired, **angle_entry(problem, model, path, t, moved),
+            "t": t,
+            "q": samples[0],
+            "theta": motion["theta"][0],
+            "qd": samples[1],
+            "thetad": motion["thetad"][0],
+            "u": u,
+            "upper": upper,
+            "lower": lower,
+            "tool": tool,
+            "tool_desired": tool_desired,
+            **angle_entry(problem, model, path, t, moved),
             **({"tau_out": model.map(model.inverse_dynamics, *samples[:3], shown)} if rated else {}),
         },
         verification=verification,
         iterations=iterations,
         solve_time_s=time.perf_counter() - start_time,
         nodes=int(t.size),
-        coefficients={"actuator": c_a, "accuracy": c_p,
-                      **({"cycle": cycle_table(model, cycle)} if cycle else {})},
-        deviations={"no_load": delta_n, "experimental": delta_e,
-                    **({"angle_no_load": phi_n, "angle_experimental": phi_e} if orientation_applies else {})},
+        coefficients={"actuator": c_a, "accuracy": c_p, **({"cycle": cycle_table(model, cycle)} if cycle else {})},
+        deviations={
+            "no_load": delta_n,
+            "experimental": delta_e,
+            **({"angle_no_load": phi_n, "angle_experimental": phi_e} if orientation_applies else {}),
+        },
         load_coefficient=c,
         experimental_mass_kg=m_e,
         warnings=warnings,
-        extra={"inverse_model": inverse_model, "actuator_time_s": actuator_time,
-               "accuracy_time_s": accuracy_time, "verification_time_s": verification_time,
-               **sens_extra, **unloaded},
+        extra={
+            "inverse_model": inverse_model,
+            "actuator_time_s": actuator_time,
+            "accuracy_time_s": accuracy_time,
+            "verification_time_s": verification_time,
+            **sens_extra,
+            **unloaded,
+        },
         _control=control,
         _breakpoints=[],
     )
@@ -377,8 +443,12 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
         where = " and ".join(describe(p) for p in pieces)
         return undefined(problem, model, f"kink: {where} bind together")
     if cube:
-        values, notes = undefined(problem, model, "the accuracy coefficient c_p binds: it comes from "
-                                  "simulations of the elastic arm, whose derivatives are not computed")
+        values, notes = undefined(
+            problem,
+            model,
+            "the accuracy coefficient c_p binds: it comes from "
+            "simulations of the elastic arm, whose derivatives are not computed",
+        )
         if not problem.solver.iterate:
             sample = cube[0]["sample"]
             key = "constraints.orientation" if turned[sample] else "constraints.deflection"
@@ -386,18 +456,26 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
             notes.pop(key)
             other = "constraints.deflection" if turned[sample] else "constraints.orientation"
             if other in values and (problem.constraints.orientation or 0) > 0 and r_p > 0:
-                values[other] = 0.0                  # the other accuracy limit is not the binding one
+                values[other] = 0.0  # the other accuracy limit is not the binding one
                 notes.pop(other, None)
         return values, notes
-    kinematic = [k for k in parameters(problem, model) if k.startswith(KINEMATIC_PREFIXES)] \
-        if own_path else []
-    values, notes = affine_sensitivities(problem, model, path, t, inverse_model, pieces, m,
-                                         skip=["constraints.deflection", "constraints.orientation"] + kinematic)
+    kinematic = [k for k in parameters(problem, model) if k.startswith(KINEMATIC_PREFIXES)] if own_path else []
+    values, notes = affine_sensitivities(
+        problem,
+        model,
+        path,
+        t,
+        inverse_model,
+        pieces,
+        m,
+        skip=["constraints.deflection", "constraints.orientation"] + kinematic,
+    )
     if theta is not None:
         values["constraints.orientation"] = 0.0 if theta > 0 else None
         if theta == 0:
-            notes["constraints.orientation"] = ("constraints.orientation = 0: the orientation bound is not "
-                                                "applied, and any theta_p > 0 applies it")
+            notes["constraints.orientation"] = (
+                "constraints.orientation = 0: the orientation bound is not applied, and any theta_p > 0 applies it"
+            )
     for key in kinematic:
         values[key] = None
         notes[key] = "the path was handed to the solver, not built from the problem"
@@ -405,8 +483,9 @@ def _sensitivities(problem, model, path, t, inverse_model, accuracy_limit, sprea
         values["constraints.deflection"] = 0.0
     else:
         values["constraints.deflection"] = None
-        notes["constraints.deflection"] = ("R_p = 0: the accuracy constraint is not applied, and any "
-                                           "R_p > 0 applies it, so m*(R_p) jumps at 0")
+        notes["constraints.deflection"] = (
+            "R_p = 0: the accuracy constraint is not applied, and any R_p > 0 applies it, so m*(R_p) jumps at 0"
+        )
     return values, notes
 
 
@@ -427,13 +506,17 @@ def violated_ratings(problem, kinds, joints, violated, t, cycle) -> list:
         kind, joint = kinds[k], int(joints[k])
         if kind in RATING_KINDS and (kind, joint) not in seen:
             seen.add((kind, joint))
-            lines.append(f"{joint_label(problem, joint)}: even without payload the motion breaks its "
-                         f"{binding_text(kind, None)} ({rating_key(problem, joint, kind)}) at t = {t[k]:.4g} s")
+            lines.append(
+                f"{joint_label(problem, joint)}: even without payload the motion breaks its "
+                f"{binding_text(kind, None)} ({rating_key(problem, joint, kind)}) at t = {t[k]:.4g} s"
+            )
     for entry in cycle:
         if entry["violated"]:
-            lines.append(f"{joint_label(problem, entry['joint'])}: even without payload the cycle breaks "
-                         f"its {binding_text(entry['kind'], None)} "
-                         f"({rating_key(problem, entry['joint'], entry['kind'])})")
+            lines.append(
+                f"{joint_label(problem, entry['joint'])}: even without payload the cycle breaks "
+                f"its {binding_text(entry['kind'], None)} "
+                f"({rating_key(problem, entry['joint'], entry['kind'])})"
+            )
     return lines
 
 
@@ -441,11 +524,9 @@ def _check_problem(problem, model, inverse_model) -> None:
     """Reject what the pointwise algorithm cannot do (one-line ProblemError)."""
     where = f"{problem.source}: " if problem.source else ""
     if problem.solver.mode != "tracking":
-        raise ProblemError(f"{where}solver.mode: pointwise needs a prescribed path "
-                           f"(got {problem.solver.mode!r})")
+        raise ProblemError(f"{where}solver.mode: pointwise needs a prescribed path (got {problem.solver.mode!r})")
     if inverse_model not in INVERSE_MODELS:
-        raise ProblemError(f"{where}solver.inverse_model: must be 'rigid' or 'elastic' "
-                           f"(got {inverse_model!r})")
+        raise ProblemError(f"{where}solver.inverse_model: must be 'rigid' or 'elastic' (got {inverse_model!r})")
     if inverse_model == "elastic":
         require_flat(model, "the elastic inverse model", problem.source)
 
@@ -506,13 +587,24 @@ def tracking_control(model, path, mass: float, controller=None):
 def _stopped(problem, budget, inverse_model, status: str, message: str) -> DLCCResult:
     """No payload: stopped by ``solver.max_time`` or an accuracy simulation too long to run."""
     return DLCCResult(
-        payload=np.nan, success=False, status=status, method="pointwise", mode="tracking",
-        problem=problem.name, binding={"kind": None, "joint": None, "time_s": None},
-        sensitivities={}, trajectory={},
+        payload=np.nan,
+        success=False,
+        status=status,
+        method="pointwise",
+        mode="tracking",
+        problem=problem.name,
+        binding={"kind": None, "joint": None, "time_s": None},
+        sensitivities={},
+        trajectory={},
         verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None},
-        iterations=0, solve_time_s=budget.elapsed(), nodes=int(problem.solver.nodes),
+        iterations=0,
+        solve_time_s=budget.elapsed(),
+        nodes=int(problem.solver.nodes),
         warnings=[message],
-        extra={"inverse_model": inverse_model}, _control=None, _breakpoints=[])
+        extra={"inverse_model": inverse_model},
+        _control=None,
+        _breakpoints=[],
+    )
 
 
 def tool_deviation(problem, model, path, t, mass: float, budget=None):
@@ -540,10 +632,18 @@ def tool_deviation(problem, model, path, t, mass: float, budget=None):
     sim : dlcc.simulate.SimulationResult
     """
     x0, _ = model.static_equilibrium(np.asarray(path.start_pose(), dtype=float), mass)
-    sim = simulate(problem, payload=mass, control=tracking_control(model, path, mass, problem.controller),
-                   t_final=float(path.duration), x0=x0, method="adaptive", samples=t.size,
-                   rtol=SIMULATION_RTOL, atol=SIMULATION_ATOL,
-                   **({} if budget is None else {"budget": budget}))
+    sim = simulate(
+        problem,
+        payload=mass,
+        control=tracking_control(model, path, mass, problem.controller),
+        t_final=float(path.duration),
+        x0=x0,
+        method="adaptive",
+        samples=t.size,
+        rtol=SIMULATION_RTOL,
+        atol=SIMULATION_ATOL,
+        **({} if budget is None else {"budget": budget}),
+    )
     desired = np.asarray(path.tool_desired(t), dtype=float).reshape(t.size, 3)
     delta = np.max(np.abs(sim.tool - desired), axis=1) if sim.success else np.full(t.size, np.nan)
     return delta, sim

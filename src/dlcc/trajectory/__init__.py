@@ -78,8 +78,17 @@ from dlcc.trajectory.ik import analytic_ik_2r, analytic_ik_3r
 from dlcc.trajectory.paths import REACH_TOLERANCE, SINGULAR_TOLERANCE, JointPath, Path, _number, quintic
 from dlcc.trajectory.task import TaskPath
 
-__all__ = ["REACH_TOLERANCE", "SINGULAR_TOLERANCE", "JointPath", "Path", "TaskPath", "analytic_ik_2r",
-           "analytic_ik_3r", "build_path", "quintic"]
+__all__ = [
+    "REACH_TOLERANCE",
+    "SINGULAR_TOLERANCE",
+    "JointPath",
+    "Path",
+    "TaskPath",
+    "analytic_ik_2r",
+    "analytic_ik_3r",
+    "build_path",
+    "quintic",
+]
 
 _CACHE: dict = {}
 
@@ -95,20 +104,20 @@ def _joint_path(problem, model) -> JointPath:
             raise ProblemError(f"{label}: trajectory.{key}: missing for space = 'joint'")
         pose = np.asarray(value, dtype=float).ravel()
         if pose.shape != (n,):
-            raise ProblemError(f"{label}: trajectory.{key}: must have {n} entries, rad or m "
-                               f"(got {list(pose)})")
+            raise ProblemError(f"{label}: trajectory.{key}: must have {n} entries, rad or m (got {list(pose)})")
         for i, joint in enumerate(problem.robot.joints):
             if joint.limits is not None and not joint.limits[0] <= pose[i] <= joint.limits[1]:
-                raise ProblemError(f"{label}: trajectory.{key}[{i}]: outside "
-                                   f"{problem.robot.limits_name(i)} "
-                                   f"[{_number(joint.limits[0])}, {_number(joint.limits[1])}] "
-                                   f"(got {_number(pose[i])})")
+                raise ProblemError(
+                    f"{label}: trajectory.{key}[{i}]: outside "
+                    f"{problem.robot.limits_name(i)} "
+                    f"[{_number(joint.limits[0])}, {_number(joint.limits[1])}] "
+                    f"(got {_number(pose[i])})"
+                )
         poses[key] = pose
     return JointPath(model, trajectory.duration, poses["start"], poses["goal"])
 
 
-def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLERANCE,
-               ik: str = "auto") -> Path:
+def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLERANCE, ik: str = "auto") -> Path:
     """The desired motion of a problem (see the module docstring for the math).
 
     Parameters
@@ -139,11 +148,19 @@ def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLE
         model = build_model(problem)
     trajectory = problem.trajectory
     if trajectory.duration is None or not trajectory.duration > 0:
-        raise ProblemError(f"{problem.source or problem.name}: trajectory.duration: must be > 0, s "
-                           f"(got {trajectory.duration!r})")
-    key = (id(model), repr(problem.robot), repr(problem.payload.tool), repr(trajectory),
-           problem.constraints.orientation is not None, problem.source or problem.name,
-           float(singular_tolerance), ik)
+        raise ProblemError(
+            f"{problem.source or problem.name}: trajectory.duration: must be > 0, s (got {trajectory.duration!r})"
+        )
+    key = (
+        id(model),
+        repr(problem.robot),
+        repr(problem.payload.tool),
+        repr(trajectory),
+        problem.constraints.orientation is not None,
+        problem.source or problem.name,
+        float(singular_tolerance),
+        ik,
+    )
     path = _CACHE.get(key)
     if path is not None and path.model is model:
         return path
@@ -152,10 +169,10 @@ def build_path(problem, model=None, *, singular_tolerance: float = SINGULAR_TOLE
     elif trajectory.space == "task":
         path = TaskPath(problem, model, singular_tolerance=singular_tolerance, ik=ik)
     else:
-        raise ProblemError(f"{problem.source or problem.name}: trajectory.space: must be 'joint' "
-                           f"or 'task' (got {trajectory.space!r})")
+        raise ProblemError(
+            f"{problem.source or problem.name}: trajectory.space: must be 'joint' or 'task' (got {trajectory.space!r})"
+        )
     if len(_CACHE) > 32:
         _CACHE.clear()
     _CACHE[key] = path
     return path
-

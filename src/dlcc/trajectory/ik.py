@@ -46,7 +46,7 @@ def analytic_ik_2r(x, y, l1: float, l2: float, elbow: str = "down"):
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    cos2 = (x ** 2 + y ** 2 - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+    cos2 = (x**2 + y**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
     if np.any(np.abs(cos2) > 1.0 + 1e-12):
         raise ValueError("point out of reach of the planar 2R arm")
     theta2 = _elbow_sign(elbow) * np.arccos(np.clip(cos2, -1.0, 1.0))

@@ -36,20 +36,24 @@ def quintic(tau):
         and second derivatives zero at both ends.
     """
     tau = np.asarray(tau, dtype=float)
-    s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
-    s1 = 30.0 * tau ** 2 * (1.0 - tau) ** 2
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    s1 = 30.0 * tau**2 * (1.0 - tau) ** 2
     s2 = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
-    s3 = 60.0 * (1.0 - 6.0 * tau + 6.0 * tau ** 2)
+    s3 = 60.0 * (1.0 - 6.0 * tau + 6.0 * tau**2)
     s4 = 360.0 * (2.0 * tau - 1.0)
     return s, s1, s2, s3, s4
 
 
 # ----------------------------------------------------------------- analytic IK
 
-_REACH_SUSPECTS = ("the keys that usually cause this: robot.joints[i].alpha (rad, not degrees), "
-                   "robot.joints[i].d (m) and trajectory.ik_seed (the IK branch)")
-_REACH_SUSPECTS_URDF = ("the keys that usually cause this: robot.tip, payload.tool (m, in the tip "
-                        "frame) and trajectory.ik_seed (the IK branch)")
+_REACH_SUSPECTS = (
+    "the keys that usually cause this: robot.joints[i].alpha (rad, not degrees), "
+    "robot.joints[i].d (m) and trajectory.ik_seed (the IK branch)"
+)
+_REACH_SUSPECTS_URDF = (
+    "the keys that usually cause this: robot.tip, payload.tool (m, in the tip "
+    "frame) and trajectory.ik_seed (the IK branch)"
+)
 
 
 def _reach_suspects(robot) -> str:
@@ -221,7 +225,7 @@ class JointPath(Path):
         s = quintic(tc / T)
         step = self.goal - self.start
         q = self.start + np.outer(s[0], step)
-        return (q,) + tuple(np.outer(s[k] / T ** k, step) for k in range(1, orders))
+        return (q,) + tuple(np.outer(s[k] / T**k, step) for k in range(1, orders))
 
     def _tool(self, tc):
         return self.model.map(self._rates, *self._joint(tc))

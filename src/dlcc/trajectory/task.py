@@ -16,8 +16,17 @@ from dlcc.problem.plausibility import arm_reach, reach_terms
 
 from dlcc.trajectory.ik import analytic_ik_2r
 from dlcc.trajectory.paths import (
-    Path, REACH_TOLERANCE, SINGULAR_TOLERANCE, _CHECK_SAMPLES, _NEWTON_ITERATIONS, _NEWTON_TOLERANCE,
-    _UNWRAP_SAMPLES, _number, _point, _reach_suspects, _time,
+    Path,
+    REACH_TOLERANCE,
+    SINGULAR_TOLERANCE,
+    _CHECK_SAMPLES,
+    _NEWTON_ITERATIONS,
+    _NEWTON_TOLERANCE,
+    _UNWRAP_SAMPLES,
+    _number,
+    _point,
+    _reach_suspects,
+    _time,
 )
 
 
@@ -39,21 +48,18 @@ def _desired_function(trajectory, label: str) -> ca.Function:
     T = float(trajectory.duration)
     if trajectory.timing == "quintic":
         tau = t / T
-        s = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
     elif trajectory.timing == "linear":
         s = t / T
     else:
-        raise ProblemError(f"{label}: trajectory.timing: must be 'quintic' or 'linear' "
-                           f"(got {trajectory.timing!r})")
+        raise ProblemError(f"{label}: trajectory.timing: must be 'quintic' or 'linear' (got {trajectory.timing!r})")
 
     def vector(name, value):
         if value is None:
-            raise ProblemError(f"{label}: trajectory.{name}: missing for shape = "
-                               f"{trajectory.shape!r}")
+            raise ProblemError(f"{label}: trajectory.{name}: missing for shape = {trajectory.shape!r}")
         value = np.asarray(value, dtype=float).ravel()
         if value.shape != (3,):
-            raise ProblemError(f"{label}: trajectory.{name}: must have 3 entries, m "
-                               f"(got {list(value)})")
+            raise ProblemError(f"{label}: trajectory.{name}: must have 3 entries, m (got {list(value)})")
         return ca.DM(value)
 
     shape = trajectory.shape
@@ -63,7 +69,7 @@ def _desired_function(trajectory, label: str) -> ca.Function:
             coefficients = getattr(trajectory, name)
             if coefficients is None or len(coefficients) == 0:
                 raise ProblemError(f"{label}: trajectory.{name}: missing coefficient list, m")
-            coordinates.append(sum(float(c) * t ** k for k, c in enumerate(coefficients)))
+            coordinates.append(sum(float(c) * t**k for k, c in enumerate(coefficients)))
         p = ca.vertcat(*coordinates)
     elif shape == "line" or shape is None:
         names = ("from", "to") if shape == "line" else ("start", "goal")
@@ -81,8 +87,7 @@ def _desired_function(trajectory, label: str) -> ca.Function:
         angle = float(trajectory.start_angle) + 2 * math.pi * float(trajectory.turns) * s
         p = center + float(trajectory.radius) * (ca.cos(angle) * ca.DM(e1) + ca.sin(angle) * ca.DM(e2))
     else:
-        raise ProblemError(f"{label}: trajectory.shape: must be 'polynomial', 'line' or 'circle' "
-                           f"(got {shape!r})")
+        raise ProblemError(f"{label}: trajectory.shape: must be 'polynomial', 'line' or 'circle' (got {shape!r})")
     derivatives = [p]
     for _ in range(4):
         derivatives.append(ca.jacobian(derivatives[-1], t))
@@ -131,16 +136,14 @@ def _task_basis(model, poses, label: str):
 class TaskPath(Path):
     """Tool path given in task space; ``q(t)`` by inverse kinematics (module docstring)."""
 
-    def __init__(self, problem, model, singular_tolerance: float = SINGULAR_TOLERANCE,
-                 ik: str = "auto"):
+    def __init__(self, problem, model, singular_tolerance: float = SINGULAR_TOLERANCE, ik: str = "auto"):
         if ik not in ("auto", "analytic", "numerical"):
             raise ValueError(f"ik must be 'auto', 'analytic' or 'numerical' (got {ik!r})")
         planar = _planar_2r(problem.robot, problem.payload) if ik != "numerical" else None
         if ik == "analytic" and planar is None:
             raise ValueError("analytic inverse kinematics needs a planar 2R arm")
         trajectory = problem.trajectory
-        super().__init__(trajectory.duration, model.n, "task",
-                         "numerical" if planar is None else "analytic-2r")
+        super().__init__(trajectory.duration, model.n, "task", "numerical" if planar is None else "analytic-2r")
         self.label = problem.source or problem.name
         self.model = model
         self.robot = problem.robot
@@ -160,8 +163,7 @@ class TaskPath(Path):
         if q0 is None:
             self._raise_reach(0.0, p_check[0])
         rpy = trajectory.orientation if isinstance(trajectory.orientation, tuple) else None
-        self.rotation_held = rpy_rotation(rpy) if rpy is not None else \
-            np.asarray(model.tool_rotation(q0), dtype=float)
+        self.rotation_held = rpy_rotation(rpy) if rpy is not None else np.asarray(model.tool_rotation(q0), dtype=float)
         held = problem.constraints.orientation is not None or trajectory.orientation is not None
         if held and planar is None:
             self.turning = _turning_basis(model, poses, self.basis)
@@ -173,7 +175,8 @@ class TaskPath(Path):
                         raise ProblemError(
                             f"{self.label}: trajectory.orientation: the tool frame rpy = {_point(rpy)} rad "
                             f"is out of reach at the start point {_point(p_check[0])} m from "
-                            "trajectory.ik_seed")
+                            "trajectory.ik_seed"
+                        )
         self._check_dropped(t_check, p_check, q0)
         if planar is None:
             t_check = np.union1d(t_check, self._integrate(q0))
@@ -190,8 +193,7 @@ class TaskPath(Path):
             return np.zeros(n)
         seed = np.asarray(ik_seed, dtype=float).ravel()
         if seed.shape != (n,):
-            raise ProblemError(f"{self.label}: trajectory.ik_seed: must have {n} entries, rad or m "
-                               f"(got {list(seed)})")
+            raise ProblemError(f"{self.label}: trajectory.ik_seed: must have {n} entries, rad or m (got {list(seed)})")
         return seed
 
     def _build_functions(self):
@@ -225,8 +227,7 @@ class TaskPath(Path):
         v3 = time_derivative(v2, [q, p1, p2], [v, p2, p3])
         v4 = time_derivative(v3, [q, p1, p2, p3], [v, p2, p3, p4])
         self._rates = ca.Function("ik_rates", [q, p1, p2, p3, p4], [v, v2, v3, v4])
-        self._newton = ca.Function("ik_newton", [q, p_target],
-                                   [q + pinv_times(error), ca.norm_inf(error)])
+        self._newton = ca.Function("ik_newton", [q, p_target], [q + pinv_times(error), ca.norm_inf(error)])
         self._residual = ca.Function("ik_residual", [q, p_target], [error, jac])
         self._task_jacobian = ca.Function("task_jacobian", [q], [ca.vec(jac)])
 
@@ -253,19 +254,22 @@ class TaskPath(Path):
         reach, unknown = self.reach
         if unknown:
             strokes = ", ".join(f"joints[{i}]" for i in unknown)
-            bound = (f"the arm reaches {reach:.4g} m (sum of |a|, |d| and |tool|) plus the "
-                     f"strokes of {strokes} (no limits)")
+            bound = (
+                f"the arm reaches {reach:.4g} m (sum of |a|, |d| and |tool|) plus the strokes of {strokes} (no limits)"
+            )
         else:
             where = "beyond" if distance > reach else "within"
             bound = f"{where} the arm's reach of {reach:.4g} m ({reach_terms(self.robot)})"
         raise ProblemError(
             f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s is out of reach: "
-            f"{distance:.4g} m from the base, {bound}; {_reach_suspects(self.robot)}")
+            f"{distance:.4g} m from the base, {bound}; {_reach_suspects(self.robot)}"
+        )
 
     def _raise_singular(self, t, p, ratio):
         raise ProblemError(
             f"{self.label}: trajectory: point {_point(p)} m at t = {_time(t)} s needs a singular "
-            f"pose (sigma_min / sigma_max of the Jacobian = {ratio:.2g} < {self.singular_tolerance:g})")
+            f"pose (sigma_min / sigma_max of the Jacobian = {ratio:.2g} < {self.singular_tolerance:g})"
+        )
 
     def _first_failure(self, reachable, t_good, t_bad, iterations=48):
         """Bisect for the first time in ``(t_good, t_bad]`` where ``reachable(t)`` fails."""
@@ -287,6 +291,7 @@ class TaskPath(Path):
         k = int(np.argmax(off))
         t_bad = t_check[k]
         if k > 0:
+
             def reachable(time):
                 p = self._tool(np.array([time]))[0][0]
                 return np.abs(p @ self.dropped - level).max() <= REACH_TOLERANCE
@@ -321,7 +326,7 @@ class TaskPath(Path):
             if np.abs(error).max() <= _NEWTON_TOLERANCE:
                 break
             jac = jacobian(q)
-            step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(r), error)
+            step = jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * np.eye(r), error)
             trial = q + step
             trial_error = residual(trial)
             if np.linalg.norm(trial_error) < np.linalg.norm(error):
@@ -351,8 +356,9 @@ class TaskPath(Path):
         ratio = self._conditioning(q0)[0]
         if ratio < tolerance:
             self._raise_singular(0.0, self._tool(np.array([0.0]))[0][0], ratio)
-        solution = solve_ivp(rhs, (0.0, T), q0, method="DOP853", rtol=1e-12, atol=1e-12,
-                             dense_output=True, events=singular)
+        solution = solve_ivp(
+            rhs, (0.0, T), q0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True, events=singular
+        )
         if solution.status != 0 or solution.t[-1] < T:
             self._diagnose(solution.t[-1], solution.y[:, -1])
         self._dense = solution.sol
@@ -409,7 +415,7 @@ class TaskPath(Path):
             low = ratio < self.singular_tolerance
             if low.any():
                 k = int(np.argmax(low))
-                self._raise_singular(t[k], self._tool(t[k:k + 1])[0][0], ratio[k])
+                self._raise_singular(t[k], self._tool(t[k : k + 1])[0][0], ratio[k])
             unwrapped = np.unwrap(raw, axis=0)
             if np.abs(np.diff(unwrapped, axis=0)).max(initial=0.0) < math.pi / 8 or samples > 64000:
                 break
@@ -427,14 +433,14 @@ class TaskPath(Path):
     def _planar_cos2(self, tc):
         _, x, y = self._planar_local(tc)
         l1, l2 = self._planar["l1"], self._planar["l2"]
-        return (x ** 2 + y ** 2 - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+        return (x**2 + y**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
 
     def _planar_raw(self, tc):
         """Closed-form joint values, each in a 2 pi range that may jump along the path."""
         planar = self._planar
         p, x, y = self._planar_local(tc)
         l1, l2 = planar["l1"], planar["l2"]
-        cos2 = (x ** 2 + y ** 2 - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+        cos2 = (x**2 + y**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
         outside = np.abs(cos2) > 1.0 + 1e-12
         if outside.any():
             k = int(np.argmax(outside))
@@ -444,8 +450,7 @@ class TaskPath(Path):
 
     def _planar_q(self, tc):
         raw = self._planar_raw(tc)
-        reference = np.column_stack([np.interp(tc, self._unwrap_t, self._unwrap_q[:, j])
-                                     for j in range(2)])
+        reference = np.column_stack([np.interp(tc, self._unwrap_t, self._unwrap_q[:, j]) for j in range(2)])
         return raw + 2 * math.pi * np.round((reference - raw) / (2 * math.pi))
 
     # ---------------------------------------------------------------- checks
@@ -460,7 +465,8 @@ class TaskPath(Path):
                 k = int(np.argmax(turned))
                 raise ProblemError(
                     f"{self.label}: trajectory.orientation: the arm cannot hold the tool frame at point "
-                    f"{_point(p_d[k])} m at t = {_time(t_check[k])} s (it turns {turned[k]:.3g} rad)")
+                    f"{_point(p_d[k])} m at t = {_time(t_check[k])} s (it turns {turned[k]:.3g} rad)"
+                )
         if miss.any():
             k = int(np.argmax(miss))
             self._raise_reach(t_check[k], p_d[k])
@@ -481,7 +487,8 @@ class TaskPath(Path):
                     f"{self.label}: trajectory: point {_point(p_d[k])} m at t = {_time(t_check[k])} s "
                     f"needs q[{i}] = {_number(q[k, i])} {unit}, outside {self.robot.limits_name(i)} "
                     f"[{_number(lower)}, {_number(upper)}]; if the limits are right, "
-                    f"{_reach_suspects(self.robot)}")
+                    f"{_reach_suspects(self.robot)}"
+                )
 
     # ------------------------------------------------------------ evaluation
     def _positions(self, tc):
@@ -530,8 +537,7 @@ def _planar_2r(robot, payload):
     ``(l_2 cos gamma, l_2 sin gamma) = (a_2 + t_x, cos(alpha_2) t_y - sin(alpha_2) t_z)``
     and ``theta_i = q_i + offset_i``.
     """
-    if robot.urdf is not None or robot.n != 2 \
-            or any(joint.type != "revolute" for joint in robot.joints):
+    if robot.urdf is not None or robot.n != 2 or any(joint.type != "revolute" for joint in robot.joints):
         return None
     first, second = robot.joints
     if abs(math.sin(first.alpha)) > 1e-12 or math.cos(first.alpha) < 0 or first.a <= 0:
@@ -554,4 +560,3 @@ def _planar_2r(robot, payload):
 
 
 # -------------------------------------------------------------------- builder
-

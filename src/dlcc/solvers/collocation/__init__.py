@@ -34,6 +34,15 @@ from dlcc.solvers.collocation.transcription import Transcription
 from dlcc.solvers.collocation.verify import verify
 
 __all__ = [
-    "PAYLOAD_UPPER_BOUND", "Mesh", "ParameterLayout", "Transcription", "TranscriptionKey",
-    "make_scheme", "resolved_scheme", "solve_collocation", "solve_exact_tracking", "transcription", "verify",
+    "PAYLOAD_UPPER_BOUND",
+    "Mesh",
+    "ParameterLayout",
+    "Transcription",
+    "TranscriptionKey",
+    "make_scheme",
+    "resolved_scheme",
+    "solve_collocation",
+    "solve_exact_tracking",
+    "transcription",
+    "verify",
 ]

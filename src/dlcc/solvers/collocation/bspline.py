@@ -33,8 +33,7 @@ def derivative_splines(knots: np.ndarray, degree: int, control: np.ndarray, orde
     return [spline] + [spline.derivative(r) for r in range(1, order + 1)]
 
 
-def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray,
-                          breakpoints: np.ndarray) -> np.ndarray:
+def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray, breakpoints: np.ndarray) -> np.ndarray:
     """Taylor coefficients of each polynomial piece in its local time ``sigma`` in [0, 1].
 
     Piece ``k`` on ``[s_k, s_{k+1}]`` is ``sum_r a_kr sigma^r`` with
@@ -52,7 +51,7 @@ def interval_coefficients(knots: np.ndarray, degree: int, control: np.ndarray,
     for r in range(degree + 1):
         if r:
             factorial *= r
-        out.append(spline(left, nu=r) * (widths ** r / factorial)[:, None])
+        out.append(spline(left, nu=r) * (widths**r / factorial)[:, None])
     return np.stack(out, axis=1)
 
 
@@ -79,7 +78,7 @@ def piece_values(breakpoints, pieces, s, order: int) -> np.ndarray:
     return sum(d[:, i] * local ** (i - order) / math.factorial(i - order) for i in range(order, d.shape[1]))
 
 
-DEGREE = 5                   # quintic: q'''' (and so u) continuous at simple knots
+DEGREE = 5  # quintic: q'''' (and so u) continuous at simple knots
 
 
 class Spline:
@@ -108,18 +107,17 @@ class Spline:
         self.duration = float(duration)
         self.pieces = None if pieces is None else np.asarray(pieces, dtype=float)
         self._splines = None
-        self._motion = None               # the last motion: (model, times bytes, m, result)
+        self._motion = None  # the last motion: (model, times bytes, m, result)
 
     def derivatives(self, t, orders: int = 5):
         """``(q, q', q'', q''', q'''')`` at times ``t`` (s): arrays (K, n), rad/s^r or m/s^r (the
         first ``orders`` of the five)."""
         s = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.duration, 0.0, 1.0)
         if self.pieces is not None:
-            return tuple(piece_values(self.breakpoints, self.pieces, s, r) / self.duration ** r
-                         for r in range(orders))
+            return tuple(piece_values(self.breakpoints, self.pieces, s, r) / self.duration**r for r in range(orders))
         if self._splines is None:
             self._splines = derivative_splines(self.knots, DEGREE, self.control, 4)
-        return tuple(piece(s) / self.duration ** r for r, piece in enumerate(self._splines[:orders]))
+        return tuple(piece(s) / self.duration**r for r, piece in enumerate(self._splines[:orders]))
 
     def positions(self, t) -> np.ndarray:
         """``q`` at times ``t`` (s): array (K, n), rad (m for prismatic joints)."""
@@ -131,7 +129,7 @@ class Spline:
         if self.pieces is None:
             return interval_coefficients(self.knots, DEGREE, self.control, self.breakpoints)
         widths = np.diff(self.breakpoints)
-        scale = np.array([[w ** i / math.factorial(i) for i in range(DEGREE + 1)] for w in widths])
+        scale = np.array([[w**i / math.factorial(i) for i in range(DEGREE + 1)] for w in widths])
         return self.pieces * scale[:, :, None]
 
     def taylor_pieces(self) -> np.ndarray:
@@ -149,21 +147,29 @@ class Spline:
         verification and the result ask for the same samples); copies are returned."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         key = t.tobytes()
-        if self._motion is None or self._motion[0] is not model or self._motion[1] != key or \
-                self._motion[2] != m:
+        if self._motion is None or self._motion[0] is not model or self._motion[1] != key or self._motion[2] != m:
             self._motion = (model, key, m, self._motion_at(model, t, m))
         return {name: value.copy() for name, value in self._motion[3].items()}
 
     def _motion_at(self, model, t, m):
         d = self.derivatives(t)
         if d[0].shape[0] == 1:
-            theta_e, thetad_e, thetadd_e, u = (np.asarray(v).reshape(1, -1) for v in
-                                               model.elastic_inverse_full(*(x[0] for x in d), m))
+            theta_e, thetad_e, thetadd_e, u = (
+                np.asarray(v).reshape(1, -1) for v in model.elastic_inverse_full(*(x[0] for x in d), m)
+            )
         else:
             theta_e, thetad_e, thetadd_e, u = model.map(model.elastic_inverse_full, *d, m)
-        return {"q": d[0], "qd": d[1], "qdd": d[2], "theta": model.full_motor(d[0], theta_e),
-                "thetad": model.full_motor(d[1], thetad_e), "theta_e": theta_e, "thetad_e": thetad_e,
-                "thetadd_e": thetadd_e, "u": u}
+        return {
+            "q": d[0],
+            "qd": d[1],
+            "qdd": d[2],
+            "theta": model.full_motor(d[0], theta_e),
+            "thetad": model.full_motor(d[1], thetad_e),
+            "theta_e": theta_e,
+            "thetad_e": thetad_e,
+            "thetadd_e": thetadd_e,
+            "u": u,
+        }
 
     def refined(self, breakpoints) -> "Spline":
         """The same curve on finer breakpoints (knot insertion: exact when they contain ours)."""

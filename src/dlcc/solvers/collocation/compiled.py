@@ -74,21 +74,21 @@ from dlcc.budget import UNLIMITED, TimeLimit
 
 try:
     import fcntl
-except ImportError:                  # not POSIX: concurrent first builds are not serialised
+except ImportError:  # not POSIX: concurrent first builds are not serialised
     fcntl = None
 
 CACHE_ENV = "DLCC_JIT_CACHE"
-MAX_CACHE_BYTES = 2 * 1024 ** 3      # bytes: the least recently used libraries go past this
-BUILD_WAIT = 600.0                   # s: past this a process stops waiting for another's build and builds
-TRIAL_WAIT = 60.0                    # s: a trial load in a child that takes longer counts as failed
+MAX_CACHE_BYTES = 2 * 1024**3  # bytes: the least recently used libraries go past this
+BUILD_WAIT = 600.0  # s: past this a process stops waiting for another's build and builds
+TRIAL_WAIT = 60.0  # s: a trial load in a child that takes longer counts as failed
 COMPILER = "gcc"
 CODEGEN_OPTIONS = {"with_header": False}
-FORMAT = "2"                         # bump when the generated code, the build or the record changes
-UNLOADABLE = 3                       # exit status of BUILD_SCRIPT: built, but dlopen refused it
+FORMAT = "2"  # bump when the generated code, the build or the record changes
+UNLOADABLE = 3  # exit status of BUILD_SCRIPT: built, but dlopen refused it
 _OFF = ("off", "0", "false", "no", "none")
 _SESSION: dict = {"warned": set(), "compilers": {}}
-_BACKGROUND: list = []               # builds left running at a deadline (their Popen objects, polled)
-POLL = 0.05                          # s: how often a build or a lock wait looks at the budget
+_BACKGROUND: list = []  # builds left running at a deadline (their Popen objects, polled)
+POLL = 0.05  # s: how often a build or a lock wait looks at the budget
 
 TRIAL_SCRIPT = "import ctypes, sys; library = ctypes.CDLL(sys.argv[1]); [getattr(library, n) for n in sys.argv[2:]]"
 """``python -c`` of a trial load: ``dlopen`` the library (argv[1]) and find its symbols."""
@@ -192,8 +192,14 @@ def compiler_identity() -> str:
     found = _SESSION["compilers"].get(COMPILER)
     if found is None:
         try:
-            run = subprocess.run([COMPILER, "--version"], check=False, stdin=subprocess.DEVNULL, capture_output=True,
-                                 text=True, timeout=30)
+            run = subprocess.run(
+                [COMPILER, "--version"],
+                check=False,
+                stdin=subprocess.DEVNULL,
+                capture_output=True,
+                text=True,
+                timeout=30,
+            )
         except subprocess.TimeoutExpired as exc:
             raise OSError(f"{COMPILER} --version did not answer within 30 s") from exc
         lines = run.stdout.strip().splitlines()
@@ -207,10 +213,15 @@ def build_fields() -> dict:
     """What a library's key holds besides the function and its flags, by name (also
     written to its record, for a reader): code format, CasADi version, compiler,
     machine, platform, Python ABI."""
-    return {"format": FORMAT, "codegen": repr(sorted(CODEGEN_OPTIONS.items())), "casadi": ca.__version__,
-            "compiler": f"{COMPILER}: {compiler_identity()}", "machine": platform.machine(),
-            "platform": sysconfig.get_platform(),
-            "python": sysconfig.get_config_var("SOABI") or sys.implementation.cache_tag}
+    return {
+        "format": FORMAT,
+        "codegen": repr(sorted(CODEGEN_OPTIONS.items())),
+        "casadi": ca.__version__,
+        "compiler": f"{COMPILER}: {compiler_identity()}",
+        "machine": platform.machine(),
+        "platform": sysconfig.get_platform(),
+        "python": sysconfig.get_config_var("SOABI") or sys.implementation.cache_tag,
+    }
 
 
 def full_key(function: ca.Function, flags, jacobian: bool = False) -> str:
@@ -218,8 +229,12 @@ def full_key(function: ca.Function, flags, jacobian: bool = False) -> str:
     compiled with ``flags`` by this compiler and CasADi on this machine."""
     digest = hashlib.sha256()
     fields = build_fields()
-    for part in (*[f"{name}={fields[name]}" for name in sorted(fields)], " ".join(flags),
-                 "jacobian" if jacobian else "", function.serialize()):
+    for part in (
+        *[f"{name}={fields[name]}" for name in sorted(fields)],
+        " ".join(flags),
+        "jacobian" if jacobian else "",
+        function.serialize(),
+    ):
         digest.update(part.encode())
         digest.update(b"\0")
     return digest.hexdigest()
@@ -261,12 +276,14 @@ def compiled(function: ca.Function, flags, budget=UNLIMITED, jacobian: bool = Fa
     if found is not None:
         return found
     with _build_lock(library, budget) as lock:
-        found, damage = _load(names, library, key)   # built by another process while this one waited
+        found, damage = _load(names, library, key)  # built by another process while this one waited
         if found is not None:
             return found
-        if damage is not None:                       # only under the lock: not one another just built
-            _warn(directory, f"{library.name} {damage}: rebuilding it (and any other library "
-                             "there that does not match its record)")
+        if damage is not None:  # only under the lock: not one another just built
+            _warn(
+                directory,
+                f"{library.name} {damage}: rebuilding it (and any other library there that does not match its record)",
+            )
             library.unlink(missing_ok=True)
             record_path(library).unlink(missing_ok=True)
         _build(function, flags, library, budget, lock, jacobian, key)
@@ -274,7 +291,7 @@ def compiled(function: ca.Function, flags, budget=UNLIMITED, jacobian: bool = Fa
     try:
         return ca.external(function.name(), str(library))
     except RuntimeError:
-        _SESSION["unloadable"] = True            # e.g. a noexec directory: the process's own from now on
+        _SESSION["unloadable"] = True  # e.g. a noexec directory: the process's own from now on
         raise
 
 
@@ -301,8 +318,9 @@ def check_library(library: Path, key: str, names=()) -> str | None:
     if not isinstance(record, dict):
         return "has an unreadable record"
     if record.get("key") != key:
-        built = ", ".join(f"{name} {record.get(name)}" for name in ("casadi", "compiler", "machine")
-                          if record.get(name) is not None)
+        built = ", ".join(
+            f"{name} {record.get(name)}" for name in ("casadi", "compiler", "machine") if record.get(name) is not None
+        )
         return f"has the record of another build ({built or 'another key'})"
     if record.get("size") != info.st_size:
         return f"is {info.st_size} bytes where its record says {record.get('size')} (truncated?)"
@@ -323,8 +341,14 @@ def loads_in_child(library: Path, names=()) -> str | None:
     if not sys.executable:
         return "no Python interpreter to try it in"
     try:
-        run = subprocess.run([sys.executable, "-I", "-S", "-c", TRIAL_SCRIPT, str(library.resolve()), *names],
-                             check=False, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=TRIAL_WAIT)
+        run = subprocess.run(
+            [sys.executable, "-I", "-S", "-c", TRIAL_SCRIPT, str(library.resolve()), *names],
+            check=False,
+            stdin=subprocess.DEVNULL,
+            capture_output=True,
+            text=True,
+            timeout=TRIAL_WAIT,
+        )
     except subprocess.TimeoutExpired:
         return f"no answer within {TRIAL_WAIT:g} s"
     if run.returncode == 0:
@@ -414,12 +438,13 @@ def _build_lock(library: Path, budget=UNLIMITED):
     finally:
         if handle is not None:
             if locked and not state["handed_over"]:
-                fcntl.flock(handle, fcntl.LOCK_UN)   # before close: a forked child may hold a copy
+                fcntl.flock(handle, fcntl.LOCK_UN)  # before close: a forked child may hold a copy
             os.close(handle)
 
 
-def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=None, jacobian=False,
-           key: str = "") -> None:
+def _build(
+    function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=None, jacobian=False, key: str = ""
+) -> None:
     """Generate C, compile it next to ``library`` under temporary names, try to load
     it, then move the library and its record (``key`` and :func:`build_fields`) into
     place, each in one step (two processes building the same one both succeed).
@@ -441,8 +466,9 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
         generator.add(function.jacobian())
         names.append(f"jac_{function.name()}")
     code = generator.dump()
-    fields = json.dumps({"library": library.name, "key": key, **build_fields(), "flags": list(flags),
-                         "jacobian": bool(jacobian)})
+    fields = json.dumps(
+        {"library": library.name, "key": key, **build_fields(), "flags": list(flags), "jacobian": bool(jacobian)}
+    )
     handle, source = tempfile.mkstemp(suffix=".c", prefix=f"{function.name()}-", dir=library.parent)
     partial = source[:-2] + ".so.partial"
     log = source[:-2] + ".log"
@@ -455,11 +481,29 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
         with os.fdopen(handle, "w") as out:
             out.write(code)
         with open(log, "wb") as errors:
-            process = subprocess.Popen([sys.executable, "-I", "-S", "-c", BUILD_SCRIPT, partial, str(library),
-                                        source, log, str(record_path(library)), written, json.dumps(names),
-                                        fields, *command],
-                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                       stderr=errors, start_new_session=True, pass_fds=held)
+            process = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-I",
+                    "-S",
+                    "-c",
+                    BUILD_SCRIPT,
+                    partial,
+                    str(library),
+                    source,
+                    log,
+                    str(record_path(library)),
+                    written,
+                    json.dumps(names),
+                    fields,
+                    *command,
+                ],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=errors,
+                start_new_session=True,
+                pass_fds=held,
+            )
         while True:
             try:
                 process.wait(timeout=POLL)
@@ -467,8 +511,9 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
             except subprocess.TimeoutExpired:
                 pass
             try:
-                budget.check(f"gcc compiled {function.name()} (it goes on in the background "
-                             "and the next solve loads it)")
+                budget.check(
+                    f"gcc compiled {function.name()} (it goes on in the background and the next solve loads it)"
+                )
             except TimeLimit:
                 _BACKGROUND.append(process)
                 detached = True
@@ -476,15 +521,15 @@ def _build(function: ca.Function, flags, library: Path, budget=UNLIMITED, lock=N
                     lock["handed_over"] = True
                 raise
         if process.returncode == UNLOADABLE:
-            _SESSION["unloadable"] = True       # e.g. a noexec directory: the process's own from now on
-            raise RuntimeError(f"{library.name} was built but does not load: "
-                               + Path(log).read_text(errors="replace").strip()[-200:])
+            _SESSION["unloadable"] = True  # e.g. a noexec directory: the process's own from now on
+            raise RuntimeError(
+                f"{library.name} was built but does not load: " + Path(log).read_text(errors="replace").strip()[-200:]
+            )
         if process.returncode != 0:
-            raise subprocess.CalledProcessError(process.returncode, command,
-                                                stderr=Path(log).read_bytes())
+            raise subprocess.CalledProcessError(process.returncode, command, stderr=Path(log).read_bytes())
     finally:
         if not detached:
-            if process is not None and process.poll() is None:     # Ctrl-C or an error: stop it and gcc
+            if process is not None and process.poll() is None:  # Ctrl-C or an error: stop it and gcc
                 os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
             for leftover in (source, partial, log, written):

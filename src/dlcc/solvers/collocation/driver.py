@@ -18,8 +18,14 @@ from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation.exact import solve_exact_tracking
 from dlcc.solvers.collocation.guards import (
-    carries_any_payload, cube_never_binds, require_nlp_fits, static_hold_result, stop_message,
-    time_limit_result, unbounded_result, unverifiable_result,
+    carries_any_payload,
+    cube_never_binds,
+    require_nlp_fits,
+    static_hold_result,
+    stop_message,
+    time_limit_result,
+    unbounded_result,
+    unverifiable_result,
 )
 from dlcc.solvers.collocation.flat import NAME as FLAT, Flat
 from dlcc.solvers.collocation.flat_refine import solve_flat
@@ -30,8 +36,16 @@ from dlcc.solvers.collocation.nlp import WarmStartAbandoned, binding, ipopt_opti
 from dlcc.solvers.collocation.nlp import sensitivities as nlp_sensitivities
 from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
-    retimed_guess, scales_of, settings_of, unloaded_violation,
+    PAYLOAD_UPPER_BOUND,
+    TOO_FAST,
+    cube_axes_of,
+    exact_tracking_guess,
+    interpolate_guess,
+    line_joints,
+    retimed_guess,
+    scales_of,
+    settings_of,
+    unloaded_violation,
 )
 from dlcc.solvers.collocation.transcription import Transcription
 from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
@@ -40,9 +54,9 @@ from dlcc.trajectory import build_path
 
 _SCHEMES = {FLAT: Flat, HERMITE_SIMPSON: HermiteSimpson, RADAU: Radau}
 AUTO = "auto"
-AUTO_FLAT_INSTRUCTIONS = 2500   # SX instructions of the flatness inverse up to which "auto" picks flat
+AUTO_FLAT_INSTRUCTIONS = 2500  # SX instructions of the flatness inverse up to which "auto" picks flat
 _SOLVER_CACHE: dict = {}
-GRACE_FRACTION = 0.1         # of solver.max_time: re-integration of the iterate IPOPT stopped at
+GRACE_FRACTION = 0.1  # of solver.max_time: re-integration of the iterate IPOPT stopped at
 GRACE_MIN_S = 0.5
 
 
@@ -96,28 +110,50 @@ def transcription(model, problem, mesh, scheme, cube_axes, scales) -> Transcript
     line = line_joints(model)
     ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt)
     key = TranscriptionKey(
-        model_id=id(model), fractions=tuple(np.round(mesh.fractions, 14)), scheme=scheme.name,
-        degree=scheme.degree, mode=s.mode, settle=problem.constraints.settle, cube_axes=cube_axes,
-        line_joints=line, scales=tuple(np.concatenate([scales["x"], scales["u"], scales["a"]])),
-        payload_scale=scales["m"], limits=limits,
+        model_id=id(model),
+        fractions=tuple(np.round(mesh.fractions, 14)),
+        scheme=scheme.name,
+        degree=scheme.degree,
+        mode=s.mode,
+        settle=problem.constraints.settle,
+        cube_axes=cube_axes,
+        line_joints=line,
+        scales=tuple(np.concatenate([scales["x"], scales["u"], scales["a"]])),
+        payload_scale=scales["m"],
+        limits=limits,
         torque_limit=tuple(np.nan_to_num(model.torque_limit, nan=-1.0)),
-        regularization=s.regularization, ipopt=tuple(sorted(ipopt.items())),
+        regularization=s.regularization,
+        ipopt=tuple(sorted(ipopt.items())),
         orientation=orientation_kind(problem),
-        ratings=(model.ratings.key(), problem.trajectory.cycle_time) if model.ratings.any else ())
+        ratings=(model.ratings.key(), problem.trajectory.cycle_time) if model.ratings.any else (),
+    )
     tr = _SOLVER_CACHE.get(key)
     if tr is None or tr.model is not model:
-        tr = Transcription(model, mesh, scheme, s.mode, problem.constraints.settle,
-                           cube_axes, line, scales, limits, model.torque_limit,
-                           s.regularization, ipopt, orientation_kind(problem),
-                           problem.trajectory.cycle_time)
+        tr = Transcription(
+            model,
+            mesh,
+            scheme,
+            s.mode,
+            problem.constraints.settle,
+            cube_axes,
+            line,
+            scales,
+            limits,
+            model.torque_limit,
+            s.regularization,
+            ipopt,
+            orientation_kind(problem),
+            problem.trajectory.cycle_time,
+        )
         if len(_SOLVER_CACHE) > 32:
             _SOLVER_CACHE.clear()
         _SOLVER_CACHE[key] = tr
     return tr
 
 
-def resolution_note(joint: str, frequency: float, needed: int, meshes: list, converged: bool,
-                    verified: bool, refine: bool) -> str | None:
+def resolution_note(
+    joint: str, frequency: float, needed: int, meshes: list, converged: bool, verified: bool, refine: bool
+) -> str | None:
     """The warning that a mesh does not resolve a spring mode, or None when it did not matter.
 
     Parameters
@@ -150,12 +186,13 @@ def resolution_note(joint: str, frequency: float, needed: int, meshes: list, con
         outcome = f"the result did not verify at {meshes[-1]} intervals"
     if not verified and not refine:
         outcome += " (refine = false)"
-    return (f"{joint}: natural frequency sqrt(k/J_r) = {frequency:.4g} rad/s is not resolved by "
-            f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}")
+    return (
+        f"{joint}: natural frequency sqrt(k/J_r) = {frequency:.4g} rad/s is not resolved by "
+        f"{meshes[0]} intervals (about {needed} would resolve it); {outcome}"
+    )
 
 
-def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
-                      progress=None) -> DLCCResult:
+def solve_collocation(problem, initial_guess=None, sensitivities: bool = True, progress=None) -> DLCCResult:
     """Maximum payload (kg) by direct collocation, verified by re-integration.
 
     Parameters
@@ -216,14 +253,22 @@ def solve_collocation(problem, initial_guess=None, sensitivities: bool = True,
         abandoned = exc
     result = _solve_collocation(problem, None, sensitivities, budget)
     allowance = warm_allowance(initial_guess, problem)
-    note = (f"initial_guess: the warm start was abandoned after {abandoned.iterations} IPOPT "
-            f"iterations ({abandoned.reason}); solved from the cold start")
+    note = (
+        f"initial_guess: the warm start was abandoned after {abandoned.iterations} IPOPT "
+        f"iterations ({abandoned.reason}); solved from the cold start"
+    )
     result["warnings"] = [note] + list(result.get("warnings") or [])
     result["iterations"] = int(result.get("iterations") or 0) + abandoned.iterations
     result["solve_time_s"] = float(result.get("solve_time_s") or 0.0) + abandoned.time_s
-    result["extra"] = {**(result.get("extra") or {}),
-                       "warm_start": {"abandoned": abandoned.reason, "iterations": abandoned.iterations,
-                                      "time_s": abandoned.time_s, "allowance": allowance}}
+    result["extra"] = {
+        **(result.get("extra") or {}),
+        "warm_start": {
+            "abandoned": abandoned.reason,
+            "iterations": abandoned.iterations,
+            "time_s": abandoned.time_s,
+            "allowance": allowance,
+        },
+    }
     return result
 
 
@@ -260,15 +305,20 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
     periods = spring_periods(model, duration)
     if periods > MAX_SPRING_PERIODS:
         return unverifiable_result(problem, model, periods, budget)
-    if settings.mode == "tracking" and rp > 0 and problem.constraints.orientation is None and \
-            cube_never_binds(model, path, problem):
+    if (
+        settings.mode == "tracking"
+        and rp > 0
+        and problem.constraints.orientation is None
+        and cube_never_binds(model, path, problem)
+    ):
         return static_hold_result(problem, model, path, budget)
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     if settings.mode == "tracking" and rp == 0:
         return solve_exact_tracking(problem, model, path, mesh, sensitivities, budget)
     if scheme.name == FLAT:
-        return solve_flat(problem, model, path, initial_guess, budget, sensitivities,
-                          allowance=warm_allowance(initial_guess, problem))
+        return solve_flat(
+            problem, model, path, initial_guess, budget, sensitivities, allowance=warm_allowance(initial_guess, problem)
+        )
     cube_axes = cube_axes_of(model, path, problem) if settings.mode == "tracking" else ()
     messages = []
     t0 = time.perf_counter()
@@ -276,8 +326,9 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
     freq = model.natural_frequency() if model.ne else np.array([])
     needed = int(math.ceil(6.0 * duration * freq.max() / (2 * math.pi) * 2 / mesh.d)) if freq.size else 0
 
-    z_guess, m_guess, m_exact = exact_tracking_guess(model, path, mesh.points * duration,
-                                                     cycle_time=problem.trajectory.cycle)
+    z_guess, m_guess, m_exact = exact_tracking_guess(
+        model, path, mesh.points * duration, cycle_time=problem.trajectory.cycle
+    )
     if m_exact == np.inf and carries_any_payload(model, path, problem, mesh.N):
         return unbounded_result(problem, model, path, budget)
     warm = None
@@ -289,8 +340,9 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
         z_guess = interpolate_guess(warm, mesh.points * duration)
         m_guess = warm["m"]
     # a warm start keeps its neighbour's scaling: its multipliers and its cached NLP fit
-    scales = warm["scales"] if warm is not None and "scales" in warm else \
-        scales_of(model, problem, path, (z_guess, m_guess))
+    scales = (
+        warm["scales"] if warm is not None and "scales" in warm else scales_of(model, problem, path, (z_guess, m_guess))
+    )
 
     if budget.expired():
         return time_limit_result(problem, model, budget, [])
@@ -304,8 +356,7 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
         params = tr.parameters(model, problem, path, duration, t_points)
         w0 = tr.pack(z_guess, m_guess)
         lam = (warm.get("lam_x"), warm.get("lam_g")) if warm is not None else (None, None)
-        sol, stats = tr.solve(params, w0, *lam, budget=budget,
-                              allowance=allowance if warm is not None else None)
+        sol, stats = tr.solve(params, w0, *lam, budget=budget, allowance=allowance if warm is not None else None)
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
@@ -316,24 +367,44 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
         try:
             # the iterate IPOPT stopped at is re-integrated within a short grace of its own
             ver, local_error, violation_ratio = verify(
-                model, path, problem, mesh, z, m, duration, cube_axes,
-                Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget)
+                model,
+                path,
+                problem,
+                mesh,
+                z,
+                m,
+                duration,
+                cube_axes,
+                Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget,
+            )
         except TimeLimit:
             stopped = "time_limit"
             ver = not_verified("stopped by the time limit")
         ok = verification_ok(ver)
-        refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
-                            "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
-                            "max_cube_violation_m": ver["max_cube_violation_m"],
-                            "max_envelope_violation_nm": ver["max_envelope_violation_nm"],
-                            "max_joint_limit_violation": ver.get("max_joint_limit_violation")})
-        budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
-                      max_violation_ratio=ver["max_violation_ratio"], verified=ok)
+        refinements.append(
+            {
+                "intervals": mesh.N,
+                "payload_kg": m,
+                "status": status,
+                "iterations": stats["iter_count"],
+                "nlp_time_s": stats["solve_time_s"],
+                "max_cube_violation_m": ver["max_cube_violation_m"],
+                "max_envelope_violation_nm": ver["max_envelope_violation_nm"],
+                "max_joint_limit_violation": ver.get("max_joint_limit_violation"),
+            }
+        )
+        budget.report(
+            stage="refinement",
+            intervals=mesh.N,
+            payload_kg=m,
+            status=status,
+            max_violation_ratio=ver["max_violation_ratio"],
+            verified=ok,
+        )
         better = best_verified is None or m > best_verified["payload_kg"]
         if ok and better and m < 0.999 * PAYLOAD_UPPER_BOUND:
             best_verified = {"payload_kg": m, "intervals": mesh.N, "nlp_status": status}
-        if stopped or ok or not converged or not settings.refine or \
-                len(refinements) > settings.max_refinements:
+        if stopped or ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
             break
         coarse = {"t": t_points, "z": z}
         fractions = refine_fractions(mesh, local_error, violation_ratio)
@@ -352,19 +423,27 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
 
     solve_time = time.perf_counter() - t0
     if freq.size and refinements:
-        note = resolution_note(joint_label(problem, int(model.elastic_index[int(np.argmax(freq))])),
-                               float(freq.max()), needed, [r["intervals"] for r in refinements],
-                               converged, ok, settings.refine)
+        note = resolution_note(
+            joint_label(problem, int(model.elastic_index[int(np.argmax(freq))])),
+            float(freq.max()),
+            needed,
+            [r["intervals"] for r in refinements],
+            converged,
+            ok,
+            settings.refine,
+        )
         if note:
             messages.insert(0, note)
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = converged and ok and not at_bound and stopped is None
     extra = {}
     if not success and best_verified is not None:
-        extra = {"best_verified_payload_kg": best_verified["payload_kg"],
-                 "best_verified_note": f"not the DLCC: the NLP did not converge, but the control of its "
-                 f"iterate on {best_verified['intervals']} intervals, re-integrated, kept every "
-                 "constraint with this payload (a lower bound)"}
+        extra = {
+            "best_verified_payload_kg": best_verified["payload_kg"],
+            "best_verified_note": f"not the DLCC: the NLP did not converge, but the control of its "
+            f"iterate on {best_verified['intervals']} intervals, re-integrated, kept every "
+            "constraint with this payload (a lower bound)",
+        }
     if stopped is not None:
         status = stopped
         success = False
@@ -374,8 +453,10 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
     elif converged and not ok:
         status = "verification_failed"
         refined = len(refinements) - 1
-        messages.append("the re-integrated solution violates the constraints beyond tolerance "
-                        f"after {refined} refinement{'' if refined == 1 else 's'}")
+        messages.append(
+            "the re-integrated solution violates the constraints beyond tolerance "
+            f"after {refined} refinement{'' if refined == 1 else 's'}"
+        )
     if str(ver.get("integrator", "")).startswith("failed"):
         messages.append("the re-integration " + ver["integrator"])
     if not success and m_exact == -np.inf and settings.mode == "tracking":
@@ -383,24 +464,22 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)
-    u = z[nx:nx + n].T
+    u = z[nx : nx + n].T
     w = model.map(model.motor_speed, z[:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u, duration)
     rated = {}
     if model.ratings.any:
-        accel = z[nx + n:].T
+        accel = z[nx + n :].T
         wd = accel[:, :n].copy()
         wd[:, model.elastic_index] = accel[:, n:]
         rated["tau_out"] = gear_torque(u, w, wd, model.rotor_inertia, model.friction)
     report = None
     if converged:
         notes = {}
-        raw = nlp_sensitivities(tr, sol, model, path, duration, t_points,
-                                problem if sensitivities else None, notes)
+        raw = nlp_sensitivities(tr, sol, model, path, duration, t_points, problem if sensitivities else None, notes)
         if m <= 1e-9 * tr.m_ref:
-            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
-                                   "only one-sided derivatives exist")
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: only one-sided derivatives exist")
         report = complete(problem, model, m, raw, notes)
     sens, elasticities, sens_extra = result_fields(report)
     result = DLCCResult(
@@ -413,25 +492,53 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
         binding=binding(tr, sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None},
         sensitivities=sens,
         elasticities=elasticities,
-        trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
-                    "thetad": model.full_motor(qd, thetad_e), "u": u, "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t_points),
-                    **angle_entry(problem, model, path, t_points, xq), **rated},
+        trajectory={
+            "t": t_points,
+            "q": xq,
+            "theta": model.full_motor(xq, theta_e),
+            "qd": qd,
+            "thetad": model.full_motor(qd, thetad_e),
+            "u": u,
+            "upper": upper,
+            "lower": lower,
+            "tool": model.map(model.tool_position, xq),
+            "tool_desired": path.tool_desired(t_points),
+            **angle_entry(problem, model, path, t_points, xq),
+            **rated,
+        },
         verification=ver,
         iterations=iterations,
         solve_time_s=solve_time,
         nodes=mesh.N,
         warnings=messages,
-        extra={"scheme": settings.scheme, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact, **sens_extra, **extra,
-               **(unloaded_violation(problem, model, path, t_points) if m_exact == -np.inf else {}),
-               **({"warm_start": {"abandoned": None, "iterations": refinements[0]["iterations"],
-                                  "allowance": allowance}} if allowance is not None else {})},
+        extra={
+            "scheme": settings.scheme,
+            "requested_nodes": settings.nodes,
+            "refinements": refinements,
+            "candidate_payload_kg": m,
+            "exact_tracking_payload_kg": m_exact,
+            **sens_extra,
+            **extra,
+            **(unloaded_violation(problem, model, path, t_points) if m_exact == -np.inf else {}),
+            **(
+                {"warm_start": {"abandoned": None, "iterations": refinements[0]["iterations"], "allowance": allowance}}
+                if allowance is not None
+                else {}
+            ),
+        },
         _control=control,
         _breakpoints=edges,
-        _collocation={"t": t_points, "z": z, "m": m, "lam_x": sol["lam_x"], "lam_g": sol["lam_g"],
-                      "fractions": mesh.fractions, "nodes": settings.nodes, "scheme": settings.scheme,
-                      "scales": scales,
-                      "cold_iterations": allowance if allowance is not None else iterations},
+        _collocation={
+            "t": t_points,
+            "z": z,
+            "m": m,
+            "lam_x": sol["lam_x"],
+            "lam_g": sol["lam_g"],
+            "fractions": mesh.fractions,
+            "nodes": settings.nodes,
+            "scheme": settings.scheme,
+            "scales": scales,
+            "cold_iterations": allowance if allowance is not None else iterations,
+        },
     )
     return result

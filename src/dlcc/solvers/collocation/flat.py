@@ -71,11 +71,11 @@ from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND, line_joints
 
 NAME = "flat"
-CHECKS = np.array([0.0, 0.25, 0.5, 0.75])   # check points per knot interval (fractions of it)
-JIT = shutil.which("gcc") is not None         # compile the check-point functions with gcc
-JIT_INSTRUCTIONS = 20000                      # CasADi's JIT (the fallback): -O1 up to this size, -O0 above
-JIT_MAX_INSTRUCTIONS = 250000                 # nothing larger is compiled (gcc takes minutes beyond)
-_JIT_DIRECTORY = None                         # their sources and libraries, a temporary directory
+CHECKS = np.array([0.0, 0.25, 0.5, 0.75])  # check points per knot interval (fractions of it)
+JIT = shutil.which("gcc") is not None  # compile the check-point functions with gcc
+JIT_INSTRUCTIONS = 20000  # CasADi's JIT (the fallback): -O1 up to this size, -O0 above
+JIT_MAX_INSTRUCTIONS = 250000  # nothing larger is compiled (gcc takes minutes beyond)
+_JIT_DIRECTORY = None  # their sources and libraries, a temporary directory
 
 # IPOPT defaults of this scheme (before [solver.ipopt]). fast_step_computation trusts MUMPS' solution of
 # the KKT system and skips the residual check and iterative refinement of each step. Measured 2026-12-22
@@ -104,8 +104,7 @@ class Flat:
 _POINTS: dict = {}
 
 
-def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED,
-                    orientation=None):
+def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budget=UNLIMITED, orientation=None):
     """One check point's rows, their Jacobian and their Lagrangian Hessian in its interval's variables.
 
     Inputs ``(z, x, c, T, k, tau_s, w_0, p_d, R_p, R_d, theta_p)``: ``z = (m_k, D_k)`` the
@@ -134,8 +133,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     sparsity at a knot (offset 0, where its entries in the higher
     derivatives vanish: :func:`_at_knot`).
     """
-    fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget,
-                                                       orientation)
+    fn, jac, hess, layout, plain, knot = _inverse_rows(model, mode, cube_axes, line_joints, cap, budget, orientation)
     joints = [j for j, lim in enumerate(limits or ()) if lim is not None]
     if not joints:
         return fn, jac, hess, layout, plain, knot
@@ -151,11 +149,17 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     limit_rows, limit_jac = limit_fn(*args[:3])
     lam = ca.MX.sym("lam", fn.size1_out(0) + len(joints))
     nr = fn.size1_out(0)
-    functions = (ca.Function("flat_point", args, [ca.vertcat(fn(*args), limit_rows)]),
-                 ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), limit_jac)]),
-                 ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]))
-    return (*functions, layout + [("joint-limit", j) for j in joints],
-            ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]), knot)
+    functions = (
+        ca.Function("flat_point", args, [ca.vertcat(fn(*args), limit_rows)]),
+        ca.Function("flat_point_jac", args, [ca.vertcat(jac(*args), limit_jac)]),
+        ca.Function("flat_point_hess", args + [lam], [hess(*args, lam[:nr])]),
+    )
+    return (
+        *functions,
+        layout + [("joint-limit", j) for j in joints],
+        ca.Function("flat_point_plain", args, [ca.vertcat(plain(*args), limit_rows)]),
+        knot,
+    )
 
 
 def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, orientation=None):
@@ -177,7 +181,7 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, or
     rps = ca.SX.sym("rp")
     rd = ca.SX.sym("rd", 9)
     thp = ca.SX.sym("thp")
-    d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
+    d = [y[r * n : (r + 1) * n] / duration**r for r in range(5)]
     _, w_sx, u_sx, wd_sx = flat_inverse(model)(*d, y[5 * n], ks)
     rows, layout = [], []
     if mode == "tracking":
@@ -204,8 +208,11 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, or
                 layout.append((kind, j))
     rows = ca.vertcat(*rows) if rows else ca.SX(0, 1)
     lam = ca.SX.sym("lam", rows.numel())
-    in_y = ca.Function("flat_point_y", [y, duration, ks, tss, w0s, pd, rps, rd, thp, lam],
-                       [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]])
+    in_y = ca.Function(
+        "flat_point_y",
+        [y, duration, ks, tss, w0s, pd, rps, rd, thp, lam],
+        [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]],
+    )
     # y of the interval's variables (linear); the derivatives in z by the chain rule, as sparse
     # products (CasADi's own Hessian in z has three times the instructions on the PUMA 560)
     z = ca.SX.sym("z", 6 * n + 1)
@@ -216,13 +223,15 @@ def _inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, or
     rows_z, jac_y, hess_y = in_y(y_z, duration, ks, tss, w0s, pd, rps, rd, thp, lam)
     args = [z, x, c, duration, ks, tss, w0s, pd, rps, rd, thp]
     jac_z = ca.mtimes(jac_y, basis)
-    outputs = (("flat_point", args, rows_z), ("flat_point_jac", args, jac_z),
-               ("flat_point_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))))
+    outputs = (
+        ("flat_point", args, rows_z),
+        ("flat_point_jac", args, jac_z),
+        ("flat_point_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))),
+    )
     functions = tuple(_compiled(name, inputs, out, budget) for name, inputs, out in outputs)
     if len(_POINTS) > 16:
         _POINTS.clear()
-    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows_z]),
-                            _at_knot(jac_z, x)))
+    _POINTS[key] = (model, (*functions, layout, ca.Function("flat_point_plain", args, [rows_z]), _at_knot(jac_z, x)))
     return _POINTS[key][1]
 
 
@@ -245,7 +254,7 @@ def cycle_functions(model, budget=UNLIMITED):
     y = ca.SX.sym("y", 5 * n + 1)
     duration = ca.SX.sym("T")
     ks = ca.SX.sym("k", ne)
-    d = [y[r * n:(r + 1) * n] / duration ** r for r in range(5)]
+    d = [y[r * n : (r + 1) * n] / duration**r for r in range(5)]
     _, speed, torque, acceleration = flat_inverse(model)(*d, y[5 * n], ks)
     tau_out = gear_torque(torque, speed, acceleration, ca.DM(model.rotor_inertia), ca.DM(model.friction))
     rows, layout = [], []
@@ -255,8 +264,9 @@ def cycle_functions(model, budget=UNLIMITED):
             layout.append((kind, j))
     rows = ca.vertcat(*rows)
     lam = ca.SX.sym("lam", rows.numel())
-    in_y = ca.Function("flat_cycle_y", [y, duration, ks, lam],
-                       [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]])
+    in_y = ca.Function(
+        "flat_cycle_y", [y, duration, ks, lam], [rows, ca.jacobian(rows, y), ca.hessian(ca.dot(lam, rows), y)[0]]
+    )
     z = ca.SX.sym("z", 6 * n + 1)
     x = ca.SX.sym("x")
     c = ca.SX.sym("c", 6 * n + 1)
@@ -265,11 +275,13 @@ def cycle_functions(model, budget=UNLIMITED):
     rows_z, jac_y, hess_y = in_y(y_z, duration, ks, lam)
     args = [z, x, c, duration, ks]
     jac_z = ca.mtimes(jac_y, basis)
-    outputs = (("flat_cycle", args, rows_z), ("flat_cycle_jac", args, jac_z),
-               ("flat_cycle_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))))
+    outputs = (
+        ("flat_cycle", args, rows_z),
+        ("flat_cycle_jac", args, jac_z),
+        ("flat_cycle_hess", args + [lam], ca.triu(ca.mtimes(basis.T, ca.mtimes(hess_y, basis)))),
+    )
     functions = tuple(_compiled(name, inputs, out, budget) for name, inputs, out in outputs)
-    _POINTS[key] = (model, (*functions, ca.Function("flat_cycle_plain", args, [rows_z]), layout,
-                            _at_knot(jac_z, x)))
+    _POINTS[key] = (model, (*functions, ca.Function("flat_cycle_plain", args, [rows_z]), layout, _at_knot(jac_z, x)))
     return _POINTS[key][1]
 
 
@@ -283,9 +295,11 @@ def _local_y(z, x, c, n: int):
     """``y = (q, q', .., q'''', m)`` (SX) of a check point from its interval's variables ``z``,
     their scales ``c`` and its offset ``x`` (:func:`point_functions`)."""
     scaled = z * c
-    taylor = [1.0] + [x ** p / math.factorial(p) for p in range(1, DEGREE + 1)]
-    return ca.vertcat(*[sum(scaled[1 + i * n:1 + (i + 1) * n] * taylor[i - r] for i in range(r, DEGREE + 1))
-                        for r in range(5)], scaled[0])
+    taylor = [1.0] + [x**p / math.factorial(p) for p in range(1, DEGREE + 1)]
+    return ca.vertcat(
+        *[sum(scaled[1 + i * n : 1 + (i + 1) * n] * taylor[i - r] for i in range(r, DEGREE + 1)) for r in range(5)],
+        scaled[0],
+    )
 
 
 def _compiled(name, inputs, output, budget=UNLIMITED):
@@ -315,10 +329,20 @@ def _compiled(name, inputs, output, budget=UNLIMITED):
     if _JIT_DIRECTORY is None:
         _JIT_DIRECTORY = tempfile.mkdtemp(prefix="dlcc_jit_")
     try:
-        return ca.Function(name, inputs, [output], {
-            "jit": True, "compiler": "shell",
-            "jit_options": {"flags": ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"], "verbose": False,
-                            "directory": _JIT_DIRECTORY}})
+        return ca.Function(
+            name,
+            inputs,
+            [output],
+            {
+                "jit": True,
+                "compiler": "shell",
+                "jit_options": {
+                    "flags": ["-O1"] if size <= JIT_INSTRUCTIONS else ["-O0"],
+                    "verbose": False,
+                    "directory": _JIT_DIRECTORY,
+                },
+            },
+        )
     except RuntimeError:
         return plain
 
@@ -365,9 +389,24 @@ class FlatTranscription(ModelRows):
         Its deadline stops gcc (:class:`dlcc.budget.TimeLimit`) on a model's first build.
     """
 
-    def __init__(self, model, breakpoints, checks, mode, settle, cube_axes, line_joints, scales,
-                 limits, cap, ipopt, duration: float = 1.0, budget=UNLIMITED, orientation=None,
-                 cycle_time: float | None = None):
+    def __init__(
+        self,
+        model,
+        breakpoints,
+        checks,
+        mode,
+        settle,
+        cube_axes,
+        line_joints,
+        scales,
+        limits,
+        cap,
+        ipopt,
+        duration: float = 1.0,
+        budget=UNLIMITED,
+        orientation=None,
+        cycle_time: float | None = None,
+    ):
         require_flat(model, 'solver.scheme = "flat"', None)
         self.model = model
         self.breakpoints = np.asarray(breakpoints, dtype=float)
@@ -384,7 +423,7 @@ class FlatTranscription(ModelRows):
         self.N = N = self.breakpoints.size - 1
         self.widths = widths = np.diff(self.breakpoints)
         self.interval_of = np.clip(np.searchsorted(self.breakpoints, self.checks, side="right") - 1, 0, N - 1)
-        self.d_scale = derivative_scales(model, c_scale, widths, duration)      # (N, 6, n)
+        self.d_scale = derivative_scales(model, c_scale, widths, duration)  # (N, 6, n)
         self.v_scale = np.concatenate([np.full(N, self.m_ref), self.d_scale.ravel()])
         nw = self.v_scale.size
 
@@ -398,7 +437,8 @@ class FlatTranscription(ModelRows):
 
         # ---- one check point
         point_fn, point_jac, point_hess, self.row_layout, point_plain, knot = point_functions(
-            model, mode, cube_axes, line_joints, self.cap, limits, budget, orientation)
+            model, mode, cube_axes, line_joints, self.cap, limits, budget, orientation
+        )
         self.n_point_rows = nr = point_fn.size1_out(0)
         self.point_fn = point_fn
         self.limits = limits
@@ -408,16 +448,26 @@ class FlatTranscription(ModelRows):
         local = self._local_columns()
         offsets = self.checks - self.breakpoints[self.interval_of]
         w = ca.MX.sym("w", nw)
-        inputs = [ca.reshape(w[local.ravel().tolist()], local.shape[1], P), ca.DM(offsets).T,
-                  ca.DM(self.v_scale[local].T), duration_p, stiff, stall, speed, p_des, r_p, r_des,
-                  part["orientation"]]
+        inputs = [
+            ca.reshape(w[local.ravel().tolist()], local.shape[1], P),
+            ca.DM(offsets).T,
+            ca.DM(self.v_scale[local].T),
+            duration_p,
+            stiff,
+            stall,
+            speed,
+            p_des,
+            r_p,
+            r_des,
+            part["orientation"],
+        ]
         g_point = point_fn.map(P, "serial")(*inputs)
         g_plain = point_plain.map(P, "serial")(*inputs)
 
         # ---- linear rows: continuity at the knots, rest at the start (and end), goal
         g_lin = ca.mtimes(sparse_dm(self._linear_rows()), w)
         start_scale = ca.DM(self.d_scale[0, 0])
-        g_lin_rows = [g_lin, w[1:N] - w[:N - 1], w[N:N + n] - q_start / start_scale]
+        g_lin_rows = [g_lin, w[1:N] - w[: N - 1], w[N : N + n] - q_start / start_scale]
         if mode == "point-to-point":
             end = self._end_rows(0)
             g_lin_rows.append(ca.mtimes(sparse_dm(end), w) - q_goal / start_scale)
@@ -437,9 +487,18 @@ class FlatTranscription(ModelRows):
             q_local = self._columns_of(q_intervals)
             self.quadrature_basis = self._basis_matrix(q_points, q_intervals)
             self.cycle_rows = FlatCycleRows(
-                model, cycle_functions(model, budget), q_weights, q_points - self.breakpoints[q_intervals],
-                q_local, self.v_scale[q_local], columns, nw, self.m_ref, cycle_time,
-                (w, duration_p, stiff, q_goal))
+                model,
+                cycle_functions(model, budget),
+                q_weights,
+                q_points - self.breakpoints[q_intervals],
+                q_local,
+                self.v_scale[q_local],
+                columns,
+                nw,
+                self.m_ref,
+                cycle_time,
+                (w, duration_p, stiff, q_goal),
+            )
             g = ca.vertcat(g, self.cycle_rows.g)
             g_differentiated = ca.vertcat(g_differentiated, self.cycle_rows.g_plain)
             self.lbg = np.concatenate([self.lbg, np.full(self.cycle_rows.size, -np.inf)])
@@ -449,17 +508,17 @@ class FlatTranscription(ModelRows):
         jp = point_jac.map(P, "serial")(*inputs)
         rows_j, cols_j = point_jac.sparsity_out(0).get_triplet()
         zero_at_knot = np.array([not knot.has_nz(r, c) for r, c in zip(rows_j, cols_j)], dtype=bool)
-        dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()     # the structural zeros at knots
+        dropped = np.outer(offsets == 0.0, zero_at_knot).ravel()  # the structural zeros at knots
         linear_jacobian = ca.Function("flat_linear_jacobian", [w, p], [ca.jacobian(g_bound, w)])
-        linear = linear_jacobian(np.zeros(nw), np.zeros(p.numel()))                 # constant: the rows are affine
+        linear = linear_jacobian(np.zeros(nw), np.zeros(p.numel()))  # constant: the rows are affine
         jac_g = assembled(point_jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False, dropped, linear)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.numel())
-        hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[:P * nr], nr, P))
+        hp = point_hess.map(P, "serial")(*inputs, ca.reshape(lam_g[: P * nr], nr, P))
         hess = assembled(point_hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
         if self.cycle_rows is not None:
             jac_g = ca.vertcat(jac_g, self.cycle_rows.jacobian)
-            hess = hess + self.cycle_rows.hessian(lam_g[self.cycle_offset:])
+            hess = hess + self.cycle_rows.hessian(lam_g[self.cycle_offset :])
 
         # IPOPT evaluates the compiled rows (nlp_g); CasADi differentiates the plain ones for
         # lam_p (parameter_multipliers) instead of compiling the reverse of the compiled rows
@@ -467,12 +526,13 @@ class FlatTranscription(ModelRows):
         self.derivatives = {
             "nlp_g": ca.Function("nlp_g", [w, p], [g], ["x", "p"], ["g"]),
             "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
-            "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
-                                      ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+            "nlp_hess_l": ca.Function(
+                "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]
+            ),
         }
         self.nlp_solver = NlpSolver(self.nlp, self.derivatives, ipopt, parameter_multipliers=False)
         self._lam_p = None
-        self._dense = {}                 # dense_rows' mapped point functions, per samples per interval
+        self._dense = {}  # dense_rows' mapped point functions, per samples per interval
         self.lbx = np.concatenate([np.zeros(N), np.full(nw - N, -np.inf)])
         self.ubx = np.concatenate([np.full(N, PAYLOAD_UPPER_BOUND / self.m_ref), np.full(nw - N, np.inf)])
 
@@ -511,7 +571,7 @@ class FlatTranscription(ModelRows):
         x = np.atleast_1d(np.asarray(x, dtype=float))[:, None, None]
         i = np.arange(r, 6)[None, None, :]
         a = np.arange(self.model.n)[None, :, None]
-        powers = np.concatenate([x ** j / math.factorial(j) for j in range(6 - r)], axis=2)
+        powers = np.concatenate([x**j / math.factorial(j) for j in range(6 - r)], axis=2)
         weights = powers * self.d_scale[k, i, a]
         return np.broadcast_to(self._index(k, i, a), weights.shape), weights
 
@@ -523,19 +583,23 @@ class FlatTranscription(ModelRows):
         k = self.interval_of if intervals is None else np.asarray(intervals)
         points = self.checks if points is None else np.asarray(points, dtype=float)
         P = points.size
-        local = points - self.breakpoints[k]                    # sigma h_k, a fraction of T
+        local = points - self.breakpoints[k]  # sigma h_k, a fraction of T
         rows, cols, vals = [], [], []
         for r in range(5):
             c, v = self._taylor(k, local, r)
-            rows.append(np.broadcast_to((np.arange(P) * ny)[:, None, None] + r * n + np.arange(n)[None, :, None],
-                                        c.shape).ravel())
+            rows.append(
+                np.broadcast_to(
+                    (np.arange(P) * ny)[:, None, None] + r * n + np.arange(n)[None, :, None], c.shape
+                ).ravel()
+            )
             cols.append(c.ravel())
             vals.append(v.ravel())
         rows.append(np.arange(P) * ny + 5 * n)
         cols.append(k)
         vals.append(np.full(P, self.m_ref))
-        out = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                            shape=(P * ny, self.v_scale.size))
+        out = sp.csc_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(P * ny, self.v_scale.size)
+        )
         out.eliminate_zeros()
         return out
 
@@ -557,8 +621,8 @@ class FlatTranscription(ModelRows):
         k = np.arange(N - 1)
         rows, cols, vals = [], [], []
         for r in range(5):
-            row = (5 * k[:, None] + r) * n + np.arange(n)[None, :]                  # (N - 1, n)
-            scale = self.d_scale[k + 1, r]                                          # (N - 1, n)
+            row = (5 * k[:, None] + r) * n + np.arange(n)[None, :]  # (N - 1, n)
+            scale = self.d_scale[k + 1, r]  # (N - 1, n)
             rows += [row.ravel(), np.broadcast_to(row[:, :, None], (N - 1, n, 6 - r)).ravel()]
             c, v = self._taylor(k, self.widths[:-1], r)
             cols += [self._index(k[:, None] + 1, r, np.arange(n)[None, :]).ravel(), c.ravel()]
@@ -568,8 +632,12 @@ class FlatTranscription(ModelRows):
         rows.append(rest)
         cols.append(self._index(0, 1 + np.arange(4)[:, None], np.arange(n)[None, :]).ravel())
         vals.append(np.ones(4 * n))
-        blocks = [sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                shape=(count + 4 * n, self.v_scale.size))]
+        blocks = [
+            sp.csr_matrix(
+                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(count + 4 * n, self.v_scale.size),
+            )
+        ]
         if self.settle or self.mode == "point-to-point":
             blocks += [self._end_rows(r) for r in range(1, 5)]
         return sp.vstack(blocks).tocsc()
@@ -586,7 +654,7 @@ class FlatTranscription(ModelRows):
         them (least squares on ``DEGREE + 3`` samples per piece) is the same curve.
         """
         values = np.asarray(w, dtype=float) * self.v_scale
-        d = values[self.N:].reshape(self.N, 6, self.model.n)
+        d = values[self.N :].reshape(self.N, 6, self.model.n)
         sigma = np.linspace(0.0, 1.0, DEGREE + 3)[:-1]
         s = np.append((self.breakpoints[:-1, None] + self.widths[:, None] * sigma[None, :]).ravel(), 1.0)
         q = bspline.piece_values(self.breakpoints, d, s, 0)
@@ -598,8 +666,9 @@ class FlatTranscription(ModelRows):
         (``t``, s, is accepted for the shared interface and must be those points)."""
         return self.layout.of_problem(model, problem, path, duration, self.checks * duration)
 
-    def dense_rows(self, params: np.ndarray, spline, m: float, count: int, tool_desired,
-                   rotation_desired=None) -> np.ndarray:
+    def dense_rows(
+        self, params: np.ndarray, spline, m: float, count: int, tool_desired, rotation_desired=None
+    ) -> np.ndarray:
         """The check-point rows (each within ``[-1, 1]`` when it holds) between the check points.
 
         On ``spline`` (on this transcription's knots) with payload ``m``
@@ -616,8 +685,9 @@ class FlatTranscription(ModelRows):
         over the intervals. Returns an array (N count + 1, rows) in
         :attr:`row_layout`'s order.
         """
-        if spline.breakpoints.shape != self.breakpoints.shape or \
-                not np.array_equal(spline.breakpoints, self.breakpoints):
+        if spline.breakpoints.shape != self.breakpoints.shape or not np.array_equal(
+            spline.breakpoints, self.breakpoints
+        ):
             raise ValueError("dense_rows: the spline is on other knots than the transcription")
         part = self.layout.split(np.asarray(params, dtype=float))
         n, N = self.model.n, self.N
@@ -628,19 +698,28 @@ class FlatTranscription(ModelRows):
             frames = np.tile(np.eye(3).ravel(), (desired.shape[0], 1))
         else:
             frames = np.asarray(rotation_desired, dtype=float).transpose(0, 2, 1).reshape(-1, 9)
-        constants = [np.ones(6 * n + 1), part["duration"], part["stiffness"], part["stall_torque"],
-                     part["no_load_speed"]]
-        inside = numeric.call(self._dense_map(count), [z, offsets, *constants, desired[:-1], part["deflection"],
-                                                       frames[:-1], part["orientation"]])[0]
-        end = numeric.call(self.point_fn, [z[-1], self.widths[-1], *constants, desired[-1], part["deflection"],
-                                           frames[-1], part["orientation"]])[0]
+        constants = [
+            np.ones(6 * n + 1),
+            part["duration"],
+            part["stiffness"],
+            part["stall_torque"],
+            part["no_load_speed"],
+        ]
+        inside = numeric.call(
+            self._dense_map(count),
+            [z, offsets, *constants, desired[:-1], part["deflection"], frames[:-1], part["orientation"]],
+        )[0]
+        end = numeric.call(
+            self.point_fn,
+            [z[-1], self.widths[-1], *constants, desired[-1], part["deflection"], frames[-1], part["orientation"]],
+        )[0]
         return np.vstack([inside, end])
 
     def _dense_map(self, count: int) -> ca.Function:
         """The point function mapped over ``count`` offsets of one interval (its variables
         and the constants shared), then over the intervals (kept per ``count``)."""
         if count not in self._dense:
-            fn = self.point_fn                            # inputs z x c T k tau_s w_0 p_d R_p R_d theta_p
+            fn = self.point_fn  # inputs z x c T k tau_s w_0 p_d R_p R_d theta_p
             inner = fn.map(f"{fn.name()}_interval", "serial", count, [0, 2, 3, 4, 5, 6, 8, 10], [])
             self._dense[count] = inner.map(f"{fn.name()}_dense", "serial", self.N, [2, 3, 4, 5, 6, 8, 10], [])
         return self._dense[count]
@@ -702,20 +781,28 @@ class FlatTranscription(ModelRows):
         """
         if self._lam_p is None:
             lam = ca.MX.sym("lam_g", self.nlp["g"].numel())
-            self._lam_p = ca.Function("flat_lam_p", [self.nlp["x"], self.nlp["p"], lam],
-                                      [-ca.jtimes(self.nlp["g"], self.nlp["p"], lam, True)])
+            self._lam_p = ca.Function(
+                "flat_lam_p", [self.nlp["x"], self.nlp["p"], lam], [-ca.jtimes(self.nlp["g"], self.nlp["p"], lam, True)]
+            )
         return np.asarray(self._lam_p(w, params, lam_g)).ravel()
 
-    def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False,
-              allowance: int | None = None):
+    def solve(
+        self,
+        params,
+        w0,
+        lam_x0=None,
+        lam_g0=None,
+        budget=UNLIMITED,
+        resolve: bool = False,
+        allowance: int | None = None,
+    ):
         """Run IPOPT from ``w0`` within ``budget``; returns (solution dict, stats dict), without
         ``lam_p`` (:meth:`parameter_multipliers`).
         ``resolve``: the multipliers are the previous NLP's on the same knots, with zeros
         at the check points added since; ``allowance`` guards a warm start
         (:meth:`NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve,
-                                     allowance=allowance)
+        return self.nlp_solver.solve(args, lam_x0, lam_g0, budget=budget, resolve=resolve, allowance=allowance)
 
 
 def derivative_scales(model, position_scale, widths, duration: float) -> np.ndarray:
@@ -735,7 +822,7 @@ def derivative_scales(model, position_scale, widths, duration: float) -> np.ndar
     freq = model.natural_frequency() if model.ne else np.array([])
     omega = max(1.0, float(duration) * float(np.max(freq))) if freq.size else 1.0
     orders = np.array([omega ** (0.5 * max(0, i - 2)) for i in range(5)])
-    base = np.asarray(position_scale, dtype=float)[None, :] * orders[:, None]       # (5, n)
+    base = np.asarray(position_scale, dtype=float)[None, :] * orders[:, None]  # (5, n)
     widths = np.asarray(widths, dtype=float)
     fifth = base[4][None, :] / widths[:, None]
     return np.concatenate([np.broadcast_to(base, (widths.size, 5, base.shape[1])), fifth[:, None, :]], axis=1)
@@ -747,20 +834,18 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
     nr = tr.n_point_rows
     cycle = tr.cycle_rows
     if cycle is not None:
-        lam_c = np.abs(sol["lam_g"][tr.cycle_offset:tr.cycle_offset + cycle.size]) * cycle.powers
-        top = float(np.abs(sol["lam_g"][:tr.P * nr]).max(initial=0.0))
+        lam_c = np.abs(sol["lam_g"][tr.cycle_offset : tr.cycle_offset + cycle.size]) * cycle.powers
+        top = float(np.abs(sol["lam_g"][: tr.P * nr]).max(initial=0.0))
         if lam_c.max(initial=0.0) > top:
             kind, joint = cycle.layout[int(np.argmax(lam_c))]
             return {"kind": kind, "joint": int(joint), "time_s": None}
     if nr == 0:
         return {"kind": None, "joint": None, "time_s": None}
-    weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0
-                        for kind, _ in tr.row_layout])
-    lam = np.abs(sol["lam_g"][:tr.P * nr].reshape(tr.P, nr)) * weights
+    weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0 for kind, _ in tr.row_layout])
+    lam = np.abs(sol["lam_g"][: tr.P * nr].reshape(tr.P, nr)) * weights
     k, r = np.unravel_index(int(np.argmax(lam)), lam.shape)
     kind, joint = tr.row_layout[r]
-    return {"kind": kind, "joint": None if joint is None else int(joint),
-            "time_s": float(tr.checks[k] * duration)}
+    return {"kind": kind, "joint": None if joint is None else int(joint), "time_s": float(tr.checks[k] * duration)}
 
 
 # ------------------------------------------------------------------ one NLP per structure, cached
@@ -768,8 +853,9 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
 _CACHE: dict = {}
 
 
-def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
-                       limit_joints=None, budget=UNLIMITED) -> FlatTranscription:
+def flat_transcription(
+    model, problem, breakpoints, checks, cube_axes, scales, limit_joints=None, budget=UNLIMITED
+) -> FlatTranscription:
     """The cached flat NLP of this structure, built on first use.
 
     ``limit_joints`` (joint indices) are the joints whose limits get rows at
@@ -778,20 +864,49 @@ def flat_transcription(model, problem, breakpoints, checks, cube_axes, scales,
     gcc compiles the model's check-point functions.
     """
     s = problem.solver
-    limits = tuple(j.limits if limit_joints is None or i in limit_joints else None
-                   for i, j in enumerate(problem.robot.joints))
+    limits = tuple(
+        j.limits if limit_joints is None or i in limit_joints else None for i, j in enumerate(problem.robot.joints)
+    )
     line = line_joints(model)
     ipopt = ipopt_options(s.mode, s.max_iter, s.tolerance, s.ipopt, IPOPT_DEFAULTS)
     duration = float(problem.trajectory.duration)
-    key = (id(model), JIT, duration, tuple(np.round(breakpoints, 14)), tuple(np.round(checks, 14)), s.mode,
-           problem.constraints.settle, cube_axes, line, tuple(scales["x"][:model.n]), scales["m"],
-           limits, tuple(np.nan_to_num(model.torque_limit, nan=-1.0)), tuple(sorted(ipopt.items())),
-           orientation_kind(problem), problem.trajectory.cycle_time)
+    key = (
+        id(model),
+        JIT,
+        duration,
+        tuple(np.round(breakpoints, 14)),
+        tuple(np.round(checks, 14)),
+        s.mode,
+        problem.constraints.settle,
+        cube_axes,
+        line,
+        tuple(scales["x"][: model.n]),
+        scales["m"],
+        limits,
+        tuple(np.nan_to_num(model.torque_limit, nan=-1.0)),
+        tuple(sorted(ipopt.items())),
+        orientation_kind(problem),
+        problem.trajectory.cycle_time,
+    )
     tr = _CACHE.get(key)
     if tr is None or tr.model is not model:
-        tr = FlatTranscription(model, breakpoints, checks, s.mode, problem.constraints.settle, cube_axes,
-                               line, scales, limits, model.torque_limit, ipopt, duration, budget,
-                               orientation_kind(problem), problem.trajectory.cycle_time)
+        tr = FlatTranscription(
+            model,
+            breakpoints,
+            checks,
+            s.mode,
+            problem.constraints.settle,
+            cube_axes,
+            line,
+            scales,
+            limits,
+            model.torque_limit,
+            ipopt,
+            duration,
+            budget,
+            orientation_kind(problem),
+            problem.trajectory.cycle_time,
+        )
         if len(_CACHE) > 32:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -21,8 +21,17 @@ def sparse_dm(matrix) -> ca.DM:
     return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
 
 
-def assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_block, column_local,
-               hessian: bool, dropped=None, below=None):
+def assembled(
+    block: ca.Sparsity,
+    local: np.ndarray,
+    nw: int,
+    nonzeros,
+    column_block,
+    column_local,
+    hessian: bool,
+    dropped=None,
+    below=None,
+):
     """``blkdiag(B_j) S`` (``hessian`` false) or ``triu(S^T blkdiag(B_j) S)`` (true) as a sparse MX.
 
     ``B_j`` are one block of sparsity ``block`` per check point ``j``, in its
@@ -70,11 +79,11 @@ def assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_b
     row_of, col_of = np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64)
     row_of[key], col_of[key] = out_rows, out_cols
     entry_rows, entry_cols = row_of[keys], col_of[keys]
-    order = np.lexsort((entry_rows, entry_cols))            # column-major, as CasADi stores
+    order = np.lexsort((entry_rows, entry_cols))  # column-major, as CasADi stores
     index_of = np.empty(size, dtype=np.int64)
     index_of[keys[order]] = np.arange(keys.size)
     pattern = ca.Sparsity.triplet(shape[0], shape[1], entry_rows[order].tolist(), entry_cols[order].tolist())
-    values = ca.vec(nonzeros)                                # a 1-row block maps to a row of nonzeros
+    values = ca.vec(nonzeros)  # a 1-row block maps to a row of nonzeros
     if not hessian:
         # one contribution per entry: a gather, not a product
         source_of = np.empty(keys.size, dtype=np.int64)
@@ -86,8 +95,9 @@ def assembled(block: ca.Sparsity, local: np.ndarray, nw: int, nonzeros, column_b
         cols = np.concatenate([entry_cols[order], cols_c])
         sources = np.concatenate([source_of, count * nb + np.arange(rows_c.size)])
         stacked = np.lexsort((rows, cols))
-        pattern = ca.Sparsity.triplet(shape[0] + below.size1(), shape[1], rows[stacked].tolist(),
-                                      cols[stacked].tolist())
+        pattern = ca.Sparsity.triplet(
+            shape[0] + below.size1(), shape[1], rows[stacked].tolist(), cols[stacked].tolist()
+        )
         constants = ca.DM(np.asarray(below.nonzeros(), dtype=float))
         return ca.MX(pattern, ca.vertcat(values, constants)[sources[stacked].tolist()])
     mapping = sp.csc_matrix((np.ones(source.size), (index_of[key], source)), shape=(keys.size, count * nb))

@@ -68,8 +68,7 @@ class FlatCycleRows:
         ``(w, T, k, q_goal)``: the NLP's decision vector and parameters (MX).
     """
 
-    def __init__(self, model, functions, weights, offsets, local, scales, columns, nw, m_ref,
-                 cycle_time, symbols):
+    def __init__(self, model, functions, weights, offsets, local, scales, columns, nw, m_ref, cycle_time, symbols):
         fn, jac, hess, plain, layout, _ = functions
         self.model = model
         self.layout = layout
@@ -82,8 +81,13 @@ class FlatCycleRows:
         self.powers = np.array([2.0 if kind == "thermal" else 3.0 for kind, _ in layout])
         self.joints = [j for _, j in layout]
         self.scale = np.array([float(model.ratings.limits(kind)[j]) for kind, j in layout]) ** self.powers
-        inputs = [ca.reshape(w[local.ravel().tolist()], local.shape[1], count), ca.DM(offsets).T,
-                  ca.DM(scales.T), duration, stiff]
+        inputs = [
+            ca.reshape(w[local.ravel().tolist()], local.shape[1], count),
+            ca.DM(offsets).T,
+            ca.DM(scales.T),
+            duration,
+            stiff,
+        ]
         cycle = duration if self.cycle_time is None else self.cycle_time
         factor = duration / cycle
         dwell = (cycle - duration) / cycle
@@ -96,18 +100,20 @@ class FlatCycleRows:
         held = ca.fabs(hold) ** powers
         weights_dm = ca.DM(self.weights)
         self.g = (factor * ca.mtimes(fn.map(count, "serial")(*inputs), weights_dm) + dwell * held) * inv_scale
-        self.g_plain = (factor * ca.mtimes(plain.map(count, "serial")(*inputs), weights_dm) + dwell * held) * \
-            inv_scale
+        self.g_plain = (factor * ca.mtimes(plain.map(count, "serial")(*inputs), weights_dm) + dwell * held) * inv_scale
         # Jacobian: the points' (R rows each, point-major) weighted and summed, and the held pose's m
         jp = jac.map(count, "serial")(*inputs)
         rows_all = assembled(jac.sparsity_out(0), local, nw, jp.nz[:], *columns, False)
         r = np.arange(self.size)
-        summing = sp.csr_matrix(((self.weights[:, None] / self.scale[None, :]).ravel(),
-                                 (np.tile(r, count), (np.arange(count)[:, None] * self.size + r[None, :]).ravel())),
-                                shape=(self.size, count * self.size))
+        summing = sp.csr_matrix(
+            (
+                (self.weights[:, None] / self.scale[None, :]).ravel(),
+                (np.tile(r, count), (np.arange(count)[:, None] * self.size + r[None, :]).ravel()),
+            ),
+            shape=(self.size, count * self.size),
+        )
         slope = dwell * powers * ca.fabs(hold) ** (powers - 2) * hold * g1 * self.m_ref * inv_scale
-        self.jacobian = factor * ca.mtimes(sparse_dm(summing), rows_all) + \
-            ca.horzcat(slope, ca.MX(self.size, nw - 1))
+        self.jacobian = factor * ca.mtimes(sparse_dm(summing), rows_all) + ca.horzcat(slope, ca.MX(self.size, nw - 1))
         self._hess = (hess, inputs, local, nw, columns, factor, dwell, powers, inv_scale, hold, g1, count)
 
     def hessian(self, lam):
@@ -116,8 +122,10 @@ class FlatCycleRows:
         lam_points = ca.mtimes(lam * inv_scale, factor * ca.DM(self.weights).T)
         hp = hess.map(count, "serial")(*inputs, lam_points)
         total = assembled(hess.sparsity_out(0), local, nw, hp.nz[:], *columns, True)
-        curvature = ca.dot(lam, dwell * powers * (powers - 1) * ca.fabs(hold) ** (powers - 2) * g1 ** 2
-                           * inv_scale) * self.m_ref ** 2
+        curvature = (
+            ca.dot(lam, dwell * powers * (powers - 1) * ca.fabs(hold) ** (powers - 2) * g1**2 * inv_scale)
+            * self.m_ref**2
+        )
         return total + ca.MX(ca.Sparsity.triplet(nw, nw, [0], [0]), curvature)
 
     def values(self, u, tau, m: float, duration: float, hold) -> np.ndarray:

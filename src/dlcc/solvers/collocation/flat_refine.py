@@ -28,18 +28,36 @@ from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
 from dlcc.solvers.collocation import bspline
 from dlcc.solvers.collocation.bspline import DEGREE, Spline
-from dlcc.solvers.collocation.flat import CHECKS, NAME, FlatTranscription, flat_binding, flat_transcription, \
-    uniform_checks
-from dlcc.solvers.collocation.flat_verify import DENSE, added_checks, dense_excess, joints_past, limits_left, \
-    sample_times, verify_flat
+from dlcc.solvers.collocation.flat import (
+    CHECKS,
+    NAME,
+    FlatTranscription,
+    flat_binding,
+    flat_transcription,
+    uniform_checks,
+)
+from dlcc.solvers.collocation.flat_verify import (
+    DENSE,
+    added_checks,
+    dense_excess,
+    joints_past,
+    limits_left,
+    sample_times,
+    verify_flat,
+)
 from dlcc.solvers.collocation.guards import require_nlp_fits, stop_message, time_limit_result
 from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, TOO_FAST, cube_axes_of, exact_tracking_guess, scales_of, unloaded_violation,
+    PAYLOAD_UPPER_BOUND,
+    TOO_FAST,
+    cube_axes_of,
+    exact_tracking_guess,
+    scales_of,
+    unloaded_violation,
 )
 
 MAX_DENSE_ROUNDS = 8
-AGREEMENT = 1e-3                              # successive knot refinements agree to this, relative
+AGREEMENT = 1e-3  # successive knot refinements agree to this, relative
 
 
 def first_spline(model, problem, path, breakpoints, duration):
@@ -54,8 +72,8 @@ def first_spline(model, problem, path, breakpoints, duration):
     return Spline(breakpoints, control, duration)
 
 
-GRADING = 4          # the first knot interval (and the last, at rest) split geometrically this often
-ACTIVE = 1e-3        # a check point is active when its multiplier exceeds this fraction of the largest
+GRADING = 4  # the first knot interval (and the last, at rest) split geometrically this often
+ACTIVE = 1e-3  # a check point is active when its multiplier exceeds this fraction of the largest
 
 
 def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
@@ -75,7 +93,7 @@ def initial_breakpoints(nodes: int, end_at_rest: bool) -> np.ndarray:
     return np.unique(np.concatenate([b, *extra]))
 
 
-LIMIT_MARGIN = 0.1   # a joint's limit rows are left out while its path keeps this fraction of its range from them
+LIMIT_MARGIN = 0.1  # a joint's limit rows are left out while its path keeps this fraction of its range from them
 
 
 def limit_joints_near(problem, q_path, cube_axes) -> set:
@@ -132,7 +150,7 @@ def active_intervals(tr: "FlatTranscription", sol, narrowest: float) -> np.ndarr
     nr, N = tr.n_point_rows, tr.N
     if nr == 0:
         return np.ones(N, dtype=bool)
-    lam = np.abs(np.asarray(sol["lam_g"]).ravel()[:tr.P * nr]).reshape(tr.P, nr).max(axis=1)
+    lam = np.abs(np.asarray(sol["lam_g"]).ravel()[: tr.P * nr]).reshape(tr.P, nr).max(axis=1)
     if not np.any(lam > 0.0):
         return np.ones(N, dtype=bool)
     hot = lam > ACTIVE * lam.max()
@@ -161,8 +179,9 @@ def _dense_round(tr: "FlatTranscription", sol, s_dense, ratio, breakpoints, extr
     """The next dense-check round on these knots: the added check points with the worst
     dense samples (:func:`added_checks`), and the multipliers of ``sol`` to start it from."""
     extra = np.concatenate([extra, added_checks(s_dense, ratio, breakpoints)])
-    lam_g = _expanded_row_multipliers(tr, np.asarray(sol["lam_g"]).ravel(),
-                                      _merge_checks(uniform_checks(breakpoints), extra))
+    lam_g = _expanded_row_multipliers(
+        tr, np.asarray(sol["lam_g"]).ravel(), _merge_checks(uniform_checks(breakpoints), extra)
+    )
     return extra, (sol["lam_x"], lam_g)
 
 
@@ -170,8 +189,8 @@ def _expanded_row_multipliers(tr: "FlatTranscription", lam_g, checks) -> np.ndar
     """``lam_g`` of ``tr`` on the (super)set of check points ``checks``: zero on the new ones."""
     nr = tr.n_point_rows
     rows = np.zeros((checks.size, nr))
-    rows[np.searchsorted(checks, tr.checks)] = lam_g[:tr.P * nr].reshape(tr.P, nr)
-    return np.concatenate([rows.ravel(), lam_g[tr.P * nr:]])
+    rows[np.searchsorted(checks, tr.checks)] = lam_g[: tr.P * nr].reshape(tr.P, nr)
+    return np.concatenate([rows.ravel(), lam_g[tr.P * nr :]])
 
 
 def _path_fit_in_cube(model, problem, path, breakpoints, cube_axes) -> bool:
@@ -193,8 +212,9 @@ def _merge_checks(regular, extra):
     return np.unique(np.concatenate([regular, extra]))
 
 
-def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True,
-               allowance: int | None = None) -> DLCCResult:
+def solve_flat(
+    problem, model, path, initial_guess=None, budget=UNLIMITED, report: bool = True, allowance: int | None = None
+) -> DLCCResult:
     """Maximum payload (kg) by the flat transcription, dense-checked, knot-refined and verified.
 
     The knot intervals are halved where check points are active
@@ -225,7 +245,7 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     t_guess = np.linspace(0.0, duration, 4 * settings.nodes + 1)
     z_guess, m_guess, m_exact = exact_tracking_guess(model, path, t_guess, cycle_time=problem.trajectory.cycle)
     joint_limits = [j.limits for j in problem.robot.joints]
-    limit_joints = limit_joints_near(problem, z_guess[:model.n].T, cube_axes)
+    limit_joints = limit_joints_near(problem, z_guess[: model.n].T, cube_axes)
     warm = initial_guess.get("_collocation") if initial_guess is not None else None
     extra = np.array([])
     if warm is not None and warm.get("scheme") == NAME:
@@ -244,8 +264,9 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         spline = first_spline(model, problem, path, breakpoints, duration)
         if warm is not None:
             m_guess = warm["m"]
-    scales = warm["scales"] if warm is not None and "scales" in warm else \
-        scales_of(model, problem, path, (z_guess, m_guess))
+    scales = (
+        warm["scales"] if warm is not None and "scales" in warm else scales_of(model, problem, path, (z_guess, m_guess))
+    )
 
     iterations = 0
     refinements = []
@@ -260,37 +281,47 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     dense_lam = None
     unrefinable = None
     pending = None
-    desired = {}                            # the desired tool points at the dense samples, per knot vector
+    desired = {}  # the desired tool points at the dense samples, per knot vector
     while True:
         if pending is not None:
             budget.report(stage="refinement", **pending, max_violation_ratio=math.nan, verified=False)
         checks = _merge_checks(uniform_checks(breakpoints), extra)
         try:
             tr = flat_transcription(model, problem, breakpoints, checks, cube_axes, scales, limit_joints, budget)
-        except TimeLimit as exc:             # gcc, on the model's first build
+        except TimeLimit as exc:  # gcc, on the model's first build
             return time_limit_result(problem, model, budget, refinements, str(exc))
         params = tr.parameters(model, problem, path, duration)
         w0 = tr.pack(spline.control, m_guess)
         resolve = dense_lam is not None
         if resolve:
             lam = dense_lam
-        elif warm is not None and warm.get("scheme") == NAME and \
-                set(warm.get("limit_joints", ())) == set(tr.limit_joints):
+        elif (
+            warm is not None
+            and warm.get("scheme") == NAME
+            and set(warm.get("limit_joints", ())) == set(tr.limit_joints)
+        ):
             lam = (warm.get("lam_x"), warm.get("lam_g"))
         else:
             lam = (None, None)
         guarded = warm is not None and allowance is not None
         warm = None
         dense_lam = None
-        sol, stats = tr.solve(params, w0, *lam, budget=budget, resolve=resolve,
-                              allowance=allowance if guarded else None)
+        sol, stats = tr.solve(
+            params, w0, *lam, budget=budget, resolve=resolve, allowance=allowance if guarded else None
+        )
         raise_if_interrupted()
         iterations += stats["iter_count"]
         status, converged = stats["return_status"], stats["converged"]
         keep_native_output(stats, messages)
         control, m, pieces = tr.unpack(sol["x"])
-        record = {"intervals": breakpoints.size - 1, "check_points": checks.size, "payload_kg": m,
-                  "status": status, "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"]}
+        record = {
+            "intervals": breakpoints.size - 1,
+            "check_points": checks.size,
+            "payload_kg": m,
+            "status": status,
+            "iterations": stats["iter_count"],
+            "nlp_time_s": stats["solve_time_s"],
+        }
         refinements.append(record)
         # reported when the next NLP starts, or after the loop with the verification
         pending = {"intervals": breakpoints.size - 1, "payload_kg": m, "status": status}
@@ -301,8 +332,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
             if final or knot_refinements >= settings.max_refinements or "Infeasible" not in status:
                 break
             if not cube_axes or _path_fit_in_cube(model, problem, path, breakpoints, cube_axes):
-                messages.append("the NLP is infeasible although the path's own spline on these knots "
-                                "stays in the cube: finer knots would not make it feasible")
+                messages.append(
+                    "the NLP is infeasible although the path's own spline on these knots "
+                    "stays in the cube: finer knots would not make it feasible"
+                )
                 break
             # a coarse spline may not reach the cube: try again on halved intervals
             knot_refinements += 1
@@ -369,15 +402,26 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     if converged:
         sol["lam_p"] = tr.parameter_multipliers(sol["x"], params, sol["lam_g"])
     dense_ok = converged and ratio.max() <= 1.0
-    ver = verify_flat(model, path, problem, spline, m, cube_axes, budget) if converged else \
-        {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
+    ver = (
+        verify_flat(model, path, problem, spline, m, cube_axes, budget)
+        if converged
+        else {"max_cube_violation_m": math.nan, "max_envelope_violation_nm": math.nan, "max_violation_ratio": math.inf}
+    )
     ok = dense_ok and ver["max_violation_ratio"] <= 1.0
     if ok and "restarted" in str(ver.get("integrator", "")):
-        messages.append(f"verified knot interval by knot interval from the planned state: the open-loop "
-                        f"re-integration from t = 0 drifted {ver['open_loop_tracking_error_rad']:.3g} rad "
-                        "(the arm is open-loop unstable over this motion; executing u(t) needs feedback)")
-    budget.report(stage="refinement", intervals=breakpoints.size - 1, payload_kg=m, status=status,
-                  max_violation_ratio=ver["max_violation_ratio"], verified=ok)
+        messages.append(
+            f"verified knot interval by knot interval from the planned state: the open-loop "
+            f"re-integration from t = 0 drifted {ver['open_loop_tracking_error_rad']:.3g} rad "
+            "(the arm is open-loop unstable over this motion; executing u(t) needs feedback)"
+        )
+    budget.report(
+        stage="refinement",
+        intervals=breakpoints.size - 1,
+        payload_kg=m,
+        status=status,
+        max_violation_ratio=ver["max_violation_ratio"],
+        verified=ok,
+    )
     at_bound = m >= 0.999 * PAYLOAD_UPPER_BOUND
     success = ok and not at_bound
     if stopped is not None:
@@ -387,8 +431,10 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
         status, success = "unbounded", False
     elif converged and not dense_ok:
         status = "dense_check_failed"
-        messages.append(f"the exact motion leaves the envelope, the cube or a joint's limits between the "
-                        f"check points after {MAX_DENSE_ROUNDS} rounds of added check points")
+        messages.append(
+            f"the exact motion leaves the envelope, the cube or a joint's limits between the "
+            f"check points after {MAX_DENSE_ROUNDS} rounds of added check points"
+        )
     elif converged and not ok:
         status = "verification_failed"
         messages.append("the re-integrated exact control violates the constraints beyond tolerance")
@@ -397,35 +443,91 @@ def solve_flat(problem, model, path, initial_guess=None, budget=UNLIMITED, repor
     if not success and m_exact == -np.inf and mode == "tracking":
         messages.append(TOO_FAST)
     if success and settings.refine and not converged_mesh:
-        messages.append(f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
-                        f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else ""))
+        messages.append(
+            f"knot refinement stopped at {breakpoints.size - 1} intervals before two "
+            f"successive payloads agreed to {AGREEMENT:g}" + (f": {unrefinable}" if unrefinable else "")
+        )
     solve_time = time.perf_counter() - start
     cold = allowance if initial_guess is not None and allowance is not None else iterations
-    return _result(problem, model, path, tr, sol if converged else None, spline, m, success, status, ver,
-                   iterations, solve_time, messages, refinements, m_exact, scales, extra, converged, coarse,
-                   report, params, cold, warm_started=initial_guess is not None and allowance is not None)
+    return _result(
+        problem,
+        model,
+        path,
+        tr,
+        sol if converged else None,
+        spline,
+        m,
+        success,
+        status,
+        ver,
+        iterations,
+        solve_time,
+        messages,
+        refinements,
+        m_exact,
+        scales,
+        extra,
+        converged,
+        coarse,
+        report,
+        params,
+        cold,
+        warm_started=initial_guess is not None and allowance is not None,
+    )
 
 
-def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iterations, solve_time,
-            messages, refinements, m_exact, scales, extra, converged, coarse, report, params,
-            cold_iterations=None, warm_started=False):
+def _result(
+    problem,
+    model,
+    path,
+    tr,
+    sol,
+    spline,
+    m,
+    success,
+    status,
+    ver,
+    iterations,
+    solve_time,
+    messages,
+    refinements,
+    m_exact,
+    scales,
+    extra,
+    converged,
+    coarse,
+    report,
+    params,
+    cold_iterations=None,
+    warm_started=False,
+):
     duration = spline.duration
     breaks = spline.breakpoints
     t = sample_times(breaks, duration)
     load = m if np.isfinite(m) else 0.0
     motion = spline.motion(model, t, load)
     lower, upper = model.envelope(motion["thetad"])
-    z = np.concatenate([motion["q"], motion["theta_e"], motion["qd"], motion["thetad_e"], motion["u"],
-                        motion["qdd"], motion["thetadd_e"]], axis=1).T
+    z = np.concatenate(
+        [
+            motion["q"],
+            motion["theta_e"],
+            motion["qd"],
+            motion["thetad_e"],
+            motion["u"],
+            motion["qdd"],
+            motion["thetadd_e"],
+        ],
+        axis=1,
+    ).T
 
     table = None
     if sol is not None:
         notes = {}
-        raw = sensitivities(tr, sol, model, path, duration, tr.checks * duration,
-                            problem if report else None, notes, params)
+        raw = sensitivities(
+            tr, sol, model, path, duration, tr.checks * duration, problem if report else None, notes, params
+        )
         if m <= 1e-9 * tr.m_ref:
-            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: "
-                                   "only one-sided derivatives exist")
+            raw, notes = undefined(problem, model, "m* = 0 sits on its bound m >= 0: only one-sided derivatives exist")
         table = complete(problem, model, m, raw, notes)
     sens, elasticities, sens_extra = result_fields(table)
 
@@ -442,27 +544,63 @@ def _result(problem, model, path, tr, sol, spline, m, success, status, ver, iter
         binding=flat_binding(tr, sol, duration) if sol is not None else {"kind": None, "joint": None, "time_s": None},
         sensitivities=sens,
         elasticities=elasticities,
-        trajectory={"t": t, "q": motion["q"], "theta": motion["theta"], "qd": motion["qd"],
-                    "thetad": motion["thetad"], "u": motion["u"], "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, motion["q"]), "tool_desired": path.tool_desired(t),
-                    **angle_entry(problem, model, path, t, motion["q"])},
+        trajectory={
+            "t": t,
+            "q": motion["q"],
+            "theta": motion["theta"],
+            "qd": motion["qd"],
+            "thetad": motion["thetad"],
+            "u": motion["u"],
+            "upper": upper,
+            "lower": lower,
+            "tool": model.map(model.tool_position, motion["q"]),
+            "tool_desired": path.tool_desired(t),
+            **angle_entry(problem, model, path, t, motion["q"]),
+        },
         verification=ver,
         iterations=iterations,
         solve_time_s=solve_time,
         nodes=breaks.size - 1,
         warnings=messages,
-        extra={"scheme": NAME, "degree": DEGREE, "requested_nodes": problem.solver.nodes,
-               "refinements": refinements, "candidate_payload_kg": m, "exact_tracking_payload_kg": m_exact,
-               "check_points": int(tr.P), "joint_limit_rows": sorted(tr.limit_joints), **sens_extra,
-               **(unloaded_violation(problem, model, path, t) if m_exact == -np.inf else {}),
-               **({"warm_start": {"abandoned": None, "iterations": refinements[0]["iterations"],
-                                  "allowance": cold_iterations}} if warm_started else {})},
+        extra={
+            "scheme": NAME,
+            "degree": DEGREE,
+            "requested_nodes": problem.solver.nodes,
+            "refinements": refinements,
+            "candidate_payload_kg": m,
+            "exact_tracking_payload_kg": m_exact,
+            "check_points": int(tr.P),
+            "joint_limit_rows": sorted(tr.limit_joints),
+            **sens_extra,
+            **(unloaded_violation(problem, model, path, t) if m_exact == -np.inf else {}),
+            **(
+                {
+                    "warm_start": {
+                        "abandoned": None,
+                        "iterations": refinements[0]["iterations"],
+                        "allowance": cold_iterations,
+                    }
+                }
+                if warm_started
+                else {}
+            ),
+        },
         _control=control,
         _breakpoints=breaks * duration,
-        _collocation={"t": t, "z": z, "m": m, "scheme": NAME, "breakpoints": breaks,
-                      "control": spline.control, "extra_checks": extra, "nodes": problem.solver.nodes,
-                      "coarse_breakpoints": coarse, "cold_iterations": cold_iterations,
-                      "scales": scales, "limit_joints": sorted(tr.limit_joints),
-                      "lam_x": sol["lam_x"] if sol is not None else None,
-                      "lam_g": sol["lam_g"] if sol is not None else None},
+        _collocation={
+            "t": t,
+            "z": z,
+            "m": m,
+            "scheme": NAME,
+            "breakpoints": breaks,
+            "control": spline.control,
+            "extra_checks": extra,
+            "nodes": problem.solver.nodes,
+            "coarse_breakpoints": coarse,
+            "cold_iterations": cold_iterations,
+            "scales": scales,
+            "limit_joints": sorted(tr.limit_joints),
+            "lam_x": sol["lam_x"] if sol is not None else None,
+            "lam_g": sol["lam_g"] if sol is not None else None,
+        },
     )

@@ -23,12 +23,14 @@ from dlcc.model.flat import flat_inverse
 class ModelRows:
     """The check-point rows of a flat transcription as functions of the model's constants."""
 
-    _motors = None                       # the last _motors_at_checks: (model, (w, p) bytes, result)
-    _stacked = None                      # the last models_rows' models and their stacked inverse
+    _motors = None  # the last _motors_at_checks: (model, (w, p) bytes, result)
+    _stacked = None  # the last models_rows' models and their stacked inverse
 
     # spring damping breaks flatness: its dm*/dd needs the non-flat model
-    undefined_fields = {"damping": "the flat scheme assumes zero spring damping, so dm*/d(damping) is not "
-                                   "defined there (solver.scheme = 'hermite-simpson' gives it)"}
+    undefined_fields = {
+        "damping": "the flat scheme assumes zero spring damping, so dm*/d(damping) is not "
+        "defined there (solver.scheme = 'hermite-simpson' gives it)"
+    }
 
     def model_rows(self, model, w: np.ndarray, p: np.ndarray):
         """The check-point rows that hold the model's constants, evaluated with ``model``.
@@ -62,12 +64,14 @@ class ModelRows:
         part, d, mass, stiffness = self._check_derivatives(w, p)
         out = self.model.map(stacked, *d, mass, stiffness)
         n, ne = self.model.n, self.model.ne
-        width = ne + 3 * n + 3                               # theta_e, w, u, wd, tool position
+        width = ne + 3 * n + 3  # theta_e, w, u, wd, tool position
         rows = []
         for i, model in enumerate(models):
-            block = out[:, i * width:(i + 1) * width]
-            speed, u = block[:, ne:ne + n], block[:, ne + n:ne + 2 * n]
-            constant = self._constant_rows(part, speed, u, block[:, ne + 3 * n:], model, block[:, ne + 2 * n:ne + 3 * n])
+            block = out[:, i * width : (i + 1) * width]
+            speed, u = block[:, ne : ne + n], block[:, ne + n : ne + 2 * n]
+            constant = self._constant_rows(
+                part, speed, u, block[:, ne + 3 * n :], model, block[:, ne + 2 * n : ne + 3 * n]
+            )
             rows.append(self._with_cycle_rows(model, w, p, constant))
         return rows
 
@@ -89,8 +93,11 @@ class ModelRows:
     def _stacked_inverse(self, models) -> ca.Function:
         """The flatness inverse and tool position of every model in ``models``, one function
         with their common subexpressions eliminated (kept for the last list)."""
-        if self._stacked is not None and len(self._stacked[0]) == len(models) and \
-                all(a is b for a, b in zip(self._stacked[0], models)):
+        if (
+            self._stacked is not None
+            and len(self._stacked[0]) == len(models)
+            and all(a is b for a, b in zip(self._stacked[0], models))
+        ):
             return self._stacked[1]
         base = flat_inverse(self.model)
         inputs = [ca.SX.sym(base.name_in(i), base.sparsity_in(i)) for i in range(base.n_in())]
@@ -161,7 +168,7 @@ class ModelRows:
             u, speed_q, accel_q, duration, cycle_time = self._cycle_motion(model, w, p)
         for r, (kind, j) in enumerate(cycle.layout if cycle is not None else ()):
             if kind != "thermal":
-                continue                 # tau_out = u - J_r w' - B w holds neither: the gear average neither
+                continue  # tau_out = u - J_r w' - B w holds neither: the gear average neither
             index = np.array([self.cycle_offset + r])
             scale = duration / cycle_time / cycle.scale[r] * 2.0
             for name, series in (("rotor_inertia", accel_q), ("friction", speed_q)):
@@ -178,7 +185,7 @@ class ModelRows:
         y = np.asarray(self.quadrature_basis @ np.asarray(w, dtype=float)).reshape(count, 5 * n + 1)
         part = self.layout.split(np.asarray(p, dtype=float))
         duration = float(part["duration"])
-        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
+        d = [y[:, r * n : (r + 1) * n] / duration**r for r in range(5)]
         stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (count, 1))
         _, speed, u, acceleration = model.map(flat_inverse(model), *d, y[:, 5 * n], stiffness)
         cycle_time = duration if self.cycle_rows.cycle_time is None else self.cycle_rows.cycle_time
@@ -208,7 +215,7 @@ class ModelRows:
         y = np.asarray(self.basis @ np.asarray(w, dtype=float)).reshape(P, 5 * n + 1)
         part = self.layout.split(np.asarray(p, dtype=float))
         duration = float(part["duration"])
-        d = [y[:, r * n:(r + 1) * n] / duration ** r for r in range(5)]
+        d = [y[:, r * n : (r + 1) * n] / duration**r for r in range(5)]
         stiffness = np.tile(np.asarray(part["stiffness"], dtype=float), (P, 1))
         return part, d, y[:, 5 * n], stiffness
 

@@ -22,11 +22,16 @@ from dlcc.solvers.collocation import flat
 from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
 from dlcc.solvers.collocation.compiled import compiled
 from dlcc.solvers.collocation.verify import (
-    limit_excess, limit_fields, limit_tolerances, quiet_call, rating_verification, tolerances,
+    limit_excess,
+    limit_fields,
+    limit_tolerances,
+    quiet_call,
+    rating_verification,
+    tolerances,
 )
 
-DENSE = 24                   # dense-check samples per knot interval
-VERIFY_SAMPLES = 8           # re-integration output samples per knot interval
+DENSE = 24  # dense-check samples per knot interval
+VERIFY_SAMPLES = 8  # re-integration output samples per knot interval
 
 
 def dense_excess(tr, params, problem, path, spline, m, desired=None):
@@ -76,18 +81,36 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     limit_tol = limit_tolerances(problem)
     turn_tol = orientation_tolerance(theta, problem.solver.cube_tolerance) if theta is not None else np.inf
     units = tr.row_units(params)
-    tol = np.array([cube_tol if kind == "cube" else limit_tol[j] if kind == "joint-limit" else
-                    turn_tol if kind == "orientation" else
-                    problem.solver.envelope_tolerance * units[r] if kind in INSTANT_KINDS else env_tol[j]
-                    for r, (kind, j) in enumerate(tr.row_layout)])
+    tol = np.array(
+        [
+            cube_tol
+            if kind == "cube"
+            else limit_tol[j]
+            if kind == "joint-limit"
+            else turn_tol
+            if kind == "orientation"
+            else problem.solver.envelope_tolerance * units[r]
+            if kind in INSTANT_KINDS
+            else env_tol[j]
+            for r, (kind, j) in enumerate(tr.row_layout)
+        ]
+    )
     ratio = (excess / tol).max(axis=1) if kinds else np.zeros(s.size)
 
     def worst(*names):
         columns = [r for r, kind in enumerate(kinds) if kind in names]
         return float(excess[:, columns].max()) if columns else 0.0
 
-    return s, ratio, {"envelope_nm": worst("torque-speed", "torque-limit"), "cube_m": worst("cube"),
-                      "joint_limit": worst("joint-limit"), "orientation_rad": worst("orientation")}
+    return (
+        s,
+        ratio,
+        {
+            "envelope_nm": worst("torque-speed", "torque-limit"),
+            "cube_m": worst("cube"),
+            "joint_limit": worst("joint-limit"),
+            "orientation_rad": worst("orientation"),
+        },
+    )
 
 
 def orientation_excess(rows, bound: float, theta_p: float) -> np.ndarray:
@@ -107,7 +130,7 @@ def sample_times(breakpoints, duration: float, samples: int = VERIFY_SAMPLES) ->
     edges = np.asarray(breakpoints, dtype=float) * duration
     grid = np.linspace(0.0, 1.0, samples + 1)[1:]
     t = edges[:-1, None] + np.diff(edges)[:, None] * grid[None, :]
-    t[:, -1] = edges[1:]                     # the knots themselves, not their sums' roundings
+    t[:, -1] = edges[1:]  # the knots themselves, not their sums' roundings
     return np.concatenate([[0.0], t.ravel()])
 
 
@@ -144,8 +167,10 @@ def added_checks(s, ratio, breakpoints):
 
 
 # CVODES settings of the re-integration, in the order tried
-INTEGRATORS = {"Adams": {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
-               "BDF": {"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton"}}
+INTEGRATORS = {
+    "Adams": {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
+    "BDF": {"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton"},
+}
 
 
 class _FlatVerifier:
@@ -184,11 +209,11 @@ class _FlatVerifier:
         h = ca.SX.sym("h")
         m = ca.SX.sym("m")
         sigma = ca.SX.sym("sigma")
-        poly = coeff @ ca.vertcat(*[sigma ** r for r in range(DEGREE + 1)])
+        poly = coeff @ ca.vertcat(*[sigma**r for r in range(DEGREE + 1)])
         d = [poly]
         for _ in range(1, 5):
             d.append(ca.jacobian(d[-1], sigma))
-        d = [d[r] / h ** r for r in range(5)]
+        d = [d[r] / h**r for r in range(5)]
         u = model.elastic_inverse_full(*d, m)[3]
         self._dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": h * model.f(x, u, m)}
         self._ode = None
@@ -205,8 +230,13 @@ class _FlatVerifier:
             return
         dae = self._dae
         empty = ca.SX(0, 1)
-        plain = ca.Function("verify_ode", [dae["t"], dae["x"], ca.SX.sym("z", 0), dae["p"], ca.SX.sym("u", 0)],
-                            [dae["ode"], empty, empty, empty], ca.dyn_in(), ca.dyn_out())
+        plain = ca.Function(
+            "verify_ode",
+            [dae["t"], dae["x"], ca.SX.sym("z", 0), dae["p"], ca.SX.sym("u", 0)],
+            [dae["ode"], empty, empty, empty],
+            ca.dyn_in(),
+            ca.dyn_out(),
+        )
         self._ode = dae
         size = plain.n_instructions() + plain.jacobian().n_instructions()
         if not flat.JIT or size > flat.JIT_MAX_INSTRUCTIONS:
@@ -215,7 +245,7 @@ class _FlatVerifier:
         try:
             self._ode = compiled(plain, flags, budget, jacobian=True)
         except (TimeLimit, RuntimeError, OSError, subprocess.CalledProcessError):
-            pass                            # the virtual machine, for this model in this process
+            pass  # the virtual machine, for this model in this process
 
     def _step(self, method):
         """``(x0, p) -> (x at the interval's end, x at its samples)`` by ``method``."""
@@ -285,8 +315,9 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budge
     coeff = spline.coefficients()
     widths = np.diff(breaks) * duration
     # the coefficients are in the normalised local time of each piece already
-    params = np.vstack([np.concatenate([coeff[k].T.ravel(order="F"), [widths[k], m]])
-                        for k in range(breaks.size - 1)]).T
+    params = np.vstack(
+        [np.concatenate([coeff[k].T.ravel(order="F"), [widths[k], m]]) for k in range(breaks.size - 1)]
+    ).T
     x0, _ = model.static_equilibrium(spline.control[0], m)
     try:
         xs = ver.run(x0, params)
@@ -310,20 +341,36 @@ def verify_flat(model, path, problem, spline: Spline, m: float, cube_axes, budge
             pieces = None
             failure = f"failed: {err}"
         if pieces is not None:
-            windowed = _violations(model, path, problem, spline, m, cube_axes, t,
-                                   np.concatenate([x0[:, None], pieces], axis=1).T)
+            windowed = _violations(
+                model, path, problem, spline, m, cube_axes, t, np.concatenate([x0[:, None], pieces], axis=1).T
+            )
             if out is None or windowed["max_violation_ratio"] <= 1.0:
-                chained = {} if out is None else {
-                    "open_loop_tracking_error_rad": out["max_tracking_error_rad"],
-                    "open_loop_max_violation_ratio": out["max_violation_ratio"]}
-                out = {**windowed, **chained, "integrator":
-                       f"cvodes {ver.method} (abstol = reltol = 1e-10), exact spline control, restarted from the planned "
-                       "state at every knot interval: the open-loop re-integration from t = 0 "
-                       + ("failed" if not chained else
-                          f"drifted {chained['open_loop_tracking_error_rad']:.3g} rad from the plan")}
+                chained = (
+                    {}
+                    if out is None
+                    else {
+                        "open_loop_tracking_error_rad": out["max_tracking_error_rad"],
+                        "open_loop_max_violation_ratio": out["max_violation_ratio"],
+                    }
+                )
+                out = {
+                    **windowed,
+                    **chained,
+                    "integrator": f"cvodes {ver.method} (abstol = reltol = 1e-10), exact spline control, restarted from the planned "
+                    "state at every knot interval: the open-loop re-integration from t = 0 "
+                    + (
+                        "failed"
+                        if not chained
+                        else f"drifted {chained['open_loop_tracking_error_rad']:.3g} rad from the plan"
+                    ),
+                }
     if out is None:
-        return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
-                "max_violation_ratio": math.inf, "integrator": failure}
+        return {
+            "max_cube_violation_m": math.inf,
+            "max_envelope_violation_nm": math.inf,
+            "max_violation_ratio": math.inf,
+            "integrator": failure,
+        }
     out["verify_time_s"] = time.perf_counter() - start
     return out
 
@@ -340,20 +387,24 @@ def _violations(model, path, problem, spline, m, cube_axes, t, xs) -> dict:
     env_tj = np.maximum(0.0, np.maximum(u - upper, lower - u))
     cube_tol, env_tol = tolerances(problem, model)
     limit, limit_ratio = limit_excess(q, problem)
-    turned, _, turned_ratio = orientation_report(model, path, t, q, problem.constraints.orientation,
-                                                 problem.solver.cube_tolerance)
+    turned, _, turned_ratio = orientation_report(
+        model, path, t, q, problem.constraints.orientation, problem.solver.cube_tolerance
+    )
     ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), np.maximum(limit_ratio, turned_ratio))
     rp = problem.constraints.deflection
     tool = model.map(model.tool_position, q)
     dev = np.abs(tool - path.tool_desired(t))[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     deviation = float(dev.max())
     planned = spline.positions(t)
-    out = {"max_envelope_violation_nm": float(env_tj.max()),
-           "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env_tj.max() > 0 else None,
-           "max_deviation_m": deviation,
-           "deviation_ratio": deviation / rp if rp > 0 else None,
-           **limit_fields(limit), **turned,
-           "max_tracking_error_rad": float(np.abs(q - planned).max())}
+    out = {
+        "max_envelope_violation_nm": float(env_tj.max()),
+        "max_envelope_violation_joint": int(np.argmax(env_tj.max(axis=0))) if env_tj.max() > 0 else None,
+        "max_deviation_m": deviation,
+        "deviation_ratio": deviation / rp if rp > 0 else None,
+        **limit_fields(limit),
+        **turned,
+        "max_tracking_error_rad": float(np.abs(q - planned).max()),
+    }
     if problem.solver.mode == "point-to-point":
         goal = float(np.abs(q[-1] - path.evaluate(duration)[0]).max())
         ratio_t[-1] = max(ratio_t[-1], goal / problem.solver.goal_tolerance)

@@ -26,7 +26,6 @@ two-link (Hermite-Simpson 100-3200 intervals: 7.0-7.3 kB, Radau: 5.4 kB) and
 PUMA problems (Hermite-Simpson 50-400 intervals: 6.6 kB), with a margin."""
 
 
-
 def nlp_size(model, points_per_interval: int, intervals: int) -> dict:
     """Size of the state transcription on ``intervals`` intervals (upper bounds).
 
@@ -65,10 +64,18 @@ def require_nlp_fits(problem, model, points_per_interval: int, intervals: int, k
     """
     size = nlp_size(model, points_per_interval, intervals)
     where = f"{problem.source or problem.name}: {key}"
-    detail = (f"{size['variables']:.3g} variables, "
-              f"{size['jacobian_nonzeros'] + size['hessian_nonzeros']:.3g} derivative non-zeros")
-    require_fits(lambda count: nlp_size(model, points_per_interval, count)["bytes"], intervals,
-                 memory_limit(problem), where, "collocation intervals", detail)
+    detail = (
+        f"{size['variables']:.3g} variables, "
+        f"{size['jacobian_nonzeros'] + size['hessian_nonzeros']:.3g} derivative non-zeros"
+    )
+    require_fits(
+        lambda count: nlp_size(model, points_per_interval, count)["bytes"],
+        intervals,
+        memory_limit(problem),
+        where,
+        "collocation intervals",
+        detail,
+    )
 
 
 def reach(model, problem) -> float:
@@ -114,9 +121,14 @@ def static_hold(model, q_start) -> dict:
     u_e = np.asarray(model.gravity_torque(q, 1.0)).reshape(1, -1)
     w = np.zeros_like(u_n)
     c_a, kind, joint, violated = actuator_coefficients(model, u_n, u_e, w, w)
-    out = {"payload_kg": float(c_a[0]), "kind": CONSTRAINT_KINDS[int(kind[0])],
-           "joint": int(joint[0]), "violated": bool(violated[0]), "torque_n": u_n[0],
-           "torque_per_kg": u_e[0] - u_n[0]}
+    out = {
+        "payload_kg": float(c_a[0]),
+        "kind": CONSTRAINT_KINDS[int(kind[0])],
+        "joint": int(joint[0]),
+        "violated": bool(violated[0]),
+        "torque_n": u_n[0],
+        "torque_per_kg": u_e[0] - u_n[0],
+    }
     # held for the whole cycle, the motor and gear torques are the holding torque: every torque
     # rating (thermal, gear average, gear peak) bounds it as the envelope does
     ratings = model.ratings
@@ -146,40 +158,71 @@ def carries_any_payload(model, path, problem, intervals: int) -> bool:
     if any(np.any(np.abs(np.asarray(s)[ends]) > 1e-12) for s in samples[1:]):
         return False
     theta = problem.constraints.orientation
-    if theta is not None and tool_angles(model, samples[0], path.rotation_desired(t)).max() > \
-            theta + orientation_tolerance(theta, problem.solver.cube_tolerance):
+    if theta is not None and tool_angles(
+        model, samples[0], path.rotation_desired(t)
+    ).max() > theta + orientation_tolerance(theta, problem.solver.cube_tolerance):
         return False
     inverse = "elastic" if is_flat(model) else "rigid"
     motion = motor_motion(model, samples, (0.0, 1.0), inverse)
-    c_a, _, _, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
-                                                motion["w"][0], motion["w"][1])
+    c_a, _, _, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1])
     return not violated.any() and bool(np.all(np.isinf(c_a)))
 
 
-def _quick_result(problem, model, budget, *, payload, success, status, binding, trajectory,
-                  verification, messages, extra=None) -> DLCCResult:
+def _quick_result(
+    problem, model, budget, *, payload, success, status, binding, trajectory, verification, messages, extra=None
+) -> DLCCResult:
     return DLCCResult(
-        payload=payload if success else math.nan, success=success, status=status,
-        method="collocation", mode=problem.solver.mode, problem=problem.name, binding=binding,
-        sensitivities={}, trajectory=trajectory, verification=verification, iterations=0,
-        solve_time_s=budget.elapsed(), nodes=problem.solver.nodes, warnings=messages,
-        extra={"scheme": problem.solver.scheme, "requested_nodes": problem.solver.nodes,
-               "refinements": [], **(extra or {})},
-        _control=None, _breakpoints=np.array([]))
+        payload=payload if success else math.nan,
+        success=success,
+        status=status,
+        method="collocation",
+        mode=problem.solver.mode,
+        problem=problem.name,
+        binding=binding,
+        sensitivities={},
+        trajectory=trajectory,
+        verification=verification,
+        iterations=0,
+        solve_time_s=budget.elapsed(),
+        nodes=problem.solver.nodes,
+        warnings=messages,
+        extra={
+            "scheme": problem.solver.scheme,
+            "requested_nodes": problem.solver.nodes,
+            "refinements": [],
+            **(extra or {}),
+        },
+        _control=None,
+        _breakpoints=np.array([]),
+    )
 
 
 def unverifiable_result(problem, model, periods: float, budget) -> DLCCResult:
     """No NLP: the horizon spans too many spring periods to re-integrate."""
     joint = int(model.elastic_index[int(np.argmax(model.natural_frequency()))])
-    message = (f"trajectory.duration = {problem.trajectory.duration:g} s spans {periods:.3g} periods "
-               f"of joint {joint + 1}'s spring mode (sqrt(k/J_r) = {model.natural_frequency().max():.4g} "
-               f"rad/s); a re-integration follows at most {MAX_SPRING_PERIODS:.0e}, so no answer "
-               "can be verified (shorten the motion or make the joint rigid)")
-    return _quick_result(problem, model, budget, payload=math.nan, success=False, status="unverifiable",
-                         binding={"kind": None, "joint": None, "time_s": None}, trajectory={},
-                         verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None,
-                                       "integrator": "not run: too many spring periods"},
-                         messages=[message], extra={"spring_periods": periods})
+    message = (
+        f"trajectory.duration = {problem.trajectory.duration:g} s spans {periods:.3g} periods "
+        f"of joint {joint + 1}'s spring mode (sqrt(k/J_r) = {model.natural_frequency().max():.4g} "
+        f"rad/s); a re-integration follows at most {MAX_SPRING_PERIODS:.0e}, so no answer "
+        "can be verified (shorten the motion or make the joint rigid)"
+    )
+    return _quick_result(
+        problem,
+        model,
+        budget,
+        payload=math.nan,
+        success=False,
+        status="unverifiable",
+        binding={"kind": None, "joint": None, "time_s": None},
+        trajectory={},
+        verification={
+            "max_cube_violation_m": None,
+            "max_envelope_violation_nm": None,
+            "integrator": "not run: too many spring periods",
+        },
+        messages=[message],
+        extra={"spring_periods": periods},
+    )
 
 
 def _rest_trajectory(model, path, problem, payload):
@@ -189,10 +232,22 @@ def _rest_trajectory(model, path, problem, payload):
     t = np.array([0.0, float(problem.trajectory.duration)])
     xq, theta_e, qd, thetad_e = model.split(np.tile(x, (2, 1)))
     lower, upper = model.envelope(np.zeros((2, model.n)))
-    return x, u, {"t": t, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
-                  "thetad": model.full_motor(qd, thetad_e), "u": np.tile(u, (2, 1)),
-                  "upper": upper, "lower": lower,
-                  "tool": model.map(model.tool_position, xq), "tool_desired": path.tool_desired(t)}
+    return (
+        x,
+        u,
+        {
+            "t": t,
+            "q": xq,
+            "theta": model.full_motor(xq, theta_e),
+            "qd": qd,
+            "thetad": model.full_motor(qd, thetad_e),
+            "u": np.tile(u, (2, 1)),
+            "upper": upper,
+            "lower": lower,
+            "tool": model.map(model.tool_position, xq),
+            "tool_desired": path.tool_desired(t),
+        },
+    )
 
 
 def static_hold_result(problem, model, path, budget) -> DLCCResult:
@@ -205,11 +260,13 @@ def static_hold_result(problem, model, path, budget) -> DLCCResult:
     """
     hold = static_hold(model, path.start_pose())
     rp = problem.constraints.deflection
-    note = (f"constraints.deflection = {rp:g} m exceeds every tool deviation the arm can reach "
-            f"({reach(model, problem):.4g} m from the origin, the path within "
-            f"{path_distance(path, problem):.4g} m): "
-            "the cube never binds, the arm may stay at rest at the start, and the DLCC is the "
-            "payload the motors hold there")
+    note = (
+        f"constraints.deflection = {rp:g} m exceeds every tool deviation the arm can reach "
+        f"({reach(model, problem):.4g} m from the origin, the path within "
+        f"{path_distance(path, problem):.4g} m): "
+        "the cube never binds, the arm may stay at rest at the start, and the DLCC is the "
+        "payload the motors hold there"
+    )
     if hold["violated"]:
         status, success, payload, shown = "infeasible_without_payload", False, math.nan, 0.0
     elif not np.isfinite(hold["payload_kg"]):
@@ -220,35 +277,64 @@ def static_hold_result(problem, model, path, budget) -> DLCCResult:
         shown = payload
     x, u, trajectory = _rest_trajectory(model, path, problem, shown)
     drift = float(np.max(np.abs(np.asarray(model.f(x, u, shown)).ravel())))
-    binding = {"kind": hold["kind"], "joint": hold["joint"], "time_s": 0.0} if success else \
-        {"kind": None, "joint": None, "time_s": None}
+    binding = (
+        {"kind": hold["kind"], "joint": hold["joint"], "time_s": 0.0}
+        if success
+        else {"kind": None, "joint": None, "time_s": None}
+    )
     lower, upper = trajectory["lower"][0], trajectory["upper"][0]
     excess = float(np.max(np.maximum(0.0, np.maximum(u - upper, lower - u))))
     return _quick_result(
-        problem, model, budget, payload=payload, success=success, status=status, binding=binding,
+        problem,
+        model,
+        budget,
+        payload=payload,
+        success=success,
+        status=status,
+        binding=binding,
         trajectory=trajectory,
-        verification={"max_cube_violation_m": 0.0, "max_envelope_violation_nm": excess,
-                      "max_state_derivative": drift,
-                      "integrator": "none: the held state is an equilibrium"},
-        messages=[note], extra={"static_hold_payload_kg": hold["payload_kg"]})
+        verification={
+            "max_cube_violation_m": 0.0,
+            "max_envelope_violation_nm": excess,
+            "max_state_derivative": drift,
+            "integrator": "none: the held state is an equilibrium",
+        },
+        messages=[note],
+        extra={"static_hold_payload_kg": hold["payload_kg"]},
+    )
 
 
 def unbounded_result(problem, model, path, budget) -> DLCCResult:
     """Exact tracking carries every payload (:func:`carries_any_payload`)."""
     return _quick_result(
-        problem, model, budget, payload=math.inf, success=False, status="unbounded",
-        binding={"kind": None, "joint": None, "time_s": None}, trajectory={},
-        verification={"max_cube_violation_m": 0.0, "max_envelope_violation_nm": 0.0,
-                      "integrator": "none: the payload changes no torque along the path"},
-        messages=["the payload changes no motor torque or speed anywhere along the path (it starts "
-                  "and ends at rest): every payload can follow it exactly, the DLCC is unbounded"])
+        problem,
+        model,
+        budget,
+        payload=math.inf,
+        success=False,
+        status="unbounded",
+        binding={"kind": None, "joint": None, "time_s": None},
+        trajectory={},
+        verification={
+            "max_cube_violation_m": 0.0,
+            "max_envelope_violation_nm": 0.0,
+            "integrator": "none: the payload changes no torque along the path",
+        },
+        messages=[
+            "the payload changes no motor torque or speed anywhere along the path (it starts "
+            "and ends at rest): every payload can follow it exactly, the DLCC is unbounded"
+        ],
+    )
 
 
 def stop_message(kind: str, max_time, elapsed: float, refined: str = "mesh") -> str:
     """The warning of a solve stopped by ``"time_limit"`` (``solver.max_time``, s) or
     ``"memory_limit"`` (the refined ``refined`` does not fit) after ``elapsed`` s."""
-    reason = (f"solver.max_time = {max_time:g} s spent" if kind == "time_limit"
-              else f"the refined {refined} does not fit in memory")
+    reason = (
+        f"solver.max_time = {max_time:g} s spent"
+        if kind == "time_limit"
+        else f"the refined {refined} does not fit in memory"
+    )
     return f"stopped: {reason} after {elapsed:.3g} s"
 
 
@@ -256,9 +342,19 @@ def time_limit_result(problem, model, budget, refinements, note: str | None = No
     """Stopped by ``solver.max_time`` before any mesh was verified (no payload); ``note``
     says what was under way, when it was not an NLP."""
     return _quick_result(
-        problem, model, budget, payload=math.nan, success=False, status="time_limit",
-        binding={"kind": None, "joint": None, "time_s": None}, trajectory={},
-        verification={"max_cube_violation_m": None, "max_envelope_violation_nm": None,
-                      "integrator": "not run: stopped by the time limit"},
+        problem,
+        model,
+        budget,
+        payload=math.nan,
+        success=False,
+        status="time_limit",
+        binding={"kind": None, "joint": None, "time_s": None},
+        trajectory={},
+        verification={
+            "max_cube_violation_m": None,
+            "max_envelope_violation_nm": None,
+            "integrator": "not run: stopped by the time limit",
+        },
         messages=[stop_message("time_limit", budget.max_time, budget.elapsed())] + ([note] if note else []),
-        extra={"refinements": refinements})
+        extra={"refinements": refinements},
+    )

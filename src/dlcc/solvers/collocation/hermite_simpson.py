@@ -49,6 +49,6 @@ class HermiteSimpson:
 
     def velocity(self, v, a, h, s: float):
         """Velocities at local time ``s`` in [0, 1]: the Hermite cubic of the end values."""
-        h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s
-        h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
         return h00 * v[:, 0] + h10 * h * a[:, 0] + h01 * v[:, -1] + h11 * h * a[:, -1]

@@ -28,9 +28,19 @@ class ParameterLayout:
 
     def _sizes(self):
         n, ne, P = self.n, self.ne, self.points
-        return (("deflection", 1), ("stall_torque", n), ("no_load_speed", n), ("stiffness", ne),
-                ("duration", 1), ("q_start", n), ("q_goal", n), ("tool_desired", 3 * P),
-                ("q_reference", n * P), ("orientation", 1), ("orientation_desired", 9 * P))
+        return (
+            ("deflection", 1),
+            ("stall_torque", n),
+            ("no_load_speed", n),
+            ("stiffness", ne),
+            ("duration", 1),
+            ("q_start", n),
+            ("q_goal", n),
+            ("tool_desired", 3 * P),
+            ("q_reference", n * P),
+            ("orientation", 1),
+            ("orientation_desired", 9 * P),
+        )
 
     def slices(self) -> dict:
         """Name -> ``slice`` into ``p``."""
@@ -62,10 +72,14 @@ class ParameterLayout:
             deflection=problem.constraints.deflection,
             stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
             no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
-            stiffness=model.stiffness, duration=duration,
-            q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-            tool_desired=path.tool_desired(t).T, q_reference=path.evaluate(t)[0].T,
-            **orientation_parameters(problem, path, t))
+            stiffness=model.stiffness,
+            duration=duration,
+            q_start=path.start_pose(),
+            q_goal=path.evaluate(duration)[0],
+            tool_desired=path.tool_desired(t).T,
+            q_reference=path.evaluate(t)[0].T,
+            **orientation_parameters(problem, path, t),
+        )
 
     def pack(self, **values) -> np.ndarray:
         """``p`` from its named parts (arrays are flattened column-major, one point a column)."""
@@ -80,8 +94,10 @@ def orientation_parameters(problem, path, t) -> dict:
     tool frames at ``t``, s, each column by column: (9, points)) of :class:`ParameterLayout`."""
     theta = nlp_bound(problem.constraints.orientation)
     frames = np.asarray(path.rotation_desired(np.asarray(t, dtype=float)), dtype=float).reshape(-1, 3, 3)
-    return {"orientation": np.pi if theta is None else theta,
-            "orientation_desired": frames.transpose(0, 2, 1).reshape(-1, 9).T}
+    return {
+        "orientation": np.pi if theta is None else theta,
+        "orientation_desired": frames.transpose(0, 2, 1).reshape(-1, 9).T,
+    }
 
 
 def orientation_kind(problem) -> str | None:

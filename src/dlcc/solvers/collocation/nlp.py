@@ -32,14 +32,21 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None, sc
     the problem's ``[solver.ipopt]`` table (``overrides``), which comes last
     (warm-started runs then set their own ``mu_init``: :class:`NlpSolver`).
     """
-    options = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter),
-               "tol": tolerance, "compl_inf_tol": tolerance,
-               "acceptable_tol": 1e-6, "acceptable_iter": 10,
-               **({"mu_strategy": "monotone", "mu_init": 1e-3} if mode == "tracking"
-                  else {"mu_strategy": "adaptive"}),
-               "nlp_scaling_method": "none", "mumps_pivot_order": 2,
-               "mumps_permuting_scaling": 0, "mumps_scaling": 0,
-               "linear_solver": "mumps"}
+    options = {
+        "print_level": 0,
+        "sb": "yes",
+        "max_iter": int(max_iter),
+        "tol": tolerance,
+        "compl_inf_tol": tolerance,
+        "acceptable_tol": 1e-6,
+        "acceptable_iter": 10,
+        **({"mu_strategy": "monotone", "mu_init": 1e-3} if mode == "tracking" else {"mu_strategy": "adaptive"}),
+        "nlp_scaling_method": "none",
+        "mumps_pivot_order": 2,
+        "mumps_permuting_scaling": 0,
+        "mumps_scaling": 0,
+        "linear_solver": "mumps",
+    }
     options.update(dict(scheme or {}))
     options.update(dict(overrides or {}))
     return options
@@ -55,7 +62,7 @@ class _IterationHook(ca.Callback):
         self.budget = UNLIMITED
         self.iteration = 0
         self.stopped = False
-        self.allowance = None       # iterations a warm start may take (None: no limit)
+        self.allowance = None  # iterations a warm start may take (None: no limit)
         self.gave_up = False
         self.construct("dlcc_iteration", {})
 
@@ -88,8 +95,7 @@ class _IterationHook(ca.Callback):
             stop = self.gave_up = True
         elif self.budget.progress is not None:
             objective = float(np.frombuffer(arg[_OBJECTIVE], dtype=float)[0])
-            self.budget.report(stage="iteration", iteration=self.iteration,
-                               payload_kg=-objective * self.payload_scale)
+            self.budget.report(stage="iteration", iteration=self.iteration, payload_kg=-objective * self.payload_scale)
         np.frombuffer(res[0], dtype=float)[0] = 1.0 if stop else 0.0
         return 0
 
@@ -104,10 +110,18 @@ _OBJECTIVE = ca.nlpsol_out().index("f")
 # dense-check re-solves took 2-7 IPOPT iterations with mu_init = 1e-7 against 17-21 with
 # the neighbour's 1e-5 (399 -> 292 iterations in all, payloads equal to 1e-5); on an
 # 8-point Hermite-Simpson sweep mu_init = 1e-7 cost 431 iterations against 306 with 1e-5.
-NEIGHBOUR_START = {"mu_init": 1e-5, "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
-                   "warm_start_slack_bound_push": 1e-8}
-RESOLVE_START = {"mu_init": 1e-7, "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
-                 "warm_start_slack_bound_push": 1e-6}
+NEIGHBOUR_START = {
+    "mu_init": 1e-5,
+    "warm_start_bound_push": 1e-8,
+    "warm_start_mult_bound_push": 1e-8,
+    "warm_start_slack_bound_push": 1e-8,
+}
+RESOLVE_START = {
+    "mu_init": 1e-7,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+    "warm_start_slack_bound_push": 1e-6,
+}
 
 
 class WarmStartAbandoned(Exception):
@@ -159,18 +173,32 @@ class NlpSolver:
         where it needs it, as the flat scheme does for its last NLP only).
     """
 
-    def __init__(self, nlp: dict, cache: dict, ipopt: dict, payload_scale: float = 1.0,
-                 parameter_multipliers: bool = True):
+    def __init__(
+        self, nlp: dict, cache: dict, ipopt: dict, payload_scale: float = 1.0, parameter_multipliers: bool = True
+    ):
         self._nlp = nlp
         self._hook = _IterationHook(payload_scale)
-        self._opts = {"print_time": False, "error_on_fail": False, "cache": cache, "ipopt": dict(ipopt),
-                      "iteration_callback": self._hook, "calc_lam_p": bool(parameter_multipliers)}
+        self._opts = {
+            "print_time": False,
+            "error_on_fail": False,
+            "cache": cache,
+            "ipopt": dict(ipopt),
+            "iteration_callback": self._hook,
+            "calc_lam_p": bool(parameter_multipliers),
+        }
         self.solver = ca.nlpsol("dlcc", "ipopt", nlp, self._opts)
         self.warm_solvers = {}
         self.fallback_solver = None
 
-    def solve(self, args: dict, lam_x0=None, lam_g0=None, budget=UNLIMITED, resolve: bool = False,
-              allowance: int | None = None):
+    def solve(
+        self,
+        args: dict,
+        lam_x0=None,
+        lam_g0=None,
+        budget=UNLIMITED,
+        resolve: bool = False,
+        allowance: int | None = None,
+    ):
         """Run IPOPT with ``args`` (x0, p, bounds); returns (solution dict, stats dict).
 
         With multipliers of this NLP's sizes a warm-start instance runs
@@ -194,8 +222,12 @@ class NlpSolver:
         run that went through IPOPT's restoration phase without converging.
         """
         args = dict(args)
-        if lam_x0 is None or lam_g0 is None or np.size(lam_x0) != np.size(args["x0"]) or \
-                np.size(lam_g0) != np.size(args["lbg"]):
+        if (
+            lam_x0 is None
+            or lam_g0 is None
+            or np.size(lam_x0) != np.size(args["x0"])
+            or np.size(lam_g0) != np.size(args["lbg"])
+        ):
             lam_x0 = lam_g0 = None
         start = time.perf_counter()
         self._hook.budget = budget
@@ -210,19 +242,20 @@ class NlpSolver:
             self._hook.allowance = None
             self._hook.budget = UNLIMITED
         if not 0 <= int(stats.get("iter_count", 0)) <= 2 * int(self._opts["ipopt"]["max_iter"]):
-            stats["iter_count"] = 0      # IPOPT refused the problem before iterating
+            stats["iter_count"] = 0  # IPOPT refused the problem before iterating
         stats["iter_count"] = int(stats.get("iter_count", 0))
         stats["return_status"] = str(stats.get("return_status", "unknown"))
         stats["stopped"] = self._hook.stopped
-        stats["converged"] = bool(stats.get("success", False)) and not self._hook.stopped \
-            and not self._hook.gave_up
+        stats["converged"] = bool(stats.get("success", False)) and not self._hook.stopped and not self._hook.gave_up
         stats["native_output"] = captured.summary()
         stats["solve_time_s"] = time.perf_counter() - start
         if allowance is not None and not stats["stopped"] and not stats["converged"]:
             restoration = " (after IPOPT's restoration phase)" if _entered_restoration(stats) else ""
-            reason = (f"it passed the {allowance} IPOPT iterations of a cold solve{restoration}"
-                      if self._hook.gave_up else
-                      f"IPOPT stopped with {stats['return_status']}{restoration}")
+            reason = (
+                f"it passed the {allowance} IPOPT iterations of a cold solve{restoration}"
+                if self._hook.gave_up
+                else f"IPOPT stopped with {stats['return_status']}{restoration}"
+            )
             # the hook also counts restoration-phase steps IPOPT leaves out of iter_count
             spent = max(stats["iter_count"], self._hook.iteration - 1)
             raise WarmStartAbandoned(reason, spent, stats["solve_time_s"])
@@ -239,8 +272,12 @@ class NlpSolver:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         sol = solver(**args)
         stats = dict(solver.stats())
-        if retry and not stats.get("success", False) and not self._hook.stopped and \
-                self._opts["ipopt"].get("mu_strategy") == "monotone":
+        if (
+            retry
+            and not stats.get("success", False)
+            and not self._hook.stopped
+            and self._opts["ipopt"].get("mu_strategy") == "monotone"
+        ):
             if self.fallback_solver is None:
                 ipopt = {k: v for k, v in self._opts["ipopt"].items() if k != "mu_init"}
                 opts = {**self._opts, "ipopt": {**ipopt, "mu_strategy": "adaptive"}}
@@ -275,23 +312,23 @@ def binding(tr, sol, t_points):
     n_res, n_env, n_cube = tr.point_rows
     n_ori = getattr(tr, "n_orientation_rows", 0)
     rows = tr.n_point_rows
-    lam = np.abs(sol["lam_g"][:P * rows].reshape(P, rows))
+    lam = np.abs(sol["lam_g"][: P * rows].reshape(P, rows))
     candidates = [(0.0, None, None, None)]
     env = n_res + n_cube + n_ori
     if n_env:
         k, j = np.unravel_index(np.argmax(lam[:, env:]), (P, n_env))
         candidates.append((lam[k, env + j], "torque-speed", tr.line_joints[j], t_points[k]))
     if n_cube:
-        k = int(np.argmax(lam[:, n_res:n_res + n_cube].max(axis=1)))
-        candidates.append((lam[k, n_res:n_res + n_cube].max(), "cube", None, t_points[k]))
+        k = int(np.argmax(lam[:, n_res : n_res + n_cube].max(axis=1)))
+        candidates.append((lam[k, n_res : n_res + n_cube].max(), "cube", None, t_points[k]))
     if n_ori:
-        ori = lam[:, n_res + n_cube:env].max(axis=1) * ORIENTATION_WEIGHT
+        ori = lam[:, n_res + n_cube : env].max(axis=1) * ORIENTATION_WEIGHT
         k = int(np.argmax(ori))
         candidates.append((ori[k], "orientation", None, t_points[k]))
     if tr.between_layout:
         start = P * rows
-        lam_i = np.abs(sol["lam_g"][start:start + N * tr.interval_rows].reshape(N, tr.interval_rows))
-        between = lam_i[:, tr.interval_equalities:]
+        lam_i = np.abs(sol["lam_g"][start : start + N * tr.interval_rows].reshape(N, tr.interval_rows))
+        between = lam_i[:, tr.interval_equalities :]
         k, r = np.unravel_index(np.argmax(between), between.shape)
         s, kind, joint = tr.between_layout[r]
         edges = tr.mesh.fractions * t_points[-1]
@@ -305,8 +342,11 @@ def binding(tr, sol, t_points):
         candidates.append((lam_x[j, k], "torque-limit", int(capped[j]), t_points[k]))
     candidates += rating_candidates(tr, sol, t_points)
     _, kind, joint, time_s = max(candidates, key=lambda c: c[0])
-    return {"kind": kind, "joint": None if joint is None else int(joint),
-            "time_s": None if time_s is None else float(time_s)}
+    return {
+        "kind": kind,
+        "joint": None if joint is None else int(joint),
+        "time_s": None if time_s is None else float(time_s),
+    }
 
 
 def rating_candidates(tr, sol, t_points) -> list:
@@ -316,7 +356,7 @@ def rating_candidates(tr, sol, t_points) -> list:
     rows = getattr(tr, "rating_rows", None)
     if rows is None or not rows.size:
         return []
-    lam = np.abs(np.asarray(sol["lam_g"])[tr.rating_offset:tr.rating_offset + rows.size])
+    lam = np.abs(np.asarray(sol["lam_g"])[tr.rating_offset : tr.rating_offset + rows.size])
     weight = np.array([{"thermal": 2.0, "gear-average": 3.0}.get(kind, 1.0) for kind, *_ in rows.layout])
     r = int(np.argmax(lam * weight))
     kind, joint, point, s = rows.layout[r]
@@ -346,7 +386,7 @@ def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=
     if tr.mode == "tracking":
         out["constraints.deflection"] = part["deflection"]
     if getattr(tr, "orientation", None) == "bound":
-        out["constraints.orientation"] = part["orientation"]     # the NLP's theta_p is the problem's
+        out["constraints.orientation"] = part["orientation"]  # the NLP's theta_p is the problem's
     for j in tr.line_joints:
         out[f"{model.drive_keys[j]}.stall_torque"] = part["stall_torque"][j]
         out[f"{model.drive_keys[j]}.no_load_speed"] = part["no_load_speed"][j]
@@ -370,9 +410,11 @@ def sensitivities(tr, sol, model, path, duration, t_points, problem=None, notes=
     return out
 
 
-EXACT_NOTE = (f"constraints.orientation = 0 (exact, bounded by {EXACT_ANGLE:g} rad in the NLP): theta_p >= 0, so "
-              "only the one-sided derivative exists; a solve with constraints.orientation > 0 gives "
-              "dm*/dtheta_p")
+EXACT_NOTE = (
+    f"constraints.orientation = 0 (exact, bounded by {EXACT_ANGLE:g} rad in the NLP): theta_p >= 0, so "
+    "only the one-sided derivative exists; a solve with constraints.orientation > 0 gives "
+    "dm*/dtheta_p"
+)
 
 
 def _desired_duration_derivative(path, t_points, duration):

@@ -31,8 +31,7 @@ class Radau:
 
     def defects(self, x, f, u, h, x_scale, u_scale):
         """Interval rows (scaled): the collocation conditions at the Radau points."""
-        return ca.vertcat(*[(x @ self._dmat[j, :].T - h * f[:, j]) / ca.DM(x_scale)
-                            for j in range(1, self.degree + 1)])
+        return ca.vertcat(*[(x @ self._dmat[j, :].T - h * f[:, j]) / ca.DM(x_scale) for j in range(1, self.degree + 1)])
 
     def velocity(self, v, a, h, s: float):
         """Velocities at local time ``s`` in [0, 1]: the interval's Lagrange polynomial."""

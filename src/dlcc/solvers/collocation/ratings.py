@@ -116,7 +116,7 @@ class RatingRows:
                     rows.append(value / float(ratings.limits(kind)[j]))
                     layout.append((kind, j, k, float(s)))
         self.instant_rows = len(rows)
-        weights = ca.DM(mesh_weights(mesh.fractions, local, 1.0)).T * duration        # (1, P), s
+        weights = ca.DM(mesh_weights(mesh.fractions, local, 1.0)).T * duration  # (1, P), s
         cycle = duration if self.cycle_time is None else self.cycle_time
         dwell = cycle - duration
         hold = g0 + m * g1
@@ -124,7 +124,7 @@ class RatingRows:
             power = 2 if kind == "thermal" else 3
             for j in ratings.joints(kind):
                 series = u[j, :] if kind == "thermal" else tau[j, :]
-                magnitude = series ** 2 if power == 2 else ca.fabs(series) ** 3
+                magnitude = series**2 if power == 2 else ca.fabs(series) ** 3
                 held = hold[j] ** 2 if power == 2 else ca.fabs(hold[j]) ** 3
                 total = ca.mtimes(weights, magnitude.T) + dwell * held
                 rows.append(total / cycle / float(ratings.limits(kind)[j]) ** power)
@@ -136,8 +136,7 @@ class RatingRows:
         lam = ca.SX.sym("lam", self.size)
         self.function = ca.Function("rating_rows", inputs, [expr])
         self.jacobian = ca.Function("rating_rows_jac", inputs, [ca.jacobian(expr, w)])
-        self.hessian = ca.Function("rating_rows_hess", inputs + [lam],
-                                   [ca.triu(ca.hessian(ca.dot(lam, expr), w)[0])])
+        self.hessian = ca.Function("rating_rows_hess", inputs + [lam], [ca.triu(ca.hessian(ca.dot(lam, expr), w)[0])])
         self.lbg = np.concatenate([-np.ones(self.instant_rows), np.full(self.size - self.instant_rows, -np.inf)])
         self.ubg = np.ones(self.size)
 
@@ -153,13 +152,11 @@ class RatingRows:
         triangle of their Lagrangian's Hessian, as CasADi expressions of the NLP's ``w``,
         the duration ``T`` and the goal pose ``q_goal``."""
         args = [w, duration, *self.constants(self.model, q_goal)]
-        return (self.function(*args), self.jacobian(*args),
-                lambda lam: self.hessian(*args, lam))
+        return (self.function(*args), self.jacobian(*args), lambda lam: self.hessian(*args, lam))
 
     def values(self, model, w, duration: float, q_goal) -> np.ndarray:
         """The rows at a decision vector ``w`` with ``model``'s constants (numbers)."""
-        constants = [np.asarray(c, dtype=float).ravel() for c in
-                     self.constants(model, np.asarray(q_goal, dtype=float))]
+        constants = [np.asarray(c, dtype=float).ravel() for c in self.constants(model, np.asarray(q_goal, dtype=float))]
         return np.asarray(self.function(w, duration, *constants)).ravel()
 
     def indices(self, kind: str, joint: int) -> np.ndarray:

@@ -66,18 +66,23 @@ from dlcc.solvers.collocation.layout import ParameterLayout, orientation_kind, o
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis, refine_fractions
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options
 from dlcc.solvers.collocation.setup import (
-    PAYLOAD_UPPER_BOUND, cube_axes_of, exact_tracking_guess, interpolate_guess, line_joints,
-    scales_of, settings_of,
+    PAYLOAD_UPPER_BOUND,
+    cube_axes_of,
+    exact_tracking_guess,
+    interpolate_guess,
+    line_joints,
+    scales_of,
+    settings_of,
 )
 from dlcc.solvers.collocation.transcription import PATH_WEIGHT, assembled_derivatives
 from dlcc.solvers.collocation.guards import stop_message
 from dlcc.solvers.collocation.verify import control_function, not_verified, verification_ok, verify
 from dlcc.trajectory import build_path
 
-HOLD_TOLERANCE = 1e-9        # relative: scenarios' holding torques this close are the same
-SAME_DYNAMICS = 1e-12        # relative: scenarios whose dynamics agree this well share their states
-GUESS_TOLERANCE = 1e-8       # rtol = atol of the integration that starts the other scenarios
-END_TOLERANCE = 1e-3         # rest (and goal) at T of the groups after the first, of their scales
+HOLD_TOLERANCE = 1e-9  # relative: scenarios' holding torques this close are the same
+SAME_DYNAMICS = 1e-12  # relative: scenarios whose dynamics agree this well share their states
+GUESS_TOLERANCE = 1e-8  # rtol = atol of the integration that starts the other scenarios
+END_TOLERANCE = 1e-3  # rest (and goal) at T of the groups after the first, of their scales
 _CACHE: dict = {}
 
 
@@ -90,8 +95,7 @@ class _Scenario:
         self.keys = keys
         self.model = build_model(problem)
         self.path = build_path(problem, self.model)
-        self.cube_axes = cube_axes_of(self.model, self.path, problem) \
-            if problem.solver.mode == "tracking" else ()
+        self.cube_axes = cube_axes_of(self.model, self.path, problem) if problem.solver.mode == "tracking" else ()
         self.line_joints = line_joints(self.model)
         self.orientation = orientation_kind(problem)
         self.group = 0
@@ -106,8 +110,10 @@ def _assign_groups(scenarios) -> list:
     """
     rng = np.random.default_rng(20261215)
     first = scenarios[0].model
-    probes = [(rng.normal(size=first.nx), rng.normal(size=first.nx), rng.normal(size=first.n),
-               abs(rng.normal())) for _ in range(3)]
+    probes = [
+        (rng.normal(size=first.nx), rng.normal(size=first.nx), rng.normal(size=first.n), abs(rng.normal()))
+        for _ in range(3)
+    ]
 
     def signature(sc):
         values = [np.asarray(sc.model.residual(*probe)).ravel() for probe in probes]
@@ -150,8 +156,19 @@ class RobustTranscription:
     ipopt : dict
     """
 
-    def __init__(self, scenarios, groups, mesh: Mesh, scheme, mode: str, settle: bool, scales: dict,
-                 hold_start: bool, regularization: float, ipopt: dict):
+    def __init__(
+        self,
+        scenarios,
+        groups,
+        mesh: Mesh,
+        scheme,
+        mode: str,
+        settle: bool,
+        scales: dict,
+        hold_start: bool,
+        regularization: float,
+        ipopt: dict,
+    ):
         first = scenarios[0].model
         n, ne, nx = first.n, first.ne, first.nx
         na = n + ne
@@ -170,8 +187,8 @@ class RobustTranscription:
         self.layout = ParameterLayout(n, ne, P)
         size = self.layout.size
         p = ca.MX.sym("p", S * size)
-        parts = [self.layout.split(p[s * size:(s + 1) * size]) for s in range(S)]
-        rep = [scenarios.index(group) for group in groups]          # scenario index of each group
+        parts = [self.layout.split(p[s * size : (s + 1) * size]) for s in range(S)]
+        rep = [scenarios.index(group) for group in groups]  # scenario index of each group
         duration = parts[0]["duration"]
         w = ca.MX.sym("w", nv * P)
         vs = ca.reshape(w, nv, P)
@@ -186,13 +203,13 @@ class RobustTranscription:
         rd = ca.SX.sym("rd", 9 * S)
         thp = ca.SX.sym("thp", S)
         v_phys = v * ca.DM(v_scale)
-        m_sx, us = v_phys[0], v_phys[1:1 + n]
+        m_sx, us = v_phys[0], v_phys[1 : 1 + n]
         rows, self.row_kinds = [], []
         row_scale = np.concatenate([self.u_scale, self.u_scale[first.elastic_index]])
         for g, group in enumerate(groups):
             xs, as_ = self._state(v_phys, g)
-            xdot = ca.vertcat(xs[n + ne:], as_)
-            residual = group.model.residual_stiffness(xs, xdot, us, m_sx, ks[g * ne:(g + 1) * ne])
+            xdot = ca.vertcat(xs[n + ne :], as_)
+            residual = group.model.residual_stiffness(xs, xdot, us, m_sx, ks[g * ne : (g + 1) * ne])
             rows.append(residual / ca.DM(row_scale))
             self.row_kinds += [(rep[g], "dynamics", None)] * na
         for s, sc in enumerate(scenarios):
@@ -202,7 +219,7 @@ class RobustTranscription:
                 rows.append((tool[axis] - pd[3 * s + axis]) / rps[s])
                 self.row_kinds.append((s, "cube", None))
             if sc.orientation is not None:
-                rows.append(orientation_point_rows(sc.model, xs[:n], rd[9 * s:9 * (s + 1)], thp[s]))
+                rows.append(orientation_point_rows(sc.model, xs[:n], rd[9 * s : 9 * (s + 1)], thp[s]))
                 self.row_kinds.append((s, "orientation", None))
             motor = sc.model.motor_speed(xs)
             for j in sc.line_joints:
@@ -213,8 +230,9 @@ class RobustTranscription:
         lam = ca.SX.sym("lam", rows.numel())
         point_fn = ca.Function("robust_point", point_args, [rows])
         point_jac = ca.Function("robust_point_jac", point_args, [ca.jacobian(rows, v)])
-        point_hess = ca.Function("robust_point_hess", point_args + [lam],
-                                 [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])])
+        point_hess = ca.Function(
+            "robust_point_hess", point_args + [lam], [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])]
+        )
         self.n_point_rows = nr = rows.numel()
         equal = np.array([kind == "dynamics" for _, kind, _ in self.row_kinds])
         point_lb = np.where(equal, 0.0, -1.0)
@@ -222,37 +240,45 @@ class RobustTranscription:
         stack = lambda name, which=range(S): ca.vertcat(*[parts[i][name] for i in which])  # noqa: E731
         p_des = ca.vertcat(*[ca.reshape(part["tool_desired"], 3, P) for part in parts])
         r_des = ca.vertcat(*[ca.reshape(part["orientation_desired"], 9, P) for part in parts])
-        point_in = [vs, stack("stiffness", rep), stack("stall_torque"), stack("no_load_speed"), p_des,
-                    stack("deflection"), r_des, stack("orientation")]
+        point_in = [
+            vs,
+            stack("stiffness", rep),
+            stack("stall_torque"),
+            stack("no_load_speed"),
+            p_des,
+            stack("deflection"),
+            r_des,
+            stack("orientation"),
+        ]
         g_point = point_fn.map(P, "serial")(*point_in)
 
         # ---- one interval: each group's defects, the control interpolant once
         vk = ca.SX.sym("vk", nv, d + 1)
         hk = ca.SX.sym("h")
         zk = ca.diag(ca.DM(v_scale)) @ vk
-        uk = zk[1:1 + n, :]
+        uk = zk[1 : 1 + n, :]
         defects, between = [], []
         self.between_layout = []
         caps = np.array([sc.model.torque_limit for sc in scenarios])
-        self.cap = cap = np.where(np.all(np.isnan(caps), axis=0), np.nan,
-                                  np.min(np.where(np.isnan(caps), np.inf, caps), axis=0))
+        self.cap = cap = np.where(
+            np.all(np.isnan(caps), axis=0), np.nan, np.min(np.where(np.isnan(caps), np.inf, caps), axis=0)
+        )
         for g in range(G):
             off = 1 + n + g * self.block
-            xk, ak = zk[off:off + nx, :], zk[off + nx:off + self.block, :]
-            big_f = ca.vertcat(xk[n + ne:, :], ak)
+            xk, ak = zk[off : off + nx, :], zk[off + nx : off + self.block, :]
+            big_f = ca.vertcat(xk[n + ne :, :], ak)
             rows_g = scheme.defects(xk, big_f, uk, hk, scales["x"][g], self.u_scale)
             if g > 0:
                 # the control conditions (rows in u alone) are already there once
-                keep = [i for i in range(rows_g.numel())
-                        if ca.depends_on(rows_g[i], vk[off:off + self.block, :])]
+                keep = [i for i in range(rows_g.numel()) if ca.depends_on(rows_g[i], vk[off : off + self.block, :])]
                 rows_g = rows_g[keep]
             defects.append(rows_g)
         for s_local in 0.5 * (scheme.local[:-1] + scheme.local[1:]):
             u_s = uk @ ca.DM(lagrange_basis(scheme.local, s_local)[0])
             for s, sc in enumerate(scenarios):
                 off = 1 + n + sc.group * self.block
-                xk, ak = zk[off:off + nx, :], zk[off + nx:off + self.block, :]
-                v_s = scheme.velocity(xk[n + ne:, :], ak, hk, s_local)
+                xk, ak = zk[off : off + nx, :], zk[off + nx : off + self.block, :]
+                v_s = scheme.velocity(xk[n + ne :, :], ak, hk, s_local)
                 w_s = sc.model.motor_speed(ca.vertcat(ca.SX.zeros(nx - v_s.numel()), v_s))
                 for j in sc.line_joints:
                     between.append(torque_speed_line(u_s[j], w_s[j], ts[s * n + j], w0[s * n + j]))
@@ -267,8 +293,7 @@ class RobustTranscription:
         interval_rows = ca.vertcat(defects, payload_tie.T, between)
         interval_args = [ca.vec(vk), hk, ts, w0]
         interval_fn = ca.Function("robust_interval", interval_args, [interval_rows])
-        interval_jac = ca.Function("robust_interval_jac", interval_args,
-                                   [ca.jacobian(interval_rows, ca.vec(vk))])
+        interval_jac = ca.Function("robust_interval_jac", interval_args, [ca.jacobian(interval_rows, ca.vec(vk))])
         idx = mesh.interval_indices()
         columns = [int(i) for i in idx.ravel()]
         v_blocks = ca.reshape(vs[:, columns], nv * (d + 1), N)
@@ -291,7 +316,7 @@ class RobustTranscription:
             g0 = model.gravity_torque(part["q_start"], first_v[0])
             e_idx = [int(i) for i in model.elastic_index]
             theta_eq = part["q_start"][e_idx] + g0[e_idx] / part["stiffness"] if ne else ca.MX(0, 1)
-            rows = [ca.vertcat(x0[:n] - part["q_start"], x0[n:n + ne] - theta_eq, x0[n + ne:]) / x_sc]
+            rows = [ca.vertcat(x0[:n] - part["q_start"], x0[n : n + ne] - theta_eq, x0[n + ne :]) / x_sc]
             if hold_start and g == 0:
                 held = [int(j) for j in model.rigid_index] + [n + e for e in range(ne)]
                 rows.append(a0[held] / ca.DM(a_sc[held]))
@@ -300,7 +325,7 @@ class RobustTranscription:
             x_end, a_end = self._state(last_v, g)
             rows = []
             if settle or mode == "point-to-point":
-                rows.append(x_end[n + ne:] / ca.DM(scales["x"][g][n + ne:]))
+                rows.append(x_end[n + ne :] / ca.DM(scales["x"][g][n + ne :]))
                 rows.append(a_end / ca.DM(a_sc))
             if mode == "point-to-point":
                 rows.append((x_end[:n] - part["q_goal"]) / ca.DM(scales["x"][g][:n]))
@@ -323,24 +348,38 @@ class RobustTranscription:
         weights[1:] += 0.5 * dt
         vq = ca.SX.sym("vq", nv, P)
         qr = ca.SX.sym("qr", n * G, P)
-        du = ca.diff(vq[1:1 + n, :], 1, 1)
-        rate = ca.sum2(ca.sum1(du ** 2) / ca.DM(dt).T)
+        du = ca.diff(vq[1 : 1 + n, :], 1, 1)
+        rate = ca.sum2(ca.sum1(du**2) / ca.DM(dt).T)
         spread = 0
         for g in range(G):
             off = 1 + n + g * self.block
-            q_g = vq[off:off + n, :] * ca.DM(v_scale[off:off + n])
-            spread += ca.sum2(ca.sum1(((q_g - qr[g * n:(g + 1) * n, :]) / ca.DM(scales["x"][g][:n])) ** 2)
-                              * ca.DM(weights).T) / G
+            q_g = vq[off : off + n, :] * ca.DM(v_scale[off : off + n])
+            spread += (
+                ca.sum2(
+                    ca.sum1(((q_g - qr[g * n : (g + 1) * n, :]) / ca.DM(scales["x"][g][:n])) ** 2) * ca.DM(weights).T
+                )
+                / G
+            )
         penalty = -vq[0, 0] + regularization * (rate + PATH_WEIGHT * spread)
         objective_fn = ca.Function("robust_objective", [ca.vec(vq), ca.vec(qr)], [penalty])
-        hess_objective = ca.evalf(ca.substitute(ca.hessian(penalty, ca.vec(vq))[0],
-                                                ca.vec(qr), ca.DM.zeros(n * G * P)))
+        hess_objective = ca.evalf(ca.substitute(ca.hessian(penalty, ca.vec(vq))[0], ca.vec(qr), ca.DM.zeros(n * G * P)))
         q_refs = ca.vertcat(*[ca.reshape(parts[i]["q_reference"], n, P) for i in rep])
         objective = objective_fn(w, ca.vec(q_refs))
 
         nlp = {"x": w, "p": p, "f": objective, "g": constraints}
-        cache = assembled_derivatives(w, p, constraints, g_bound, point_jac, point_hess, point_in,
-                                      interval_jac, interval_in, hess_objective, (nv, d, P, N, nr, ni))
+        cache = assembled_derivatives(
+            w,
+            p,
+            constraints,
+            g_bound,
+            point_jac,
+            point_hess,
+            point_in,
+            interval_jac,
+            interval_in,
+            hess_objective,
+            (nv, d, P, N, nr, ni),
+        )
         self.nlp = nlp
         self.derivatives = cache
         self.nlp_solver = NlpSolver(nlp, cache, ipopt)
@@ -366,7 +405,7 @@ class RobustTranscription:
     def _state(self, values, g: int):
         """``(x_g, a_g)`` of state group ``g`` from one point's (physical) variables."""
         off = 1 + self.n + g * self.block
-        return values[off:off + self.nx], values[off + self.nx:off + self.block]
+        return values[off : off + self.nx], values[off + self.nx : off + self.block]
 
     def pack(self, u: np.ndarray, states: list, m: float) -> np.ndarray:
         """Decision vector from ``u`` (n, P), per group ``(x, a)`` (nx + na, P) and ``m`` (kg)."""
@@ -377,22 +416,28 @@ class RobustTranscription:
         """``u`` (n, P), the per-group ``(x, a)`` blocks and ``m`` (kg)."""
         values = np.asarray(w, dtype=float).reshape(self.nv, self.mesh.P, order="F") * self.v_scale[:, None]
         n = self.n
-        states = [values[1 + n + g * self.block:1 + n + (g + 1) * self.block] for g in range(self.G)]
-        return values[1:1 + n], states, float(values[0, 0])
+        states = [values[1 + n + g * self.block : 1 + n + (g + 1) * self.block] for g in range(self.G)]
+        return values[1 : 1 + n], states, float(values[0, 0])
 
     def parameters(self, duration: float, t_points: np.ndarray) -> np.ndarray:
         """The parameter vector: one :class:`ParameterLayout` block per scenario."""
         blocks = []
         for sc in self.scenarios:
             model, path = sc.model, sc.path
-            blocks.append(self.layout.pack(
-                deflection=sc.problem.constraints.deflection if self.mode == "tracking" else 1.0,
-                stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
-                no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
-                stiffness=model.stiffness, duration=duration,
-                q_start=path.start_pose(), q_goal=path.evaluate(duration)[0],
-                tool_desired=path.tool_desired(t_points).T, q_reference=path.evaluate(t_points)[0].T,
-                **orientation_parameters(sc.problem, path, t_points)))
+            blocks.append(
+                self.layout.pack(
+                    deflection=sc.problem.constraints.deflection if self.mode == "tracking" else 1.0,
+                    stall_torque=np.where(np.isnan(model.stall_torque), 1.0, model.stall_torque),
+                    no_load_speed=np.where(np.isnan(model.no_load_speed), 1.0, model.no_load_speed),
+                    stiffness=model.stiffness,
+                    duration=duration,
+                    q_start=path.start_pose(),
+                    q_goal=path.evaluate(duration)[0],
+                    tool_desired=path.tool_desired(t_points).T,
+                    q_reference=path.evaluate(t_points)[0].T,
+                    **orientation_parameters(sc.problem, path, t_points),
+                )
+            )
         return np.concatenate(blocks)
 
     def solve(self, params, w0, lam_x0=None, lam_g0=None, budget=UNLIMITED):
@@ -404,36 +449,40 @@ class RobustTranscription:
     def binding(self, sol, t_points) -> dict:
         """The row with the largest multiplier (normalised rows): kind, joint, time, scenario."""
         P, N = self.mesh.P, self.mesh.N
-        lam = np.abs(sol["lam_g"][:P * self.n_point_rows].reshape(P, self.n_point_rows))
+        lam = np.abs(sol["lam_g"][: P * self.n_point_rows].reshape(P, self.n_point_rows))
         active = np.array([kind != "dynamics" for _, kind, _ in self.row_kinds])
         best = (0.0, None, None, None, None)
         if active.any():
-            weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0
-                                for _, kind, _ in self.row_kinds])
+            weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0 for _, kind, _ in self.row_kinds])
             masked = np.where(active[None, :], lam * weights[None, :], -1.0)
             k, r = np.unravel_index(np.argmax(masked), masked.shape)
             s, kind, joint = self.row_kinds[r]
             best = max(best, (masked[k, r], kind, joint, t_points[k], s), key=lambda c: c[0])
         if self.between_layout:
             start = P * self.n_point_rows
-            lam_i = np.abs(sol["lam_g"][start:start + N * self.interval_rows].reshape(N, self.interval_rows))
-            between = lam_i[:, self.interval_equalities:]
+            lam_i = np.abs(sol["lam_g"][start : start + N * self.interval_rows].reshape(N, self.interval_rows))
+            between = lam_i[:, self.interval_equalities :]
             k, r = np.unravel_index(np.argmax(between), between.shape)
             s_local, s, kind, joint = self.between_layout[r]
             edges = self.mesh.fractions * t_points[-1]
-            best = max(best, (between[k, r], kind, joint, edges[k] + s_local * (edges[k + 1] - edges[k]), s),
-                       key=lambda c: c[0])
+            best = max(
+                best,
+                (between[k, r], kind, joint, edges[k] + s_local * (edges[k + 1] - edges[k]), s),
+                key=lambda c: c[0],
+            )
         capped = np.flatnonzero(np.isfinite(self.cap))
         if capped.size:
             lam_x = np.abs(sol["lam_x"].reshape(self.nv, P, order="F")[1 + capped])
             lam_x = lam_x * (self.cap[capped] / self.v_scale[1 + capped])[:, None]
             j, k = np.unravel_index(np.argmax(lam_x), lam_x.shape)
-            best = max(best, (lam_x[j, k], "torque-limit", int(capped[j]), t_points[k], None),
-                       key=lambda c: c[0])
+            best = max(best, (lam_x[j, k], "torque-limit", int(capped[j]), t_points[k], None), key=lambda c: c[0])
         _, kind, joint, time_s, s = best
-        return {"kind": kind, "joint": None if joint is None else int(joint),
-                "time_s": None if time_s is None else float(time_s),
-                "scenario": None if s is None else int(s)}
+        return {
+            "kind": kind,
+            "joint": None if joint is None else int(joint),
+            "time_s": None if time_s is None else float(time_s),
+            "scenario": None if s is None else int(s),
+        }
 
     def sensitivities(self, sol, duration: float, t_points: np.ndarray):
         """Per scenario ``dm*/dp`` (kg per unit) and the nominal ones (summed where inherited)."""
@@ -441,7 +490,7 @@ class RobustTranscription:
         per_scenario = []
         d_t = 0.0
         for s, sc in enumerate(self.scenarios):
-            part = self.layout.split(sol["lam_p"][s * size:(s + 1) * size] * self.m_ref)
+            part = self.layout.split(sol["lam_p"][s * size : (s + 1) * size] * self.m_ref)
             model = sc.model
             out = {}
             if self.mode == "tracking":
@@ -504,10 +553,12 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
     settings = settings_of(problem)
     variants = problem.scenario_problems()
     if not variants:
-        raise ProblemError(f"{problem.source or problem.name}: scenarios: the robust solver needs "
-                           f"[[scenarios]] (got nothing)")
-    scenarios = [_Scenario(v, sc.name, tuple(key for key, _ in sc.values))
-                 for v, sc in zip(variants, problem.scenarios)]
+        raise ProblemError(
+            f"{problem.source or problem.name}: scenarios: the robust solver needs [[scenarios]] (got nothing)"
+        )
+    scenarios = [
+        _Scenario(v, sc.name, tuple(key for key, _ in sc.values)) for v, sc in zip(variants, problem.scenarios)
+    ]
     if settings.mode == "tracking":
         for i, sc in enumerate(scenarios):
             if sc.problem.constraints.deflection <= 0:
@@ -515,33 +566,42 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
                     f"{problem.source or problem.name}: scenarios[{i}]: constraints.deflection: one "
                     f"command tracks every scenario only inside a cube, R_p > 0 (with R_p = 0 each "
                     f"scenario needs its own torques; method = 'pointwise' gives the minimum over "
-                    f"them) (got {sc.problem.constraints.deflection!r})")
+                    f"them) (got {sc.problem.constraints.deflection!r})"
+                )
     start = time.perf_counter()
     budget = Budget(settings.max_time, progress)
     duration = float(problem.trajectory.duration)
-    messages = [f"robust capacity over {len(scenarios)} scenarios: one motor command, each scenario "
-                f"with its own dynamics, cube and envelope"]
+    messages = [
+        f"robust capacity over {len(scenarios)} scenarios: one motor command, each scenario "
+        f"with its own dynamics, cube and envelope"
+    ]
     name = HERMITE_SIMPSON if settings.scheme == AUTO else settings.scheme
     if name == FLAT:
         # the flat output q(t) of one scenario is not that of another under the same command
         name = HERMITE_SIMPSON
-        messages.append("solver.scheme = flat: the robust transcription has a state block per "
-                        "scenario, so it uses hermite-simpson")
+        messages.append(
+            "solver.scheme = flat: the robust transcription has a state block per scenario, so it uses hermite-simpson"
+        )
     scheme = make_scheme(name, settings.degree)
     local = scheme.local
     mesh = Mesh(np.linspace(0.0, 1.0, settings.nodes + 1), local)
     groups = _assign_groups(scenarios)
     if len(groups) < len(scenarios):
-        messages.append(f"{len(scenarios)} scenarios, {len(groups)} distinct dynamics: scenarios that "
-                        f"differ only in motors, caps or cubes share one motion")
+        messages.append(
+            f"{len(scenarios)} scenarios, {len(groups)} distinct dynamics: scenarios that "
+            f"differ only in motors, caps or cubes share one motion"
+        )
     hold = _same_holding_torque(groups)
     if not hold:
-        messages.append("the scenarios need different holding torques at the start: each starts from "
-                        "its own static equilibrium and the command is free at t = 0")
+        messages.append(
+            "the scenarios need different holding torques at the start: each starts from "
+            "its own static equilibrium and the command is free at t = 0"
+        )
 
     warm = initial_guess.get("_robust") if initial_guess is not None else None
-    if warm is not None and (warm.get("count") != len(scenarios) or warm.get("groups") != len(groups)
-                             or warm.get("scheme") != name):
+    if warm is not None and (
+        warm.get("count") != len(scenarios) or warm.get("groups") != len(groups) or warm.get("scheme") != name
+    ):
         warm = None
     if warm is not None and warm.get("nodes") == settings.nodes:
         mesh = Mesh(warm["fractions"], local)
@@ -557,8 +617,7 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
     refinements = []
     stopped = None
     while True:
-        tr = _transcription(scenarios, groups, mesh, scheme, settings, problem.constraints.settle,
-                            scales, hold)
+        tr = _transcription(scenarios, groups, mesh, scheme, settings, problem.constraints.settle, scales, hold)
         t_points = mesh.points * duration
         params = tr.parameters(duration, t_points)
         w0 = tr.pack(u_guess, states, m_guess)
@@ -572,21 +631,38 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
         u, states, m = tr.unpack(sol["x"])
         grace = Budget(max(GRACE_MIN_S, GRACE_FRACTION * settings.max_time)) if stopped else budget
         try:
-            checks = [verify(sc.model, sc.path, sc.problem, mesh, _z(tr, u, states[sc.group]), m,
-                             duration, sc.cube_axes, grace) for sc in scenarios]
+            checks = [
+                verify(
+                    sc.model, sc.path, sc.problem, mesh, _z(tr, u, states[sc.group]), m, duration, sc.cube_axes, grace
+                )
+                for sc in scenarios
+            ]
         except TimeLimit:
             stopped = "time_limit"
             checks = [(not_verified("stopped by the time limit"), None, None) for _ in scenarios]
         ok = all(verification_ok(ver) for ver, _, _ in checks)
-        refinements.append({"intervals": mesh.N, "payload_kg": m, "status": status,
-                            "iterations": stats["iter_count"], "nlp_time_s": stats["solve_time_s"],
-                            **{key: _worst(checks, key) for key in (
-                                "max_cube_violation_m", "max_envelope_violation_nm",
-                                "max_joint_limit_violation")}})
-        budget.report(stage="refinement", intervals=mesh.N, payload_kg=m, status=status,
-                      max_violation_ratio=max(c[0]["max_violation_ratio"] for c in checks), verified=ok)
-        if stopped or ok or not converged or not settings.refine or \
-                len(refinements) > settings.max_refinements:
+        refinements.append(
+            {
+                "intervals": mesh.N,
+                "payload_kg": m,
+                "status": status,
+                "iterations": stats["iter_count"],
+                "nlp_time_s": stats["solve_time_s"],
+                **{
+                    key: _worst(checks, key)
+                    for key in ("max_cube_violation_m", "max_envelope_violation_nm", "max_joint_limit_violation")
+                },
+            }
+        )
+        budget.report(
+            stage="refinement",
+            intervals=mesh.N,
+            payload_kg=m,
+            status=status,
+            max_violation_ratio=max(c[0]["max_violation_ratio"] for c in checks),
+            verified=ok,
+        )
+        if stopped or ok or not converged or not settings.refine or len(refinements) > settings.max_refinements:
             break
         if budget.expired():
             stopped = "time_limit"
@@ -607,16 +683,20 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
         status = "unbounded"
     elif converged and not ok:
         status = "verification_failed"
-        messages.append("the command re-integrated in some scenario violates the constraints beyond "
-                        f"tolerance after {len(refinements) - 1} refinements")
+        messages.append(
+            "the command re-integrated in some scenario violates the constraints beyond "
+            f"tolerance after {len(refinements) - 1} refinements"
+        )
     t_points = mesh.points * duration
-    bind = tr.binding(sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None,
-                                                        "scenario": None}
+    bind = tr.binding(sol, t_points) if converged else {"kind": None, "joint": None, "time_s": None, "scenario": None}
     nominal, per_scenario = tr.sensitivities(sol, duration, t_points) if converged else ({}, [{}] * tr.S)
     report = complete(problem, build_model(problem), m, nominal, {}) if converged else None
     sens, elasticities, sens_extra = result_fields(report)
-    shown = bind.get("scenario") if bind.get("scenario") is not None else \
-        int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
+    shown = (
+        bind.get("scenario")
+        if bind.get("scenario") is not None
+        else int(np.argmax([c[0]["max_violation_ratio"] for c in checks]))
+    )
     sc = scenarios[shown]
     model = sc.model
     nx = model.nx
@@ -624,9 +704,16 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
     w = model.map(model.motor_speed, states[sc.group][:nx].T)
     lower, upper = model.envelope(w)
     control, edges = control_function(mesh, t_points, u.T, duration)
-    worst = {key: max(float(c[0].get(key) or 0.0) for c in checks)
-             for key in ("max_cube_violation_m", "max_envelope_violation_nm", "max_deviation_m",
-                         "max_joint_limit_violation", "max_violation_ratio")}
+    worst = {
+        key: max(float(c[0].get(key) or 0.0) for c in checks)
+        for key in (
+            "max_cube_violation_m",
+            "max_envelope_violation_nm",
+            "max_deviation_m",
+            "max_joint_limit_violation",
+            "max_violation_ratio",
+        )
+    }
     for key in ("max_orientation_angle_rad", "max_orientation_violation_rad"):
         if any(key in c[0] for c in checks):
             worst[key] = max(float(c[0].get(key) or 0.0) for c in checks)
@@ -634,30 +721,69 @@ def solve_robust(problem, initial_guess=None, progress=None) -> DLCCResult:
     worst["integrator"] = checks[0][0].get("integrator")
     table = []
     for s, (scenario, (ver, _, _)) in enumerate(zip(scenarios, checks)):
-        velocities = states[scenario.group][model.n + model.ne:model.nx, -1]
-        entry = {"name": scenario.name, "values": dict(problem.scenarios[s].values),
-                 "verification": {k: v for k, v in ver.items() if k != "verify_time_s"},
-                 "end_speed": float(np.max(np.abs(velocities))),
-                 "sensitivities": per_scenario[s] if converged else {}}
+        velocities = states[scenario.group][model.n + model.ne : model.nx, -1]
+        entry = {
+            "name": scenario.name,
+            "values": dict(problem.scenarios[s].values),
+            "verification": {k: v for k, v in ver.items() if k != "verify_time_s"},
+            "end_speed": float(np.max(np.abs(velocities))),
+            "sensitivities": per_scenario[s] if converged else {},
+        }
         table.append(entry)
     return DLCCResult(
-        payload=m if success else math.nan, success=success, status=status,
-        method="collocation", mode=settings.mode, problem=problem.name,
-        binding=bind, sensitivities=sens, elasticities=elasticities,
-        trajectory={"t": t_points, "q": xq, "theta": model.full_motor(xq, theta_e), "qd": qd,
-                    "thetad": model.full_motor(qd, thetad_e), "u": u.T, "upper": upper, "lower": lower,
-                    "tool": model.map(model.tool_position, xq), "tool_desired": sc.path.tool_desired(t_points),
-                    **angle_entry(sc.problem, model, sc.path, t_points, xq)},
-        verification=worst, iterations=iterations, solve_time_s=time.perf_counter() - start,
-        nodes=mesh.N, warnings=messages,
-        extra={"scheme": name, "requested_nodes": settings.nodes, "refinements": refinements,
-               "candidate_payload_kg": m, "robust": "one command, every scenario",
-               "trajectory_scenario": shown, "scenarios": table, **sens_extra},
-        _control=control, _breakpoints=edges,
-        _robust={"t": t_points, "u": u, "states": states, "m": m, "lam_x": sol["lam_x"],
-                 "lam_g": sol["lam_g"], "fractions": mesh.fractions, "nodes": settings.nodes,
-                 "scheme": name, "scales": scales, "count": len(scenarios),
-                 "groups": len(groups)},
+        payload=m if success else math.nan,
+        success=success,
+        status=status,
+        method="collocation",
+        mode=settings.mode,
+        problem=problem.name,
+        binding=bind,
+        sensitivities=sens,
+        elasticities=elasticities,
+        trajectory={
+            "t": t_points,
+            "q": xq,
+            "theta": model.full_motor(xq, theta_e),
+            "qd": qd,
+            "thetad": model.full_motor(qd, thetad_e),
+            "u": u.T,
+            "upper": upper,
+            "lower": lower,
+            "tool": model.map(model.tool_position, xq),
+            "tool_desired": sc.path.tool_desired(t_points),
+            **angle_entry(sc.problem, model, sc.path, t_points, xq),
+        },
+        verification=worst,
+        iterations=iterations,
+        solve_time_s=time.perf_counter() - start,
+        nodes=mesh.N,
+        warnings=messages,
+        extra={
+            "scheme": name,
+            "requested_nodes": settings.nodes,
+            "refinements": refinements,
+            "candidate_payload_kg": m,
+            "robust": "one command, every scenario",
+            "trajectory_scenario": shown,
+            "scenarios": table,
+            **sens_extra,
+        },
+        _control=control,
+        _breakpoints=edges,
+        _robust={
+            "t": t_points,
+            "u": u,
+            "states": states,
+            "m": m,
+            "lam_x": sol["lam_x"],
+            "lam_g": sol["lam_g"],
+            "fractions": mesh.fractions,
+            "nodes": settings.nodes,
+            "scheme": name,
+            "scales": scales,
+            "count": len(scenarios),
+            "groups": len(groups),
+        },
     )
 
 
@@ -669,7 +795,7 @@ def _worst(checks, key: str):
 
 def _z(tr: RobustTranscription, u, state):
     """One scenario's ``z = (x, u, a)`` in the layout :func:`verify` reads."""
-    return np.vstack([state[:tr.nx], u, state[tr.nx:]])
+    return np.vstack([state[: tr.nx], u, state[tr.nx :]])
 
 
 def _same_holding_torque(scenarios) -> bool:
@@ -689,8 +815,12 @@ def _scales(scenarios, groups, guesses) -> dict:
     """Per group state and acceleration scales, the shared control scale (largest) and ``m``."""
     each = [scales_of(sc.model, sc.problem, sc.path, (z, m)) for sc, (z, m, _) in zip(scenarios, guesses)]
     rep = [scenarios.index(group) for group in groups]
-    return {"m": min(e["m"] for e in each), "u": np.max([e["u"] for e in each], axis=0),
-            "x": [each[i]["x"] for i in rep], "a": [each[i]["a"] for i in rep]}
+    return {
+        "m": min(e["m"] for e in each),
+        "u": np.max([e["u"] for e in each], axis=0),
+        "x": [each[i]["x"] for i in rep],
+        "a": [each[i]["a"] for i in rep],
+    }
 
 
 def _first_guess(groups, guesses, t_points):
@@ -705,8 +835,8 @@ def _first_guess(groups, guesses, t_points):
     m = max(0.0, min(m for _, m, _ in guesses))
     path = groups[0].path
     z0, _, _ = exact_tracking_guess(model, path, t_points, mass=m)
-    u = z0[nx:nx + n]
-    states = [np.vstack([z0[:nx], z0[nx + n:]])]
+    u = z0[nx : nx + n]
+    states = [np.vstack([z0[:nx], z0[nx + n :]])]
 
     def command(t):
         return np.array([np.interp(t, t_points, row) for row in u])
@@ -721,15 +851,21 @@ def _motion_under(sc, command, m: float, t_points: np.ndarray) -> np.ndarray:
     model = sc.model
     x0, _ = model.static_equilibrium(sc.path.start_pose(), m)
     f = model.f
-    sol = solve_ivp(lambda t, x: np.asarray(f(x, command(t), m)).ravel(), (0.0, float(t_points[-1])),
-                    x0, method="DOP853", t_eval=t_points, rtol=GUESS_TOLERANCE, atol=GUESS_TOLERANCE)
+    sol = solve_ivp(
+        lambda t, x: np.asarray(f(x, command(t), m)).ravel(),
+        (0.0, float(t_points[-1])),
+        x0,
+        method="DOP853",
+        t_eval=t_points,
+        rtol=GUESS_TOLERANCE,
+        atol=GUESS_TOLERANCE,
+    )
     if sol.status != 0 or sol.y.shape[1] != t_points.size:
-        return np.vstack([np.repeat(x0[:, None], t_points.size, axis=1),
-                          np.zeros((model.n + model.ne, t_points.size))])
+        return np.vstack([np.repeat(x0[:, None], t_points.size, axis=1), np.zeros((model.n + model.ne, t_points.size))])
     xs = sol.y
     us = np.array([command(t) for t in t_points]).T
     xdot = model.map(f, xs.T, us.T, m).T
-    return np.vstack([xs, xdot[model.n + model.ne:]])
+    return np.vstack([xs, xdot[model.n + model.ne :]])
 
 
 def _resample(previous: dict, t_new: np.ndarray):
@@ -741,19 +877,32 @@ def _resample(previous: dict, t_new: np.ndarray):
 
 
 def _transcription(scenarios, groups, mesh, scheme, settings, settle, scales, hold) -> RobustTranscription:
-    key = (tuple(id(sc.model) for sc in scenarios), tuple(sc.cube_axes for sc in scenarios),
-           tuple(sc.orientation for sc in scenarios),
-           tuple(sc.group for sc in scenarios),
-           tuple(np.round(mesh.fractions, 14)), scheme.name, scheme.degree, settings.mode, settle,
-           hold, scales["m"], tuple(scales["u"]),
-           tuple(tuple(np.concatenate([x, a])) for x, a in zip(scales["x"], scales["a"])),
-           tuple(tuple(j.limits or ()) for sc in scenarios for j in sc.problem.robot.joints),
-           settings.regularization, tuple(sorted(settings.ipopt)), settings.max_iter, settings.tolerance)
+    key = (
+        tuple(id(sc.model) for sc in scenarios),
+        tuple(sc.cube_axes for sc in scenarios),
+        tuple(sc.orientation for sc in scenarios),
+        tuple(sc.group for sc in scenarios),
+        tuple(np.round(mesh.fractions, 14)),
+        scheme.name,
+        scheme.degree,
+        settings.mode,
+        settle,
+        hold,
+        scales["m"],
+        tuple(scales["u"]),
+        tuple(tuple(np.concatenate([x, a])) for x, a in zip(scales["x"], scales["a"])),
+        tuple(tuple(j.limits or ()) for sc in scenarios for j in sc.problem.robot.joints),
+        settings.regularization,
+        tuple(sorted(settings.ipopt)),
+        settings.max_iter,
+        settings.tolerance,
+    )
     tr = _CACHE.get(key)
     if tr is None or any(a.model is not b.model for a, b in zip(tr.scenarios, scenarios)):
         ipopt = ipopt_options(settings.mode, settings.max_iter, settings.tolerance, settings.ipopt)
-        tr = RobustTranscription(scenarios, groups, mesh, scheme, settings.mode, settle, scales, hold,
-                                 settings.regularization, ipopt)
+        tr = RobustTranscription(
+            scenarios, groups, mesh, scheme, settings.mode, settle, scales, hold, settings.regularization, ipopt
+        )
         if len(_CACHE) > 8:
             _CACHE.clear()
         _CACHE[key] = tr

@@ -39,8 +39,16 @@ from dlcc.problem import ProblemError
 from dlcc.sensitivity import field_of, invalid_variant, parameters, step_of, variant
 
 NLP_PARAMETER_FIELDS = ("deflection", "orientation", "stall_torque", "no_load_speed", "stiffness", "duration")
-CAP_ATTRIBUTES = ("cap", "v_scale", "sizes", "nv", "between_layout", "interval_rows",
-                  "interval_equalities", "n_point_rows")
+CAP_ATTRIBUTES = (
+    "cap",
+    "v_scale",
+    "sizes",
+    "nv",
+    "between_layout",
+    "interval_rows",
+    "interval_equalities",
+    "n_point_rows",
+)
 
 
 def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=None):
@@ -57,7 +65,7 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
     base = tr.model_rows(model, w, p0) if has_rows else None
     slopes = tr.drive_slopes(model, w, p0) if hasattr(tr, "drive_slopes") else {}
     undefined_fields = getattr(tr, "undefined_fields", {})
-    moved = []                               # (key, step, central, moved models, their NLP parameters)
+    moved = []  # (key, step, central, moved models, their NLP parameters)
     for key, (value, _) in params.items():
         name = field_of(key)
         if name in NLP_PARAMETER_FIELDS:
@@ -67,7 +75,7 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
             continue
         kind = rating_of_key(key)
         if kind is not None:
-            joint = model.drive_keys.index(key[:-len(RATING_FIELDS[kind]) - 1])
+            joint = model.drive_keys.index(key[: -len(RATING_FIELDS[kind]) - 1])
             values[key] = tr.rating_sensitivity(sol, kind, joint) if hasattr(tr, "rating_sensitivity") else None
             if values[key] is None:
                 notes[key] = "this transcription does not expose its rating rows"
@@ -100,12 +108,13 @@ def model_sensitivities(tr, sol, problem, model, path, duration, t_points, p0=No
             for point in points:
                 other, other_model, other_path = variant(problem, key, point)
                 models.append(other_model)
-                p_nlp.append(p0 if other_path is None else
-                             tr.parameters(other_model, other, other_path, duration, t_points))
+                p_nlp.append(
+                    p0 if other_path is None else tr.parameters(other_model, other, other_path, duration, t_points)
+                )
         except ProblemError as exc:
             values[key], notes[key] = None, invalid_variant(key, exc)
             continue
-        values[key] = None                   # in the report's order; the moved rows come below
+        values[key] = None  # in the report's order; the moved rows come below
         moved.append((key, h, central, models, p_nlp))
     # every moved model's rows in one evaluation where the transcription offers it
     models = [model for *_, variants, _ in moved for model in variants]

@@ -11,11 +11,13 @@ from dlcc.model.envelope import worst_violation
 from dlcc.model.flat import actuator_coefficients, is_flat, motor_motion
 from dlcc.problem import ProblemError
 
-PAYLOAD_UPPER_BOUND = 1e6    # kg; a payload at this bound is reported as unbounded
+PAYLOAD_UPPER_BOUND = 1e6  # kg; a payload at this bound is reported as unbounded
 
 
-TOO_FAST = ("even without payload, following the path exactly leaves the torque-speed envelope: "
-            "the motion is probably too fast for the drives")
+TOO_FAST = (
+    "even without payload, following the path exactly leaves the torque-speed envelope: "
+    "the motion is probably too fast for the drives"
+)
 
 
 def settings_of(problem):
@@ -23,8 +25,7 @@ def settings_of(problem):
     s = problem.solver
     where = f"{problem.source or problem.name}: "
     if problem.constraints.deflection < 0:
-        raise ProblemError(f"{where}constraints.deflection: must be >= 0 m "
-                           f"(got {problem.constraints.deflection!r})")
+        raise ProblemError(f"{where}constraints.deflection: must be >= 0 m (got {problem.constraints.deflection!r})")
     if s.mode not in ("tracking", "point-to-point"):
         raise ProblemError(f"{where}solver.mode: must be 'tracking' or 'point-to-point' (got {s.mode!r})")
     if s.nodes < 2:
@@ -49,7 +50,8 @@ def cube_axes_of(model, path, problem):
         if problem.solver.mode == "tracking" and worst > allowed:
             raise ProblemError(
                 f"{problem.source or problem.name}: trajectory: the tool cannot move along axis "
-                f"{'xyz'[axis]}, but the path leaves the plane by {worst:.4g} m")
+                f"{'xyz'[axis]}, but the path leaves the plane by {worst:.4g} m"
+            )
     return tuple(axes)
 
 
@@ -63,19 +65,19 @@ def scales_of(model, problem, path, guess):
 
     n, ne, nx = model.n, model.ne, model.nx
     x = np.abs(z[:nx]).max(axis=1)
-    pos = pow2(np.maximum(x[:n + ne], 0.5), 0.5)
-    vel = pow2(x[n + ne:], 1.0)
-    acc = pow2(np.abs(z[nx + n:]).max(axis=1), 1.0)
+    pos = pow2(np.maximum(x[: n + ne], 0.5), 0.5)
+    vel = pow2(x[n + ne :], 1.0)
+    acc = pow2(np.abs(z[nx + n :]).max(axis=1), 1.0)
     ts = np.where(np.isnan(model.stall_torque), model.torque_limit, model.stall_torque)
-    ts = np.where(np.isnan(ts), np.abs(z[nx:nx + n]).max(axis=1), ts)
+    ts = np.where(np.isnan(ts), np.abs(z[nx : nx + n]).max(axis=1), ts)
     u = pow2(ts, 1e-3)
-    return {"x": np.concatenate([pos, vel]), "u": u, "a": acc,
-            "m": float(pow2([max(m, 1e-3)], 1e-3)[0])}
+    return {"x": np.concatenate([pos, vel]), "u": u, "a": acc, "m": float(pow2([max(m, 1e-3)], 1e-3)[0])}
 
 
 def line_joints(model):
-    return tuple(int(j) for j in range(model.n)
-                 if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j]))
+    return tuple(
+        int(j) for j in range(model.n) if np.isfinite(model.stall_torque[j]) and np.isfinite(model.no_load_speed[j])
+    )
 
 
 def exact_tracking_guess(model, path, t, mass=None, cycle_time=None):
@@ -91,13 +93,19 @@ def exact_tracking_guess(model, path, t, mass=None, cycle_time=None):
     samples = path.evaluate(t)
     flat = is_flat(model)
     motion = motor_motion(model, samples, (0.0, 1.0), "elastic" if flat else "rigid")
-    c_a, _, _, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1],
-                                                motion["w"][0], motion["w"][1])
+    c_a, _, _, violated = actuator_coefficients(model, motion["u"][0], motion["u"][1], motion["w"][0], motion["w"][1])
     if model.ratings.any:
         duration = float(path.duration)
         (c_i, _, _, violated_i), cycle = rating_limits(
-            model, samples, sample_weights(t), motion, (0.0, 1.0), path.evaluate(duration)[0], duration,
-            duration if cycle_time is None else float(cycle_time))
+            model,
+            samples,
+            sample_weights(t),
+            motion,
+            (0.0, 1.0),
+            path.evaluate(duration)[0],
+            duration,
+            duration if cycle_time is None else float(cycle_time),
+        )
         c_a = np.minimum(c_a, np.minimum(c_i, min((e["c"] for e in cycle), default=np.inf)))
         violated = violated | violated_i | any(e["violated"] for e in cycle)
     m_limit = -np.inf if violated.any() else float(c_a.min())
@@ -124,8 +132,9 @@ def unloaded_violation(problem, model, path, t) -> dict:
     and the JSON; ``{}`` when the unloaded arm keeps the envelope.
     """
     motion = motor_motion(model, path.evaluate(t), (0.0,), "elastic" if is_flat(model) else "rigid")
-    found = worst_violation(model.stall_torque, model.no_load_speed, model.torque_limit,
-                            motion["u"][0], motion["w"][0], t)
+    found = worst_violation(
+        model.stall_torque, model.no_load_speed, model.torque_limit, motion["u"][0], motion["w"][0], t
+    )
     return {} if found is None else {"violation_without_payload": violation_entry(found, problem)}
 
 
@@ -145,8 +154,8 @@ def retimed_guess(previous: dict, duration: float, n: int) -> dict:
     ratio = old / float(duration)
     z = np.array(previous["z"], dtype=float, copy=True)
     na = (z.shape[0] - n) // 3
-    z[na:2 * na] *= ratio
-    z[2 * na + n:] *= ratio ** 2
+    z[na : 2 * na] *= ratio
+    z[2 * na + n :] *= ratio**2
     return {**previous, "z": z, "t": np.asarray(previous["t"], dtype=float) / ratio}
 
 

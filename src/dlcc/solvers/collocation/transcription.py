@@ -32,7 +32,7 @@ from dlcc.solvers.collocation.nlp import NlpSolver
 from dlcc.solvers.collocation.ratings import RatingRows
 from dlcc.solvers.collocation.setup import PAYLOAD_UPPER_BOUND
 
-PATH_WEIGHT = 1e3            # path-spread term relative to the control-rate term
+PATH_WEIGHT = 1e3  # path-spread term relative to the control-rate term
 
 
 class Transcription:
@@ -53,10 +53,23 @@ class Transcription:
     fully expanded SX graph.
     """
 
-    def __init__(self, model, mesh: Mesh, scheme, mode: str, settle: bool,
-                 cube_axes: tuple, line_joints: tuple, scales: dict,
-                 limits: tuple, cap: np.ndarray, regularization: float, ipopt: dict,
-                 orientation: str | None = None, cycle_time: float | None = None):
+    def __init__(
+        self,
+        model,
+        mesh: Mesh,
+        scheme,
+        mode: str,
+        settle: bool,
+        cube_axes: tuple,
+        line_joints: tuple,
+        scales: dict,
+        limits: tuple,
+        cap: np.ndarray,
+        regularization: float,
+        ipopt: dict,
+        orientation: str | None = None,
+        cycle_time: float | None = None,
+    ):
         self.model = model
         self.mesh = mesh
         self.scheme = scheme
@@ -101,7 +114,7 @@ class Transcription:
         thp = ca.SX.sym("thp")
         v_phys = v * ca.DM(v_scale)
         m_sx, xs, us, as_ = v_phys[0], v_phys[1:iu], v_phys[iu:ia], v_phys[ia:]
-        xdot = ca.vertcat(xs[n + ne:], as_)
+        xdot = ca.vertcat(xs[n + ne :], as_)
         residual = model.residual_stiffness(xs, xdot, us, m_sx, ks)
         row_scale = np.concatenate([self.u_scale, self.u_scale[model.elastic_index]])
         self.row_scale = row_scale
@@ -118,8 +131,7 @@ class Transcription:
         lam = ca.SX.sym("lam", rows.numel())
         point_fn = ca.Function("point", point_args, [rows])
         point_jac = ca.Function("point_jac", point_args, [ca.jacobian(rows, v)])
-        point_hess = ca.Function("point_hess", point_args + [lam],
-                                 [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])])
+        point_hess = ca.Function("point_hess", point_args + [lam], [ca.triu(ca.hessian(ca.dot(lam, rows), v)[0])])
 
         n_res, n_env, n_ori = na, len(line_joints), int(orientation is not None)
         n_cube = rows.numel() - n_res - n_env - n_ori
@@ -136,17 +148,17 @@ class Transcription:
         hk = ca.SX.sym("h")
         zk = ca.diag(ca.DM(v_scale)) @ vk
         xk, uk, ak = zk[1:iu, :], zk[iu:ia, :], zk[ia:, :]
-        big_f = ca.vertcat(xk[n + ne:, :], ak)
+        big_f = ca.vertcat(xk[n + ne :, :], ak)
         x_sc = ca.DM(scales["x"])
         defects = scheme.defects(xk, big_f, uk, hk, scales["x"], self.u_scale)
         payload_tie = vk[0, 1:] - vk[0, :-1]
         between, self.between_layout = self._between_points(
-            model, scheme, xk[n + ne:, :], ak, uk, hk, ts, w0, line_joints, cap)
+            model, scheme, xk[n + ne :, :], ak, uk, hk, ts, w0, line_joints, cap
+        )
         interval_rows = ca.vertcat(defects, payload_tie.T, between)
         interval_args = [ca.vec(vk), hk, ts, w0]
         interval_fn = ca.Function("interval", interval_args, [interval_rows])
-        interval_jac = ca.Function("interval_jac", interval_args,
-                                   [ca.jacobian(interval_rows, ca.vec(vk))])
+        interval_jac = ca.Function("interval_jac", interval_args, [ca.jacobian(interval_rows, ca.vec(vk))])
         idx = mesh.interval_indices()
         columns = [int(i) for i in idx.ravel()]
         v_blocks = ca.reshape(vs[:, columns], nv * (d + 1), N)
@@ -169,13 +181,15 @@ class Transcription:
         # static equilibrium: at rest with the motors not accelerating, so they hold the
         # payload (u = g); the elastic links' accelerations then vanish by themselves
         held = [int(j) for j in model.rigid_index] + [n + e for e in range(ne)]
-        bounds = [ca.vertcat(x0[:n] - q_start, x0[n:n + ne] - theta_eq, x0[n + ne:]) / x_sc,
-                  first[ia:][held] / ca.DM(scales["a"][held])]
+        bounds = [
+            ca.vertcat(x0[:n] - q_start, x0[n : n + ne] - theta_eq, x0[n + ne :]) / x_sc,
+            first[ia:][held] / ca.DM(scales["a"][held]),
+        ]
         if settle or mode == "point-to-point":
-            bounds.append(last[1 + n + ne:iu] / ca.DM(scales["x"][n + ne:]))
+            bounds.append(last[1 + n + ne : iu] / ca.DM(scales["x"][n + ne :]))
             bounds.append(last[ia:] / ca.DM(scales["a"]))
         if mode == "point-to-point":
-            bounds.append((last[1:1 + n] - q_goal) / ca.DM(scales["x"][:n]))
+            bounds.append((last[1 : 1 + n] - q_goal) / ca.DM(scales["x"][:n]))
         g_bound = ca.vertcat(*bounds)
 
         g = ca.vertcat(ca.vec(g_point), ca.vec(g_interval), g_bound)
@@ -199,18 +213,31 @@ class Transcription:
         vq = ca.SX.sym("vq", nv, P)
         qr = ca.SX.sym("qr", n, P)
         du = ca.diff(vq[iu:ia, :], 1, 1)
-        rate = ca.sum2(ca.sum1(du ** 2) / ca.DM(dt).T)
-        spread = ca.sum2(ca.sum1(((vq[1:1 + n, :] * ca.DM(v_scale[1:1 + n]) - qr)
-                                  / ca.DM(scales["x"][:n])) ** 2) * ca.DM(weights).T)
+        rate = ca.sum2(ca.sum1(du**2) / ca.DM(dt).T)
+        spread = ca.sum2(
+            ca.sum1(((vq[1 : 1 + n, :] * ca.DM(v_scale[1 : 1 + n]) - qr) / ca.DM(scales["x"][:n])) ** 2)
+            * ca.DM(weights).T
+        )
         penalty = -vq[0, 0] + regularization * (rate + PATH_WEIGHT * spread)
         objective_fn = ca.Function("objective", [ca.vec(vq), ca.vec(qr)], [penalty])
-        hess_objective = ca.evalf(ca.substitute(ca.hessian(penalty, ca.vec(vq))[0],
-                                                ca.vec(qr), ca.DM.zeros(n * P)))
+        hess_objective = ca.evalf(ca.substitute(ca.hessian(penalty, ca.vec(vq))[0], ca.vec(qr), ca.DM.zeros(n * P)))
         objective = objective_fn(w, ca.vec(q_ref))
 
         nlp = {"x": w, "p": p, "f": objective, "g": g}
-        cache = assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
-                                      interval_in, hess_objective, (nv, d, P, N, nr, ni), rating_derivatives)
+        cache = assembled_derivatives(
+            w,
+            p,
+            g,
+            g_bound,
+            point_jac,
+            point_hess,
+            point_in,
+            interval_jac,
+            interval_in,
+            hess_objective,
+            (nv, d, P, N, nr, ni),
+            rating_derivatives,
+        )
         self.nlp = nlp
         self.derivatives = cache
         self.nlp_solver = NlpSolver(nlp, cache, ipopt, payload_scale=self.m_ref)
@@ -272,12 +299,11 @@ class Transcription:
         nx = self.sizes[0]
         P, N = self.mesh.P, self.mesh.N
         values = np.asarray(w, dtype=float).reshape(self.nv, P, order="F") * self.v_scale[:, None]
-        m, x, u, a = values[0], values[1:1 + nx], values[1 + nx:1 + nx + n], values[1 + nx + n:]
+        m, x, u, a = values[0], values[1 : 1 + nx], values[1 + nx : 1 + nx + n], values[1 + nx + n :]
         part = self.layout.split(np.asarray(p, dtype=float))
         k = np.asarray(part["stiffness"], dtype=float)
-        xdot = np.vstack([x[n + ne:], a])
-        residual = model.map(model.residual_stiffness, x.T, xdot.T, u.T, m,
-                             np.tile(k, (P, 1))) / self.row_scale
+        xdot = np.vstack([x[n + ne :], a])
+        residual = model.map(model.residual_stiffness, x.T, xdot.T, u.T, m, np.tile(k, (P, 1))) / self.row_scale
         desired = np.asarray(part["tool_desired"]).reshape(3, P, order="F").T
         tool = model.map(model.tool_position, x[:n].T)
         cube = (tool[:, list(self.cube_axes)] - desired[:, list(self.cube_axes)]) / part["deflection"]
@@ -289,7 +315,7 @@ class Transcription:
             g0 = np.asarray(model.gravity_torque(part["q_start"], m[0])).ravel()[e]
             theta_eq = np.asarray(part["q_start"])[e] + g0 / k
             index = np.concatenate([index, P * self.n_point_rows + N * self.interval_rows + n + np.arange(ne)])
-            values_out.append((x[n:n + ne, 0] - theta_eq) / self.x_scale[n:n + ne])
+            values_out.append((x[n : n + ne, 0] - theta_eq) / self.x_scale[n : n + ne])
         if self.rating_rows is not None:
             index = np.concatenate([index, self.rating_offset + np.arange(self.rating_rows.size)])
             values_out.append(self.rating_rows.values(model, w, float(part["duration"]), part["q_goal"]))
@@ -298,8 +324,9 @@ class Transcription:
     def rating_sensitivity(self, sol, kind: str, joint: int) -> float:
         """dm*/d(rating) of one joint's rule, kg per unit (:meth:`RatingRows.limit_sensitivity`)."""
         rows = slice(self.rating_offset, self.rating_offset + self.rating_rows.size)
-        return self.rating_rows.limit_sensitivity(np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows],
-                                                  kind, joint, self.m_ref)
+        return self.rating_rows.limit_sensitivity(
+            np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows], kind, joint, self.m_ref
+        )
 
     def cycle_time_sensitivity(self, sol, model, p) -> float:
         """dm*/dT_c (kg/s) of a given ``trajectory.cycle_time`` (:meth:`RatingRows.cycle_time_sensitivity`)."""
@@ -307,8 +334,9 @@ class Transcription:
         m = self.unpack(sol["x"])[1]
         hold = np.asarray(model.gravity_torque(part["q_goal"], m)).ravel()
         rows = slice(self.rating_offset, self.rating_offset + self.rating_rows.size)
-        return self.rating_rows.cycle_time_sensitivity(np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows],
-                                                       hold, self.m_ref)
+        return self.rating_rows.cycle_time_sensitivity(
+            np.asarray(sol["lam_g"])[rows], np.asarray(sol["g"])[rows], hold, self.m_ref
+        )
 
     def pack(self, z: np.ndarray, m: float) -> np.ndarray:
         """Decision vector from physical ``z = (x, u, a)`` (nz, P) and ``m`` (kg)."""
@@ -324,16 +352,24 @@ class Transcription:
         """The parameter vector ``p`` of :class:`ParameterLayout` for this problem."""
         return self.layout.of_problem(model, problem, path, duration, t_points)
 
-    def solve(self, params: np.ndarray, w0: np.ndarray, lam_x0=None, lam_g0=None, budget=UNLIMITED,
-              allowance: int | None = None):
+    def solve(
+        self,
+        params: np.ndarray,
+        w0: np.ndarray,
+        lam_x0=None,
+        lam_g0=None,
+        budget=UNLIMITED,
+        allowance: int | None = None,
+    ):
         """Run the NLP solver from ``w0`` within ``budget``; returns (solution dict, stats dict).
         ``allowance`` guards a warm start (:meth:`dlcc.solvers.collocation.nlp.NlpSolver.solve`)."""
         args = dict(x0=w0, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         return self.nlp_solver.solve(args, lam_x0, lam_g0, budget, allowance=allowance)
 
 
-def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac,
-                          interval_in, hess_objective, sizes, ratings=None):
+def assembled_derivatives(
+    w, p, g, g_bound, point_jac, point_hess, point_in, interval_jac, interval_in, hess_objective, sizes, ratings=None
+):
     """IPOPT's ``cache`` of a state transcription: the constraint Jacobian and the
     Lagrangian Hessian assembled from one point's and one interval's derivatives.
 
@@ -362,20 +398,21 @@ def assembled_derivatives(w, p, g, g_bound, point_jac, point_hess, point_in, int
     jac_point = ca.diagcat(*ca.horzsplit(jp, nv))
     ji = interval_jac.map(N, "serial")(*interval_in)
     ji_blocks = ca.horzsplit(ji, nv * (d + 1))
-    left = ca.diagcat(*[b[:, :nv * d] for b in ji_blocks])
-    right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d:]) for b in ji_blocks])
+    left = ca.diagcat(*[b[:, : nv * d] for b in ji_blocks])
+    right = ca.diagcat(*[ca.horzcat(ca.MX(ni, nv * (d - 1)), b[:, nv * d :]) for b in ji_blocks])
     jac_interval = ca.horzcat(left, ca.MX(N * ni, nv)) + ca.horzcat(ca.MX(N * ni, nv), right)
     jac_g = ca.vertcat(jac_point, jac_interval, ca.jacobian(g_bound, w))
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
-    hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[:P * nr], nr, P))
+    hp = point_hess.map(P, "serial")(*point_in, ca.reshape(lam_g[: P * nr], nr, P))
     hess = ca.diagcat(*ca.horzsplit(hp, nv)) + lam_f * ca.triu(ca.DM(hess_objective))
     if ratings is not None:
         jac_rating, hess_rating = ratings
         jac_g = ca.vertcat(jac_g, jac_rating)
-        hess = hess + hess_rating(lam_g[jac_g.size1() - jac_rating.size1():])
+        hess = hess + hess_rating(lam_g[jac_g.size1() - jac_rating.size1() :])
     return {
         "nlp_jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
-        "nlp_hess_l": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
-                                  ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        "nlp_hess_l": ca.Function(
+            "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]
+        ),
     }

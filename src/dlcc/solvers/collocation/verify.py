@@ -19,7 +19,7 @@ from dlcc.model.orientation import orientation_report
 from dlcc.model.drives import CYCLE_KINDS, RATING_KINDS, gear_torque, sample_weights, values_of
 from dlcc.solvers.collocation.mesh import Mesh, lagrange_basis
 
-CHUNK = 64                   # intervals per CVODES call between Ctrl-C / deadline checks
+CHUNK = 64  # intervals per CVODES call between Ctrl-C / deadline checks
 
 
 def control_function(mesh: Mesh, t_points: np.ndarray, u_points: np.ndarray, duration: float):
@@ -61,8 +61,7 @@ class _Verifier:
         ode = h * model.f(x, u, m)
         dae = {"x": x, "t": sigma, "p": ca.vertcat(ca.vec(coeff), h, m), "ode": ode}
         grid = list(np.linspace(0.0, 1.0, samples + 1)[1:])
-        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000,
-                "show_eval_warnings": False}
+        opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 100000, "show_eval_warnings": False}
         integ = ca.integrator("verify", "cvodes", dae, 0.0, grid, opts)
         xs = ca.MX.sym("x0", nx)
         ps = ca.MX.sym("p", n * d1 + 2)
@@ -82,7 +81,7 @@ class _Verifier:
         pieces = []
         x_start = x0
         for first in range(0, params.shape[1], CHUNK):
-            chunk = params[:, first:first + CHUNK]
+            chunk = params[:, first : first + CHUNK]
             count = chunk.shape[1]
             if count not in self._accum:
                 self._accum[count] = self.step.mapaccum("chain", count)
@@ -95,11 +94,11 @@ class _Verifier:
         """Integrate each interval from its own start state: ends (nx, N)."""
         pieces = []
         for first in range(0, params.shape[1], CHUNK):
-            chunk = params[:, first:first + CHUNK]
+            chunk = params[:, first : first + CHUNK]
             count = chunk.shape[1]
             if count not in self._map:
                 self._map[count] = self.step.map(count, "serial")
-            x_end, _ = self._call(self._map[count], x_starts[:, first:first + CHUNK], chunk, budget)
+            x_end, _ = self._call(self._map[count], x_starts[:, first : first + CHUNK], chunk, budget)
             pieces.append(np.asarray(x_end))
         return np.concatenate(pieces, axis=1)
 
@@ -148,16 +147,25 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     n, nx = model.n, model.nx
     ver = _verifier(model, mesh.local)
     idx = mesh.interval_indices()
-    u = z[nx:nx + n]
-    params = np.vstack([np.concatenate([u[:, idx[k]].ravel(order="F"),
-                                        [duration * mesh.widths[k], m]]) for k in range(mesh.N)]).T
+    u = z[nx : nx + n]
+    params = np.vstack(
+        [np.concatenate([u[:, idx[k]].ravel(order="F"), [duration * mesh.widths[k], m]]) for k in range(mesh.N)]
+    ).T
     start = time.perf_counter()
     try:
         xs = ver.run(z[:nx, 0], params, budget)
         ends = ver.local(z[:nx, idx[:, 0]], params, budget)
     except RuntimeError as err:
-        return {"max_cube_violation_m": math.inf, "max_envelope_violation_nm": math.inf,
-                "max_violation_ratio": math.inf, "integrator": f"failed: {err}"}, np.full(mesh.N, np.inf), np.full(mesh.N, np.inf)
+        return (
+            {
+                "max_cube_violation_m": math.inf,
+                "max_envelope_violation_nm": math.inf,
+                "max_violation_ratio": math.inf,
+                "integrator": f"failed: {err}",
+            },
+            np.full(mesh.N, np.inf),
+            np.full(mesh.N, np.inf),
+        )
     edges = mesh.fractions * duration
     t = (edges[:-1, None] + np.diff(edges)[:, None] * ver.grid[None, :]).ravel()
     t = np.concatenate([[0.0], t])
@@ -165,7 +173,7 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     q = xs[:, :n]
     tool = model.map(model.tool_position, q)
     desired = path.tool_desired(t)
-    control, _ = control_function(mesh, mesh.points * duration, z[nx:nx + n].T, duration)
+    control, _ = control_function(mesh, mesh.points * duration, z[nx : nx + n].T, duration)
     u_t = control(t)
     w = model.map(model.motor_speed, xs)
     lower, upper = model.envelope(w)
@@ -175,8 +183,9 @@ def verify(model, path, problem, mesh, z, m, duration, cube_axes, budget=UNLIMIT
     dev = np.abs(tool - desired)[:, list(cube_axes)] if cube_axes else np.zeros((t.size, 1))
     cube_tol, env_tol = tolerances(problem, model)
     limit, limit_ratio = limit_excess(q, problem)
-    turned, _, turned_ratio = orientation_report(model, path, t, q, problem.constraints.orientation,
-                                                 problem.solver.cube_tolerance)
+    turned, _, turned_ratio = orientation_report(
+        model, path, t, q, problem.constraints.orientation, problem.solver.cube_tolerance
+    )
     ratio_t = np.maximum(np.max(env_tj / env_tol, axis=1), np.maximum(limit_ratio, turned_ratio))
     if problem.solver.mode == "tracking":
         ratio_t = np.maximum(ratio_t, np.maximum(dev.max(axis=1) - rp, 0.0) / cube_tol)
@@ -237,7 +246,7 @@ def rating_verification(model, problem, path, t, xs, u, m) -> dict:
     n, ne = model.n, model.ne
     ratings = model.ratings
     xdot = model.map(model.f, xs, u, float(m))
-    acceleration = xdot[:, n + ne:]
+    acceleration = xdot[:, n + ne :]
     speed = model.map(model.motor_speed, xs)
     wd = acceleration[:, :n].copy()
     wd[:, model.elastic_index] = acceleration[:, n:]
@@ -261,9 +270,16 @@ def rating_verification(model, problem, path, t, xs, u, m) -> dict:
             excess = max(excess, float(np.max(share, initial=0.0)) - 1.0)
             if kind in CYCLE_KINDS:
                 cycle_ratio = max(cycle_ratio, float(np.max(share - 1.0, initial=0.0)) / tol)
-    return {"ratings": {kind: [None if np.isnan(v) else float(v) for v in values[kind]]
-                        for kind in RATING_KINDS if np.isfinite(ratings.limits(kind)).any()},
-            "max_rating_excess": max(excess, 0.0), "ratio_t": ratio_t, "cycle_ratio": cycle_ratio}
+    return {
+        "ratings": {
+            kind: [None if np.isnan(v) else float(v) for v in values[kind]]
+            for kind in RATING_KINDS
+            if np.isfinite(ratings.limits(kind)).any()
+        },
+        "max_rating_excess": max(excess, 0.0),
+        "ratio_t": ratio_t,
+        "cycle_ratio": cycle_ratio,
+    }
 
 
 def tolerances(problem, model):
@@ -284,9 +300,12 @@ def tolerances(problem, model):
 def limit_tolerances(problem) -> np.ndarray:
     """How far a motion may pass each joint's limits: ``solver.limit_tolerance`` times the
     joint's range, (n,), rad or m (``inf`` for a joint without limits)."""
-    return np.array([np.inf if joint.limits is None else
-                     problem.solver.limit_tolerance * (joint.limits[1] - joint.limits[0])
-                     for joint in problem.robot.joints])
+    return np.array(
+        [
+            np.inf if joint.limits is None else problem.solver.limit_tolerance * (joint.limits[1] - joint.limits[0])
+            for joint in problem.robot.joints
+        ]
+    )
 
 
 def limit_excess(q, problem):
@@ -308,14 +327,20 @@ def limit_excess(q, problem):
 def limit_fields(excess) -> dict:
     """The verification dict's joint-limit entries from :func:`limit_excess`'s excess."""
     worst = float(excess.max()) if excess.size else 0.0
-    return {"max_joint_limit_violation": worst,
-            "max_joint_limit_violation_joint": int(np.argmax(excess.max(axis=0))) if worst > 0 else None}
+    return {
+        "max_joint_limit_violation": worst,
+        "max_joint_limit_violation_joint": int(np.argmax(excess.max(axis=0))) if worst > 0 else None,
+    }
 
 
 def not_verified(reason: str) -> dict:
     """The verification dict of a solution that was not re-integrated (violations unknown)."""
-    return {"max_cube_violation_m": None, "max_envelope_violation_nm": None,
-            "max_violation_ratio": math.inf, "integrator": f"not run: {reason}"}
+    return {
+        "max_cube_violation_m": None,
+        "max_envelope_violation_nm": None,
+        "max_violation_ratio": math.inf,
+        "integrator": f"not run: {reason}",
+    }
 
 
 def verification_ok(ver):

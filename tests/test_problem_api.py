@@ -212,6 +212,13 @@ def test_any_sequence_of_replace_and_with_values_ends_where_the_file_does(tmp_pa
         (lambda: dlcc.Drive(stall_torque=10.0), "drive.no_load_speed: missing required key"),
         (lambda: dlcc.Drive(stiffness=-5.0), "drive.stiffness: must be > 0 (got -5.0)"),
         (lambda: dlcc.Drive(rotor_inertia=float("nan")), "drive.rotor_inertia: must be a finite number"),
+        (lambda: dlcc.Motor(stall_torque=-1.0, no_load_speed=300.0), "motor.stall_torque: must be > 0 (got -1.0)"),
+        (lambda: dlcc.Gear(ratio=0.0), "gear.ratio: must be > 0 (got 0.0)"),
+        (lambda: dlcc.Gear(ratio=50.0, efficiency=1.5), "gear.efficiency: must be in (0, 1] (got 1.5)"),
+        (
+            lambda: dlcc.Trajectory(duration=2.0, start=(0.0,), goal=(1.0,), cycle_time=1.0),
+            "trajectory.cycle_time: ",
+        ),
         (
             lambda: dlcc.Joint(type="spherical", link=dlcc.Link(mass=1.0), drive=dlcc.Drive(torque_limit=1.0)),
             'joint.type: must be "revolute" or "prismatic"',

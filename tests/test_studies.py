@@ -23,7 +23,7 @@ import pytest
 
 import dlcc
 from dlcc.cli import main
-from dlcc._study_sets import _RowPolynomials
+from dlcc.studies.sets import RowPolynomials
 from dlcc.studies import fastest, retimed, size_motors
 from dlcc.trajectory import build_path
 
@@ -292,14 +292,14 @@ def test_carrying_set_of_hand_made_rows():
     """-(z-1)(z-2)(z-3)(z-4) <= 0 on (0, 1] u [2, 3] u [4, inf); z - 3.5 <= 0 cuts the last."""
     quartic = -np.polynomial.polynomial.polyfromroots([1.0, 2.0, 3.0, 4.0])
     line = np.array([-3.5, 1.0, 0.0, 0.0, 0.0])
-    rows = _RowPolynomials(np.vstack([quartic, line]), np.ones(2))
+    rows = RowPolynomials(np.vstack([quartic, line]), np.ones(2))
     windows = rows.carrying_set()
     assert len(windows) == 2
     assert windows[0] == [0.0, pytest.approx(1.0)]
     assert windows[1] == [pytest.approx(2.0), pytest.approx(3.0)]
-    alone = _RowPolynomials(quartic[None, :], np.ones(1)).carrying_set()
+    alone = RowPolynomials(quartic[None, :], np.ones(1)).carrying_set()
     assert alone[-1] == [pytest.approx(4.0), math.inf]
-    never = _RowPolynomials(np.array([[1.0, 0.0, 1.0]]), np.ones(1)).carrying_set()  # 1 + z^2 > 0
+    never = RowPolynomials(np.array([[1.0, 0.0, 1.0]]), np.ones(1)).carrying_set()  # 1 + z^2 > 0
     assert never == []
 
 

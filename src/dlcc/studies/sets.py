@@ -9,31 +9,31 @@ import time
 
 import numpy as np
 
-from dlcc._study_search import (
+from dlcc.model import build_model
+from dlcc.model.drives import cycle_mean, sample_weights
+from dlcc.model.envelope import envelope_rows
+from dlcc.model.flat import motor_motion
+from dlcc.solvers import solve
+from dlcc.studies.search import (
     CARRY_TOLERANCE,
     EXACT_MARGIN,
     FRONT_POINTS,
     MAX_DURATION_FACTOR,
     MOTOR_FIELDS,
     NOISE,
-    _Outcome,
-    _scenario_list,
-    _search,
-    _Study,
+    Outcome,
+    Study,
+    bracket_search,
+    scenario_list,
 )
-from dlcc.model import build_model
-from dlcc.model.drives import cycle_mean, sample_weights
-from dlcc.model.envelope import envelope_rows
-from dlcc.model.flat import motor_motion
-from dlcc.solvers import solve
 from dlcc.trajectory import build_path
 
 
 # --------------------------------------------------------------------------- exact pointwise sets
-def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
+def fastest_pointwise(study: Study, tolerance: float) -> Outcome:
     problem = study.problem
     t0 = float(problem.trajectory.duration)
-    rows = _RowPolynomials.for_durations(problem, study.payload)
+    rows = RowPolynomials.for_durations(problem, study.payload)
     windows = rows.carrying_set()
     study.extra["windows"] = [[_duration(t0, b), _duration(t0, a)] for a, b in reversed(windows)]
     if not windows:
@@ -41,13 +41,13 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
             "the exact actuator limit: no duration carries the payload "
             "(at no load or with it, some sample leaves the envelope at every T)"
         )
-        return _Outcome("no_duration_carries_payload")
+        return Outcome("no_duration_carries_payload")
     top = windows[-1][1]
     if math.isinf(top):
         study.warnings.append(
             "the payload is carried at every duration, however short: the path has no motion that loads the motors"
         )
-        return _Outcome("search_failed")
+        return Outcome("search_failed")
     if len(windows) > 1:
         study.warnings.append(
             f"m*(T) is not monotone: the actuators carry the payload on {len(windows)} separate "
@@ -56,22 +56,22 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
         )
     duration = t0 / (top * (1 - EXACT_MARGIN))
     grid = np.geomspace(duration / 2, duration * 2, FRONT_POINTS)
-    blocks = [_duration_rows(variant, 1.0) for variant in _scenario_list(problem)]
+    blocks = [_duration_rows(variant, 1.0) for variant in scenario_list(problem)]
     study.extra["front"] = {
         "duration_s": grid.tolist(),
-        "payload_kg": _RowPolynomials.capacity(blocks, t0 / grid).tolist(),
+        "payload_kg": RowPolynomials.capacity(blocks, t0 / grid).tolist(),
         "label": "actuator limit (exact, pointwise)",
     }
     started = time.perf_counter()
     evaluation = study.record(duration, solve(study.variant(duration), sensitivities=False), started, exact=True)
     if evaluation.carries:
-        return _Outcome("found", evaluation)
-    if evaluation.result.get("status") == "simulation_failed" or not _accuracy_applies(problem):
+        return Outcome("found", evaluation)
+    if evaluation.result.get("status") == "simulation_failed" or not accuracy_applies(problem):
         study.warnings.append(
             f"the pointwise solve at the exact actuator limit T = {duration:.9g} s "
             f"does not carry the payload ({evaluation.result.get('status')})"
         )
-        return _Outcome("search_failed")
+        return Outcome("search_failed")
 
     # the accuracy coefficient binds: search upwards from the actuator limit on full solves
     def evaluate(x, guess):
@@ -81,7 +81,7 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     def evaluate_first(x, guess):
         return evaluation if x == duration else evaluate(x, guess)
 
-    return _search(
+    return bracket_search(
         study,
         evaluate_first,
         duration,
@@ -92,8 +92,8 @@ def _fastest_pointwise(study: _Study, tolerance: float) -> _Outcome:
     )
 
 
-def _size_pointwise(study: _Study) -> _Outcome:
-    rows = _RowPolynomials.for_scales(study.problem, study.payload, study.keys)
+def size_pointwise(study: Study) -> Outcome:
+    rows = RowPolynomials.for_scales(study.problem, study.payload, study.keys)
     windows = rows.carrying_set()
     study.extra["windows"] = [[a, b] for a, b in windows]
     if not windows:
@@ -101,11 +101,11 @@ def _size_pointwise(study: _Study) -> _Outcome:
             "no scale of the named fields keeps every sample inside the envelope "
             "with the payload (the unscaled drives or fields limit it)"
         )
-        return _Outcome("no_scale_carries_payload")
+        return Outcome("no_scale_carries_payload")
     bottom = windows[0][0]
     if bottom <= 0:
         study.warnings.append("the payload is carried however small the scaled fields are: they do not limit it")
-        return _Outcome("search_failed")
+        return Outcome("search_failed")
     if len(windows) > 1:
         study.warnings.append(
             f"m*(s) is not monotone: the payload is carried on {len(windows)} separate windows of "
@@ -115,17 +115,17 @@ def _size_pointwise(study: _Study) -> _Outcome:
     if not build_model(study.problem).ratings.any:
         # the front reads every row as affine in the payload, which the cycle ratings are not
         grid = np.geomspace(factor / 2, factor * 2, FRONT_POINTS)
-        blocks = [_scale_rows(variant, 1.0, study.keys) for variant in _scenario_list(study.problem)]
+        blocks = [_scale_rows(variant, 1.0, study.keys) for variant in scenario_list(study.problem)]
         study.extra["front"] = {
             "scale": grid.tolist(),
-            "payload_kg": _RowPolynomials.capacity(blocks, grid).tolist(),
+            "payload_kg": RowPolynomials.capacity(blocks, grid).tolist(),
             "label": "actuator limit (exact, pointwise)",
         }
     started = time.perf_counter()
     evaluation = study.record(factor, solve(study.variant(factor), sensitivities=False), started, exact=True)
     if evaluation.carries:
-        return _Outcome("found", evaluation)
-    if _accuracy_applies(study.problem):
+        return Outcome("found", evaluation)
+    if accuracy_applies(study.problem):
         accuracy = np.asarray((evaluation.result.get("coefficients") or {}).get("accuracy", []), dtype=float)
         limit = (
             float(np.nanmin(accuracy)) * float(evaluation.result.get("experimental_mass_kg") or math.nan)
@@ -137,15 +137,15 @@ def _size_pointwise(study: _Study) -> _Outcome:
                 f"the accuracy cube limits the payload to {max(limit, 0.0):.6g} kg whatever the motors "
                 f"(the pointwise accuracy coefficient does not depend on them)"
             )
-            return _Outcome("no_scale_carries_payload")
+            return Outcome("no_scale_carries_payload")
     study.warnings.append(
         f"the pointwise solve at the exact actuator limit s = {factor:.9g} does not "
         f"carry the payload ({evaluation.result.get('status')})"
     )
-    return _Outcome("search_failed")
+    return Outcome("search_failed")
 
 
-def _accuracy_applies(problem) -> bool:
+def accuracy_applies(problem) -> bool:
     """The pointwise accuracy coefficient is computed: a cube (R_p > 0) or an orientation bound."""
     return problem.constraints.deflection > 0 or (problem.constraints.orientation or 0.0) > 0
 
@@ -158,7 +158,7 @@ def _show_windows(windows) -> str:
     return ", ".join(f"[{a:.6g}, {b:.6g}]" for a, b in windows[:4]) + (", ..." if len(windows) > 4 else "")
 
 
-class _RowPolynomials:
+class RowPolynomials:
     """The pointwise envelope rows as polynomials in one variable, and where all are <= 0.
 
     Parameters
@@ -174,9 +174,9 @@ class _RowPolynomials:
         self.scale = scale
 
     @classmethod
-    def for_durations(cls, problem, payload: float) -> "_RowPolynomials":
+    def for_durations(cls, problem, payload: float) -> "RowPolynomials":
         """Rows in ``r = T_0 / T`` (degree 4): the path's rates scale by ``r^k``."""
-        blocks = [_duration_rows(variant, payload) for variant in _scenario_list(problem)]
+        blocks = [_duration_rows(variant, payload) for variant in scenario_list(problem)]
         return cls._fit(blocks, degree=4, weight=lambda z: 1.0)
 
     @staticmethod
@@ -206,13 +206,13 @@ class _RowPolynomials:
         return np.array(out)
 
     @classmethod
-    def for_scales(cls, problem, payload: float, keys) -> "_RowPolynomials":
+    def for_scales(cls, problem, payload: float, keys) -> "RowPolynomials":
         """Rows times ``s`` in the factor ``s`` on the drive fields ``keys`` (degree 2)."""
-        blocks = [_scale_rows(variant, payload, keys) for variant in _scenario_list(problem)]
+        blocks = [_scale_rows(variant, payload, keys) for variant in scenario_list(problem)]
         return cls._fit(blocks, degree=2, weight=lambda z: z)
 
     @classmethod
-    def _fit(cls, blocks, degree: int, weight) -> "_RowPolynomials":
+    def _fit(cls, blocks, degree: int, weight) -> "RowPolynomials":
         nodes = np.linspace(0.5, 2.0, degree + 1)
         check = 3.0
         coefficients, scales = [], []

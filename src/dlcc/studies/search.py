@@ -240,13 +240,13 @@ class _Evaluation:
 
 
 @dataclass
-class _Outcome:
+class Outcome:
     status: str
     best: _Evaluation | None = None
 
 
 @dataclass
-class _Study:
+class Study:
     kind: str
     problem: object
     payload: float
@@ -339,7 +339,7 @@ class _Study:
                 )
                 return
 
-    def finish(self, outcome: _Outcome, start: float) -> StudyResult:
+    def finish(self, outcome: Outcome, start: float) -> StudyResult:
         """The study result from the search's outcome."""
         self.check_monotone()
         failed = [
@@ -416,7 +416,7 @@ _NOT_CARRIED_STATUSES = (
 )
 
 
-def _search_note(tolerance: float, slope: str) -> str:
+def search_note(tolerance: float, slope: str) -> str:
     return (
         f"bracketed search on verified solves: Newton steps with dm*/d{'T' if 'duration' in slope else 's'} "
         f"from the sensitivities of {slope}, else secant or halving, to a bracket of {tolerance:g}"
@@ -430,7 +430,7 @@ def _finite(value):
     return value if math.isfinite(value) else None
 
 
-def _configured(problem, method, options):
+def configured(problem, method, options):
     options = dict(options)
     if method is not None:
         options["method"] = method
@@ -439,7 +439,7 @@ def _configured(problem, method, options):
     return problem, problem.solver.method
 
 
-def _check_payload(problem, payload) -> float:
+def check_payload(problem, payload) -> float:
     label = problem.source or problem.name
     if (
         isinstance(payload, bool)
@@ -451,7 +451,7 @@ def _check_payload(problem, payload) -> float:
     return float(payload)
 
 
-def _holding_limit(problem, goal: bool) -> float:
+def holding_limit(problem, goal: bool) -> float:
     """Largest payload (kg) the motors hold at rest at the path's start (and the goal).
 
     At rest the motor torque is the gravity torque ``g(q; m) = g_0 + m g_1`` (affine in
@@ -460,7 +460,7 @@ def _holding_limit(problem, goal: bool) -> float:
     bounds m* for every duration.
     """
     limits = []
-    for variant in _scenario_list(problem):
+    for variant in scenario_list(problem):
         model = build_model(variant)
         path = build_path(variant, model)
         cap = np.fmin(model.stall_torque, model.torque_limit)
@@ -478,14 +478,14 @@ def _holding_limit(problem, goal: bool) -> float:
     return max(0.0, min(limits)) if limits else math.inf
 
 
-def _scenario_list(problem) -> list:
+def scenario_list(problem) -> list:
     variants = problem.scenario_problems()
     return list(variants) if variants else [problem]
 
 
 # --------------------------------------------------------------------------- search on solves
-def _search(
-    study: _Study,
+def bracket_search(
+    study: Study,
     evaluate,
     x0: float,
     tolerance: float,
@@ -493,7 +493,7 @@ def _search(
     lower: float,
     initial_guess=None,
     none_status: str = "none_carries",
-) -> _Outcome:
+) -> Outcome:
     """Smallest ``x`` with m*(x) >= payload, for m* increasing in ``x`` (checked afterwards).
 
     ``evaluate(x, guess)`` returns an :class:`_Evaluation` (recorded by the study).
@@ -513,7 +513,7 @@ def _search(
     # bracket: step down from a carrying point, up from one that does not carry
     while lo is None or hi is None:
         if len(study.evaluations) >= MAX_EVALUATIONS:
-            return _Outcome("search_failed", hi)
+            return Outcome("search_failed", hi)
         if lo is None:
             step = _newton(hi, payload, aim=1.5)
             x = min(max(step, hi.x / 4), hi.x * (1 - 2 * tolerance)) if step is not None else hi.x / 2
@@ -521,7 +521,7 @@ def _search(
                 study.warnings.append(
                     f"every {study.label} down to {hi.x:.6g}{study.unit} carries the payload: no smallest value"
                 )
-                return _Outcome("search_failed", None)
+                return Outcome("search_failed", None)
             current = evaluate(x, guess_near(x))
         else:
             step = _newton(lo, payload, aim=1.5)
@@ -532,7 +532,7 @@ def _search(
                         f"no {study.label} up to {upper:.6g}{study.unit} carries "
                         f"the payload (searched from {x0:.6g}{study.unit})"
                     )
-                    return _Outcome(none_status, None)
+                    return Outcome(none_status, None)
                 x = upper
             current = evaluate(x, guess_near(x))
             if not current.carries and _saturated(study, current):
@@ -545,7 +545,7 @@ def _search(
                     f"m*({study.label}) has stopped growing at {level} ({study.label} = "
                     f"{current.x:.6g}{study.unit}), below the payload"
                 )
-                return _Outcome(none_status, None)
+                return Outcome(none_status, None)
         if current.carries:
             hi = current if hi is None or current.x < hi.x else hi
         else:
@@ -558,7 +558,7 @@ def _search(
                 f"the bracket [{lo.x:.6g}, {hi.x:.6g}]{study.unit} did not close to "
                 f"{tolerance:g} within {MAX_EVALUATIONS} evaluations"
             )
-            return _Outcome("search_failed", None)
+            return Outcome("search_failed", None)
         # Newton from the end nearer the root, else the secant, else the geometric middle
         ends = sorted((e for e in (lo, hi) if math.isfinite(e.capacity)), key=lambda e: abs(e.capacity - payload))
         x = next((step for step in (_newton(e, payload, aim=1.0) for e in ends) if step is not None), None)
@@ -574,7 +574,7 @@ def _search(
             hi = current
         else:
             lo = current
-    return _Outcome("found", hi)
+    return Outcome("found", hi)
 
 
 def _newton(point: _Evaluation, payload: float, aim: float) -> float | None:
@@ -585,7 +585,7 @@ def _newton(point: _Evaluation, payload: float, aim: float) -> float | None:
     return x if x > 0 else None
 
 
-def _saturated(study: _Study, current: _Evaluation) -> bool:
+def _saturated(study: Study, current: _Evaluation) -> bool:
     """Has m* stopped growing: no gain since the previous point, the search twice as far?
 
     A solve infeasible even without payload counts as m* = 0 here.
@@ -601,7 +601,7 @@ def _saturated(study: _Study, current: _Evaluation) -> bool:
     return gain <= SATURATION * max(abs(level(current)), 1e-9) and current.x >= 2 * below[0].x
 
 
-def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
+def solve_at_duration(study: Study, duration: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(duration)
     result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False, **study.solve_options())
@@ -609,7 +609,7 @@ def _solve_at_duration(study: _Study, duration: float, guess) -> _Evaluation:
     return study.record(duration, result, started, slope=slope)
 
 
-def _solve_at_scale(study: _Study, factor: float, guess) -> _Evaluation:
+def solve_at_scale(study: Study, factor: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(factor)
     result = solve(variant, initial_guess=guess, sensitivities=False, **study.solve_options())

@@ -1,4 +1,4 @@
-"""Design studies (DESIGN section 9): the fastest motion and the smallest motors for a payload.
+"""The studies themselves (DESIGN section 9): the fastest motion and the smallest motors for a payload.
 
 Both studies look for the smallest value of one variable ``x`` at which the capacity
 ``m*(x)`` reaches the payload ``m`` (kg), and return the verified solve at that value:
@@ -55,36 +55,36 @@ import math
 import os
 import time
 
-from dlcc._study_search import (
-    CARRY_TOLERANCE,
-    COLLOCATION_TOLERANCE,
-    MAX_DURATION_FACTOR,
-    MAX_SCALE_FACTOR,
-    MOTOR_FIELDS,
-    POINTWISE_TOLERANCE,
-    StudyResult,
-    _check_payload,
-    _configured,
-    _holding_limit,
-    _Outcome,
-    _search,
-    _search_note,
-    _solve_at_duration,
-    _solve_at_scale,
-    _Study,
-    check_motor_keys,
-    motor_fields,
-    retimed,
-    scaled_motors,
-    with_rated,
-)
-from dlcc._study_sets import _accuracy_applies, _fastest_pointwise, _size_pointwise
 from dlcc.budget import TimeLimit
 from dlcc.catalogue import Catalogue, catalogue_from_dict, choose, load_catalogue, with_drives
 from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.solvers import solve
+from dlcc.studies.search import (
+    CARRY_TOLERANCE,
+    COLLOCATION_TOLERANCE,
+    MAX_DURATION_FACTOR,
+    MAX_SCALE_FACTOR,
+    MOTOR_FIELDS,
+    POINTWISE_TOLERANCE,
+    Outcome,
+    Study,
+    StudyResult,
+    bracket_search,
+    check_motor_keys,
+    check_payload,
+    configured,
+    holding_limit,
+    motor_fields,
+    retimed,
+    scaled_motors,
+    search_note,
+    solve_at_duration,
+    solve_at_scale,
+    with_rated,
+)
+from dlcc.studies.sets import accuracy_applies, fastest_pointwise, size_pointwise
 
 __all__ = [
     "MOTOR_FIELDS",
@@ -153,17 +153,17 @@ def fastest(
         A negative payload, bad solver options, or a method that does not apply.
     """
     start = time.perf_counter()
-    problem, method = _configured(problem, method, solver_options)
-    payload = _check_payload(problem, payload)
-    study = _Study("fastest", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
+    problem, method = configured(problem, method, solver_options)
+    payload = check_payload(problem, payload)
+    study = Study("fastest", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
     try:
         outcome = _fastest(study, tolerance, initial_guess)
     except TimeLimit:
-        outcome = _Outcome("time_limit")
+        outcome = Outcome("time_limit")
     return study.finish(outcome, start)
 
 
-def _fastest(study, tolerance, initial_guess) -> "_Outcome":
+def _fastest(study, tolerance, initial_guess) -> "Outcome":
     problem, payload, method = study.problem, study.payload, study.method
     mode = problem.solver.mode
     t0 = float(problem.trajectory.duration)
@@ -183,7 +183,7 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
             begun = time.perf_counter()
             return study.record(x, solve(study.variant(x), sensitivities=False), begun)
 
-        return _search(
+        return bracket_search(
             study,
             evaluate,
             t0,
@@ -199,29 +199,29 @@ def _fastest(study, tolerance, initial_guess) -> "_Outcome":
             )
         study.extra["search"] = "exact set of the pointwise envelope rows, polynomials in 1 / T" + (
             "; then a bracketed search on pointwise solves if the accuracy coefficient binds"
-            if _accuracy_applies(problem)
+            if accuracy_applies(problem)
             else ""
         )
-        outcome = _fastest_pointwise(study, tolerance or POINTWISE_TOLERANCE)
+        outcome = fastest_pointwise(study, tolerance or POINTWISE_TOLERANCE)
     else:
-        bound = _holding_limit(problem, goal=mode == "point-to-point")
+        bound = holding_limit(problem, goal=mode == "point-to-point")
         if payload > bound * (1 + CARRY_TOLERANCE):
             study.warnings.append(
                 f"the payload exceeds the {bound:.6g} kg the motors can hold at rest at the "
                 f"{'start or goal' if mode == 'point-to-point' else 'start'} pose, which every "
                 f"motion must do: no duration carries it"
             )
-            outcome = _Outcome("no_duration_carries_payload")
+            outcome = Outcome("no_duration_carries_payload")
         else:
-            study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "trajectory.duration")
+            study.extra["search"] = search_note(tolerance or COLLOCATION_TOLERANCE, "trajectory.duration")
             if mode == "point-to-point":
                 study.extra["search"] += (
                     "; point-to-point: m*(T) is non-decreasing in T (a longer "
                     "motion may wait at the start), so the bracket is exact"
                 )
-            outcome = _search(
+            outcome = bracket_search(
                 study,
-                lambda x, guess: _solve_at_duration(study, x, guess),
+                lambda x, guess: solve_at_duration(study, x, guess),
                 t0,
                 tolerance or COLLOCATION_TOLERANCE,
                 upper=longest,
@@ -302,8 +302,8 @@ def size_motors(
         payload, bad solver options.
     """
     start = time.perf_counter()
-    problem, method = _configured(problem, method, solver_options)
-    payload = _check_payload(problem, payload)
+    problem, method = configured(problem, method, solver_options)
+    payload = check_payload(problem, payload)
     if catalogue is not None:
         if scale is not None:
             raise ProblemError(
@@ -312,17 +312,17 @@ def size_motors(
             )
         return _size_catalogue(problem, payload, catalogue, start)
     keys = with_rated(problem, check_motor_keys(problem, motor_fields(problem) if scale is None else scale))
-    study = _Study("size_motors", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
+    study = Study("size_motors", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
     study.keys = keys
     try:
         if method == "pointwise":
             study.extra["search"] = "exact set of the pointwise envelope rows, s times each a polynomial in s"
-            outcome = _size_pointwise(study)
+            outcome = size_pointwise(study)
         else:
-            study.extra["search"] = _search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
-            outcome = _search(
+            study.extra["search"] = search_note(tolerance or COLLOCATION_TOLERANCE, "the scaled fields")
+            outcome = bracket_search(
                 study,
-                lambda x, guess: _solve_at_scale(study, x, guess),
+                lambda x, guess: solve_at_scale(study, x, guess),
                 1.0,
                 tolerance or COLLOCATION_TOLERANCE,
                 upper=MAX_SCALE_FACTOR,
@@ -331,7 +331,7 @@ def size_motors(
                 none_status="no_scale_carries_payload",
             )
     except TimeLimit:
-        outcome = _Outcome("time_limit")
+        outcome = Outcome("time_limit")
     return study.finish(outcome, start)
 
 

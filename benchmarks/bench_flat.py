@@ -39,7 +39,7 @@ from pathlib import Path
 
 import dlcc
 from dlcc.problem import ProblemWarning
-from dlcc.solvers.collocation.compiled import CACHE_ENV
+from dlcc.solvers.collocation.flat.compiled import CACHE_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"

@@ -1,4 +1,4 @@
-"""Compiled check-point derivatives kept on disk (:mod:`dlcc.solvers.collocation.compiled`).
+"""Compiled check-point derivatives kept on disk (:mod:`dlcc.solvers.collocation.flat.compiled`).
 
 Checked against CasADi's own virtual machine evaluating the same SX function,
 and by what lands in (and is read from) the cache directory.
@@ -18,9 +18,9 @@ import pytest
 
 import dlcc
 from dlcc.model import build_model
-from dlcc.solvers.collocation import compiled as compiled_module
-from dlcc.solvers.collocation import flat, flat_verify
-from dlcc.solvers.collocation.compiled import cache_directory, compiled, library_key
+from dlcc.solvers.collocation.flat import compiled as compiled_module
+from dlcc.solvers.collocation.flat import points, transcription as flat, verify as flat_verify
+from dlcc.solvers.collocation.flat.compiled import cache_directory, compiled, library_key
 from dlcc.solvers.collocation.setup import line_joints
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs the C compiler gcc")
@@ -162,7 +162,7 @@ def test_the_compiled_reintegration_follows_the_virtual_machines(tmp_path, monke
 def flat_verifier_on_the_virtual_machine(model):
     """A verifier whose ODE CasADi's virtual machine evaluates (as without gcc)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(flat, "JIT", False)
+        patch.setattr(points, "JIT", False)
         verifier = flat_verify._FlatVerifier(model)
         verifier.compile()
     assert isinstance(verifier._ode, dict)
@@ -174,18 +174,18 @@ def test_the_key_of_a_check_point_hessian_is_the_same_in_another_process(monkeyp
     script = (
         "import dlcc\n"
         "from dlcc.model import build_model\n"
-        "from dlcc.solvers.collocation import flat\n"
-        "from dlcc.solvers.collocation.compiled import library_key\n"
+        "from dlcc.solvers.collocation.flat import points, transcription as flat\n"
+        "from dlcc.solvers.collocation.flat.compiled import library_key\n"
         "from dlcc.solvers.collocation.setup import line_joints\n"
-        "flat.JIT = False\n"
+        "points.JIT = False\n"
         f"model = build_model(dlcc.load_problem({str(TWO_LINK)!r}))\n"
-        "hess = flat._inverse_rows(model, 'tracking', (0, 1), line_joints(model), model.torque_limit)[2]\n"
+        "hess = points.inverse_rows(model, 'tracking', (0, 1), line_joints(model), model.torque_limit)[2]\n"
         "print(library_key(hess, ['-O1']))\n"
     )
     there = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True)
-    monkeypatch.setattr(flat, "JIT", False)
+    monkeypatch.setattr(points, "JIT", False)
     model = build_model(dlcc.load_problem(TWO_LINK))
-    hess = flat._inverse_rows(model, "tracking", (0, 1), line_joints(model), model.torque_limit)[2]
+    hess = points.inverse_rows(model, "tracking", (0, 1), line_joints(model), model.torque_limit)[2]
     assert there.stdout.strip().splitlines()[-1] == library_key(hess, ["-O1"])
 
 
@@ -193,9 +193,9 @@ def test_a_failed_build_falls_back_to_casadi_jit(monkeypatch):
     def broken(*args):
         raise OSError("no space left on device")
 
-    monkeypatch.setattr(flat, "compiled", broken)
+    monkeypatch.setattr(points, "compiled", broken)
     x = ca.SX.sym("x", 2)
-    function = flat._compiled("fallback", [x], ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3))
+    function = points.compiled_function("fallback", [x], ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3))
     assert function.class_name() != "External"
     plain = ca.Function("fallback", [x], [ca.vertcat(x[0] * ca.cos(x[1]), x[1] ** 3)])
     agree(plain, function, np.random.default_rng(5))
@@ -206,7 +206,7 @@ def test_a_flat_solve_keeps_its_check_point_functions_and_a_fresh_build_reuses_t
     cache; with the in-process caches emptied (as in a new process) the same solve loads
     them and gives the same payload."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
-    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(points, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
     monkeypatch.setattr(flat_verify, "_VERIFIERS", {})
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
@@ -214,7 +214,7 @@ def test_a_flat_solve_keeps_its_check_point_functions_and_a_fresh_build_reuses_t
     assert first.success, first.status
     names = sorted(p.name.split("-")[0] for p in tmp_path.glob("*.so"))
     assert names == ["flat_point", "flat_point_hess", "flat_point_jac", "verify_ode"], names
-    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(points, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
     monkeypatch.setattr(flat_verify, "_VERIFIERS", {})
 
@@ -231,7 +231,7 @@ def test_ipopt_evaluates_the_compiled_rows_and_casadi_differentiates_the_plain_c
     copy gives the same sensitivities as a solve where nothing is compiled (where CasADi
     differentiates the rows it evaluates)."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path))
-    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(points, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 20, "solver.refine": False})
     first = dlcc.solve(problem, scheme="flat")
@@ -244,8 +244,8 @@ def test_ipopt_evaluates_the_compiled_rows_and_casadi_differentiates_the_plain_c
     assert differentiated.get("flat_point_plain") == "SXFunction", differentiated
     assert "flat_point" not in differentiated, differentiated
 
-    monkeypatch.setattr(flat, "JIT", False)
-    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(points, "JIT", False)
+    monkeypatch.setattr(points, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
     plain = dlcc.solve(problem, scheme="flat")
     assert plain.payload == pytest.approx(first.payload, rel=1e-12)
@@ -412,7 +412,7 @@ def test_a_flat_solve_whose_first_build_outlasts_max_time_stops_with_time_limit(
 
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.setattr(compiled_module, "COMPILER", slow_compiler(tmp_path, 3.0))
-    flat._POINTS.clear()
+    points._POINTS.clear()
     flat._CACHE.clear()
     problem = dlcc.load_problem(TWO_LINK)
     start = time.monotonic()
@@ -421,5 +421,5 @@ def test_a_flat_solve_whose_first_build_outlasts_max_time_stops_with_time_limit(
     assert not result.success and result.status == "time_limit"
     assert np.isnan(result.payload)
     assert any("gcc compiled flat_point" in message for message in result.warnings), result.warnings
-    flat._POINTS.clear()
+    points._POINTS.clear()
     flat._CACHE.clear()

@@ -17,9 +17,10 @@ import pytest
 
 import dlcc
 from dlcc.model import build_model
-from dlcc.solvers.collocation import Mesh, flat, make_scheme, transcription
-from dlcc.solvers.collocation.flat import flat_transcription, uniform_checks
-from dlcc.solvers.collocation.flat_refine import first_spline
+from dlcc.solvers.collocation import Mesh, make_scheme, transcription
+from dlcc.solvers.collocation.flat import points
+from dlcc.solvers.collocation.flat.transcription import flat_transcription, uniform_checks
+from dlcc.solvers.collocation.flat.refine import first_spline
 from dlcc.solvers.collocation.setup import cube_axes_of, exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 
@@ -86,7 +87,7 @@ FLAT_CASES = [("tracking", False), ("tracking", True), ("point-to-point", False)
 def test_flat_assembled_jacobian_and_hessian_match_automatic_differentiation(mode, settle, monkeypatch):
     """The flat NLP: one check point's derivatives times the B-spline basis rows, against AD
     (uncompiled point functions, so that CasADi can differentiate through them)."""
-    monkeypatch.setattr(flat, "JIT", False)
+    monkeypatch.setattr(points, "JIT", False)
     problem = dlcc.load_problem(TWO_LINK).with_values(
         {
             "solver.mode": mode,

@@ -34,8 +34,8 @@ import dlcc
 from dlcc import cli
 from dlcc.problem.plausibility import arm_reach, check_tip_lengths
 from dlcc.problem.schema import ProblemWarning
-from dlcc.solvers.collocation import compiled as compiled_module
-from dlcc.solvers.collocation import flat, flat_verify
+from dlcc.solvers.collocation.flat import compiled as compiled_module
+from dlcc.solvers.collocation.flat import points, transcription as flat, verify as flat_verify
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LINK = ROOT / "problems" / "two_link_elastic.toml"
@@ -79,7 +79,7 @@ def solve_from(cache: Path, monkeypatch) -> tuple[float, list[str]]:
     """Payload of :func:`small_problem` with ``cache`` as the compile cache and the
     process's own caches emptied (as in a new process), and every warning raised."""
     monkeypatch.setenv(compiled_module.CACHE_ENV, str(cache))
-    monkeypatch.setattr(flat, "_POINTS", {})
+    monkeypatch.setattr(points, "_POINTS", {})
     monkeypatch.setattr(flat, "_CACHE", {})
     monkeypatch.setattr(flat_verify, "_VERIFIERS", {})
     with warnings.catch_warnings(record=True) as caught:

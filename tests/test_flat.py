@@ -19,11 +19,11 @@ from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.model.flat import flat_inverse
 from dlcc.solvers.collocation import resolved_scheme
-from dlcc.solvers.collocation.bspline import Spline, interval_samples
+from dlcc.solvers.collocation.flat.bspline import Spline, interval_samples
 from dlcc.solvers.collocation.driver import AUTO_FLAT_INSTRUCTIONS
-from dlcc.solvers.collocation import flat_refine as flat_module
-from dlcc.solvers.collocation.flat import FlatTranscription, uniform_checks
-from dlcc.solvers.collocation.flat_sensitivity import ModelRows
+from dlcc.solvers.collocation.flat import refine as flat_module
+from dlcc.solvers.collocation.flat.transcription import FlatTranscription, uniform_checks
+from dlcc.solvers.collocation.flat.sensitivity import ModelRows
 from dlcc.solvers.collocation.setup import exact_tracking_guess, scales_of
 from dlcc.trajectory import build_path
 from test_collocation import lift_exact_payload, lift_problem
@@ -143,7 +143,7 @@ def test_bdf_takes_over_when_the_adams_reintegration_fails_and_both_agree(monkey
     """The re-integration tries Adams first, BDF where Adams fails (here: allowed one step).
     Two different CVODES methods give the same deviation and envelope figures on the same
     spline; when neither integrates, the result fails and says why for both."""
-    from dlcc.solvers.collocation import flat_verify
+    from dlcc.solvers.collocation.flat import verify as flat_verify
 
     problem = dlcc.load_problem(TWO_LINK).with_values({"solver.nodes": 30, "solver.refine": False})
     adams = dlcc.solve(problem, scheme="flat", sensitivities=False)

@@ -551,9 +551,9 @@ def test_collocation_load_sensitivities_match_resolves(scheme, monkeypatch):
     tool.tcp) from the NLP multipliers within 2 % of central differences of re-solved NLPs."""
     from test_sensitivities import check_against_resolves
 
-    from dlcc.solvers.collocation import flat
+    from dlcc.solvers.collocation.flat import points
 
-    monkeypatch.setattr(flat, "JIT", False)
+    monkeypatch.setattr(points, "JIT", False)
     keys = ["tool.mass", "tool.cog[0]", "payload.cog[0]", "payload.cog[1]", "tool.tcp[0]"]
     result = check_against_resolves(two_link_with_load(), keys, nodes=40, refine=False, scheme=scheme)
     assert result.extra["scheme"] == scheme

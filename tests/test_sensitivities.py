@@ -298,9 +298,9 @@ def test_collocation_sensitivities_match_resolves_two_link(scheme, monkeypatch):
     """problems/two_link_elastic.toml, N = 40: rotor inertias, friction, link masses, tool
     and duration; and a torque cap on joint 2 that binds. Flat: damping is not defined
     (the scheme needs zero damping) and says so."""
-    from dlcc.solvers.collocation import flat
+    from dlcc.solvers.collocation.flat import points
 
-    monkeypatch.setattr(flat, "JIT", False)  # every re-solved variant is a new model: no compiling
+    monkeypatch.setattr(points, "JIT", False)  # every re-solved variant is a new model: no compiling
     problem = dlcc.load_problem(TWO_LINK)
     keys = [
         "robot.joints[0].drive.rotor_inertia",

@@ -5,9 +5,11 @@ The package is split by topic:
 * :mod:`.mesh` -- interval fractions, Lagrange polynomials, mesh refinement;
 * :mod:`.hermite_simpson`, :mod:`.radau` -- the schemes (interval conditions and
   interpolants) of the state transcription :mod:`.transcription`;
-* :mod:`.flat` -- the flat-output NLP over a quintic spline of ``q`` (DESIGN section 7),
-  :mod:`.bspline` its splines, :mod:`.flat_refine` its solve (dense check, knot
-  refinement, warm starts) and :mod:`.flat_verify` its dense check and re-integration;
+* :mod:`.flat` -- the flat pipeline, a package: the NLP over a quintic spline of ``q``
+  (DESIGN section 7), its check points, splines, solve (dense check, knot refinement,
+  warm starts), re-integration and compiled derivatives;
+* :mod:`.ratings` -- the drive ratings' rows of the state transcriptions;
+* :mod:`.robust` -- ``[[scenarios]]``: one command for every scenario;
 * :mod:`.layout` -- the NLP parameter vector and the cache key, by name;
 * :mod:`.nlp` -- IPOPT (options, warm start, fallback), binding and sensitivities;
 * :mod:`.sensitivity` -- dm*/dp of the model's constants and the torque caps at the

@@ -27,8 +27,8 @@ from dlcc.solvers.collocation.guards import (
     unbounded_result,
     unverifiable_result,
 )
-from dlcc.solvers.collocation.flat import NAME as FLAT, Flat
-from dlcc.solvers.collocation.flat_refine import solve_flat
+from dlcc.solvers.collocation.flat.transcription import NAME as FLAT, Flat
+from dlcc.solvers.collocation.flat.refine import solve_flat
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON, HermiteSimpson
 from dlcc.solvers.collocation.layout import TranscriptionKey, orientation_kind
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions

@@ -28,7 +28,7 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None, sc
     last barrier stage cost 30-40 % of the iterations and moved m* by at
     most 5e-4 relative (two-link arm, R_p = 5, 10, 20 mm, measured 2026-12-19).
     ``scheme`` (a dict) holds a transcription's own defaults
-    (:data:`dlcc.solvers.collocation.flat.IPOPT_DEFAULTS`), applied before
+    (:data:`dlcc.solvers.collocation.flat.transcription.IPOPT_DEFAULTS`), applied before
     the problem's ``[solver.ipopt]`` table (``overrides``), which comes last
     (warm-started runs then set their own ``mu_init``: :class:`NlpSolver`).
     """

@@ -5,7 +5,7 @@ interval only, so the NLP's derivatives are one point's (compiled, mapped over
 the points) scattered into the columns of the decision vector: the Jacobian by
 a gather of the mapped nonzeros, the Hessian by a constant 0/1 sparse matrix
 that adds the points of one interval
-(:class:`~dlcc.solvers.collocation.flat.FlatTranscription`).
+(:class:`~dlcc.solvers.collocation.flat.transcription.FlatTranscription`).
 """
 
 from __future__ import annotations

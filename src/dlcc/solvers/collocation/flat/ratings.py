@@ -14,7 +14,7 @@ with ``w_p`` the quadrature weights as fractions of ``T`` and ``T_c = T`` when n
 ``trajectory.cycle_time`` is given. Each quadrature point's contributions
 (:func:`~dlcc.solvers.collocation.flat.cycle_functions`) depend on its knot interval's
 variables only, so the rows' Jacobian and Hessian are assembled as the check points'
-are (:func:`~dlcc.solvers.collocation.flat_assembly.assembled`), weighted and summed.
+are (:func:`~dlcc.solvers.collocation.flat.assembly.assembled`), weighted and summed.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from dlcc.solvers.collocation.flat_assembly import assembled, sparse_dm
+from dlcc.solvers.collocation.flat.assembly import assembled, sparse_dm
 
 GAUSS_POINTS = 3
 """Quadrature points per knot interval (exact for a quintic integrand)."""

@@ -3,7 +3,7 @@
 :func:`solve_flat` solves the NLP of :mod:`dlcc.solvers.collocation.flat` on
 graded knots (:func:`initial_breakpoints`), checks the exact motion densely
 between the check points and re-solves with the worst samples added
-(:mod:`dlcc.solvers.collocation.flat_verify`), halves the knot intervals
+(:mod:`dlcc.solvers.collocation.flat.verify`), halves the knot intervals
 whose check points are active until two successive payloads agree to
 :data:`AGREEMENT`, and re-integrates the last spline under its own ``u(t)``.
 A warm start from a flat neighbour starts on the neighbour's coarser knot
@@ -26,9 +26,9 @@ from dlcc.model.orientation import angle_entry
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields, undefined
-from dlcc.solvers.collocation import bspline
-from dlcc.solvers.collocation.bspline import DEGREE, Spline
-from dlcc.solvers.collocation.flat import (
+from dlcc.solvers.collocation.flat import bspline
+from dlcc.solvers.collocation.flat.bspline import DEGREE, Spline
+from dlcc.solvers.collocation.flat.transcription import (
     CHECKS,
     NAME,
     FlatTranscription,
@@ -36,7 +36,7 @@ from dlcc.solvers.collocation.flat import (
     flat_transcription,
     uniform_checks,
 )
-from dlcc.solvers.collocation.flat_verify import (
+from dlcc.solvers.collocation.flat.verify import (
     DENSE,
     added_checks,
     dense_excess,

@@ -1,7 +1,7 @@
 """The flat NLP's rows that hold the model's constants, for the sensitivity report.
 
 :class:`ModelRows` is the part of
-:class:`~dlcc.solvers.collocation.flat.FlatTranscription` that
+:class:`~dlcc.solvers.collocation.flat.transcription.FlatTranscription` that
 :func:`dlcc.solvers.collocation.sensitivity.model_sensitivities` reads: the
 cube, torque-speed and torque-cap rows at the check points evaluated with a
 model whose constant is moved (one at a time, or all moved models in one

@@ -18,9 +18,9 @@ import numpy as np
 from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.model.drives import INSTANT_KINDS
 from dlcc.model.orientation import orientation_report, orientation_tolerance
-from dlcc.solvers.collocation import flat
-from dlcc.solvers.collocation.bspline import DEGREE, Spline, interval_samples
-from dlcc.solvers.collocation.compiled import compiled
+from dlcc.solvers.collocation.flat import points
+from dlcc.solvers.collocation.flat.bspline import DEGREE, Spline, interval_samples
+from dlcc.solvers.collocation.flat.compiled import compiled
 from dlcc.solvers.collocation.verify import (
     limit_excess,
     limit_fields,
@@ -40,7 +40,7 @@ def dense_excess(tr, params, problem, path, spline, m, desired=None):
     Every row of the transcription ``tr`` (cube, torque-speed lines, torque
     caps, joint limits) at ``DENSE`` samples per knot interval, evaluated by
     the same compiled function as at the check points
-    (:meth:`~dlcc.solvers.collocation.flat.FlatTranscription.dense_rows`) with
+    (:meth:`~dlcc.solvers.collocation.flat.transcription.FlatTranscription.dense_rows`) with
     the NLP parameters ``params``. Tolerances: ``solver.cube_tolerance``,
     ``solver.envelope_tolerance`` and ``solver.limit_tolerance``
     (:func:`~dlcc.solvers.collocation.verify.tolerances`), and for the tool's
@@ -192,10 +192,10 @@ class _FlatVerifier:
 
     The ODE goes to CVODES compiled by gcc with its Jacobian (which CVODES
     builds when it is set up, Adams or not): ``-O1`` up to
-    :data:`~dlcc.solvers.collocation.flat.JIT_INSTRUCTIONS` instructions,
+    :data:`~dlcc.solvers.collocation.flat.points.JIT_INSTRUCTIONS` instructions,
     ``-O0`` above (the PUMA 560's ODE and Jacobian, 55 000 instructions:
     gcc 2.5 s at ``-O0`` against 18 s at ``-O1``), once per machine
-    (:mod:`~dlcc.solvers.collocation.compiled`); without gcc, past the
+    (:mod:`~dlcc.solvers.collocation.flat.compiled`); without gcc, past the
     budget's deadline or when the build fails, CasADi's virtual machine
     evaluates it. Measured 2026-12-20, two-link arm, 48 knot intervals: the
     chained integration 10.7 ms compiled against 15.5 ms, the same states.
@@ -239,9 +239,9 @@ class _FlatVerifier:
         )
         self._ode = dae
         size = plain.n_instructions() + plain.jacobian().n_instructions()
-        if not flat.JIT or size > flat.JIT_MAX_INSTRUCTIONS:
+        if not points.JIT or size > points.JIT_MAX_INSTRUCTIONS:
             return
-        flags = ["-O1"] if size <= flat.JIT_INSTRUCTIONS else ["-O0"]
+        flags = ["-O1"] if size <= points.JIT_INSTRUCTIONS else ["-O0"]
         try:
             self._ode = compiled(plain, flags, budget, jacobian=True)
         except (TimeLimit, RuntimeError, OSError, subprocess.CalledProcessError):

@@ -2,7 +2,7 @@
 
 A problem with ``[[scenarios]]`` has a robust capacity: by collocation the
 payload that ONE motor command carries in every scenario
-(:func:`dlcc.solvers.collocation.robust.solve_robust`); by the pointwise
+(:func:`dlcc.solvers.collocation.scenarios.solve_robust`); by the pointwise
 algorithm, which has no command to share (each scenario tracks the path with its
 own feed-forward torques), the minimum of the scenarios' own capacities, and the
 result says so.
@@ -18,7 +18,7 @@ from dlcc.labels import joint_labels
 from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation import solve_collocation
-from dlcc.solvers.collocation.robust import solve_robust
+from dlcc.solvers.collocation.scenarios import solve_robust
 from dlcc.solvers.pointwise import solve_pointwise
 from dlcc.utilization import attach as attach_utilization
 

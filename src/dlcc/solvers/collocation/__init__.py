@@ -9,7 +9,7 @@ The package is split by topic:
   (DESIGN section 7), its check points, splines, solve (dense check, knot refinement,
   warm starts), re-integration and compiled derivatives;
 * :mod:`.ratings` -- the drive ratings' rows of the state transcriptions;
-* :mod:`.robust` -- ``[[scenarios]]``: one command for every scenario;
+* :mod:`.scenarios` -- ``[[scenarios]]``: one command for every scenario;
 * :mod:`.layout` -- the NLP parameter vector and the cache key, by name;
 * :mod:`.nlp` -- IPOPT (options, warm start, fallback), binding and sensitivities;
 * :mod:`.sensitivity` -- dm*/dp of the model's constants and the torque caps at the

@@ -58,10 +58,10 @@ from dlcc.model.drives import CYCLE_KINDS, INSTANT_KINDS
 from dlcc.model.flat import require_flat
 from dlcc.model.orientation import ORIENTATION_WEIGHT
 from dlcc.solvers.collocation.flat import bspline, points
-from dlcc.solvers.collocation.flat.bspline import DEGREE
 from dlcc.solvers.collocation.flat.assembly import assembled, sparse_dm
-from dlcc.solvers.collocation.flat.ratings import FlatCycleRows, quadrature
+from dlcc.solvers.collocation.flat.bspline import DEGREE
 from dlcc.solvers.collocation.flat.points import cycle_functions, point_functions
+from dlcc.solvers.collocation.flat.ratings import FlatCycleRows, quadrature
 from dlcc.solvers.collocation.flat.sensitivity import ModelRows
 from dlcc.solvers.collocation.layout import ParameterLayout, orientation_kind
 from dlcc.solvers.collocation.nlp import NlpSolver, ipopt_options

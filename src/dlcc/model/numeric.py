@@ -1,10 +1,9 @@
 """Numeric evaluation of CasADi functions on numpy arrays without converting them.
 
 Calling a ``casadi.Function`` with numpy arguments converts every element to
-and from CasADi's ``DM`` (about 75 ns each, measured 2026-12-22): at a
-thousand sampled points that costs more than the evaluation. :func:`call`
-hands CasADi the arrays' memory instead (``Function.buffer``): the two-link
-check-point rows at 1153 samples took 0.18 ms against 1.4 ms.
+and from CasADi's ``DM``: at a thousand sampled points that costs more than the
+evaluation. :func:`call` hands CasADi the arrays' memory instead
+(``Function.buffer``), several times faster on the check-point rows.
 """
 
 from __future__ import annotations

@@ -25,8 +25,8 @@ def ipopt_options(mode: str, max_iter: int, tolerance: float, overrides=None, sc
     Tracking starts from a feasible exact-tracking guess, so a small fixed
     barrier; point-to-point starts far from its optimum, so an adaptive one.
     Complementarity stops at ``tolerance`` too: at ``1e-2 * tolerance`` the
-    last barrier stage cost 30-40 % of the iterations and moved m* by at
-    most 5e-4 relative (two-link arm, R_p = 5, 10, 20 mm, measured 2026-12-19).
+    last barrier stage cost a third of the iterations and moved m* by at
+    most 5e-4 relative on the two-link arm.
     ``scheme`` (a dict) holds a transcription's own defaults
     (:data:`dlcc.solvers.collocation.flat.transcription.IPOPT_DEFAULTS`), applied before
     the problem's ``[solver.ipopt]`` table (``overrides``), which comes last

@@ -244,10 +244,9 @@ def compiled_function(name, inputs, output, budget=UNLIMITED):
     :data:`JIT_MAX_INSTRUCTIONS` instructions is compiled. A compiled function
     is only evaluated, never differentiated. Past ``budget``'s deadline gcc
     raises :class:`dlcc.budget.TimeLimit` (and completes the cache in the
-    background). The PUMA 560 check-point Hessian
-    (139 000 instructions, in y) at 300 check points: ``-O0`` 43 ms per evaluation
-    after 4-8 s of gcc, ``-O1`` 12.8 ms after 13.6 s, ``-O2`` 14.2 ms after
-    164 s (measured 2026-12-20).
+    background). ``-O1`` is the trade-off on the PUMA 560's check-point
+    Hessian: ``-O0`` evaluates it about three times more slowly, ``-O2`` no
+    faster after ten times the gcc time.
     """
     global _JIT_DIRECTORY
     plain = ca.Function(name, inputs, [output])

@@ -10,7 +10,7 @@ A warm start from a flat neighbour starts on the neighbour's coarser knot
 set from its spline, then refines. The neighbour's multipliers are used
 only where the NLP has the neighbour's structure (``solver.refine = false``):
 re-solving both knot sets from their own multipliers saved no IPOPT
-iterations over a sweep (1083 against 1037, measured 2026-12-15).
+iterations over a sweep.
 """
 
 from __future__ import annotations
@@ -111,17 +111,10 @@ def limit_joints_near(problem, q_path, cube_axes) -> set:
     checked on the exact motion after every NLP (:func:`limits_left`); a
     joint that leaves its limits gets its rows and the NLP is solved again
     (:func:`solve_flat`). Leaving out the rows of distant limits shrinks the
-    NLP: on the two-link arm (limits +-3.1416 rad, path within
-    [-1.571, 1.571] rad) by a third of its inequality rows, which makes one
-    NLP on 40 intervals 0.12 s instead of 0.14 s. The rows from the start of a
-    free arm cost its NLPs more per iteration and spare the NLP that used to
-    find the limits (measured 2026-12-20, cached, without the sensitivity
-    report, against rows for all once a joint left them): PUMA 560 one NLP on
-    38 intervals 32 IPOPT iterations and 1.40-1.53 s against 81 and
-    3.6-4.1 s, refined from 20 intervals 193 iterations and 14.6 s against 239
-    and 16.4 s (a slow spell); UR5 at its settings 27.4 s against 27.0 s (96
-    and 110 iterations); Korayem's arm, which never reaches its limits,
-    1.89 s against 1.48 s.
+    NLP (on the two-link arm, whose path stays far inside its limits, by a
+    third of its inequality rows). The rows from the start of a free arm cost
+    its NLPs more per iteration and spare the NLP that used to find the
+    limits: on the PUMA 560 fewer IPOPT iterations and a faster solve.
     """
     limits = [j.limits for j in problem.robot.joints]
     limited = {i for i, lim in enumerate(limits) if lim is not None}

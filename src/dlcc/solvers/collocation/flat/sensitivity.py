@@ -52,10 +52,9 @@ class ModelRows:
         The flatness inverses and tool positions of all ``models`` (variants of
         one structure) are one CasADi function with their common
         subexpressions shared (``casadi.cse``: the kinematics, and all that a
-        moved constant does not reach), kept for the last list of models. The
-        8 moved models of the two-link arm's sensitivity report are 781
-        instructions so against 2361 one by one, the PUMA 560's 12 are 12 411
-        against 54 480 (measured 2026-12-22, the same values bit for bit).
+        moved constant does not reach), kept for the last list of models: a
+        third to a quarter of the instructions of the models one by one, the
+        same values bit for bit.
         Returns one ``(index, values)`` per model.
         """
         if not models:

@@ -35,8 +35,8 @@ point's symbolic derivatives in the variables of its knot interval
 point's offset an input), mapped over the check points and scattered into the
 columns of ``w``: a constant sparse map of nonzeros, each point's Hessian
 added into its interval's block. (Derivatives in ``y`` times the constant
-basis rows ``S``, ``y = S w``, needed six times the constants: the NLP of the
-PUMA 560 on 74 intervals built in 1.47 s against 0.76 s, measured 2026-12-20.)
+basis rows ``S``, ``y = S w``, needed six times the constants and built the
+NLP about twice as slowly.)
 
 This module is the NLP of one structure (knots, check points); the solve
 that dense-checks, refines the knots and verifies is
@@ -71,14 +71,9 @@ NAME = "flat"
 CHECKS = np.array([0.0, 0.25, 0.5, 0.75])  # check points per knot interval (fractions of it)
 
 # IPOPT defaults of this scheme (before [solver.ipopt]). fast_step_computation trusts MUMPS' solution of
-# the KKT system and skips the residual check and iterative refinement of each step. Measured 2026-12-22
-# (flat scheme, each setting in one process): two-link one NLP on 40 intervals 18 + 7 iterations either way, NLP
-# time 75 -> 66 ms, m* equal to 2e-12; 13 cases (two-link R_p 2 mm .. 1 m and point-to-point, PUMA 560,
-# UR5, Korayem default, circle, R_p = 0.02 and 0.05 m): m* within 3e-4 relative (UR5; the rest 5e-6),
-# 5 cases fewer iterations (UR5 122 against 179, Korayem R_p = 0.02 m 190 against 260), 3 more (two-link
-# R_p = 5 cm 375 against 373, Korayem circle 14 against 11, R_p = 0.05 m 453 against 436), 5 the same;
-# all but the circle faster. Not used by Hermite-Simpson: its point-to-point refinement went on to 641
-# intervals (38 s) against 389 (7.5 s).
+# the KKT system and skips the residual check and iterative refinement of each step: on the shipped and
+# benchmark problems the same m* (within 3e-4 relative) in as many or fewer iterations, and faster. Not used
+# by Hermite-Simpson, whose point-to-point refinement it sent to a much finer mesh.
 IPOPT_DEFAULTS = {"fast_step_computation": "yes"}
 
 

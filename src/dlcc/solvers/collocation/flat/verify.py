@@ -182,10 +182,8 @@ class _FlatVerifier:
 
     At ``abstol = reltol = 1e-10`` the step is set by accuracy, not by the
     spring modes, so the Adams method with functional iteration (no Jacobian)
-    comes first. Measured 2026-12-19: two-link arm, the chained integration
-    over 48 knot intervals 10.9 ms against 21.7 ms with BDF, the whole
-    verification at 186 intervals 47-52 against 79-82 ms; Korayem's arm 181
-    against 265 ms. On a much stiffer arm Adams is slow rather than failing;
+    comes first (about half BDF's time on the two-link and Korayem arms). On a
+    much stiffer arm Adams is slow rather than failing;
     where it does fail (CVODES' step limit, a convergence failure) BDF with
     Newton iteration integrates again, and is tried first from then on for
     this model (:data:`INTEGRATORS`).
@@ -193,12 +191,11 @@ class _FlatVerifier:
     The ODE goes to CVODES compiled by gcc with its Jacobian (which CVODES
     builds when it is set up, Adams or not): ``-O1`` up to
     :data:`~dlcc.solvers.collocation.flat.points.JIT_INSTRUCTIONS` instructions,
-    ``-O0`` above (the PUMA 560's ODE and Jacobian, 55 000 instructions:
-    gcc 2.5 s at ``-O0`` against 18 s at ``-O1``), once per machine
+    ``-O0`` above (gcc is several times faster at ``-O0`` on the PUMA 560's
+    ODE and Jacobian), once per machine
     (:mod:`~dlcc.solvers.collocation.flat.compiled`); without gcc, past the
     budget's deadline or when the build fails, CasADi's virtual machine
-    evaluates it. Measured 2026-12-20, two-link arm, 48 knot intervals: the
-    chained integration 10.7 ms compiled against 15.5 ms, the same states.
+    evaluates it (the same states, more slowly).
     """
 
     def __init__(self, model, samples: int = VERIFY_SAMPLES):

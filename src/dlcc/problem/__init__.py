@@ -1,10 +1,11 @@
 """Problem description: validated, immutable objects, from TOML files or built in Python.
 
 ``schema`` holds the sections (robot, payload, trajectory, ...), each validated on
-construction; ``reader`` validates them one table at a time; ``keypaths`` names values
-(``robot.joints[1].drive.stiffness``); ``core`` holds :class:`Problem` with its entry
-points :func:`load_problem` and :func:`problem_from_dict`; ``writer`` holds
-:func:`save_problem`.
+construction (their base, ``section``; the keys each table accepts, ``keys``); ``reader``
+validates them one table at a time (the robot's tables in ``read_robot``, typed table
+access in ``tables``); ``keypaths`` names values (``robot.joints[1].drive.stiffness``);
+``core`` holds :class:`Problem` with its entry points :func:`load_problem` and
+:func:`problem_from_dict`; ``writer`` holds :func:`save_problem`.
 """
 
 from dlcc.errors import ProblemError, ProblemWarning

@@ -14,24 +14,20 @@ from pathlib import Path
 from typing import Any
 
 from dlcc.problem.keypaths import _format_path, _name_hint, _parse_path, _plain, _set_path, _show
+from dlcc.problem.keys import _PROBLEM_KEYS, _TOP_KEYS
 from dlcc.problem.plausibility import check_units
+from dlcc.problem.read_robot import _read_robot, require_motors
 from dlcc.problem.reader import (
-    _Reader,
     _read_constraints,
     _read_controller,
     _read_payload,
-    _read_robot,
     _read_scenarios,
     _read_solver,
     _read_tool,
     _read_trajectory,
     check_orientation,
-    require_motors,
 )
 from dlcc.problem.schema import (
-    _PROBLEM_KEYS,
-    _TOP_KEYS,
-    _TRUSTED,
     Constraints,
     Controller,
     Payload,
@@ -44,6 +40,8 @@ from dlcc.problem.schema import (
     plain,
     trusted_sections,
 )
+from dlcc.problem.section import _TRUSTED
+from dlcc.problem.tables import _Reader
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,7 +10,8 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from dlcc.problem.schema import _SOLVER_INTEGERS, _TOP_KEYS, ProblemError
+from dlcc.problem.keys import _SOLVER_INTEGERS, _TOP_KEYS
+from dlcc.problem.schema import ProblemError
 
 _SHOW_LIMIT = 80
 

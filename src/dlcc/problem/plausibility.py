@@ -145,7 +145,7 @@ def check_units(
 
     Parameters
     ----------
-    reader : dlcc.problem.reader._Reader
+    reader : dlcc.problem.tables._Reader
         Names the file in each warning.
     robot, payload, trajectory, constraints
         The validated sections.
@@ -181,7 +181,7 @@ def check_tip_lengths(reader, robot: Robot, reach: float | None, lengths) -> Non
 
     Parameters
     ----------
-    reader : dlcc.problem.reader._Reader
+    reader : dlcc.problem.tables._Reader
         Names the file in each warning.
     robot : Robot
         For the message's account of the reach.

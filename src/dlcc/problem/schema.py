@@ -15,15 +15,13 @@ copy the same way.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from dlcc.errors import ProblemError, ProblemWarning
 from dlcc.model.urdf import ROBOT_DATA_PREFIX
+from dlcc.problem.section import _Section, plain, trusted_sections
 
 __all__ = [
     "Constraints",
@@ -44,78 +42,6 @@ __all__ = [
     "plain",
     "trusted_sections",
 ]
-
-_TRUSTED = contextvars.ContextVar("dlcc_problem_trusted", default=False)
-
-
-@contextlib.contextmanager
-def trusted_sections():
-    """Build sections without validating each one: the reader, which validates every
-    value it reads, builds its sections inside this context."""
-    token = _TRUSTED.set(True)
-    try:
-        yield
-    finally:
-        _TRUSTED.reset(token)
-
-
-def plain(value: Any) -> Any:
-    """A section value as TOML data: sections as tables, tuples (and NumPy arrays and
-    scalars) as lists and numbers."""
-    if isinstance(value, _Section):
-        return value.to_dict()
-    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
-        return plain(value.tolist())
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items() if v is not None}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    return value
-
-
-def _default(item: dataclasses.Field) -> Any:
-    if item.default is not dataclasses.MISSING:
-        return item.default
-    if item.default_factory is not dataclasses.MISSING:
-        return item.default_factory()
-    return dataclasses.MISSING
-
-
-class _Section:
-    """Base of the sections: validation on construction and the TOML table.
-
-    ``_REQUIRED`` names the fields a table always writes (the file's required keys),
-    ``_RENAMED`` maps a field to its TOML key, ``_OMITTED`` lists fields that are not keys
-    of the section's own table.
-    """
-
-    _REQUIRED: tuple = ()
-    _RENAMED: dict = {}
-    _OMITTED: tuple = ()
-
-    def __post_init__(self) -> None:
-        if _TRUSTED.get():
-            return
-        from dlcc.problem.reader import validated  # the reader imports this module
-
-        checked = validated(self)
-        for item in dataclasses.fields(self):
-            object.__setattr__(self, item.name, getattr(checked, item.name))
-
-    def to_dict(self) -> dict:
-        """The section as its TOML table: the required keys and every value that
-        differs from its default (``None`` values are absent)."""
-        table = {}
-        for item in dataclasses.fields(self):
-            if item.name in self._OMITTED:
-                continue
-            value = plain(getattr(self, item.name))
-            if value is None:
-                continue
-            if item.name not in self._REQUIRED and value == plain(_default(item)):
-                continue
-            table[self._RENAMED.get(item.name, item.name)] = value
-        return table
 
 
 @dataclass(frozen=True)
@@ -427,7 +353,7 @@ class Robot(_Section):
         ProblemError
             One line naming the key (``robot.tip``, ``robot.drives.NAME.FIELD``, ...).
         """
-        from dlcc.problem.reader import read_robot_table  # the reader imports this module
+        from dlcc.problem.read_robot import read_robot_table  # the reader imports this module
 
         table: dict = {"urdf": str(urdf), "tip": tip}
         if drives:
@@ -682,6 +608,9 @@ class Controller(_Section):
     kd: tuple = ()
 
 
+SCHEMES = ("auto", "flat", "hermite-simpson", "radau")  # solver.scheme, also the CLI's --scheme
+
+
 @dataclass(frozen=True)
 class Solver(_Section):
     """Solver settings (any of these may be overridden in ``dlcc.solve``).
@@ -795,77 +724,3 @@ class Scenario(_Section):
         values = self.values.items() if isinstance(self.values, Mapping) else self.values
         table.update((key, plain(value)) for key, value in values)
         return table
-
-
-# Keys each table accepts (the reader rejects any other).
-_TOP_KEYS = ("problem", "robot", "tool", "payload", "trajectory", "constraints", "controller", "solver", "scenarios")
-# Key paths a scenario may not change: one NLP with one horizon serves every scenario.
-_SCENARIO_FIXED = {
-    "solver": "one solver serves every scenario",
-    "scenarios": "scenarios do not nest",
-    "trajectory.duration": "every scenario shares the one motor command's horizon",
-    "problem.name": "the scenarios belong to one problem",
-}
-_PROBLEM_KEYS = ("name", "gravity")
-_ROBOT_KEYS = ("base", "joints", "urdf", "tip", "hold", "drives")
-_URDF_ONLY_KEYS = ("tip", "hold", "drives")
-_BASE_KEYS = ("xyz", "rpy")
-_JOINT_KEYS = ("type", "a", "alpha", "d", "theta", "offset", "limits", "link", "drive")
-_LINK_KEYS = ("mass", "com", "inertia")
-_DRIVE_KEYS = (
-    "stiffness",
-    "rotor_inertia",
-    "damping",
-    "friction",
-    "stall_torque",
-    "no_load_speed",
-    "torque_limit",
-    "rated_torque",
-    "motor",
-    "gear",
-)
-_MOTOR_KEYS = ("stall_torque", "no_load_speed", "rotor_inertia", "rated_torque", "friction")
-_GEAR_KEYS = ("ratio", "efficiency", "rotor_inertia", "stiffness", "rated_torque", "peak_torque", "max_input_speed")
-_PAYLOAD_KEYS = ("tool", "experimental_mass", "radius_of_gyration", "cog", "shape", "inertia_per_kg", "rpy")
-_TOOL_KEYS = ("tcp", "mass", "cog", "inertia")
-_SHAPE_KEYS = {
-    "polynomial": ("x", "y", "z"),
-    "line": ("from", "to"),
-    "circle": ("center", "radius", "normal", "turns", "start_angle"),
-}
-_TRAJECTORY_KEYS = (
-    "duration",
-    "space",
-    "start",
-    "goal",
-    "shape",
-    "timing",
-    "ik_seed",
-    "x",
-    "y",
-    "z",
-    "from",
-    "to",
-    "center",
-    "radius",
-    "normal",
-    "turns",
-    "start_angle",
-    "orientation",
-    "cycle_time",
-)
-_ORIENTATION_KEYS = ("rpy",)
-_CONSTRAINT_KEYS = ("deflection", "settle", "orientation")
-_CONTROLLER_KEYS = ("kp", "kd")
-_SOLVER_KEYS = tuple(f.name for f in dataclasses.fields(Solver))
-_SOLVER_INTEGERS = ("nodes", "degree", "max_iter", "max_refinements")
-_SOLVER_BOOLEANS = ("iterate", "refine")
-SCHEMES = ("auto", "flat", "hermite-simpson", "radau")  # solver.scheme, also the CLI's --scheme
-_SOLVER_CHOICES = {
-    "method": ("collocation", "pointwise"),
-    "mode": ("tracking", "point-to-point"),
-    "inverse_model": ("rigid", "elastic"),
-    "scheme": SCHEMES,
-    "nlp_solver": ("ipopt",),
-}
-_SOLVER_LIMITS = {"nodes": (2, None), "degree": (1, 9), "max_iter": (1, None), "max_refinements": (0, None)}

@@ -67,15 +67,12 @@ def resolved_scheme(problem, model) -> str:
     choice: no spring damping (the arm is flat in ``q``) and a flatness
     inverse ``u(q, .., q''''; m)`` of at most :data:`AUTO_FLAT_INSTRUCTIONS`
     CasADi instructions, so that one check point's exact Hessian stays small
-    enough to compile and evaluate (two-link arm: 277 instructions, Hessian
-    3159; Korayem's mobile arm: 1934, Hessian 34 149, flat 2.6 s against
-    Hermite-Simpson's 13.7 s at R_p = 0.15 m). Larger arms get
+    enough to compile and evaluate (the two-link and Korayem's arms, where flat is
+    several times faster than Hermite-Simpson). Larger arms get
     ``"hermite-simpson"``: their check-point Hessian runs to 80 000-180 000
-    instructions (flatness inverse: UR5 2783, PUMA 560 4415; Panda 5131 on
-    2026-12-19, before the motor accelerations became an output),
-    and on the shipped problems Hermite-Simpson is then the faster verified
-    solve (UR5: 3.4 s against 29 s; PUMA 560: 15 s against 40 s, flat
-    including its compile; ``benchmarks/bench_flat.py``, 2026-12-19). Tracking
+    instructions (the UR5, the PUMA 560, the Panda), and the faster verified
+    solve of the two schemes varies with the arm and the run there
+    (``benchmarks/bench_flat.py`` measures both on the shipped problems). Tracking
     with ``R_p = 0`` is exact tracking in closed form on the points of
     ``"hermite-simpson"``. Any other name is returned as given.
     """

@@ -412,6 +412,52 @@ def test_model_imports_nothing_from_problem():
     assert dlcc.ProblemError is dlcc.problem.ProblemError is dlcc.errors.ProblemError
 
 
+# docs/design.md, section 3, top to bottom: a module imports only from its own layer or the ones above
+LAYERS = (
+    {"errors", "labels"},
+    {"model"},
+    {"problem"},
+    {"trajectory"},
+    {"budget", "result", "simulate", "sensitivity", "utilization", "catalogue"},
+    {"solvers"},
+    {"studies", "sweep", "load_diagram"},
+    {"cli_report", "cli_arguments", "cli_files", "cli_terminal"},
+    {"plots", "cli", "__init__", "__main__"},
+)
+
+
+def _layer_of(module: str) -> int:
+    top = module.split(".")[1] if "." in module else "__init__"
+    return next(i for i, layer in enumerate(LAYERS) if top in layer)
+
+
+def test_layers_import_only_from_above_and_solvers_not_from_each_other():
+    src = ROOT / "src"
+    for path in (src / "dlcc").rglob("*.py"):
+        module = ".".join(path.relative_to(src).with_suffix("").parts)
+        for name in _imports_of(path):
+            if name.startswith("dlcc."):
+                assert _layer_of(name) <= _layer_of(module), f"{module} imports {name}"
+        if module.startswith("dlcc.solvers.pointwise"):
+            assert not any(name.startswith("dlcc.solvers.collocation") for name in _imports_of(path)), module
+        if module.startswith("dlcc.solvers.collocation"):
+            assert not any(name.startswith("dlcc.solvers.pointwise") for name in _imports_of(path)), module
+        if module.startswith("dlcc.solvers.collocation.flat"):
+            assert not any(name.startswith("dlcc.solvers.collocation.scenarios") for name in _imports_of(path)), module
+        if module.startswith("dlcc.solvers.collocation.scenarios"):
+            assert not any(name.startswith("dlcc.solvers.collocation.flat") for name in _imports_of(path)), module
+
+
+def _imports_of(path: Path) -> set:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+    return names
+
+
 def test_tutorial_example_runs(tmp_path):
     import subprocess
     import sys

@@ -20,8 +20,7 @@ from dlcc.model.orientation import angle_entry
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
 from dlcc.sensitivity import complete, result_fields
-from dlcc.solvers.collocation.driver import AUTO, GRACE_FRACTION, GRACE_MIN_S, make_scheme
-from dlcc.solvers.collocation.flat.transcription import NAME as FLAT
+from dlcc.solvers.collocation.driver import AUTO, FLAT, GRACE_FRACTION, GRACE_MIN_S, make_scheme
 from dlcc.solvers.collocation.guards import stop_message
 from dlcc.solvers.collocation.hermite_simpson import NAME as HERMITE_SIMPSON
 from dlcc.solvers.collocation.mesh import Mesh, refine_fractions

@@ -362,6 +362,13 @@ def test_a_path_faster_than_the_gears_input_speed_is_infeasible_naming_the_joint
     assert any(
         "joints[2] (elbow_joint)" in w and "robot.drives.elbow_joint.gear.max_input_speed" in w for w in result.warnings
     )
+    # exact tracking by collocation (R_p = 0) says the same
+    exact = dlcc.solve(dlcc.problem_from_dict(data), method="collocation", sensitivities=False)
+    assert not exact.success and exact.status == "infeasible_without_payload"
+    assert exact.binding["kind"] == "gear-input-speed" and exact.binding["joint"] == 2
+    assert any(
+        "joints[2] (elbow_joint)" in w and "robot.drives.elbow_joint.gear.max_input_speed" in w for w in exact.warnings
+    )
     # with room to spare the speed rule does not bind, and its utilization is N |w| / max_input_speed
     data = ur5_data(ratings={2: {"gear": {"max_input_speed": 2.0 * needed}}})
     result = dlcc.solve(dlcc.problem_from_dict(data), sensitivities=False)
@@ -803,3 +810,22 @@ def test_the_static_hold_meets_the_thermal_rating():
     # the shoulder holds 9.81 (0.5 + 1.5 + 2 m) N m (rods of 1 kg, 1 m; the payload at 2 m),
     # at most its rated 30 N m (its stall torque is 60 N m)
     assert relative(result.payload, (30.0 / 9.81 - 2.0) / 2.0) < 1e-9
+
+
+def test_flat_binding_weighs_the_orientation_rows_against_a_cycle_rating_as_hermite_simpson_does():
+    """A cycle rating's multiplier between the orientation row's and twice it: the orientation
+    binds (its rows count ORIENTATION_WEIGHT = 2 times, as in the state transcriptions'
+    binding); above twice it, the rating binds."""
+    from types import SimpleNamespace
+
+    from dlcc.model.orientation import ORIENTATION_WEIGHT
+    from dlcc.solvers.collocation.flat.transcription import flat_binding
+
+    cycle = SimpleNamespace(size=1, powers=np.array([1.0]), layout=[("thermal", 0)])
+    tr = SimpleNamespace(
+        n_point_rows=1, P=1, cycle_rows=cycle, cycle_offset=1, row_layout=[("orientation", None)], checks=[0.5]
+    )
+    between = {"lam_g": np.array([1.0, 0.75 * ORIENTATION_WEIGHT])}
+    assert flat_binding(tr, between, 2.0) == {"kind": "orientation", "joint": None, "time_s": 1.0}
+    above = {"lam_g": np.array([1.0, 1.25 * ORIENTATION_WEIGHT])}
+    assert flat_binding(tr, above, 2.0) == {"kind": "thermal", "joint": 0, "time_s": None}

@@ -35,9 +35,9 @@ from dlcc.budget import (
     require_fits,
     spring_periods,
 )
-from dlcc.labels import binding_text, joint_label, rating_key, violation_entry
+from dlcc.labels import violation_entry
 from dlcc.model import build_model
-from dlcc.model.drives import RATING_KINDS, rating_limits, sample_weights
+from dlcc.model.drives import rating_limits, sample_weights
 from dlcc.model.envelope import worst_violation
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.model.orientation import angle_entry, orientation_report, tool_angles
@@ -54,6 +54,7 @@ from dlcc.sensitivity import (
     undefined,
 )
 from dlcc.simulate import sample_bytes, simulate
+from dlcc.solvers.messages import violated_ratings
 from dlcc.trajectory import build_path
 
 INVERSE_MODELS = ("rigid", "elastic")
@@ -496,28 +497,6 @@ def cycle_table(model, cycle) -> np.ndarray:
     for entry in cycle:
         out[entry["joint"]] = min(out[entry["joint"]], entry["c"])
     return out
-
-
-def violated_ratings(problem, kinds, joints, violated, t, cycle) -> list:
-    """One warning per drive rating that the motion breaks without payload, naming the joint and
-    the rating's key (the envelope's own violations are not repeated here)."""
-    lines, seen = [], set()
-    for k in np.flatnonzero(violated):
-        kind, joint = kinds[k], int(joints[k])
-        if kind in RATING_KINDS and (kind, joint) not in seen:
-            seen.add((kind, joint))
-            lines.append(
-                f"{joint_label(problem, joint)}: even without payload the motion breaks its "
-                f"{binding_text(kind, None)} ({rating_key(problem, joint, kind)}) at t = {t[k]:.4g} s"
-            )
-    for entry in cycle:
-        if entry["violated"]:
-            lines.append(
-                f"{joint_label(problem, entry['joint'])}: even without payload the cycle breaks "
-                f"its {binding_text(entry['kind'], None)} "
-                f"({rating_key(problem, entry['joint'], entry['kind'])})"
-            )
-    return lines
 
 
 def _check_problem(problem, model, inverse_model) -> None:

@@ -310,7 +310,7 @@ def size_motors(
                 f"{problem.source or problem.name}: scale: a catalogue sizes the drives by "
                 f"picking motors and gears, not by a scale: give one of them (got {scale!r})"
             )
-        return _size_catalogue(problem, payload, catalogue, start)
+        return _size_catalogue(problem, payload, catalogue, start, progress)
     keys = with_rated(problem, check_motor_keys(problem, motor_fields(problem) if scale is None else scale))
     study = Study("size_motors", problem, payload, method, deadline=_deadline(problem, start), progress=progress)
     study.keys = keys
@@ -335,8 +335,9 @@ def size_motors(
     return study.finish(outcome, start)
 
 
-def _size_catalogue(problem, payload: float, catalogue, start: float) -> StudyResult:
-    """:func:`size_motors` with a catalogue (:mod:`dlcc.catalogue`)."""
+def _size_catalogue(problem, payload: float, catalogue, start: float, progress=None) -> StudyResult:
+    """:func:`size_motors` with a catalogue (:mod:`dlcc.catalogue`); ``progress`` gets the
+    IPOPT iterations of the verified solve of the chosen drives, as a study's solves do."""
     if isinstance(catalogue, (str, os.PathLike)):
         catalogue = load_catalogue(catalogue)
     elif not isinstance(catalogue, Catalogue):
@@ -353,7 +354,12 @@ def _size_catalogue(problem, payload: float, catalogue, start: float) -> StudyRe
                 for i, row in choice.items()
             },
         )
-        final = solve(sized)
+        shown = (
+            {}
+            if progress is None
+            else {"progress": lambda event: progress(event) if event.get("stage") == "iteration" else None}
+        )
+        final = solve(sized, **shown)
         success = bool(final.get("success")) and final["payload"] >= payload * (1 - CARRY_TOLERANCE)
         if success:
             status = final["status"]

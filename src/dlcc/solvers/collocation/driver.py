@@ -38,6 +38,7 @@ from dlcc.solvers.collocation.radau import NAME as RADAU, Radau
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND,
     TOO_FAST,
+    TOO_FAST_RATED,
     cube_axes_of,
     exact_tracking_guess,
     interpolate_guess,
@@ -457,7 +458,7 @@ def _solve_collocation(problem, initial_guess, sensitivities: bool, budget) -> D
     if str(ver.get("integrator", "")).startswith("failed"):
         messages.append("the re-integration " + ver["integrator"])
     if not success and m_exact == -np.inf and settings.mode == "tracking":
-        messages.append(TOO_FAST)
+        messages.append(TOO_FAST_RATED if model.ratings.any else TOO_FAST)
     t_points = mesh.points * duration
     nx, n = model.nx, model.n
     xq, theta_e, qd, thetad_e = model.split(z[:nx].T)

@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 
-from dlcc.model.drives import mesh_weights, rating_limits
 from dlcc.budget import UNLIMITED, TimeLimit
 from dlcc.labels import violation_entry
+from dlcc.model.drives import mesh_weights, rating_limits
 from dlcc.model.envelope import worst_violation
 from dlcc.model.flat import CONSTRAINT_KINDS, actuator_coefficients, motor_motion, require_flat
 from dlcc.model.orientation import angle_entry, orientation_report
@@ -19,6 +19,7 @@ from dlcc.simulate import simulate
 from dlcc.solvers.collocation.guards import time_limit_result
 from dlcc.solvers.collocation.mesh import Mesh
 from dlcc.solvers.collocation.verify import limit_excess, limit_fields, tolerances
+from dlcc.solvers.messages import violated_ratings
 
 
 def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True, budget=UNLIMITED) -> DLCCResult:
@@ -196,6 +197,8 @@ def solve_exact_tracking(problem, model, path, mesh, sensitivities: bool = True,
         messages.append(
             "with no payload the path already leaves a limit: " + unloaded["violation_without_payload"]["text"]
         )
+    if status == "infeasible_without_payload":
+        messages.extend(violated_ratings(problem, kinds, joint, violated, t, cycle))
     if status == "orientation_infeasible":
         messages.append(
             f"following the path exactly turns the tool {planned['max_orientation_angle_rad']:.4g} rad "

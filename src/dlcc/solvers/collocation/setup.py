@@ -18,6 +18,10 @@ TOO_FAST = (
     "even without payload, following the path exactly leaves the torque-speed envelope: "
     "the motion is probably too fast for the drives"
 )
+TOO_FAST_RATED = (
+    "even without payload, following the path exactly leaves the torque-speed envelope or "
+    "breaks a drive rating: the motion is probably too fast (or the cycle too demanding) for the drives"
+)
 
 
 def settings_of(problem):

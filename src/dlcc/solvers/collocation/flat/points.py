@@ -50,7 +50,8 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
     Rows: cube ``(p_k - p_dk) / R_p`` (tracking), the tool's orientation
     (with ``orientation``: :func:`dlcc.model.orientation.orientation_point_rows`,
     ``R_d`` the desired frame's 9 entries column by column, ``theta_p`` rad),
-    torque-speed lines, torque caps ``u / u_max``, joint limits
+    torque-speed lines, torque caps ``u / u_max``, the drives' gear peak torque
+    and gear input speed (where rated, each over its rating), joint limits
     ``(q - centre) / half range`` (``limits``, rad or m per joint, None where
     there is none); every row within ``[-1, 1]``.
     The Jacobian is in ``z`` and the Hessian is its upper triangle, so that
@@ -96,7 +97,7 @@ def point_functions(model, mode, cube_axes, line_joints, cap, limits=None, budge
 
 def inverse_rows(model, mode, cube_axes, line_joints, cap, budget=UNLIMITED, orientation=None):
     """The rows of :func:`point_functions` that go through the flatness inverse (cube,
-    orientation, torque-speed lines, torque caps), their Jacobian and Hessian (compiled where
+    orientation, torque-speed lines, torque caps, gear peak and input speed), their Jacobian and Hessian (compiled where
     :func:`compiled_function` compiles), the layout, the plain rows and the Jacobian's
     sparsity at a knot, cached per model and row structure."""
     key = (id(model), mode, cube_axes, line_joints, tuple(np.nan_to_num(cap, nan=-1.0)), JIT, orientation)

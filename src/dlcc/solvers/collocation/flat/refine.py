@@ -50,6 +50,7 @@ from dlcc.solvers.collocation.nlp import keep_native_output, sensitivities
 from dlcc.solvers.collocation.setup import (
     PAYLOAD_UPPER_BOUND,
     TOO_FAST,
+    TOO_FAST_RATED,
     cube_axes_of,
     exact_tracking_guess,
     scales_of,
@@ -434,7 +435,7 @@ def solve_flat(
     if str(ver.get("integrator", "")).startswith("failed"):
         messages.append("the re-integration " + ver["integrator"])
     if not success and m_exact == -np.inf and mode == "tracking":
-        messages.append(TOO_FAST)
+        messages.append(TOO_FAST_RATED if model.ratings.any else TOO_FAST)
     if success and settings.refine and not converged_mesh:
         messages.append(
             f"knot refinement stopped at {breakpoints.size - 1} intervals before two "

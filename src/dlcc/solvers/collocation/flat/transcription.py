@@ -575,17 +575,16 @@ def flat_binding(tr: FlatTranscription, sol, duration: float) -> dict:
     """The check-point row with the largest multiplier (rows are normalised): kind, joint, time;
     or a cycle rating's row (its multiplier counted ``p`` times for a row ``v / L^p``, no time)."""
     nr = tr.n_point_rows
+    weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0 for kind, _ in tr.row_layout])
+    lam = np.abs(sol["lam_g"][: tr.P * nr].reshape(tr.P, nr)) * weights
     cycle = tr.cycle_rows
     if cycle is not None:
         lam_c = np.abs(sol["lam_g"][tr.cycle_offset : tr.cycle_offset + cycle.size]) * cycle.powers
-        top = float(np.abs(sol["lam_g"][: tr.P * nr]).max(initial=0.0))
-        if lam_c.max(initial=0.0) > top:
+        if lam_c.max(initial=0.0) > lam.max(initial=0.0):
             kind, joint = cycle.layout[int(np.argmax(lam_c))]
             return {"kind": kind, "joint": int(joint), "time_s": None}
     if nr == 0:
         return {"kind": None, "joint": None, "time_s": None}
-    weights = np.array([ORIENTATION_WEIGHT if kind == "orientation" else 1.0 for kind, _ in tr.row_layout])
-    lam = np.abs(sol["lam_g"][: tr.P * nr].reshape(tr.P, nr)) * weights
     k, r = np.unravel_index(int(np.argmax(lam)), lam.shape)
     kind, joint = tr.row_layout[r]
     return {"kind": kind, "joint": None if joint is None else int(joint), "time_s": float(tr.checks[k] * duration)}

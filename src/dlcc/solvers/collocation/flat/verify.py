@@ -37,8 +37,8 @@ VERIFY_SAMPLES = 8  # re-integration output samples per knot interval
 def dense_excess(tr, params, problem, path, spline, m, desired=None):
     """The NLP's rows on the exact motion between the check points: ratios to the tolerances.
 
-    Every row of the transcription ``tr`` (cube, torque-speed lines, torque
-    caps, joint limits) at ``DENSE`` samples per knot interval, evaluated by
+    Every row of the transcription ``tr`` (cube, tool orientation, torque-speed
+    lines, torque caps, gear peak and input speed, joint limits) at ``DENSE`` samples per knot interval, evaluated by
     the same compiled function as at the check points
     (:meth:`~dlcc.solvers.collocation.flat.transcription.FlatTranscription.dense_rows`) with
     the NLP parameters ``params``. Tolerances: ``solver.cube_tolerance``,

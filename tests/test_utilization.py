@@ -203,6 +203,28 @@ def test_cli_solve_plot_writes_the_utilization_chart(rod_file, tmp_path, capsys)
     assert (tmp_path / "r-utilization.png").stat().st_size > 0
 
 
+def test_the_chart_of_a_drive_with_every_rating_keeps_its_legend_above_the_bars_in_distinct_colours():
+    """problems/ur5_datasheets.toml has seven columns (envelope, speed, cap and four ratings): every
+    column has its own colour, and the legend lies inside the axes, above the 100 % line and the
+    tallest bar (nothing clipped at the figure's edge)."""
+    from pathlib import Path
+
+    problem = dlcc.load_problem(Path(__file__).resolve().parent.parent / "problems" / "ur5_datasheets.toml")
+    table = utilization(problem, 5.0, samples=121)
+    assert len(table.columns) == 7
+    fig = plots_load.plot_utilization(table)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    bars = [p for p in ax.patches if p.get_visible()]
+    colours = {tuple(np.round(b.get_facecolor(), 6)) for b in bars}
+    assert len(colours) == len(table.columns)
+    legend = ax.get_legend().get_window_extent()
+    axes = ax.get_window_extent()
+    assert axes.x0 <= legend.x0 and legend.x1 <= axes.x1 and legend.y1 <= axes.y1
+    floor = ax.transData.transform((0.0, max(100.0, max(b.get_height() for b in bars))))[1]
+    assert legend.y0 >= floor
+
+
 # --------------------------------------------------------------- load diagram
 @pytest.mark.pinocchio
 def test_load_diagram_points_equal_pinocchios_payload_and_resume(tmp_path, monkeypatch):

@@ -18,7 +18,18 @@ if TYPE_CHECKING:
 
 DPI = 120
 OVER_COLOUR = "tab:red"
-COLUMN_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:gray")
+COLUMN_COLOURS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:purple",
+    "tab:brown",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+    "tab:pink",
+)
+LEGEND_COLUMNS = 4  # legend entries per row above the bars
 
 
 def new_figure(width: float, height: float) -> Figure:
@@ -52,6 +63,7 @@ def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
     colours) whose heights are the largest shares along the motion in %; a
     bar past 100 % is red-edged and hatched, an infinite share is drawn at the
     top of the axes with its label ``inf``. A dashed line marks 100 %, the
+    legend sits above the bars in rows of :data:`LEGEND_COLUMNS`, the
     title gives the payload and the verdict. Limits a joint does not have
     have no bar.
     """
@@ -88,11 +100,12 @@ def plot_utilization(table, path: str | os.PathLike | None = None) -> Figure:
                 textcoords="offset points",
             )
     ax.axhline(100.0, color="black", linestyle="--", linewidth=1.0)
-    ax.set_ylim(0.0, top * 1.06)
+    rows = -(-count // LEGEND_COLUMNS)
+    ax.set_ylim(0.0, top * (1.06 + 0.09 * rows))
     ax.set_xticks(np.arange(n))
     ax.set_xticklabels(list(table.joints), rotation=20, ha="right", fontsize="small")
     ax.set_ylabel("largest share along the motion (%)")
-    ax.legend(loc="upper left", fontsize="small", ncols=count)
+    ax.legend(loc="upper left", fontsize="small", ncols=min(count, LEGEND_COLUMNS))
     verdict = "fits" if table.fits else "overloaded"
     ax.set_title(
         f"{table.problem}: utilization at {table.payload_kg:.4g} kg, {verdict}\n({table.motion})", fontsize="medium"

@@ -772,3 +772,27 @@ def test_the_tornado_chart_keeps_its_title_and_note_on_the_figure():
         box = extent(artist, renderer)
         assert box.x0 >= 0 and box.x1 <= fig.bbox.x1 and box.y0 >= 0 and box.y1 <= fig.bbox.y1, artist.get_text()
     assert "torque limit (URDF <limit effort>) of joints[2] (elbow_joint)" in " ".join(ax.get_title().split())
+
+
+def test_the_command_lines_tornado_chart_draws_the_largest_and_counts_the_rest(tmp_path):
+    """85 defined elasticities (a data-sheet UR5 has as many): dlcc plot draws the 30 largest
+    |elasticity|, in order, and its x label says how many it left out; the figure keeps its
+    height of 30 bars."""
+    elasticities = {f"robot.drives.j{i}.gear.ratio": (-1) ** i * 2.0**-i for i in range(85)}
+    entry = {
+        "problem": "many",
+        "method": "collocation",
+        "payload_kg": 1.0,
+        "success": True,
+        "binding": {"kind": "cube", "joint": None, "time_s": 0.1},
+        "elasticities": elasticities,
+        "sensitivities": dict(elasticities),
+    }
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(entry))
+    fig = plots.plot_file(path, kind="sensitivities")
+    ax = fig.axes[0]
+    drawn = [t.get_text() for t in ax.get_yticklabels()]
+    assert drawn == [f"robot.drives.j{i}.gear.ratio" for i in range(plots.TORNADO_TOP)]
+    assert "the 30 largest of 85 drawn" in ax.get_xlabel()
+    assert fig.get_figheight() < 0.32 * 40

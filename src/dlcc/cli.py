@@ -398,7 +398,7 @@ def _run_solve(args: argparse.Namespace) -> int:
             print(f"wrote {bars}", file=out)
         if has_report(result):
             tornado = plots.sensitivity_path(args.plot)
-            _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp))
+            _atomic_write(tornado, lambda tmp: plots.plot_sensitivities(result, tmp, top=plots.TORNADO_TOP))
             print(f"wrote {args.plot} and {tornado}", file=out)
     elif args.plot:
         warnings.warn(f"--plot: {args.plot} not written: the result has no motion to draw", stacklevel=2)

@@ -238,6 +238,9 @@ def plot_sweep(
     raise ValueError(f"a sweep figure shows one or two varied keys (got {len(keys)}: {', '.join(keys)})")
 
 
+TORNADO_TOP = 30  # bars of the tornado chart that dlcc solve --plot and dlcc plot draw
+
+
 def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int | None = None) -> Figure:
     """Tornado chart of the elasticities ``(p / m*) dm*/dp`` of one solve.
 
@@ -250,7 +253,8 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
     path : str or path-like, optional
         Where to save the figure.
     top : int, optional
-        Draw only the ``top`` largest |elasticity| (default: every defined one).
+        Draw only the ``top`` largest |elasticity| (default: every defined one; the
+        command line draws :data:`TORNADO_TOP`); the x label counts those left out.
 
     Returns
     -------
@@ -264,6 +268,7 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
     """
     rows = [r for r in ranked(result) if r[4] is not None]
     undefined = len(ranked(result)) - len(rows)
+    smaller = max(0, len(rows) - top) if top is not None else 0
     if top is not None:
         rows = rows[:top]
     fig = _figure(8.0, max(2.5, 1.2 + 0.32 * len(rows)))
@@ -304,6 +309,8 @@ def plot_sensitivities(result, path: str | os.PathLike | None = None, top: int |
         -1.25 * span if np.any(values < 0) else -0.05 * span, 1.25 * span if np.any(values > 0) else 0.05 * span
     )
     label = "elasticity (p / m*) dm*/dp (% payload per % parameter)"
+    if smaller:
+        label += f"\nthe {len(rows)} largest of {len(rows) + smaller} drawn"
     if undefined:
         label += f"\n{undefined} undefined (null) not drawn"
     ax.set_xlabel(label)
@@ -367,7 +374,7 @@ def plot_file(path_in: str | os.PathLike, out: str | os.PathLike | None = None, 
         entry = _solve_entries(data, label)[0]
         if not entry.get("elasticities"):
             raise ValueError(f"{label}: the result has no elasticities (not solved?)")
-        return plot_sensitivities(entry, out)
+        return plot_sensitivities(entry, out, top=TORNADO_TOP)
     return _save(_summary_bars(_solve_entries(data, label), label), out)
 
 

@@ -19,6 +19,7 @@ from dlcc.problem import ProblemError, ProblemWarning
 from dlcc.result import DLCCResult
 from dlcc.solvers.collocation import solve_collocation
 from dlcc.solvers.collocation.scenarios import solve_robust
+from dlcc.solvers.collocation.warm_start import retimed_warm_start as retimed_warm_start
 from dlcc.solvers.pointwise import solve_pointwise
 from dlcc.utilization import attach as attach_utilization
 

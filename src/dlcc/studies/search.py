@@ -15,7 +15,7 @@ from dlcc.budget import TimeLimit
 from dlcc.model import build_model
 from dlcc.problem import ProblemError
 from dlcc.result import DLCCResult
-from dlcc.solvers import solve
+from dlcc.solvers import retimed_warm_start, solve
 from dlcc.trajectory import build_path
 
 MOTOR_FIELDS = ("stall_torque", "no_load_speed", "torque_limit")
@@ -604,7 +604,9 @@ def _saturated(study: Study, current: _Evaluation) -> bool:
 def solve_at_duration(study: Study, duration: float, guess) -> _Evaluation:
     started = time.perf_counter()
     variant = study.variant(duration)
-    result = solve(variant, initial_guess=_retimed_guess(guess, duration), sensitivities=False, **study.solve_options())
+    result = solve(
+        variant, initial_guess=retimed_warm_start(guess, duration), sensitivities=False, **study.solve_options()
+    )
     slope = (result.get("sensitivities") or {}).get("trajectory.duration")
     return study.record(duration, result, started, slope=slope)
 
@@ -619,42 +621,3 @@ def solve_at_scale(study: Study, factor: float, guess) -> _Evaluation:
         # d m* / d s = sum over the scaled fields of (nominal value) * d m* / d p
         slope = sum(float(study.problem.get_value(key)) * float(sens[key]) for key in study.keys)
     return study.record(factor, result, started, slope=slope)
-
-
-def _retimed_guess(guess, duration: float):
-    """A collocation warm start re-timed to ``duration``: rates scale by ``T_old / T``.
-
-    Works on a single solve's and a robust solve's stored motion. The multipliers
-    belong to the old timing and are dropped (the NLP then starts from the primal
-    guess alone, which measured as fast).
-    """
-    if guess is None:
-        return None
-    q = (guess.get("trajectory") or {}).get("q")
-    name = "_collocation" if guess.get("_collocation") is not None else "_robust"
-    warm = guess.get(name)
-    if warm is None or q is None:
-        return None
-    warm = dict(warm)
-    old = float(warm["t"][-1])
-    if not old > 0 or abs(old / duration - 1) < 1e-12:
-        return guess
-    n = np.shape(q)[1]
-    ratio = old / duration
-
-    def retime(block, controls):
-        # rows: x = (q, theta_e, q', theta_e') (2 na), then ``controls`` rows of u, then a (na)
-        block = np.array(block, dtype=float, copy=True)
-        na = (block.shape[0] - controls) // 3
-        block[na : 2 * na] *= ratio
-        block[2 * na + controls :] *= ratio**2
-        return block
-
-    if name == "_collocation":
-        warm["z"] = retime(warm["z"], n)
-    else:
-        warm["states"] = [retime(block, 0) for block in warm["states"]]
-    warm.update(t=np.asarray(warm["t"], dtype=float) * duration / old, lam_x=None, lam_g=None)
-    out = DLCCResult(guess)
-    out[name] = warm
-    return out

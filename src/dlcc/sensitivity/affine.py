@@ -5,7 +5,7 @@ exact tracking), the payload limit is ``m* = N / D`` on its binding piece (an
 envelope row or a drive rating's rule at a sample, or a cycle rule):
 :func:`affine_binding` finds the binding pieces, :func:`affine_sensitivities`
 differentiates ``N`` and ``D`` on problem variants with one parameter moved
-(:func:`dlcc.sensitivity_variants.variant`), and :func:`agree` and
+(:func:`dlcc.sensitivity.variants.variant`), and :func:`agree` and
 :func:`describe` state a kink where tied pieces disagree.
 """
 
@@ -20,8 +20,8 @@ from dlcc.model.drives import RATING_KINDS, rating_limits, sample_weights
 from dlcc.model.envelope import CONSTRAINT_KINDS, envelope_rows
 from dlcc.model.flat import motor_motion
 from dlcc.problem import ProblemError
-from dlcc.sensitivity_parameters import field_of, parameters
-from dlcc.sensitivity_variants import invalid_variant, step_of, variant
+from dlcc.sensitivity.parameters import field_of, parameters
+from dlcc.sensitivity.variants import invalid_variant, step_of, variant
 
 TIE_TOLERANCE = 1e-6  # relative: two binding pieces closer than this are a kink
 # these change only the envelope rows, not the motion
@@ -246,8 +246,8 @@ def affine_sensitivities(problem, model, path, times, inverse_model, pieces, m, 
 
     ``m* = N / D`` on the binding piece, so ``dm*/dp = (dN/dp - m* dD/dp) / D``,
     with ``dN/dp`` and ``dD/dp`` from the inverse dynamics at the binding sample
-    of a problem with ``p`` moved (:func:`dlcc.sensitivity_variants.variant`,
-    :func:`dlcc.sensitivity_variants.step_of`): a
+    of a problem with ``p`` moved (:func:`dlcc.sensitivity.variants.variant`,
+    :func:`dlcc.sensitivity.variants.step_of`): a
     derivative of that one sample, not a re-solve. Where several pieces tie
     (a kink) the derivative is defined only if all pieces agree.
 

@@ -24,23 +24,23 @@ reason) says why; a parameter in no active constraint has a true 0.
 This module is what every method imports; it holds no code of its own but the
 names of the modules by topic:
 
-* :mod:`dlcc.sensitivity_parameters`: the parameter list with values and units
+* :mod:`dlcc.sensitivity.parameters`: the parameter list with values and units
   (:func:`parameters`, :func:`load_keys`, :func:`sensitivity_unit`) and the data
   sheets' form of a drive's derivatives (:func:`catalogue_fields`,
   :func:`catalogue_form`),
-* :mod:`dlcc.sensitivity_variants`: problem variants with one parameter moved
+* :mod:`dlcc.sensitivity.variants`: problem variants with one parameter moved
   (:func:`variant`; models cached apart from :func:`dlcc.model.build_model`, so a
   report never evicts the solver's model) and the difference steps (:func:`step_of`),
-* :mod:`dlcc.sensitivity_affine`: the derivative of an affine binding constraint
+* :mod:`dlcc.sensitivity.affine`: the derivative of an affine binding constraint
   (pointwise algorithm and exact tracking, where torque and motor speed are affine
   in the payload: :func:`affine_binding`, :func:`affine_sensitivities`),
-* :mod:`dlcc.sensitivity_report`: the elasticities and the report
+* :mod:`dlcc.sensitivity.report`: the elasticities and the report
   (:func:`complete`, :func:`result_fields`) and the ranked table (:func:`table`).
 """
 
 from __future__ import annotations
 
-from dlcc.sensitivity_affine import (
+from dlcc.sensitivity.affine import (
     ENVELOPE_FIELDS,
     TIE_TOLERANCE,
     affine_binding,
@@ -50,7 +50,7 @@ from dlcc.sensitivity_affine import (
     envelope_pieces,
     rating_pieces,
 )
-from dlcc.sensitivity_parameters import (
+from dlcc.sensitivity.parameters import (
     catalogue_fields,
     catalogue_form,
     field_of,
@@ -58,8 +58,8 @@ from dlcc.sensitivity_parameters import (
     parameters,
     sensitivity_unit,
 )
-from dlcc.sensitivity_report import complete, ranked, result_fields, table, undefined
-from dlcc.sensitivity_variants import (
+from dlcc.sensitivity.report import complete, ranked, result_fields, table, undefined
+from dlcc.sensitivity.variants import (
     AFFINE_FIELDS,
     AFFINE_STEP,
     CENTRAL_STEP,

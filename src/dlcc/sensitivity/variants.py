@@ -16,7 +16,7 @@ from dlcc.model import model_from_robot
 from dlcc.model.drives import EQUIVALENT_FIELDS
 from dlcc.problem import ProblemWarning
 from dlcc.problem.schema import trusted_sections
-from dlcc.sensitivity_parameters import field_of
+from dlcc.sensitivity.parameters import field_of
 from dlcc.trajectory import build_path
 
 CENTRAL_STEP = 1e-5  # relative step of the central differences (smooth parameters)
@@ -93,7 +93,7 @@ def _new_variant(problem, key: str, value: float):
 
 def _inner_drive_field(problem, key: str):
     """``(joint, field)`` when ``key`` is a joint-side field of a drive from data sheets (a
-    solver's key, not the problem's: :func:`dlcc.sensitivity_parameters.parameters` with ``report=False``), else None."""
+    solver's key, not the problem's: :func:`dlcc.sensitivity.parameters.parameters` with ``report=False``), else None."""
     drive_key, _, name = key.rpartition(".")
     if name not in EQUIVALENT_FIELDS:
         return None

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 
-from dlcc.sensitivity_parameters import catalogue_form, parameters, sensitivity_unit
+from dlcc.sensitivity.parameters import catalogue_form, parameters, sensitivity_unit
 
 
 def complete(problem, model, payload, sensitivities, notes):
@@ -30,7 +30,7 @@ def complete(problem, model, payload, sensitivities, notes):
     -------
     dict
         ``sensitivities`` and ``elasticities`` (key -> float or None, in the
-        order of :func:`dlcc.sensitivity_parameters.parameters`), ``notes`` (key -> reason),
+        order of :func:`dlcc.sensitivity.parameters.parameters`), ``notes`` (key -> reason),
         ``values`` (key -> value) and ``units`` (key -> unit of the value).
     """
     params = parameters(problem, model)

@@ -420,7 +420,7 @@ LAYERS = (
     {"trajectory"},
     {"budget", "result", "simulate", "sensitivity", "utilization", "catalogue"},
     {"solvers"},
-    {"studies", "sweep", "load_diagram"},
+    {"studies", "sweep", "sweep_grid", "sweep_rows", "sweep_workers", "sweep_summary", "load_diagram"},
     {"cli_report", "cli_arguments", "cli_files", "cli_terminal"},
     {"plots", "cli", "__init__", "__main__"},
 )

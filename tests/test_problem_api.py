@@ -427,7 +427,7 @@ LAYERS = (
         "catalogue",
     },
     {"solvers"},
-    {"studies", "sweep", "load_diagram"},
+    {"studies", "sweep", "sweep_grid", "sweep_rows", "sweep_workers", "sweep_summary", "load_diagram"},
     {"cli_report", "cli_arguments", "cli_files", "cli_terminal"},
     {"plots", "cli", "__init__", "__main__"},
 )

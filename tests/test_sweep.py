@@ -22,7 +22,8 @@ import tomli_w
 import dlcc
 from dlcc.problem import ProblemError, problem_from_dict
 from dlcc.result import DLCCResult
-from dlcc.sweep import RESULT_COLUMNS, _snake_positions, read_csv, sweep
+from dlcc.sweep import RESULT_COLUMNS, read_csv, sweep
+from dlcc.sweep_grid import snake_positions
 
 RP = "constraints.deflection"
 K2 = "robot.joints[1].drive.stiffness"
@@ -120,7 +121,7 @@ def csv_lines(path):
 
 def test_snake_positions_step_one_index_at_a_time():
     shape = [3, 2, 4]
-    positions = _snake_positions(shape)
+    positions = snake_positions(shape)
     assert sorted(positions) == list(range(24))
     grid = list(itertools.product(*[range(n) for n in shape]))
     for a, b in itertools.pairwise(positions):

@@ -37,7 +37,6 @@ from dlcc.sweep_rows import read_csv as read_csv
 from dlcc.sweep_summary import summary as summary
 from dlcc.sweep_workers import check_workers, run_dask, run_processes, split
 
-_snake_positions = snake_positions  # also dlcc.sweep._snake_positions, as tests/test_sweep.py imports it
 
 COLD_AFTER_ABANDONED = 2
 """Bad warm starts after which a worker solves the rest of its points cold: abandoned by

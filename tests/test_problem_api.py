@@ -427,8 +427,7 @@ LAYERS = (
         "catalogue",
     },
     {"solvers"},
-    {"studies", "sweep", "sweep_grid", "sweep_rows", "sweep_workers", "sweep_summary", "load_diagram"},
-    {"cli_report", "cli_arguments", "cli_files", "cli_terminal"},
+    {"studies", "sweep", "load_diagram"},
     {"plots", "cli", "__init__", "__main__"},
 )
 

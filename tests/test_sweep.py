@@ -23,7 +23,7 @@ import dlcc
 from dlcc.problem import ProblemError, problem_from_dict
 from dlcc.result import DLCCResult
 from dlcc.sweep import RESULT_COLUMNS, read_csv, sweep
-from dlcc.sweep_grid import snake_positions
+from dlcc.sweep.grid_points import snake_positions
 
 RP = "constraints.deflection"
 K2 = "robot.joints[1].drive.stiffness"

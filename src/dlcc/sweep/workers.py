@@ -23,7 +23,7 @@ from typing import Any
 
 from dlcc.budget import sigint_blocked_for_children
 from dlcc.problem import ProblemError
-from dlcc.sweep_rows import failure_columns
+from dlcc.sweep.rows import failure_columns
 
 _POLL_S = 0.05
 

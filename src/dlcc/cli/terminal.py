@@ -17,7 +17,7 @@ import threading
 
 from tqdm import tqdm
 
-from dlcc.cli_report import evaluation_line
+from dlcc.cli.report import evaluation_line
 
 
 class Watchdog:

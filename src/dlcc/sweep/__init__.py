@@ -10,10 +10,10 @@ file as points finish, and running the same sweep again resumes it.
 See docs/sweeps.md.
 
 This module holds :func:`sweep` and the solving of a chunk of points; by topic,
-``sweep_grid`` holds the grid (:func:`grid`, the checks of ``vary``, the snake
-order), ``sweep_rows`` the rows and their CSV file (:class:`SweepRows`,
-:func:`read_csv`), ``sweep_workers`` the local worker processes and Dask, and
-``sweep_summary`` :func:`summary`; their public names are reachable from here.
+``grid_points`` holds the grid (:func:`grid`, the checks of ``vary``, the snake
+order), ``rows`` the rows and their CSV file (:class:`SweepRows`,
+:func:`read_csv`), ``workers`` the local worker processes and Dask, and
+``report`` :func:`summary`; their public names are reachable from here.
 """
 
 from __future__ import annotations
@@ -28,14 +28,16 @@ from typing import Any
 
 from dlcc.solvers import solve
 from dlcc.solvers.collocation.driver import GRACE_FRACTION, GRACE_MIN_S
-from dlcc.sweep_grid import GRID_EXTRA_DECIMALS as GRID_EXTRA_DECIMALS  # public names of dlcc.sweep before the split
-from dlcc.sweep_grid import check_vary, point_key, snake_positions
-from dlcc.sweep_grid import grid as grid
-from dlcc.sweep_rows import RESULT_COLUMNS, TIME_LIMIT, SweepRows, field, format_line, open_append, parse_line
-from dlcc.sweep_rows import failure_columns, prepare_csv, result_columns, write_line
-from dlcc.sweep_rows import read_csv as read_csv
-from dlcc.sweep_summary import summary as summary
-from dlcc.sweep_workers import check_workers, run_dask, run_processes, split
+from dlcc.sweep.grid_points import (
+    GRID_EXTRA_DECIMALS as GRID_EXTRA_DECIMALS,
+)  # public names of dlcc.sweep before the split
+from dlcc.sweep.grid_points import check_vary, point_key, snake_positions
+from dlcc.sweep.grid_points import grid as grid
+from dlcc.sweep.rows import RESULT_COLUMNS, TIME_LIMIT, SweepRows, field, format_line, open_append, parse_line
+from dlcc.sweep.rows import failure_columns, prepare_csv, result_columns, write_line
+from dlcc.sweep.rows import read_csv as read_csv
+from dlcc.sweep.report import summary as summary
+from dlcc.sweep.workers import check_workers, run_dask, run_processes, split
 
 
 COLD_AFTER_ABANDONED = 2

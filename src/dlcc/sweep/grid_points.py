@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dlcc.problem import ProblemError
-from dlcc.sweep_rows import format_value
+from dlcc.sweep.rows import format_value
 
 GRID_EXTRA_DECIMALS = 12
 """Decimals beyond its end points' a grid whose step does not terminate is rounded to."""
@@ -174,6 +174,6 @@ def point_key(values) -> tuple:
     Returns
     -------
     tuple of str
-        :func:`dlcc.sweep_rows.format_value` of each value.
+        :func:`dlcc.sweep.rows.format_value` of each value.
     """
     return tuple(format_value(value) for value in values)

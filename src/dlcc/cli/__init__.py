@@ -12,9 +12,9 @@ a solve that takes more than a couple of seconds shows its progress on
 stderr when stderr is a terminal.
 
 This module parses the arguments and runs the commands; the text printed about
-problems and results is in :mod:`dlcc.cli_report`, the argument values'
-converters in :mod:`dlcc.cli_arguments`, the output files in :mod:`dlcc.cli_files`
-and the progress and the Ctrl-C watchdog in :mod:`dlcc.cli_terminal`.
+problems and results is in :mod:`dlcc.cli.report`, the argument values'
+converters in :mod:`dlcc.cli.arguments`, the output files in :mod:`dlcc.cli.files`
+and the progress and the Ctrl-C watchdog in :mod:`dlcc.cli.terminal`.
 """
 
 from __future__ import annotations
@@ -31,14 +31,15 @@ from typing import Any, Callable
 import numpy as np
 
 import dlcc
-from dlcc import budget, cli_terminal, plots, plots_load, studies
+from dlcc import budget, plots, plots_load, studies
+from dlcc.cli import terminal as cli_terminal
 from dlcc.catalogue import load_catalogue
-from dlcc.cli_arguments import integer, mass, offset_range, seconds, vary_range
-from dlcc.cli_files import atomic_write as _atomic_write  # also dlcc.cli._atomic_write, as the tests call it
-from dlcc.cli_files import jsonable, write_json, write_text
-from dlcc.cli_report import describe, has_report
-from dlcc.cli_report import evaluation_line as evaluation_line  # public names of dlcc.cli before the split
-from dlcc.cli_report import rating_fields as rating_fields
+from dlcc.cli.arguments import integer, mass, offset_range, seconds, vary_range
+from dlcc.cli.files import atomic_write as _atomic_write  # also dlcc.cli._atomic_write, as the tests call it
+from dlcc.cli.files import jsonable, write_json, write_text
+from dlcc.cli.report import describe, has_report
+from dlcc.cli.report import evaluation_line as evaluation_line  # public names of dlcc.cli before the split
+from dlcc.cli.report import rating_fields as rating_fields
 from dlcc.load_diagram import load_diagram
 from dlcc.model import build_model
 from dlcc.problem import ProblemError, load_problem

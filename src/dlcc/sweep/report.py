@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from dlcc.sweep_rows import TIME_LIMIT
+from dlcc.sweep.rows import TIME_LIMIT
 
 
 def summary(rows, out: str | os.PathLike | None = None) -> str:

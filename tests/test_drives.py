@@ -829,3 +829,25 @@ def test_flat_binding_weighs_the_orientation_rows_against_a_cycle_rating_as_herm
     assert flat_binding(tr, between, 2.0) == {"kind": "orientation", "joint": None, "time_s": 1.0}
     above = {"lam_g": np.array([1.0, 1.25 * ORIENTATION_WEIGHT])}
     assert flat_binding(tr, above, 2.0) == {"kind": "thermal", "joint": 0, "time_s": None}
+
+
+def test_catalogue_sizing_hands_its_verified_solve_the_iteration_progress(monkeypatch):
+    """size_motors(..., catalogue=, progress=) passes the study's progress to the solve of the
+    chosen drives, IPOPT's iteration events only (as a study's own solves get them)."""
+    from dlcc.studies import core
+
+    real_solve, events, seen = core.solve, [], []
+
+    def solve(problem, *args, **options):
+        hook = options.get("progress")
+        seen.append(hook is not None)
+        if hook is not None:
+            hook({"stage": "iteration", "iteration": 1, "payload_kg": 1.0})
+            hook({"stage": "verification"})
+        return real_solve(problem, *args, **options)
+
+    monkeypatch.setattr(core, "solve", solve)
+    problem = dlcc.problem_from_dict(puma_data(cycle_time=3.0))
+    result = dlcc.size_motors(problem, payload=2.0, catalogue=CATALOGUE, progress=events.append)
+    assert result.success and seen == [True]
+    assert [e["stage"] for e in events if e.get("stage") in ("iteration", "verification")] == ["iteration"]

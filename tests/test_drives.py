@@ -851,3 +851,30 @@ def test_catalogue_sizing_hands_its_verified_solve_the_iteration_progress(monkey
     result = dlcc.size_motors(problem, payload=2.0, catalogue=CATALOGUE, progress=events.append)
     assert result.success and seen == [True]
     assert [e["stage"] for e in events if e.get("stage") in ("iteration", "verification")] == ["iteration"]
+
+
+def test_catalogue_sizing_keeps_its_time_limit(tmp_path, capsys):
+    """max_time spent while the pairs are rated: status time_limit, no payload and no drives,
+    within a second of the limit; from the command line exit code 1 with the status."""
+    import time
+
+    problem = dlcc.problem_from_dict(puma_data(cycle_time=3.0))
+    start = time.perf_counter()
+    result = dlcc.size_motors(problem, payload=2.0, catalogue=CATALOGUE, max_time=1e-3)
+    assert time.perf_counter() - start < 1.0 + 1e-3
+    assert not result.success and result.status == "time_limit"
+    assert math.isnan(result.payload) and result.choice == [] and math.isnan(result.catalogue_mass_kg)
+    assert any("solver.max_time = 0.001 s spent" in w for w in result.warnings)
+
+    problem_path = tmp_path / "puma.toml"
+    dlcc.save_problem(problem, problem_path)
+    catalogue = tmp_path / "catalogue.toml"
+    lines = [f"joints = {CATALOGUE['joints']}"]
+    for kind in ("motors", "gears"):
+        for entry in CATALOGUE[kind]:
+            lines.append(f"[[{kind}]]")
+            lines += [f"{k} = {v!r}".replace("'", '"') for k, v in entry.items()]
+    catalogue.write_text("\n".join(lines) + "\n")
+    args = ["size", str(problem_path), "--payload", "2", "--catalogue", str(catalogue), "--max-time", "0.001"]
+    assert cli.main(args) == 1
+    assert "time_limit" in capsys.readouterr().err

@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import time
 import tomllib
 import warnings
 from collections.abc import Mapping
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dlcc.budget import TimeLimit, raise_if_interrupted
 from dlcc.labels import joint_label
 from dlcc.model import build_model
 from dlcc.model.drives import joint_limits, sample_weights
@@ -223,13 +225,16 @@ def with_drives(problem, drives: Mapping):
         return problem_from_dict(data, source=problem.source)
 
 
-def pair_limits(problem, catalogue: Catalogue, joints) -> list:
+def pair_limits(problem, catalogue: Catalogue, joints, deadline: float | None = None) -> list:
     """Every pair's payload limit on every joint to size, on the prescribed path tracked exactly.
 
     The path is sampled as the pointwise algorithm samples it (``solver.nodes`` uniform
     samples; for collocation the ``2 nodes + 1`` points of a Hermite-Simpson mesh) and
     its motors follow the problem's inverse model (pointwise) or the flatness inverse
     (collocation, as exact tracking; the rigid inverse where spring damping breaks it).
+
+    Before each pair: ``KeyboardInterrupt`` after a Ctrl-C (:func:`dlcc.budget.catch_interrupt`)
+    and :class:`dlcc.budget.TimeLimit` past ``deadline`` (``time.perf_counter()``, s).
 
     Returns
     -------
@@ -239,6 +244,9 @@ def pair_limits(problem, catalogue: Catalogue, joints) -> list:
     """
     rows = []
     for motor, gear in catalogue.pairs():
+        raise_if_interrupted()
+        if deadline is not None and time.perf_counter() > deadline:
+            raise TimeLimit("rating the catalogue's pairs")
         try:
             variant = with_drives(problem, {i: (motor.part, None if gear is None else gear.part) for i in joints})
         except ProblemError as exc:
@@ -280,8 +288,9 @@ def pair_limits(problem, catalogue: Catalogue, joints) -> list:
     return rows
 
 
-def choose(problem, catalogue: Catalogue, payload: float) -> tuple:
-    """The lightest pair per joint whose limit carries ``payload`` kg (:func:`pair_limits`).
+def choose(problem, catalogue: Catalogue, payload: float, deadline: float | None = None) -> tuple:
+    """The lightest pair per joint whose limit carries ``payload`` kg (:func:`pair_limits`,
+    with its ``deadline``).
 
     Returns
     -------
@@ -294,7 +303,7 @@ def choose(problem, catalogue: Catalogue, payload: float) -> tuple:
         One line per joint that no pair carries, naming the joint and its best pair.
     """
     joints = sized_joints(problem, catalogue)
-    rows = pair_limits(problem, catalogue, joints)
+    rows = pair_limits(problem, catalogue, joints, deadline)
     choice, missing = {}, []
     for row in rows:
         row["carries"] = row["limit_kg"] >= payload

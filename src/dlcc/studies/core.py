@@ -342,10 +342,22 @@ def _size_catalogue(problem, payload: float, catalogue, start: float, progress=N
         catalogue = load_catalogue(catalogue)
     elif not isinstance(catalogue, Catalogue):
         catalogue = catalogue_from_dict(catalogue)
-    choice, rows, missing = choose(problem, catalogue, payload)
-    notes = list(missing)
+    deadline = _deadline(problem, start)
     final, status, success = None, "no_pair_carries_payload", False
-    if not missing:
+    try:
+        choice, rows, missing = choose(problem, catalogue, payload, deadline)
+    except TimeLimit:
+        choice, rows, missing, status = {}, [], [], "time_limit"
+    notes = list(missing)
+    left = None if deadline is None else deadline - time.perf_counter()
+    if status == "time_limit" or (left is not None and left <= 0):
+        during = "while rating the catalogue's pairs" if status == "time_limit" else "before the verified solve"
+        status = "time_limit"
+        notes.append(
+            f"solver.max_time = {problem.solver.max_time:g} s spent after {time.perf_counter() - start:.3g} s, "
+            f"{during}: no drives verified"
+        )
+    elif not missing:
         parts = {c.name: c.part for c in catalogue.motors + catalogue.gears}
         sized = with_drives(
             problem,
@@ -359,9 +371,9 @@ def _size_catalogue(problem, payload: float, catalogue, start: float, progress=N
             if progress is None
             else {"progress": lambda event: progress(event) if event.get("stage") == "iteration" else None}
         )
-        final = solve(sized, **shown)
+        final = solve(sized, **shown, **({} if left is None else {"max_time": left}))
         success = bool(final.get("success")) and final["payload"] >= payload * (1 - CARRY_TOLERANCE)
-        if success:
+        if success or final.get("status") == "time_limit":
             status = final["status"]
         else:
             got = f"{final['payload']:.6g} kg" if final.get("success") else f"no payload ({final.get('status')})"
@@ -405,7 +417,7 @@ def _size_catalogue(problem, payload: float, catalogue, start: float, progress=N
         scale=math.nan,
         capacity=float(final["payload"]) if success else math.nan,
         choice=chosen if not missing else [],
-        catalogue_mass_kg=float(sum(row["mass_kg"] for row in chosen)) if not missing else math.nan,
+        catalogue_mass_kg=float(sum(row["mass_kg"] for row in chosen)) if chosen and not missing else math.nan,
         evaluations=rows,
         scaled_keys=[],
         study_time_s=time.perf_counter() - start,
